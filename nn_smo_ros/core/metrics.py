@@ -1,0 +1,115 @@
+"""Estimation metrics: MAE, RMSE, MSE, SMAPE and convergence (settling) time.
+
+All functions take numpy arrays ``x_true``, ``x_hat`` of shape ``(B, N, n)`` (trajectories,
+time samples, state components) and times ``t`` of shape ``(N,)`` in seconds. Errors are
+reported per component and overall, over the whole horizon and after a transient, as
+the mean and standard deviation over trajectories.
+"""
+from __future__ import annotations
+
+from typing import Dict, Sequence
+
+import numpy as np
+
+#: SMAPE denominator floor: where both the state and its estimate are within this of
+#: zero the relative error is meaningless, and the floor keeps it finite.
+SMAPE_FLOOR = 1e-8
+
+
+def convergence_time(t: np.ndarray, error_norm: np.ndarray, threshold: float) -> np.ndarray:
+    """First time after which ``error_norm`` stays below ``threshold`` to the end.
+
+    ``error_norm`` ``(B, N)``; returns ``(B,)`` seconds, ``inf`` where the error does not
+    settle (it ends above the threshold), ``t[0]`` where it is below it throughout.
+    """
+    above = error_norm >= threshold
+    result = np.full(error_norm.shape[0], np.inf)
+    for i, row in enumerate(above):
+        if not row[-1]:
+            idx = np.flatnonzero(row)
+            result[i] = t[0] if idx.size == 0 else t[min(idx[-1] + 1, len(t) - 1)]
+    return result
+
+
+def _per_trajectory(err: np.ndarray, x_true: np.ndarray, x_hat: np.ndarray) -> Dict[str, np.ndarray]:
+    """Per trajectory and component (B, n) errors, and per trajectory overall (B,)."""
+    abs_err = np.abs(err)
+    sq = err ** 2
+    smape_terms = 100.0 * abs_err / np.maximum((np.abs(x_true) + np.abs(x_hat)) / 2.0, SMAPE_FLOOR)
+    out = {
+        "mae": abs_err.mean(1), "mse": sq.mean(1), "rmse": np.sqrt(sq.mean(1)),
+        "smape": smape_terms.mean(1),
+    }
+    out_overall = {
+        "mae": abs_err.mean((1, 2)), "mse": sq.mean((1, 2)), "rmse": np.sqrt(sq.mean((1, 2))),
+        "smape": smape_terms.mean((1, 2)),
+    }
+    return {**{f"{k}_component": v for k, v in out.items()}, **out_overall}
+
+
+def estimation_metrics(t: np.ndarray, x_true: np.ndarray, x_hat: np.ndarray,
+                       state_names: Sequence[str], transient: float = 0.0,
+                       threshold: float = 0.05) -> Dict[str, object]:
+    """Metrics of an estimate against the truth.
+
+    Parameters
+    ----------
+    t : (N,) s
+    x_true, x_hat : (B, N, n)
+    state_names : n names
+    transient : s; the 'after_transient' window is ``t >= t[0] + transient``
+    threshold : error-norm bound for the convergence time (state units)
+
+    Returns
+    -------
+    dict with ``windows`` -> {'whole', 'after_transient'} -> metric -> {'overall':
+    {'mean', 'std'}, 'per_component': {name: {'mean', 'std'}}}, plus
+    ``convergence_time`` {'mean', 'std', 'median', 'settled_fraction', 'values'},
+    ``diverged`` (count of non-finite estimates), and the settings used.
+    """
+    x_true = np.asarray(x_true, dtype=np.float64)
+    x_hat = np.asarray(x_hat, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64)
+    if x_true.shape != x_hat.shape or x_true.ndim != 3 or x_true.shape[1] != t.shape[0]:
+        raise ValueError(f"metrics need x_true and x_hat of shape (B, N, n) with N = len(t); got "
+                         f"{x_true.shape}, {x_hat.shape} and t {t.shape}")
+    if len(state_names) != x_true.shape[2]:
+        raise ValueError(f"{len(state_names)} state names for {x_true.shape[2]} components")
+    finite = np.isfinite(x_hat).all(axis=(1, 2))
+    err = x_true - x_hat
+    windows = {"whole": np.ones_like(t, dtype=bool), "after_transient": t >= t[0] + transient}
+    result: Dict[str, object] = {"transient_s": transient, "threshold": threshold,
+                                 "trajectories": int(x_true.shape[0]),
+                                 "diverged": int((~finite).sum()), "windows": {}}
+    for wname, mask in windows.items():
+        if not mask.any():
+            continue
+        per = _per_trajectory(err[finite][:, mask], x_true[finite][:, mask], x_hat[finite][:, mask])
+        table = {}
+        for metric in ("mae", "rmse", "mse", "smape"):
+            comp = per[f"{metric}_component"]
+            table[metric] = {
+                "overall": {"mean": float(np.mean(per[metric])) if per[metric].size else np.nan,
+                            "std": float(np.std(per[metric])) if per[metric].size else np.nan},
+                "per_component": {name: {"mean": float(np.mean(comp[:, i])) if comp.size else np.nan,
+                                         "std": float(np.std(comp[:, i])) if comp.size else np.nan}
+                                  for i, name in enumerate(state_names)},
+            }
+        result["windows"][wname] = table
+    # A non-finite error counts as never settled.
+    err_norm = np.linalg.norm(np.nan_to_num(err, nan=np.inf, posinf=np.inf, neginf=np.inf), axis=-1)
+    settle = convergence_time(t, err_norm, threshold)
+    settled = np.isfinite(settle)
+    result["convergence_time"] = {
+        "values": settle.tolist(),
+        "settled_fraction": float(settled.mean()),
+        "mean": float(settle[settled].mean()) if settled.any() else float("inf"),
+        "std": float(settle[settled].std()) if settled.any() else float("nan"),
+        "median": float(np.median(settle)),
+    }
+    return result
+
+
+def absolute_error(x_true: np.ndarray, x_hat: np.ndarray) -> np.ndarray:
+    """``|x - xhat|`` over time, same shape as the inputs."""
+    return np.abs(np.asarray(x_true) - np.asarray(x_hat))

@@ -1,0 +1,272 @@
+r"""The observer of Farkane et al.: a learned gain plus an adaptive sliding-mode term.
+
+This module is the one place where the paper's equation lives:
+
+.. math::
+
+    \dot{\hat x} = f(\hat x) + B u + L_k\,(y - \hat y) + \nu_k, \qquad \hat y = h(\hat x),
+
+    s_k = y_k - \hat y_k, \qquad \bar K_k = K_0 + \alpha \lVert s_k \rVert^2,
+    \qquad \nu_k = \bar K_k\, G_k \tanh(s_k / \phi), \qquad G_k = H(\hat x_k)^\top,
+
+with :math:`L_k = N([t_k, u_k, y_k]; \theta)` from :class:`~nn_smo_ros.core.gain_network.GainNetwork`
+and :math:`H = \partial h / \partial x`. Two deliberate departures from the paper's text,
+explained in ``docs/method.md``: the SMC term is injected along :math:`H^\top` (the
+paper's :math:`\tanh(s)\in\mathbb{R}^m` cannot be added to an n-vector; its proof uses
+:math:`H^\top`) and with a plus sign (the paper's minus sign pushes :math:`\hat x` away
+from :math:`x`). :math:`\phi = 1` reproduces the paper's ``tanh(s)``. The corrections are
+rates: in a step of length ``dt`` they move :math:`\hat x` by ``dt`` times their value.
+
+Measurements are held over a step: :math:`\hat x_{k+1}` is computed from :math:`y_k`, :math:`u_k`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, asdict
+from typing import List, Optional, Sequence
+
+import torch
+
+from .gain_network import GainNetwork
+from .integrators import get_integrator
+from .systems import Plant
+
+#: Observer variants (for the paper's method and its ablations):
+#: name -> (uses the gain network, uses a constant gain, uses the SMC term).
+MODES = {
+    "nn_smc": (True, False, True),         # the paper: learned gain + adaptive SMC
+    "nn": (True, False, False),            # learned gain only
+    "constant_smc": (False, True, True),   # constant gain + adaptive SMC
+    "constant": (False, True, False),      # constant-gain (Luenberger-type) observer
+    "smc": (False, False, True),           # sliding-mode term only
+}
+
+
+def gain_depends_on_estimate(gain_network: torch.nn.Module) -> bool:
+    """Whether a gain network (eager or TorchScript) reads yhat, s or xhat."""
+    features = getattr(gain_network, "features", None)
+    return features is None or any(f in ("yhat", "s", "xhat") for f in features)
+
+
+class ObserverError(ValueError):
+    """Observer settings that cannot be used."""
+
+
+@dataclass
+class ObserverSettings:
+    """Settings of the observer.
+
+    Attributes
+    ----------
+    dt : float, s
+        Integration step (the sampling period of the measurements).
+    k0, alpha : float
+        Adaptive SMC gain ``K = k0 + alpha ||s||^2`` (paper: 5 and 0.01), in 1/s.
+    boundary_layer : float
+        ``phi`` in ``tanh(s / phi)``; 1 is the paper's ``tanh(s)``.
+    integrator : 'euler' or 'rk4'
+    mode : one of :data:`MODES`
+    constant_gain : (n*m) floats, row-major, for the 'constant*' modes
+    divergence_bound : float
+        An estimate with any ``|xhat_i|`` above this (or not finite) counts as diverged.
+    """
+
+    dt: float = 0.01
+    k0: float = 5.0
+    alpha: float = 0.01
+    boundary_layer: float = 1.0
+    integrator: str = "euler"
+    mode: str = "nn_smc"
+    constant_gain: List[float] = field(default_factory=list)
+    divergence_bound: float = 1e6
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ObserverError(f"unknown observer mode '{self.mode}'; choose one of {sorted(MODES)}")
+        get_integrator(self.integrator)
+        if not self.dt > 0:
+            raise ObserverError(f"observer dt must be > 0 s, got {self.dt}")
+        if self.k0 < 0 or self.alpha < 0:
+            raise ObserverError(f"k0 and alpha must be >= 0, got k0={self.k0}, alpha={self.alpha}")
+        if not self.boundary_layer > 0:
+            raise ObserverError(f"boundary_layer must be > 0, got {self.boundary_layer}")
+
+    def to_dict(self) -> dict:
+        """Plain-dict form (for metadata)."""
+        return asdict(self)
+
+
+class Observer:
+    """The observer for one plant: single steps (the node) and batched rollouts (training).
+
+    Parameters
+    ----------
+    plant : Plant
+    settings : ObserverSettings
+    gain_network : GainNetwork or TorchScript module with the same forward, or None
+        Required by the 'nn*' modes.
+    """
+
+    def __init__(self, plant: Plant, settings: ObserverSettings,
+                 gain_network: Optional[torch.nn.Module] = None) -> None:
+        self.plant = plant
+        self.settings = settings
+        self.use_network, self.use_constant, self.use_smc = MODES[settings.mode]
+        if self.use_network and gain_network is None:
+            raise ObserverError(f"observer mode '{settings.mode}' needs a gain network")
+        self.gain_network = gain_network if self.use_network else None
+        self.constant_gain: Optional[torch.Tensor] = None
+        if self.use_constant:
+            if len(settings.constant_gain) != plant.n * plant.m:
+                raise ObserverError(
+                    f"observer mode '{settings.mode}' needs constant_gain with n*m = "
+                    f"{plant.n * plant.m} entries (row-major n x m), got {len(settings.constant_gain)}")
+            self.constant_gain = torch.tensor(settings.constant_gain, dtype=torch.float64
+                                              ).reshape(plant.n, plant.m)
+        self._integrate = get_integrator(settings.integrator)
+
+    # ---- the equation ------------------------------------------------------------
+    def sliding_surface(self, y: torch.Tensor, xhat: torch.Tensor) -> torch.Tensor:
+        """Output error ``s = y - h(xhat)``, ``(B, m)``."""
+        return y - self.plant.output(xhat)
+
+    def smc_term(self, s: torch.Tensor, xhat: torch.Tensor) -> torch.Tensor:
+        """Adaptive sliding-mode correction ``nu = (K0 + alpha||s||^2) H(xhat)^T tanh(s/phi)``, ``(B, n)``."""
+        st = self.settings
+        k_bar = st.k0 + st.alpha * (s * s).sum(-1, keepdim=True)
+        direction = torch.tanh(s / st.boundary_layer)
+        g = self.plant.output_jacobian(xhat)                   # (B, m, n)
+        return k_bar * (direction.unsqueeze(-2) @ g).squeeze(-2)
+
+    def correction(self, xhat: torch.Tensor, y: torch.Tensor,
+                   gain: Optional[torch.Tensor]) -> Optional[torch.Tensor]:
+        """The observer's correction rate ``L s + nu`` ``(B, n)``, or None when it has none."""
+        if gain is None and not self.use_smc:
+            return None
+        s = self.sliding_surface(y, xhat)
+        corr = None
+        if gain is not None:
+            corr = (gain @ s.unsqueeze(-1)).squeeze(-1)
+        if self.use_smc:
+            nu = self.smc_term(s, xhat)
+            corr = nu if corr is None else corr + nu
+        return corr
+
+    def vector_field(self, xhat: torch.Tensor, u: Optional[torch.Tensor], y: torch.Tensor,
+                     gain: Optional[torch.Tensor]) -> torch.Tensor:
+        """Right-hand side ``f(xhat) + B u + L s + nu`` with ``y``, ``u`` and ``L`` held; ``(B, n)``."""
+        dx = self.plant.vector_field(xhat, u)
+        corr = self.correction(xhat, y, gain)
+        return dx if corr is None else dx + corr
+
+    def gain(self, t: torch.Tensor, u: torch.Tensor, y: torch.Tensor,
+             xhat: torch.Tensor) -> Optional[torch.Tensor]:
+        """Observer gain ``L`` ``(B, n, m)`` at time ``t`` ``(B, 1)``; None in the SMC-only mode."""
+        if self.gain_network is not None:
+            return self.gain_network(t, u, y, self.plant.output(xhat), xhat)
+        if self.constant_gain is not None:
+            return self.constant_gain.to(xhat).expand(xhat.shape[0], -1, -1)
+        return None
+
+    def step(self, xhat: torch.Tensor, t: float, u: Optional[torch.Tensor],
+             y: torch.Tensor) -> torch.Tensor:
+        """One observer step from ``t`` to ``t + dt``.
+
+        Parameters
+        ----------
+        xhat : (B, n) estimate at ``t``
+        t : float, s
+        u : (B, p) or (p,) input held over the step, or None for an autonomous plant
+        y : (B, m) measurement at ``t``
+
+        Returns
+        -------
+        (B, n) estimate at ``t + dt``, with the plant's constraints applied.
+        """
+        b = xhat.shape[0]
+        u_b = self._batched_input(u, b, xhat)
+        gain = self.gain(torch.full((b, 1), float(t), dtype=xhat.dtype), u_b, y, xhat)
+        return self._advance(xhat, u_b, y, gain)
+
+    def _advance(self, xhat, u_b, y, gain, with_open_loop: bool = False):
+        """Integrate one step; optionally also return the open-loop step ``f_d(xhat) + B u``.
+
+        With Euler the model's vector field is shared by both, which saves a third of the
+        work of a training rollout.
+        """
+        u_arg = u_b if self.plant.p else None
+        dt = self.settings.dt
+        if self.settings.integrator == "euler":
+            free = xhat + dt * self.plant.vector_field(xhat, u_arg)
+            corr = self.correction(xhat, y, gain)
+            nxt = self.plant.constrain(free if corr is None else free + dt * corr)
+            return (nxt, free) if with_open_loop else nxt
+        nxt = self.plant.constrain(
+            self._integrate(lambda z: self.vector_field(z, u_arg, y, gain), xhat, dt))
+        if not with_open_loop:
+            return nxt
+        return nxt, self._integrate(lambda z: self.plant.vector_field(z, u_arg), xhat, dt)
+
+    def _batched_input(self, u, b, like):
+        if self.plant.p == 0 or u is None:
+            return like.new_zeros((b, self.plant.p))
+        return u.to(like).expand(b, self.plant.p) if u.ndim == 1 else u.to(like)
+
+    def diverged(self, xhat: torch.Tensor) -> torch.Tensor:
+        """Per-row flag ``(B,)``: not finite or beyond the divergence bound."""
+        return ~torch.isfinite(xhat).all(-1) | (xhat.abs() > self.settings.divergence_bound).any(-1)
+
+    # ---- batched rollout (training, evaluation) ------------------------------------
+    def rollout(self, t: torch.Tensor, u: torch.Tensor, y: torch.Tensor, xhat0: torch.Tensor,
+                truncate_every: int = 0) -> "Rollout":
+        """Run the observer over recorded measurements.
+
+        Parameters
+        ----------
+        t : (N,) times, s (uniform step ``settings.dt``)
+        u : (N, p) inputs (``p`` may be 0)
+        y : (B, N, m) measurements
+        xhat0 : (B, n) initial estimates
+        truncate_every : int
+            Detach the estimate every so many steps (truncated back-propagation through
+            time); 0 keeps the whole graph.
+
+        Returns
+        -------
+        Rollout with ``xhat`` (B, N, n) (``xhat[:, 0] = xhat0``) and ``correction``
+        (B, N-1, n), the part of each step not explained by the open-loop model.
+        """
+        b, n_steps = y.shape[0], y.shape[1]
+        u_b = u.to(xhat0).unsqueeze(0).expand(b, -1, -1)
+        gains = None
+        if self.gain_network is not None and not gain_depends_on_estimate(self.gain_network):
+            # Gains depend only on (t, u, y): one batched call for the whole horizon.
+            flat = b * n_steps
+            tt = t.to(xhat0).reshape(1, n_steps, 1).expand(b, -1, -1).reshape(flat, 1)
+            dummy_y = y.reshape(flat, -1)
+            gains = self.gain_network(tt, u_b.reshape(flat, -1), dummy_y, dummy_y,
+                                      xhat0.new_zeros((flat, self.plant.n)))
+            gains = gains.reshape(b, n_steps, self.plant.n, self.plant.m)
+        xs = [xhat0]
+        corrections = []
+        xhat = xhat0
+        for k in range(n_steps - 1):
+            if truncate_every and k and k % truncate_every == 0:
+                xhat = xhat.detach()
+            u_k = u_b[:, k]
+            if gains is not None:
+                gain = gains[:, k]
+            else:
+                gain = self.gain(t[k].to(xhat0).expand(b, 1), u_k, y[:, k], xhat)
+            nxt, free = self._advance(xhat, u_k, y[:, k], gain, with_open_loop=True)
+            corrections.append(nxt - free)
+            xs.append(nxt)
+            xhat = nxt
+        return Rollout(xhat=torch.stack(xs, dim=1), correction=torch.stack(corrections, dim=1))
+
+
+@dataclass
+class Rollout:
+    """Result of :meth:`Observer.rollout`: ``xhat`` (B, N, n), ``correction`` (B, N-1, n)."""
+
+    xhat: torch.Tensor
+    correction: torch.Tensor

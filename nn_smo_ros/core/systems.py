@@ -1,0 +1,430 @@
+"""Plant definitions: the paper's seven benchmark systems, a registry, plugin loading.
+
+A plant is the model ``x' = f(x) + B u``, ``y = h(x)`` that the simulator integrates,
+the observer copies, the trainer differentiates through and the baselines linearise.
+It is defined once here (or in a user's module) and nothing else in the package
+needs to know which plant it is.
+
+All functions take batched torch tensors: ``x`` has shape ``(batch, n)``, ``u`` shape
+``(batch, p)`` or ``(p,)``; they work in float32 and float64 and are differentiable.
+"""
+from __future__ import annotations
+
+import importlib
+import math
+from typing import ClassVar, Dict, Mapping, Optional, Sequence, Tuple, Type
+
+import torch
+
+
+class PlantError(ValueError):
+    """A plant name, plugin path or plant definition that cannot be used."""
+
+
+def _signed_sqrt(d: torch.Tensor) -> torch.Tensor:
+    """``sign(d) sqrt(|d|)`` with a finite (zero) gradient at ``d = 0``.
+
+    The exact derivative is infinite at 0; autograd would turn it into NaN when
+    two tank levels meet, so the magnitude is clamped away from zero first.
+    """
+    return torch.sign(d) * torch.sqrt(torch.abs(d).clamp_min(1e-12))
+
+
+class Plant:
+    """Base class of a plant ``x' = f(x) + B u``, ``y = h(x)``.
+
+    Subclasses set the class attributes and implement :meth:`drift` and, unless
+    :attr:`output_matrix` makes the output linear, :meth:`output`.
+
+    Attributes
+    ----------
+    name : str
+        Registry name.
+    state_names, output_names, input_names : tuple of str
+        Component names, of lengths ``n``, ``m`` and ``p`` (``p`` may be 0).
+    default_params : dict
+        Numeric parameters and their default values; :attr:`params` holds the ones in use.
+    x0, xhat0 : tuple of float
+        Default initial plant and observer states (the paper's training conditions).
+    x0_range, xhat0_range : (low, high) tuples of length-n tuples
+        Box from which initial conditions are sampled for training and testing.
+    state_lower, state_upper : tuple of float or None
+        Hard state constraints (``x >= 0`` for tank levels), applied after each step.
+    """
+
+    name: ClassVar[str] = ""
+    description: ClassVar[str] = ""
+    state_names: Tuple[str, ...] = ()
+    output_names: Tuple[str, ...] = ()
+    input_names: Tuple[str, ...] = ()
+    default_params: ClassVar[Dict[str, float]] = {}
+    x0: Tuple[float, ...] = ()
+    xhat0: Tuple[float, ...] = ()
+    x0_range: Tuple[Tuple[float, ...], Tuple[float, ...]] = ((), ())
+    xhat0_range: Tuple[Tuple[float, ...], Tuple[float, ...]] = ((), ())
+    state_lower: Optional[Tuple[float, ...]] = None
+    state_upper: Optional[Tuple[float, ...]] = None
+    #: Output variants selectable with the ``output`` option: name -> rows of C.
+    output_variants: ClassVar[Dict[str, Sequence[Sequence[float]]]] = {}
+    default_output: ClassVar[str] = ""
+
+    def __init__(self, output: str = "", **params: float) -> None:
+        unknown = sorted(set(params) - set(self.default_params))
+        if unknown:
+            raise PlantError(
+                f"plant '{self.name}' has no parameter(s) {unknown}; "
+                f"its parameters are {sorted(self.default_params) or 'none'}")
+        self.params: Dict[str, float] = {**self.default_params,
+                                         **{k: float(v) for k, v in params.items()}}
+        self.output_variant = output or self.default_output
+        self._output_matrix: Optional[torch.Tensor] = None
+        if self.output_variants:
+            if self.output_variant not in self.output_variants:
+                raise PlantError(
+                    f"plant '{self.name}' has no output '{output}'; "
+                    f"choose one of {sorted(self.output_variants)}")
+            self._output_matrix = torch.tensor(
+                self.output_variants[self.output_variant], dtype=torch.float64)
+            self.output_names = (self.output_variant.replace(" ", ""),) \
+                if self._output_matrix.shape[0] == 1 else self.output_names
+        elif output:
+            raise PlantError(f"plant '{self.name}' has a single output; got output='{output}'")
+        self._input_matrix = torch.as_tensor(self.input_matrix_values(), dtype=torch.float64)
+        self._validate()
+
+    # ---- sizes -----------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        """State dimension."""
+        return len(self.state_names)
+
+    @property
+    def m(self) -> int:
+        """Output dimension."""
+        return len(self.output_names)
+
+    @property
+    def p(self) -> int:
+        """Input dimension (0 for an autonomous plant)."""
+        return len(self.input_names)
+
+    @property
+    def identity(self) -> Dict[str, object]:
+        """What identifies this plant in a model file: name, output variant and parameters."""
+        return {"name": self.name, "output": self.output_variant, "params": dict(self.params)}
+
+    # ---- model -----------------------------------------------------------------
+    def drift(self, x: torch.Tensor) -> torch.Tensor:
+        """The autonomous part ``f(x)``, shape ``(batch, n)`` -> ``(batch, n)``."""
+        raise NotImplementedError
+
+    def input_matrix_values(self) -> Sequence[Sequence[float]]:
+        """Rows of ``B`` (``n x p``); override when the plant has inputs."""
+        return [[] for _ in range(self.n)] if self.p == 0 else [[0.0] * self.p] * self.n
+
+    def input_matrix(self, like: torch.Tensor) -> torch.Tensor:
+        """``B`` as a tensor of the dtype and device of ``like``, shape ``(n, p)``."""
+        return self._input_matrix.to(dtype=like.dtype, device=like.device)
+
+    def vector_field(self, x: torch.Tensor, u: Optional[torch.Tensor] = None) -> torch.Tensor:
+        """``f(x) + B u``; ``x`` ``(batch, n)``, ``u`` ``(batch, p)`` or ``(p,)`` or None."""
+        dx = self.drift(x)
+        if self.p and u is not None:
+            dx = dx + u @ self.input_matrix(x).T
+        return dx
+
+    def output(self, x: torch.Tensor) -> torch.Tensor:
+        """``y = h(x)``, shape ``(batch, n)`` -> ``(batch, m)``."""
+        if self._output_matrix is None:
+            raise NotImplementedError(f"plant '{self.name}' defines no output")
+        return x @ self._output_matrix.to(dtype=x.dtype, device=x.device).T
+
+    def output_matrix(self, like: torch.Tensor) -> Optional[torch.Tensor]:
+        """``C`` ``(m, n)`` when the output is linear, else None."""
+        if self._output_matrix is None:
+            return None
+        return self._output_matrix.to(dtype=like.dtype, device=like.device)
+
+    def output_jacobian(self, x: torch.Tensor) -> torch.Tensor:
+        """``H(x) = dh/dx``, shape ``(batch, n)`` -> ``(batch, m, n)``.
+
+        Analytic for a linear output; otherwise by ``torch.func`` (differentiable).
+        """
+        c = self.output_matrix(x)
+        if c is not None:
+            return c.expand(x.shape[0], self.m, self.n)
+        jac = torch.func.vmap(torch.func.jacrev(lambda xi: self.output(xi[None])[0]))
+        return jac(x)
+
+    def state_jacobian(self, x: torch.Tensor) -> torch.Tensor:
+        """``F(x) = df/dx``, shape ``(batch, n)`` -> ``(batch, n, n)`` (for EKF-type baselines)."""
+        return torch.func.vmap(torch.func.jacrev(lambda xi: self.drift(xi[None])[0]))(x)
+
+    def constrain(self, x: torch.Tensor) -> torch.Tensor:
+        """Apply the hard state constraints (identity when there are none)."""
+        if self.state_lower is None and self.state_upper is None:
+            return x
+        lo = None if self.state_lower is None else torch.tensor(
+            self.state_lower, dtype=x.dtype, device=x.device)
+        hi = None if self.state_upper is None else torch.tensor(
+            self.state_upper, dtype=x.dtype, device=x.device)
+        return torch.clamp(x, min=lo, max=hi)
+
+    # ---- checks ----------------------------------------------------------------
+    def _validate(self) -> None:
+        missing = [a for a in ("name", "state_names", "output_names") if not getattr(self, a)]
+        if missing:
+            raise PlantError(f"plant class {type(self).__name__} does not set {missing}")
+        n = self.n
+        for attr in ("x0", "xhat0"):
+            if len(getattr(self, attr)) != n:
+                raise PlantError(f"plant '{self.name}': {attr} has length "
+                                 f"{len(getattr(self, attr))}, expected n = {n}")
+        for attr in ("x0_range", "xhat0_range"):
+            lo, hi = getattr(self, attr)
+            if len(lo) != n or len(hi) != n or any(a > b for a, b in zip(lo, hi)):
+                raise PlantError(f"plant '{self.name}': {attr} must be (low, high) with "
+                                 f"{n} entries each and low <= high")
+        if tuple(self._input_matrix.shape) != (n, self.p) and self.p:
+            raise PlantError(f"plant '{self.name}': B has shape {tuple(self._input_matrix.shape)},"
+                             f" expected ({n}, {self.p})")
+        probe = torch.tensor([self.x0], dtype=torch.float64)
+        try:
+            dx, y = self.drift(probe), self.output(probe)
+        except NotImplementedError as err:
+            raise PlantError(f"plant '{self.name}' is missing drift(x) or output(x): {err}") from err
+        if tuple(dx.shape) != (1, n):
+            raise PlantError(f"plant '{self.name}': drift(x) returned shape {tuple(dx.shape)}, "
+                             f"expected (batch, {n})")
+        if tuple(y.shape) != (1, self.m):
+            raise PlantError(f"plant '{self.name}': output(x) returned shape {tuple(y.shape)}, "
+                             f"expected (batch, {self.m}) for outputs {self.output_names}")
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(output={self.output_variant!r}, params={self.params})"
+
+
+# ---------------------------------------------------------------------------------
+# The seven benchmark systems of the paper (Section VI), numbered as in its Table.
+# ---------------------------------------------------------------------------------
+
+class Rossler(Plant):
+    """System 1: Rössler attractor ``x1'=-x2-x3, x2'=x1+a x2, x3'=b+x3(x1-c)``, ``y = x2``."""
+
+    name = "rossler"
+    description = "1: Rössler attractor, y = x2 (noisy in the paper)"
+    state_names = ("x1", "x2", "x3")
+    output_names = ("x2",)
+    default_params = {"a": 0.2, "b": 0.2, "c": 5.7}
+    output_variants = {"x2": [[0.0, 1.0, 0.0]]}
+    default_output = "x2"
+    x0 = (1.0, 1.0, 1.0)
+    xhat0 = (0.0, 1.0, 2.0)
+    x0_range = ((-5.0, -5.0, 0.0), (5.0, 5.0, 5.0))
+    xhat0_range = ((-5.0, -5.0, 0.0), (5.0, 5.0, 5.0))
+
+    def drift(self, x: torch.Tensor) -> torch.Tensor:
+        a, b, c = self.params["a"], self.params["b"], self.params["c"]
+        x1, x2, x3 = x.unbind(-1)
+        return torch.stack((-x2 - x3, x1 + a * x2, b + x3 * (x1 - c)), dim=-1)
+
+
+class HarmonicOscillator(Plant):
+    """System 2: harmonic oscillator of unknown frequency ``x1'=x2, x2'=-x3 x1, x3'=0``."""
+
+    name = "harmonic_oscillator"
+    description = "2: harmonic oscillator with unknown (constant, unmeasured) frequency x3, y = x1"
+    state_names = ("x1", "x2", "x3")
+    output_names = ("x1",)
+    output_variants = {"x1": [[1.0, 0.0, 0.0]]}
+    default_output = "x1"
+    x0 = (2.0, -1.0, 3.0)
+    xhat0 = (1.0, 1.0, 2.0)
+    x0_range = ((-2.0, -2.0, 1.0), (2.0, 2.0, 4.0))
+    xhat0_range = ((-2.0, -2.0, 1.0), (2.0, 2.0, 4.0))
+
+    def drift(self, x: torch.Tensor) -> torch.Tensor:
+        x1, x2, x3 = x.unbind(-1)
+        return torch.stack((x2, -x3 * x1, torch.zeros_like(x3)), dim=-1)
+
+
+class SinCosOscillator(Plant):
+    """System 3: ``x1' = x2 + sin x1, x2' = -x1 + cos x2`` with ``y = x1`` or ``y = x1 + x2``."""
+
+    name = "sin_cos_oscillator"
+    description = "3: x1'=x2+sin x1, x2'=-x1+cos x2 (Miao & Gatsis 2023), y = x1 or y = x1+x2"
+    state_names = ("x1", "x2")
+    output_names = ("x1",)
+    output_variants = {"x1": [[1.0, 0.0]], "x1+x2": [[1.0, 1.0]]}
+    default_output = "x1"
+    x0 = (1.0, 1.0)
+    xhat0 = (1.0, 2.0)
+    x0_range = ((-1.0, -1.0), (1.0, 1.0))
+    xhat0_range = ((-2.0, -2.0), (2.0, 2.0))
+
+    def drift(self, x: torch.Tensor) -> torch.Tensor:
+        x1, x2 = x.unbind(-1)
+        return torch.stack((x2 + torch.sin(x1), -x1 + torch.cos(x2)), dim=-1)
+
+
+class Sanfelice(Plant):
+    """System 4: ``x1' = x2 sqrt(1+x1^2), x2' = -x1 x2^2 / sqrt(1+x1^2)`` (Sanfelice & Praly)."""
+
+    name = "sanfelice"
+    description = "4: Sanfelice-Praly academic system, weakly observable, y = x1+x2 or y = x1"
+    state_names = ("x1", "x2")
+    output_names = ("x1+x2",)
+    output_variants = {"x1+x2": [[1.0, 1.0]], "x1": [[1.0, 0.0]]}
+    default_output = "x1+x2"
+    x0 = (1.0, 1.0)
+    xhat0 = (0.0, 0.0)
+    x0_range = ((-1.0, -1.0), (1.0, 1.0))
+    xhat0_range = ((-2.0, -2.0), (2.0, 2.0))
+
+    def drift(self, x: torch.Tensor) -> torch.Tensor:
+        x1, x2 = x.unbind(-1)
+        r = torch.sqrt(1.0 + x1 * x1)
+        return torch.stack((x2 * r, -x1 * x2 * x2 / r), dim=-1)
+
+
+class SanfeliceModified(Plant):
+    """System 5: ``x1' = x2 sqrt(1+x2^2), x2' = -x1 x2^2 / sqrt(1+x2^2)``, ``y = x1``."""
+
+    name = "sanfelice_modified"
+    description = "5: system 4 with the nonlinearity in x2, y = x1"
+    state_names = ("x1", "x2")
+    output_names = ("x1",)
+    output_variants = {"x1": [[1.0, 0.0]]}
+    default_output = "x1"
+    x0 = (1.0, 1.0)
+    xhat0 = (0.0, 0.0)
+    x0_range = ((-1.0, -1.0), (1.0, 1.0))
+    xhat0_range = ((-2.0, -2.0), (2.0, 2.0))
+
+    def drift(self, x: torch.Tensor) -> torch.Tensor:
+        x1, x2 = x.unbind(-1)
+        r = torch.sqrt(1.0 + x2 * x2)
+        return torch.stack((x2 * r, -x1 * x2 * x2 / r), dim=-1)
+
+
+class ThreeTank(Plant):
+    """System 6: three tanks in series, pumps into T1 and T3, outflow from T3, ``y = x2``.
+
+    ``x1' = u1/S_T - Q12``, ``x2' = Q12 - Q23``, ``x3' = u2/S_T + Q23 - beta3 sqrt(x3)``
+    with ``Q_ij = beta_i sign(x_i - x_j) sqrt(|x_i - x_j|)`` and
+    ``beta_i = gamma_i S_p sqrt(2 g) / S_T``. Levels in m, pump flows in m^3/s, time in s.
+
+    The paper gives no numbers. The defaults are those of the AMIRA DTS200 laboratory
+    three-tank rig (tank section S_T = 0.0154 m^2, pipe section S_p = 5e-5 m^2, pump
+    flows up to 1e-4 m^3/s, levels up to 0.62 m; outflow coefficients 0.5 between
+    tanks and 0.675 at the outlet), as given in AMIRA, *DTS200 Laboratory Setup Three-Tank
+    System*, Duisburg 2002, and used in Noura, Theilliol, Ponsart & Chamseddine,
+    *Fault-tolerant Control Systems: Design and Practical Applications*, Springer 2009,
+    ch. 2. The paper's middle tank (measured) plays the DTS200's T3 and its pump-fed
+    outlet tank the DTS200's T2.
+    """
+
+    name = "three_tank"
+    description = "6: three-tank system (AMIRA DTS200 parameters), inputs u1, u2, y = x2"
+    state_names = ("x1", "x2", "x3")
+    output_names = ("x2",)
+    input_names = ("u1", "u2")
+    output_variants = {"x2": [[0.0, 1.0, 0.0]]}
+    default_output = "x2"
+    default_params = {"S_T": 0.0154, "S_p": 5e-5, "gamma1": 0.5, "gamma2": 0.5,
+                      "gamma3": 0.675, "g": 9.81}
+    x0 = (0.5, 0.3, 0.1)
+    xhat0 = (0.3, 0.3, 0.3)
+    x0_range = ((0.05, 0.05, 0.05), (0.6, 0.6, 0.6))
+    xhat0_range = ((0.05, 0.05, 0.05), (0.6, 0.6, 0.6))
+    state_lower = (0.0, 0.0, 0.0)
+
+    def betas(self) -> Tuple[float, float, float]:
+        """``beta_i = gamma_i S_p sqrt(2 g) / S_T`` in m^0.5/s."""
+        p = self.params
+        k = p["S_p"] * math.sqrt(2.0 * p["g"]) / p["S_T"]
+        return p["gamma1"] * k, p["gamma2"] * k, p["gamma3"] * k
+
+    def input_matrix_values(self) -> Sequence[Sequence[float]]:
+        inv = 1.0 / self.params["S_T"]
+        return [[inv, 0.0], [0.0, 0.0], [0.0, inv]]
+
+    def drift(self, x: torch.Tensor) -> torch.Tensor:
+        b1, b2, b3 = self.betas()
+        x1, x2, x3 = x.unbind(-1)
+        q12 = b1 * _signed_sqrt(x1 - x2)
+        q23 = b2 * _signed_sqrt(x2 - x3)
+        q30 = b3 * torch.sqrt(x3.clamp_min(0.0).clamp_min(1e-12))
+        return torch.stack((-q12, q12 - q23, q23 - q30), dim=-1)
+
+
+class ReverseDuffing(Plant):
+    """System 7: reverse Duffing oscillator ``x1' = x2^3, x2' = -x1``, ``y = x1``."""
+
+    name = "reverse_duffing"
+    description = "7: reverse Duffing oscillator (weak differential observability), y = x1"
+    state_names = ("x1", "x2")
+    output_names = ("x1",)
+    output_variants = {"x1": [[1.0, 0.0]]}
+    default_output = "x1"
+    x0 = (0.5, 0.5)
+    xhat0 = (-1.0, 1.0)
+    x0_range = ((-1.0, -1.0), (1.0, 1.0))
+    xhat0_range = ((-2.0, -2.0), (2.0, 2.0))
+
+    def drift(self, x: torch.Tensor) -> torch.Tensor:
+        x1, x2 = x.unbind(-1)
+        return torch.stack((x2 ** 3, -x1), dim=-1)
+
+
+# ---------------------------------------------------------------------------------
+# Registry and plugins
+# ---------------------------------------------------------------------------------
+
+PLANTS: Dict[str, Type[Plant]] = {}
+
+
+def register_plant(cls: Type[Plant]) -> Type[Plant]:
+    """Add a plant class to the registry under ``cls.name`` (usable as a decorator)."""
+    if not (isinstance(cls, type) and issubclass(cls, Plant)) or not cls.name:
+        raise PlantError(f"{cls!r} is not a Plant subclass with a name")
+    PLANTS[cls.name] = cls
+    return cls
+
+
+for _cls in (Rossler, HarmonicOscillator, SinCosOscillator, Sanfelice, SanfeliceModified,
+             ThreeTank, ReverseDuffing):
+    register_plant(_cls)
+
+
+def resolve_plant_class(name: str) -> Type[Plant]:
+    """Find a plant class by registry name or by plugin path ``package.module:ClassName``."""
+    if ":" in name:
+        module_name, _, attr = name.partition(":")
+        try:
+            module = importlib.import_module(module_name)
+        except ImportError as err:
+            raise PlantError(f"cannot import plugin plant module '{module_name}' "
+                             f"(from '{name}'): {err}") from err
+        cls = getattr(module, attr, None)
+        if cls is None:
+            raise PlantError(f"module '{module_name}' has no attribute '{attr}'")
+        if not (isinstance(cls, type) and issubclass(cls, Plant)):
+            raise PlantError(f"plugin '{name}' is not a subclass of nn_smo_ros.core.Plant")
+        return cls
+    try:
+        return PLANTS[name]
+    except KeyError:
+        raise PlantError(f"unknown plant '{name}'; registered plants are {sorted(PLANTS)}, "
+                         "or give a plugin as 'package.module:ClassName'") from None
+
+
+def make_plant(name: str, output: str = "", params: Optional[Mapping[str, float]] = None) -> Plant:
+    """Build a plant by name (or plugin path) with an output variant and parameter overrides."""
+    return resolve_plant_class(name)(output=output, **dict(params or {}))
+
+
+def available_plants() -> Dict[str, str]:
+    """Registry names and one-line descriptions."""
+    return {k: v.description for k, v in sorted(PLANTS.items())}
+

@@ -1,0 +1,237 @@
+r"""Training the gain network without ground-truth states (the paper's Section IV).
+
+Loss, averaged over steps and trajectories:
+
+.. math::
+
+    \mathcal{L} = w_d\,\mathrm{MSE}_d + w_y\,\mathrm{MSE}_y + \lambda \sum_i \lVert W_i \rVert^2,
+
+    \mathrm{MSE}_d = \lVert \hat x_{k+1} - f_d(\hat x_k) - B u_k \rVert^2, \qquad
+    \mathrm{MSE}_y = \lVert y_k - \hat y_k \rVert^2,
+
+where :math:`f_d` is one open-loop step of the model, so :math:`\mathrm{MSE}_d` is the
+size of the observer's correction. Only ``t, u, y`` and the observers' initial states
+enter; the plant's true state never does. The observer is rolled out over the horizon
+and differentiated through (back-propagation through time, optionally truncated).
+Adam runs first, then L-BFGS; the parameters with the lowest loss (validation loss
+when a validation set is given) are kept.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import sys
+import time
+from dataclasses import dataclass, field, asdict
+from typing import Callable, Dict, List, Optional
+
+import torch
+
+from .gain_network import GainNetwork
+from .observer import Observer
+
+
+@dataclass
+class TrainingData:
+    """Measurements for training: no true state.
+
+    Attributes
+    ----------
+    t : (N,) s, uniform step
+    u : (N, p)
+    y : (B, N, m)
+    xhat0 : (B, n) observer initial states
+    """
+
+    t: torch.Tensor
+    u: torch.Tensor
+    y: torch.Tensor
+    xhat0: torch.Tensor
+
+    def __post_init__(self) -> None:
+        b, n_steps = self.y.shape[0], self.y.shape[1]
+        if self.t.shape != (n_steps,) or self.u.shape[0] != n_steps or self.xhat0.shape[0] != b:
+            raise ValueError(
+                f"training data shapes disagree: t {tuple(self.t.shape)}, u {tuple(self.u.shape)}, "
+                f"y {tuple(self.y.shape)}, xhat0 {tuple(self.xhat0.shape)}; expected t (N,), "
+                "u (N, p), y (B, N, m), xhat0 (B, n)")
+        if n_steps < 2:
+            raise ValueError("training data needs at least two samples")
+
+
+@dataclass
+class TrainingSettings:
+    """Optimiser and loss settings (paper: lambda = 1e-3, Adam then L-BFGS)."""
+
+    adam_steps: int = 300
+    adam_lr: float = 3e-3
+    lbfgs_steps: int = 20
+    weight_penalty: float = 1e-3
+    penalty_layers: str = "all"
+    mse_d_weight: float = 1.0
+    mse_y_weight: float = 1.0
+    #: 'step': MSE_d on the per-step correction (the paper's discrete form);
+    #: 'rate': on the correction divided by dt, which does not vanish as dt -> 0.
+    correction_scale: str = "step"
+    truncate_every: int = 0
+    grad_clip: float = 0.0
+    seed: int = 0
+    log_every: int = 10
+
+    def to_dict(self) -> dict:
+        """Plain-dict form (for metadata)."""
+        return asdict(self)
+
+
+@dataclass
+class TrainingResult:
+    """The kept network, its loss, and the loss history (one entry per logged step)."""
+
+    gain_network: GainNetwork
+    best_loss: float
+    final_loss: float
+    wall_time_s: float
+    history: List[Dict[str, float]] = field(default_factory=list)
+
+
+def observer_loss(observer: Observer, data: TrainingData, settings: TrainingSettings
+                  ) -> Dict[str, torch.Tensor]:
+    """Roll the observer out over ``data`` and return the loss and its terms (tensors)."""
+    rollout = observer.rollout(data.t, data.u, data.y, data.xhat0, settings.truncate_every)
+    correction = rollout.correction
+    if settings.correction_scale == "rate":
+        correction = correction / observer.settings.dt
+    elif settings.correction_scale != "step":
+        raise ValueError("correction_scale must be 'step' or 'rate', "
+                         f"got '{settings.correction_scale}'")
+    mse_d = (correction ** 2).sum(-1).mean()
+    yhat = observer.plant.output(rollout.xhat.reshape(-1, observer.plant.n))
+    mse_y = ((data.y.reshape(yhat.shape) - yhat) ** 2).sum(-1).mean()
+    penalty = observer.gain_network.weight_penalty(settings.penalty_layers) \
+        if observer.gain_network is not None else torch.zeros(())
+    loss = (settings.mse_d_weight * mse_d + settings.mse_y_weight * mse_y
+            + settings.weight_penalty * penalty)
+    return {"loss": loss, "mse_d": mse_d, "mse_y": mse_y, "penalty": penalty}
+
+
+class _Progress:
+    """A one-line progress display on stderr (tty) or periodic lines (logs)."""
+
+    def __init__(self, total: int, enabled: bool) -> None:
+        self.total, self.enabled, self.start = total, enabled, time.perf_counter()
+        self.tty = enabled and sys.stderr.isatty()
+
+    def update(self, done: int, phase: str, loss: float, best: float) -> None:
+        if not self.enabled:
+            return
+        elapsed = time.perf_counter() - self.start
+        eta = elapsed / max(done, 1) * (self.total - done)
+        width = 24
+        bar = "#" * int(width * done / self.total) + "-" * (width - int(width * done / self.total))
+        line = (f"[{bar}] {done}/{self.total} {phase} loss {loss:.4e} best {best:.4e} "
+                f"{elapsed:.0f}s elapsed, ~{eta:.0f}s left")
+        if self.tty:
+            sys.stderr.write("\r" + line)
+            if done == self.total:
+                sys.stderr.write("\n")
+        else:
+            sys.stderr.write(line + "\n")
+        sys.stderr.flush()
+
+
+def train_gain_network(observer: Observer, data: TrainingData, settings: TrainingSettings,
+                       validation: Optional[TrainingData] = None, progress: bool = True,
+                       callback: Optional[Callable[[Dict[str, float]], None]] = None
+                       ) -> TrainingResult:
+    """Train ``observer.gain_network`` in place, then load the best parameters into it.
+
+    Parameters
+    ----------
+    observer : Observer whose mode uses the gain network
+    data : TrainingData (no true states)
+    settings : TrainingSettings
+    validation : optional TrainingData; when given, the kept model is the one with the
+        lowest validation loss
+    progress : show a progress bar on stderr
+    callback : called with each history entry
+
+    Returns
+    -------
+    TrainingResult with the best network (the same object as ``observer.gain_network``).
+    """
+    net = observer.gain_network
+    if not isinstance(net, GainNetwork):
+        raise ValueError(f"observer mode '{observer.settings.mode}' has no trainable gain network")
+    torch.manual_seed(settings.seed)
+    params = [p for p in net.parameters() if p.requires_grad]
+    history: List[Dict[str, float]] = []
+    best = {"loss": math.inf, "state": copy.deepcopy(net.state_dict())}
+    total = settings.adam_steps + settings.lbfgs_steps
+    bar = _Progress(total, progress and total > 0)
+    start = time.perf_counter()
+    last_loss = math.nan
+
+    def record(step: int, phase: str, terms: Dict[str, torch.Tensor]) -> None:
+        nonlocal last_loss
+        loss = float(terms["loss"])
+        last_loss = loss
+        score = loss
+        entry = {"step": step, "phase": phase, "time_s": time.perf_counter() - start,
+                 **{k: float(v) for k, v in terms.items()}}
+        logged = step % settings.log_every == 0 or step == total or phase == "lbfgs"
+        if validation is not None:
+            if not logged:
+                bar.update(step, phase, loss, best["loss"])
+                return  # validation costs a rollout: only at logged steps
+            with torch.no_grad():
+                val = observer_loss(observer, validation, settings)
+            entry["val_loss"] = score = float(val["loss"])
+        if math.isfinite(score) and score < best["loss"]:
+            best["loss"] = score
+            best["state"] = copy.deepcopy(net.state_dict())
+        if logged:
+            history.append(entry)
+            if callback is not None:
+                callback(entry)
+        bar.update(step, phase, loss, best["loss"])
+
+    adam = torch.optim.Adam(params, lr=settings.adam_lr)
+    for step in range(1, settings.adam_steps + 1):
+        adam.zero_grad(set_to_none=True)
+        terms = observer_loss(observer, data, settings)
+        if not torch.isfinite(terms["loss"]):
+            # A diverged rollout: go back to the best parameters and halve the step.
+            net.load_state_dict(best["state"])
+            for group in adam.param_groups:
+                group["lr"] *= 0.5
+            continue
+        terms["loss"].backward()
+        if settings.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(params, settings.grad_clip)
+        # The parameters that produced this loss are the ones recorded, before the update.
+        record(step, "adam", {k: v.detach() for k, v in terms.items()})
+        adam.step()
+
+    if settings.lbfgs_steps > 0:
+        net.load_state_dict(best["state"])  # L-BFGS refines the best Adam iterate
+        lbfgs = torch.optim.LBFGS(params, lr=1.0, max_iter=1, history_size=20,
+                                  line_search_fn="strong_wolfe")
+
+        def closure() -> torch.Tensor:
+            lbfgs.zero_grad(set_to_none=True)
+            loss = observer_loss(observer, data, settings)["loss"]
+            if torch.isfinite(loss):
+                loss.backward()
+            return loss
+
+        for i in range(1, settings.lbfgs_steps + 1):
+            lbfgs.step(closure)
+            with torch.no_grad():
+                terms = observer_loss(observer, data, settings)
+            record(settings.adam_steps + i, "lbfgs", terms)
+            if not torch.isfinite(terms["loss"]):
+                break
+
+    net.load_state_dict(best["state"])
+    return TrainingResult(gain_network=net, best_loss=float(best["loss"]), final_loss=last_loss,
+                          wall_time_s=time.perf_counter() - start, history=history)

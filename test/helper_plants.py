@@ -1,0 +1,60 @@
+"""Plants defined outside the core, loaded as plugins ('helper_plants:Name') by the tests."""
+import torch
+
+from nn_smo_ros.core import Plant
+
+
+class DampedOscillator(Plant):
+    """A linear plant ``x1' = x2, x2' = -w^2 x1 - 2 z w x2``, ``y = x1``."""
+
+    name = "damped_oscillator"
+    state_names = ("position", "velocity")
+    output_names = ("position",)
+    default_params = {"w": 1.0, "z": 0.1}
+    output_variants = {"position": [[1.0, 0.0]]}
+    default_output = "position"
+    x0 = (1.0, 0.0)
+    xhat0 = (0.0, 0.0)
+    x0_range = ((-1.0, -1.0), (1.0, 1.0))
+    xhat0_range = ((-1.5, -1.5), (1.5, 1.5))
+
+    def drift(self, x):
+        w, z = self.params["w"], self.params["z"]
+        return torch.stack((x[:, 1], -w * w * x[:, 0] - 2 * z * w * x[:, 1]), dim=-1)
+
+
+class PendulumWithAngleSensor(Plant):
+    """A pendulum with a nonlinear output ``y = sin(theta)`` (Jacobian by autograd)."""
+
+    name = "pendulum_sin"
+    state_names = ("theta", "omega")
+    output_names = ("sin_theta",)
+    x0 = (0.5, 0.0)
+    xhat0 = (0.0, 0.0)
+    x0_range = ((-1.0, -1.0), (1.0, 1.0))
+    xhat0_range = ((-1.0, -1.0), (1.0, 1.0))
+
+    def drift(self, x):
+        return torch.stack((x[:, 1], -torch.sin(x[:, 0]) - 0.2 * x[:, 1]), dim=-1)
+
+    def output(self, x):
+        return torch.sin(x[:, :1])
+
+
+class NoOutput(Plant):
+    """Malformed on purpose: it never defines its output."""
+
+    name = "no_output"
+    state_names = ("a",)
+    output_names = ("a",)
+    x0 = (0.0,)
+    xhat0 = (0.0,)
+    x0_range = ((0.0,), (1.0,))
+    xhat0_range = ((0.0,), (1.0,))
+
+    def drift(self, x):
+        return -x
+
+
+class NotAPlant:
+    """Not a Plant subclass."""

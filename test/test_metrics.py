@@ -1,0 +1,48 @@
+"""Metrics against values computed by hand."""
+import numpy as np
+import pytest
+
+from nn_smo_ros.core import convergence_time, estimation_metrics
+
+
+def test_metrics_by_hand():
+    t = np.arange(5) * 1.0
+    x = np.array([[[1.0, 2.0]] * 5])
+    xhat = x.copy()
+    xhat[0, :, 0] += [0.5, 0.2, 0.0, 0.0, 0.0]
+    xhat[0, :, 1] += [-1.0, 0.1, 0.01, 0.0, 0.0]
+    m = estimation_metrics(t, x, xhat, ["a", "b"], transient=2.0, threshold=0.05)
+    whole = m["windows"]["whole"]
+    assert whole["mae"]["per_component"]["a"]["mean"] == pytest.approx(0.7 / 5)
+    assert whole["mse"]["per_component"]["b"]["mean"] == pytest.approx((1 + 0.01 + 1e-4) / 5)
+    assert whole["rmse"]["overall"]["mean"] == pytest.approx(np.sqrt((0.25 + 0.04 + 1 + 0.01 + 1e-4) / 10))
+    after = m["windows"]["after_transient"]
+    assert after["mae"]["overall"]["mean"] == pytest.approx(0.01 / 6)
+    smape_b = 100 * np.mean([0.01 / ((2.0 + 2.01) / 2), 0, 0])
+    assert after["smape"]["per_component"]["b"]["mean"] == pytest.approx(smape_b)
+    assert m["convergence_time"]["values"] == [2.0]  # |e| < 0.05 from t = 2 on
+
+
+def test_smape_is_finite_at_zero_and_convergence_edge_cases():
+    t = np.arange(3.0)
+    zero = np.zeros((1, 3, 1))
+    m = estimation_metrics(t, zero, zero, ["a"])
+    assert m["windows"]["whole"]["smape"]["overall"]["mean"] == 0.0
+    norm = np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [1.0, 0.0, 1.0]])
+    assert convergence_time(t, norm, 0.5).tolist() == [0.0, np.inf, np.inf]
+
+
+def test_diverged_trajectories_are_counted_not_averaged():
+    t = np.arange(4.0)
+    x = np.zeros((2, 4, 1))
+    xhat = np.zeros((2, 4, 1))
+    xhat[1, 2:, 0] = np.nan  # diverged from t = 2 on
+    m = estimation_metrics(t, x, xhat, ["a"])
+    assert m["diverged"] == 1
+    assert m["windows"]["whole"]["rmse"]["overall"]["mean"] == 0.0
+    assert m["convergence_time"]["settled_fraction"] == 0.5
+
+
+def test_shape_errors():
+    with pytest.raises(ValueError, match="shape \\(B, N, n\\)"):
+        estimation_metrics(np.arange(3.0), np.zeros((1, 3, 1)), np.zeros((1, 4, 1)), ["a"])

@@ -1,0 +1,112 @@
+"""The benchmark plants: f against hand-computed values, shapes, dtypes, registry, plugins."""
+import math
+
+import pytest
+import torch
+
+from nn_smo_ros.core import PLANTS, PlantError, make_plant, resolve_plant_class
+
+# (plant, output, x, u, expected f(x) + B u), each value computed by hand from the paper's
+# equations.
+S2 = math.sqrt(2.0)
+TANK_K = 5e-5 * math.sqrt(2 * 9.81) / 0.0154
+CASES = [
+    ("rossler", "", [1.0, 2.0, 3.0], None,
+     [-2.0 - 3.0, 1.0 + 0.2 * 2.0, 0.2 + 3.0 * (1.0 - 5.7)]),
+    ("harmonic_oscillator", "", [2.0, -1.0, 3.0], None, [-1.0, -6.0, 0.0]),
+    ("sin_cos_oscillator", "x1", [1.0, 1.0], None, [1.0 + math.sin(1.0), -1.0 + math.cos(1.0)]),
+    ("sanfelice", "x1+x2", [1.0, 2.0], None, [2.0 * S2, -1.0 * 4.0 / S2]),
+    ("sanfelice_modified", "", [1.0, 1.0], None, [S2, -1.0 / S2]),
+    ("reverse_duffing", "", [0.5, 2.0], None, [8.0, -0.5]),
+    ("three_tank", "", [0.5, 0.3, 0.1], [1e-4, 2e-4],
+     [1e-4 / 0.0154 - 0.5 * TANK_K * math.sqrt(0.2),
+      0.5 * TANK_K * math.sqrt(0.2) - 0.5 * TANK_K * math.sqrt(0.2),
+      2e-4 / 0.0154 + 0.5 * TANK_K * math.sqrt(0.2) - 0.675 * TANK_K * math.sqrt(0.1)]),
+    # flow reverses when the downstream tank is fuller
+    ("three_tank", "", [0.1, 0.3, 0.3], [0.0, 0.0],
+     [0.5 * TANK_K * math.sqrt(0.2), -0.5 * TANK_K * math.sqrt(0.2),
+      -0.675 * TANK_K * math.sqrt(0.3)]),
+]
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("name,output,x,u,expected", CASES)
+def test_vector_field_matches_hand_computed(name, output, x, u, expected, dtype):
+    plant = make_plant(name, output)
+    xt = torch.tensor([x], dtype=dtype)
+    ut = None if u is None else torch.tensor(u, dtype=dtype)
+    got = plant.vector_field(xt, ut)
+    assert got.dtype == dtype and got.shape == (1, plant.n)
+    tol = 1e-5 if dtype == torch.float32 else 1e-12
+    assert torch.allclose(got[0].double(), torch.tensor(expected, dtype=torch.float64),
+                          rtol=tol, atol=tol)
+
+
+@pytest.mark.parametrize("name", sorted(PLANTS))
+def test_batched_and_jacobians(name):
+    plant = make_plant(name)
+    lo, hi = (torch.tensor(v, dtype=torch.float64) for v in plant.x0_range)
+    x = lo + (hi - lo) * torch.rand(5, plant.n, dtype=torch.float64, generator=torch.Generator().manual_seed(0))
+    f = plant.drift(x)
+    assert f.shape == (5, plant.n) and torch.isfinite(f).all()
+    for i in range(5):  # batched rows equal single-row evaluation
+        assert torch.allclose(plant.drift(x[i:i + 1])[0], f[i])
+    assert plant.output(x).shape == (5, plant.m)
+    h_jac = plant.output_jacobian(x)
+    assert h_jac.shape == (5, plant.m, plant.n)
+    auto = torch.func.vmap(torch.func.jacrev(lambda xi: plant.output(xi[None])[0]))(x)
+    assert torch.allclose(h_jac, auto)
+    assert plant.state_jacobian(x).shape == (5, plant.n, plant.n)
+
+
+def test_output_variants():
+    assert make_plant("sin_cos_oscillator", "x1+x2").output(torch.tensor([[1.0, 2.0]])).item() == 3.0
+    assert make_plant("sanfelice", "x1").output(torch.tensor([[1.0, 2.0]])).item() == 1.0
+    with pytest.raises(PlantError, match=r"no output 'x3'.*choose one of \['x1', 'x1\+x2'\]"):
+        make_plant("sin_cos_oscillator", "x3")
+
+
+def test_three_tank_gradient_finite_where_levels_meet():
+    plant = make_plant("three_tank")
+    x = torch.tensor([[0.3, 0.3, 0.0]], dtype=torch.float64, requires_grad=True)
+    plant.drift(x).sum().backward()
+    assert torch.isfinite(x.grad).all()
+    assert torch.equal(plant.constrain(torch.tensor([[-0.1, 0.2, -1e-3]])),
+                       torch.tensor([[0.0, 0.2, 0.0]]))
+
+
+def test_unknown_plant_lists_registered():
+    with pytest.raises(PlantError) as err:
+        make_plant("rosler")
+    for name in PLANTS:
+        assert name in str(err.value)
+
+
+def test_unknown_parameter_lists_known():
+    with pytest.raises(PlantError, match=r"no parameter\(s\) \['d'\].*\['a', 'b', 'c'\]"):
+        make_plant("rossler", params={"d": 1.0})
+    assert make_plant("rossler", params={"a": 0.3}).params["a"] == 0.3
+
+
+def test_plugin_plants():
+    plant = make_plant("helper_plants:DampedOscillator", params={"w": 2.0})
+    assert plant.n == 2 and plant.params == {"w": 2.0, "z": 0.1}
+    assert torch.allclose(plant.drift(torch.tensor([[1.0, 1.0]])), torch.tensor([[1.0, -4.4]]))
+    nonlinear = make_plant("helper_plants:PendulumWithAngleSensor")
+    jac = nonlinear.output_jacobian(torch.tensor([[0.5, 0.0]], dtype=torch.float64))
+    assert torch.allclose(jac, torch.tensor([[[math.cos(0.5), 0.0]]], dtype=torch.float64))
+
+
+@pytest.mark.parametrize("path,message", [
+    ("helper_plants:Missing", "has no attribute 'Missing'"),
+    ("no_such_module_xyz:Plant", "cannot import plugin plant module 'no_such_module_xyz'"),
+    ("helper_plants:NotAPlant", "not a subclass of nn_smo_ros.core.Plant"),
+    ("helper_plants:NoOutput", "missing drift\\(x\\) or output\\(x\\)"),
+])
+def test_malformed_plugins_are_refused(path, message):
+    with pytest.raises(PlantError, match=message):
+        make_plant(path)
+
+
+def test_registry_resolves_classes():
+    assert resolve_plant_class("three_tank").name == "three_tank"
