@@ -1,0 +1,25 @@
+# System 6, experiment 2: three tanks, square-wave pumps u = u_max if sin(5 pi f t) > 0 else u_min (f = 0.004 Hz: period 100 s), x >= 0 and xhat >= 0 enforced.
+/**:
+  ros__parameters:
+    plant:
+      name: three_tank
+      output: "x2"
+    simulation:
+      dt: 0.1
+      horizon: 300.0
+    input:
+      kind: square
+      u_max: [1.0e-4]
+      u_min: [0.0]
+      frequency: 0.004
+    observer:
+      xhat0: [0.3, 0.3, 0.3]
+      model: three_tank_x2_square.pt
+    gain_network:
+      features: [t, u, y]
+    training:
+      horizon: 150.0
+    evaluation:
+      horizon: 300.0
+      transient: 60.0
+      threshold: 0.01

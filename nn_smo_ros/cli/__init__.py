@@ -1,0 +1,1 @@
+"""Command-line entry points (console scripts) of nn_smo_ros."""

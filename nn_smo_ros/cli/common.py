@@ -1,0 +1,83 @@
+"""Helpers shared by the command-line tools: config options, reports, figures."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any, Dict, List, Optional
+
+from ..config import Config, ConfigError, load_config, parse_override, resolve_share_file
+from ..core.model_file import ModelFileError
+from ..experiment import Evaluation, headline
+from ..plotting import plot_error_band, plot_estimates
+
+DEFAULT_CONFIG = "sin_cos_oscillator.yaml"
+
+
+def add_config_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--config`` and repeatable ``--set name=value``."""
+    parser.add_argument("--config", default=DEFAULT_CONFIG,
+                        help="ROS 2 parameter file (a path, or a file name under "
+                             f"share/nn_smo_ros/config); default {DEFAULT_CONFIG}")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="NAME=VALUE",
+                        help="override a parameter, e.g. --set training.adam_steps=50")
+
+
+def config_from_args(args: argparse.Namespace) -> Config:
+    """Load the configuration named by the arguments."""
+    path = resolve_share_file(args.config, "config")
+    overrides = dict(parse_override(o) for o in args.overrides)
+    return load_config(path, overrides=overrides)
+
+
+def run_main(fn, argv: Optional[List[str]] = None) -> int:
+    """Run a CLI body; configuration and model errors become one clear line and exit 2."""
+    try:
+        return fn(argv)
+    except (ConfigError, ModelFileError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+def format_headline(h: Dict[str, float]) -> str:
+    """One readable block of the headline metrics."""
+    return (f"  RMSE (whole horizon)        {h['rmse_whole']:.4e}\n"
+            f"  RMSE (after transient)      {h['rmse_after_transient']:.4e}\n"
+            f"  MSE  (after transient)      {h['mse_after_transient']:.4e}\n"
+            f"  MAE  (after transient)      {h['mae_after_transient']:.4e}\n"
+            f"  convergence time (median)   {h['convergence_time_s']:.3f} s\n"
+            f"  settled / diverged          {h['settled_fraction'] * 100:.0f} % / {h['diverged']}")
+
+
+def write_evaluation_figures(cfg: Config, ev: Evaluation, figures: Path, stem: str) -> List[Path]:
+    """Trajectory figure (the first, default condition) and the error band over all."""
+    plant = cfg.plant
+    t = ev.trajectories.t.numpy()
+    x = ev.trajectories.x.numpy()
+    measured = [n for n in plant.state_names if n in plant.output_names]
+    paths = [
+        plot_estimates(t, x[0], ev.xhat[0], plant.state_names, figures / f"{stem}_trajectory.png",
+                       title=f"{plant.name} (y = {', '.join(plant.output_names)}): "
+                             f"x0 = {x[0, 0].round(3).tolist()}", measured=measured),
+        plot_error_band(t, x, ev.xhat, figures / f"{stem}_error.png",
+                        title=f"{plant.name}: error norm over {x.shape[0]} held-out conditions"),
+    ]
+    return paths
+
+
+def write_json(data: Any, path: Path) -> Path:
+    """Write JSON (creating the folder)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=2, default=float))
+    return path
+
+
+def summary(ev: Evaluation) -> Dict[str, Any]:
+    """Headline numbers plus the full metrics."""
+    return {"headline": headline(ev.metrics), "metrics": ev.metrics}

@@ -1,0 +1,55 @@
+"""``nn_smo_demo``: the main job on the embedded default, with no hardware and no services.
+
+Trains the gain network for the default plant (system 3 of the paper, y = x1), evaluates
+it on held-out initial conditions, prints the metrics and writes the figures.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+from ..experiment import evaluate, headline, save_trained, train
+from ..plotting import plot_loss_curve
+from .common import (add_config_arguments, config_from_args, format_headline, run_main, summary,
+                     write_evaluation_figures, write_json)
+
+
+def main_body(argv: Optional[List[str]] = None) -> int:
+    parser = argparse.ArgumentParser(prog="nn_smo_demo", description=__doc__.splitlines()[0])
+    add_config_arguments(parser)
+    parser.add_argument("--output-dir", type=Path, default=Path("nn_smo_demo_output"),
+                        help="where the model, metrics and figures go")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    cfg = config_from_args(args)
+    out = args.output_dir
+    print(f"[1/3] training the gain network for {cfg.plant!r} ({cfg.source})", file=sys.stderr)
+    model = train(cfg, progress=not args.quiet)
+    model_path = save_trained(model, out / "gain_network.pt")
+    plot_loss_curve(model.result.history, out / "loss.png", title=f"training loss: {cfg.plant.name}")
+    print(f"[2/3] evaluating on {cfg['evaluation.trajectories']} held-out initial conditions",
+          file=sys.stderr)
+    ev = evaluate(cfg, model.gain_network, model.metadata)
+    figures = write_evaluation_figures(cfg, ev, out, "estimate")
+    write_json({"training": {"best_loss": model.result.best_loss,
+                             "wall_time_s": model.result.wall_time_s},
+                **summary(ev)}, out / "metrics.json")
+    print("[3/3] results", file=sys.stderr)
+    print(f"{cfg.plant!r}: trained in {model.result.wall_time_s:.1f} s "
+          f"(best loss {model.result.best_loss:.3e}); held-out metrics, "
+          f"{ev.metrics['trajectories']} conditions over {cfg['evaluation.horizon']} s, "
+          f"after-transient window t >= {cfg['evaluation.transient']} s:")
+    print(format_headline(headline(ev.metrics)))
+    print(f"model {model_path}\nfigures {', '.join(str(p) for p in figures)}, {out / 'loss.png'}")
+    return 0
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Console-script entry point."""
+    return run_main(main_body, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,54 @@
+"""``nn_smo_evaluate``: evaluate a model file on held-out initial conditions.
+
+Prints the metrics, writes them as JSON and draws the trajectory and error figures.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+from ..config import resolve_share_file
+from ..core.model_file import load_model
+from ..experiment import evaluate, headline
+from .common import (add_config_arguments, config_from_args, format_headline, run_main, summary,
+                     write_evaluation_figures, write_json)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="nn_smo_evaluate", description=__doc__.splitlines()[0])
+    add_config_arguments(parser)
+    parser.add_argument("--model", required=True,
+                        help="model file (a path, or a name under share/nn_smo_ros/models)")
+    parser.add_argument("--trajectories", type=int, default=None,
+                        help="number of held-out conditions (default evaluation.trajectories)")
+    parser.add_argument("--figures", type=Path, default=Path("figures"),
+                        help="folder for the figures; default ./figures")
+    parser.add_argument("--json", type=Path, default=None, help="write the metrics here")
+    return parser
+
+
+def main_body(argv: Optional[List[str]] = None) -> int:
+    args = build_parser().parse_args(argv)
+    cfg = config_from_args(args)
+    path = resolve_share_file(args.model, "models")
+    module, metadata = load_model(path, cfg["observer.model_sha256"])
+    ev = evaluate(cfg, module, metadata, count=args.trajectories)
+    print(f"{cfg.plant!r}, model {path}, {ev.metrics['trajectories']} held-out conditions, "
+          f"{cfg['evaluation.horizon']} s, after-transient window t >= {cfg['evaluation.transient']} s")
+    print(format_headline(headline(ev.metrics)))
+    for p in write_evaluation_figures(cfg, ev, args.figures, Path(path).stem):
+        print(f"  figure {p}")
+    if args.json:
+        print(f"  metrics {write_json(summary(ev), args.json)}")
+    return 0
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Console-script entry point."""
+    return run_main(main_body, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

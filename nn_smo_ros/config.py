@@ -1,0 +1,433 @@
+"""Configuration: one parameter schema for the ROS nodes and the command-line tools.
+
+Configuration files are ROS 2 parameter files (``config/*.yaml``)::
+
+    /**:
+      ros__parameters:
+        plant:
+          name: sin_cos_oscillator
+          output: x1
+        observer:
+          k0: 5.0
+
+Nested keys become dotted parameter names (``plant.name``), exactly as ``--ros-args
+--params-file`` reads them, so the nodes and ``nn_smo_train`` read the same file. Every
+parameter is declared in :data:`PARAMETERS` with its type, default, description and
+range; unknown keys and out-of-range values are refused with a message that names them.
+Plant parameters (``plant.params.<name>``) are checked against the chosen plant.
+"""
+from __future__ import annotations
+
+import difflib
+import math
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+
+import yaml
+
+from .core.gain_network import FEATURES, OUTPUT_ACTIVATIONS
+from .core.integrators import INTEGRATORS
+from .core.observer import MODES, ObserverSettings
+from .core.signals import InputSignal
+from .core.systems import Plant, make_plant
+from .core.training import TrainingSettings
+
+PACKAGE = "nn_smo_ros"
+
+
+class ConfigError(ValueError):
+    """A configuration file or value that cannot be used."""
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One declared parameter.
+
+    ``kind`` is one of 'bool', 'int', 'float', 'str', 'float[]', 'str[]' (ROS parameter
+    types); ``choices`` restricts strings; ``low``/``high`` bound numbers (inclusive).
+    """
+
+    name: str
+    kind: str
+    default: Any
+    description: str
+    choices: Tuple[str, ...] = ()
+    low: Optional[float] = None
+    high: Optional[float] = None
+
+    def check(self, value: Any) -> Any:
+        """Return ``value`` converted to this parameter's type, or raise ConfigError."""
+        def fail(expected: str) -> ConfigError:
+            return ConfigError(f"parameter '{self.name}' = {value!r}: expected {expected}")
+
+        kind = self.kind
+        if kind == "bool":
+            if not isinstance(value, bool):
+                raise fail("true or false")
+            return value
+        if kind in ("int", "float"):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise fail(f"a number ({kind})")
+            if kind == "int" and (isinstance(value, float) and not value.is_integer()):
+                raise fail("an integer")
+            v = int(value) if kind == "int" else float(value)
+            if kind == "float" and not math.isfinite(v):
+                raise fail("a finite number")
+            self._range(v, fail)
+            return v
+        if kind == "str":
+            if not isinstance(value, str):
+                raise fail("a string")
+            if self.choices and value not in self.choices:
+                raise fail(f"one of {list(self.choices)}")
+            return value
+        if kind == "float[]":
+            if not isinstance(value, (list, tuple)) or any(
+                    isinstance(v, bool) or not isinstance(v, (int, float)) for v in value):
+                raise fail("a list of numbers")
+            out = [float(v) for v in value]
+            if any(not math.isfinite(v) for v in out):
+                raise fail("finite numbers")
+            for v in out:
+                self._range(v, fail)
+            return out
+        if kind == "str[]":
+            if not isinstance(value, (list, tuple)) or any(not isinstance(v, str) for v in value):
+                raise fail("a list of strings")
+            bad = [v for v in value if self.choices and v not in self.choices]
+            if bad:
+                raise fail(f"entries from {list(self.choices)} (not {bad})")
+            return list(value)
+        raise AssertionError(kind)
+
+    def _range(self, v: float, fail) -> None:
+        if self.low is not None and v < self.low:
+            raise fail(f">= {self.low}")
+        if self.high is not None and v > self.high:
+            raise fail(f"<= {self.high}")
+
+
+def _p(name, kind, default, description, **kw) -> ParamSpec:
+    return ParamSpec(name, kind, default, description, **kw)
+
+
+#: Every parameter shared by the nodes and the tools. Node-specific ones (topics, QoS)
+#: are declared by the nodes with the same machinery.
+PARAMETERS: Tuple[ParamSpec, ...] = (
+    _p("plant.name", "str", "sin_cos_oscillator",
+       "Registered plant name, or a plugin plant 'package.module:ClassName'"),
+    _p("plant.output", "str", "", "Output variant of the plant (e.g. 'x1' or 'x1+x2'); '' = its default"),
+    # --- simulation ---
+    _p("simulation.dt", "float", 0.01, "Sampling and integration step (s)", low=1e-6),
+    _p("simulation.integrator", "str", "euler", "Plant integrator", choices=tuple(INTEGRATORS)),
+    _p("simulation.horizon", "float", 20.0, "Simulated horizon of a run (s); 0 = unbounded (nodes)",
+       low=0.0),
+    _p("simulation.process_noise_std", "float", 0.0,
+       "Process-noise intensity sigma_w: x += sigma_w sqrt(dt) N(0, I) each step", low=0.0),
+    _p("simulation.measurement_noise_std", "float", 0.0,
+       "Measurement-noise std sigma_v: y = h(x) + sigma_v N(0, I)", low=0.0),
+    _p("simulation.seed", "int", 0, "Seed of the noise realisation", low=0),
+    _p("simulation.x0", "float[]", [], "Initial plant state (n values); [] = the plant's default"),
+    # --- input signal ---
+    _p("input.kind", "str", "zero", "Input signal u(t)", choices=InputSignal.KINDS),
+    _p("input.value", "float[]", [0.0], "Constant input (1 value broadcast, or p values)"),
+    _p("input.u_max", "float[]", [1.0], "Square wave: u where sin(5 pi f t) > 0"),
+    _p("input.u_min", "float[]", [0.0], "Square wave: u elsewhere"),
+    _p("input.frequency", "float", 1.0, "Square wave f / sine frequency (Hz)", low=0.0),
+    _p("input.amplitude", "float[]", [1.0], "Sine amplitude"),
+    _p("input.offset", "float[]", [0.0], "Sine offset"),
+    # --- observer ---
+    _p("observer.mode", "str", "nn_smc",
+       "nn_smc (paper: gain network + adaptive SMC), nn, constant_smc, constant, smc",
+       choices=tuple(MODES)),
+    _p("observer.k0", "float", 5.0, "SMC gain K0 in K = K0 + alpha ||s||^2 (1/s)", low=0.0),
+    _p("observer.alpha", "float", 0.01, "SMC adaptation alpha in K = K0 + alpha ||s||^2", low=0.0),
+    _p("observer.boundary_layer", "float", 1.0, "phi in tanh(s / phi); 1 = the paper", low=1e-9),
+    _p("observer.integrator", "str", "euler", "Observer integrator", choices=tuple(INTEGRATORS)),
+    _p("observer.constant_gain", "float[]", [],
+       "n*m gain entries (row-major) for the constant* modes"),
+    _p("observer.xhat0", "float[]", [], "Initial estimate (n values); [] = the plant's default"),
+    _p("observer.divergence_bound", "float", 1e6,
+       "An estimate beyond this magnitude (or non-finite) is reset and reported", low=0.0),
+    _p("observer.model", "str", "",
+       "Gain-network model file: a path, or a file name under share/nn_smo_ros/models"),
+    _p("observer.model_sha256", "str", "", "If set, the model file's SHA-256 must match"),
+    # --- gain network ---
+    _p("gain_network.features", "str[]", ["t", "u", "y"], "Network inputs", choices=FEATURES),
+    _p("gain_network.hidden_width", "int", 64, "Neurons per hidden layer", low=1),
+    _p("gain_network.hidden_layers", "int", 2, "Hidden layers (tanh)", low=1),
+    _p("gain_network.output_activation", "str", "linear", "Output layer activation",
+       choices=OUTPUT_ACTIVATIONS),
+    _p("gain_network.output_scale", "float", 1.0, "Scale of the network output", low=0.0),
+    # --- training ---
+    _p("training.trajectories", "int", 32, "Training initial conditions (x0, xhat0 pairs)", low=1),
+    _p("training.validation_trajectories", "int", 8, "Validation initial conditions", low=0),
+    _p("training.horizon", "float", 10.0, "Training horizon (s)", low=0.0),
+    _p("training.sampling", "str", "lhs", "How initial conditions are drawn",
+       choices=("lhs", "uniform")),
+    _p("training.include_default_ic", "bool", True,
+       "Also train on the plant's default (paper) initial conditions"),
+    _p("training.x0_low", "float[]", [], "Lower corner of the plant IC box; [] = plant default"),
+    _p("training.x0_high", "float[]", [], "Upper corner of the plant IC box; [] = plant default"),
+    _p("training.xhat0_low", "float[]", [], "Lower corner of the observer IC box"),
+    _p("training.xhat0_high", "float[]", [], "Upper corner of the observer IC box"),
+    _p("training.seed", "int", 0, "Seed of IC sampling, network init and noise", low=0),
+    _p("training.adam_steps", "int", 300, "Adam iterations", low=0),
+    _p("training.adam_lr", "float", 3e-3, "Adam learning rate", low=0.0),
+    _p("training.lbfgs_steps", "int", 20, "L-BFGS iterations after Adam", low=0),
+    _p("training.weight_penalty", "float", 1e-3, "lambda of the weight penalty", low=0.0),
+    _p("training.penalty_layers", "str", "all", "Layers whose weights are penalised",
+       choices=("all", "hidden", "output")),
+    _p("training.mse_d_weight", "float", 1.0, "Weight of MSE_d (correction size)", low=0.0),
+    _p("training.mse_y_weight", "float", 1.0, "Weight of MSE_y (output error)", low=0.0),
+    _p("training.correction_scale", "str", "step", "MSE_d on the per-step correction or its rate",
+       choices=("step", "rate")),
+    _p("training.truncate_every", "int", 0, "Truncated BPTT window (steps); 0 = full horizon",
+       low=0),
+    _p("training.grad_clip", "float", 0.0, "Gradient-norm clip; 0 = none", low=0.0),
+    _p("training.output", "str", "", "Where the trained model is written; '' = models/<observer.model>"),
+    # --- evaluation ---
+    _p("evaluation.trajectories", "int", 50, "Held-out initial conditions", low=1),
+    _p("evaluation.horizon", "float", 20.0, "Evaluation horizon (s)", low=0.0),
+    _p("evaluation.seed", "int", 1000, "Seed of held-out ICs and noise (differs from training)",
+       low=0),
+    _p("evaluation.transient", "float", 5.0, "Start of the after-transient window (s)", low=0.0),
+    _p("evaluation.threshold", "float", 0.05, "Error-norm bound for the convergence time",
+       low=0.0),
+)
+SPECS: Dict[str, ParamSpec] = {s.name: s for s in PARAMETERS}
+PLANT_PARAM_PREFIX = "plant.params."
+
+
+def flatten(tree: Mapping[str, Any], prefix: str = "") -> Dict[str, Any]:
+    """Nested dict -> dotted keys, as ROS reads a parameter file."""
+    out: Dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out.update(flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def read_parameter_file(path: os.PathLike, node_name: str = "") -> Dict[str, Any]:
+    """Dotted parameters from a ROS 2 parameter file.
+
+    Sections ``/**`` (all nodes) are merged first, then the section of ``node_name``
+    (with or without a leading slash), as ``--params-file`` does.
+    """
+    path = Path(path)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"configuration file '{path}' does not exist") from None
+    except yaml.YAMLError as err:
+        raise ConfigError(f"configuration file '{path}' is not valid YAML: {err}") from err
+    if not isinstance(doc, dict):
+        raise ConfigError(f"configuration file '{path}' must map node names to "
+                          "'ros__parameters:' sections (e.g. '/**:')")
+    merged: Dict[str, Any] = {}
+    sections = [k for k in doc if k in ("/**", "**")]
+    if node_name:
+        sections += [k for k in doc if k.lstrip("/") == node_name.lstrip("/")]
+    for key in sections:
+        section = doc[key]
+        if not isinstance(section, dict) or "ros__parameters" not in section:
+            raise ConfigError(f"configuration file '{path}': section '{key}' has no 'ros__parameters'")
+        merged.update(flatten(section["ros__parameters"] or {}))
+    if not sections:
+        raise ConfigError(f"configuration file '{path}' has no '/**' section"
+                          + (f" and no '{node_name}' section" if node_name else ""))
+    return merged
+
+
+def _suggest(name: str, known: Iterable[str]) -> str:
+    close = difflib.get_close_matches(name, list(known), n=3)
+    return f" (did you mean {', '.join(close)}?)" if close else ""
+
+
+class Config:
+    """Validated parameter values, with builders for the core's settings objects.
+
+    Parameters
+    ----------
+    values : dotted name -> value; missing ones take their declared default
+    extra_specs : further declared parameters (a node's own)
+    source : where the values came from, for messages
+    """
+
+    def __init__(self, values: Mapping[str, Any], extra_specs: Sequence[ParamSpec] = (),
+                 source: str = "configuration") -> None:
+        self.source = source
+        self.specs = {**SPECS, **{s.name: s for s in extra_specs}}
+        self.values: Dict[str, Any] = {k: s.default for k, s in self.specs.items()}
+        plant_params: Dict[str, float] = {}
+        unknown = []
+        for key, value in values.items():
+            if key.startswith(PLANT_PARAM_PREFIX):
+                plant_params[key[len(PLANT_PARAM_PREFIX):]] = value
+            elif key in self.specs:
+                self.values[key] = self.specs[key].check(value)
+            elif key in ("use_sim_time",) or key.startswith("qos_overrides."):
+                continue  # ROS's own parameters
+            else:
+                unknown.append(key)
+        if unknown:
+            raise ConfigError(f"{source}: unknown parameter(s) " + "; ".join(
+                f"'{k}'{_suggest(k, self.specs)}" for k in unknown))
+        for key, value in plant_params.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ConfigError(f"{source}: plant parameter '{key}' = {value!r}: expected a number")
+        self.plant_params = {k: float(v) for k, v in plant_params.items()}
+        self._plant: Optional[Plant] = None
+        self.plant  # build (and so validate) the plant now
+
+    def __getitem__(self, name: str) -> Any:
+        return self.values[name]
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> "Config":
+        """A copy with some values replaced (validated again)."""
+        merged = {**self.values, **{PLANT_PARAM_PREFIX + k: v for k, v in self.plant_params.items()},
+                  **overrides}
+        extra = [s for k, s in self.specs.items() if k not in SPECS]
+        return Config(merged, extra, self.source)
+
+    # ---- builders --------------------------------------------------------------------
+    @property
+    def plant(self) -> Plant:
+        """The configured plant (built once)."""
+        if self._plant is None:
+            try:
+                self._plant = make_plant(self["plant.name"], self["plant.output"], self.plant_params)
+            except ValueError as err:
+                raise ConfigError(f"{self.source}: {err}") from err
+        return self._plant
+
+    def _vector(self, key: str, default: Sequence[float]) -> List[float]:
+        value = list(self[key]) or list(default)
+        n = self.plant.n
+        if len(value) != n:
+            raise ConfigError(f"{self.source}: parameter '{key}' has {len(value)} entries; "
+                              f"plant '{self.plant.name}' has n = {n} states {self.plant.state_names}")
+        return value
+
+    @property
+    def x0(self) -> List[float]:
+        """Initial plant state."""
+        return self._vector("simulation.x0", self.plant.x0)
+
+    @property
+    def xhat0(self) -> List[float]:
+        """Initial observer state."""
+        return self._vector("observer.xhat0", self.plant.xhat0)
+
+    def ic_box(self, which: str) -> Tuple[List[float], List[float]]:
+        """Training IC box for 'x0' or 'xhat0': (low, high)."""
+        default = self.plant.x0_range if which == "x0" else self.plant.xhat0_range
+        lo = self._vector(f"training.{which}_low", default[0])
+        hi = self._vector(f"training.{which}_high", default[1])
+        if any(a > b for a, b in zip(lo, hi)):
+            raise ConfigError(f"{self.source}: training.{which}_low must be <= training.{which}_high")
+        return lo, hi
+
+    def input_signal(self) -> InputSignal:
+        """The configured input signal for the plant's p inputs."""
+        try:
+            return InputSignal(kind=self["input.kind"], p=self.plant.p, value=self["input.value"],
+                               u_max=self["input.u_max"], u_min=self["input.u_min"],
+                               frequency=self["input.frequency"], amplitude=self["input.amplitude"],
+                               offset=self["input.offset"])
+        except ValueError as err:
+            raise ConfigError(f"{self.source}: {err}") from err
+
+    def observer_settings(self, dt: Optional[float] = None) -> ObserverSettings:
+        """Observer settings; ``dt`` defaults to ``simulation.dt``."""
+        try:
+            return ObserverSettings(
+                dt=float(dt if dt is not None else self["simulation.dt"]),
+                k0=self["observer.k0"], alpha=self["observer.alpha"],
+                boundary_layer=self["observer.boundary_layer"],
+                integrator=self["observer.integrator"], mode=self["observer.mode"],
+                constant_gain=list(self["observer.constant_gain"]),
+                divergence_bound=self["observer.divergence_bound"])
+        except ValueError as err:
+            raise ConfigError(f"{self.source}: {err}") from err
+
+    def training_settings(self) -> TrainingSettings:
+        """Optimiser and loss settings."""
+        keys = ("adam_steps", "adam_lr", "lbfgs_steps", "weight_penalty", "penalty_layers",
+                "mse_d_weight", "mse_y_weight", "correction_scale", "truncate_every",
+                "grad_clip", "seed")
+        return TrainingSettings(**{k: self[f"training.{k}"] for k in keys})
+
+    def gain_network_spec(self) -> Dict[str, Any]:
+        """Keyword arguments of :class:`GainNetwork` (beyond n, m, p)."""
+        return {"features": list(self["gain_network.features"]),
+                "hidden_width": self["gain_network.hidden_width"],
+                "hidden_layers": self["gain_network.hidden_layers"],
+                "output_activation": self["gain_network.output_activation"],
+                "output_scale": self["gain_network.output_scale"]}
+
+    def model_output_path(self) -> Path:
+        """Where the trainer writes its model."""
+        if self["training.output"]:
+            return Path(self["training.output"])
+        if self["observer.model"]:  # the file the observer of this configuration loads
+            return Path("models") / Path(self["observer.model"]).name
+        plant = self.plant
+        default = f"{plant.name}{'_' + plant.output_variant if plant.output_variant else ''}.pt"
+        return Path("models") / default.replace("+", "_plus_")
+
+    def as_dict(self) -> Dict[str, Any]:
+        """All values, plant parameters included (for metadata and reports)."""
+        return {**self.values, **{PLANT_PARAM_PREFIX + k: v for k, v in self.plant.params.items()}}
+
+
+def load_config(path: Optional[os.PathLike], node_name: str = "",
+                overrides: Optional[Mapping[str, Any]] = None,
+                extra_specs: Sequence[ParamSpec] = ()) -> Config:
+    """Read and validate a parameter file (or defaults only, when ``path`` is None)."""
+    values = read_parameter_file(path, node_name) if path else {}
+    values.update(overrides or {})
+    return Config(values, extra_specs, source=str(path) if path else "defaults")
+
+
+def parse_override(text: str) -> Tuple[str, Any]:
+    """``name=value`` from the command line, the value read as YAML (``k0=2.5``, ``x0=[1,2]``)."""
+    name, sep, raw = text.partition("=")
+    if not sep or not name:
+        raise ConfigError(f"override '{text}' must look like name=value (e.g. observer.k0=2.5)")
+    return name.strip(), yaml.safe_load(raw)
+
+
+# ---- installed files -------------------------------------------------------------------
+def share_directories() -> List[Path]:
+    """Where this package's config/ and models/ may be: ament index, prefix, source tree."""
+    dirs: List[Path] = []
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        dirs.append(Path(get_package_share_directory(PACKAGE)))
+    except Exception:  # noqa: BLE001 - not on AMENT_PREFIX_PATH (pip install, source tree)
+        pass
+    dirs.append(Path(sys.prefix) / "share" / PACKAGE)
+    dirs.append(Path(__file__).resolve().parent.parent)  # a source checkout
+    return [d for d in dirs if d.is_dir()]
+
+
+def resolve_share_file(name: str, subdir: str) -> Path:
+    """A path as given if it exists, else ``<share>/<subdir>/<name>``; ConfigError if neither."""
+    candidate = Path(name).expanduser()
+    if candidate.is_file():
+        return candidate
+    tried = [candidate]
+    if not candidate.is_absolute():
+        for share in share_directories():
+            p = share / subdir / name
+            tried.append(p)
+            if p.is_file():
+                return p
+    raise ConfigError(f"cannot find '{name}'; looked at " + ", ".join(str(p) for p in tried))

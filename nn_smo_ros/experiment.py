@@ -1,0 +1,161 @@
+"""From a configuration to data, a trained model and its evaluation (no ROS involved).
+
+The command-line tools, the demo and the tests go through these functions, so that a
+simulated experiment is set up the same way everywhere.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, Optional, Tuple
+
+import numpy as np
+import torch
+
+from .config import Config
+from .core.gain_network import GainNetwork
+from .core.metrics import estimation_metrics
+from .core.model_file import build_metadata, check_model, save_model
+from .core.observer import Observer
+from .core.simulation import Trajectories, sample_box, simulate
+from .core.training import TrainingData, TrainingResult, train_gain_network
+
+DTYPE = torch.float64
+
+
+def initial_conditions(cfg: Config, count: int, seed: int, include_default: bool
+                       ) -> Tuple[torch.Tensor, torch.Tensor]:
+    """Plant and observer initial states ``(count, n)`` each, from the configured boxes.
+
+    With ``include_default`` the first pair is the configured ``simulation.x0`` /
+    ``observer.xhat0`` (the paper's training condition by default).
+    """
+    method = cfg["training.sampling"]
+    x0 = sample_box(*cfg.ic_box("x0"), count, method, seed, DTYPE)
+    xhat0 = sample_box(*cfg.ic_box("xhat0"), count, method, seed + 7919, DTYPE)
+    if include_default and count > 0:
+        x0[0] = torch.tensor(cfg.x0, dtype=DTYPE)
+        xhat0[0] = torch.tensor(cfg.xhat0, dtype=DTYPE)
+    return x0, xhat0
+
+
+def simulate_measurements(cfg: Config, x0: torch.Tensor, horizon: float, seed: int) -> Trajectories:
+    """Simulate the configured plant, input and noise from each row of ``x0``."""
+    dt = cfg["simulation.dt"]
+    steps = max(1, int(round(horizon / dt)))
+    return simulate(cfg.plant, x0, cfg.input_signal(), dt, steps, cfg["simulation.integrator"],
+                    cfg["simulation.process_noise_std"], cfg["simulation.measurement_noise_std"],
+                    seed)
+
+
+def simulated_training_data(cfg: Config) -> Tuple[TrainingData, Optional[TrainingData]]:
+    """Training and validation data from simulation: ``t, u, y`` and ``xhat0`` only."""
+    n_train = cfg["training.trajectories"]
+    n_val = cfg["training.validation_trajectories"]
+    seed = cfg["training.seed"]
+    x0, xhat0 = initial_conditions(cfg, n_train + n_val, seed, cfg["training.include_default_ic"])
+    traj = simulate_measurements(cfg, x0, cfg["training.horizon"], seed)
+    train = TrainingData(traj.t, traj.u, traj.y[:n_train], xhat0[:n_train])
+    val = TrainingData(traj.t, traj.u, traj.y[n_train:], xhat0[n_train:]) if n_val else None
+    return train, val
+
+
+def new_gain_network(cfg: Config, data: TrainingData) -> GainNetwork:
+    """A freshly initialised gain network with its normalisation fitted on ``data``."""
+    plant = cfg.plant
+    torch.manual_seed(cfg["training.seed"])
+    net = GainNetwork(plant.n, plant.m, plant.p, **cfg.gain_network_spec()).to(DTYPE)
+    net.fit_normalisation(data.t, data.u, data.y, *cfg.ic_box("xhat0"))
+    return net
+
+
+@dataclass
+class TrainedModel:
+    """A trained gain network, its training record and the metadata written with it."""
+
+    gain_network: GainNetwork
+    result: TrainingResult
+    metadata: Dict[str, Any]
+
+
+def train(cfg: Config, data: Optional[TrainingData] = None,
+          validation: Optional[TrainingData] = None, progress: bool = True,
+          data_source: Optional[Dict[str, Any]] = None) -> TrainedModel:
+    """Train the gain network for ``cfg`` (on simulated data unless ``data`` is given)."""
+    if data is None:
+        data, validation = simulated_training_data(cfg)
+    net = new_gain_network(cfg, data)
+    settings = cfg.observer_settings()
+    if settings.mode not in ("nn_smc", "nn"):
+        settings.mode = "nn_smc"  # training always concerns the network
+    observer = Observer(cfg.plant, settings, net)
+    result = train_gain_network(observer, data, cfg.training_settings(), validation, progress)
+    metadata = build_metadata(
+        cfg.plant, net, settings.dt, settings.integrator,
+        observer={"mode": settings.mode, "k0": settings.k0, "alpha": settings.alpha,
+                  "boundary_layer": settings.boundary_layer},
+        training={**cfg.training_settings().to_dict(),
+                  "trajectories": int(data.y.shape[0]),
+                  "horizon_s": float(data.t[-1] - data.t[0]),
+                  "best_loss": result.best_loss, "final_loss": result.final_loss,
+                  "wall_time_s": result.wall_time_s,
+                  "data_source": data_source or {"kind": "simulation",
+                                                 "seed": cfg["training.seed"]},
+                  "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
+    return TrainedModel(net, result, metadata)
+
+
+def save_trained(model: TrainedModel, path: Path) -> Path:
+    """Write the model file (atomically: an existing file survives a failure)."""
+    return save_model(model.gain_network, model.metadata, path)
+
+
+@dataclass
+class Evaluation:
+    """Held-out evaluation: the trajectories, the estimates and their metrics."""
+
+    trajectories: Trajectories
+    xhat: np.ndarray
+    metrics: Dict[str, Any]
+    wall_time_s: float
+
+
+def evaluate(cfg: Config, gain_network: Optional[torch.nn.Module], metadata: Optional[Dict] = None,
+             count: Optional[int] = None, horizon: Optional[float] = None,
+             seed: Optional[int] = None, x0: Optional[torch.Tensor] = None,
+             xhat0: Optional[torch.Tensor] = None) -> Evaluation:
+    """Run the observer on held-out initial conditions and compute the metrics.
+
+    ICs are drawn from the training boxes with ``evaluation.seed`` (so they differ from
+    the training ones), the first pair being the configured default condition, unless
+    ``x0``/``xhat0`` are given. A model's metadata is checked against the plant first.
+    """
+    if metadata is not None:
+        check_model(metadata, cfg.plant, cfg["simulation.dt"], cfg["observer.integrator"])
+    count = count or cfg["evaluation.trajectories"]
+    seed = cfg["evaluation.seed"] if seed is None else seed
+    if x0 is None or xhat0 is None:
+        x0, xhat0 = initial_conditions(cfg, count, seed, include_default=True)
+    traj = simulate_measurements(cfg, x0, horizon or cfg["evaluation.horizon"], seed)
+    observer = Observer(cfg.plant, cfg.observer_settings(), gain_network)
+    start = time.perf_counter()
+    with torch.no_grad():
+        xhat = observer.rollout(traj.t, traj.u, traj.y, xhat0).xhat.numpy()
+    wall = time.perf_counter() - start
+    metrics = estimation_metrics(traj.t.numpy(), traj.x.numpy(), xhat, cfg.plant.state_names,
+                                 cfg["evaluation.transient"], cfg["evaluation.threshold"])
+    return Evaluation(traj, xhat, metrics, wall)
+
+
+def headline(metrics: Dict[str, Any]) -> Dict[str, float]:
+    """The few numbers worth printing: RMSE whole/after transient, MSE after, settling."""
+    after = metrics["windows"].get("after_transient", metrics["windows"]["whole"])
+    whole = metrics["windows"]["whole"]
+    return {"rmse_whole": whole["rmse"]["overall"]["mean"],
+            "rmse_after_transient": after["rmse"]["overall"]["mean"],
+            "mse_after_transient": after["mse"]["overall"]["mean"],
+            "mae_after_transient": after["mae"]["overall"]["mean"],
+            "convergence_time_s": metrics["convergence_time"]["median"],
+            "settled_fraction": metrics["convergence_time"]["settled_fraction"],
+            "diverged": metrics["diverged"]}

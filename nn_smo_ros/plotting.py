@@ -1,0 +1,120 @@
+"""Figures that users look at rather than read: trajectories, errors over time, loss curves.
+
+Uses matplotlib's non-interactive Agg backend, so it works on machines with no display.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def plot_estimates(t: np.ndarray, x_true: np.ndarray, x_hat: np.ndarray,
+                   state_names: Sequence[str], path: Path, title: str = "",
+                   measured: Sequence[str] = ()) -> Path:
+    """True vs estimated states (left) and the absolute error over time (right, log scale).
+
+    ``t`` (N,), ``x_true`` and ``x_hat`` (N, n) for one trajectory.
+    """
+    plt = _pyplot()
+    n = x_true.shape[1]
+    fig, axes = plt.subplots(n, 2, figsize=(11, 2.4 * n + 0.6), sharex=True, squeeze=False)
+    err = np.abs(x_true - x_hat)
+    for i, name in enumerate(state_names):
+        ax = axes[i, 0]
+        ax.plot(t, x_true[:, i], color="k", lw=1.6, label="true")
+        ax.plot(t, x_hat[:, i], color="tab:red", lw=1.2, ls="--", label="estimate")
+        ax.set_ylabel(name + (" (measured)" if name in measured else ""))
+        ax.grid(alpha=0.3)
+        ax = axes[i, 1]
+        ax.semilogy(t, np.maximum(err[:, i], 1e-12), color="tab:blue", lw=1.0)
+        ax.set_ylabel(f"|{name} - {name}_hat|")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(loc="upper right", fontsize=8)
+    axes[0, 0].set_title("true vs estimated state")
+    axes[0, 1].set_title("absolute error")
+    axes[-1, 0].set_xlabel("t (s)")
+    axes[-1, 1].set_xlabel("t (s)")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_error_band(t: np.ndarray, x_true: np.ndarray, x_hat: np.ndarray, path: Path,
+                    title: str = "") -> Path:
+    """Error norm over time across many trajectories: median and 10-90 % band (log scale).
+
+    ``x_true``, ``x_hat``: (B, N, n).
+    """
+    plt = _pyplot()
+    norm = np.linalg.norm(x_true - x_hat, axis=-1)
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    lo, med, hi = np.nanpercentile(norm, [10, 50, 90], axis=0)
+    ax.fill_between(t, np.maximum(lo, 1e-12), np.maximum(hi, 1e-12), alpha=0.3,
+                    label="10-90 % of trajectories")
+    ax.semilogy(t, np.maximum(med, 1e-12), lw=1.5, label="median")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("||x - x_hat||")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title or f"estimation error over {norm.shape[0]} trajectories")
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_loss_curve(history: List[Dict[str, float]], path: Path, title: str = "") -> Path:
+    """Training loss and its terms against the iteration (log scale)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    steps = [h["step"] for h in history]
+    for key, style in (("loss", "-"), ("mse_y", "--"), ("mse_d", ":"), ("val_loss", "-.")):
+        values = [h.get(key) for h in history]
+        if any(v is not None for v in values):
+            ax.semilogy(steps, [np.nan if v is None else max(v, 1e-16) for v in values], style,
+                        label=key)
+    lbfgs = [h["step"] for h in history if h.get("phase") == "lbfgs"]
+    if lbfgs:
+        ax.axvline(lbfgs[0] - 0.5, color="grey", lw=0.8)
+        ax.text(lbfgs[0], ax.get_ylim()[1], " L-BFGS", va="top", fontsize=8, color="grey")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("loss")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title or "training loss")
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def save_history_csv(history: List[Dict[str, float]], path: Path) -> Path:
+    """The loss history as CSV (one row per logged iteration)."""
+    keys: List[str] = []
+    for h in history:
+        keys += [k for k in h if k not in keys]
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w") as f:
+        f.write(",".join(keys) + "\n")
+        for h in history:
+            f.write(",".join(str(h.get(k, "")) for k in keys) + "\n")
+    return path

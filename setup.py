@@ -1,0 +1,43 @@
+"""ament_python package nn_smo_ros (builds with colcon and with pip)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "nn_smo_ros"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
+        (f"share/{PACKAGE}/models", sorted(glob("models/*.pt"))),
+        (f"share/{PACKAGE}/launch", sorted(glob("launch/*.py"))),
+    ],
+    python_requires=">=3.10",
+    install_requires=[
+        "setuptools",
+        "numpy",
+        "pyyaml",
+        # Pinned: an unpinned torch pulls a multi-GB CUDA build.
+        "torch==2.13.0",
+        "mcap",
+        "mcap-ros2-support",
+        "matplotlib",
+    ],
+    extras_require={"test": ["pytest"]},
+    zip_safe=True,
+    maintainer="nn_smo_ros maintainers",
+    maintainer_email="maintainers@nn-smo-ros.dev",
+    description="Neural-network-gain sliding-mode observers (software sensors) for ROS 2",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "nn_smo_train = nn_smo_ros.cli.train:main",
+            "nn_smo_evaluate = nn_smo_ros.cli.evaluate:main",
+            "nn_smo_demo = nn_smo_ros.cli.demo:main",
+        ],
+    },
+)

@@ -1,0 +1,51 @@
+"""The installed console scripts: train, evaluate, errors as one clear line."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BIN = Path(sys.executable).parent
+TINY = ["--set", "training.adam_steps=3", "--set", "training.lbfgs_steps=1",
+        "--set", "training.trajectories=2", "--set", "training.validation_trajectories=1",
+        "--set", "training.horizon=1.0", "--set", "evaluation.trajectories=3",
+        "--set", "evaluation.horizon=2.0", "--set", "evaluation.transient=1.0"]
+
+
+def _run(*args, cwd):
+    return subprocess.run([str(BIN / args[0]), *args[1:]], cwd=cwd, capture_output=True,
+                          text=True, timeout=300)
+
+
+def test_train_then_evaluate(tmp_path):
+    config = str(Path("config/reverse_duffing.yaml").resolve())
+    r = _run("nn_smo_train", "--config", config, "--output", "m/duffing.pt", "--quiet", *TINY,
+             cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "m/duffing.pt").is_file()
+    assert (tmp_path / "figures/duffing_loss.png").stat().st_size > 5000
+    assert "duffing_loss" in r.stdout
+    r = _run("nn_smo_evaluate", "--config", config, "--model", "m/duffing.pt", "--json", "out.json",
+             *TINY, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "RMSE (after transient)" in r.stdout
+    report = json.loads((tmp_path / "out.json").read_text())
+    assert report["metrics"]["trajectories"] == 3
+    assert (tmp_path / "figures/duffing_trajectory.png").stat().st_size > 5000
+    # The same model against another plant is refused, naming the difference.
+    r = _run("nn_smo_evaluate", "--config", str(Path("config/rossler.yaml").resolve()),
+             "--model", "m/duffing.pt", cwd=tmp_path)
+    assert r.returncode == 2
+    assert "plant: model 'reverse_duffing', configured 'rossler'" in r.stderr
+
+
+@pytest.mark.parametrize("args,message", [
+    (["nn_smo_train", "--config", "nope.yaml"], "error: cannot find 'nope.yaml'"),
+    (["nn_smo_train", "--set", "observer.k0=-2"], "expected >= 0.0"),
+    (["nn_smo_evaluate", "--model", "missing.pt"], "error: cannot find 'missing.pt'"),
+])
+def test_errors_are_one_clear_line(tmp_path, args, message):
+    r = _run(*args, cwd=tmp_path)
+    assert r.returncode == 2
+    assert message in r.stderr and "Traceback" not in r.stderr

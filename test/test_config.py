@@ -1,0 +1,90 @@
+"""Configuration: the shipped YAML files load, bad values are refused with a clear message."""
+from pathlib import Path
+
+import pytest
+
+from nn_smo_ros.config import (PARAMETERS, ConfigError, load_config, parse_override,
+                               read_parameter_file, resolve_share_file)
+
+CONFIGS = sorted(Path("config").glob("*.yaml"))
+
+
+def test_there_is_a_config_per_benchmark():
+    names = {load_config(p).plant.name for p in CONFIGS}
+    assert names == {"rossler", "harmonic_oscillator", "sin_cos_oscillator", "sanfelice",
+                     "sanfelice_modified", "three_tank", "reverse_duffing"}
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
+def test_shipped_configs_are_valid(path):
+    cfg = load_config(path)
+    plant = cfg.plant
+    assert len(cfg.x0) == plant.n and len(cfg.xhat0) == plant.n
+    cfg.observer_settings()
+    cfg.training_settings()
+    assert cfg.input_signal().sample([0.0, 1.0]).shape == (2, plant.p)
+    assert cfg["observer.model"].endswith(".pt")
+
+
+def test_every_parameter_has_a_description_and_valid_default():
+    for spec in PARAMETERS:
+        assert spec.description, spec.name
+        assert spec.check(spec.default) == spec.default
+
+
+def _write(tmp_path, body):
+    p = tmp_path / "c.yaml"
+    p.write_text(body)
+    return p
+
+
+def test_unknown_key_is_refused_with_a_suggestion(tmp_path):
+    p = _write(tmp_path, "/**:\n  ros__parameters:\n    observer:\n      k00: 1.0\n")
+    with pytest.raises(ConfigError, match=r"unknown parameter\(s\) 'observer.k00' \(did you mean observer.k0"):
+        load_config(p)
+
+
+@pytest.mark.parametrize("key,value,message", [
+    ("observer.k0", -1.0, r"'observer.k0' = -1.0: expected >= 0.0"),
+    ("observer.mode", "ekf", r"expected one of \['nn_smc'"),
+    ("simulation.dt", "fast", r"expected a number"),
+    ("training.adam_steps", 1.5, r"expected an integer"),
+    ("gain_network.features", ["t", "v"], r"entries from .* \(not \['v'\]\)"),
+    ("plant.name", "nope", r"unknown plant 'nope'"),
+    ("plant.params.a", 1.0, r"plant 'sin_cos_oscillator' has no parameter\(s\) \['a'\]"),
+])
+def test_bad_values_are_refused(key, value, message):
+    with pytest.raises(ConfigError, match=message):
+        load_config(None, overrides={key: value})
+
+
+def test_vector_lengths_are_checked():
+    cfg = load_config(None, overrides={"simulation.x0": [1.0, 2.0, 3.0]})
+    with pytest.raises(ConfigError, match=r"'simulation.x0' has 3 entries; plant 'sin_cos_oscillator' has n = 2"):
+        cfg.x0
+
+
+def test_node_sections_override_the_wildcard(tmp_path):
+    p = _write(tmp_path, "/**:\n  ros__parameters:\n    observer: {k0: 1.0}\n"
+                         "observer_node:\n  ros__parameters:\n    observer: {k0: 2.0}\n")
+    assert read_parameter_file(p)["observer.k0"] == 1.0
+    assert read_parameter_file(p, "observer_node")["observer.k0"] == 2.0
+
+
+@pytest.mark.parametrize("body,message", [
+    ("a: [unclosed", "is not valid YAML"),
+    ("- 1\n- 2\n", "must map node names"),
+    ("other:\n  ros__parameters: {}\n", "has no '/\\*\\*' section"),
+])
+def test_malformed_files(tmp_path, body, message):
+    with pytest.raises(ConfigError, match=message):
+        load_config(_write(tmp_path, body))
+
+
+def test_overrides_and_share_files():
+    assert parse_override("simulation.x0=[1, 2]") == ("simulation.x0", [1, 2])
+    with pytest.raises(ConfigError, match="must look like name=value"):
+        parse_override("k0")
+    assert resolve_share_file("sin_cos_oscillator.yaml", "config").is_file()
+    with pytest.raises(ConfigError, match="cannot find 'nope.yaml'; looked at"):
+        resolve_share_file("nope.yaml", "config")

@@ -1,0 +1,100 @@
+"""The ament_python package: package.xml, colcon build layout, pip install layout."""
+import os
+import re
+import shutil
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+BIN = Path(sys.executable).parent
+PACKAGE_FILES = ["package.xml", "setup.py", "setup.cfg", "resource", "nn_smo_ros", "config",
+                 "models", "launch"]
+EXECUTABLES = {"nn_smo_train", "nn_smo_evaluate", "nn_smo_demo"}
+
+
+def _copy_package(dest: Path) -> Path:
+    dest.mkdir(parents=True)
+    for name in PACKAGE_FILES:
+        src = REPO / name
+        if src.is_dir():
+            shutil.copytree(src, dest / name, ignore=shutil.ignore_patterns("__pycache__"))
+        elif src.exists():
+            shutil.copy2(src, dest / name)
+    return dest
+
+
+def test_package_xml():
+    root = ET.parse(REPO / "package.xml").getroot()
+    assert root.tag == "package" and root.get("format") == "3"
+    assert root.findtext("name") == "nn_smo_ros"
+    email = root.find("maintainer").get("email")
+    assert re.fullmatch(r"[^@\s]+@[^@\s]+\.[a-z]{2,}", email)  # colcon ignores invalid ones
+    deps = {e.text for e in root if e.tag in ("exec_depend", "depend")}
+    assert {"rclpy", "std_msgs", "sensor_msgs", "diagnostic_msgs", "std_srvs", "python3-numpy",
+            "python3-yaml"} <= deps
+    assert "python3-pytest" in {e.text for e in root.iter("test_depend")}
+    assert root.find("export/build_type").text == "ament_python"
+    setup_cfg = (REPO / "setup.cfg").read_text()
+    assert "script_dir=$base/lib/nn_smo_ros" in setup_cfg
+    assert "install_scripts=$base/lib/nn_smo_ros" in setup_cfg
+    assert "tests_require" not in (REPO / "setup.py").read_text()
+
+
+@pytest.mark.slow
+def test_colcon_build_layout(tmp_path):
+    colcon = BIN / "colcon"
+    if not colcon.exists():
+        pytest.fail("colcon is not installed in this environment; run scripts/setup.sh")
+    _copy_package(tmp_path / "ws/src/nn_smo_ros")
+    env = {**os.environ, "PATH": f"{BIN}:{os.environ['PATH']}"}
+    r = subprocess.run([str(colcon), "build"], cwd=tmp_path / "ws", env=env, capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    install = tmp_path / "ws/install/nn_smo_ros"
+    assert EXECUTABLES <= {p.name for p in (install / "lib/nn_smo_ros").iterdir()}
+    assert (install / "share/ament_index/resource_index/packages/nn_smo_ros").is_file()
+    assert (install / "share/nn_smo_ros/package.xml").is_file()
+    shipped = {p.name for p in (REPO / "config").glob("*.yaml")}
+    assert shipped == {p.name for p in (install / "share/nn_smo_ros/config").iterdir()}
+    # The installed executable runs (as `ros2 run nn_smo_ros nn_smo_train` would start it).
+    site = next((install / "lib").glob("python3*/site-packages"))
+    r = subprocess.run([sys.executable, str(install / "lib/nn_smo_ros/nn_smo_train"), "--help"],
+                       env={**env, "PYTHONPATH": str(site)}, capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0 and "nn_smo_train" in r.stdout, r.stderr
+
+
+@pytest.mark.slow
+def test_pip_install_layout(tmp_path):
+    """What `pip install .` installs: the wheel's console scripts and share/ data files.
+
+    (A wheel rather than a real install, which would replace this environment's own copy.)
+    """
+    src = _copy_package(tmp_path / "src")
+    r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps",
+                        "--no-build-isolation", "-w", str(tmp_path / "wheels"), str(src)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    wheel = zipfile.ZipFile(next((tmp_path / "wheels").glob("nn_smo_ros-*.whl")))
+    names = wheel.namelist()
+    data = "nn_smo_ros-0.1.0.data/data/"
+    assert data + "share/nn_smo_ros/package.xml" in names
+    assert data + "share/ament_index/resource_index/packages/nn_smo_ros" in names
+    assert data + "share/nn_smo_ros/config/sin_cos_oscillator.yaml" in names
+    entry_points = wheel.read("nn_smo_ros-0.1.0.dist-info/entry_points.txt").decode()
+    for exe in EXECUTABLES:
+        assert f"{exe} = nn_smo_ros." in entry_points
+    assert EXECUTABLES <= {p.name for p in BIN.iterdir()}  # and this environment has them
+
+
+def test_core_imports_neither_rclpy_nor_mcap():
+    code = ("import sys, nn_smo_ros.core, nn_smo_ros.experiment, nn_smo_ros.config; "
+            "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'mcap', 'mcap_ros2')]; "
+            "assert not bad, bad")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr

@@ -1,0 +1,68 @@
+"""Training without ground truth: a small budget on system 3 reaches a stated accuracy."""
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from nn_smo_ros.config import load_config
+from nn_smo_ros.core import TrainingData, load_model
+from nn_smo_ros.experiment import evaluate, headline, save_trained, simulated_training_data, train
+
+SMALL = {"training.trajectories": 8, "training.validation_trajectories": 4,
+         "training.adam_steps": 60, "training.lbfgs_steps": 4, "training.horizon": 8.0,
+         "evaluation.trajectories": 20, "evaluation.horizon": 20.0, "evaluation.transient": 10.0}
+
+
+@pytest.mark.slow
+def test_system3_small_budget_reaches_the_bound(tmp_path):
+    cfg = load_config("config/sin_cos_oscillator.yaml", overrides=SMALL)
+    model = train(cfg, progress=False)
+    assert model.result.best_loss < model.result.history[0]["val_loss"]  # it learned
+    path = save_trained(model, tmp_path / "m.pt")
+    module, meta = load_model(path)
+    ev = evaluate(cfg, module, meta)
+    h = headline(ev.metrics)
+    # Held-out ICs (another seed), twice the training horizon; bound stated in README.
+    assert h["diverged"] == 0
+    assert h["rmse_after_transient"] < 0.05, h
+    assert h["settled_fraction"] >= 0.9, h
+    assert meta["training"]["best_loss"] == pytest.approx(model.result.best_loss)
+
+
+def test_training_sees_no_true_state():
+    """The loss is a function of (t, u, y, xhat0) only: TrainingData has no state field,
+    and two plants with equal outputs but different hidden states give the same loss."""
+    assert {f.name for f in dataclasses.fields(TrainingData)} == {"t", "u", "y", "xhat0"}
+    cfg = load_config("config/sin_cos_oscillator.yaml",
+                      overrides={**SMALL, "training.adam_steps": 3, "training.lbfgs_steps": 0,
+                                 "training.validation_trajectories": 0})
+    data, _ = simulated_training_data(cfg)
+    a = train(cfg, data=data, progress=False)
+    b = train(cfg, data=TrainingData(data.t, data.u, data.y.clone(), data.xhat0), progress=False)
+    assert [h["loss"] for h in a.result.history] == [h["loss"] for h in b.result.history]
+
+
+def test_training_is_reproducible():
+    cfg = load_config("config/reverse_duffing.yaml",
+                      overrides={**SMALL, "training.adam_steps": 5, "training.lbfgs_steps": 1,
+                                 "training.horizon": 2.0})
+    a, b = train(cfg, progress=False), train(cfg, progress=False)
+    assert a.result.best_loss == b.result.best_loss
+    for pa, pb in zip(a.gain_network.parameters(), b.gain_network.parameters()):
+        assert torch.equal(pa, pb)
+
+
+@pytest.mark.slow
+def test_plugin_plant_trains_and_evaluates_without_touching_the_core(tmp_path):
+    cfg = load_config(None, overrides={
+        "plant.name": "helper_plants:DampedOscillator", "plant.params.w": 1.5,
+        "gain_network.features": ["t", "y"], **SMALL, "training.adam_steps": 30})
+    model = train(cfg, progress=False)
+    module, meta = load_model(save_trained(model, tmp_path / "damped.pt"))
+    assert meta["plant"] == {"name": "damped_oscillator", "output": "position",
+                             "params": {"w": 1.5, "z": 0.1}}
+    ev = evaluate(cfg, module, meta)
+    h = headline(ev.metrics)
+    initial = np.linalg.norm(ev.trajectories.x[:, 0].numpy() - ev.xhat[:, 0], axis=-1).mean()
+    assert h["diverged"] == 0 and h["rmse_after_transient"] < 0.1 * initial, (h, initial)
