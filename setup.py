@@ -38,6 +38,8 @@ setup(
             "nn_smo_train = nn_smo_ros.cli.train:main",
             "nn_smo_evaluate = nn_smo_ros.cli.evaluate:main",
             "nn_smo_demo = nn_smo_ros.cli.demo:main",
+            "plant_simulator_node = nn_smo_ros.nodes.plant_simulator:main",
+            "observer_node = nn_smo_ros.nodes.observer:main",
         ],
     },
 )

@@ -9,6 +9,6 @@
     observer:
       model: harmonic_oscillator_x1.pt
     gain_network:
-      features: [t, y]
+      features: ["t", "y"]
     evaluation:
       transient: 10.0

@@ -9,6 +9,6 @@
     observer:
       model: reverse_duffing_x1.pt
     gain_network:
-      features: [t, y]
+      features: ["t", "y"]
     training:
       trajectories: 32

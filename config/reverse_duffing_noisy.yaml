@@ -10,6 +10,6 @@
     observer:
       model: reverse_duffing_x1_noisy.pt
     gain_network:
-      features: [t, y]
+      features: ["t", "y"]
     training:
       trajectories: 32

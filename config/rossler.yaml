@@ -12,7 +12,7 @@
       xhat0: [0.0, 1.0, 2.0]
       model: rossler_x2.pt
     gain_network:
-      features: [t, y]
+      features: ["t", "y"]
     training:
       horizon: 10.0
     evaluation:

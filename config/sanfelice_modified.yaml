@@ -9,4 +9,4 @@
     observer:
       model: sanfelice_modified_x1.pt
     gain_network:
-      features: [t, y]
+      features: ["t", "y"]

@@ -16,7 +16,7 @@
       integrator: euler
       model: sin_cos_oscillator_x1.pt
     gain_network:
-      features: [t, y]
+      features: ["t", "y"]
       hidden_width: 64
       hidden_layers: 2
     training:

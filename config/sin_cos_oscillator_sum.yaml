@@ -9,4 +9,4 @@
     observer:
       model: sin_cos_oscillator_x1_plus_x2.pt
     gain_network:
-      features: [t, y]
+      features: ["t", "y"]

@@ -13,7 +13,7 @@
       xhat0: [0.3, 0.3, 0.3]
       model: three_tank_x2.pt
     gain_network:
-      features: [t, u, y]
+      features: ["t", "u", "y"]
     training:
       horizon: 150.0
     evaluation:

@@ -16,7 +16,7 @@
       xhat0: [0.3, 0.3, 0.3]
       model: three_tank_x2_square.pt
     gain_network:
-      features: [t, u, y]
+      features: ["t", "u", "y"]
     training:
       horizon: 150.0
     evaluation:

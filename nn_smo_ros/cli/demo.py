@@ -1,7 +1,12 @@
 """``nn_smo_demo``: the main job on the embedded default, with no hardware and no services.
 
-Trains the gain network for the default plant (system 3 of the paper, y = x1), evaluates
-it on held-out initial conditions, prints the metrics and writes the figures.
+By default: the ROS demo. ``plant_simulator_node`` and ``observer_node`` (with the shipped
+gain network for system 3 of the paper, y = x1) run as separate processes talking over
+DDS on loopback for a fixed simulated horizon; the demo gathers their topics, prints the
+estimation metrics and writes the figure of true vs estimated states.
+
+With ``--offline``: trains the gain network for the configured plant, evaluates it on
+held-out initial conditions, prints the metrics and writes the figures (no ROS).
 """
 from __future__ import annotations
 
@@ -12,6 +17,7 @@ from typing import List, Optional
 
 from ..experiment import evaluate, headline, save_trained, train
 from ..plotting import plot_loss_curve
+from ..config import resolve_share_file
 from .common import (add_config_arguments, config_from_args, format_headline, run_main, summary,
                      write_evaluation_figures, write_json)
 
@@ -22,9 +28,17 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     parser.add_argument("--output-dir", type=Path, default=Path("nn_smo_demo_output"),
                         help="where the model, metrics and figures go")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--offline", action="store_true",
+                        help="train and evaluate without ROS instead of running the nodes")
+    parser.add_argument("--horizon", type=float, default=20.0,
+                        help="simulated seconds of the ROS demo (default 20)")
+    parser.add_argument("--rate-factor", type=float, default=2.0,
+                        help="simulated seconds per wall second in the ROS demo (default 2)")
     args = parser.parse_args(argv)
     cfg = config_from_args(args)
     out = args.output_dir
+    if not args.offline:
+        return ros_main(cfg, args)
     print(f"[1/3] training the gain network for {cfg.plant!r} ({cfg.source})", file=sys.stderr)
     model = train(cfg, progress=not args.quiet)
     model_path = save_trained(model, out / "gain_network.pt")
@@ -43,6 +57,23 @@ def main_body(argv: Optional[List[str]] = None) -> int:
           f"after-transient window t >= {cfg['evaluation.transient']} s:")
     print(format_headline(headline(ev.metrics)))
     print(f"model {model_path}\nfigures {', '.join(str(p) for p in figures)}, {out / 'loss.png'}")
+    return 0
+
+
+def ros_main(cfg, args) -> int:
+    """The ROS demo (see the module docstring)."""
+    from .ros_demo import run_ros_demo  # imports rclpy only when the demo needs it
+    config_path = resolve_share_file(args.config, "config")
+    print(f"running plant_simulator_node and observer_node for {args.horizon} s of simulated "
+          f"time ({cfg.plant!r}, {config_path}, model {cfg['observer.model']})", file=sys.stderr)
+    result = run_ros_demo(cfg, config_path, args.output_dir, args.rate_factor, args.horizon)
+    write_json(result, args.output_dir / "ros_demo_metrics.json")
+    print(f"{result['matched_samples']} estimates matched to the true state "
+          f"(messages per topic: {result['messages']}); after-transient window "
+          f"t >= {cfg['evaluation.transient']} s:")
+    print(format_headline(result["headline"]))
+    print(f"figure {result['figure']}\nlogs {args.output_dir}/observer.log, "
+          f"{args.output_dir}/simulator.log")
     return 0
 
 

@@ -206,6 +206,13 @@ class Observer:
             return nxt
         return nxt, self._integrate(lambda z: self.plant.vector_field(z, u_arg), xhat, dt)
 
+    def predict(self, xhat: torch.Tensor, u: Optional[torch.Tensor]) -> torch.Tensor:
+        """Open-loop step ``f_d(xhat) + B u`` (no measurement: prediction only), ``(B, n)``."""
+        u_b = self._batched_input(u, xhat.shape[0], xhat)
+        u_arg = u_b if self.plant.p else None
+        nxt = self._integrate(lambda z: self.plant.vector_field(z, u_arg), xhat, self.settings.dt)
+        return self.plant.constrain(nxt)
+
     def _batched_input(self, u, b, like):
         if self.plant.p == 0 or u is None:
             return like.new_zeros((b, self.plant.p))

@@ -134,8 +134,8 @@ class _Progress:
             sys.stderr.write("\r" + line)
             if done == self.total:
                 sys.stderr.write("\n")
-        else:
-            sys.stderr.write(line + "\n")
+        elif done % max(1, self.total // 10) == 0 or done == self.total:
+            sys.stderr.write(line + "\n")  # a log file gets ten lines, not one per step
         sys.stderr.flush()
 
 

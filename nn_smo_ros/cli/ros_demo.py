@@ -1,0 +1,78 @@
+"""The ROS demo: plant simulator and observer as separate processes on loopback.
+
+Starts ``plant_simulator_node`` and ``observer_node`` (with the shipped gain network) for a
+fixed simulated horizon, gathers the true and estimated states from their topics, prints
+the estimation metrics and writes the figure of true vs estimated states.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any, Dict
+
+import numpy as np
+import rclpy
+
+from ..config import Config
+from ..core.metrics import estimation_metrics
+from ..experiment import headline
+from ..nodes.collector import TopicCollector, ros_environment, start_node, stop_node
+from ..nodes.messages import ESTIMATED_STATE, MEASURED_OUTPUT, TRUE_STATE
+from ..plotting import plot_estimates
+
+
+def run_ros_demo(cfg: Config, config_path: Path, out: Path, rate_factor: float = 2.0,
+                 horizon: float = 20.0, startup_timeout: float = 30.0) -> Dict[str, Any]:
+    """Run simulator + observer for ``horizon`` simulated seconds; returns the metrics."""
+    out.mkdir(parents=True, exist_ok=True)
+    env = ros_environment()
+    common = ["--params-file", str(config_path), "-p", "qos.reliability:=reliable",
+              "-p", f"simulation.horizon:={float(horizon)}"]
+    rclpy.init()
+    collector = TopicCollector([TRUE_STATE, ESTIMATED_STATE])
+    observer = start_node("observer_node", common, env, out / "observer.log")
+    # The simulator waits for two subscribers of measured_output: the observer and us. We
+    # subscribe only once we have discovered the observer's estimates, so none is missed.
+    deadline = time.monotonic() + startup_timeout
+    while collector.count_publishers(ESTIMATED_STATE) < 1 and time.monotonic() < deadline:
+        rclpy.spin_once(collector, timeout_sec=0.05)
+        if observer.poll() is not None:
+            break
+    collector.add_topic(MEASURED_OUTPUT)
+    simulator = start_node("plant_simulator_node", common + [
+        "-p", f"simulator.rate_factor:={float(rate_factor)}",
+        "-p", "simulator.wait_for_subscribers:=2",
+        "-p", f"simulator.wait_timeout:={startup_timeout}"], env, out / "simulator.log")
+    try:
+        deadline = time.monotonic() + startup_timeout + horizon / rate_factor + 30.0
+        while simulator.poll() is None and time.monotonic() < deadline:
+            rclpy.spin_once(collector, timeout_sec=0.05)
+            if observer.poll() is not None:
+                raise RuntimeError(f"observer_node exited with {observer.returncode}; "
+                                   f"see {out / 'observer.log'}")
+        # Drain the estimates still in flight.
+        quiet_since = time.monotonic()
+        while time.monotonic() - quiet_since < 0.5:
+            before = collector.count(ESTIMATED_STATE)
+            rclpy.spin_once(collector, timeout_sec=0.05)
+            if collector.count(ESTIMATED_STATE) != before:
+                quiet_since = time.monotonic()
+    finally:
+        stop_node(simulator)
+        observer_code = stop_node(observer)
+        t, x, xhat = collector.aligned(TRUE_STATE, ESTIMATED_STATE)
+        counts = {topic: collector.count(topic) for topic in collector.samples}
+        collector.destroy_node()
+        rclpy.try_shutdown()
+    if t.size < 10:
+        raise RuntimeError(f"too few estimates arrived ({counts}); see {out}/*.log")
+    t = t - t[0]
+    plant = cfg.plant
+    metrics = estimation_metrics(t, x[None], xhat[None], plant.state_names,
+                                 cfg["evaluation.transient"], cfg["evaluation.threshold"])
+    figure = plot_estimates(t, x, xhat, plant.state_names, out / "ros_demo_estimate.png",
+                            title=f"{plant.name} over ROS 2: observer_node vs true_state",
+                            measured=[n for n in plant.state_names if n in plant.output_names])
+    return {"headline": headline(metrics), "metrics": metrics, "messages": counts,
+            "matched_samples": int(t.size), "observer_exit_code": observer_code,
+            "figure": str(figure), "max_abs_error_final": float(np.abs(x[-1] - xhat[-1]).max())}

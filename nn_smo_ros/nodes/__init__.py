@@ -1,0 +1,1 @@
+"""Thin rclpy adapters around the core: the plant simulator and the observer nodes."""

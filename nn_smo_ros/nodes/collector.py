@@ -1,0 +1,115 @@
+"""A node that records named-vector topics in memory, and helpers to run the executables.
+
+Used by the ROS demo (and the integration tests) to gather the true and estimated states
+and line them up by stamp.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from .messages import measurement_qos, stamp_to_seconds
+
+
+class TopicCollector(Node):
+    """Subscribes to JointState topics and keeps ``(stamp, values)`` per topic.
+
+    Subscriptions are best effort, which matches both best-effort and reliable publishers.
+    """
+
+    def __init__(self, topics: Sequence[str], node_name: str = "nn_smo_collector",
+                 depth: int = 1000) -> None:
+        super().__init__(node_name)
+        self.samples: Dict[str, List[Tuple[float, np.ndarray]]] = {t: [] for t in topics}
+        self.names: Dict[str, List[str]] = {}
+        self.last_arrival = time.monotonic()
+        self.depth = depth
+        for topic in topics:
+            self.add_topic(topic)
+
+    def add_topic(self, topic: str) -> None:
+        """Start recording one more topic."""
+        self.samples.setdefault(topic, [])
+        self.create_subscription(JointState, topic, self._callback(topic),
+                                 measurement_qos("best_effort", self.depth))
+
+    def _callback(self, topic: str):
+        def on_message(msg: JointState) -> None:
+            self.samples[topic].append((stamp_to_seconds(msg.header.stamp),
+                                        np.asarray(msg.position, dtype=np.float64)))
+            self.names.setdefault(topic, list(msg.name))
+            self.last_arrival = time.monotonic()
+        return on_message
+
+    def count(self, topic: str) -> int:
+        """Messages received on ``topic``."""
+        return len(self.samples[topic])
+
+    def aligned(self, a: str, b: str) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(t, values_a, values_b)`` at the stamps both topics have, sorted by time."""
+        da = {round(t, 9): v for t, v in self.samples[a]}
+        db = {round(t, 9): v for t, v in self.samples[b]}
+        common = sorted(set(da) & set(db))
+        if not common:
+            return np.zeros(0), np.zeros((0, 0)), np.zeros((0, 0))
+        return (np.asarray(common), np.stack([da[t] for t in common]),
+                np.stack([db[t] for t in common]))
+
+
+def ros_environment(domain_id: Optional[int] = None) -> Dict[str, str]:
+    """Confine DDS to loopback, in this process and its children; returns the child env.
+
+    Discovery is limited to localhost and, unless a domain id is given or already set, the
+    domain is derived from this process's id, so that separate runs never hear each other.
+    Call it before ``rclpy.init``.
+    """
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ.pop("ROS_STATIC_PEERS", None)
+    if domain_id is not None:
+        os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+    os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
+    env = dict(os.environ)
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def executable(name: str) -> List[str]:
+    """Command line that starts one of this package's executables.
+
+    The console script next to this interpreter when installed, else ``python -m``.
+    """
+    script = Path(sys.executable).parent / name
+    if script.exists():
+        return [str(script)]
+    module = {"observer_node": "nn_smo_ros.nodes.observer",
+              "plant_simulator_node": "nn_smo_ros.nodes.plant_simulator"}[name]
+    return [sys.executable, "-m", module]
+
+
+def start_node(name: str, ros_args: Sequence[str], env: Dict[str, str],
+               log_path: Optional[Path] = None) -> subprocess.Popen:
+    """Start an executable with ``--ros-args ...``; output to ``log_path`` (or inherited)."""
+    out = open(log_path, "w") if log_path else None
+    return subprocess.Popen(executable(name) + ["--ros-args", *ros_args], env=env,
+                            stdout=out or None, stderr=subprocess.STDOUT if out else None)
+
+
+def stop_node(proc: subprocess.Popen, timeout: float = 5.0) -> int:
+    """SIGINT, then SIGKILL after ``timeout``; returns the exit code."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode

@@ -1,0 +1,79 @@
+"""Messages <-> arrays, and QoS profiles.
+
+Every vector (measured output, input, true state, estimates) travels as a
+``sensor_msgs/msg/JointState``: a stamped, named vector that stock tools (rqt_plot,
+PlotJuggler, Foxglove, ros2 bag) plot and record. ``header.stamp`` is the sample time,
+``name`` the component names of the plant definition, ``position`` the values;
+``velocity`` and ``effort`` stay empty.
+"""
+from __future__ import annotations
+
+from typing import Sequence, Tuple
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from rclpy.qos import (HistoryPolicy, QoSProfile, ReliabilityPolicy, DurabilityPolicy)
+from sensor_msgs.msg import JointState
+
+from ..core.online import Rejected
+
+# Relative topic names (so that __ns:= and remapping work).
+MEASURED_OUTPUT = "measured_output"
+INPUT = "input"
+TRUE_STATE = "true_state"
+ESTIMATED_STATE = "estimated_state"
+ESTIMATED_OUTPUT = "estimated_output"
+OUTPUT_ERROR = "output_error"
+
+
+def measurement_qos(reliability: str = "best_effort", depth: int = 10) -> QoSProfile:
+    """Sensor-data-style QoS (best effort, volatile, keep last) unless 'reliable' is asked for."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth, durability=DurabilityPolicy.VOLATILE,
+        reliability=(ReliabilityPolicy.RELIABLE if reliability == "reliable"
+                     else ReliabilityPolicy.BEST_EFFORT))
+
+
+def estimate_qos(depth: int = 10) -> QoSProfile:
+    """Estimates: reliable, so recorders and controllers get every one."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      durability=DurabilityPolicy.VOLATILE, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def seconds_to_stamp(t: float) -> Time:
+    """Seconds -> builtin_interfaces/Time (nanosecond resolution)."""
+    ns = int(round(t * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def stamp_to_seconds(stamp: Time) -> float:
+    """builtin_interfaces/Time -> seconds."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def to_joint_state(t: float, names: Sequence[str], values: np.ndarray,
+                   frame_id: str = "") -> JointState:
+    """A named vector stamped at ``t`` (s)."""
+    msg = JointState()
+    msg.header.stamp = seconds_to_stamp(t)
+    msg.header.frame_id = frame_id
+    msg.name = list(names)
+    msg.position = [float(v) for v in values]
+    return msg
+
+
+def from_joint_state(msg: JointState, names: Sequence[str]) -> Tuple[float, np.ndarray]:
+    """``(t, values)`` of a named vector; :class:`Rejected` if it is not the expected one.
+
+    ``names`` are the expected component names; a message with no names is accepted when
+    its length is right (some drivers leave ``name`` empty).
+    """
+    values = np.asarray(msg.position, dtype=np.float64)
+    if values.shape[0] != len(names):
+        raise Rejected("wrong_length", f"{values.shape[0]} values, expected {len(names)} "
+                                       f"({list(names)})")
+    if msg.name and list(msg.name) != list(names):
+        raise Rejected("wrong_names", f"names {list(msg.name)}, expected {list(names)}")
+    if not np.isfinite(values).all():
+        raise Rejected("non_finite", f"values {values.tolist()} are not finite")
+    return stamp_to_seconds(msg.header.stamp), values

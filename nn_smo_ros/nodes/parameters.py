@@ -1,0 +1,77 @@
+"""Declare the package's parameter schema on a node and read it back as a validated Config."""
+from __future__ import annotations
+
+from typing import Any, Dict
+
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType)
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from ..config import PARAMETERS, PLANT_PARAM_PREFIX, Config, ConfigError, ParamSpec
+
+_TYPES = {
+    "bool": (ParameterType.PARAMETER_BOOL, Parameter.Type.BOOL),
+    "int": (ParameterType.PARAMETER_INTEGER, Parameter.Type.INTEGER),
+    "float": (ParameterType.PARAMETER_DOUBLE, Parameter.Type.DOUBLE),
+    "str": (ParameterType.PARAMETER_STRING, Parameter.Type.STRING),
+    "float[]": (ParameterType.PARAMETER_DOUBLE_ARRAY, Parameter.Type.DOUBLE_ARRAY),
+    "str[]": (ParameterType.PARAMETER_STRING_ARRAY, Parameter.Type.STRING_ARRAY),
+}
+_INT_MAX = 2 ** 31 - 1
+# Parameters that ROS itself declares or reads.
+_ROS_OWN = ("use_sim_time", "start_type_description_service")
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """ROS descriptor of a declared parameter: type, description, range, choices."""
+    msg_type, _ = _TYPES[spec.kind]
+    extra = f"one of {list(spec.choices)}" if spec.choices else ""
+    d = ParameterDescriptor(name=spec.name, type=msg_type, description=spec.description,
+                            additional_constraints=extra)
+    if spec.kind == "float" and (spec.low is not None or spec.high is not None):
+        d.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.low if spec.low is not None else -1e308),
+            to_value=float(spec.high if spec.high is not None else 1e308), step=0.0)]
+    if spec.kind == "int" and (spec.low is not None or spec.high is not None):
+        d.integer_range = [IntegerRange(
+            from_value=int(spec.low if spec.low is not None else -_INT_MAX),
+            to_value=int(spec.high if spec.high is not None else _INT_MAX), step=0)]
+    return d
+
+
+def declare_config(node: Node) -> Config:
+    """Declare every parameter of the schema (and the plant's) on ``node``; return the Config.
+
+    Unknown parameters in the node's overrides (a typo in the YAML) and values of the wrong
+    type or out of range raise :class:`ConfigError` naming the parameter.
+    """
+    # rclpy keeps the --params-file / -p values here until they are declared.
+    overrides: Dict[str, Parameter] = dict(getattr(node, "_parameter_overrides", {}))
+    known = {s.name for s in PARAMETERS}
+    unknown = [k for k in overrides if k not in known and not k.startswith(PLANT_PARAM_PREFIX)
+               and k not in _ROS_OWN and not k.startswith("qos_overrides.")]
+    if unknown:
+        Config({k: overrides[k].value for k in unknown})  # raises with suggestions
+    values: Dict[str, Any] = {}
+    for spec in PARAMETERS:
+        _, py_type = _TYPES[spec.kind]
+        default = spec.default if spec.kind not in ("float[]", "str[]") or spec.default else py_type
+        try:
+            param = node.declare_parameter(spec.name, default, descriptor(spec))
+        except InvalidParameterTypeException as err:
+            raise ConfigError(f"parameter '{spec.name}': expected type {spec.kind} "
+                              f"(write 1.0, not 1, for a float): {err}") from None
+        except InvalidParameterValueException as err:
+            raise ConfigError(f"parameter '{spec.name}': {err}") from None
+        value = param.value
+        values[spec.name] = spec.default if value is None else (
+            list(value) if spec.kind.endswith("[]") else value)
+    for name, param in overrides.items():
+        if name.startswith(PLANT_PARAM_PREFIX):
+            node.declare_parameter(name, param.value, ParameterDescriptor(
+                name=name, type=ParameterType.PARAMETER_DOUBLE,
+                description="Plant parameter (see the plant's default_params)"))
+            values[name] = param.value
+    return Config(values, source=f"parameters of node '{node.get_name()}'")

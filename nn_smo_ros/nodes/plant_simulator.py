@@ -1,0 +1,148 @@
+"""``plant_simulator_node``: integrates a plant and publishes its measured output and input.
+
+Publishes at every tick (``simulation.dt`` of simulated time):
+
+* ``measured_output`` (sensor_msgs/JointState): ``y = h(x) + noise``
+* ``input`` (sensor_msgs/JointState): the input ``u`` applied over the coming step
+* ``true_state`` (sensor_msgs/JointState): ``x``, for evaluation only
+* ``/clock`` (rosgraph_msgs/Clock) when ``simulator.publish_clock`` is true
+
+All three share the sample time as ``header.stamp``. ``simulator.rate_factor`` runs it
+faster (or slower) than real time; with ``/clock`` published, ``use_sim_time`` consumers
+follow it. With ``simulation.horizon > 0`` the node stops and exits after the horizon.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from typing import List, Optional
+
+import torch
+import rclpy
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from ..config import Config, ConfigError
+from ..core.simulation import PlantSimulator
+from .messages import (INPUT, MEASURED_OUTPUT, TRUE_STATE, measurement_qos, seconds_to_stamp,
+                       to_joint_state)
+from .parameters import declare_config
+
+
+class PlantSimulatorNode(Node):
+    """Simulated plant publishing y, u and x (see the module docstring).
+
+    Parameters
+    ----------
+    node_name : str
+    cli_args : optional ROS arguments, for tests that build the node in-process
+    """
+
+    def __init__(self, node_name: str = "plant_simulator", **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
+        self.cfg: Config = declare_config(self)
+        cfg = self.cfg
+        self.plant = cfg.plant
+        self.signal = cfg.input_signal()
+        self.dt = cfg["simulation.dt"]
+        self.horizon = cfg["simulation.horizon"]
+        qos = measurement_qos(cfg["qos.reliability"], cfg["qos.depth"])
+        self.pub_y = self.create_publisher(JointState, MEASURED_OUTPUT, qos)
+        self.pub_u = self.create_publisher(JointState, INPUT, qos)
+        self.pub_x = self.create_publisher(JointState, TRUE_STATE, qos)
+        self.pub_clock = (self.create_publisher(Clock, "/clock", 10)
+                          if cfg["simulator.publish_clock"] else None)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self._restart()
+        self.finished = False
+        self._waiting_since = time.monotonic()
+        self.timer = self.create_timer(self.dt / cfg["simulator.rate_factor"], self._tick)
+        self.get_logger().info(
+            f"simulating {self.plant!r} at dt = {self.dt} s, x0 = {cfg.x0}, "
+            f"{cfg['simulator.rate_factor']}x real time, horizon "
+            f"{self.horizon if self.horizon > 0 else 'unbounded'} s")
+
+    def _restart(self) -> None:
+        cfg = self.cfg
+        self.sim = PlantSimulator(
+            self.plant, torch.tensor([cfg.x0], dtype=torch.float64), self.dt,
+            cfg["simulation.integrator"], cfg["simulation.process_noise_std"],
+            cfg["simulation.measurement_noise_std"], cfg["simulation.seed"])
+        self.k = 0
+        # Stamps: simulated time from 0 with /clock, else wall time at the start plus t_k.
+        self.t_origin = 0.0 if self.pub_clock is not None else \
+            self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_reset(self, request, response):
+        self._restart()
+        self.finished = False
+        response.success = True
+        response.message = f"plant restarted from x0 = {self.cfg.x0}"
+        return response
+
+    def _ready(self) -> bool:
+        wanted = self.cfg["simulator.wait_for_subscribers"]
+        if wanted <= 0 or self.pub_y.get_subscription_count() >= wanted:
+            return True
+        if time.monotonic() - self._waiting_since > self.cfg["simulator.wait_timeout"]:
+            self.get_logger().warn(f"only {self.pub_y.get_subscription_count()} of {wanted} "
+                                   "subscribers after the wait timeout; starting anyway")
+            self.cfg = self.cfg.with_overrides({"simulator.wait_for_subscribers": 0})
+            self._restart()
+            return True
+        self.t_origin = 0.0 if self.pub_clock is not None else \
+            self.get_clock().now().nanoseconds * 1e-9
+        return False
+
+    def _tick(self) -> None:
+        if self.finished or not self._ready():
+            return
+        t_sim = self.k * self.dt
+        if self.horizon > 0 and t_sim > self.horizon + 1e-9:
+            self.finished = True
+            self.get_logger().info(f"horizon of {self.horizon} s reached after {self.k} ticks")
+            return
+        stamp_t = self.t_origin + t_sim
+        if self.pub_clock is not None:
+            self.pub_clock.publish(Clock(clock=seconds_to_stamp(stamp_t)))
+        u = torch.as_tensor(self.signal(t_sim), dtype=torch.float64)
+        y = self.sim.measure()[0].numpy()
+        self.pub_x.publish(to_joint_state(stamp_t, self.plant.state_names, self.sim.x[0].numpy()))
+        self.pub_u.publish(to_joint_state(stamp_t, self.plant.input_names, u.numpy()))
+        self.pub_y.publish(to_joint_state(stamp_t, self.plant.output_names, y))
+        self.sim.step(u if self.plant.p else None)
+        self.k += 1
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Console-script entry point: ``plant_simulator_node [--ros-args ...]``."""
+    torch.set_num_threads(1)
+    try:
+        rclpy.init(args=args)
+    except RCLError as err:  # e.g. a parameter file rcl cannot parse
+        print(f"[plant_simulator] cannot start: {err}", file=sys.stderr)
+        return 2
+    node = None
+    code = 0
+    try:
+        node = PlantSimulatorNode()
+        while rclpy.ok() and not node.finished:
+            rclpy.spin_once(node, timeout_sec=0.1)
+    except ConfigError as err:
+        print(f"[plant_simulator] configuration error: {err}", file=sys.stderr)
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
