@@ -88,3 +88,14 @@ def test_overrides_and_share_files():
     assert resolve_share_file("sin_cos_oscillator.yaml", "config").is_file()
     with pytest.raises(ConfigError, match="cannot find 'nope.yaml'; looked at"):
         resolve_share_file("nope.yaml", "config")
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
+def test_rcl_parses_every_config(path):
+    """rcl's own YAML parser is stricter than PyYAML (an unquoted y is a bool there)."""
+    import rclpy
+    from rclpy.context import Context
+    ctx = Context()
+    rclpy.init(args=["--ros-args", "--params-file", str(path)], context=ctx)
+    rclpy.shutdown(context=ctx)

@@ -14,7 +14,8 @@ REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
 PACKAGE_FILES = ["package.xml", "setup.py", "setup.cfg", "resource", "nn_smo_ros", "config",
                  "models", "launch"]
-EXECUTABLES = {"nn_smo_train", "nn_smo_evaluate", "nn_smo_demo"}
+EXECUTABLES = {"nn_smo_train", "nn_smo_evaluate", "nn_smo_demo", "observer_node",
+               "plant_simulator_node"}
 
 
 def _copy_package(dest: Path) -> Path:
@@ -98,3 +99,21 @@ def test_core_imports_neither_rclpy_nor_mcap():
             "assert not bad, bad")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
+
+
+def test_launch_file_and_its_logic():
+    from nn_smo_ros.config import ConfigError
+    from nn_smo_ros.launch_support import node_specs
+    launch_file = (REPO / "launch/nn_smo_ros.launch.py").read_text()
+    assert "node_specs(" in launch_file and "generate_launch_description" in launch_file
+    specs = node_specs("three_tank_exp2.yaml", rate_factor=10.0)
+    assert [(s.executable, s.name) for s in specs] == [("observer_node", "observer"),
+                                                       ("plant_simulator_node", "plant_simulator")]
+    assert specs[0].params_file == (REPO / "config/three_tank_exp2.yaml").resolve()
+    assert specs[1].parameters == {"simulator.rate_factor": 10.0}
+    assert len(node_specs(with_simulator=False)) == 1
+    setup_py = (REPO / "setup.py").read_text()
+    for s in specs:
+        assert f'"{s.executable} = nn_smo_ros.' in setup_py
+    with pytest.raises(ConfigError, match="cannot find 'nope.yaml'"):
+        node_specs("nope.yaml")

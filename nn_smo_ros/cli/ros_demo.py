@@ -27,6 +27,7 @@ def run_ros_demo(cfg: Config, config_path: Path, out: Path, rate_factor: float =
     out.mkdir(parents=True, exist_ok=True)
     env = ros_environment()
     common = ["--params-file", str(config_path), "-p", "qos.reliability:=reliable",
+              "-p", "qos.depth:=200",
               "-p", f"simulation.horizon:={float(horizon)}"]
     rclpy.init()
     collector = TopicCollector([TRUE_STATE, ESTIMATED_STATE])

@@ -78,6 +78,14 @@ class OnlineObserver:
         self.u = torch.zeros(self.plant.p, dtype=torch.float64)
         self.reset()
 
+    def warm_up(self, steps: int = 3) -> None:
+        """Run a few throw-away steps so that the first real tick is not the slow one
+        (TorchScript optimises a module on its first calls)."""
+        y = self.plant.output(self.xhat0)
+        with torch.inference_mode():
+            for k in range(steps):
+                self.observer.step(self.xhat0, k * self.dt, self.u, y)
+
     def reset(self) -> None:
         """Forget the estimate and the time base: the next measurement starts from ``xhat0``."""
         self.xhat = self.xhat0.clone()

@@ -27,8 +27,8 @@ class TopicCollector(Node):
     """
 
     def __init__(self, topics: Sequence[str], node_name: str = "nn_smo_collector",
-                 depth: int = 1000) -> None:
-        super().__init__(node_name)
+                 depth: int = 1000, **node_kwargs) -> None:
+        super().__init__(node_name, **node_kwargs)
         self.samples: Dict[str, List[Tuple[float, np.ndarray]]] = {t: [] for t in topics}
         self.names: Dict[str, List[str]] = {}
         self.last_arrival = time.monotonic()

@@ -62,6 +62,7 @@ class ObserverNode(Node):
         self.observer = Observer(self.plant, settings, gain_network)
         self.online = OnlineObserver(self.observer, cfg.xhat0, cfg["observer.max_gap"],
                                      cfg["observer.gap_policy"], cfg["observer.backward_reset"])
+        self.online.warm_up()
         qos = measurement_qos(cfg["qos.reliability"], cfg["qos.depth"])
         self.create_subscription(JointState, MEASURED_OUTPUT, self._on_measurement, qos)
         if self.plant.p:

@@ -1,0 +1,30 @@
+"""Start the observer (and, by default, the plant simulator) with a YAML configuration.
+
+    ros2 launch nn_smo_ros nn_smo_ros.launch.py config:=three_tank_exp2.yaml simulator:=false
+"""
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+from nn_smo_ros.launch_support import DEFAULT_CONFIG, node_specs
+
+
+def _nodes(context):
+    specs = node_specs(LaunchConfiguration("config").perform(context),
+                       LaunchConfiguration("simulator").perform(context).lower() == "true",
+                       float(LaunchConfiguration("rate_factor").perform(context)))
+    return [Node(package="nn_smo_ros", executable=s.executable, name=s.name, output="screen",
+                 parameters=[str(s.params_file), s.parameters]) for s in specs]
+
+
+def generate_launch_description():
+    return LaunchDescription([
+        DeclareLaunchArgument("config", default_value=DEFAULT_CONFIG,
+                              description="parameter file: a path or a name in share/nn_smo_ros/config"),
+        DeclareLaunchArgument("simulator", default_value="true",
+                              description="also start plant_simulator_node"),
+        DeclareLaunchArgument("rate_factor", default_value="1.0",
+                              description="simulated seconds per wall second"),
+        OpaqueFunction(function=_nodes),
+    ])

@@ -1,0 +1,36 @@
+"""What the launch file starts, in code the tests exercise (``launch`` is not on PyPI)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, List
+
+from .config import load_config, resolve_share_file
+
+DEFAULT_CONFIG = "sin_cos_oscillator.yaml"
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of the launch: executable, node name, parameter file and overrides."""
+
+    executable: str
+    name: str
+    params_file: Path
+    parameters: Dict[str, object] = field(default_factory=dict)
+
+
+def node_specs(config: str = DEFAULT_CONFIG, with_simulator: bool = True,
+               rate_factor: float = 1.0) -> List[NodeSpec]:
+    """Nodes to start for ``config`` (a path or a name under share/nn_smo_ros/config).
+
+    The file is validated here, so a bad configuration fails the launch before any node
+    starts.
+    """
+    path = resolve_share_file(config, "config").resolve()
+    load_config(path)
+    specs = [NodeSpec("observer_node", "observer", path)]
+    if with_simulator:
+        specs.append(NodeSpec("plant_simulator_node", "plant_simulator", path,
+                              {"simulator.rate_factor": float(rate_factor)}))
+    return specs

@@ -1,0 +1,59 @@
+"""Integration-test harness: real node executables as subprocesses, a test node in its own
+rclpy context, and waiting on topics with timeouts (never fixed sleeps)."""
+import time
+from pathlib import Path
+from typing import Callable, List
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+
+from nn_smo_ros.nodes.collector import TopicCollector, ros_environment, start_node, stop_node
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+class RosHarness:
+    """Starts nodes, collects their topics, and cleans everything up."""
+
+    def __init__(self, tmp_path: Path, topics: List[str]) -> None:
+        self.tmp_path = tmp_path
+        self.env = ros_environment()  # loopback only, this process's domain (conftest)
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = TopicCollector(topics, node_name="test_harness", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.procs = {}
+
+    def start(self, name: str, *ros_args: str, tag: str = ""):
+        log = self.tmp_path / f"{tag or name}.log"
+        proc = start_node(name, list(ros_args), self.env, log)
+        self.procs[tag or name] = (proc, log)
+        return proc
+
+    def log(self, tag: str) -> str:
+        return self.procs[tag][1].read_text()
+
+    def logs(self) -> str:
+        return "\n".join(f"--- {tag} (exit {p.poll()}) ---\n{log.read_text()}"
+                         for tag, (p, log) in self.procs.items())
+
+    def spin_until(self, predicate: Callable[[], bool], timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out after {timeout} s waiting for {what}\n{self.logs()}")
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def wait_exit(self, tag: str, timeout: float) -> int:
+        proc = self.procs[tag][0]
+        self.spin_until(lambda: proc.poll() is not None, timeout, f"{tag} to exit")
+        return proc.returncode
+
+    def close(self) -> None:
+        for proc, _ in self.procs.values():
+            stop_node(proc)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)

@@ -1,0 +1,200 @@
+"""Integration: the real node executables on loopback DDS (each test in its own domain).
+
+The processes are the installed console scripts; the test node runs in its own rclpy
+context and waits on topics with timeouts.
+"""
+import math
+import shutil
+
+import numpy as np
+import pytest
+import torch
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.srv import DescribeParameters, GetParameters
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from nn_smo_ros.config import load_config
+from nn_smo_ros.core import InputSignal, simulate
+from nn_smo_ros.nodes.messages import to_joint_state
+from ros_harness import REPO, RosHarness
+
+pytestmark = pytest.mark.ros
+TOPICS = ["true_state", "estimated_state", "estimated_output", "output_error"]
+RELIABLE = ["-p", "qos.reliability:=reliable", "-p", "qos.depth:=200"]
+
+
+@pytest.fixture()
+def ros(tmp_path):
+    harness = RosHarness(tmp_path, TOPICS)
+    yield harness
+    harness.close()
+
+
+def _run_plant_and_observer(ros, config, horizon, rate_factor, extra=()):
+    common = ["--params-file", str(REPO / "config" / config), *RELIABLE,
+              "-p", f"simulation.horizon:={float(horizon)}", *extra]
+    ros.start("observer_node", *common)
+    ros.spin_until(lambda: ros.node.count_publishers("estimated_state") >= 1, 30,
+                   "the observer's estimated_state publisher")
+    ros.node.add_topic("measured_output")  # the simulator starts once it sees us and the observer
+    ros.start("plant_simulator_node", *common, "-p", f"simulator.rate_factor:={float(rate_factor)}",
+              "-p", "simulator.wait_for_subscribers:=2")
+    steps = int(round(horizon / load_config(REPO / "config" / config)["simulation.dt"])) + 1
+    ros.spin_until(lambda: ros.node.count("estimated_state") >= steps,
+                   horizon / rate_factor + 60, f"{steps} estimates")
+    assert ros.wait_exit("plant_simulator_node", 30) == 0
+    t, x, xhat = ros.node.aligned("true_state", "estimated_state")
+    assert t.size == steps, "every measurement produced an estimate, matched by stamp"
+    return t - t[0], x, xhat
+
+
+@pytest.mark.slow
+def test_converges_on_system3(ros):
+    t, x, xhat = _run_plant_and_observer(ros, "sin_cos_oscillator.yaml", 20.0, 5.0)
+    err = np.linalg.norm(x - xhat, axis=1)
+    assert err[0] > 0.5  # it starts far off: x0 = [1, 1], xhat0 = [1, 2]
+    # Stated in the README: within 0.05 from t = 8 s on, below 0.005 at 20 s.
+    assert err[t >= 8.0].max() < 0.05, err[t >= 8.0].max()
+    assert err[-1] < 0.005, err[-1]
+    assert ros.node.names["estimated_state"] == ["x1", "x2"]
+
+
+@pytest.mark.slow
+def test_converges_on_three_tanks_with_inputs(ros):
+    """System 6, experiment 2: square-wave pumps, only the middle tank measured."""
+    t, x, xhat = _run_plant_and_observer(ros, "three_tank_exp2.yaml", 300.0, 60.0)
+    err = np.linalg.norm(x - xhat, axis=1)
+    assert (xhat >= 0).all()  # levels stay physical
+    # Stated in the README: error norm below 3 cm and below a fifth of the initial one
+    # from t = 250 s on (the tanks' time constants are minutes).
+    late = err[t >= 250.0]
+    assert late.max() < 0.03 and late.max() < 0.2 * err[0], (err[0], late.max())
+
+
+def test_parameters_load_from_yaml_and_are_declared(ros, tmp_path):
+    config = tmp_path / "observer.yaml"
+    text = (REPO / "config/sin_cos_oscillator.yaml").read_text()
+    config.write_text(text + "observer:\n  ros__parameters:\n    observer:\n      k0: 2.5\n"
+                             "      stale_after: 0.25\n")
+    ros.start("observer_node", "--params-file", str(config))
+    get = ros.node.create_client(GetParameters, "/observer/get_parameters")
+    describe = ros.node.create_client(DescribeParameters, "/observer/describe_parameters")
+    ros.spin_until(lambda: get.service_is_ready() and describe.service_is_ready(), 30,
+                   "the observer's parameter services")
+    names = ["observer.k0", "observer.stale_after", "plant.name", "gain_network.features",
+             "simulation.dt"]
+    future = get.call_async(GetParameters.Request(names=names))
+    ros.spin_until(future.done, 10, "get_parameters")
+    values = future.result().values
+    assert values[0].double_value == 2.5  # node section overrides /**
+    assert values[1].double_value == 0.25
+    assert values[2].string_value == "sin_cos_oscillator"
+    assert list(values[3].string_array_value) == ["t", "y"]
+    assert values[4].double_value == 0.01
+    future = describe.call_async(DescribeParameters.Request(names=["observer.k0"]))
+    ros.spin_until(future.done, 10, "describe_parameters")
+    d = future.result().descriptors[0]
+    assert "K0" in d.description and d.floating_point_range[0].from_value == 0.0
+
+
+@pytest.mark.parametrize("override,message", [
+    ("observer.model:=/nonexistent/model.pt", "model file not found: cannot find '/nonexistent/model.pt'"),
+    ("observer.k00:=1.0", "unknown parameter(s) 'observer.k00' (did you mean observer.k0"),
+    ("observer.k0:=-1.0", "observer.k0"),
+])
+def test_refuses_to_start(ros, override, message):
+    ros.start("observer_node", "--params-file", str(REPO / "config/sin_cos_oscillator.yaml"),
+              "-p", override)
+    assert ros.wait_exit("observer_node", 30) == 2
+    assert message in ros.log("observer_node")
+
+
+def test_mismatched_or_corrupt_model_is_refused(ros, tmp_path):
+    ros.start("observer_node", "--params-file", str(REPO / "config/rossler.yaml"),
+              "-p", f"observer.model:={REPO / 'models/sin_cos_oscillator_x1.pt'}", tag="mismatch")
+    corrupt = tmp_path / "corrupt.pt"
+    corrupt.write_bytes((REPO / "models/sin_cos_oscillator_x1.pt").read_bytes()[:5000])
+    ros.start("observer_node", "--params-file", str(REPO / "config/sin_cos_oscillator.yaml"),
+              "-p", f"observer.model:={corrupt}", tag="corrupt")
+    assert ros.wait_exit("mismatch", 30) == 2
+    assert "plant: model 'sin_cos_oscillator', configured 'rossler'" in ros.log("mismatch")
+    assert ros.wait_exit("corrupt", 30) == 2
+    assert "is not a readable TorchScript archive" in ros.log("corrupt")
+
+
+@pytest.mark.slow
+def test_bad_messages_are_counted_and_skipped_reset_and_diagnostics(ros):
+    """The test node plays the sensor: good measurements of a simulated plant, with every
+    kind of bad message mixed in. Each good one must produce an estimate; bad ones none."""
+    cfg = load_config(REPO / "config/sin_cos_oscillator.yaml")
+    plant = cfg.plant
+    traj = simulate(plant, torch.tensor([cfg.x0], dtype=torch.float64), InputSignal(), 0.01, 1000)
+    diagnostics = []
+    ros.node.create_subscription(DiagnosticArray, "/diagnostics", diagnostics.append, 10)
+    pub = ros.node.create_publisher(JointState, "measured_output",
+                                    QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    ros.start("observer_node", "--params-file", str(REPO / "config/sin_cos_oscillator.yaml"),
+              *RELIABLE, "-p", "observer.diagnostics_period:=0.2")
+    ros.spin_until(lambda: pub.get_subscription_count() >= 1 and
+                   ros.node.count_publishers("estimated_state") >= 1, 30, "the observer")
+    origin = 1000.0  # sensor stamps need not start at 0
+
+    def good(k):
+        return to_joint_state(origin + float(traj.t[k]), plant.output_names, traj.y[0, k].numpy())
+
+    def bad(kind, k):
+        t = origin + float(traj.t[k])
+        if kind == "non_finite":
+            return to_joint_state(t + 0.001, plant.output_names, np.array([math.nan]))
+        if kind == "wrong_length":
+            return to_joint_state(t + 0.001, plant.output_names, np.array([1.0, 2.0]))
+        if kind == "wrong_names":
+            return to_joint_state(t + 0.001, ["x2"], np.array([1.0]))
+        if kind == "stamp_repeated":
+            return to_joint_state(t, plant.output_names, np.array([0.5]))
+        if kind == "stamp_backwards":
+            return to_joint_state(t - 0.05, plant.output_names, np.array([0.5]))
+        raise AssertionError(kind)
+
+    kinds = ["non_finite", "wrong_length", "wrong_names", "stamp_repeated", "stamp_backwards"]
+    per_kind = 20
+    for k in range(1001):
+        pub.publish(good(k))
+        if 100 <= k < 100 + per_kind * len(kinds):
+            pub.publish(bad(kinds[(k - 100) % len(kinds)], k))
+        ros.spin_until(lambda: ros.node.count("estimated_state") >= k + 1, 10, f"estimate {k}")
+    assert ros.node.count("estimated_state") == 1001  # bad messages produced nothing
+    est = np.stack([v for _, v in ros.node.samples["estimated_state"]])
+    assert np.isfinite(est).all()
+    err = np.linalg.norm(est - traj.x[0].numpy(), axis=1)
+    assert err[800:].max() < 0.05, "it kept converging through the bad messages"
+
+    def latest_values():
+        return {kv.key: kv.value for kv in diagnostics[-1].status[0].values} if diagnostics else {}
+    ros.spin_until(lambda: latest_values().get("accepted") == "1001", 10, "diagnostics to catch up")
+    values = latest_values()
+    for kind in kinds:
+        assert values[f"rejected.{kind}"] == str(per_kind), (kind, values)
+    assert float(values["tick_compute_us_median"]) > 0
+    assert "sin_cos_oscillator_x1.pt sha256:" in values["model"]
+    assert "skipped a message on measured_output (non_finite)" in ros.log("observer_node")
+
+    # ~/reset: the next estimate is xhat0 exactly.
+    client = ros.node.create_client(Trigger, "/observer/reset")
+    ros.spin_until(client.service_is_ready, 10, "the reset service")
+    future = client.call_async(Trigger.Request())
+    ros.spin_until(future.done, 10, "reset")
+    assert future.result().success
+    pub.publish(to_joint_state(origin + 20.0, plant.output_names, np.array([0.3])))
+    ros.spin_until(lambda: ros.node.count("estimated_state") == 1002, 10, "estimate after reset")
+    assert ros.node.samples["estimated_state"][-1][1].tolist() == cfg.xhat0
+
+    # A jump back in time (a bag played in a loop) re-initialises cleanly, too.
+    pub.publish(to_joint_state(origin + 25.0, plant.output_names, np.array([0.3])))
+    pub.publish(to_joint_state(origin + 1.0, plant.output_names, np.array([0.3])))
+    ros.spin_until(lambda: ros.node.count("estimated_state") == 1004, 10, "estimate after the jump")
+    assert ros.node.samples["estimated_state"][-1][1].tolist() == cfg.xhat0
+    ros.spin_until(lambda: latest_values().get("event.time_jump_reset") == "1", 10,
+                   "the time jump in diagnostics")
