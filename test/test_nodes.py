@@ -198,3 +198,26 @@ def test_bad_messages_are_counted_and_skipped_reset_and_diagnostics(ros):
     assert ros.node.samples["estimated_state"][-1][1].tolist() == cfg.xhat0
     ros.spin_until(lambda: latest_values().get("event.time_jump_reset") == "1", 10,
                    "the time jump in diagnostics")
+
+
+def test_sim_time_with_clock(ros):
+    """Faster than real time with /clock: use_sim_time consumers follow the simulator."""
+    from rosgraph_msgs.msg import Clock
+    clocks, diagnostics = [], []
+    ros.node.create_subscription(Clock, "/clock", clocks.append, 10)
+    ros.node.create_subscription(DiagnosticArray, "/diagnostics", diagnostics.append, 10)
+    common = ["--params-file", str(REPO / "config/sin_cos_oscillator.yaml"), *RELIABLE,
+              "-p", "simulation.horizon:=3.0"]
+    ros.start("observer_node", *common, "-p", "use_sim_time:=true",
+              "-p", "observer.diagnostics_period:=0.1")
+    ros.spin_until(lambda: ros.node.count_publishers("estimated_state") >= 1, 30, "the observer")
+    ros.node.add_topic("measured_output")
+    ros.start("plant_simulator_node", *common, "-p", "simulator.publish_clock:=true",
+              "-p", "simulator.rate_factor:=2.0", "-p", "simulator.wait_for_subscribers:=2")
+    ros.spin_until(lambda: ros.node.count("estimated_state") >= 301, 60, "301 estimates")
+    stamps = np.array([t for t, _ in ros.node.samples["estimated_state"]])
+    assert stamps[0] == pytest.approx(0.0) and np.diff(stamps) == pytest.approx(0.01)
+    assert clocks and clocks[-1].clock.sec <= 3
+    # The observer's own clock (diagnostics stamps) is the simulated one, not wall time.
+    ros.spin_until(lambda: any(0 < d.header.stamp.sec + d.header.stamp.nanosec * 1e-9 <= 3.1
+                               for d in diagnostics), 30, "diagnostics stamped in sim time")
