@@ -5,7 +5,7 @@ Uses matplotlib's non-interactive Agg backend, so it works on machines with no d
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, List, Sequence
 
 import numpy as np
 
@@ -15,6 +15,15 @@ def _pyplot():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     return plt
+
+
+def _save(plt, fig, path: Path) -> Path:
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def plot_estimates(t: np.ndarray, x_true: np.ndarray, x_hat: np.ndarray,
@@ -45,12 +54,7 @@ def plot_estimates(t: np.ndarray, x_true: np.ndarray, x_hat: np.ndarray,
     axes[-1, 1].set_xlabel("t (s)")
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def plot_error_band(t: np.ndarray, x_true: np.ndarray, x_hat: np.ndarray, path: Path,
@@ -71,12 +75,7 @@ def plot_error_band(t: np.ndarray, x_true: np.ndarray, x_hat: np.ndarray, path: 
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(title or f"estimation error over {norm.shape[0]} trajectories")
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def plot_loss_curve(history: List[Dict[str, float]], path: Path, title: str = "") -> Path:
@@ -98,12 +97,7 @@ def plot_loss_curve(history: List[Dict[str, float]], path: Path, title: str = ""
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(title or "training loss")
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def save_history_csv(history: List[Dict[str, float]], path: Path) -> Path:

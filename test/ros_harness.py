@@ -46,6 +46,25 @@ class RosHarness:
                 raise AssertionError(f"timed out after {timeout} s waiting for {what}\n{self.logs()}")
             self.executor.spin_once(timeout_sec=0.02)
 
+    def call(self, client, request, timeout: float = 20.0, what: str = "a service"):
+        """Call a service, re-sending if no answer comes within 2 s.
+
+        A client can see the server before the server's reply path is matched (a known
+        DDS discovery race), and then the first request's reply never arrives.
+        """
+        self.spin_until(client.service_is_ready, timeout, f"{what} to be available")
+        deadline = time.monotonic() + timeout
+        while True:
+            future = client.call_async(request)
+            resend = min(time.monotonic() + 2.0, deadline)
+            while not future.done() and time.monotonic() < resend:
+                self.executor.spin_once(timeout_sec=0.02)
+            if future.done():
+                return future.result()
+            client.remove_pending_request(future)
+            if time.monotonic() >= deadline:
+                raise AssertionError(f"no reply from {what} within {timeout} s\n{self.logs()}")
+
     def wait_exit(self, tag: str, timeout: float) -> int:
         proc = self.procs[tag][0]
         self.spin_until(lambda: proc.poll() is not None, timeout, f"{tag} to exit")

@@ -4,7 +4,6 @@ The processes are the installed console scripts; the test node runs in its own r
 context and waits on topics with timeouts.
 """
 import math
-import shutil
 
 import numpy as np
 import pytest
@@ -81,21 +80,16 @@ def test_parameters_load_from_yaml_and_are_declared(ros, tmp_path):
     ros.start("observer_node", "--params-file", str(config))
     get = ros.node.create_client(GetParameters, "/observer/get_parameters")
     describe = ros.node.create_client(DescribeParameters, "/observer/describe_parameters")
-    ros.spin_until(lambda: get.service_is_ready() and describe.service_is_ready(), 30,
-                   "the observer's parameter services")
     names = ["observer.k0", "observer.stale_after", "plant.name", "gain_network.features",
              "simulation.dt"]
-    future = get.call_async(GetParameters.Request(names=names))
-    ros.spin_until(future.done, 10, "get_parameters")
-    values = future.result().values
+    values = ros.call(get, GetParameters.Request(names=names), 30, "get_parameters").values
     assert values[0].double_value == 2.5  # node section overrides /**
     assert values[1].double_value == 0.25
     assert values[2].string_value == "sin_cos_oscillator"
     assert list(values[3].string_array_value) == ["t", "y"]
     assert values[4].double_value == 0.01
-    future = describe.call_async(DescribeParameters.Request(names=["observer.k0"]))
-    ros.spin_until(future.done, 10, "describe_parameters")
-    d = future.result().descriptors[0]
+    d = ros.call(describe, DescribeParameters.Request(names=["observer.k0"]), 30,
+                 "describe_parameters").descriptors[0]
     assert "K0" in d.description and d.floating_point_range[0].from_value == 0.0
 
 
@@ -183,10 +177,7 @@ def test_bad_messages_are_counted_and_skipped_reset_and_diagnostics(ros):
 
     # ~/reset: the next estimate is xhat0 exactly.
     client = ros.node.create_client(Trigger, "/observer/reset")
-    ros.spin_until(client.service_is_ready, 10, "the reset service")
-    future = client.call_async(Trigger.Request())
-    ros.spin_until(future.done, 10, "reset")
-    assert future.result().success
+    assert ros.call(client, Trigger.Request(), 20, "the reset service").success
     pub.publish(to_joint_state(origin + 20.0, plant.output_names, np.array([0.3])))
     ros.spin_until(lambda: ros.node.count("estimated_state") == 1002, 10, "estimate after reset")
     assert ros.node.samples["estimated_state"][-1][1].tolist() == cfg.xhat0

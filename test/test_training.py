@@ -66,3 +66,24 @@ def test_plugin_plant_trains_and_evaluates_without_touching_the_core(tmp_path):
     h = headline(ev.metrics)
     initial = np.linalg.norm(ev.trajectories.x[:, 0].numpy() - ev.xhat[:, 0], axis=-1).mean()
     assert h["diverged"] == 0 and h["rmse_after_transient"] < 0.1 * initial, (h, initial)
+
+
+def test_truncated_backpropagation_keeps_the_forward_pass():
+    """Truncation detaches the estimate every W steps: same rollout, shorter gradient paths."""
+    from nn_smo_ros.core import Observer
+    from nn_smo_ros.core.training import TrainingSettings, observer_loss
+    from nn_smo_ros.experiment import new_gain_network
+    cfg = load_config("config/sin_cos_oscillator.yaml",
+                      overrides={**SMALL, "training.horizon": 3.0, "training.trajectories": 3,
+                                 "training.validation_trajectories": 0})
+    data, _ = simulated_training_data(cfg)
+    net = new_gain_network(cfg, data)
+    obs = Observer(cfg.plant, cfg.observer_settings(), net)
+    grads = []
+    for window in (0, 50):
+        net.zero_grad()
+        terms = observer_loss(obs, data, TrainingSettings(truncate_every=window))
+        terms["loss"].backward()
+        grads.append((float(terms["loss"]), torch.cat([p.grad.flatten() for p in net.parameters()])))
+    assert grads[0][0] == pytest.approx(grads[1][0], rel=1e-12)
+    assert torch.isfinite(grads[1][1]).all() and not torch.allclose(grads[0][1], grads[1][1])

@@ -22,11 +22,10 @@ Measurements are held over a step: :math:`\hat x_{k+1}` is computed from :math:`
 from __future__ import annotations
 
 from dataclasses import dataclass, field, asdict
-from typing import List, Optional, Sequence
+from typing import List, Optional
 
 import torch
 
-from .gain_network import GainNetwork
 from .integrators import get_integrator
 from .systems import Plant
 

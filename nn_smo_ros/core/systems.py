@@ -287,19 +287,17 @@ class Sanfelice(Plant):
         return torch.stack((x2 * r, -x1 * x2 * x2 / r), dim=-1)
 
 
-class SanfeliceModified(Plant):
-    """System 5: ``x1' = x2 sqrt(1+x2^2), x2' = -x1 x2^2 / sqrt(1+x2^2)``, ``y = x1``."""
+class SanfeliceModified(Sanfelice):
+    """System 5: ``x1' = x2 sqrt(1+x2^2), x2' = -x1 x2^2 / sqrt(1+x2^2)``, ``y = x1``.
+
+    System 4 with the nonlinearity moved to x2; same initial conditions and ranges.
+    """
 
     name = "sanfelice_modified"
     description = "5: system 4 with the nonlinearity in x2, y = x1"
-    state_names = ("x1", "x2")
     output_names = ("x1",)
     output_variants = {"x1": [[1.0, 0.0]]}
     default_output = "x1"
-    x0 = (1.0, 1.0)
-    xhat0 = (0.0, 0.0)
-    x0_range = ((-1.0, -1.0), (1.0, 1.0))
-    xhat0_range = ((-2.0, -2.0), (2.0, 2.0))
 
     def drift(self, x: torch.Tensor) -> torch.Tensor:
         x1, x2 = x.unbind(-1)

@@ -23,10 +23,7 @@ from typing import List, Optional
 
 import numpy as np
 import torch
-import rclpy
-from rclpy._rclpy_pybind11 import RCLError
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rcl_interfaces.msg import SetParametersResult
@@ -40,6 +37,7 @@ from ..core.online import REJECT_REASONS, OnlineObserver, Rejected
 from .messages import (ESTIMATED_OUTPUT, ESTIMATED_STATE, INPUT, MEASURED_OUTPUT, OUTPUT_ERROR,
                        estimate_qos, from_joint_state, measurement_qos, to_joint_state)
 from .parameters import declare_config
+from .runner import run_node
 
 #: Parameters that may change while the node runs; the rest need a restart.
 RUNTIME_PARAMETERS = ("observer.k0", "observer.alpha", "observer.boundary_layer")
@@ -207,28 +205,7 @@ class ObserverNode(Node):
 
 def main(args: Optional[List[str]] = None) -> int:
     """Console-script entry point: ``observer_node [--ros-args ...]``."""
-    # Two intra-op threads ruin the tail latency on small machines; the tick is tiny.
-    torch.set_num_threads(1)
-    try:
-        rclpy.init(args=args)
-    except RCLError as err:  # e.g. a parameter file rcl cannot parse
-        print(f"[observer] cannot start: {err}", file=sys.stderr)
-        return 2
-    node = None
-    code = 0
-    try:
-        node = ObserverNode()
-        rclpy.spin(node)
-    except (ConfigError, ModelFileError) as err:
-        print(f"[observer] cannot start: {err}", file=sys.stderr)
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(ObserverNode, "observer", args)
 
 
 if __name__ == "__main__":

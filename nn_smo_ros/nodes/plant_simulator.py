@@ -18,19 +18,17 @@ import time
 from typing import List, Optional
 
 import torch
-import rclpy
-from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from ..config import Config, ConfigError
+from ..config import Config
 from ..core.simulation import PlantSimulator
 from .messages import (INPUT, MEASURED_OUTPUT, TRUE_STATE, measurement_qos, seconds_to_stamp,
                        to_joint_state)
 from .parameters import declare_config
+from .runner import run_node
 
 
 class PlantSimulatorNode(Node):
@@ -120,28 +118,7 @@ class PlantSimulatorNode(Node):
 
 def main(args: Optional[List[str]] = None) -> int:
     """Console-script entry point: ``plant_simulator_node [--ros-args ...]``."""
-    torch.set_num_threads(1)
-    try:
-        rclpy.init(args=args)
-    except RCLError as err:  # e.g. a parameter file rcl cannot parse
-        print(f"[plant_simulator] cannot start: {err}", file=sys.stderr)
-        return 2
-    node = None
-    code = 0
-    try:
-        node = PlantSimulatorNode()
-        while rclpy.ok() and not node.finished:
-            rclpy.spin_once(node, timeout_sec=0.1)
-    except ConfigError as err:
-        print(f"[plant_simulator] configuration error: {err}", file=sys.stderr)
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(PlantSimulatorNode, "plant_simulator", args)
 
 
 if __name__ == "__main__":
