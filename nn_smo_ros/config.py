@@ -406,10 +406,6 @@ class Config:
         default = f"{plant.name}{'_' + plant.output_variant if plant.output_variant else ''}.pt"
         return Path("models") / default.replace("+", "_plus_")
 
-    def as_dict(self) -> Dict[str, Any]:
-        """All values, plant parameters included (for metadata and reports)."""
-        return {**self.values, **{PLANT_PARAM_PREFIX + k: v for k, v in self.plant.params.items()}}
-
 
 def load_config(path: Optional[os.PathLike], node_name: str = "",
                 overrides: Optional[Mapping[str, Any]] = None,

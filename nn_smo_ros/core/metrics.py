@@ -108,8 +108,3 @@ def estimation_metrics(t: np.ndarray, x_true: np.ndarray, x_hat: np.ndarray,
         "median": float(np.median(settle)),
     }
     return result
-
-
-def absolute_error(x_true: np.ndarray, x_hat: np.ndarray) -> np.ndarray:
-    """``|x - xhat|`` over time, same shape as the inputs."""
-    return np.abs(np.asarray(x_true) - np.asarray(x_hat))

@@ -118,11 +118,6 @@ def sha256_of(path: os.PathLike) -> str:
     return h.hexdigest()
 
 
-def read_metadata(path: os.PathLike) -> Dict[str, Any]:
-    """Metadata of a model file, without keeping the module."""
-    return load_model(path)[1]
-
-
 def load_model(path: os.PathLike, expected_sha256: str = "") -> Tuple[torch.jit.ScriptModule, Dict[str, Any]]:
     """Load a model file; returns ``(scripted gain network, metadata)``.
 

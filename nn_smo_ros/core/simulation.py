@@ -40,11 +40,6 @@ class Trajectories:
     x: torch.Tensor
     y: torch.Tensor
 
-    @property
-    def dt(self) -> float:
-        """Sampling period (s)."""
-        return float(self.t[1] - self.t[0])
-
 
 class PlantSimulator:
     """Integrates a batch of plants one step at a time (the simulator node and :func:`simulate`).
