@@ -136,12 +136,15 @@ class Observer:
         g = self.plant.output_jacobian(xhat)                   # (B, m, n)
         return k_bar * (direction.unsqueeze(-2) @ g).squeeze(-2)
 
-    def correction(self, xhat: torch.Tensor, y: torch.Tensor,
-                   gain: Optional[torch.Tensor]) -> Optional[torch.Tensor]:
-        """The observer's correction rate ``L s + nu`` ``(B, n)``, or None when it has none."""
+    def correction(self, xhat: torch.Tensor, y: torch.Tensor, gain: Optional[torch.Tensor],
+                   yhat: Optional[torch.Tensor] = None) -> Optional[torch.Tensor]:
+        """The observer's correction rate ``L s + nu`` ``(B, n)``, or None when it has none.
+
+        ``yhat = h(xhat)`` may be passed when the caller has it already.
+        """
         if gain is None and not self.use_smc:
             return None
-        s = self.sliding_surface(y, xhat)
+        s = self.sliding_surface(y, xhat) if yhat is None else y - yhat
         corr = None
         if gain is not None:
             corr = (gain @ s.unsqueeze(-1)).squeeze(-1)
@@ -157,17 +160,18 @@ class Observer:
         corr = self.correction(xhat, y, gain)
         return dx if corr is None else dx + corr
 
-    def gain(self, t: torch.Tensor, u: torch.Tensor, y: torch.Tensor,
-             xhat: torch.Tensor) -> Optional[torch.Tensor]:
+    def gain(self, t: torch.Tensor, u: torch.Tensor, y: torch.Tensor, xhat: torch.Tensor,
+             yhat: Optional[torch.Tensor] = None) -> Optional[torch.Tensor]:
         """Observer gain ``L`` ``(B, n, m)`` at time ``t`` ``(B, 1)``; None in the SMC-only mode."""
         if self.gain_network is not None:
-            return self.gain_network(t, u, y, self.plant.output(xhat), xhat)
+            return self.gain_network(t, u, y, self.plant.output(xhat) if yhat is None else yhat,
+                                     xhat)
         if self.constant_gain is not None:
             return self.constant_gain.to(xhat).expand(xhat.shape[0], -1, -1)
         return None
 
     def step(self, xhat: torch.Tensor, t: float, u: Optional[torch.Tensor],
-             y: torch.Tensor) -> torch.Tensor:
+             y: torch.Tensor, yhat: Optional[torch.Tensor] = None) -> torch.Tensor:
         """One observer step from ``t`` to ``t + dt``.
 
         Parameters
@@ -176,6 +180,7 @@ class Observer:
         t : float, s
         u : (B, p) or (p,) input held over the step, or None for an autonomous plant
         y : (B, m) measurement at ``t``
+        yhat : (B, m) ``h(xhat)``, if the caller has computed it already
 
         Returns
         -------
@@ -183,10 +188,12 @@ class Observer:
         """
         b = xhat.shape[0]
         u_b = self._batched_input(u, b, xhat)
-        gain = self.gain(torch.full((b, 1), float(t), dtype=xhat.dtype), u_b, y, xhat)
-        return self._advance(xhat, u_b, y, gain)
+        if yhat is None:
+            yhat = self.plant.output(xhat)  # once: the gain's features and s share it
+        gain = self.gain(torch.full((b, 1), float(t), dtype=xhat.dtype), u_b, y, xhat, yhat)
+        return self._advance(xhat, u_b, y, gain, yhat=yhat)
 
-    def _advance(self, xhat, u_b, y, gain, with_open_loop: bool = False):
+    def _advance(self, xhat, u_b, y, gain, with_open_loop: bool = False, yhat=None):
         """Integrate one step; optionally also return the open-loop step ``f_d(xhat) + B u``.
 
         With Euler the model's vector field is shared by both, which saves a third of the
@@ -196,21 +203,20 @@ class Observer:
         dt = self.settings.dt
         if self.settings.integrator == "euler":
             free = xhat + dt * self.plant.vector_field(xhat, u_arg)
-            corr = self.correction(xhat, y, gain)
+            corr = self.correction(xhat, y, gain, yhat)
             nxt = self.plant.constrain(free if corr is None else free + dt * corr)
             return (nxt, free) if with_open_loop else nxt
         nxt = self.plant.constrain(
             self._integrate(lambda z: self.vector_field(z, u_arg, y, gain), xhat, dt))
-        if not with_open_loop:
-            return nxt
-        return nxt, self._integrate(lambda z: self.plant.vector_field(z, u_arg), xhat, dt)
+        return (nxt, self._open_loop(xhat, u_arg)) if with_open_loop else nxt
+
+    def _open_loop(self, xhat: torch.Tensor, u_arg: Optional[torch.Tensor]) -> torch.Tensor:
+        return self._integrate(lambda z: self.plant.vector_field(z, u_arg), xhat, self.settings.dt)
 
     def predict(self, xhat: torch.Tensor, u: Optional[torch.Tensor]) -> torch.Tensor:
         """Open-loop step ``f_d(xhat) + B u`` (no measurement: prediction only), ``(B, n)``."""
         u_b = self._batched_input(u, xhat.shape[0], xhat)
-        u_arg = u_b if self.plant.p else None
-        nxt = self._integrate(lambda z: self.plant.vector_field(z, u_arg), xhat, self.settings.dt)
-        return self.plant.constrain(nxt)
+        return self.plant.constrain(self._open_loop(xhat, u_b if self.plant.p else None))
 
     def _batched_input(self, u, b, like):
         if self.plant.p == 0 or u is None:
@@ -259,11 +265,12 @@ class Observer:
             if truncate_every and k and k % truncate_every == 0:
                 xhat = xhat.detach()
             u_k = u_b[:, k]
+            yhat = self.plant.output(xhat)
             if gains is not None:
                 gain = gains[:, k]
             else:
-                gain = self.gain(t[k].to(xhat0).expand(b, 1), u_k, y[:, k], xhat)
-            nxt, free = self._advance(xhat, u_k, y[:, k], gain, with_open_loop=True)
+                gain = self.gain(t[k].to(xhat0).expand(b, 1), u_k, y[:, k], xhat, yhat)
+            nxt, free = self._advance(xhat, u_k, y[:, k], gain, with_open_loop=True, yhat=yhat)
             corrections.append(nxt - free)
             xs.append(nxt)
             xhat = nxt

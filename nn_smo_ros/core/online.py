@@ -150,7 +150,7 @@ class OnlineObserver:
         with torch.inference_mode():
             xhat = self.xhat
             yhat = self.plant.output(xhat)
-            nxt = self.observer.step(xhat, t - self.t0, self.u, y_t)
+            nxt = self.observer.step(xhat, t - self.t0, self.u, y_t, yhat)
             if bool(self.observer.diverged(nxt)[0]):
                 nxt = self.xhat0.clone()
                 event = "diverged_reset"
