@@ -32,6 +32,13 @@ class RosHarness:
         self.procs[tag or name] = (proc, log)
         return proc
 
+    def start_observed_plant(self, common, observer_args=(), simulator_args=()):
+        """Observer, then simulator, with the collector's no-sample-missed handshake."""
+        return self.node.start_observed_plant(
+            lambda name, args: self.start(name, *args),
+            lambda: self.executor.spin_once(timeout_sec=0.02), common, observer_args,
+            simulator_args)
+
     def log(self, tag: str) -> str:
         return self.procs[tag][1].read_text()
 

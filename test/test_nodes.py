@@ -35,12 +35,8 @@ def ros(tmp_path):
 def _run_plant_and_observer(ros, config, horizon, rate_factor, extra=()):
     common = ["--params-file", str(REPO / "config" / config), *RELIABLE,
               "-p", f"simulation.horizon:={float(horizon)}", *extra]
-    ros.start("observer_node", *common)
-    ros.spin_until(lambda: ros.node.count_publishers("estimated_state") >= 1, 30,
-                   "the observer's estimated_state publisher")
-    ros.node.add_topic("measured_output")  # the simulator starts once it sees us and the observer
-    ros.start("plant_simulator_node", *common, "-p", f"simulator.rate_factor:={float(rate_factor)}",
-              "-p", "simulator.wait_for_subscribers:=2")
+    ros.start_observed_plant(common, simulator_args=[
+        "-p", f"simulator.rate_factor:={float(rate_factor)}"])
     steps = int(round(horizon / load_config(REPO / "config" / config)["simulation.dt"])) + 1
     assert ros.wait_exit("plant_simulator_node", horizon / rate_factor + 60) == 0
     ros.spin_until(lambda: ros.node.count("estimated_state") >= steps
@@ -203,12 +199,9 @@ def test_sim_time_with_clock(ros):
     ros.node.create_subscription(DiagnosticArray, "/diagnostics", diagnostics.append, 10)
     common = ["--params-file", str(REPO / "config/sin_cos_oscillator.yaml"), *RELIABLE,
               "-p", "simulation.horizon:=3.0"]
-    ros.start("observer_node", *common, "-p", "use_sim_time:=true",
-              "-p", "observer.diagnostics_period:=0.1")
-    ros.spin_until(lambda: ros.node.count_publishers("estimated_state") >= 1, 30, "the observer")
-    ros.node.add_topic("measured_output")
-    ros.start("plant_simulator_node", *common, "-p", "simulator.publish_clock:=true",
-              "-p", "simulator.rate_factor:=2.0", "-p", "simulator.wait_for_subscribers:=2")
+    ros.start_observed_plant(
+        common, observer_args=["-p", "use_sim_time:=true", "-p", "observer.diagnostics_period:=0.1"],
+        simulator_args=["-p", "simulator.publish_clock:=true", "-p", "simulator.rate_factor:=2.0"])
     assert ros.wait_exit("plant_simulator_node", 60) == 0
     ros.spin_until(lambda: ros.node.count("estimated_state") >= 301
                    or time.monotonic() - ros.node.last_arrival > 1.0, 30, "the last estimates")

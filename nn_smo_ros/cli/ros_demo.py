@@ -17,7 +17,7 @@ from ..config import Config
 from ..core.metrics import estimation_metrics
 from ..experiment import headline
 from ..nodes.collector import TopicCollector, ros_environment, start_node, stop_node
-from ..nodes.messages import ESTIMATED_STATE, MEASURED_OUTPUT, TRUE_STATE
+from ..nodes.messages import ESTIMATED_STATE, TRUE_STATE
 from ..plotting import plot_estimates
 
 
@@ -31,19 +31,12 @@ def run_ros_demo(cfg: Config, config_path: Path, out: Path, rate_factor: float =
               "-p", f"simulation.horizon:={float(horizon)}"]
     rclpy.init()
     collector = TopicCollector([TRUE_STATE, ESTIMATED_STATE])
-    observer = start_node("observer_node", common, env, out / "observer.log")
-    # The simulator waits for two subscribers of measured_output: the observer and us. We
-    # subscribe only once we have discovered the observer's estimates, so none is missed.
-    deadline = time.monotonic() + startup_timeout
-    while collector.count_publishers(ESTIMATED_STATE) < 1 and time.monotonic() < deadline:
-        rclpy.spin_once(collector, timeout_sec=0.05)
-        if observer.poll() is not None:
-            break
-    collector.add_topic(MEASURED_OUTPUT)
-    simulator = start_node("plant_simulator_node", common + [
-        "-p", f"simulator.rate_factor:={float(rate_factor)}",
-        "-p", "simulator.wait_for_subscribers:=2",
-        "-p", f"simulator.wait_timeout:={startup_timeout}"], env, out / "simulator.log")
+    logs = {"observer_node": "observer.log", "plant_simulator_node": "simulator.log"}
+    observer, simulator = collector.start_observed_plant(
+        lambda name, args: start_node(name, args, env, out / logs[name]),
+        lambda: rclpy.spin_once(collector, timeout_sec=0.05), common,
+        simulator_args=["-p", f"simulator.rate_factor:={float(rate_factor)}"],
+        timeout=startup_timeout)
     try:
         deadline = time.monotonic() + startup_timeout + horizon / rate_factor + 30.0
         while simulator.poll() is None and time.monotonic() < deadline:

@@ -11,13 +11,13 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from .messages import measurement_qos, stamp_to_seconds
+from .messages import ESTIMATED_STATE, MEASURED_OUTPUT, measurement_qos, stamp_to_seconds
 
 
 class TopicCollector(Node):
@@ -49,6 +49,29 @@ class TopicCollector(Node):
             self.names.setdefault(topic, list(msg.name))
             self.last_arrival = time.monotonic()
         return on_message
+
+    def start_observed_plant(self, start: Callable[[str, List[str]], subprocess.Popen],
+                             spin_once: Callable[[], None], common: Sequence[str],
+                             observer_args: Sequence[str] = (),
+                             simulator_args: Sequence[str] = (), timeout: float = 30.0
+                             ) -> Tuple[subprocess.Popen, subprocess.Popen]:
+        """Start ``observer_node``, then ``plant_simulator_node``, so that no sample is missed.
+
+        The simulator waits for two subscribers of ``measured_output``: the observer and
+        this collector, which subscribes only once it has discovered the observer's
+        estimates. ``start(name, ros_args)`` launches an executable; ``spin_once()`` spins
+        this collector. Returns ``(observer, simulator)``.
+        """
+        observer = start("observer_node", [*common, *observer_args])
+        deadline = time.monotonic() + timeout
+        while (self.count_publishers(ESTIMATED_STATE) < 1 and observer.poll() is None
+               and time.monotonic() < deadline):
+            spin_once()
+        self.add_topic(MEASURED_OUTPUT)
+        simulator = start("plant_simulator_node", [
+            *common, *simulator_args, "-p", "simulator.wait_for_subscribers:=2",
+            "-p", f"simulator.wait_timeout:={float(timeout)}"])
+        return observer, simulator
 
     def count(self, topic: str) -> int:
         """Messages received on ``topic``."""
