@@ -66,7 +66,8 @@ def from_joint_state(msg: JointState, names: Sequence[str]) -> Tuple[float, np.n
     """``(t, values)`` of a named vector; :class:`Rejected` if it is not the expected one.
 
     ``names`` are the expected component names; a message with no names is accepted when
-    its length is right (some drivers leave ``name`` empty).
+    its length is right (some drivers leave ``name`` empty). Whether the values are finite
+    is the core's check (:class:`~nn_smo_ros.core.online.OnlineObserver`).
     """
     values = np.asarray(msg.position, dtype=np.float64)
     if values.shape[0] != len(names):
@@ -74,6 +75,4 @@ def from_joint_state(msg: JointState, names: Sequence[str]) -> Tuple[float, np.n
                                        f"({list(names)})")
     if msg.name and list(msg.name) != list(names):
         raise Rejected("wrong_names", f"names {list(msg.name)}, expected {list(names)}")
-    if not np.isfinite(values).all():
-        raise Rejected("non_finite", f"values {values.tolist()} are not finite")
     return stamp_to_seconds(msg.header.stamp), values

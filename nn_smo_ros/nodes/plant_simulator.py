@@ -71,6 +71,9 @@ class PlantSimulatorNode(Node):
             cfg["simulation.integrator"], cfg["simulation.process_noise_std"],
             cfg["simulation.measurement_noise_std"], cfg["simulation.seed"])
         self.k = 0
+        self._reset_time_origin()
+
+    def _reset_time_origin(self) -> None:
         # Stamps: simulated time from 0 with /clock, else wall time at the start plus t_k.
         self.t_origin = 0.0 if self.pub_clock is not None else \
             self.get_clock().now().nanoseconds * 1e-9
@@ -92,8 +95,7 @@ class PlantSimulatorNode(Node):
             self.cfg = self.cfg.with_overrides({"simulator.wait_for_subscribers": 0})
             self._restart()
             return True
-        self.t_origin = 0.0 if self.pub_clock is not None else \
-            self.get_clock().now().nanoseconds * 1e-9
+        self._reset_time_origin()
         return False
 
     def _tick(self) -> None:
