@@ -40,6 +40,8 @@ setup(
             "nn_smo_demo = nn_smo_ros.cli.demo:main",
             "plant_simulator_node = nn_smo_ros.nodes.plant_simulator:main",
             "observer_node = nn_smo_ros.nodes.observer:main",
+            "bag_recorder = nn_smo_ros.nodes.recorder:main",
+            "bag_player = nn_smo_ros.nodes.player:main",
         ],
     },
 )

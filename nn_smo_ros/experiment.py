@@ -8,16 +8,17 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 import torch
 
-from .config import Config
+from .config import Config, ConfigError
 from .core.gain_network import GainNetwork
 from .core.metrics import estimation_metrics
 from .core.model_file import build_metadata, check_model, save_model
 from .core.observer import Observer
+from .core.recorded import RecordingError, Resampling, UniformPiece, segments, to_uniform_grid
 from .core.simulation import Trajectories, sample_box, simulate
 from .core.training import TrainingData, TrainingResult, train_gain_network
 
@@ -59,6 +60,60 @@ def simulated_training_data(cfg: Config) -> Tuple[TrainingData, Optional[Trainin
     train = TrainingData(traj.t, traj.u, traj.y[:n_train], xhat0[:n_train])
     val = TrainingData(traj.t, traj.u, traj.y[n_train:], xhat0[n_train:]) if n_val else None
     return train, val
+
+
+@dataclass
+class RecordedData:
+    """Training data cut from a recording, with what was done to get them."""
+
+    train: TrainingData
+    validation: Optional[TrainingData]
+    pieces: List[UniformPiece]
+    resampling: Resampling
+    segment_steps: int
+
+    def describe(self) -> str:
+        n_val = 0 if self.validation is None else int(self.validation.y.shape[0])
+        return (f"{self.resampling.describe()}\n  {int(self.train.y.shape[0])} training and "
+                f"{n_val} validation segment(s) of {self.segment_steps} samples "
+                f"({(self.segment_steps - 1) * self.resampling.dt:g} s)")
+
+
+def _stack(segs: List[UniformPiece], xhat0: torch.Tensor, dt: float) -> TrainingData:
+    steps = segs[0].t.shape[0]
+    t = torch.arange(steps, dtype=DTYPE) * dt  # the observer starts its clock at 0
+    u = torch.as_tensor(np.stack([s.u for s in segs]), dtype=DTYPE)
+    y = torch.as_tensor(np.stack([s.y for s in segs]), dtype=DTYPE)
+    return TrainingData(t, u, y, xhat0)
+
+
+def recorded_training_data(cfg: Config, t_y: np.ndarray, y: np.ndarray, t_u: np.ndarray,
+                           u: np.ndarray, t_x: Optional[np.ndarray] = None,
+                           x: Optional[np.ndarray] = None) -> RecordedData:
+    """Training and validation segments from recorded ``(t_y, y)``, ``(t_u, u)``.
+
+    The samples go on the ``simulation.dt`` grid (see :func:`core.recorded.to_uniform_grid`),
+    and are cut into segments of ``training.horizon`` seconds; the last
+    ``bag.validation_fraction`` of them validate. Each segment gets an observer initial
+    state from the ``xhat0`` box (seeded); the true state, if given, is not used here.
+    """
+    dt = cfg["simulation.dt"]
+    try:
+        pieces, report = to_uniform_grid(t_y, y, t_u, u, dt, t_x, x, cfg["bag.max_gap_steps"])
+    except RecordingError as err:
+        raise ConfigError(f"recording: {err}") from err
+    longest = max(p.t.shape[0] for p in pieces)
+    steps = min(max(2, int(round(cfg["training.horizon"] / dt)) + 1), longest)
+    segs = segments(pieces, steps)
+    n_val = int(round(len(segs) * cfg["bag.validation_fraction"])) if len(segs) > 1 else 0
+    n_train = len(segs) - n_val
+    xhat0 = sample_box(*cfg.ic_box("xhat0"), len(segs), cfg["training.sampling"],
+                       cfg["training.seed"] + 7919, DTYPE)
+    if cfg["training.include_default_ic"]:
+        xhat0[0] = torch.tensor(cfg.xhat0, dtype=DTYPE)
+    train = _stack(segs[:n_train], xhat0[:n_train], dt)
+    val = _stack(segs[n_train:], xhat0[n_train:], dt) if n_val else None
+    return RecordedData(train, val, pieces, report, steps)
 
 
 def new_gain_network(cfg: Config, data: TrainingData) -> GainNetwork:

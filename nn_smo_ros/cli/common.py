@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
+from ..bag.rosbag2 import BagError
 from ..config import Config, ConfigError, load_config, parse_override, resolve_share_file
 from ..core.model_file import ModelFileError
 from ..experiment import Evaluation, headline
@@ -36,7 +37,7 @@ def run_main(fn, argv: Optional[List[str]] = None) -> int:
     """Run a CLI body; configuration and model errors become one clear line and exit 2."""
     try:
         return fn(argv)
-    except (ConfigError, ModelFileError) as err:
+    except (ConfigError, ModelFileError, BagError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

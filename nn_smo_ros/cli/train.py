@@ -1,7 +1,9 @@
 """``nn_smo_train``: train the gain network for a configured plant and save the model file.
 
-Without ``--bag`` the training data are simulated from the configuration (only ``t, u, y``
-and the observers' initial states reach the loss).
+Without ``--bag`` the training data are simulated from the configuration; with ``--bag``
+they are the measured output and input recorded in one or more rosbag2 MCAP bags. Either
+way only ``t, u, y`` and the observers' initial states reach the loss. A bag's true-state
+topic, if present, gives an evaluation report and figure after training.
 """
 from __future__ import annotations
 
@@ -10,9 +12,9 @@ import sys
 from pathlib import Path
 from typing import List, Optional
 
-from ..experiment import save_trained, train
-from ..plotting import plot_loss_curve, save_history_csv
-from .common import add_config_arguments, config_from_args, run_main
+from ..experiment import headline, save_trained, train
+from ..plotting import plot_estimates, plot_loss_curve, save_history_csv
+from .common import add_config_arguments, config_from_args, format_headline, run_main
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -22,6 +24,16 @@ def build_parser() -> argparse.ArgumentParser:
                         help="model file to write (default: training.output or models/<plant>.pt)")
     parser.add_argument("--figures", type=Path, default=Path("figures"),
                         help="folder for the loss curve (PNG and CSV); default ./figures")
+    parser.add_argument("--bag", type=Path, nargs="+", default=None, metavar="BAG",
+                        help="train from these bags (directories or .mcap files)")
+    parser.add_argument("--output-topic", default=None,
+                        help="measured-output topic in the bag (default bag.output_topic)")
+    parser.add_argument("--input-topic", default=None,
+                        help="input topic in the bag (default bag.input_topic)")
+    parser.add_argument("--state-topic", default=None,
+                        help="true-state topic for the evaluation report (default bag.state_topic)")
+    parser.add_argument("--accept-damaged", action="store_true",
+                        help="train on the readable part of a cut-off or corrupt bag file")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
 
@@ -30,8 +42,24 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     args = build_parser().parse_args(argv)
     cfg = config_from_args(args)
     output = args.output or cfg.model_output_path()
-    print(f"training the gain network for {cfg.plant!r} from {cfg.source}", file=sys.stderr)
-    model = train(cfg, progress=not args.quiet)
+    evaluation = None
+    if args.bag:
+        from ..bag.trainer import bag_data_source, evaluate_on_recording, load_bag_data
+        topics = (args.output_topic or cfg["bag.output_topic"],
+                  args.input_topic or cfg["bag.input_topic"],
+                  cfg["bag.state_topic"] if args.state_topic is None else args.state_topic)
+        recording, data = load_bag_data(cfg, args.bag, *topics, accept_damaged=args.accept_damaged)
+        print(f"training the gain network for {cfg.plant!r} from {len(args.bag)} bag(s), "
+              f"configuration {cfg.source}\n{recording.describe()}\n  {data.describe()}",
+              file=sys.stderr)
+        for problem in recording.problems:
+            print(f"  warning: using the readable part only: {problem}", file=sys.stderr)
+        model = train(cfg, data.train, data.validation, progress=not args.quiet,
+                      data_source=bag_data_source(args.bag, topics[0], topics[1], recording, data))
+        evaluation = evaluate_on_recording(cfg, model.gain_network, data)
+    else:
+        print(f"training the gain network for {cfg.plant!r} from {cfg.source}", file=sys.stderr)
+        model = train(cfg, progress=not args.quiet)
     path = save_trained(model, output)
     stem = path.stem
     curve = plot_loss_curve(model.result.history, args.figures / f"{stem}_loss.png",
@@ -39,6 +67,16 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     save_history_csv(model.result.history, args.figures / f"{stem}_loss.csv")
     print(f"model written to {path}\n  best loss {model.result.best_loss:.4e}, "
           f"training wall time {model.result.wall_time_s:.1f} s\n  loss curve {curve}")
+    if evaluation is not None:
+        plant = cfg.plant
+        figure = plot_estimates(evaluation.t, evaluation.x, evaluation.xhat, plant.state_names,
+                                args.figures / f"{stem}_bag_estimate.png",
+                                title=f"{plant.name}: retrained observer on the recording "
+                                      "(true state from the bag)",
+                                measured=[n for n in plant.state_names if n in plant.output_names])
+        print(f"evaluation against the recorded true state ({evaluation.t[-1]:.1f} s, "
+              f"after-transient window t >= {cfg['evaluation.transient']} s):\n"
+              f"{format_headline(headline(evaluation.metrics))}\n  figure {figure}")
     return 0
 
 

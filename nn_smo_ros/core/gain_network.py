@@ -134,7 +134,7 @@ class GainNetwork(nn.Module):
                           xhat_low: Sequence[float], xhat_high: Sequence[float]) -> None:
         """Fit the feature normalisation on training data (no true state is used).
 
-        ``t`` (N,), ``u`` (N, p), ``y`` (B, N, m). ``yhat`` shares the statistics of ``y``;
+        ``t`` (N,), ``u`` (N, p) or (B, N, p), ``y`` (B, N, m). ``yhat`` shares the statistics of ``y``;
         ``s`` is taken as zero-mean with the spread of ``y``; ``xhat`` is scaled to
         the box its initial conditions are sampled from.
         """
@@ -144,7 +144,8 @@ class GainNetwork(nn.Module):
         if self.use_t:
             stats.append((t.mean().reshape(1), t.std().reshape(1)))
         if self.use_u:
-            stats.append((u.mean(0), u.std(0)))
+            u_flat = u.reshape(-1, u.shape[-1])
+            stats.append((u_flat.mean(0), u_flat.std(0)))
         if self.use_y:
             stats.append((y_mean, y_std))
         if self.use_yhat:

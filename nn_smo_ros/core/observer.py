@@ -235,7 +235,8 @@ class Observer:
         Parameters
         ----------
         t : (N,) times, s (uniform step ``settings.dt``)
-        u : (N, p) inputs (``p`` may be 0)
+        u : (N, p) inputs shared by the batch, or (B, N, p) one input record per
+            trajectory (``p`` may be 0)
         y : (B, N, m) measurements
         xhat0 : (B, n) initial estimates
         truncate_every : int
@@ -248,7 +249,8 @@ class Observer:
         (B, N-1, n), the part of each step not explained by the open-loop model.
         """
         b, n_steps = y.shape[0], y.shape[1]
-        u_b = u.to(xhat0).unsqueeze(0).expand(b, -1, -1)
+        u_b = u.to(xhat0)
+        u_b = u_b.unsqueeze(0).expand(b, -1, -1) if u_b.dim() == 2 else u_b
         gains = None
         if self.gain_network is not None and not gain_depends_on_estimate(self.gain_network):
             # Gains depend only on (t, u, y): one batched call for the whole horizon.

@@ -38,7 +38,7 @@ class TrainingData:
     Attributes
     ----------
     t : (N,) s, uniform step
-    u : (N, p)
+    u : (N, p) shared by all trajectories, or (B, N, p) (recorded segments)
     y : (B, N, m)
     xhat0 : (B, n) observer initial states
     """
@@ -50,11 +50,13 @@ class TrainingData:
 
     def __post_init__(self) -> None:
         b, n_steps = self.y.shape[0], self.y.shape[1]
-        if self.t.shape != (n_steps,) or self.u.shape[0] != n_steps or self.xhat0.shape[0] != b:
+        u_ok = (self.u.dim() == 2 and self.u.shape[0] == n_steps) or (
+            self.u.dim() == 3 and self.u.shape[:2] == (b, n_steps))
+        if self.t.shape != (n_steps,) or not u_ok or self.xhat0.shape[0] != b:
             raise ValueError(
                 f"training data shapes disagree: t {tuple(self.t.shape)}, u {tuple(self.u.shape)}, "
                 f"y {tuple(self.y.shape)}, xhat0 {tuple(self.xhat0.shape)}; expected t (N,), "
-                "u (N, p), y (B, N, m), xhat0 (B, n)")
+                "u (N, p) or (B, N, p), y (B, N, m), xhat0 (B, n)")
         if n_steps < 2:
             raise ValueError("training data needs at least two samples")
 

@@ -114,7 +114,9 @@ def executable(name: str) -> List[str]:
     if script.exists():
         return [str(script)]
     module = {"observer_node": "nn_smo_ros.nodes.observer",
-              "plant_simulator_node": "nn_smo_ros.nodes.plant_simulator"}[name]
+              "plant_simulator_node": "nn_smo_ros.nodes.plant_simulator",
+              "bag_recorder": "nn_smo_ros.nodes.recorder",
+              "bag_player": "nn_smo_ros.nodes.player"}[name]
     return [sys.executable, "-m", module]
 
 
