@@ -27,7 +27,8 @@ setup(
         "mcap-ros2-support",
         "matplotlib",
     ],
-    extras_require={"test": ["pytest"]},
+    # rosbags: an independent rosbag2 reader/writer for the interoperability tests.
+    extras_require={"test": ["pytest", "rosbags"]},
     zip_safe=True,
     maintainer="nn_smo_ros maintainers",
     maintainer_email="maintainers@nn-smo-ros.dev",
