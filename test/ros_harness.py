@@ -77,9 +77,13 @@ class RosHarness:
         self.spin_until(lambda: proc.poll() is not None, timeout, f"{tag} to exit")
         return proc.returncode
 
-    def close(self) -> None:
+    def stop_all(self) -> None:
+        """Stop every process started so far (their logs stay readable)."""
         for proc, _ in self.procs.values():
             stop_node(proc)
+
+    def close(self) -> None:
+        self.stop_all()
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.shutdown(context=self.context)

@@ -440,8 +440,13 @@ def _scan(path: Path) -> Tuple[List[Tuple[int, int, int, bytes]], Dict[int, Sche
                     saw_footer = True
                 good = counter.count
         except (McapError, EOFError, ValueError, OSError, KeyError, IndexError) as err:
-            reason = ("cut off (the file ends inside a record; was the recorder killed?)"
-                      if counter.count >= size else f"corrupt ({type(err).__name__}: {err})")
+            if counter.count < size:
+                reason = f"corrupt ({type(err).__name__}: {err})"
+            elif good == size:
+                reason = ("has no footer: it ends after its last complete record (the "
+                          "recording was not finished; was the recorder killed?)")
+            else:
+                reason = "cut off inside a record (the file was truncated)"
             problem = ReadProblem(path, good, size, len(messages),
                                   max((m[0] for m in messages), default=None), reason)
         if problem is None and not saw_footer:

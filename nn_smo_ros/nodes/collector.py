@@ -73,6 +73,11 @@ class TopicCollector(Node):
             "-p", f"simulator.wait_timeout:={float(timeout)}"])
         return observer, simulator
 
+    def clear(self) -> None:
+        """Forget what was collected so far (the subscriptions stay)."""
+        for samples in self.samples.values():
+            samples.clear()
+
     def count(self, topic: str) -> int:
         """Messages received on ``topic``."""
         return len(self.samples[topic])

@@ -4,7 +4,9 @@ By default it records the plant's and the observer's topics in its namespace
 (``measured_output``, ``input``, ``true_state``, ``estimated_state``, ``estimated_output``,
 ``output_error``) and ``/diagnostics``; ``recorder.topics`` names others, and
 ``recorder.all_topics`` takes every topic it discovers. Topics are subscribed as they
-appear, with a QoS that matches their publishers, and their serialized messages are
+appear, with a QoS that matches their publishers (the package's own topics, whose types
+and QoS the configuration fixes, are subscribed at once, so that a plant started after the
+recorder loses no first sample), and their serialized messages are
 stored as received: receive time as log time, ``header.stamp`` as publish time where the
 type starts with a header. The open chunk is synced every ``recorder.flush_period`` and
 the bag is finished cleanly on SIGINT/SIGTERM.
@@ -29,7 +31,7 @@ from ..bag.rosbag2 import BagError, BagWriter, qos_profile_dict
 from ..config import ConfigError
 from .interfaces import import_message_type, starts_with_header
 from .messages import (ESTIMATED_OUTPUT, ESTIMATED_STATE, INPUT, MEASURED_OUTPUT, OUTPUT_ERROR,
-                       TRUE_STATE)
+                       TRUE_STATE, estimate_qos, measurement_qos)
 from .parameters import declare_config
 from .runner import cli_overrides, run_node
 
@@ -91,6 +93,7 @@ class BagRecorderNode(Node):
         self.counts: Counter = Counter()
         self._subs: Dict[str, object] = {}
         self._refused: set = set()
+        self._subscribe_known_topics()
         self.create_timer(cfg["recorder.discovery_period"], self._discover)
         self.create_timer(cfg["recorder.flush_period"], self.writer.flush)
         self._discover()
@@ -98,8 +101,42 @@ class BagRecorderNode(Node):
             f"recording to {self.writer.path}: "
             + ("every topic" if self.all_topics and not explicit else ", ".join(sorted(self.wanted))))
 
+    def _subscribe_known_topics(self) -> None:
+        """Subscribe now to the wanted topics of the plant and the observer."""
+        cfg = self.cfg
+        measured = measurement_qos(cfg["qos.reliability"], 1000)
+        known = {self.resolve_topic_name(t): ("sensor_msgs/msg/JointState", measured)
+                 for t in (MEASURED_OUTPUT, INPUT, TRUE_STATE)}
+        known.update({self.resolve_topic_name(t): ("sensor_msgs/msg/JointState", estimate_qos(1000))
+                      for t in (ESTIMATED_STATE, ESTIMATED_OUTPUT, OUTPUT_ERROR)})
+        known["/diagnostics"] = ("diagnostic_msgs/msg/DiagnosticArray", estimate_qos(1000))
+        for name, (type_name, qos) in known.items():
+            if name in self.wanted:
+                self._subscribe(name, type_name, qos, [], "")
+
+    def _subscribe(self, name: str, type_name: str, qos: QoSProfile, offered: List[Dict],
+                   type_hash: str) -> None:
+        try:
+            msg_type = import_message_type(type_name)
+            self.writer.add_topic(name, type_name, offered, type_hash)
+        except (ImportError, BagError) as err:
+            self._refuse(name, str(err))
+            return
+        self._subs[name] = self.create_subscription(
+            msg_type, name, self._callback(name, starts_with_header(msg_type)), qos, raw=True)
+        self.get_logger().info(f"subscribed to {name} ({type_name}, "
+                               f"{qos.reliability.name.lower()})")
+
     def _discover(self) -> None:
         for name, types in self.get_topic_names_and_types():
+            if name in self._subs and not self.writer.topics[name].qos:
+                # Subscribed ahead: note what its publishers offer, once they appear.
+                publishers = self.get_publishers_info_by_topic(name)
+                if publishers:
+                    topic = self.writer.topics[name]
+                    topic.qos = [offered_qos(p.qos_profile) for p in publishers]
+                    topic.type_hash = str(publishers[0].topic_type_hash)
+                continue
             if name in self._subs or name in self._refused:
                 continue
             if not (name in self.wanted or (self.all_topics and not self.cfg["recorder.topics"]
@@ -109,11 +146,6 @@ class BagRecorderNode(Node):
                 self._refuse(name, f"it has several types {types}")
                 continue
             type_name = types[0]
-            try:
-                msg_type = import_message_type(type_name)
-            except ImportError as err:
-                self._refuse(name, str(err))
-                continue
             publishers = self.get_publishers_info_by_topic(name)
             if not publishers:
                 continue
@@ -126,17 +158,8 @@ class BagRecorderNode(Node):
                 history=HistoryPolicy.KEEP_LAST, depth=1000,
                 reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                 durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-            try:
-                self.writer.add_topic(name, type_name, [offered_qos(p) for p in profiles],
-                                      str(publishers[0].topic_type_hash))
-            except BagError as err:
-                self._refuse(name, str(err))
-                continue
-            stamped = starts_with_header(msg_type)
-            self._subs[name] = self.create_subscription(
-                msg_type, name, self._callback(name, stamped), qos, raw=True)
-            self.get_logger().info(f"subscribed to {name} ({type_name}, "
-                                   f"{'reliable' if reliable else 'best effort'})")
+            self._subscribe(name, type_name, qos, [offered_qos(p) for p in profiles],
+                            str(publishers[0].topic_type_hash))
 
     def _refuse(self, name: str, why: str) -> None:
         self._refused.add(name)

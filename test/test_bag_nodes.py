@@ -1,0 +1,223 @@
+"""bag_recorder and bag_player as real processes on loopback DDS, and the whole
+record -> retrain -> replay loop."""
+import json
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosbags.rosbag2 import Reader as RosbagsReader
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from bag_helpers import decode, simulated_topics, write_rosbags_bag
+from nn_smo_ros.bag import BagReader
+from nn_smo_ros.bag.measurements import read_named_vectors
+from nn_smo_ros.config import load_config
+from nn_smo_ros.nodes.messages import to_joint_state
+from ros_harness import REPO, RosHarness
+
+pytestmark = pytest.mark.ros
+BIN = Path(sys.executable).parent
+CONFIG = REPO / "config" / "sin_cos_oscillator.yaml"
+RELIABLE = ["-p", "qos.reliability:=reliable", "-p", "qos.depth:=200"]
+
+
+@pytest.fixture()
+def ros(tmp_path):
+    harness = RosHarness(tmp_path, ["true_state", "estimated_state"])
+    yield harness
+    harness.close()
+
+
+def _q(value) -> str:
+    return json.dumps(value)  # a quoted ROS parameter value
+
+
+def _publish_vectors(ros, topic: str, count: int):
+    """Publish ``count`` JointStates (reliable) once a subscriber listens; returns them."""
+    pub = ros.node.create_publisher(JointState, topic, QoSProfile(
+        depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    ros.spin_until(lambda: pub.get_subscription_count() >= 1, 20, f"a subscriber of {topic}")
+    time.sleep(0.3)  # let the match settle on both sides
+    sent = []
+    for k in range(count):
+        msg = to_joint_state(10.0 + 0.01 * k, ["a", "b"], np.array([k, -0.5 * k]))
+        pub.publish(msg)
+        sent.append((msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec, [k, -0.5 * k]))
+        if k % 50 == 0:
+            ros.executor.spin_once(timeout_sec=0.001)
+    return sent
+
+
+def _start_recorder(ros, bag: Path, topics, tag="recorder", *extra):
+    ros.start("bag_recorder", "-p", f"recorder.output:={_q(str(bag))}",
+              "-p", f"recorder.topics:={_q(topics)}", *extra, tag=tag)
+    ros.spin_until(lambda: (bag / "metadata.yaml").is_file(), 20, "the recorder to create the bag")
+
+
+def test_recorder_sigterm_finishes_a_bag_every_reader_agrees_on(ros, tmp_path):
+    bag = tmp_path / "clean"
+    _start_recorder(ros, bag, ["/vectors"])
+    sent = _publish_vectors(ros, "/vectors", 500)
+    time.sleep(1.5)  # the recorder is a separate process: let it drain
+    proc = ros.procs["recorder"][0]
+    start = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(5) == 0, ros.logs()
+    assert time.monotonic() - start < 1.5  # a clean exit within about a second
+    assert "closed: 500 messages" in ros.log("recorder")
+    reader = BagReader([bag])
+    assert reader.problems == []
+    ours = [decode(m.data) for m in reader.messages(["/vectors"])]
+    expected_stamps = [s for s, _ in sent]
+    assert [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in ours] == expected_stamps
+    assert [list(m.position) for m in ours] == [v for _, v in sent]
+    # publish time = header stamp; log time = receive time, after it was sent
+    stored = list(reader.messages(["/vectors"]))
+    assert [m.publish_time for m in stored] == expected_stamps
+    with RosbagsReader(bag) as other:
+        assert other.message_count == 500
+        conn = [c for c in other.connections if c.topic == "/vectors"][0]
+        assert conn.msgtype == "sensor_msgs/msg/JointState"
+        assert conn.ext.offered_qos_profiles[0].reliability.name == "RELIABLE"
+        theirs = [list(decode(d, c.msgtype).position) for c, _, d in other.messages()]
+    assert theirs == [v for _, v in sent]
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["message_count"] == 500
+    topic = meta["topics_with_message_count"][0]["topic_metadata"]
+    assert topic["type_description_hash"].startswith("RIHS01_")
+
+
+def test_sigkilled_recorder_leaves_a_bag_readable_up_to_its_last_chunk(ros, tmp_path):
+    bag = tmp_path / "killed"
+    _start_recorder(ros, bag, ["/vectors"], "recorder", "-p", "recorder.flush_period:=0.2")
+    sent = _publish_vectors(ros, "/vectors", 300)
+    time.sleep(1.5)  # several flush periods
+    proc = ros.procs["recorder"][0]
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(5)
+    reader = BagReader([bag])
+    [problem] = reader.problems
+    assert "no footer" in problem.reason or "cut off" in problem.reason
+    got = [list(decode(m.data).position) for m in reader.messages(["/vectors"])]
+    assert got == [v for _, v in sent]  # all flushed before the kill: nothing lost
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["message_count"] <= 300
+    r = subprocess.run([str(BIN / "nn_smo_train"), "--bag", str(bag), "--output",
+                        str(tmp_path / "m.pt"), "--output-topic", "/vectors"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "killed_0.mcap" in r.stderr and problem.reason in r.stderr
+    assert not (tmp_path / "m.pt").exists()
+
+
+def test_player_keeps_timing_content_remapping_and_clock(ros, tmp_path):
+    cfg = load_config(CONFIG)
+    topics = simulated_topics(cfg, [0.3, 0.4], horizon=2.0)
+    bag = write_rosbags_bag(tmp_path / "theirs", topics)  # another writer's bag
+    ros.node.add_topic("/replayed")
+    clocks = []
+    ros.node.create_subscription(Clock, "/clock", lambda m: clocks.append(
+        m.clock.sec + m.clock.nanosec * 1e-9), 100)
+    ros.start("bag_player", "-p", f"player.bag:={_q([str(bag)])}", "-p", "player.rate:=2.0",
+              "-p", f"player.topics:={_q(['/measured_output'])}",
+              "-p", f"player.remap:={_q(['/measured_output:=/replayed'])}",
+              "-p", "player.clock:=50.0", "-p", "player.wait_for_subscribers:=1", tag="player")
+    assert ros.wait_exit("player", 60) == 0, ros.logs()
+    ros.spin_until(lambda: ros.node.count("/replayed") >= 201, 5, "the last replayed messages")
+    got = ros.node.samples["/replayed"]
+    assert len(got) == 201 and ros.node.count("true_state") == 0  # only the selected topic
+    np.testing.assert_allclose([t for t, _ in got], topics["/measured_output"]["t"], atol=1e-9)
+    np.testing.assert_array_equal(np.stack([v for _, v in got]),
+                                  topics["/measured_output"]["values"])
+    # /clock follows the bag's log time (t0 = 100 s in the helper), at 2x.
+    assert len(clocks) > 10 and clocks == sorted(clocks)
+    assert 100.0 <= clocks[0] and clocks[-1] <= 102.0 + 1e-6
+    assert "at 2.0x" in ros.log("player")
+
+
+def test_player_loops_and_plays_a_bare_mcap(ros, tmp_path):
+    cfg = load_config(CONFIG)
+    bag = write_rosbags_bag(tmp_path / "short", simulated_topics(cfg, [0.3, 0.4], horizon=0.5))
+    [mcap_file] = list(bag.glob("*.mcap"))
+    ros.start("bag_player", "-p", f"player.bag:={_q([str(mcap_file)])}", "-p", "player.loop:=true",
+              "-p", "player.rate:=5.0", "-p", "player.wait_for_subscribers:=1", tag="player")
+    ros.spin_until(lambda: ros.node.count("true_state") >= 3 * 51, 60, "three loops")
+    stamps = [t for t, _ in ros.node.samples["true_state"]]
+    assert min(np.diff(stamps)) < 0  # it started over
+    assert ros.procs["player"][0].poll() is None  # looping: still running
+
+
+@pytest.mark.slow
+def test_record_retrain_replay_converges(ros, tmp_path):
+    """The loop of the README: record a run, retrain from that bag alone, replay another."""
+    common = ["--params-file", str(CONFIG), *RELIABLE]
+    # 1. Record simulator + observer for 60 s of simulated time.
+    bag_a = tmp_path / "bag_a"
+    ros.start("bag_recorder", *common, "-p", f"recorder.output:={_q(str(bag_a))}", tag="rec_a")
+    ros.spin_until(lambda: (bag_a / "metadata.yaml").is_file(), 20, "the recorder")
+    ros.start_observed_plant([*common, "-p", "simulation.horizon:=60.0"], simulator_args=[
+        "-p", "simulator.rate_factor:=4.0", "-p", "simulator.wait_for_subscribers:=3"])
+    assert ros.wait_exit("plant_simulator_node", 120) == 0, ros.logs()
+    time.sleep(1.0)
+    ros.procs["rec_a"][0].send_signal(signal.SIGINT)
+    assert ros.wait_exit("rec_a", 10) == 0
+    reader = BagReader([bag_a])
+    # The recorder's side of DDS discovery can lag the simulator's by up to one participant
+    # announcement period (3 s here) and miss the start; what it has must be gapless.
+    y = read_named_vectors(reader, "/measured_output", ["x1"])
+    assert y.t.size >= 0.7 * 6001, ros.log("rec_a")
+    assert np.diff(y.t).max() < 0.015 and not y.skipped
+    # 2. Retrain from that bag alone (measured output only; no true state reaches training).
+    model = tmp_path / "retrained.pt"
+    r = subprocess.run([str(BIN / "nn_smo_train"), "--config", str(CONFIG), "--bag", str(bag_a),
+                        "--output", str(model), "--figures", str(tmp_path / "fig"), "--quiet",
+                        "--set", "training.adam_steps=60", "--set", "training.lbfgs_steps=5"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert re.search(r"[34] training and 1 validation segment\(s\) of 1001 samples", r.stderr)
+    assert (tmp_path / "fig/retrained_bag_estimate.png").is_file()
+    # 3. Another run from other initial conditions, recorded without the observer.
+    ros.stop_all()
+    bag_b = tmp_path / "bag_b"
+    ros.start("bag_recorder", *common, "-p", f"recorder.output:={_q(str(bag_b))}",
+              "-p", f"recorder.topics:={_q(['/measured_output', '/input', '/true_state'])}",
+              tag="rec_b")
+    ros.spin_until(lambda: (bag_b / "metadata.yaml").is_file(), 20, "the recorder")
+    ros.start("plant_simulator_node", *common, "-p", "simulation.horizon:=20.0",
+              "-p", "simulation.x0:=[-0.6, 0.7]", "-p", "simulator.rate_factor:=5.0",
+              # the recorder, and this test's node (still subscribed from step 1)
+              "-p", "simulator.wait_for_subscribers:=2", tag="sim_b")
+    assert ros.wait_exit("sim_b", 60) == 0
+    time.sleep(1.0)
+    ros.procs["rec_b"][0].send_signal(signal.SIGINT)
+    assert ros.wait_exit("rec_b", 10) == 0
+    # 4. The observer node with the retrained model, fed by the player.
+    ros.node.clear()
+    obs = ros.start("observer_node", *common, "-p", f"observer.model:={_q(str(model))}",
+                    tag="observer")
+    ros.spin_until(lambda: ros.node.count_publishers("estimated_state") >= 1
+                   or obs.poll() is not None, 30, "the observer")
+    assert obs.poll() is None, ros.log("observer")
+    # Recorded at 5x real time: 0.5x plays it at 2.5x (250 measurements/s).
+    ros.start("bag_player", "-p", f"player.bag:={_q([str(bag_b)])}", "-p", "player.rate:=0.5",
+              "-p", f"player.topics:={_q(['/measured_output', '/true_state'])}",
+              "-p", "player.wait_for_subscribers:=1", "-p", "player.delay:=1.0", tag="player")
+    assert ros.wait_exit("player", 60) == 0, ros.logs()
+    ros.spin_until(lambda: time.monotonic() - ros.node.last_arrival > 1.0, 20, "the last estimates")
+    t, x, xhat = ros.node.aligned("true_state", "estimated_state")
+    assert t.size >= 0.95 * BagReader([bag_b]).topics["/true_state"].count, (
+        f"{t.size} matched samples; bag: {BagReader([bag_b]).describe_topics()}; received "
+        f"{ros.node.count('true_state')} true, {ros.node.count('estimated_state')} estimated\n"
+        + ros.logs())
+    t = t - t[0]
+    err = np.linalg.norm(x - xhat, axis=1)
+    assert err[0] > 0.5  # xhat0 = [1, 2] starts far off
+    # Stated in the README: within 0.1 from t = 10 s on.
+    assert err[t >= 10.0].max() < 0.1, err[t >= 10.0].max()
