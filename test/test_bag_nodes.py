@@ -31,7 +31,8 @@ RELIABLE = ["-p", "qos.reliability:=reliable", "-p", "qos.depth:=200"]
 
 @pytest.fixture()
 def ros(tmp_path):
-    harness = RosHarness(tmp_path, ["true_state", "estimated_state"])
+    # Reliable: every publisher here is reliable, and nothing may be dropped on the way in.
+    harness = RosHarness(tmp_path, ["true_state", "estimated_state"], reliable=True)
     yield harness
     harness.close()
 

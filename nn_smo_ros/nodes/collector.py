@@ -23,16 +23,18 @@ from .messages import ESTIMATED_STATE, MEASURED_OUTPUT, measurement_qos, stamp_t
 class TopicCollector(Node):
     """Subscribes to JointState topics and keeps ``(stamp, values)`` per topic.
 
-    Subscriptions are best effort, which matches both best-effort and reliable publishers.
+    Subscriptions are best effort, which matches both best-effort and reliable publishers,
+    unless ``reliable`` (then nothing a reliable publisher sends is dropped on the way).
     """
 
     def __init__(self, topics: Sequence[str], node_name: str = "nn_smo_collector",
-                 depth: int = 1000, **node_kwargs) -> None:
+                 depth: int = 1000, reliable: bool = False, **node_kwargs) -> None:
         super().__init__(node_name, **node_kwargs)
         self.samples: Dict[str, List[Tuple[float, np.ndarray]]] = {t: [] for t in topics}
         self.names: Dict[str, List[str]] = {}
         self.last_arrival = time.monotonic()
         self.depth = depth
+        self.reliability = "reliable" if reliable else "best_effort"
         for topic in topics:
             self.add_topic(topic)
 
@@ -40,7 +42,7 @@ class TopicCollector(Node):
         """Start recording one more topic."""
         self.samples.setdefault(topic, [])
         self.create_subscription(JointState, topic, self._callback(topic),
-                                 measurement_qos("best_effort", self.depth))
+                                 measurement_qos(self.reliability, self.depth))
 
     def _callback(self, topic: str):
         def on_message(msg: JointState) -> None:
