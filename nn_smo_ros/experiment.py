@@ -8,7 +8,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 import torch
@@ -18,7 +18,8 @@ from .core.gain_network import GainNetwork
 from .core.metrics import estimation_metrics
 from .core.model_file import build_metadata, check_model, save_model
 from .core.observer import Observer
-from .core.recorded import RecordingError, Resampling, UniformPiece, segments, to_uniform_grid
+from .core.recorded import (RecordedRun, RecordingError, Resampling, UniformPiece, segments,
+                            to_uniform_grid)
 from .core.simulation import Trajectories, sample_box, simulate
 from .core.training import TrainingData, TrainingResult, train_gain_network
 
@@ -64,19 +65,25 @@ def simulated_training_data(cfg: Config) -> Tuple[TrainingData, Optional[Trainin
 
 @dataclass
 class RecordedData:
-    """Training data cut from a recording, with what was done to get them."""
+    """Training data cut from recordings, with what was done to get them."""
 
     train: TrainingData
     validation: Optional[TrainingData]
     pieces: List[UniformPiece]
-    resampling: Resampling
+    resampling: List[Resampling]  # one report per recording
     segment_steps: int
+
+    @property
+    def resampled(self) -> bool:
+        return any(r.resampled for r in self.resampling)
 
     def describe(self) -> str:
         n_val = 0 if self.validation is None else int(self.validation.y.shape[0])
-        return (f"{self.resampling.describe()}\n  {int(self.train.y.shape[0])} training and "
-                f"{n_val} validation segment(s) of {self.segment_steps} samples "
-                f"({(self.segment_steps - 1) * self.resampling.dt:g} s)")
+        dt = self.resampling[0].dt
+        lines = [r.describe() for r in self.resampling]
+        lines.append(f"{int(self.train.y.shape[0])} training and {n_val} validation segment(s) "
+                     f"of {self.segment_steps} samples ({(self.segment_steps - 1) * dt:g} s)")
+        return "\n  ".join(lines)
 
 
 def _stack(segs: List[UniformPiece], xhat0: torch.Tensor, dt: float) -> TrainingData:
@@ -87,21 +94,28 @@ def _stack(segs: List[UniformPiece], xhat0: torch.Tensor, dt: float) -> Training
     return TrainingData(t, u, y, xhat0)
 
 
-def recorded_training_data(cfg: Config, t_y: np.ndarray, y: np.ndarray, t_u: np.ndarray,
-                           u: np.ndarray, t_x: Optional[np.ndarray] = None,
-                           x: Optional[np.ndarray] = None) -> RecordedData:
-    """Training and validation segments from recorded ``(t_y, y)``, ``(t_u, u)``.
+def recorded_training_data(cfg: Config, runs: Sequence[RecordedRun]) -> RecordedData:
+    """Training and validation segments from recorded runs (bags, logs), true state unused.
 
-    The samples go on the ``simulation.dt`` grid (see :func:`core.recorded.to_uniform_grid`),
-    and are cut into segments of ``training.horizon`` seconds; the last
-    ``bag.validation_fraction`` of them validate. Each segment gets an observer initial
-    state from the ``xhat0`` box (seeded); the true state, if given, is not used here.
+    Each run's samples go on the ``simulation.dt`` grid on their own (see
+    :func:`core.recorded.to_uniform_grid`) and are cut into segments of
+    ``training.horizon`` seconds (shorter if no stretch is that long); the last
+    ``bag.validation_fraction`` of the segments validate. Each segment gets an observer
+    initial state from the ``xhat0`` box (seeded).
     """
     dt = cfg["simulation.dt"]
-    try:
-        pieces, report = to_uniform_grid(t_y, y, t_u, u, dt, t_x, x, cfg["bag.max_gap_steps"])
-    except RecordingError as err:
-        raise ConfigError(f"recording: {err}") from err
+    pieces: List[UniformPiece] = []
+    reports: List[Resampling] = []
+    for run in runs:
+        try:
+            run_pieces, report = to_uniform_grid(run.t_y, run.y, run.t_u, run.u, dt, run.t_x,
+                                                 run.x, cfg["bag.max_gap_steps"])
+        except RecordingError as err:
+            raise ConfigError(f"recording: {err}") from err
+        pieces += run_pieces
+        reports.append(report)
+    if not pieces:
+        raise ConfigError("no recording given")
     longest = max(p.t.shape[0] for p in pieces)
     steps = min(max(2, int(round(cfg["training.horizon"] / dt)) + 1), longest)
     segs = segments(pieces, steps)
@@ -113,7 +127,7 @@ def recorded_training_data(cfg: Config, t_y: np.ndarray, y: np.ndarray, t_u: np.
         xhat0[0] = torch.tensor(cfg.xhat0, dtype=DTYPE)
     train = _stack(segs[:n_train], xhat0[:n_train], dt)
     val = _stack(segs[n_train:], xhat0[n_train:], dt) if n_val else None
-    return RecordedData(train, val, pieces, report, steps)
+    return RecordedData(train, val, pieces, reports, steps)
 
 
 def new_gain_network(cfg: Config, data: TrainingData) -> GainNetwork:

@@ -16,7 +16,7 @@ from bag_helpers import JOINT_STATE, decode, joint_state_cdr, simulated_topics, 
 from nn_smo_ros.bag import BagError, BagReader, BagWriter, message_definition, qos_profile_dict
 from nn_smo_ros.bag.measurements import read_named_vectors, read_recording
 from nn_smo_ros.config import load_config
-from nn_smo_ros.core.recorded import hold, segments, to_uniform_grid
+from nn_smo_ros.core.recorded import RecordedRun, hold, segments, to_uniform_grid
 from nn_smo_ros.experiment import recorded_training_data
 
 REPO = Path(__file__).resolve().parent.parent
@@ -97,6 +97,20 @@ def test_our_bag_reads_back_identically_with_mcap_ros2_and_rosbags(tmp_path):
     assert [(m.topic, m.data) for m in BagReader([bag]).messages()] == sent
 
 
+def test_writer_splits_by_duration(tmp_path):
+    writer = BagWriter(tmp_path / "d", max_duration_s=1.0)
+    writer.add_topic("/v", JOINT_STATE)
+    for k in range(350):  # 3.5 s at 100 Hz
+        writer.write("/v", joint_state_cdr(0.01 * k, ["a"], [k]), 10**9 + k * 10**7)
+    writer.close()
+    meta = yaml.safe_load((tmp_path / "d/metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["relative_file_paths"] == [f"d_{i}.mcap" for i in range(4)]
+    assert [f["message_count"] for f in meta["files"]] == [100, 100, 100, 50]
+    assert all(f["duration"]["nanoseconds"] < 10**9 for f in meta["files"])
+    values = [decode(m.data).position[0] for m in BagReader([tmp_path / "d"]).messages()]
+    assert values == list(range(350))
+
+
 def test_writer_refuses_an_existing_path(tmp_path):
     bag = tmp_path / "taken"
     bag.mkdir()
@@ -126,6 +140,15 @@ def test_bag_of_another_writer_trains_a_model(tmp_path):
     assert (tmp_path / "fig/from_bag_bag_estimate.png").stat().st_size > 5000
     from nn_smo_ros.core.model_file import load_model
     _, metadata = load_model(model)
+    # Two bags train together: their segments add up.
+    other = write_rosbags_bag(tmp_path / "theirs2", simulated_topics(SYSTEM3, [-0.3, 0.9], 8.0))
+    r = subprocess.run([str(BIN / "nn_smo_train"), "--config",
+                        str(REPO / "config/sin_cos_oscillator.yaml"), "--bag", str(bag), str(other),
+                        "--output", str(tmp_path / "two.pt"), "--figures", str(tmp_path / "fig"),
+                        *TINY], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.count("1 piece(s)") == 2  # one run per bag, never interleaved
+    assert "5 training and 1 validation segment(s)" in r.stderr
     assert metadata["training"]["data_source"]["kind"] == "bag"
     assert metadata["training"]["data_source"]["resampled"] is True
 
@@ -141,9 +164,9 @@ def test_inputs_are_zero_order_held_onto_the_output_grid():
     tu, vals = spec["t"], spec["values"]
     change = np.nonzero(np.any(np.diff(vals, axis=0) != 0, axis=1))[0] + 1
     keep = np.unique(np.concatenate([[0], change]))  # only the changes were sent
-    data = recorded_training_data(TANKS.with_overrides({"training.horizon": 10.0}),
-                                  topics["/measured_output"]["t"], topics["/measured_output"]["values"],
-                                  tu[keep], vals[keep])
+    run = RecordedRun(topics["/measured_output"]["t"], topics["/measured_output"]["values"],
+                      tu[keep], vals[keep])
+    data = recorded_training_data(TANKS.with_overrides({"training.horizon": 10.0}), [run])
     assert data.train.u.shape[1:] == (101, 2)
     np.testing.assert_array_equal(data.train.u[0].numpy(), vals[:101])
 

@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosbags.rosbag2 import Reader as RosbagsReader
 from rosgraph_msgs.msg import Clock
@@ -83,6 +85,10 @@ def test_recorder_sigterm_finishes_a_bag_every_reader_agrees_on(ros, tmp_path):
     # publish time = header stamp; log time = receive time, after it was sent
     stored = list(reader.messages(["/vectors"]))
     assert [m.publish_time for m in stored] == expected_stamps
+    with open(bag / "clean_0.mcap", "rb") as f:  # mcap's reader, mcap_ros2's decoder
+        decoded = [(ch.topic, list(m.position)) for _, ch, _, m in
+                   make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages()]
+    assert decoded == [("/vectors", v) for _, v in sent]
     with RosbagsReader(bag) as other:
         assert other.message_count == 500
         conn = [c for c in other.connections if c.topic == "/vectors"][0]
@@ -123,13 +129,17 @@ def test_player_keeps_timing_content_remapping_and_clock(ros, tmp_path):
     topics = simulated_topics(cfg, [0.3, 0.4], horizon=2.0)
     bag = write_rosbags_bag(tmp_path / "theirs", topics)  # another writer's bag
     ros.node.add_topic("/replayed")
+    arrivals = []
+    ros.node.create_subscription(JointState, "/replayed", lambda m: arrivals.append(
+        time.monotonic()), QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
     clocks = []
     ros.node.create_subscription(Clock, "/clock", lambda m: clocks.append(
         m.clock.sec + m.clock.nanosec * 1e-9), 100)
     ros.start("bag_player", "-p", f"player.bag:={_q([str(bag)])}", "-p", "player.rate:=2.0",
               "-p", f"player.topics:={_q(['/measured_output'])}",
               "-p", f"player.remap:={_q(['/measured_output:=/replayed'])}",
-              "-p", "player.clock:=50.0", "-p", "player.wait_for_subscribers:=1", tag="player")
+              "-p", "player.clock:=50.0", "-p", "player.wait_for_subscribers:=1",
+              "-p", "player.delay:=0.5", tag="player")
     assert ros.wait_exit("player", 60) == 0, ros.logs()
     ros.spin_until(lambda: ros.node.count("/replayed") >= 201, 5, "the last replayed messages")
     got = ros.node.samples["/replayed"]
@@ -137,6 +147,8 @@ def test_player_keeps_timing_content_remapping_and_clock(ros, tmp_path):
     np.testing.assert_allclose([t for t, _ in got], topics["/measured_output"]["t"], atol=1e-9)
     np.testing.assert_array_equal(np.stack([v for _, v in got]),
                                   topics["/measured_output"]["values"])
+    # 2 s of log time at 2x: about 1 s between the first and the last message.
+    assert len(arrivals) == 201 and 0.8 < arrivals[-1] - arrivals[0] < 1.5, arrivals[-1] - arrivals[0]
     # /clock follows the bag's log time (t0 = 100 s in the helper), at 2x.
     assert len(clocks) > 10 and clocks == sorted(clocks)
     assert 100.0 <= clocks[0] and clocks[-1] <= 102.0 + 1e-6
@@ -213,8 +225,12 @@ def test_record_retrain_replay_converges(ros, tmp_path):
     assert ros.wait_exit("player", 60) == 0, ros.logs()
     ros.spin_until(lambda: time.monotonic() - ros.node.last_arrival > 1.0, 20, "the last estimates")
     t, x, xhat = ros.node.aligned("true_state", "estimated_state")
+    truth = np.array(sorted(s for s, _ in ros.node.samples["true_state"]))
+    estimated = {round(s, 6) for s, _ in ros.node.samples["estimated_state"]}
+    missing = [round(s - truth[0], 2) for s in truth if round(s, 6) not in estimated]
     assert t.size >= 0.95 * BagReader([bag_b]).topics["/true_state"].count, (
-        f"{t.size} matched samples; bag: {BagReader([bag_b]).describe_topics()}; received "
+        f"{t.size} matched samples; missing estimates at t = {missing[:5]} ... {missing[-5:]}; "
+        f"bag: {BagReader([bag_b]).describe_topics()}; received "
         f"{ros.node.count('true_state')} true, {ros.node.count('estimated_state')} estimated\n"
         + ros.logs())
     t = t - t[0]

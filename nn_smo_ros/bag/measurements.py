@@ -35,7 +35,7 @@ class TopicSamples:
             text += " (skipped " + ", ".join(f"{n} {why}" for why, n in sorted(
                 self.skipped.items())) + ")"
         if self.unstamped:
-            text += f" ({self.unstamped} with a zero header stamp: log time used)"
+            text += " (never stamped: receive times used)"
         return text
 
 
@@ -77,12 +77,14 @@ def read_named_vectors(reader: BagReader, topic: str, names: Sequence[str],
                        decoder: Optional[Decoder] = None) -> TopicSamples:
     """Stamps and values of a JointState topic whose ``position`` holds ``names``.
 
-    The sample time is ``header.stamp`` (the log time where the stamp is zero). Messages
+    The sample time is ``header.stamp`` (the log time if no message of the topic has a
+    stamp: a driver that never stamps). Messages
     with non-finite values, the wrong number of values or other names are skipped and
     counted by reason.
     """
     decoder = decoder or Decoder()
     t: List[float] = []
+    log_times: List[float] = []
     values: List[np.ndarray] = []
     skipped: Counter = Counter()
     unstamped = 0
@@ -104,14 +106,14 @@ def read_named_vectors(reader: BagReader, topic: str, names: Sequence[str],
         if not np.all(np.isfinite(v)):
             skipped["non_finite"] += 1
             continue
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        if stamp == 0.0:
-            stamp = raw.log_time * 1e-9
-            unstamped += 1
-        t.append(stamp)
+        t.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+        log_times.append(raw.log_time * 1e-9)
         values.append(v)
     arr = np.stack(values) if values else np.zeros((0, len(names)))
-    return TopicSamples(topic, np.asarray(t), arr, skipped, unstamped)
+    stamps = np.asarray(t)
+    if stamps.size and not stamps.any():  # a driver that never stamps: use receive times
+        stamps, unstamped = np.asarray(log_times), stamps.size
+    return TopicSamples(topic, stamps, arr, skipped, unstamped)
 
 
 @dataclass

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 import torch
@@ -18,6 +18,7 @@ import torch
 from ..config import Config
 from ..core.metrics import estimation_metrics
 from ..core.observer import Observer
+from ..core.recorded import RecordedRun
 from ..experiment import RecordedData, recorded_training_data
 from .measurements import Recording, read_recording
 from .rosbag2 import BagError, BagReader
@@ -35,26 +36,35 @@ class BagEvaluation:
 
 def load_bag_data(cfg: Config, paths: Sequence[Path], output_topic: str, input_topic: str,
                   state_topic: str = "", accept_damaged: bool = False
-                  ) -> tuple[Recording, RecordedData]:
+                  ) -> Tuple[List[Recording], RecordedData]:
     """Read and check the bags, and cut them into training segments (no training yet).
 
-    Raises :class:`BagError` for a bag that is not what training needs, including a
-    damaged file unless ``accept_damaged`` (then only its readable part is used).
+    Each bag is a recording of its own (runs are never interleaved). Raises
+    :class:`BagError` for a bag that is not what training needs, including a damaged file
+    unless ``accept_damaged`` (then only its readable part is used).
     """
-    reader = BagReader(paths)
-    if reader.problems and not accept_damaged:
+    readers = [BagReader([p]) for p in paths]
+    problems = [p for r in readers for p in r.problems]
+    if problems and not accept_damaged:
         raise BagError("damaged bag file(s), refusing to train on part of a recording:\n  "
-                       + "\n  ".join(p.describe() for p in reader.problems)
+                       + "\n  ".join(p.describe() for p in problems)
                        + "\n(pass --accept-damaged to train on the readable part)")
     plant = cfg.plant
-    recording = read_recording(reader, plant.output_names, plant.input_names, plant.state_names,
-                               output_topic, input_topic, state_topic)
-    t_u = recording.input.t if recording.input is not None else np.zeros(0)
-    u = recording.input.values if recording.input is not None else np.zeros((0, plant.p))
-    t_x = recording.state.t if recording.state is not None else None
-    x = recording.state.values if recording.state is not None else None
-    data = recorded_training_data(cfg, recording.output.t, recording.output.values, t_u, u, t_x, x)
-    return recording, data
+    recordings, runs = [], []
+    for path, reader in zip(paths, readers):
+        try:
+            rec = read_recording(reader, plant.output_names, plant.input_names,
+                                 plant.state_names, output_topic, input_topic, state_topic)
+        except BagError as err:
+            raise BagError(f"bag '{path}': {err}") from None
+        recordings.append(rec)
+        runs.append(RecordedRun(
+            rec.output.t, rec.output.values,
+            rec.input.t if rec.input is not None else np.zeros(0),
+            rec.input.values if rec.input is not None else np.zeros((0, plant.p)),
+            rec.state.t if rec.state is not None else None,
+            rec.state.values if rec.state is not None else None))
+    return recordings, recorded_training_data(cfg, runs)
 
 
 def evaluate_on_recording(cfg: Config, gain_network: torch.nn.Module, data: RecordedData
@@ -83,9 +93,14 @@ def evaluate_on_recording(cfg: Config, gain_network: torch.nn.Module, data: Reco
 
 
 def bag_data_source(paths: Sequence[Path], output_topic: str, input_topic: str,
-                    recording: Recording, data: RecordedData) -> Dict[str, Any]:
+                    recordings: Sequence[Recording], data: RecordedData) -> Dict[str, Any]:
     """Where the training data came from, for the model file's metadata."""
+    skipped: Dict[str, int] = {}
+    for rec in recordings:
+        for why, n in rec.output.skipped.items():
+            skipped[why] = skipped.get(why, 0) + n
     return {"kind": "bag", "bags": [str(p) for p in paths], "output_topic": output_topic,
-            "input_topic": input_topic, "samples": int(recording.output.t.size),
-            "skipped": dict(recording.output.skipped), "resampled": data.resampling.resampled,
-            "segments": int(data.train.y.shape[0]), "damaged": recording.problems}
+            "input_topic": input_topic,
+            "samples": int(sum(r.output.t.size for r in recordings)), "skipped": skipped,
+            "resampled": data.resampled, "segments": int(data.train.y.shape[0]),
+            "damaged": [p for r in recordings for p in r.problems]}

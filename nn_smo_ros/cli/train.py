@@ -48,14 +48,17 @@ def main_body(argv: Optional[List[str]] = None) -> int:
         topics = (args.output_topic or cfg["bag.output_topic"],
                   args.input_topic or cfg["bag.input_topic"],
                   cfg["bag.state_topic"] if args.state_topic is None else args.state_topic)
-        recording, data = load_bag_data(cfg, args.bag, *topics, accept_damaged=args.accept_damaged)
+        recordings, data = load_bag_data(cfg, args.bag, *topics,
+                                         accept_damaged=args.accept_damaged)
         print(f"training the gain network for {cfg.plant!r} from {len(args.bag)} bag(s), "
-              f"configuration {cfg.source}\n{recording.describe()}\n  {data.describe()}",
-              file=sys.stderr)
-        for problem in recording.problems:
-            print(f"  warning: using the readable part only: {problem}", file=sys.stderr)
+              f"configuration {cfg.source}", file=sys.stderr)
+        for path, recording in zip(args.bag, recordings):
+            print(f"{path}:\n{recording.describe()}", file=sys.stderr)
+            for problem in recording.problems:
+                print(f"  warning: using the readable part only: {problem}", file=sys.stderr)
+        print(f"  {data.describe()}", file=sys.stderr)
         model = train(cfg, data.train, data.validation, progress=not args.quiet,
-                      data_source=bag_data_source(args.bag, topics[0], topics[1], recording, data))
+                      data_source=bag_data_source(args.bag, topics[0], topics[1], recordings, data))
         evaluation = evaluate_on_recording(cfg, model.gain_network, data)
     else:
         print(f"training the gain network for {cfg.plant!r} from {cfg.source}", file=sys.stderr)

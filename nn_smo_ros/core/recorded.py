@@ -20,6 +20,22 @@ class RecordingError(ValueError):
 
 
 @dataclass
+class RecordedRun:
+    """One recording's raw samples (any order, any stamps; see :func:`to_uniform_grid`).
+
+    ``t_y`` (K,) s and ``y`` (K, m); ``t_u`` (L,) s and ``u`` (L, p) (L and p may be 0);
+    optionally the true state ``t_x`` (J,) s and ``x`` (J, n), for evaluation only.
+    """
+
+    t_y: np.ndarray
+    y: np.ndarray
+    t_u: np.ndarray
+    u: np.ndarray
+    t_x: Optional[np.ndarray] = None
+    x: Optional[np.ndarray] = None
+
+
+@dataclass
 class UniformPiece:
     """A stretch of the recording on a uniform grid.
 

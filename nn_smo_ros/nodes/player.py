@@ -97,6 +97,7 @@ class BagPlayerNode(Node):
         self.loops = 0
         self.finished = False
         self._started_at = time.monotonic()
+        self._subscribed_at: Optional[float] = None
         self._origin: Optional[float] = None
         self._index = 0
         self._next_clock = 0
@@ -108,20 +109,20 @@ class BagPlayerNode(Node):
             + (", looping" if self.loop else ""))
 
     def _ready(self) -> bool:
-        waited = time.monotonic() - self._started_at
-        if waited < self.cfg["player.delay"]:
-            return False
-        wanted = self.cfg["player.wait_for_subscribers"]
-        if wanted <= 0:
-            return True
-        if all(p.get_subscription_count() >= wanted for p in self.publishers_by_topic.values()):
-            return True
-        if waited > self.cfg["player.delay"] + self.cfg["player.wait_timeout"]:
-            self.get_logger().warn("not every topic has its subscribers after "
-                                   f"{self.cfg['player.wait_timeout']} s; playing anyway")
-            self.cfg = self.cfg.with_overrides({"player.wait_for_subscribers": 0})
-            return True
-        return False
+        """Subscribers there (or given up on), then ``player.delay`` more."""
+        now = time.monotonic()
+        if self._subscribed_at is None:
+            wanted = self.cfg["player.wait_for_subscribers"]
+            if wanted > 0 and not all(p.get_subscription_count() >= wanted
+                                      for p in self.publishers_by_topic.values()):
+                if now - self._started_at <= self.cfg["player.wait_timeout"]:
+                    return False
+                self.get_logger().warn("not every topic has its subscribers after "
+                                       f"{self.cfg['player.wait_timeout']} s; playing anyway")
+            self._subscribed_at = now
+        # A publisher sees a subscriber before that subscriber has matched it, and a
+        # volatile subscriber misses what came before: the delay lets both sides match.
+        return now - self._subscribed_at >= self.cfg["player.delay"]
 
     def _tick(self) -> None:
         if self.finished:
