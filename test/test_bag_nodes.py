@@ -213,13 +213,15 @@ def test_record_retrain_replay_converges(ros, tmp_path):
     assert ros.wait_exit("rec_b", 10) == 0
     # 4. The observer node with the retrained model, fed by the player.
     ros.node.clear()
+    # A deep history: when this test process falls behind on two busy cores, the observer
+    # keeps the estimates it has not acknowledged yet instead of overwriting them.
     obs = ros.start("observer_node", *common, "-p", f"observer.model:={_q(str(model))}",
-                    tag="observer")
+                    "-p", "qos.depth:=4000", tag="observer")
     ros.spin_until(lambda: ros.node.count_publishers("estimated_state") >= 1
                    or obs.poll() is not None, 30, "the observer")
     assert obs.poll() is None, ros.log("observer")
-    # Recorded at 5x real time: 0.5x plays it at 2.5x (250 measurements/s).
-    ros.start("bag_player", "-p", f"player.bag:={_q([str(bag_b)])}", "-p", "player.rate:=0.5",
+    # Recorded at 5x real time: 0.25x plays it at 1.25x (125 measurements/s).
+    ros.start("bag_player", "-p", f"player.bag:={_q([str(bag_b)])}", "-p", "player.rate:=0.25",
               "-p", f"player.topics:={_q(['/measured_output', '/true_state'])}",
               "-p", "player.wait_for_subscribers:=1", "-p", "player.delay:=1.0", tag="player")
     assert ros.wait_exit("player", 60) == 0, ros.logs()
