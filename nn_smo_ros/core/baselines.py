@@ -1,0 +1,250 @@
+"""Classical observers to compare the learned one with: EKF, UKF, high-gain.
+
+Each works on the same plant definition as the learned observer (:class:`~.systems.Plant`)
+and has the same batched ``rollout(t, u, y, xhat0)`` as :meth:`.observer.Observer.rollout`,
+so every method sees the same samples. The constant-gain Luenberger-type observer and
+the plain sliding-mode observer are modes of :class:`~.observer.Observer` (``constant``,
+``smc``); :func:`high_gain_settings` gives the constant mode a high-gain structure.
+
+Information set: like the learned observer, whose ``xhat[k]`` uses ``y`` up to ``k - 1``,
+the filters report at index ``k`` their prediction ``x̂(k | k-1)`` (before ``y_k``), so no
+method sees a sample earlier than another.
+
+Discretisation: the filters predict with the plant's vector field and the observer's
+integrator at the same ``dt`` (Euler by default), and propagate the covariance with
+``F_d = I + dt ∂f/∂x`` (EKF) or through the sigma points (UKF). Process noise is
+``Q_d = q · dt · I`` (a white-noise intensity), measurement noise ``R = r · I``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import List, Optional
+
+import torch
+
+from .integrators import get_integrator
+from .observer import ObserverSettings, Rollout
+from .systems import Plant
+
+
+@dataclass
+class FilterSettings:
+    """Tuning of the Kalman-type baselines.
+
+    Attributes
+    ----------
+    dt : float, s
+    q : process-noise intensity (Q_d = q dt I), per state
+    r : measurement-noise variance (R = r I)
+    p0 : initial covariance P0 = p0 I
+    integrator : 'euler' or 'rk4' for the mean's prediction
+    alpha, beta, kappa : UKF sigma-point spread, prior knowledge, secondary scaling
+    divergence_bound : an estimate beyond it (or non-finite) counts as diverged
+    """
+
+    dt: float
+    q: float = 1e-3
+    r: float = 1e-2
+    p0: float = 1.0
+    integrator: str = "euler"
+    alpha: float = 1.0
+    beta: float = 2.0
+    kappa: float = 0.0
+    divergence_bound: float = 1e6
+
+
+class _KalmanBase:
+    """Shared prediction and bookkeeping of the EKF and the UKF."""
+
+    def __init__(self, plant: Plant, settings: FilterSettings) -> None:
+        if plant.m < 1:
+            raise ValueError("a filter needs at least one output")
+        self.plant = plant
+        self.settings = settings
+        self._integrate = get_integrator(settings.integrator)
+
+    def _predict_mean(self, x: torch.Tensor, u: Optional[torch.Tensor]) -> torch.Tensor:
+        u_arg = u if self.plant.p else None
+        return self.plant.constrain(
+            self._integrate(lambda z: self.plant.vector_field(z, u_arg), x, self.settings.dt))
+
+    def _eye(self, n: int, like: torch.Tensor) -> torch.Tensor:
+        return torch.eye(n, dtype=like.dtype, device=like.device)
+
+    def rollout(self, t: torch.Tensor, u: torch.Tensor, y: torch.Tensor, xhat0: torch.Tensor
+                ) -> Rollout:
+        """Filter recorded measurements.
+
+        Parameters
+        ----------
+        t : (N,) s; u : (N, p) or (B, N, p); y : (B, N, m); xhat0 : (B, n)
+
+        Returns
+        -------
+        Rollout with ``xhat`` (B, N, n), the one-step predictions (``xhat[:, 0] = xhat0``),
+        and ``correction`` (B, N-1, n), the measurement updates.
+        """
+        b, n_steps = y.shape[0], y.shape[1]
+        n = self.plant.n
+        u_b = u.to(xhat0)
+        u_b = u_b.unsqueeze(0).expand(b, -1, -1) if u_b.dim() == 2 else u_b
+        x = xhat0.clone()
+        cov = self.settings.p0 * self._eye(n, x).expand(b, n, n).clone()
+        xs: List[torch.Tensor] = [x]
+        corrections: List[torch.Tensor] = []
+        for k in range(n_steps - 1):
+            x_post, cov = self.update(x, cov, y[:, k])
+            corrections.append(x_post - x)
+            x, cov = self.predict(x_post, cov, u_b[:, k])
+            # A filter that blew up stays blown up (reported as diverged), not NaN-poisoned.
+            bad = ~torch.isfinite(x).all(-1) | (x.abs() > self.settings.divergence_bound).any(-1)
+            if bad.any():
+                x = torch.where(bad[:, None], torch.full_like(x, float("inf")), x)
+                cov = torch.where(bad[:, None, None], self._eye(n, x).expand(b, n, n), cov)
+            xs.append(x)
+        return Rollout(xhat=torch.stack(xs, dim=1), correction=torch.stack(corrections, dim=1))
+
+    def update(self, x, cov, y):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def predict(self, x, cov, u):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+def _symmetrise(cov: torch.Tensor) -> torch.Tensor:
+    return 0.5 * (cov + cov.transpose(-1, -2))
+
+
+class ExtendedKalmanFilter(_KalmanBase):
+    """Discrete EKF on the plant: Jacobians ``∂f/∂x`` and ``∂h/∂x`` from the plant definition."""
+
+    def update(self, x: torch.Tensor, cov: torch.Tensor, y: torch.Tensor):
+        """Measurement update: ``(x⁺, P⁺)`` from ``(x⁻, P⁻)`` and ``y`` (B, m)."""
+        h = self.plant.output_jacobian(x)  # (B, m, n)
+        r = self.settings.r * self._eye(self.plant.m, x)
+        s = h @ cov @ h.transpose(-1, -2) + r
+        gain = torch.linalg.solve(s, h @ cov).transpose(-1, -2)  # P Hᵀ S⁻¹ (S symmetric)
+        innovation = y - self.plant.output(x)
+        x_post = self.plant.constrain(x + (gain @ innovation[..., None])[..., 0])
+        ikh = self._eye(self.plant.n, x) - gain @ h
+        # Joseph form: stays symmetric positive definite in floating point.
+        cov_post = ikh @ cov @ ikh.transpose(-1, -2) + gain @ r @ gain.transpose(-1, -2)
+        return x_post, _symmetrise(cov_post)
+
+    def predict(self, x: torch.Tensor, cov: torch.Tensor, u: torch.Tensor):
+        """Time update over one ``dt``."""
+        dt = self.settings.dt
+        f_d = self._eye(self.plant.n, x) + dt * self.plant.state_jacobian(x)
+        q = self.settings.q * dt * self._eye(self.plant.n, x)
+        return self._predict_mean(x, u), _symmetrise(f_d @ cov @ f_d.transpose(-1, -2) + q)
+
+
+class UnscentedKalmanFilter(_KalmanBase):
+    """UKF with scaled sigma points (Van der Merwe), additive noise, no Jacobians."""
+
+    def __init__(self, plant: Plant, settings: FilterSettings) -> None:
+        super().__init__(plant, settings)
+        n = plant.n
+        a, k = settings.alpha, settings.kappa
+        lam = a * a * (n + k) - n
+        if n + lam <= 0:
+            raise ValueError(f"UKF: alpha^2 (n + kappa) must be positive (alpha={a}, kappa={k})")
+        self.scale = math.sqrt(n + lam)
+        wm = [lam / (n + lam)] + [1.0 / (2 * (n + lam))] * (2 * n)
+        wc = [wm[0] + 1 - a * a + settings.beta] + wm[1:]
+        self.wm = torch.tensor(wm, dtype=torch.float64)
+        self.wc = torch.tensor(wc, dtype=torch.float64)
+
+    def _sigma_points(self, x: torch.Tensor, cov: torch.Tensor) -> torch.Tensor:
+        """(B, 2n+1, n) points ``x, x ± scale · columns of chol(P)``."""
+        n = self.plant.n
+        jitter = 1e-12 * self._eye(n, x)
+        root, info = torch.linalg.cholesky_ex(cov + jitter)
+        if (info > 0).any():  # not positive definite: repair by clipping the eigenvalues
+            vals, vecs = torch.linalg.eigh(_symmetrise(cov))
+            fixed = vecs @ torch.diag_embed(vals.clamp(min=1e-12)) @ vecs.transpose(-1, -2)
+            root = torch.linalg.cholesky(fixed + jitter)
+        cols = self.scale * root.transpose(-1, -2)  # rows are the columns of chol(P)
+        return torch.cat([x[:, None], x[:, None] + cols, x[:, None] - cols], dim=1)
+
+    def _moments(self, points: torch.Tensor):
+        wm, wc = self.wm.to(points), self.wc.to(points)
+        mean = (wm[None, :, None] * points).sum(1)
+        dev = points - mean[:, None]
+        return mean, dev, wc
+
+    def update(self, x: torch.Tensor, cov: torch.Tensor, y: torch.Tensor):
+        """Measurement update through the sigma points."""
+        b, n = x.shape
+        pts = self._sigma_points(x, cov)
+        ys = self.plant.output(pts.reshape(-1, n)).reshape(b, 2 * n + 1, -1)
+        y_mean, y_dev, wc = self._moments(ys)
+        x_dev = pts - (self.wm.to(pts)[None, :, None] * pts).sum(1)[:, None]
+        s = torch.einsum("k,bki,bkj->bij", wc, y_dev, y_dev) + \
+            self.settings.r * self._eye(self.plant.m, x)
+        pxy = torch.einsum("k,bki,bkj->bij", wc, x_dev, y_dev)
+        gain = torch.linalg.solve(s, pxy.transpose(-1, -2)).transpose(-1, -2)
+        x_post = self.plant.constrain(x + (gain @ (y - y_mean)[..., None])[..., 0])
+        cov_post = cov - gain @ s @ gain.transpose(-1, -2)
+        return x_post, _symmetrise(cov_post)
+
+    def predict(self, x: torch.Tensor, cov: torch.Tensor, u: torch.Tensor):
+        """Time update: propagate the sigma points through one step of the model."""
+        b, n = x.shape
+        pts = self._sigma_points(x, cov)
+        u_rep = u.repeat_interleave(2 * n + 1, dim=0) if self.plant.p else None
+        moved = self._predict_mean(pts.reshape(-1, n), u_rep).reshape(b, 2 * n + 1, n)
+        mean, dev, wc = self._moments(moved)
+        q = self.settings.q * self.settings.dt * self._eye(n, x)
+        return mean, _symmetrise(torch.einsum("k,bki,bkj->bij", wc, dev, dev) + q)
+
+
+def high_gain_vector(n: int, theta: float) -> List[float]:
+    """Gain ``[θ c1, θ² c2, ..., θⁿ cn]`` with ``cᵢ`` the coefficients of ``(s + 1)ⁿ``.
+
+    For a chain of integrators measured at its first state this places every eigenvalue
+    of ``A - L C`` at ``-θ``: the classical high-gain observer, one tuning knob ``θ``.
+    """
+    return [theta ** i * math.comb(n, i) for i in range(1, n + 1)]
+
+
+def derivative_chain(plant: Plant, measured_index: int, samples: int = 64) -> List[int]:
+    """States in the order the measurement's derivatives reach them (``y -> y' -> ...``).
+
+    From the measured state, the next one is the not yet chosen state on which its
+    derivative depends most (mean ``|∂f_i/∂x_j|`` over points of the plant's IC box), as
+    in ``x2 -> x1 -> x3`` for the Rössler system measured at ``x2``.
+    """
+    lo, hi = (torch.tensor(v, dtype=torch.float64) for v in plant.x0_range)
+    gen = torch.Generator().manual_seed(0)
+    pts = lo + (hi - lo) * torch.rand(samples, plant.n, generator=gen, dtype=torch.float64)
+    influence = plant.state_jacobian(pts).abs().mean(0)  # (n, n): row i, column j
+    chain = [measured_index]
+    while len(chain) < plant.n:
+        row = influence[chain[-1]].clone()
+        row[chain] = -1.0
+        chain.append(int(torch.argmax(row)))
+    return chain
+
+
+def high_gain_settings(plant: Plant, theta: float, dt: float, integrator: str = "euler",
+                       measured_index: Optional[int] = None) -> ObserverSettings:
+    """A constant-gain observer with the high-gain structure, for a single-output plant.
+
+    The gain ``θᵢ cᵢ`` (see :func:`high_gain_vector`) goes to the i-th state of the
+    :func:`derivative_chain` from the measured state (default: the state the linear
+    output reads most).
+    """
+    if plant.m != 1:
+        raise ValueError(f"the high-gain baseline needs one output; '{plant.name}' has {plant.m}")
+    n = plant.n
+    if measured_index is None:
+        c = plant.output_matrix(torch.zeros(1, n, dtype=torch.float64))
+        measured_index = int(torch.argmax(c[0].abs())) if c is not None else 0
+    gains = [0.0] * n
+    for position, value in zip(derivative_chain(plant, measured_index),
+                               high_gain_vector(n, theta)):
+        gains[position] = value
+    return ObserverSettings(dt=dt, mode="constant", integrator=integrator, k0=0.0, alpha=0.0,
+                            constant_gain=gains)

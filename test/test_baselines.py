@@ -1,0 +1,104 @@
+"""The classical baselines: EKF and UKF against the exact Kalman filter on a linear plant,
+the high-gain structure's eigenvalues, and convergence on a benchmark plant."""
+import numpy as np
+import pytest
+import torch
+
+from helper_plants import DampedOscillator
+from nn_smo_ros.core import Observer, make_plant, simulate
+from nn_smo_ros.core.baselines import (ExtendedKalmanFilter, FilterSettings,
+                                       UnscentedKalmanFilter, derivative_chain,
+                                       high_gain_settings, high_gain_vector)
+from nn_smo_ros.core.signals import InputSignal
+
+DT = 0.01
+
+
+def _kalman_reference(a_d, c, q_d, r, p0, x0, ys):
+    """Textbook discrete Kalman filter (numpy): the one-step predictions x(k | k-1)."""
+    x, p = x0.copy(), p0.copy()
+    out = [x.copy()]
+    for y in ys[:-1]:
+        s = c @ p @ c.T + r
+        k = p @ c.T @ np.linalg.inv(s)
+        x = x + k @ (y - c @ x)
+        p = (np.eye(len(x)) - k @ c) @ p
+        x = a_d @ x
+        p = a_d @ p @ a_d.T + q_d
+        out.append(x.copy())
+    return np.stack(out)
+
+
+@pytest.fixture(scope="module")
+def linear_run():
+    plant = DampedOscillator()
+    x0 = torch.tensor([[1.0, -0.5]], dtype=torch.float64)
+    traj = simulate(plant, x0, InputSignal(kind="zero", p=0), DT, 500, "euler", 0.0, 0.05, seed=3)
+    return plant, traj
+
+
+@pytest.mark.parametrize("cls", [ExtendedKalmanFilter, UnscentedKalmanFilter])
+def test_filters_equal_the_kalman_filter_on_a_linear_plant(linear_run, cls):
+    plant, traj = linear_run
+    settings = FilterSettings(dt=DT, q=0.02, r=0.05 ** 2, p0=0.5)
+    xhat0 = torch.tensor([[0.0, 0.0]], dtype=torch.float64)
+    got = cls(plant, settings).rollout(traj.t, traj.u, traj.y, xhat0).xhat[0].numpy()
+    w, z = plant.params["w"], plant.params["z"]
+    a = np.array([[0.0, 1.0], [-w * w, -2 * z * w]])
+    reference = _kalman_reference(np.eye(2) + DT * a, np.array([[1.0, 0.0]]),
+                                  settings.q * DT * np.eye(2), np.array([[settings.r]]),
+                                  settings.p0 * np.eye(2), np.zeros(2), traj.y[0].numpy())
+    # The UKF is exact for a linear model: both agree with the textbook filter.
+    np.testing.assert_allclose(got, reference, atol=1e-9)
+    assert np.abs(got[-100:] - traj.x[0, -100:].numpy()).max() < 0.1
+
+
+def test_high_gain_places_the_poles_at_minus_theta():
+    theta = 4.0
+    for n in (2, 3):
+        gain = np.array(high_gain_vector(n, theta))[:, None]
+        a = np.diag(np.ones(n - 1), 1)  # chain of integrators
+        c = np.zeros((1, n))
+        c[0, 0] = 1.0
+        eig = np.linalg.eigvals(a - gain @ c)
+        np.testing.assert_allclose(eig, -theta, atol=1e-3 * theta)
+    # Rössler measured at x2: x2' = x1 + a x2, x1' = -x2 - x3, so the chain is x2, x1, x3.
+    plant = make_plant("rossler")
+    assert derivative_chain(plant, 1) == [1, 0, 2]
+    settings = high_gain_settings(plant, 2.0, DT)
+    assert settings.mode == "constant" and settings.constant_gain == [12.0, 6.0, 8.0]
+    assert derivative_chain(make_plant("harmonic_oscillator"), 0) == [0, 1, 2]
+
+
+@pytest.mark.parametrize("method", ["ekf", "ukf", "high_gain"])
+def test_baselines_converge_on_system3(method):
+    plant = make_plant("sin_cos_oscillator", "x1")
+    x0 = torch.tensor([[1.0, 1.0], [-0.5, 0.8]], dtype=torch.float64)
+    traj = simulate(plant, x0, InputSignal(kind="zero", p=0), DT, 1500, "euler", 0.0, 0.0, seed=0)
+    xhat0 = torch.tensor([[1.0, 2.0], [0.5, -1.0]], dtype=torch.float64)
+    if method == "high_gain":
+        est = Observer(plant, high_gain_settings(plant, 5.0, DT))
+    else:
+        cls = ExtendedKalmanFilter if method == "ekf" else UnscentedKalmanFilter
+        est = cls(plant, FilterSettings(dt=DT, q=1e-2, r=1e-4, p0=1.0))
+    with torch.no_grad():
+        xhat = est.rollout(traj.t, traj.u, traj.y, xhat0).xhat
+    err = (xhat - traj.x).norm(dim=-1)
+    assert err[:, 0].min() > 0.5
+    assert err[:, 1000:].max() < 1e-2, err[:, 1000:].max()
+
+
+def test_a_diverging_filter_is_flagged_not_nan():
+    plant = make_plant("reverse_duffing")
+    x0 = torch.tensor([[0.9, -0.9]], dtype=torch.float64)
+    traj = simulate(plant, x0, InputSignal(kind="zero", p=0), 0.05, 400, "euler", 0.0, 0.0, seed=0)
+    # A far-off start through the cubic term's Jacobian, with a filter that trusts the model.
+    ekf = ExtendedKalmanFilter(plant, FilterSettings(dt=0.05, q=1e-8, r=1e-8, p0=100.0,
+                                                     divergence_bound=1e3))
+    xhat = ekf.rollout(traj.t, traj.u, traj.y, torch.tensor([[-40.0, 40.0]],
+                                                           dtype=torch.float64)).xhat
+    assert not torch.isnan(xhat).any()
+    finite = torch.isfinite(xhat).all(-1)[0]
+    assert not finite.all()  # it does diverge ...
+    first = int((~finite).nonzero()[0])
+    assert first >= 1 and not finite[first:].any()  # ... and stays flagged (inf) from then on
