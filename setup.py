@@ -39,6 +39,7 @@ setup(
             "nn_smo_train = nn_smo_ros.cli.train:main",
             "nn_smo_evaluate = nn_smo_ros.cli.evaluate:main",
             "nn_smo_demo = nn_smo_ros.cli.demo:main",
+            "nn_smo_compare = nn_smo_ros.cli.compare:main",
             "plant_simulator_node = nn_smo_ros.nodes.plant_simulator:main",
             "observer_node = nn_smo_ros.nodes.observer:main",
             "bag_recorder = nn_smo_ros.nodes.recorder:main",

@@ -78,6 +78,27 @@ def plot_error_band(t: np.ndarray, x_true: np.ndarray, x_hat: np.ndarray, path: 
     return _save(plt, fig, path)
 
 
+def plot_method_errors(t: np.ndarray, errors: Dict[str, np.ndarray], path: Path,
+                       title: str = "") -> Path:
+    """Median error norm over time of several methods on the same conditions (log scale).
+
+    ``errors``: method -> (B, N) error norms (NaN rows: diverged runs, left out).
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for method, norm in errors.items():
+        rows = norm[np.isfinite(norm).all(axis=1)]
+        if rows.size:
+            ax.semilogy(t, np.maximum(np.median(rows, axis=0), 1e-12), lw=1.3,
+                        label=f"{method} ({rows.shape[0]}/{norm.shape[0]} runs)")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("median ||x - x_hat||")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    ax.set_title(title)
+    return _save(plt, fig, path)
+
+
 def plot_loss_curve(history: List[Dict[str, float]], path: Path, title: str = "") -> Path:
     """Training loss and its terms against the iteration (log scale)."""
     plt = _pyplot()

@@ -1,0 +1,259 @@
+"""The learned observer against the classical ones, on exactly the same data (issue 5).
+
+Protocol, for one configured system:
+
+* **Test sets**, simulated once and shared by every method (same dt, integrator, noise
+  realisation and initial errors): ``in_domain``, initial conditions drawn (Latin
+  hypercube) inside the training boxes with the evaluation seed; ``out_of_domain``, drawn
+  from the boxes doubled about their centres but outside the training boxes; ``named``,
+  the configured condition (``simulation.x0`` / ``observer.xhat0``, the paper's).
+* **Tuning**: every method with free parameters is tuned on a separate ``validation``
+  set (in domain, another seed) by searching a stated candidate list (:data:`BUDGET`
+  candidates per method, seeded), keeping the candidate with the lowest mean RMSE after
+  the transient and no divergence. Test sets are never used for tuning.
+* **Score**: the core's metrics, mean ± std over the conditions of a set, over the whole
+  horizon and after ``evaluation.transient``; convergence time is the median time after
+  which the error norm stays below ``evaluation.threshold``. A trajectory is *diverged*
+  when its estimate is not finite or leaves ``100 × max(1, max |x|)``; diverged runs are
+  counted and left out of the error means.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+import torch
+
+from .config import Config
+from .core.baselines import (ExtendedKalmanFilter, FilterSettings, UnscentedKalmanFilter,
+                             high_gain_settings)
+from .core.metrics import estimation_metrics
+from .core.observer import Observer
+from .core.simulation import Trajectories, sample_box
+from .experiment import DTYPE, simulate_measurements
+
+#: Methods compared: the paper's observer, its two ablations and the classical baselines.
+METHODS = ("nn_smc", "nn", "smc", "luenberger", "high_gain", "ekf", "ukf")
+#: Candidates tried per tunable method (the tuning budget).
+BUDGET = 24
+
+
+@dataclass
+class TestSet:
+    """Initial conditions and the simulated run every method is scored on."""
+
+    name: str
+    x0: torch.Tensor
+    xhat0: torch.Tensor
+    trajectories: Trajectories
+
+
+def _outside_box_sample(low, high, count: int, seed: int) -> torch.Tensor:
+    """``count`` points of the box doubled about its centre, outside the original box."""
+    lo, hi = torch.tensor(low, dtype=DTYPE), torch.tensor(high, dtype=DTYPE)
+    centre, half = (lo + hi) / 2, (hi - lo) / 2
+    gen = torch.Generator().manual_seed(seed)
+    out: List[torch.Tensor] = []
+    while sum(len(o) for o in out) < count:
+        pts = centre + 2 * half * (2 * torch.rand(4 * count, len(low), generator=gen, dtype=DTYPE) - 1)
+        inside = ((pts >= lo) & (pts <= hi)).all(-1)
+        out.append(pts[~inside])
+    return torch.cat(out)[:count]
+
+
+def make_test_sets(cfg: Config, count: int, seed: int, horizon: float,
+                   validation_count: int = 0) -> Dict[str, TestSet]:
+    """The shared sets (see the module docstring); ``validation`` too if asked for."""
+    method = cfg["training.sampling"]
+    box_x, box_xhat = cfg.ic_box("x0"), cfg.ic_box("xhat0")
+    plans: Dict[str, Tuple[torch.Tensor, torch.Tensor]] = {
+        "in_domain": (sample_box(*box_x, count, method, seed, DTYPE),
+                      sample_box(*box_xhat, count, method, seed + 7919, DTYPE)),
+        "out_of_domain": (_outside_box_sample(*box_x, count, seed + 1),
+                          _outside_box_sample(*box_xhat, count, seed + 2)),
+        "named": (torch.tensor([cfg.x0], dtype=DTYPE), torch.tensor([cfg.xhat0], dtype=DTYPE)),
+    }
+    if validation_count:
+        plans["validation"] = (sample_box(*box_x, validation_count, method, seed + 500, DTYPE),
+                               sample_box(*box_xhat, validation_count, method, seed + 501, DTYPE))
+    sets = {}
+    for k, (name, (x0, xhat0)) in enumerate(plans.items()):
+        if cfg.plant.state_lower is not None:  # e.g. tank levels stay >= 0
+            x0, xhat0 = cfg.plant.constrain(x0), cfg.plant.constrain(xhat0)
+        traj = simulate_measurements(cfg, x0, horizon, seed + 100 * k)
+        sets[name] = TestSet(name, x0, xhat0, traj)
+    return sets
+
+
+# ---- the methods ---------------------------------------------------------------------
+def _log_uniform(gen: np.random.Generator, low: float, high: float) -> float:
+    return float(10 ** gen.uniform(math.log10(low), math.log10(high)))
+
+
+def candidates(cfg: Config, method: str, budget: int = BUDGET, seed: int = 0) -> List[Dict]:
+    """The parameter candidates tried when tuning ``method`` (empty: nothing to tune)."""
+    gen = np.random.default_rng(seed)
+    n = cfg.plant.n
+    if method in ("nn_smc", "nn"):
+        return [{}]  # the trained network, with the configured K0, alpha
+    if method == "smc":
+        grid = [{"k0": k0, "boundary_layer": phi, "alpha": cfg["observer.alpha"]}
+                for k0 in (0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0)
+                for phi in (0.01, 0.1, 1.0)]
+        return grid[:budget]
+    if method == "high_gain":
+        return [{"theta": float(th)} for th in np.logspace(-1, 1.5, budget)]
+    if method == "luenberger":
+        out = []
+        for _ in range(budget):
+            out.append({"gain": [float(gen.choice([-1.0, 1.0]) * _log_uniform(gen, 0.1, 30.0))
+                                 for _ in range(n * cfg.plant.m)]})
+        return out
+    if method in ("ekf", "ukf"):
+        out = [{"q": 1e-3, "r": 1e-2, "p0": 1.0}]
+        while len(out) < budget:
+            out.append({"q": _log_uniform(gen, 1e-8, 1.0), "r": _log_uniform(gen, 1e-8, 1e-1),
+                        "p0": _log_uniform(gen, 1e-2, 1e1)})
+        return out
+    raise ValueError(f"unknown method '{method}'; expected one of {list(METHODS)}")
+
+
+def make_estimator(cfg: Config, method: str, params: Dict[str, Any],
+                   gain_network: Optional[torch.nn.Module] = None):
+    """An object with ``rollout(t, u, y, xhat0)`` for ``method`` with ``params``."""
+    plant, dt, integrator = cfg.plant, cfg["simulation.dt"], cfg["observer.integrator"]
+    if method in ("nn_smc", "nn"):
+        if gain_network is None:
+            raise ValueError(f"method '{method}' needs a trained gain network")
+        settings = cfg.observer_settings()
+        settings.mode = method
+        return Observer(plant, settings, gain_network)
+    if method == "smc":
+        settings = cfg.observer_settings()
+        settings.mode = "smc"
+        settings.k0, settings.boundary_layer = params["k0"], params["boundary_layer"]
+        settings.alpha = params["alpha"]
+        return Observer(plant, settings)
+    if method == "luenberger":
+        settings = cfg.observer_settings()
+        settings.mode, settings.constant_gain = "constant", list(params["gain"])
+        return Observer(plant, settings)
+    if method == "high_gain":
+        return Observer(plant, high_gain_settings(plant, params["theta"], dt, integrator))
+    if method in ("ekf", "ukf"):
+        cls = ExtendedKalmanFilter if method == "ekf" else UnscentedKalmanFilter
+        return cls(plant, FilterSettings(dt=dt, q=params["q"], r=params["r"], p0=params["p0"],
+                                         integrator=integrator))
+    raise ValueError(f"unknown method '{method}'; expected one of {list(METHODS)}")
+
+
+def run_method(cfg: Config, estimator, test_set: TestSet) -> Tuple[np.ndarray, Dict[str, Any]]:
+    """Estimates ``(B, N, n)`` (diverged runs as NaN) and the metrics on one set."""
+    traj = test_set.trajectories
+    with torch.no_grad():
+        xhat = estimator.rollout(traj.t, traj.u, traj.y, test_set.xhat0).xhat.numpy().copy()
+    x = traj.x.numpy()
+    scale = 100.0 * np.maximum(1.0, np.abs(x).max(axis=(1, 2)))
+    bad = ~np.isfinite(xhat).all(axis=(1, 2)) | (np.nan_to_num(np.abs(xhat), nan=np.inf)
+                                                 .max(axis=(1, 2)) > scale)
+    xhat[bad] = np.nan
+    metrics = estimation_metrics(traj.t.numpy(), x, xhat, cfg.plant.state_names,
+                                 cfg["evaluation.transient"], cfg["evaluation.threshold"])
+    return xhat, metrics
+
+
+def score(metrics: Dict[str, Any]) -> float:
+    """Tuning objective: mean RMSE after the transient, inf if any run diverged."""
+    if metrics["diverged"]:
+        return float("inf")
+    value = metrics["windows"].get("after_transient", metrics["windows"]["whole"])
+    value = value["rmse"]["overall"]["mean"]
+    return float(value) if np.isfinite(value) else float("inf")
+
+
+@dataclass
+class MethodResult:
+    """One method: its tuned parameters and its metrics per test set."""
+
+    method: str
+    params: Dict[str, Any]
+    validation_score: float
+    candidates_tried: int
+    tuning_time_s: float
+    metrics: Dict[str, Dict[str, Any]] = field(default_factory=dict)
+    errors: Dict[str, np.ndarray] = field(default_factory=dict)  # set -> (B, N) error norms
+
+
+def compare(cfg: Config, gain_network: Optional[torch.nn.Module], sets: Dict[str, TestSet],
+            methods: Sequence[str] = METHODS, budget: int = BUDGET,
+            progress: Optional[Callable[[str], None]] = None) -> Dict[str, MethodResult]:
+    """Tune each method on ``sets['validation']``, then score it on every other set."""
+    results: Dict[str, MethodResult] = {}
+    for method in methods:
+        if method in ("nn_smc", "nn") and gain_network is None:
+            continue
+        start = time.perf_counter()
+        best, best_score, tried = None, float("inf"), 0
+        for params in candidates(cfg, method, budget):
+            tried += 1
+            try:
+                _, m = run_method(cfg, make_estimator(cfg, method, params, gain_network),
+                                  sets["validation"])
+                value = score(m)
+            except (RuntimeError, ValueError):  # e.g. a singular innovation covariance
+                value = float("inf")
+            if best is None or value < best_score:
+                best, best_score = params, value
+        result = MethodResult(method, best, best_score, tried, time.perf_counter() - start)
+        estimator = make_estimator(cfg, method, best, gain_network)
+        for name, test_set in sets.items():
+            if name == "validation":
+                continue
+            xhat, metrics = run_method(cfg, estimator, test_set)
+            result.metrics[name] = metrics
+            result.errors[name] = np.linalg.norm(test_set.trajectories.x.numpy() - xhat, axis=-1)
+        results[method] = result
+        if progress:
+            progress(f"{method}: tuned over {tried} candidate(s) in {result.tuning_time_s:.1f} s, "
+                     f"validation RMSE after transient {best_score:.3e}")
+    return results
+
+
+# ---- reporting ------------------------------------------------------------------------
+def _pm(block: Dict[str, float]) -> str:
+    mean, std = block["mean"], block["std"]
+    if not np.isfinite(mean):
+        return "—"
+    return f"{mean:.3e} ± {std:.1e}"
+
+
+def results_table(results: Dict[str, MethodResult], set_name: str) -> str:
+    """Markdown table, method × metric, for one test set."""
+    lines = ["| method | RMSE whole | RMSE after transient | MSE after transient | "
+             "convergence (median) | settled | diverged |", "|---|---|---|---|---|---|---|"]
+    for method, r in results.items():
+        m = r.metrics.get(set_name)
+        if m is None:
+            continue
+        whole = m["windows"]["whole"]
+        after = m["windows"].get("after_transient", whole)
+        conv = m["convergence_time"]
+        median = conv["median"]
+        lines.append(
+            f"| {method} | {_pm(whole['rmse']['overall'])} | {_pm(after['rmse']['overall'])} | "
+            f"{_pm(after['mse']['overall'])} | "
+            f"{'never' if not np.isfinite(median) else f'{median:.2f} s'} | "
+            f"{conv['settled_fraction'] * 100:.0f} % | {m['diverged']} / {m['trajectories']} |")
+    return "\n".join(lines)
+
+
+def describe_params(params: Dict[str, Any]) -> str:
+    """Tuned parameters in one short line."""
+    def fmt(v):
+        if isinstance(v, list):
+            return "[" + ", ".join(f"{x:.3g}" for x in v) + "]"
+        return f"{v:.3g}" if isinstance(v, float) else str(v)
+    return ", ".join(f"{k} = {fmt(v)}" for k, v in params.items()) or "(trained; no tuning)"

@@ -1,0 +1,59 @@
+"""The comparison protocol: shared test sets, tuning on validation only, the report."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from nn_smo_ros.comparison import (METHODS, candidates, compare, make_estimator, make_test_sets,
+                                   run_method, score)
+from nn_smo_ros.config import load_config
+
+REPO = Path(__file__).resolve().parent.parent
+BIN = Path(sys.executable).parent
+CFG = load_config(REPO / "config" / "sin_cos_oscillator.yaml")
+
+
+def test_test_sets_are_where_the_protocol_says():
+    sets = make_test_sets(CFG, 12, seed=5, horizon=1.0, validation_count=4)
+    assert set(sets) == {"in_domain", "out_of_domain", "named", "validation"}
+    lo, hi = (torch.tensor(v, dtype=torch.float64) for v in CFG.ic_box("x0"))
+    inside = lambda x: ((x >= lo) & (x <= hi)).all(-1)  # noqa: E731
+    assert inside(sets["in_domain"].x0).all() and inside(sets["validation"].x0).all()
+    centre, half = (lo + hi) / 2, (hi - lo) / 2
+    out = sets["out_of_domain"].x0
+    assert (~inside(out)).all() and ((out - centre).abs() <= 2 * half + 1e-12).all()
+    assert sets["named"].x0.tolist() == [CFG.x0] and sets["named"].xhat0.tolist() == [CFG.xhat0]
+    # Validation and test conditions differ (tuning never sees a test condition).
+    assert not any(torch.allclose(v, t) for v in sets["validation"].x0 for t in sets["in_domain"].x0)
+
+
+def test_tuning_keeps_the_best_validation_candidate_and_scores_on_the_same_data():
+    sets = make_test_sets(CFG, 3, seed=5, horizon=6.0, validation_count=3)
+    results = compare(CFG, None, sets, methods=["high_gain", "smc"], budget=4)
+    assert set(results) == {"high_gain", "smc"}  # nn methods need a model: left out
+    for method, result in results.items():
+        scores = [score(run_method(CFG, make_estimator(CFG, method, p), sets["validation"])[1])
+                  for p in candidates(CFG, method, 4)]
+        assert result.candidates_tried == 4
+        assert result.validation_score == min(scores)
+        assert result.params == candidates(CFG, method, 4)[int(np.argmin(scores))]
+        assert set(result.metrics) == {"in_domain", "out_of_domain", "named"}
+        assert result.errors["in_domain"].shape == (3, 601)
+
+
+def test_quick_report_has_every_method(tmp_path):
+    r = subprocess.run([str(BIN / "nn_smo_compare"), "--config", str(REPO / "config/sin_cos_oscillator.yaml"),
+                        "--quick", "--output", str(tmp_path)], capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr
+    report = (tmp_path / "sin_cos_oscillator.md").read_text()
+    for method in METHODS:
+        assert f"| {method} |" in report
+    assert "Quick mode" in report
+    data = json.loads((tmp_path / "sin_cos_oscillator.json").read_text())
+    assert set(data) == set(METHODS)
+    for set_name in ("in_domain", "out_of_domain", "named"):
+        assert (tmp_path / f"sin_cos_oscillator_errors_{set_name}.png").stat().st_size > 5000
