@@ -123,6 +123,9 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     # --- simulation ---
     _p("simulation.dt", "float", 0.01, "Sampling and integration step (s)", low=1e-6),
     _p("simulation.integrator", "str", "euler", "Plant integrator", choices=tuple(INTEGRATORS)),
+    _p("simulation.substeps", "int", 1,
+       "Plant integration steps per sample; > 1 makes the truth finer than the observer's "
+       "one-step model (no 'inverse crime' in noise-free comparisons)", low=1, high=1000),
     _p("simulation.horizon", "float", 20.0, "Simulated horizon of a run (s); 0 = unbounded (nodes)",
        low=0.0),
     _p("simulation.process_noise_std", "float", 0.0,

@@ -48,7 +48,7 @@ def simulate_measurements(cfg: Config, x0: torch.Tensor, horizon: float, seed: i
     steps = max(1, int(round(horizon / dt)))
     return simulate(cfg.plant, x0, cfg.input_signal(), dt, steps, cfg["simulation.integrator"],
                     cfg["simulation.process_noise_std"], cfg["simulation.measurement_noise_std"],
-                    seed)
+                    seed, cfg["simulation.substeps"])
 
 
 def simulated_training_data(cfg: Config) -> Tuple[TrainingData, Optional[TrainingData]]:

@@ -52,3 +52,18 @@ def test_square_wave_is_the_papers():
     sig = InputSignal(kind="square", p=2, u_max=[3.0], u_min=[1.0], frequency=0.1)
     t = torch.tensor([0.5, 3.0]).numpy()  # sin(0.5 pi * 0.5) > 0, sin(0.5 pi * 3) < 0
     assert sig.sample(t).tolist() == [[3.0, 3.0], [1.0, 1.0]]
+
+
+def test_substeps_make_the_simulated_truth_finer():
+    """Euler at dt/10 is ten times closer to the exact solution than Euler at dt."""
+    from helper_plants import DampedOscillator
+
+    plant = DampedOscillator(z=0.0)  # x1 = cos t exactly from (1, 0)
+    x0 = torch.tensor([[1.0, 0.0]], dtype=torch.float64)
+    errs = []
+    for substeps in (1, 10):
+        traj = simulate(plant, x0, InputSignal(kind="zero", p=0), 0.01, 200, "euler",
+                        substeps=substeps)
+        assert traj.t.shape == (201,)
+        errs.append(abs(float(traj.x[0, -1, 0]) - math.cos(2.0)))
+    assert 8.0 < errs[0] / errs[1] < 12.0, errs

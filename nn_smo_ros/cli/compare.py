@@ -40,6 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
     parser.add_argument("--quick", action="store_true",
                         help="tiny sets and budget: checks the pipeline, not the method")
+    parser.add_argument("--tag", default="", help="suffix of the report's file names")
     parser.add_argument("--output", type=Path, default=Path("docs/results"),
                         help="folder for <system>.md, <system>.json and the figures")
     return parser
@@ -66,7 +67,8 @@ def main_body(argv: Optional[List[str]] = None) -> int:
                       progress=lambda line: print(f"  {line}", file=sys.stderr, flush=True))
     wall = time.perf_counter() - start
     plant = cfg.plant
-    stem = Path(cfg.source).stem if cfg.source.endswith(".yaml") else plant.name
+    stem = (Path(cfg.source).stem if cfg.source.endswith(".yaml") else plant.name) + (
+        f"_{args.tag}" if args.tag else "")
     out = args.output
     out.mkdir(parents=True, exist_ok=True)
     t = sets["in_domain"].trajectories.t.numpy()
@@ -80,7 +82,9 @@ def main_body(argv: Optional[List[str]] = None) -> int:
              f"{args.trajectories} conditions per test set, {horizon:g} s each at dt = "
              f"{cfg['simulation.dt']:g} s ({cfg['observer.integrator']}); measurement noise std "
              f"{cfg['simulation.measurement_noise_std']:g}, process noise "
-             f"{cfg['simulation.process_noise_std']:g}. Baselines tuned on {args.validation} "
+             f"{cfg['simulation.process_noise_std']:g}; the plant (the truth) integrated with "
+             f"{cfg['simulation.integrator']} in {cfg['simulation.substeps']} step(s) per "
+             f"sample. Baselines tuned on {args.validation} "
              f"validation conditions, {args.budget} candidates each. After-transient window: "
              f"t >= {cfg['evaluation.transient']:g} s; convergence: error norm below "
              f"{cfg['evaluation.threshold']:g} from then on. Model: {model_name or 'none'}."

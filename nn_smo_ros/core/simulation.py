@@ -52,16 +52,23 @@ class PlantSimulator:
     integrator : 'euler' or 'rk4'
     process_noise_std, measurement_noise_std : float
     seed : int
+    substeps : int
+        Integration steps per sample (``dt / substeps`` each). More than one makes the
+        truth finer than an observer's one-step model, so that a noise-free comparison
+        does not reward an observer merely for sharing the simulator's discretisation.
     """
 
     def __init__(self, plant: Plant, x0: torch.Tensor, dt: float, integrator: str = "euler",
                  process_noise_std: float = 0.0, measurement_noise_std: float = 0.0,
-                 seed: int = 0) -> None:
+                 seed: int = 0, substeps: int = 1) -> None:
         if x0.ndim != 2 or x0.shape[1] != plant.n:
             raise ValueError(f"x0 must have shape (batch, {plant.n}), got {tuple(x0.shape)}")
         if dt <= 0:
             raise ValueError(f"dt must be > 0 s, got {dt}")
+        if substeps < 1:
+            raise ValueError(f"substeps must be >= 1, got {substeps}")
         self.plant = plant
+        self.substeps = int(substeps)
         self.dt = float(dt)
         self.step_fn = get_integrator(integrator)
         self.sigma_w = float(process_noise_std)
@@ -78,7 +85,9 @@ class PlantSimulator:
 
     def step(self, u: Optional[torch.Tensor]) -> torch.Tensor:
         """Advance by ``dt`` under input ``u`` (``(p,)``, held over the step); returns the new state."""
-        x = self.step_fn(lambda z: self.plant.vector_field(z, u), self.x, self.dt)
+        x, h = self.x, self.dt / self.substeps
+        for _ in range(self.substeps):
+            x = self.step_fn(lambda z: self.plant.vector_field(z, u), x, h)
         if self.sigma_w > 0:
             x = x + self.sigma_w * np.sqrt(self.dt) * torch.randn(
                 x.shape, generator=self.generator, dtype=x.dtype)
@@ -88,9 +97,10 @@ class PlantSimulator:
 
 def simulate(plant: Plant, x0: torch.Tensor, signal: InputSignal, dt: float, steps: int,
              integrator: str = "euler", process_noise_std: float = 0.0,
-             measurement_noise_std: float = 0.0, seed: int = 0) -> Trajectories:
+             measurement_noise_std: float = 0.0, seed: int = 0, substeps: int = 1) -> Trajectories:
     """Simulate ``steps`` steps from each row of ``x0`` ``(batch, n)``; returns ``steps + 1`` samples."""
-    sim = PlantSimulator(plant, x0, dt, integrator, process_noise_std, measurement_noise_std, seed)
+    sim = PlantSimulator(plant, x0, dt, integrator, process_noise_std, measurement_noise_std, seed,
+                         substeps)
     t = torch.arange(steps + 1, dtype=x0.dtype) * dt
     u = torch.as_tensor(signal.sample(t.numpy()), dtype=x0.dtype)
     xs, ys = [sim.x], [sim.measure()]

@@ -69,7 +69,8 @@ class PlantSimulatorNode(Node):
         self.sim = PlantSimulator(
             self.plant, torch.tensor([cfg.x0], dtype=torch.float64), self.dt,
             cfg["simulation.integrator"], cfg["simulation.process_noise_std"],
-            cfg["simulation.measurement_noise_std"], cfg["simulation.seed"])
+            cfg["simulation.measurement_noise_std"], cfg["simulation.seed"],
+            cfg["simulation.substeps"])
         self.k = 0
         self._reset_time_origin()
 
