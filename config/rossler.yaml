@@ -19,3 +19,4 @@
       horizon: 20.0
       transient: 10.0
       threshold: 0.1
+      named_x0: [-4.0, 5.0, 4.0]  # the paper's test condition (T = 20 s)

@@ -6,7 +6,8 @@ Protocol, for one configured system:
   realisation and initial errors): ``in_domain``, initial conditions drawn (Latin
   hypercube) inside the training boxes with the evaluation seed; ``out_of_domain``, drawn
   from the boxes doubled about their centres but outside the training boxes; ``named``,
-  the configured condition (``simulation.x0`` / ``observer.xhat0``, the paper's).
+  the paper's test condition (``evaluation.named_x0`` / ``named_xhat0``, by default the
+  configured ``simulation.x0`` / ``observer.xhat0``).
 * **Tuning**: every method with free parameters is tuned on a separate ``validation``
   set (in domain, another seed) by searching a stated candidate list (:data:`BUDGET`
   candidates per method, seeded), keeping the candidate with the lowest mean RMSE after
@@ -74,7 +75,7 @@ def make_test_sets(cfg: Config, count: int, seed: int, horizon: float,
                       sample_box(*box_xhat, count, method, seed + 7919, DTYPE)),
         "out_of_domain": (_outside_box_sample(*box_x, count, seed + 1),
                           _outside_box_sample(*box_xhat, count, seed + 2)),
-        "named": (torch.tensor([cfg.x0], dtype=DTYPE), torch.tensor([cfg.xhat0], dtype=DTYPE)),
+        "named": tuple(torch.tensor([v], dtype=DTYPE) for v in cfg.named_condition()),
     }
     if validation_count:
         plans["validation"] = (sample_box(*box_x, validation_count, method, seed + 500, DTYPE),

@@ -264,6 +264,10 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("evaluation.transient", "float", 5.0, "Start of the after-transient window (s)", low=0.0),
     _p("evaluation.threshold", "float", 0.05, "Error-norm bound for the convergence time",
        low=0.0),
+    _p("evaluation.named_x0", "float[]", [],
+       "Plant state of the named test condition (the paper's); [] = simulation.x0"),
+    _p("evaluation.named_xhat0", "float[]", [],
+       "Observer state of the named test condition; [] = observer.xhat0"),
 )
 SPECS: Dict[str, ParamSpec] = {s.name: s for s in PARAMETERS}
 PLANT_PARAM_PREFIX = "plant.params."
@@ -391,6 +395,11 @@ class Config:
     def xhat0(self) -> List[float]:
         """Initial observer state."""
         return self._vector("observer.xhat0", self.plant.xhat0)
+
+    def named_condition(self) -> Tuple[List[float], List[float]]:
+        """``(x0, xhat0)`` of the named test condition (the paper's, where it gives one)."""
+        return (self._vector("evaluation.named_x0", self.x0),
+                self._vector("evaluation.named_xhat0", self.xhat0))
 
     def ic_box(self, which: str) -> Tuple[List[float], List[float]]:
         """Training IC box for 'x0' or 'xhat0': (low, high)."""

@@ -22,6 +22,7 @@ from bag_helpers import decode, simulated_topics, write_rosbags_bag
 from nn_smo_ros.bag import BagReader
 from nn_smo_ros.bag.measurements import read_named_vectors
 from nn_smo_ros.config import load_config
+from nn_smo_ros.nodes.collector import ros_environment
 from nn_smo_ros.nodes.messages import to_joint_state
 from ros_harness import REPO, RosHarness
 
@@ -240,3 +241,17 @@ def test_record_retrain_replay_converges(ros, tmp_path):
     assert err[0] > 0.5  # xhat0 = [1, 2] starts far off
     # Stated in the README: within 0.1 from t = 10 s on.
     assert err[t >= 10.0].max() < 0.1, err[t >= 10.0].max()
+
+
+def test_bad_bag_or_taken_output_exits_2_with_the_reason(tmp_path):
+    env = ros_environment()
+    r = subprocess.run([str(BIN / "bag_player"), str(tmp_path / "missing")], env=env,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and f"bag '{tmp_path / 'missing'}' does not exist" in r.stderr
+    taken = tmp_path / "taken"
+    taken.mkdir()
+    (taken / "keep.txt").write_text("precious")
+    r = subprocess.run([str(BIN / "bag_recorder"), "-o", str(taken)], env=env,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "already exists; refusing to overwrite" in r.stderr
+    assert (taken / "keep.txt").read_text() == "precious"

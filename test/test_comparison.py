@@ -26,6 +26,10 @@ def test_test_sets_are_where_the_protocol_says():
     out = sets["out_of_domain"].x0
     assert (~inside(out)).all() and ((out - centre).abs() <= 2 * half + 1e-12).all()
     assert sets["named"].x0.tolist() == [CFG.x0] and sets["named"].xhat0.tolist() == [CFG.xhat0]
+    # Rössler's named condition is the paper's test condition, not its training one.
+    rossler = load_config(REPO / "config" / "rossler.yaml")
+    named = make_test_sets(rossler, 2, seed=5, horizon=0.1)["named"]
+    assert named.x0.tolist() == [[-4.0, 5.0, 4.0]] and named.xhat0.tolist() == [rossler.xhat0]
     # Validation and test conditions differ (tuning never sees a test condition).
     assert not any(torch.allclose(v, t) for v in sets["validation"].x0 for t in sets["in_domain"].x0)
 
