@@ -1,0 +1,113 @@
+"""Per-tick cost of the observer, for each shipped model, on one CPU thread (issue 7).
+
+Measured side by side in one run, over ``--ticks`` ticks each (after a warm-up):
+
+* ``forward``: the TorchScript gain network alone, one sample;
+* ``core_step``: :meth:`Observer.step` (network + SMC + one integration step);
+* ``online``: :meth:`OnlineObserver.update` (checks, time base, step, outputs);
+* ``with_messages``: what ``observer_node`` does per measurement without DDS:
+  JointState -> arrays, the online update, three JointStates back.
+
+    .venv/bin/python benchmarks/tick_cost.py [--ticks 10000] [--out docs/benchmarks]
+
+Prints median / p99 / max in µs and writes ``tick_cost.json``. Issue 7's target is a p99
+of at most 40 µs for the core step.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def _stats(samples_us):
+    a = np.asarray(samples_us)
+    return {"median_us": float(np.median(a)), "p99_us": float(np.percentile(a, 99)),
+            "max_us": float(a.max()), "ticks": int(a.size)}
+
+
+def _time(fn, ticks: int, warmup: int = 200):
+    for k in range(warmup):
+        fn(k)
+    out = []
+    for k in range(ticks):
+        start = time.perf_counter_ns()
+        fn(warmup + k)
+        out.append((time.perf_counter_ns() - start) / 1000.0)
+    return _stats(out)
+
+
+def bench_config(config: Path, ticks: int) -> dict:
+    from nn_smo_ros.config import load_config
+    from nn_smo_ros.core.model_file import load_model
+    from nn_smo_ros.core.observer import Observer
+    from nn_smo_ros.core.online import OnlineObserver
+    from nn_smo_ros.nodes.messages import from_joint_state, to_joint_state
+
+    cfg = load_config(config)
+    plant = cfg.plant
+    module, _ = load_model(REPO / "models" / cfg["observer.model"])
+    observer = Observer(plant, cfg.observer_settings(), module)
+    dt = cfg["simulation.dt"]
+    xhat = torch.tensor([cfg.xhat0], dtype=torch.float64)
+    u = torch.zeros(plant.p, dtype=torch.float64)
+    y = plant.output(torch.tensor([cfg.x0], dtype=torch.float64))
+    feats = (torch.zeros(1, 1, dtype=torch.float64), u.reshape(1, -1), y, y, xhat)
+
+    results = {}
+    with torch.inference_mode():
+        results["forward"] = _time(lambda k: module(*feats), ticks)
+        results["core_step"] = _time(lambda k: observer.step(xhat, k * dt, u, y), ticks)
+    online = OnlineObserver(observer, cfg.xhat0)
+    y_np = y[0].numpy()
+    results["online"] = _time(lambda k: online.update(k * dt, y_np), ticks)
+    online.reset()
+
+    def node_path(k):
+        msg = to_joint_state(k * dt, plant.output_names, y_np)
+        t, values = from_joint_state(msg, plant.output_names)
+        upd = online.update(t, values)
+        for names, vals in ((plant.state_names, upd.xhat), (plant.output_names, upd.yhat),
+                            (plant.output_names, upd.s)):
+            out = to_joint_state(0.0, names, vals)
+            out.header.stamp = msg.header.stamp
+    results["with_messages"] = _time(node_path, ticks)
+    return {"config": config.name, "model": cfg["observer.model"],
+            "features": list(module.features), "results": results}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--ticks", type=int, default=10000)
+    parser.add_argument("--out", type=Path, default=Path("docs/benchmarks"))
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    from nn_smo_ros.config import load_config
+    configs = [c for c in sorted((REPO / "config").glob("*.yaml"))
+               if load_config(c)["observer.model"]
+               and (REPO / "models" / load_config(c)["observer.model"]).is_file()]
+    report = {"benchmark": "observer per-tick cost, one thread", "machine": platform.platform(),
+              "python": sys.version.split()[0], "torch": torch.__version__, "models": []}
+    print(f"{'model':38s} {'path':14s} {'median µs':>10s} {'p99 µs':>10s} {'max µs':>10s}")
+    for config in configs:
+        entry = bench_config(config, args.ticks)
+        report["models"].append(entry)
+        for path, s in entry["results"].items():
+            print(f"{entry['model']:38s} {path:14s} {s['median_us']:10.1f} {s['p99_us']:10.1f} "
+                  f"{s['max_us']:10.1f}", flush=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "tick_cost.json").write_text(json.dumps(report, indent=2))
+    print(f"written {args.out / 'tick_cost.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
