@@ -152,7 +152,8 @@ def test_player_keeps_timing_content_remapping_and_clock(ros, tmp_path):
     assert len(arrivals) == 201 and 0.8 < arrivals[-1] - arrivals[0] < 1.5, arrivals[-1] - arrivals[0]
     # /clock follows the bag's log time (t0 = 100 s in the helper), at 2x.
     assert len(clocks) > 10 and clocks == sorted(clocks)
-    assert 100.0 <= clocks[0] and clocks[-1] <= 102.0 + 1e-6
+    # (the last tick may run up to a timer period past the last message)
+    assert 100.0 <= clocks[0] < 100.1 and 101.9 < clocks[-1] <= 102.1
     assert "at 2.0x" in ros.log("player")
 
 
