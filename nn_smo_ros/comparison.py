@@ -34,7 +34,7 @@ from .core.baselines import (ExtendedKalmanFilter, FilterSettings, UnscentedKalm
 from .core.metrics import estimation_metrics
 from .core.observer import Observer
 from .core.simulation import Trajectories, sample_box
-from .experiment import DTYPE, simulate_measurements
+from .experiment import DTYPE, initial_conditions, simulate_measurements
 
 #: Methods compared: the paper's observer, its two ablations and the classical baselines.
 METHODS = ("nn_smc", "nn", "smc", "luenberger", "high_gain", "ekf", "ukf")
@@ -71,8 +71,7 @@ def make_test_sets(cfg: Config, count: int, seed: int, horizon: float,
     method = cfg["training.sampling"]
     box_x, box_xhat = cfg.ic_box("x0"), cfg.ic_box("xhat0")
     plans: Dict[str, Tuple[torch.Tensor, torch.Tensor]] = {
-        "in_domain": (sample_box(*box_x, count, method, seed, DTYPE),
-                      sample_box(*box_xhat, count, method, seed + 7919, DTYPE)),
+        "in_domain": initial_conditions(cfg, count, seed, include_default=False),
         "out_of_domain": (_outside_box_sample(*box_x, count, seed + 1),
                           _outside_box_sample(*box_xhat, count, seed + 2)),
         "named": tuple(torch.tensor([v], dtype=DTYPE) for v in cfg.named_condition()),

@@ -33,13 +33,20 @@ def initial_conditions(cfg: Config, count: int, seed: int, include_default: bool
     With ``include_default`` the first pair is the configured ``simulation.x0`` /
     ``observer.xhat0`` (the paper's training condition by default).
     """
-    method = cfg["training.sampling"]
-    x0 = sample_box(*cfg.ic_box("x0"), count, method, seed, DTYPE)
-    xhat0 = sample_box(*cfg.ic_box("xhat0"), count, method, seed + 7919, DTYPE)
+    x0 = sample_box(*cfg.ic_box("x0"), count, cfg["training.sampling"], seed, DTYPE)
     if include_default and count > 0:
         x0[0] = torch.tensor(cfg.x0, dtype=DTYPE)
+    return x0, observer_initial_states(cfg, count, seed, include_default)
+
+
+def observer_initial_states(cfg: Config, count: int, seed: int, include_default: bool
+                            ) -> torch.Tensor:
+    """Observer initial states ``(count, n)`` from the ``xhat0`` box (the first one the
+    configured ``observer.xhat0`` with ``include_default``)."""
+    xhat0 = sample_box(*cfg.ic_box("xhat0"), count, cfg["training.sampling"], seed + 7919, DTYPE)
+    if include_default and count > 0:
         xhat0[0] = torch.tensor(cfg.xhat0, dtype=DTYPE)
-    return x0, xhat0
+    return xhat0
 
 
 def simulate_measurements(cfg: Config, x0: torch.Tensor, horizon: float, seed: int) -> Trajectories:
@@ -121,10 +128,8 @@ def recorded_training_data(cfg: Config, runs: Sequence[RecordedRun]) -> Recorded
     segs = segments(pieces, steps)
     n_val = int(round(len(segs) * cfg["bag.validation_fraction"])) if len(segs) > 1 else 0
     n_train = len(segs) - n_val
-    xhat0 = sample_box(*cfg.ic_box("xhat0"), len(segs), cfg["training.sampling"],
-                       cfg["training.seed"] + 7919, DTYPE)
-    if cfg["training.include_default_ic"]:
-        xhat0[0] = torch.tensor(cfg.xhat0, dtype=DTYPE)
+    xhat0 = observer_initial_states(cfg, len(segs), cfg["training.seed"],
+                                    cfg["training.include_default_ic"])
     train = _stack(segs[:n_train], xhat0[:n_train], dt)
     val = _stack(segs[n_train:], xhat0[n_train:], dt) if n_val else None
     return RecordedData(train, val, pieces, reports, steps)

@@ -60,7 +60,7 @@ def write_evaluation_figures(cfg: Config, ev: Evaluation, figures: Path, stem: s
     plant = cfg.plant
     t = ev.trajectories.t.numpy()
     x = ev.trajectories.x.numpy()
-    measured = [n for n in plant.state_names if n in plant.output_names]
+    measured = plant.measured_states
     paths = [
         plot_estimates(t, x[0], ev.xhat[0], plant.state_names, figures / f"{stem}_trajectory.png",
                        title=f"{plant.name} (y = {', '.join(plant.output_names)}): "

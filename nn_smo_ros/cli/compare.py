@@ -19,7 +19,7 @@ import torch
 
 from ..comparison import BUDGET, METHODS, compare, describe_params, make_test_sets, results_table
 from ..config import resolve_share_file
-from ..core.model_file import load_model
+from ..core.model_file import check_model, load_model
 from ..plotting import plot_method_errors
 from .common import add_config_arguments, config_from_args, run_main
 
@@ -57,7 +57,6 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     if model_name:
         path = resolve_share_file(model_name, "models")
         gain_network, metadata = load_model(path, cfg["observer.model_sha256"])
-        from ..core.model_file import check_model
         check_model(metadata, cfg.plant, cfg["simulation.dt"], cfg["observer.integrator"])
     torch.set_num_threads(1)
     start = time.perf_counter()

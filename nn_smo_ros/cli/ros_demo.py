@@ -66,7 +66,7 @@ def run_ros_demo(cfg: Config, config_path: Path, out: Path, rate_factor: float =
                                  cfg["evaluation.transient"], cfg["evaluation.threshold"])
     figure = plot_estimates(t, x, xhat, plant.state_names, out / "ros_demo_estimate.png",
                             title=f"{plant.name} over ROS 2: observer_node vs true_state",
-                            measured=[n for n in plant.state_names if n in plant.output_names])
+                            measured=plant.measured_states)
     return {"headline": headline(metrics), "metrics": metrics, "messages": counts,
             "matched_samples": int(t.size), "observer_exit_code": observer_code,
             "figure": str(figure), "max_abs_error_final": float(np.abs(x[-1] - xhat[-1]).max())}

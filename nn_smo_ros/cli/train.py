@@ -76,7 +76,7 @@ def main_body(argv: Optional[List[str]] = None) -> int:
                                 args.figures / f"{stem}_bag_estimate.png",
                                 title=f"{plant.name}: retrained observer on the recording "
                                       "(true state from the bag)",
-                                measured=[n for n in plant.state_names if n in plant.output_names])
+                                measured=plant.measured_states)
         print(f"evaluation against the recorded true state ({evaluation.t[-1]:.1f} s, "
               f"after-transient window t >= {cfg['evaluation.transient']} s):\n"
               f"{format_headline(headline(evaluation.metrics))}\n  figure {figure}")

@@ -94,6 +94,11 @@ class Plant:
 
     # ---- sizes -----------------------------------------------------------------
     @property
+    def measured_states(self) -> Tuple[str, ...]:
+        """The states the output reads directly (named like an output), for figures."""
+        return tuple(n for n in self.state_names if n in self.output_names)
+
+    @property
     def n(self) -> int:
         """State dimension."""
         return len(self.state_names)

@@ -35,8 +35,13 @@ from .messages import (ESTIMATED_OUTPUT, ESTIMATED_STATE, INPUT, MEASURED_OUTPUT
 from .parameters import declare_config
 from .runner import cli_overrides, run_node
 
-DEFAULT_TOPICS = (MEASURED_OUTPUT, INPUT, TRUE_STATE, ESTIMATED_STATE, ESTIMATED_OUTPUT,
-                  OUTPUT_ERROR, "/diagnostics")
+#: The plant's and the observer's topics: name -> (type, QoS kind). Recorded by default.
+OWN_TOPICS = {
+    **{t: ("sensor_msgs/msg/JointState", "measurement") for t in (MEASURED_OUTPUT, INPUT, TRUE_STATE)},
+    **{t: ("sensor_msgs/msg/JointState", "estimate")
+       for t in (ESTIMATED_STATE, ESTIMATED_OUTPUT, OUTPUT_ERROR)},
+    "/diagnostics": ("diagnostic_msgs/msg/DiagnosticArray", "estimate"),
+}
 # Topics a recorder never takes with all_topics (the graph's own bookkeeping).
 _SKIP = ("/rosout", "/parameter_events")
 
@@ -83,7 +88,7 @@ class BagRecorderNode(Node):
         output = cfg["recorder.output"] or time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
         explicit = cfg["recorder.topics"]
         self.all_topics = cfg["recorder.all_topics"]
-        wanted = explicit if explicit else ([] if self.all_topics else DEFAULT_TOPICS)
+        wanted = explicit if explicit else ([] if self.all_topics else list(OWN_TOPICS))
         self.wanted = {self.resolve_topic_name(t) for t in wanted}
         try:
             self.writer = BagWriter(output, cfg["recorder.max_bag_size"],
@@ -103,16 +108,12 @@ class BagRecorderNode(Node):
 
     def _subscribe_known_topics(self) -> None:
         """Subscribe now to the wanted topics of the plant and the observer."""
-        cfg = self.cfg
-        measured = measurement_qos(cfg["qos.reliability"], 1000)
-        known = {self.resolve_topic_name(t): ("sensor_msgs/msg/JointState", measured)
-                 for t in (MEASURED_OUTPUT, INPUT, TRUE_STATE)}
-        known.update({self.resolve_topic_name(t): ("sensor_msgs/msg/JointState", estimate_qos(1000))
-                      for t in (ESTIMATED_STATE, ESTIMATED_OUTPUT, OUTPUT_ERROR)})
-        known["/diagnostics"] = ("diagnostic_msgs/msg/DiagnosticArray", estimate_qos(1000))
-        for name, (type_name, qos) in known.items():
+        qos = {"measurement": measurement_qos(self.cfg["qos.reliability"], 1000),
+               "estimate": estimate_qos(1000)}
+        for topic, (type_name, kind) in OWN_TOPICS.items():
+            name = self.resolve_topic_name(topic)
             if name in self.wanted:
-                self._subscribe(name, type_name, qos, [], "")
+                self._subscribe(name, type_name, qos[kind], [], "")
 
     def _subscribe(self, name: str, type_name: str, qos: QoSProfile, offered: List[Dict],
                    type_hash: str) -> None:
