@@ -3,8 +3,12 @@
 Measured side by side in one run, over ``--ticks`` ticks each (after a warm-up):
 
 * ``forward``: the TorchScript gain network alone, one sample;
-* ``core_step``: :meth:`Observer.step` (network + SMC + one integration step);
-* ``online``: :meth:`OnlineObserver.update` (checks, time base, step, outputs);
+* ``forward_fast``: the same network on the NumPy fast path (weights read from the module);
+* ``core_step``: :meth:`Observer.step` in torch (network + SMC + one integration step);
+* ``core_step_fast``: the same step on the NumPy fast path (:mod:`nn_smo_ros.core.fast_path`),
+  what the node runs;
+* ``online``: :meth:`OnlineObserver.update` (checks, time base, step, outputs), fast path;
+* ``online_torch``: the same with the fast path off;
 * ``with_messages``: what ``observer_node`` does per measurement without DDS:
   JointState -> arrays, the online update, three JointStates back.
 
@@ -47,6 +51,7 @@ def _time(fn, ticks: int, warmup: int = 200):
 
 def bench_config(config: Path, ticks: int) -> dict:
     from nn_smo_ros.config import load_config
+    from nn_smo_ros.core.fast_path import fast_observer
     from nn_smo_ros.core.model_file import load_model
     from nn_smo_ros.core.observer import Observer
     from nn_smo_ros.core.online import OnlineObserver
@@ -66,8 +71,15 @@ def bench_config(config: Path, ticks: int) -> dict:
     with torch.inference_mode():
         results["forward"] = _time(lambda k: module(*feats), ticks)
         results["core_step"] = _time(lambda k: observer.step(xhat, k * dt, u, y), ticks)
-    online = OnlineObserver(observer, cfg.xhat0)
+    fast = fast_observer(observer)
+    xhat_np, u_np, y_row = xhat.numpy(), u.numpy(), y.numpy()
+    feats_np = (np.zeros((1, 1)), u_np.reshape(1, -1), y_row, y_row, xhat_np)
+    results["forward_fast"] = _time(lambda k: fast.gain_network(*feats_np), ticks)
+    results["core_step_fast"] = _time(lambda k: fast.step(xhat_np, k * dt, u_np, y_row), ticks)
     y_np = y[0].numpy()
+    slow = OnlineObserver(observer, cfg.xhat0, fast_path=False)
+    results["online_torch"] = _time(lambda k: slow.update(k * dt, y_np), ticks)
+    online = OnlineObserver(observer, cfg.xhat0)
     results["online"] = _time(lambda k: online.update(k * dt, y_np), ticks)
     online.reset()
 

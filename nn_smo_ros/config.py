@@ -158,6 +158,9 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("observer.model", "str", "",
        "Gain-network model file: a path, or a file name under share/nn_smo_ros/models"),
     _p("observer.model_sha256", "str", "", "If set, the model file's SHA-256 must match"),
+    _p("observer.fast_path", "bool", True,
+       "Step on the NumPy fast path (weights read from the model file; used only if it "
+       "agrees with the TorchScript module to 1e-6), else through torch"),
     _p("observer.max_gap", "float", 5.0,
        "A measurement gap up to this (s) is bridged by open-loop prediction", low=0.0),
     _p("observer.gap_policy", "str", "predict",
@@ -169,7 +172,24 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("observer.diagnostics_period", "float", 1.0, "Period of /diagnostics (s)", low=0.01),
     _p("observer.stale_after", "float", 0.5,
        "Diagnostics report 'stale' when no measurement arrived for this long (s)", low=0.0),
+    _p("observer.predict_after", "float", 0.05,
+       "With no measurement for this long (s), publish open-loop predicted estimates at the "
+       "model rate until one arrives (at most observer.max_gap); 0 = never", low=0.0),
+    _p("observer.future_tolerance", "float", 10.0,
+       "A measurement stamped more than this (s) ahead of the node's clock (use_sim_time: "
+       "/clock) is refused (stamp_far_future); 0 = no check", low=0.0),
     # --- ROS interfaces (nodes only) ---
+    # --- fleet (fleet_observer_node: many plants of one system in one process) ---
+    _p("fleet.namespaces", "str[]", [],
+       "Namespaces of the observed plants (each publishes <ns>/measured_output and "
+       "<ns>/input; estimates go to <ns>/estimated_state ...); [] = fleet.count plants "
+       "named /<fleet.prefix><i>"),
+    _p("fleet.count", "int", 0, "Number of plants when fleet.namespaces is empty", low=0,
+       high=100000),
+    _p("fleet.prefix", "str", "plant", "Namespace prefix of the plants when counted"),
+    _p("fleet.tick_period", "float", 0.0,
+       "Period (s) of the batched step over every plant with a new measurement; 0 = the "
+       "model's dt (adds up to one period of latency)", low=0.0),
     _p("qos.reliability", "str", "best_effort",
        "Reliability of the measurement topics (sensor-data style by default)",
        choices=("best_effort", "reliable")),

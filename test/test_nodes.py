@@ -130,7 +130,10 @@ def test_bad_messages_are_counted_and_skipped_reset_and_diagnostics(ros):
     pub = ros.node.create_publisher(JointState, "measured_output",
                                     QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
     ros.start("observer_node", "--params-file", str(REPO / "config/sin_cos_oscillator.yaml"),
-              *RELIABLE, "-p", "observer.diagnostics_period:=0.2")
+              *RELIABLE, "-p", "observer.diagnostics_period:=0.2",
+              # This test counts one estimate per measurement; the dropout prediction
+              # (test_faults.py) would add estimates whenever this test pauses.
+              "-p", "observer.predict_after:=0.0")
     ros.spin_until(lambda: pub.get_subscription_count() >= 1 and
                    ros.node.count_publishers("estimated_state") >= 1, 30, "the observer")
     origin = 1000.0  # sensor stamps need not start at 0
@@ -173,6 +176,7 @@ def test_bad_messages_are_counted_and_skipped_reset_and_diagnostics(ros):
         assert values[f"rejected.{kind}"] == str(per_kind), (kind, values)
     assert float(values["tick_compute_us_median"]) > 0
     assert "sin_cos_oscillator_x1.pt sha256:" in values["model"]
+    assert values["step_backend"] == "numpy"  # the fast path, checked against the module
     assert "skipped a message on measured_output (non_finite)" in ros.log("observer_node")
 
     # ~/reset: the next estimate is xhat0 exactly.

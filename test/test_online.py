@@ -30,10 +30,10 @@ def test_matches_the_batched_step():
 def test_gap_is_bridged_by_prediction():
     online, obs = _online()
     online.update(0.0, [0.1])
-    after_first = online.xhat.clone()
+    after_first = online.xhat.copy()
     u = online.update(5 * DT, [0.1])
     assert u.event == "gap_predicted" and u.predicted_steps == 4
-    x = after_first
+    x = torch.from_numpy(after_first)
     for _ in range(4):
         x = obs.predict(x, None)
     assert u.xhat == pytest.approx(x[0].numpy())
@@ -58,11 +58,11 @@ def test_long_gap_with_reset_policy_reinitialises():
 def test_rejections_leave_the_estimate_alone(t, y, reason):
     online, _ = _online()
     online.update(0.0, [0.1])
-    before = online.xhat.clone()
+    before = online.xhat.copy()
     with pytest.raises(Rejected) as err:
         online.update(t, y)
     assert err.value.reason == reason
-    assert torch.equal(online.xhat, before)
+    assert np.array_equal(online.xhat, before)
 
 
 def test_backward_jump_reinitialises():
@@ -97,3 +97,78 @@ def test_input_is_held_and_checked():
         with pytest.raises(Rejected, match=reason):
             online.set_input(bad)
     assert online.u.tolist() == [1e-4, 0.0]
+
+
+def test_preview_predicts_open_loop_incrementally_without_touching_the_filter():
+    online, obs = _online(max_gap=0.5)
+    assert online.preview(1.0) is None  # nothing measured yet
+    for k in range(10):
+        online.update(k * DT, [0.2 + 0.01 * k])
+    filter_state, t_last = online.xhat.copy(), online.t_last
+    assert online.preview(t_last + 0.5 * DT) is None  # not one whole step yet
+    calls = []
+    predict = online.stepper.predict
+    online.stepper.predict = lambda x, u: calls.append(1) or predict(x, u)
+    # The filter holds xhat at t_last + dt: step 1 is that state, step k is k - 1
+    # open-loop predictions of it (what update() would publish at that stamp).
+    x = torch.from_numpy(filter_state.copy())
+    expected = {1: x[0].numpy().copy()}
+    for k in range(2, 51):
+        x = obs.predict(x, None)
+        expected[k] = x[0].numpy().copy()
+    for k in (1, 2, 3, 7, 20, 50):
+        p = online.preview(t_last + k * DT + 0.3 * DT)
+        assert p.steps == k and p.t == pytest.approx(t_last + k * DT)
+        np.testing.assert_allclose(p.xhat, expected[k], atol=1e-9)
+        np.testing.assert_allclose(p.yhat, obs.plant.output(torch.from_numpy(expected[k].reshape(1, -1)))[0].numpy(),
+                                   atol=1e-9)
+    assert len(calls) == 49  # incremental: one prediction per new step in all
+    assert online.preview(t_last + 51 * DT) is None  # beyond max_gap = 0.5 s: stopped
+    np.testing.assert_array_equal(online.xhat, filter_state)  # the filter untouched
+    assert online.t_last == t_last
+    # The next measurement bridges the gap from the filter's own state, as without preview.
+    twin, _ = _online(max_gap=0.5)
+    for k in range(10):
+        twin.update(k * DT, [0.2 + 0.01 * k])
+    u, v = online.update(t_last + 30 * DT, [0.3]), twin.update(t_last + 30 * DT, [0.3])
+    assert u.event == v.event == "gap_predicted" and u.predicted_steps == 29
+    np.testing.assert_array_equal(u.xhat, v.xhat)
+    np.testing.assert_allclose(u.xhat, expected[30], atol=1e-9)
+    # ... and the preview copy is discarded: a new one starts from the new filter state.
+    calls.clear()
+    p = online.preview(online.t_last + 2 * DT)
+    assert p.steps == 2 and len(calls) == 1
+    np.testing.assert_allclose(p.xhat, obs.predict(torch.from_numpy(online.xhat), None)[0].numpy(),
+                               atol=1e-9)
+
+
+def test_preview_stops_when_the_prediction_diverges():
+    plant = make_plant("reverse_duffing")  # Euler on x1' = x2^3, x2' = -x1 from x2 = 20 blows up
+    online = OnlineObserver(Observer(plant, ObserverSettings(dt=DT, mode="smc", divergence_bound=50.0)),
+                            [0.0, 20.0], max_gap=100.0)
+    online.update(0.0, [0.0])
+    steps = [online.preview(k * DT) for k in range(1, 200)]
+    assert steps[0] is not None and steps[-1] is None
+    assert all(np.isfinite(p.xhat).all() and np.abs(p.xhat).max() <= 50.0 for p in steps if p)
+
+
+@pytest.mark.parametrize("t,now,tolerance,refused", [
+    (1000.0 + 10.5, 1000.0, 10.0, True),      # more than the tolerance ahead
+    (1000.0 + 9.5, 1000.0, 10.0, False),      # within it
+    (5.0, 1000.0, 10.0, False),               # the past (a simulator from t = 0)
+    (1e12, 1000.0, 0.0, False),               # 0 disables the check
+    (1e12, 0.0, 10.0, False),                 # no clock yet (use_sim_time, no /clock)
+])
+def test_far_future_stamps_are_refused_against_the_clock(t, now, tolerance, refused):
+    online, _ = _online()
+    online.update(999.0, [0.1])
+    before = online.xhat.copy()
+    if refused:
+        with pytest.raises(Rejected) as err:
+            online.check_far_future(t, now, tolerance)
+        assert err.value.reason == "stamp_far_future"
+        assert "observer.future_tolerance = 10.0 s" in err.value.detail
+    else:
+        online.check_far_future(t, now, tolerance)
+    np.testing.assert_array_equal(online.xhat, before)
+    assert online.t_last == 999.0

@@ -7,6 +7,12 @@ needs to know which plant it is.
 
 All functions take batched torch tensors: ``x`` has shape ``(batch, n)``, ``u`` shape
 ``(batch, p)`` or ``(p,)``; they work in float32 and float64 and are differentiable.
+
+A plant's ``drift`` may also take an array namespace ``ops`` (:data:`TORCH_OPS`, the
+default, or :data:`NUMPY_OPS`): the same equations then run on NumPy arrays for the
+observer's per-tick fast path (:mod:`nn_smo_ros.core.fast_path`), so that each plant is
+still written down once. A plugin plant whose ``drift(x)`` takes no ``ops`` works too; the
+fast path then calls it through torch.
 """
 from __future__ import annotations
 
@@ -14,20 +20,49 @@ import importlib
 import math
 from typing import ClassVar, Dict, Mapping, Optional, Sequence, Tuple, Type
 
+import numpy as np
 import torch
+
+
+class ArrayOps:
+    """The few array operations the plant equations use, for one array library.
+
+    ``unbind(x)`` splits ``(batch, n)`` into ``n`` columns ``(batch,)``; ``stack(cols)`` joins
+    them back; the rest are elementwise.
+    """
+
+    def __init__(self, name, unbind, stack, sin, cos, sqrt, sign, abs, clamp_min, zeros_like):
+        self.name = name
+        self.unbind, self.stack = unbind, stack
+        self.sin, self.cos, self.sqrt, self.sign, self.abs = sin, cos, sqrt, sign, abs
+        self.clamp_min, self.zeros_like = clamp_min, zeros_like
+
+    def __repr__(self) -> str:
+        return f"ArrayOps({self.name})"
+
+
+TORCH_OPS = ArrayOps("torch", unbind=lambda x: x.unbind(-1),
+                     stack=lambda cols: torch.stack(cols, dim=-1),
+                     sin=torch.sin, cos=torch.cos, sqrt=torch.sqrt, sign=torch.sign,
+                     abs=torch.abs, clamp_min=torch.clamp_min, zeros_like=torch.zeros_like)
+NUMPY_OPS = ArrayOps("numpy", unbind=lambda x: tuple(x[..., i] for i in range(x.shape[-1])),
+                     # np.array(...).T: a third of np.stack's cost on one-sample batches
+                     stack=lambda cols: np.array(cols).T,
+                     sin=np.sin, cos=np.cos, sqrt=np.sqrt, sign=np.sign, abs=np.abs,
+                     clamp_min=np.maximum, zeros_like=np.zeros_like)
 
 
 class PlantError(ValueError):
     """A plant name, plugin path or plant definition that cannot be used."""
 
 
-def _signed_sqrt(d: torch.Tensor) -> torch.Tensor:
+def _signed_sqrt(d, ops: ArrayOps = TORCH_OPS):
     """``sign(d) sqrt(|d|)`` with a finite (zero) gradient at ``d = 0``.
 
     The exact derivative is infinite at 0; autograd would turn it into NaN when
     two tank levels meet, so the magnitude is clamped away from zero first.
     """
-    return torch.sign(d) * torch.sqrt(torch.abs(d).clamp_min(1e-12))
+    return ops.sign(d) * ops.sqrt(ops.clamp_min(ops.abs(d), 1e-12))
 
 
 class Plant:
@@ -119,8 +154,11 @@ class Plant:
         return {"name": self.name, "output": self.output_variant, "params": dict(self.params)}
 
     # ---- model -----------------------------------------------------------------
-    def drift(self, x: torch.Tensor) -> torch.Tensor:
-        """The autonomous part ``f(x)``, shape ``(batch, n)`` -> ``(batch, n)``."""
+    def drift(self, x: torch.Tensor, ops: ArrayOps = TORCH_OPS) -> torch.Tensor:
+        """The autonomous part ``f(x)``, shape ``(batch, n)`` -> ``(batch, n)``.
+
+        Written with ``ops`` (see :class:`ArrayOps`), the same code also runs on NumPy.
+        """
         raise NotImplementedError
 
     def input_matrix_values(self) -> Sequence[Sequence[float]]:
@@ -228,10 +266,10 @@ class Rossler(Plant):
     x0_range = ((-5.0, -5.0, 0.0), (5.0, 5.0, 5.0))
     xhat0_range = ((-5.0, -5.0, 0.0), (5.0, 5.0, 5.0))
 
-    def drift(self, x: torch.Tensor) -> torch.Tensor:
+    def drift(self, x, ops: ArrayOps = TORCH_OPS):
         a, b, c = self.params["a"], self.params["b"], self.params["c"]
-        x1, x2, x3 = x.unbind(-1)
-        return torch.stack((-x2 - x3, x1 + a * x2, b + x3 * (x1 - c)), dim=-1)
+        x1, x2, x3 = ops.unbind(x)
+        return ops.stack((-x2 - x3, x1 + a * x2, b + x3 * (x1 - c)))
 
 
 class HarmonicOscillator(Plant):
@@ -248,9 +286,9 @@ class HarmonicOscillator(Plant):
     x0_range = ((-2.0, -2.0, 1.0), (2.0, 2.0, 4.0))
     xhat0_range = ((-2.0, -2.0, 1.0), (2.0, 2.0, 4.0))
 
-    def drift(self, x: torch.Tensor) -> torch.Tensor:
-        x1, x2, x3 = x.unbind(-1)
-        return torch.stack((x2, -x3 * x1, torch.zeros_like(x3)), dim=-1)
+    def drift(self, x, ops: ArrayOps = TORCH_OPS):
+        x1, x2, x3 = ops.unbind(x)
+        return ops.stack((x2, -x3 * x1, ops.zeros_like(x3)))
 
 
 class SinCosOscillator(Plant):
@@ -267,9 +305,9 @@ class SinCosOscillator(Plant):
     x0_range = ((-1.0, -1.0), (1.0, 1.0))
     xhat0_range = ((-2.0, -2.0), (2.0, 2.0))
 
-    def drift(self, x: torch.Tensor) -> torch.Tensor:
-        x1, x2 = x.unbind(-1)
-        return torch.stack((x2 + torch.sin(x1), -x1 + torch.cos(x2)), dim=-1)
+    def drift(self, x, ops: ArrayOps = TORCH_OPS):
+        x1, x2 = ops.unbind(x)
+        return ops.stack((x2 + ops.sin(x1), -x1 + ops.cos(x2)))
 
 
 class Sanfelice(Plant):
@@ -286,10 +324,10 @@ class Sanfelice(Plant):
     x0_range = ((-1.0, -1.0), (1.0, 1.0))
     xhat0_range = ((-2.0, -2.0), (2.0, 2.0))
 
-    def drift(self, x: torch.Tensor) -> torch.Tensor:
-        x1, x2 = x.unbind(-1)
-        r = torch.sqrt(1.0 + x1 * x1)
-        return torch.stack((x2 * r, -x1 * x2 * x2 / r), dim=-1)
+    def drift(self, x, ops: ArrayOps = TORCH_OPS):
+        x1, x2 = ops.unbind(x)
+        r = ops.sqrt(1.0 + x1 * x1)
+        return ops.stack((x2 * r, -x1 * x2 * x2 / r))
 
 
 class SanfeliceModified(Sanfelice):
@@ -304,10 +342,10 @@ class SanfeliceModified(Sanfelice):
     output_variants = {"x1": [[1.0, 0.0]]}
     default_output = "x1"
 
-    def drift(self, x: torch.Tensor) -> torch.Tensor:
-        x1, x2 = x.unbind(-1)
-        r = torch.sqrt(1.0 + x2 * x2)
-        return torch.stack((x2 * r, -x1 * x2 * x2 / r), dim=-1)
+    def drift(self, x, ops: ArrayOps = TORCH_OPS):
+        x1, x2 = ops.unbind(x)
+        r = ops.sqrt(1.0 + x2 * x2)
+        return ops.stack((x2 * r, -x1 * x2 * x2 / r))
 
 
 class ThreeTank(Plant):
@@ -352,13 +390,13 @@ class ThreeTank(Plant):
         inv = 1.0 / self.params["S_T"]
         return [[inv, 0.0], [0.0, 0.0], [0.0, inv]]
 
-    def drift(self, x: torch.Tensor) -> torch.Tensor:
+    def drift(self, x, ops: ArrayOps = TORCH_OPS):
         b1, b2, b3 = self.betas()
-        x1, x2, x3 = x.unbind(-1)
-        q12 = b1 * _signed_sqrt(x1 - x2)
-        q23 = b2 * _signed_sqrt(x2 - x3)
-        q30 = b3 * torch.sqrt(x3.clamp_min(0.0).clamp_min(1e-12))
-        return torch.stack((-q12, q12 - q23, q23 - q30), dim=-1)
+        x1, x2, x3 = ops.unbind(x)
+        q12 = b1 * _signed_sqrt(x1 - x2, ops)
+        q23 = b2 * _signed_sqrt(x2 - x3, ops)
+        q30 = b3 * ops.sqrt(ops.clamp_min(x3, 1e-12))
+        return ops.stack((-q12, q12 - q23, q23 - q30))
 
 
 class ReverseDuffing(Plant):
@@ -375,9 +413,9 @@ class ReverseDuffing(Plant):
     x0_range = ((-1.0, -1.0), (1.0, 1.0))
     xhat0_range = ((-2.0, -2.0), (2.0, 2.0))
 
-    def drift(self, x: torch.Tensor) -> torch.Tensor:
-        x1, x2 = x.unbind(-1)
-        return torch.stack((x2 ** 3, -x1), dim=-1)
+    def drift(self, x, ops: ArrayOps = TORCH_OPS):
+        x1, x2 = ops.unbind(x)
+        return ops.stack((x2 ** 3, -x1))
 
 
 # ---------------------------------------------------------------------------------

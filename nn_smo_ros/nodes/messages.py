@@ -55,10 +55,13 @@ def to_joint_state(t: float, names: Sequence[str], values: np.ndarray,
                    frame_id: str = "") -> JointState:
     """A named vector stamped at ``t`` (s)."""
     msg = JointState()
-    msg.header.stamp = seconds_to_stamp(t)
-    msg.header.frame_id = frame_id
+    ns = int(round(t * 1e9))
+    stamp = msg.header.stamp  # filled in place: a new Time costs as much as the rest
+    stamp.sec, stamp.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
+    if frame_id:
+        msg.header.frame_id = frame_id
     msg.name = list(names)
-    msg.position = [float(v) for v in values]
+    msg.position = np.asarray(values, dtype=np.float64).reshape(-1).tolist()
     return msg
 
 

@@ -9,17 +9,26 @@ measurement's stamp:
 * ``output_error``: ``s = y - yhat``
 
 and then steps the observer (network gain + adaptive SMC, :mod:`nn_smo_ros.core.observer`).
-Inputs are held from their last message. Bad messages are counted, logged (throttled)
-and skipped; they never touch the estimate. ``~/reset`` (std_srvs/Trigger) re-initialises
-the estimate; ``/diagnostics`` reports rates, per-tick compute time, rejections and the model.
+Inputs are held from their last message. Bad messages (NaN/Inf, wrong length or names,
+repeated, backwards or far-future stamps) are counted, logged (throttled) and skipped;
+they never touch the estimate. ``~/reset`` (std_srvs/Trigger) re-initialises the
+estimate; ``/diagnostics`` reports rates, per-tick compute time, rejections and the model.
+
+Faults it reports rather than dies of (``docs/faults.md``): a sensor dropout (after
+``observer.predict_after`` s without a measurement it publishes open-loop predicted
+``estimated_state`` / ``estimated_output`` at the model rate, up to ``observer.max_gap``,
+and ``/diagnostics`` says stale), a publisher or subscriber with incompatible QoS
+(warned, counted), and the model file changing on disk (warned once; the loaded model
+stays in use).
 """
 from __future__ import annotations
 
+import os
 import sys
 import time
 from collections import Counter, deque
 from pathlib import Path
-from typing import List, Optional
+from typing import List, Optional, Tuple
 
 import numpy as np
 import torch
@@ -36,11 +45,33 @@ from ..core.observer import MODES, Observer
 from ..core.online import REJECT_REASONS, OnlineObserver, Rejected
 from .messages import (ESTIMATED_OUTPUT, ESTIMATED_STATE, INPUT, MEASURED_OUTPUT, OUTPUT_ERROR,
                        estimate_qos, from_joint_state, measurement_qos, to_joint_state)
+from .qos_events import publisher_callbacks, subscription_callbacks
 from .parameters import declare_config
 from .runner import run_node
 
 #: Parameters that may change while the node runs; the rest need a restart.
 RUNTIME_PARAMETERS = ("observer.k0", "observer.alpha", "observer.boundary_layer")
+
+
+def load_configured_model(cfg: Config, settings) -> Tuple[torch.nn.Module, Path]:
+    """The gain network named by ``observer.model``, from that path only (or the package's
+    ``share/nn_smo_ros/models``), its SHA-256 checked against ``observer.model_sha256`` when
+    set and its metadata against the configured plant, before anything is used.
+
+    Raises ModelFileError naming the file and what is wrong.
+    """
+    name = cfg["observer.model"]
+    if not name:
+        raise ModelFileError(f"observer mode '{settings.mode}' needs observer.model "
+                             "(a model file path or a name under share/nn_smo_ros/models)")
+    try:
+        path = resolve_share_file(name, "models")
+    except ConfigError as err:
+        raise ModelFileError(f"model file not found: {err}") from None
+    module, metadata = load_model(path, cfg["observer.model_sha256"])
+    check_model(metadata, cfg.plant, settings.dt, settings.integrator,
+                source=f"model file '{path}'")
+    return module, path
 
 
 class ObserverNode(Node):
@@ -59,56 +90,117 @@ class ObserverNode(Node):
             gain_network = self._load_model(cfg, settings)
         self.observer = Observer(self.plant, settings, gain_network)
         self.online = OnlineObserver(self.observer, cfg.xhat0, cfg["observer.max_gap"],
-                                     cfg["observer.gap_policy"], cfg["observer.backward_reset"])
+                                     cfg["observer.gap_policy"], cfg["observer.backward_reset"],
+                                     fast_path=cfg["observer.fast_path"])
+        if cfg["observer.fast_path"] and self.online.backend != "numpy":
+            self.get_logger().warn(f"NumPy fast path not used, stepping through torch: "
+                                   f"{self.online.fast_path_problem}")
         self.online.warm_up()
+        # Incompatible QoS on any of these: warned and counted per topic (diagnostics).
+        self.qos_incompatible = Counter()
         qos = measurement_qos(cfg["qos.reliability"], cfg["qos.depth"])
-        self.create_subscription(JointState, MEASURED_OUTPUT, self._on_measurement, qos)
+        self.create_subscription(JointState, MEASURED_OUTPUT, self._on_measurement, qos,
+                                 event_callbacks=subscription_callbacks(
+                                     self, MEASURED_OUTPUT, qos, self.qos_incompatible))
         if self.plant.p:
-            self.create_subscription(JointState, INPUT, self._on_input, qos)
+            self.create_subscription(JointState, INPUT, self._on_input, qos,
+                                     event_callbacks=subscription_callbacks(
+                                         self, INPUT, qos, self.qos_incompatible))
         out_qos = estimate_qos(cfg["qos.depth"])
-        self.pub_x = self.create_publisher(JointState, ESTIMATED_STATE, out_qos)
-        self.pub_y = self.create_publisher(JointState, ESTIMATED_OUTPUT, out_qos)
-        self.pub_s = self.create_publisher(JointState, OUTPUT_ERROR, out_qos)
+        self.pub_x, self.pub_y, self.pub_s = (
+            self.create_publisher(JointState, topic, out_qos, event_callbacks=publisher_callbacks(
+                self, topic, out_qos, self.qos_incompatible))
+            for topic in (ESTIMATED_STATE, ESTIMATED_OUTPUT, OUTPUT_ERROR))
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         # Statistics for /diagnostics.
         self.rejected = Counter({r: 0 for r in REJECT_REASONS})
+        self.rejected_on = Counter({MEASURED_OUTPUT: 0, **({INPUT: 0} if self.plant.p else {})})
+        self._reject_logged = {}  # (topic, reason) -> (monotonic time logged, not logged since)
         self.events = Counter()
         self.accepted = 0
+        self.gap_predicted_steps = 0   # open-loop steps that bridged gaps inside update()
+        self.missed_samples = 0        # sensor periods with no accepted measurement (stamps)
+        # Dropout prediction: open-loop estimates published while no measurement arrives.
+        self.predicted_ticks = 0
+        self._last_measurement_ros: Optional[int] = None  # node clock at the last one, ns
+        self._last_frame_id = ""
+        self._last_stamp_ns = 0        # header stamp of the last measurement, ns
+        self._preview_steps = 0        # steps of the last predicted estimate published
+        self._predicting = False
+        self._prediction_stopped = False
         self._accepted_at_last_report = 0
         self._last_report = time.monotonic()
         self._last_measurement_wall: Optional[float] = None
         self.tick_us = deque(maxlen=2000)
         self.last_error_norm = float("nan")
         self.create_timer(cfg["observer.diagnostics_period"], self._publish_diagnostics)
+        if cfg["observer.predict_after"] > 0:
+            # At the model rate on the node's clock (follows use_sim_time).
+            self.create_timer(settings.dt, self._predict_tick)
         self.get_logger().info(
             f"observing {self.plant!r} in mode '{settings.mode}' (K0 = {settings.k0}, "
             f"alpha = {settings.alpha}, dt = {settings.dt} s, {settings.integrator}), "
-            f"model {self.model_path or 'none'}")
+            f"model {self.model_path or 'none'}, {self.online.backend} step")
 
     # ---- start-up -------------------------------------------------------------------
     def _load_model(self, cfg: Config, settings) -> torch.nn.Module:
-        name = cfg["observer.model"]
-        if not name:
-            raise ModelFileError(f"observer mode '{settings.mode}' needs observer.model "
-                                 "(a model file path or a name under share/nn_smo_ros/models)")
-        try:
-            path = resolve_share_file(name, "models")
-        except ConfigError as err:
-            raise ModelFileError(f"model file not found: {err}") from None
-        module, metadata = load_model(path, cfg["observer.model_sha256"])
-        check_model(metadata, self.plant, settings.dt, settings.integrator,
-                    source=f"model file '{path}'")
+        module, path = load_configured_model(cfg, settings)
         self.model_path = path
-        self.model_id = f"{path.name} sha256:{sha256_of(path)[:12]}"
+        self.model_sha256 = sha256_of(path)
+        self.model_id = f"{path.name} sha256:{self.model_sha256[:12]}"
+        # Watched on the diagnostics timer: size and mtime first, SHA-256 only if they moved.
+        self._model_seen = self._model_signature()
+        self._model_state = "unchanged"
+        self._model_warned: set = set()
         return module
+
+    def _model_signature(self):
+        try:
+            st = os.stat(self.model_path)
+            return (st.st_size, st.st_mtime_ns)
+        except OSError:
+            return None
+
+    def _check_model_file(self) -> None:
+        """Warn once per new content if the loaded model file changed on disk (it is
+        never reloaded: the node keeps the model it validated at start-up)."""
+        seen = self._model_signature()
+        if seen == self._model_seen:
+            return
+        self._model_seen = seen
+        try:
+            now = sha256_of(self.model_path) if seen is not None else None
+        except OSError:
+            now = None
+        if now == self.model_sha256:
+            self._model_state = "unchanged"  # touched, or put back: same content
+            return
+        self._model_state = (f"changed on disk (sha256 {now})" if now
+                             else "missing on disk")
+        if now not in self._model_warned:
+            self._model_warned.add(now)
+            what = (f"changed on disk since it was loaded (loaded sha256 {self.model_sha256}, "
+                    f"now {now})" if now else
+                    f"is gone since it was loaded (loaded sha256 {self.model_sha256})")
+            self.get_logger().warn(f"model file {self.model_path} {what}; still using the "
+                                   "loaded model; restart to use the new one")
 
     # ---- callbacks ------------------------------------------------------------------
     def _reject(self, reason: str, detail: str, topic: str) -> None:
         self.rejected[reason] += 1
-        self.get_logger().warn(f"skipped a message on {topic} ({reason}): {detail}",
-                               throttle_duration_sec=1.0)
+        self.rejected_on[topic] += 1
+        # Throttled per topic and reason (rclpy's throttle is per call site: one NaN a
+        # second would hide every other reason), with the count of those not logged.
+        now = time.monotonic()
+        last, quiet = self._reject_logged.get((topic, reason), (-1e9, 0))
+        if now - last < 1.0:
+            self._reject_logged[(topic, reason)] = (last, quiet + 1)
+            return
+        self._reject_logged[(topic, reason)] = (now, 0)
+        more = f" (and {quiet} more since the last such warning)" if quiet else ""
+        self.get_logger().warn(f"skipped a message on {topic} ({reason}): {detail}{more}")
 
     def _on_input(self, msg: JointState) -> None:
         try:
@@ -119,12 +211,21 @@ class ObserverNode(Node):
 
     def _on_measurement(self, msg: JointState) -> None:
         start = time.perf_counter()
+        now = self.get_clock().now().nanoseconds
         try:
             t, y = from_joint_state(msg, self.plant.output_names)
+            self.online.check_far_future(t, now * 1e-9, self.cfg["observer.future_tolerance"])
+            t_prev = self.online.t_last
             update = self.online.update(t, y)
         except Rejected as r:
             self._reject(r.reason, r.detail, MEASURED_OUTPUT)
             return
+        if t_prev is not None and t > t_prev:
+            # Periods between two accepted stamps: lost on the way, dropped from a full
+            # queue, or never sent; accepted + missed_samples spans the sensor's record.
+            self.missed_samples += max(int(round((t - t_prev) / self.online.dt)) - 1, 0)
+        self._measurement_resumed(now, msg)
+        self.gap_predicted_steps += update.predicted_steps
         stamp = msg.header.stamp
         for pub, names, values in ((self.pub_x, self.plant.state_names, update.xhat),
                                    (self.pub_y, self.plant.output_names, update.yhat),
@@ -143,8 +244,60 @@ class ObserverNode(Node):
                 throttle_duration_sec=1.0)
         self.tick_us.append((time.perf_counter() - start) * 1e6)
 
+    # ---- dropout: open-loop prediction --------------------------------------------------
+    def _measurement_resumed(self, now_ns: int, msg: JointState) -> None:
+        if self._predicting:
+            gap = (now_ns - self._last_measurement_ros) * 1e-9
+            self.get_logger().info(f"measurements resumed after {gap:.2f} s "
+                                   f"({self._preview_steps} steps predicted open loop)")
+        self._last_measurement_ros = now_ns
+        self._last_frame_id = msg.header.frame_id
+        self._last_stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self._preview_steps = 0
+        self._predicting = self._prediction_stopped = False
+
+    def _predict_tick(self) -> None:
+        """Timer at the model rate: with no measurement for more than
+        ``observer.predict_after`` s, publish the open-loop estimate at the last whole step
+        (sensor time base: last stamp + elapsed time on this node's clock), never touching
+        the filter (:meth:`OnlineObserver.preview`)."""
+        if self._last_measurement_ros is None or self.online.t_last is None:
+            return
+        elapsed = (self.get_clock().now().nanoseconds - self._last_measurement_ros) * 1e-9
+        if elapsed <= self.cfg["observer.predict_after"]:
+            return
+        preview = self.online.preview(self.online.t_last + elapsed)
+        if preview is None:
+            if self._predicting and not self._prediction_stopped:
+                self._prediction_stopped = True
+                why = (f"after observer.max_gap = {self.online.max_gap} s"
+                       if elapsed > self.online.max_gap else "the prediction diverged")
+                self.get_logger().warn(
+                    f"no measurement for {elapsed:.2f} s: stopped predicting, {why} "
+                    f"({self._preview_steps} steps predicted)")
+            return
+        if preview.steps <= self._preview_steps:
+            return  # this step is out already
+        # Whole steps after the last stamp, in integer ns (a float of epoch seconds
+        # resolves only about 0.2 us).
+        ns = self._last_stamp_ns + preview.steps * int(round(self.online.dt * 1e9))
+        for pub, names, values in ((self.pub_x, self.plant.state_names, preview.xhat),
+                                   (self.pub_y, self.plant.output_names, preview.yhat)):
+            out = to_joint_state(0.0, names, values, self._last_frame_id)
+            out.header.stamp.sec, out.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+            pub.publish(out)
+        self._preview_steps = preview.steps
+        self.predicted_ticks += 1
+        if not self._predicting:
+            self._predicting = True
+            self.get_logger().warn(f"no measurement for {elapsed:.2f} s after t = "
+                                   f"{self.online.t_last:.3f} s: predicting open loop")
+
     def _on_reset(self, request, response):
         self.online.reset()
+        # No time base any more: no prediction until the next measurement.
+        self._last_measurement_ros = None
+        self._predicting = self._prediction_stopped = False
         self.events["service_reset"] += 1
         response.success = True
         response.message = f"estimate re-initialised to xhat0 = {self.cfg.xhat0}"
@@ -177,12 +330,26 @@ class ObserverNode(Node):
         rate = (self.accepted - self._accepted_at_last_report) / period
         self._accepted_at_last_report, self._last_report = self.accepted, now
         ticks = np.asarray(self.tick_us) if self.tick_us else np.asarray([np.nan])
-        stale = (self._last_measurement_wall is None
-                 or now - self._last_measurement_wall > self.cfg["observer.stale_after"])
+        age = None if self._last_measurement_wall is None else now - self._last_measurement_wall
+        stale = age is None or age > self.cfg["observer.stale_after"]
+        if self.model_path is not None:
+            self._check_model_file()
+        problems = []
+        if age is None:
+            problems.append("stale: no measurements")
+        elif stale:
+            problems.append(f"stale: no measurement for {age:.2f} s" + (
+                ", predicting open loop" if self._predicting and not self._prediction_stopped
+                else ", prediction stopped at observer.max_gap" if self._prediction_stopped
+                else ""))
+        if self.model_path is not None and self._model_state != "unchanged":
+            problems.append(f"model file {self._model_state}; still using the loaded model")
+        if self.qos_incompatible:
+            problems.append("incompatible QoS on " + ", ".join(sorted(self.qos_incompatible)))
         status = DiagnosticStatus(name=f"{self.get_name()}: state observer",
                                   hardware_id=self.model_id)
-        status.level = DiagnosticStatus.WARN if stale else DiagnosticStatus.OK
-        status.message = "stale: no measurements" if stale else "estimating"
+        status.level = DiagnosticStatus.WARN if problems else DiagnosticStatus.OK
+        status.message = "; ".join(problems) if problems else "estimating"
         values = {
             "update_rate_hz": f"{rate:.2f}",
             "tick_compute_us_median": f"{np.median(ticks):.1f}",
@@ -192,10 +359,20 @@ class ObserverNode(Node):
             "accepted": str(self.accepted),
             "rejected_total": str(sum(self.rejected.values())),
             **{f"rejected.{k}": str(v) for k, v in sorted(self.rejected.items())},
+            **{f"rejected_on.{k}": str(v) for k, v in sorted(self.rejected_on.items())},
             **{f"event.{k}": str(v) for k, v in sorted(self.events.items())},
+            "seconds_since_measurement": "never" if age is None else f"{age:.3f}",
+            "predicting": "true" if self._predicting and not self._prediction_stopped else "false",
+            "predicted_ticks": str(self.predicted_ticks),
+            "gap_predicted_steps": str(self.gap_predicted_steps),
+            "missed_samples": str(self.missed_samples),
+            "qos_incompatible_total": str(sum(self.qos_incompatible.values())),
+            **{f"qos_incompatible.{k}": str(v) for k, v in sorted(self.qos_incompatible.items())},
             "model": self.model_id,
+            **({"model_file": self._model_state} if self.model_path is not None else {}),
             "plant": f"{self.plant.name} (y = {', '.join(self.plant.output_names)})",
             "mode": self.observer.settings.mode,
+            "step_backend": self.online.backend,
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         array = DiagnosticArray(status=[status])

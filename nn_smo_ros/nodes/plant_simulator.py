@@ -9,12 +9,17 @@ Publishes at every tick (``simulation.dt`` of simulated time):
 
 All three share the sample time as ``header.stamp``. ``simulator.rate_factor`` runs it
 faster (or slower) than real time; with ``/clock`` published, ``use_sim_time`` consumers
-follow it. With ``simulation.horizon > 0`` the node stops and exits after the horizon.
+follow it. Stamps are the wall time at the start plus the simulated time when it runs at
+real time or slower without ``/clock``, else the simulated time from 0 (a time base
+faster than the wall clock would run ahead of every receiver's clock, and the observer
+refuses stamps more than ``observer.future_tolerance`` ahead). With
+``simulation.horizon > 0`` the node stops and exits after the horizon.
 """
 from __future__ import annotations
 
 import sys
 import time
+from collections import Counter
 from typing import List, Optional
 
 import torch
@@ -28,6 +33,7 @@ from ..core.simulation import PlantSimulator
 from .messages import (INPUT, MEASURED_OUTPUT, TRUE_STATE, measurement_qos, seconds_to_stamp,
                        to_joint_state)
 from .parameters import declare_config
+from .qos_events import publisher_callbacks
 from .runner import run_node
 
 
@@ -49,9 +55,13 @@ class PlantSimulatorNode(Node):
         self.dt = cfg["simulation.dt"]
         self.horizon = cfg["simulation.horizon"]
         qos = measurement_qos(cfg["qos.reliability"], cfg["qos.depth"])
-        self.pub_y = self.create_publisher(JointState, MEASURED_OUTPUT, qos)
-        self.pub_u = self.create_publisher(JointState, INPUT, qos)
-        self.pub_x = self.create_publisher(JointState, TRUE_STATE, qos)
+        # A subscriber whose QoS cannot match (e.g. reliable against best effort) gets
+        # nothing, silently: warn naming the topic and the policy, count per topic.
+        self.qos_incompatible = Counter()
+        self.pub_y, self.pub_u, self.pub_x = (
+            self.create_publisher(JointState, topic, qos, event_callbacks=publisher_callbacks(
+                self, topic, qos, self.qos_incompatible))
+            for topic in (MEASURED_OUTPUT, INPUT, TRUE_STATE))
         self.pub_clock = (self.create_publisher(Clock, "/clock", 10)
                           if cfg["simulator.publish_clock"] else None)
         self.create_service(Trigger, "~/reset", self._on_reset)
@@ -75,9 +85,11 @@ class PlantSimulatorNode(Node):
         self._reset_time_origin()
 
     def _reset_time_origin(self) -> None:
-        # Stamps: simulated time from 0 with /clock, else wall time at the start plus t_k.
-        self.t_origin = 0.0 if self.pub_clock is not None else \
-            self.get_clock().now().nanoseconds * 1e-9
+        # Stamps: simulated time from 0 with /clock or faster than real time (wall-based
+        # stamps would then run ahead of the wall clock: far-future to the observer),
+        # else wall time at the start plus t_k.
+        self.t_origin = (0.0 if self.pub_clock is not None or self.cfg["simulator.rate_factor"] > 1.0
+                         else self.get_clock().now().nanoseconds * 1e-9)
 
     def _on_reset(self, request, response):
         self._restart()

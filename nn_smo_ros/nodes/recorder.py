@@ -108,8 +108,11 @@ class BagRecorderNode(Node):
 
     def _subscribe_known_topics(self) -> None:
         """Subscribe now to the wanted topics of the plant and the observer."""
-        qos = {"measurement": measurement_qos(self.cfg["qos.reliability"], 1000),
-               "estimate": estimate_qos(1000)}
+        # Keep last: a burst larger than the history while this process lags is lost
+        # (DDS overwrites the oldest unread sample), hence at least 1000, more on request.
+        depth = max(1000, self.cfg["qos.depth"])
+        qos = {"measurement": measurement_qos(self.cfg["qos.reliability"], depth),
+               "estimate": estimate_qos(depth)}
         for topic, (type_name, kind) in OWN_TOPICS.items():
             name = self.resolve_topic_name(topic)
             if name in self.wanted:

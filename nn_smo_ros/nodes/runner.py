@@ -3,47 +3,82 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import signal
 import sys
 from typing import Callable, Dict, List, Optional
 
 import rclpy
 import torch
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from ..config import ConfigError
 from ..core.model_file import ModelFileError
 
 
 def run_node(make_node: Callable[[], Node], tag: str, args: Optional[List[str]] = None) -> int:
-    """Init rclpy, build the node, spin until shutdown (or ``node.finished``), clean up.
+    """Init rclpy, build the node, spin until SIGINT/SIGTERM (or ``node.finished``), clean up.
 
     Returns the exit status: 0, or 2 when the node cannot start (bad parameters, a model
     it refuses, a parameter file rcl cannot parse), with the reason on stderr.
+
+    SIGINT and SIGTERM only ask the loop to stop: rclpy's own handlers shut the context
+    down at once, so a timer callback running at that moment (diagnostics, a publish)
+    failed with "publisher's context is invalid" and the process exited 1. Here the
+    callback in progress finishes, the loop ends within one spin timeout (0.1 s), and
+    ``destroy_node`` still has a valid context (the recorder finishes its bag there).
+    A second signal interrupts at once (a callback that hangs). After a signal, once the
+    node and the context are closed, the process ends at once (``os._exit``): the
+    interpreter's own teardown of torch takes about 0.5 s, which alone would put a
+    SIGTERM'd node near a second on a loaded machine.
     """
     # Two intra-op threads ruin the tail latency on small machines; the tick is tiny.
     torch.set_num_threads(1)
+    stop = {"signal": None}
+
+    def on_signal(signum, _frame) -> None:
+        if stop["signal"] is not None:
+            raise KeyboardInterrupt
+        stop["signal"] = signum
+
     try:
-        rclpy.init(args=args)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as err:
         print(f"[{tag}] cannot start: {err}", file=sys.stderr)
         return 2
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     node = None
     code = 0
     try:
         node = make_node()
-        while rclpy.ok() and not getattr(node, "finished", False):
-            rclpy.spin_once(node, timeout_sec=0.1)
+        # One executor for the node's life: rclpy.spin_once(node) adds and removes the node
+        # on the global executor at every call, which costs more than the observer's tick.
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while (stop["signal"] is None and rclpy.ok()
+               and not getattr(node, "finished", False)):
+            executor.spin_once(timeout_sec=0.1)
     except (ConfigError, ModelFileError) as err:
         print(f"[{tag}] cannot start: {err}", file=sys.stderr)
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        try:
+            if node is not None:
+                node.destroy_node()
+        finally:
+            rclpy.try_shutdown()
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+    # Not under coverage: it writes its data in the teardown skipped here.
+    if stop["signal"] is not None and "coverage" not in sys.modules:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
     return code
 
 

@@ -1,0 +1,258 @@
+"""The observer's per-tick fast path: the same step as :class:`~.observer.Observer`, in NumPy.
+
+At one sample per tick, PyTorch spends most of the observer step on dispatching a few
+dozen tiny operations (a TorchScript forward alone costs ~20 µs here). This module runs
+the identical equation, ``xhat+ = xhat + dt (f(xhat) + B u + L s + nu)`` (or its RK4
+step), on NumPy arrays:
+
+* the gain network's weights and feature normalisation are *read out of the loaded
+  module* (the TorchScript file stays the source of truth: nothing is stored twice);
+* the plant's ``drift`` runs with :data:`~.systems.NUMPY_OPS` (one definition, two array
+  libraries); a plugin plant without ``ops`` is called through torch;
+* :meth:`NumpyObserver.verify` checks, on random inputs, that this path agrees with the
+  torch :class:`~.observer.Observer` it was built from, and :func:`fast_observer`
+  refuses to use it otherwise.
+
+Works for any batch size, so the same code serves one plant and a fleet of plants.
+"""
+from __future__ import annotations
+
+import inspect
+from typing import List, Optional, Tuple
+
+import numpy as np
+import torch
+
+from .integrators import get_integrator
+from .observer import Observer
+from .systems import NUMPY_OPS, Plant
+
+#: Default agreement that :func:`fast_observer` demands with the torch observer.
+AGREEMENT_TOLERANCE = 1e-6
+
+
+class FastPathUnavailable(ValueError):
+    """The observer cannot run in NumPy (an unknown network structure, a mismatch)."""
+
+
+def _drift_takes_ops(plant: Plant) -> bool:
+    try:
+        return "ops" in inspect.signature(plant.drift).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+class NumpyPlant:
+    """A :class:`Plant` seen through NumPy: ``(B, n)`` float64 arrays in and out."""
+
+    def __init__(self, plant: Plant) -> None:
+        self.plant = plant
+        self.n, self.m, self.p = plant.n, plant.m, plant.p
+        probe = torch.zeros(1, plant.n, dtype=torch.float64)
+        c = plant.output_matrix(probe)
+        self.C = None if c is None else c.numpy().copy()                       # (m, n)
+        self.B = plant.input_matrix(probe).numpy().copy() if plant.p else None  # (n, p)
+        self.lower = None if plant.state_lower is None else np.asarray(plant.state_lower, float)
+        self.upper = None if plant.state_upper is None else np.asarray(plant.state_upper, float)
+        self.native_drift = _drift_takes_ops(plant)
+
+    def drift(self, x: np.ndarray) -> np.ndarray:
+        """``f(x)``, ``(B, n)``."""
+        if self.native_drift:
+            return self.plant.drift(x, ops=NUMPY_OPS)
+        with torch.inference_mode():
+            return self.plant.drift(torch.from_numpy(x)).numpy()
+
+    def vector_field(self, x: np.ndarray, u: Optional[np.ndarray]) -> np.ndarray:
+        """``f(x) + B u``; ``u`` is ``(B, p)``, ``(p,)`` or None."""
+        dx = self.drift(x)
+        if self.B is not None and u is not None:
+            dx = dx + u @ self.B.T
+        return dx
+
+    def output(self, x: np.ndarray) -> np.ndarray:
+        """``h(x)``, ``(B, m)``."""
+        if self.C is not None:
+            return x @ self.C.T
+        with torch.inference_mode():
+            return self.plant.output(torch.from_numpy(x)).numpy()
+
+    def output_jacobian(self, x: np.ndarray) -> np.ndarray:
+        """``H(x)``: ``(m, n)`` for a linear output (shared by the batch), else ``(B, m, n)``."""
+        if self.C is not None:
+            return self.C
+        return self.plant.output_jacobian(torch.from_numpy(x)).detach().numpy()
+
+    def constrain(self, x: np.ndarray) -> np.ndarray:
+        """The plant's hard state constraints."""
+        if self.lower is None and self.upper is None:
+            return x
+        return np.clip(x, self.lower, self.upper)
+
+
+class NumpyGain:
+    """The MLP gain network ``L = N(z)`` evaluated in NumPy with the module's own weights."""
+
+    def __init__(self, module: torch.nn.Module) -> None:
+        try:
+            self.n, self.m = int(module.n), int(module.m)
+            self.features: List[str] = list(module.features)
+            self.output_tanh = bool(module.output_tanh)
+            self.output_scale = float(module.output_scale)
+            state = {k: v.detach().cpu().numpy().astype(np.float64)
+                     for k, v in module.state_dict().items()}
+            children = [(name, getattr(child, "original_name", type(child).__name__))
+                        for name, child in module.mlp.named_children()]
+        except (AttributeError, RuntimeError) as err:
+            raise FastPathUnavailable(f"the gain network is not the package's MLP: {err}") from None
+        kinds = [kind for _, kind in children]
+        expected = ["Linear", "Tanh"] * (len(kinds) // 2) + ["Linear"]
+        if kinds != expected:
+            raise FastPathUnavailable(f"the gain network's layers are {kinds}; the fast path "
+                                      "knows Linear/Tanh stacks ending in Linear")
+        self.layers: List[Tuple[np.ndarray, np.ndarray]] = [
+            (state[f"mlp.{name}.weight"].T.copy(), state[f"mlp.{name}.bias"].copy())
+            for name, kind in children if kind == "Linear"]
+        # Fold the feature normalisation z = (raw - mean) / scale into the first layer:
+        # raw @ (W / scale)^T + (b - (mean / scale) @ W^T): two fewer array operations a tick.
+        mean, scale = state["feature_mean"], state["feature_scale"]
+        w_t, b = self.layers[0]
+        self.layers[0] = (w_t / scale[:, None], b - (mean / scale) @ w_t)
+        self._last = len(self.layers) - 1
+
+    def __call__(self, t: np.ndarray, u: np.ndarray, y: np.ndarray, yhat: np.ndarray,
+                 xhat: np.ndarray) -> np.ndarray:
+        """Gain ``(B, n, m)`` from ``t`` (B, 1) s, ``u`` (B, p), ``y``/``yhat`` (B, m), ``xhat`` (B, n)."""
+        cols = []
+        for f in self.features:  # canonical order, as GainNetwork.forward assembles them
+            cols.append(t if f == "t" else u if f == "u" else y if f == "y" else
+                        yhat if f == "yhat" else y - yhat if f == "s" else xhat)
+        h = cols[0] if len(cols) == 1 else np.concatenate(cols, axis=-1)
+        for i, (w_t, b) in enumerate(self.layers):
+            h = h @ w_t + b
+            if i < self._last:
+                h = np.tanh(h)
+        if self.output_tanh:
+            h = np.tanh(h)
+        if self.output_scale != 1.0:
+            h = self.output_scale * h
+        return h.reshape(-1, self.n, self.m)
+
+
+class NumpyObserver:
+    """:class:`Observer`'s ``step``/``predict``/``diverged`` on ``(B, n)`` float64 arrays.
+
+    Built from an :class:`Observer`; reads its settings at every step, so run-time changes
+    of ``k0``, ``alpha`` and ``boundary_layer`` apply to both paths.
+    """
+
+    def __init__(self, observer: Observer) -> None:
+        self.observer = observer
+        self.settings = observer.settings
+        self.plant = NumpyPlant(observer.plant)
+        self.use_smc = observer.use_smc
+        self.gain_network = None if observer.gain_network is None else NumpyGain(observer.gain_network)
+        self.constant_gain = (None if observer.constant_gain is None
+                              else observer.constant_gain.numpy().copy())
+        self._integrate = get_integrator(self.settings.integrator)
+        self._no_input = np.zeros((1, self.plant.p))
+
+    # ---- the equation (see nn_smo_ros.core.observer for its statement) ----------------
+    def correction(self, xhat: np.ndarray, s: np.ndarray, gain: Optional[np.ndarray]):
+        """``L s + nu`` ``(B, n)`` for output error ``s`` (B, m), or None."""
+        corr = None
+        if gain is not None:
+            corr = (gain @ s[..., None])[..., 0] if gain.ndim == 3 else s @ gain.T
+        if self.use_smc:
+            st = self.settings
+            k_bar = st.k0 + st.alpha * (s * s).sum(-1, keepdims=True)
+            direction = np.tanh(s if st.boundary_layer == 1.0 else s / st.boundary_layer)
+            h = self.plant.output_jacobian(xhat)
+            g = direction @ h if h.ndim == 2 else np.einsum("bm,bmn->bn", direction, h)
+            nu = k_bar * g
+            corr = nu if corr is None else corr + nu
+        return corr
+
+    def step(self, xhat: np.ndarray, t, u: Optional[np.ndarray], y: np.ndarray,
+             yhat: Optional[np.ndarray] = None) -> np.ndarray:
+        """One step from ``t`` (s; a float, or (B,) one per row) to ``t + dt``: ``xhat``
+        (B, n), ``u`` (B, p)/(p,)/None, ``y`` (B, m) -> ``(B, n)`` (constraints applied)."""
+        b = xhat.shape[0]
+        if yhat is None:
+            yhat = self.plant.output(xhat)
+        u_arg = self._input(u, b)
+        gain = None
+        if self.gain_network is not None:
+            if np.ndim(t) == 0:
+                t_col = np.empty((b, 1))
+                t_col.fill(t)
+            else:  # one time per row (a fleet of plants on their own time bases)
+                t_col = np.asarray(t, dtype=np.float64).reshape(b, 1)
+            gain = self.gain_network(t_col, u_arg, y, yhat, xhat)
+        elif self.constant_gain is not None:
+            gain = self.constant_gain
+        u_field = u_arg if self.plant.p else None
+        dt = self.settings.dt
+        if self.settings.integrator == "euler":
+            dx = self.plant.vector_field(xhat, u_field)
+            corr = self.correction(xhat, y - yhat, gain)
+            return self.plant.constrain(xhat + dt * (dx if corr is None else dx + corr))
+
+        def rhs(z):
+            dz = self.plant.vector_field(z, u_field)
+            corr = self.correction(z, y - self.plant.output(z), gain)
+            return dz if corr is None else dz + corr
+        return self.plant.constrain(self._integrate(rhs, xhat, dt))
+
+    def predict(self, xhat: np.ndarray, u: Optional[np.ndarray]) -> np.ndarray:
+        """Open-loop step ``f_d(xhat) + B u`` (no measurement), ``(B, n)``."""
+        u_field = self._input(u, xhat.shape[0]) if self.plant.p else None
+        return self.plant.constrain(
+            self._integrate(lambda z: self.plant.vector_field(z, u_field), xhat, self.settings.dt))
+
+    def diverged(self, xhat: np.ndarray) -> np.ndarray:
+        """Per-row flag ``(B,)``: not finite or beyond the divergence bound."""
+        return ~np.isfinite(xhat).all(-1) | (np.abs(xhat) > self.settings.divergence_bound).any(-1)
+
+    def _input(self, u, b: int) -> np.ndarray:
+        if self.plant.p == 0 or u is None:
+            if self._no_input.shape[0] != b:
+                self._no_input = np.zeros((b, self.plant.p))
+            return self._no_input
+        u = np.asarray(u, dtype=np.float64)
+        return np.broadcast_to(u, (b, self.plant.p)) if u.ndim == 1 else u
+
+    # ---- agreement with the torch observer -----------------------------------------
+    def verify(self, samples: int = 64, seed: int = 0) -> float:
+        """Largest difference between this path's step (and prediction) and the torch
+        observer's, relative to ``max(1, |reference|)``, over ``samples`` random
+        ``(xhat, t, u, y)`` drawn in the plant's sampling box."""
+        plant = self.observer.plant
+        rng = np.random.default_rng(seed)
+        lo, hi = (np.asarray(v, dtype=np.float64) for v in plant.xhat0_range)
+        xhat = rng.uniform(lo, hi, size=(samples, plant.n))
+        y = plant.output(torch.from_numpy(rng.uniform(lo, hi, size=(samples, plant.n)))).numpy()
+        u = rng.uniform(0.0, 1.0, size=(samples, plant.p)) * (plant.p > 0)
+        t = float(rng.uniform(0.0, 10.0))
+        with torch.inference_mode():
+            ref = self.observer.step(torch.from_numpy(xhat), t, torch.from_numpy(u),
+                                     torch.from_numpy(y)).numpy()
+            ref_pred = self.observer.predict(torch.from_numpy(xhat), torch.from_numpy(u)).numpy()
+        out = self.step(xhat, t, u, y)
+        pred = self.predict(xhat, u)
+        scale = max(1.0, float(np.max(np.abs(ref))), float(np.max(np.abs(ref_pred))))
+        return float(max(np.max(np.abs(out - ref)), np.max(np.abs(pred - ref_pred)))) / scale
+
+
+def fast_observer(observer: Observer, tolerance: float = AGREEMENT_TOLERANCE) -> NumpyObserver:
+    """A :class:`NumpyObserver` for ``observer``, checked against it to ``tolerance``.
+
+    Raises :class:`FastPathUnavailable` (naming the difference) when the two disagree or
+    the network has a structure the fast path does not know.
+    """
+    fast = NumpyObserver(observer)
+    diff = fast.verify()
+    if not diff <= tolerance:
+        raise FastPathUnavailable(f"the NumPy step differs from the torch observer by {diff:.3g} "
+                                  f"(tolerance {tolerance:g})")
+    return fast

@@ -1,0 +1,59 @@
+"""Incompatible-QoS warnings for the nodes' publishers and subscriptions.
+
+DDS silently refuses to connect a publisher and a subscription whose QoS do not match
+(a best-effort publisher and a reliable subscription, a transient-local subscription and
+a volatile publisher, ...): no message flows and nothing fails. rclpy reports it as an
+event on either side; these callbacks turn it into a warning that names the topic, the
+policy and what this side offers or requests, and count it per topic (the observer shows
+the counts in ``/diagnostics``).
+"""
+from __future__ import annotations
+
+from collections import Counter
+from typing import Optional
+
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.node import Node
+from rclpy.qos import QoSPolicyKind, QoSProfile
+
+
+def policy_name(kind) -> str:
+    """``RELIABILITY``, ``DURABILITY``, ... for an event's ``last_policy_kind``."""
+    try:
+        return QoSPolicyKind(int(kind)).name
+    except ValueError:
+        return f"policy #{int(kind)}"
+
+
+def _describe(qos: QoSProfile) -> str:
+    return (f"{qos.reliability.name.lower()}, {qos.durability.name.lower()}, "
+            f"{qos.history.name.lower()} {qos.depth}")
+
+
+def _warn(node: Node, counts: Counter, topic: str, qos: QoSProfile, side: str, event) -> None:
+    counts[topic] += max(int(event.total_count_change), 1)
+    other = "subscription" if side == "publisher" else "publisher"
+    verb = "offers" if side == "publisher" else "requests"
+    node.get_logger().warn(
+        f"incompatible QoS on {topic}: a {other} does not match this {side} "
+        f"(policy {policy_name(event.last_policy_kind)}; this {side} {verb} "
+        f"{_describe(qos)}); no messages flow between them "
+        f"({event.total_count} incompatible so far)")
+
+
+def publisher_callbacks(node: Node, topic: str, qos: QoSProfile,
+                        counts: Optional[Counter] = None) -> PublisherEventCallbacks:
+    """Event callbacks for a publisher of ``topic`` with ``qos``: warn and count in ``counts``."""
+    counts = Counter() if counts is None else counts
+    name = node.resolve_topic_name(topic)  # as the graph sees it (namespace, remapping)
+    return PublisherEventCallbacks(
+        incompatible_qos=lambda event: _warn(node, counts, name, qos, "publisher", event))
+
+
+def subscription_callbacks(node: Node, topic: str, qos: QoSProfile,
+                           counts: Optional[Counter] = None) -> SubscriptionEventCallbacks:
+    """Event callbacks for a subscription to ``topic`` with ``qos``: warn and count in ``counts``."""
+    counts = Counter() if counts is None else counts
+    name = node.resolve_topic_name(topic)  # as the graph sees it (namespace, remapping)
+    return SubscriptionEventCallbacks(
+        incompatible_qos=lambda event: _warn(node, counts, name, qos, "subscription", event))

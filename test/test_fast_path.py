@@ -1,0 +1,117 @@
+"""The NumPy fast path computes the same observer step as the torch observer."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from nn_smo_ros.config import load_config
+from nn_smo_ros.core import GainNetwork, Observer, ObserverSettings, make_plant, simulate, InputSignal
+from nn_smo_ros.core.fast_path import FastPathUnavailable, NumpyObserver, fast_observer
+from nn_smo_ros.core.model_file import load_model
+from nn_smo_ros.core.online import OnlineObserver
+from nn_smo_ros.core.systems import PLANTS
+
+REPO = Path(__file__).resolve().parent.parent
+CASES = [(name, mode, integ) for name in sorted(PLANTS)
+         for mode in ("nn_smc", "nn", "smc", "constant_smc") for integ in ("euler", "rk4")]
+
+
+def _observer(plant, mode, integrator, features=("t", "u", "y", "yhat", "s", "xhat")):
+    settings = ObserverSettings(dt=0.01, mode=mode, integrator=integrator, k0=2.0, alpha=0.1,
+                                boundary_layer=0.5,
+                                constant_gain=[0.3 * (i + 1) for i in range(plant.n * plant.m)])
+    net = None
+    if mode.startswith("nn"):
+        torch.manual_seed(0)
+        net = GainNetwork(plant.n, plant.m, plant.p, features=features,
+                          output_activation="tanh", output_scale=3.0).double()
+        net.feature_mean.uniform_(-0.5, 0.5)
+        net.feature_scale.uniform_(0.5, 2.0)
+        net = torch.jit.script(net)
+    return Observer(plant, settings, net)
+
+
+@pytest.mark.parametrize("name,mode,integrator", CASES)
+def test_batched_step_and_prediction_agree_with_torch(name, mode, integrator):
+    plant = make_plant(name)
+    observer = _observer(plant, mode, integrator)
+    fast = NumpyObserver(observer)
+    assert fast.plant.native_drift  # every shipped plant is written with ops
+    rng = np.random.default_rng(1)
+    lo, hi = (np.asarray(v) for v in plant.xhat0_range)
+    xhat = rng.uniform(lo, hi, size=(7, plant.n))
+    y = plant.output(torch.from_numpy(rng.uniform(lo, hi, size=(7, plant.n)))).numpy()
+    u = rng.uniform(0, 1e-4, size=(7, plant.p))
+    with torch.inference_mode():
+        ref = observer.step(torch.from_numpy(xhat), 1.5, torch.from_numpy(u), torch.from_numpy(y))
+        ref_pred = observer.predict(torch.from_numpy(xhat), torch.from_numpy(u))
+    np.testing.assert_allclose(fast.step(xhat, 1.5, u, y), ref.numpy(), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(fast.predict(xhat, u), ref_pred.numpy(), rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(fast.diverged(xhat), observer.diverged(torch.from_numpy(xhat)))
+
+
+@pytest.mark.parametrize("model", sorted(p.name for p in (REPO / "models").glob("*.pt")))
+def test_shipped_model_runs_closed_loop_like_torchscript(model):
+    """Over a whole simulated run the fast path and the TorchScript module stay within 1e-6."""
+    cfg = next(load_config(c) for c in sorted((REPO / "config").glob("*.yaml"))
+               if load_config(c)["observer.model"] == model)
+    plant = cfg.plant
+    module, _ = load_model(REPO / "models" / model)
+    observer = Observer(plant, cfg.observer_settings(), module)
+    dt = cfg["simulation.dt"]
+    steps = min(2000, int(round(cfg["simulation.horizon"] / dt)))
+    signal = cfg.input_signal() if plant.p else InputSignal()
+    traj = simulate(plant, torch.tensor([cfg.x0], dtype=torch.float64), signal, dt, steps)
+    fast = OnlineObserver(observer, cfg.xhat0)
+    slow = OnlineObserver(observer, cfg.xhat0, fast_path=False)
+    assert (fast.backend, slow.backend) == ("numpy", "torch"), fast.fast_path_problem
+    worst, compared = 0.0, 0
+    bound = 100.0 * max(1.0, float(traj.x.abs().max()))
+    for k in range(steps):
+        if plant.p:
+            fast.set_input(traj.u[k].numpy())
+            slow.set_input(traj.u[k].numpy())
+        a = fast.update(float(traj.t[k]), traj.y[0, k].numpy())
+        b = slow.update(float(traj.t[k]), traj.y[0, k].numpy())
+        if np.abs(b.xhat).max() > bound:
+            # Two shipped models blow up (documented): once the error dynamics are unstable,
+            # any two float implementations part ways, so the comparison stops there.
+            break
+        assert a.event == b.event, (k, a.event, b.event)
+        worst = max(worst, float(np.max(np.abs(a.xhat - b.xhat))))
+        compared += 1
+    assert compared >= 100 and worst < 1e-6, (compared, worst)
+
+
+def test_plugin_plant_without_ops_and_nonlinear_output_fall_back_to_torch():
+    import helper_plants
+    for cls in (helper_plants.DampedOscillator, helper_plants.PendulumWithAngleSensor):
+        plant = cls()
+        observer = _observer(plant, "nn_smc", "rk4", features=("y", "s"))
+        fast = fast_observer(observer)
+        assert not fast.plant.native_drift
+        assert fast.verify() < 1e-12
+
+
+def test_unknown_network_structure_is_refused_and_the_node_path_uses_torch():
+    plant = make_plant("reverse_duffing")
+
+    class OddGain(torch.nn.Module):
+        def forward(self, t, u, y, yhat, xhat):
+            return torch.ones(y.shape[0], 2, 1, dtype=y.dtype)
+
+    observer = Observer(plant, ObserverSettings(dt=0.01, mode="nn"), torch.jit.script(OddGain()))
+    with pytest.raises(FastPathUnavailable, match="not the package's MLP"):
+        fast_observer(observer)
+    online = OnlineObserver(observer, [0.0, 0.0])
+    assert online.backend == "torch" and "MLP" in online.fast_path_problem
+    assert np.isfinite(online.update(0.0, [0.5]).xhat).all()
+
+
+def test_a_disagreeing_fast_path_is_refused():
+    plant = make_plant("reverse_duffing")
+    observer = _observer(plant, "nn_smc", "euler")
+    fast = NumpyObserver(observer)
+    fast.gain_network.layers[0][1][0] += 1.0  # a corrupted copy of one bias
+    assert fast.verify() > 1e-6
