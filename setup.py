@@ -42,6 +42,7 @@ setup(
             "nn_smo_compare = nn_smo_ros.cli.compare:main",
             "plant_simulator_node = nn_smo_ros.nodes.plant_simulator:main",
             "observer_node = nn_smo_ros.nodes.observer:main",
+            "fleet_observer_node = nn_smo_ros.nodes.fleet_observer:main",
             "bag_recorder = nn_smo_ros.nodes.recorder:main",
             "bag_player = nn_smo_ros.nodes.player:main",
         ],

@@ -1,0 +1,183 @@
+"""Fleet scale: one batched observer for N plants against N single-plant observers (issue 7).
+
+For N = 1, 10, 100, 1000 plants of system 3 (the shipped model), measured side by side in
+one run on one thread, over ``--ticks`` ticks each (every plant has one new measurement
+per tick, on its own time base):
+
+* ``fleet``: :meth:`FleetObserver.update` of the N measurements (per-plant checks, one
+  batched NumPy step), i.e. what ``fleet_observer_node`` computes per tick;
+* ``separate``: N :class:`OnlineObserver` updates, what N ``observer_node`` processes
+  compute between them per tick;
+* the same two with the message work of the nodes (JointState in, three JointStates out
+  per plant), which is the same per plant either way.
+
+It also starts one real ``observer_node`` and one ``fleet_observer_node`` for 1000 plants
+(loopback, a domain of its own) to read their resident memory, since N separate
+observers are N processes.
+
+    .venv/bin/python benchmarks/fleet.py [--ticks 200] [--out docs/benchmarks]
+
+Prints the table and writes ``fleet.json`` and ``fleet.png``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from nn_smo_ros.nodes.collector import ros_environment, start_node, stop_node
+
+ENV = ros_environment()  # before rclpy starts (loopback, this run's own domain)
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+SIZES = (1, 10, 100, 1000)
+
+
+def _stats(samples_us):
+    a = np.asarray(samples_us)
+    return {"median_us": float(np.median(a)), "p99_us": float(np.percentile(a, 99)),
+            "ticks": int(a.size)}
+
+
+def bench(n_plants: int, ticks: int) -> dict:
+    from nn_smo_ros.config import load_config
+    from nn_smo_ros.core import InputSignal, Observer, simulate
+    from nn_smo_ros.core.fleet import FleetObserver
+    from nn_smo_ros.core.model_file import load_model
+    from nn_smo_ros.core.online import OnlineObserver
+    from nn_smo_ros.nodes.messages import from_joint_state, to_joint_state
+
+    cfg = load_config(REPO / "config" / "sin_cos_oscillator.yaml")
+    plant = cfg.plant
+    module, _ = load_model(REPO / "models" / cfg["observer.model"])
+    observer = Observer(plant, cfg.observer_settings(), module)
+    dt = cfg["simulation.dt"]
+    lo, hi = (torch.tensor(v, dtype=torch.float64) for v in plant.x0_range)
+    x0 = lo + (hi - lo) * torch.rand(n_plants, plant.n, generator=torch.Generator().manual_seed(0))
+    y = simulate(plant, x0, InputSignal(), dt, ticks + 20).y.numpy()  # (N, K, m)
+    origin = np.arange(n_plants) * 1000.0
+    fleet = FleetObserver(observer, cfg.xhat0, n_plants)
+    separate = [OnlineObserver(observer, cfg.xhat0) for _ in range(n_plants)]
+    names = (plant.state_names, plant.output_names, plant.output_names)
+
+    def messages_in(k):
+        return [from_joint_state(to_joint_state(origin[i] + k * dt, plant.output_names, y[i, k]),
+                                 plant.output_names) for i in range(n_plants)]
+
+    def messages_out(update):
+        for n, v in zip(names, (update.xhat, update.yhat, update.s)):
+            to_joint_state(0.0, n, v)
+
+    out = {"plants": n_plants}
+    for label, with_messages in (("", False), ("_with_messages", True)):
+        fleet_us, sep_us = [], []
+        for k in range(ticks + 20):
+            start = time.perf_counter_ns()
+            if with_messages:
+                batch = [(i, t, v) for i, (t, v) in enumerate(messages_in(k))]
+            else:
+                batch = [(i, origin[i] + k * dt, y[i, k]) for i in range(n_plants)]
+            for u in fleet.update(batch):
+                if with_messages:
+                    messages_out(u)
+            mid = time.perf_counter_ns()
+            if with_messages:
+                measurements = messages_in(k)
+            for i, obs in enumerate(separate):
+                u = obs.update(*(measurements[i] if with_messages else (origin[i] + k * dt, y[i, k])))
+                if with_messages:
+                    messages_out(u)
+            end = time.perf_counter_ns()
+            if k >= 20:  # after a warm-up
+                fleet_us.append((mid - start) / 1000)
+                sep_us.append((end - mid) / 1000)
+        for p in fleet.plants + separate:
+            p.reset()
+        out[f"fleet{label}"] = _stats(fleet_us)
+        out[f"separate{label}"] = _stats(sep_us)
+    return out
+
+
+def resident_memory_mb(tmp: Path) -> dict:
+    """VmRSS of a running observer_node and of a fleet_observer_node for 1000 plants."""
+    config = str(REPO / "config" / "sin_cos_oscillator.yaml")
+    result = {}
+    for name, args in (("observer_node", []), ("fleet_observer_node", ["-p", "fleet.count:=1000"])):
+        proc = start_node(name, ["--params-file", config, *args], ENV, tmp / f"{name}.log")
+        try:
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and proc.poll() is None:
+                if "observing" in (tmp / f"{name}.log").read_text():
+                    break
+                time.sleep(0.2)
+            time.sleep(2.0)
+            status = Path(f"/proc/{proc.pid}/status").read_text()
+            kb = int(next(l for l in status.splitlines() if l.startswith("VmRSS")).split()[1])
+            result[name] = round(kb / 1024, 1)
+        finally:
+            stop_node(proc)
+    return result
+
+
+def plot(rows: list, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    n = [r["plants"] for r in rows]
+    for key, style in (("fleet", "o-"), ("separate", "s-"), ("fleet_with_messages", "o--"),
+                       ("separate_with_messages", "s--")):
+        ax.loglog(n, [r[key]["median_us"] for r in rows], style, label=f"{key} (median)")
+    ax.set_xlabel("plants N")
+    ax.set_ylabel("compute per tick (µs)")
+    ax.set_title("One batched fleet observer vs N single-plant observers")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--ticks", type=int, default=200)
+    parser.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    rows = []
+    print(f"{'N':>5s} {'fleet µs':>10s} {'separate µs':>12s} {'ratio':>6s}   "
+          f"{'fleet+msg µs':>12s} {'separate+msg µs':>15s} {'ratio':>6s}")
+    for n in SIZES:
+        ticks = args.ticks if n < 1000 else max(20, args.ticks // 5)
+        r = bench(n, ticks)
+        rows.append(r)
+        print(f"{n:5d} {r['fleet']['median_us']:10.1f} {r['separate']['median_us']:12.1f} "
+              f"{r['separate']['median_us'] / r['fleet']['median_us']:6.1f}   "
+              f"{r['fleet_with_messages']['median_us']:12.1f} "
+              f"{r['separate_with_messages']['median_us']:15.1f} "
+              f"{r['separate_with_messages']['median_us'] / r['fleet_with_messages']['median_us']:6.1f}",
+              flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        memory = resident_memory_mb(Path(tmp))
+    print(f"resident memory: observer_node {memory['observer_node']} MB (N plants as N processes: "
+          f"N x that), fleet_observer_node with 1000 plants {memory['fleet_observer_node']} MB")
+    report = {"benchmark": "fleet observer vs separate observers, one thread",
+              "machine": platform.platform(), "python": sys.version.split()[0],
+              "torch": torch.__version__, "numpy": np.__version__, "rows": rows,
+              "resident_memory_mb": memory}
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "fleet.json").write_text(json.dumps(report, indent=2))
+    plot(rows, args.out / "fleet.png")
+    print(f"written {args.out / 'fleet.json'} and {args.out / 'fleet.png'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,199 @@
+"""``fleet_observer_node``: one process observing many plants of the same system.
+
+For each plant namespace ``<ns>`` (``fleet.namespaces``, or ``fleet.count`` plants named
+``/<fleet.prefix><i>``) it subscribes to ``<ns>/measured_output`` and ``<ns>/input`` and
+publishes ``<ns>/estimated_state``, ``<ns>/estimated_output`` and ``<ns>/output_error``,
+exactly as ``observer_node`` does for one plant. Measurements are queued as they arrive
+and, every ``fleet.tick_period`` (default: the model's dt), every plant with a new one is
+stepped in one batched call (:class:`~nn_smo_ros.core.fleet.FleetObserver`); the estimate
+keeps the measurement's stamp. Bad messages (as ``observer_node`` judges them, far-future
+stamps included) are counted per reason and skipped, incompatible QoS is warned per
+topic; ``/diagnostics`` reports totals, the batch sizes, per-tick compute time and stale
+plants. Unlike ``observer_node`` it publishes nothing for a plant whose measurements stop
+(no open-loop prediction during a dropout: the plant is reported stale).
+
+Start plants in their namespaces with ``--ros-args -r __ns:=/plant0``.
+"""
+from __future__ import annotations
+
+import re
+import sys
+import time
+from collections import Counter, deque
+from typing import List, Optional
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from ..config import Config, ConfigError
+from ..core.fleet import FleetObserver
+from ..core.observer import MODES, Observer
+from ..core.online import REJECT_REASONS, Rejected
+from .messages import (ESTIMATED_OUTPUT, ESTIMATED_STATE, INPUT, MEASURED_OUTPUT, OUTPUT_ERROR,
+                       estimate_qos, from_joint_state, measurement_qos, to_joint_state)
+from .observer import load_configured_model
+from .parameters import declare_config
+from .qos_events import publisher_callbacks, subscription_callbacks
+from .runner import run_node
+
+_NAMESPACE = re.compile(r"^(/[A-Za-z][A-Za-z0-9_]*)+$")
+
+
+def fleet_namespaces(cfg: Config) -> List[str]:
+    """The plants' namespaces from ``fleet.*``; ConfigError if there are none or they are bad."""
+    names = list(cfg["fleet.namespaces"]) or [f"/{cfg['fleet.prefix']}{i}"
+                                             for i in range(cfg["fleet.count"])]
+    names = ["/" + n.strip("/") for n in names]
+    if not names:
+        raise ConfigError("the fleet has no plants: set fleet.namespaces (e.g. ['/plant0', "
+                          "'/plant1']) or fleet.count")
+    bad = [n for n in names if not _NAMESPACE.match(n)]
+    if bad:
+        raise ConfigError(f"fleet namespaces {bad} are not valid ROS namespaces (expected "
+                          "/name or /a/b, names starting with a letter)")
+    duplicated = sorted({n for n in names if names.count(n) > 1})
+    if duplicated:
+        raise ConfigError(f"fleet namespaces {duplicated} are listed twice")
+    return names
+
+
+class FleetObserverNode(Node):
+    """Fleet observer node (see the module docstring)."""
+
+    def __init__(self, node_name: str = "fleet_observer", **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
+        self.cfg: Config = declare_config(self)
+        cfg = self.cfg
+        self.plant = cfg.plant
+        settings = cfg.observer_settings()
+        gain_network, self.model_path = (load_configured_model(cfg, settings)
+                                         if MODES[settings.mode][0] else (None, None))
+        self.namespaces = fleet_namespaces(cfg)
+        self.fleet = FleetObserver(Observer(self.plant, settings, gain_network), cfg.xhat0,
+                                   len(self.namespaces), max_gap=cfg["observer.max_gap"],
+                                   gap_policy=cfg["observer.gap_policy"],
+                                   backward_reset=cfg["observer.backward_reset"],
+                                   fast_path=cfg["observer.fast_path"])
+        in_qos = measurement_qos(cfg["qos.reliability"], cfg["qos.depth"])
+        out_qos = estimate_qos(cfg["qos.depth"])
+        self.publishers_by_plant = []
+        self.qos_incompatible = Counter()  # per topic, warned as observer_node does
+        for i, ns in enumerate(self.namespaces):
+            topic = f"{ns}/{MEASURED_OUTPUT}"
+            self.create_subscription(JointState, topic,
+                                     lambda msg, i=i: self._on_measurement(i, msg), in_qos,
+                                     event_callbacks=subscription_callbacks(
+                                         self, topic, in_qos, self.qos_incompatible))
+            if self.plant.p:
+                topic = f"{ns}/{INPUT}"
+                self.create_subscription(JointState, topic,
+                                         lambda msg, i=i: self._on_input(i, msg), in_qos,
+                                         event_callbacks=subscription_callbacks(
+                                             self, topic, in_qos, self.qos_incompatible))
+            self.publishers_by_plant.append(tuple(
+                self.create_publisher(JointState, f"{ns}/{topic}", out_qos,
+                                      event_callbacks=publisher_callbacks(
+                                          self, f"{ns}/{topic}", out_qos, self.qos_incompatible))
+                for topic in (ESTIMATED_STATE, ESTIMATED_OUTPUT, OUTPUT_ERROR)))
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.pending: list = []   # (plant index, stamp s, values, incoming header)
+        self.rejected = Counter({r: 0 for r in REJECT_REASONS})
+        self.events = Counter()
+        self.accepted = 0
+        self.last_arrival = np.full(len(self.namespaces), np.nan)  # monotonic s
+        self.tick_us = deque(maxlen=2000)
+        self.batch_sizes = deque(maxlen=2000)
+        period = cfg["fleet.tick_period"] or settings.dt
+        self.create_timer(period, self._tick)
+        self.create_timer(cfg["observer.diagnostics_period"], self._publish_diagnostics)
+        self.get_logger().info(
+            f"observing {len(self.namespaces)} plants {self.namespaces[:3]}"
+            f"{' ...' if len(self.namespaces) > 3 else ''} of {self.plant!r}, mode "
+            f"'{settings.mode}', model {self.model_path or 'none'}, batched "
+            f"{self.fleet.backend} step every {period} s")
+
+    def _reject(self, reason: str, detail: str, topic: str) -> None:
+        self.rejected[reason] += 1
+        self.get_logger().warn(f"skipped a message on {topic} ({reason}): {detail}",
+                               throttle_duration_sec=1.0)
+
+    def _on_input(self, index: int, msg: JointState) -> None:
+        try:
+            _, u = from_joint_state(msg, self.plant.input_names)
+            self.fleet.set_input(index, u)
+        except Rejected as r:
+            self._reject(r.reason, r.detail, f"{self.namespaces[index]}/{INPUT}")
+
+    def _on_measurement(self, index: int, msg: JointState) -> None:
+        try:
+            t, y = from_joint_state(msg, self.plant.output_names)
+            self.fleet.plants[index].check_far_future(
+                t, self.get_clock().now().nanoseconds * 1e-9, self.cfg["observer.future_tolerance"])
+        except Rejected as r:
+            self._reject(r.reason, r.detail, f"{self.namespaces[index]}/{MEASURED_OUTPUT}")
+            return
+        self.pending.append((index, t, y, msg.header))
+        self.last_arrival[index] = time.monotonic()
+
+    def _tick(self) -> None:
+        if not self.pending:
+            return
+        start = time.perf_counter()
+        batch, self.pending = self.pending, []
+        results = self.fleet.update([(i, t, y) for i, t, y, _ in batch])
+        names = (self.plant.state_names, self.plant.output_names, self.plant.output_names)
+        for (index, _, _, header), result in zip(batch, results):
+            if isinstance(result, Rejected):
+                self._reject(result.reason, result.detail,
+                             f"{self.namespaces[index]}/{MEASURED_OUTPUT}")
+                continue
+            for pub, n, values in zip(self.publishers_by_plant[index], names,
+                                      (result.xhat, result.yhat, result.s)):
+                out = to_joint_state(0.0, n, values, header.frame_id)
+                out.header.stamp = header.stamp
+                pub.publish(out)
+            self.accepted += 1
+            if result.event not in ("ok", "first"):
+                self.events[result.event] += 1
+        self.batch_sizes.append(len(batch))
+        self.tick_us.append((time.perf_counter() - start) * 1e6)
+
+    def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        stale = [ns for ns, t in zip(self.namespaces, self.last_arrival)
+                 if not np.isfinite(t) or now - t > self.cfg["observer.stale_after"]]
+        ticks = np.asarray(self.tick_us) if self.tick_us else np.asarray([np.nan])
+        status = DiagnosticStatus(name=f"{self.get_name()}: fleet state observer",
+                                  hardware_id=str(self.model_path or "none"))
+        status.level = DiagnosticStatus.WARN if stale else DiagnosticStatus.OK
+        status.message = (f"stale: {len(stale)} of {len(self.namespaces)} plants without "
+                          "measurements" if stale else f"estimating {len(self.namespaces)} plants")
+        values = {
+            "plants": str(len(self.namespaces)),
+            "stale_plants": str(len(stale)),
+            "stale_examples": ", ".join(stale[:10]),
+            "accepted": str(self.accepted),
+            "rejected_total": str(sum(self.rejected.values())),
+            **{f"rejected.{k}": str(v) for k, v in sorted(self.rejected.items())},
+            **{f"event.{k}": str(v) for k, v in sorted(self.events.items())},
+            "batch_size_mean": f"{np.mean(self.batch_sizes) if self.batch_sizes else 0:.1f}",
+            "tick_compute_us_median": f"{np.median(ticks):.1f}",
+            "tick_compute_us_p99": f"{np.percentile(ticks, 99):.1f}",
+            "step_backend": self.fleet.backend,
+            **{f"qos_incompatible.{k}": str(v) for k, v in sorted(self.qos_incompatible.items())},
+        }
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(array)
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Console-script entry point: ``fleet_observer_node [--ros-args ...]``."""
+    return run_node(FleetObserverNode, "fleet_observer", args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,114 @@
+"""A fleet observer gives every plant exactly what a single observer would."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from nn_smo_ros.config import load_config
+from nn_smo_ros.core import InputSignal, Observer, simulate
+from nn_smo_ros.core.fleet import FleetObserver
+from nn_smo_ros.core.model_file import load_model
+from nn_smo_ros.core.online import OnlineObserver, Rejected
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+@pytest.mark.parametrize("config", ["sin_cos_oscillator.yaml", "three_tank_exp2.yaml"])
+def test_fleet_matches_separate_observers_through_gaps_rejections_and_resets(config):
+    cfg = load_config(REPO / "config" / config)
+    plant = cfg.plant
+    module, _ = load_model(REPO / "models" / cfg["observer.model"])
+    observer = Observer(plant, cfg.observer_settings(), module)
+    dt, count, steps = cfg["simulation.dt"], 5, 300
+    lo, hi = (torch.tensor(v, dtype=torch.float64) for v in plant.x0_range)
+    x0 = lo + (hi - lo) * torch.rand(count, plant.n, generator=torch.Generator().manual_seed(3))
+    signal = cfg.input_signal() if plant.p else InputSignal()
+    traj = simulate(plant, x0, signal, dt, steps)
+    fleet = FleetObserver(observer, cfg.xhat0, count)
+    single = [OnlineObserver(observer, cfg.xhat0) for _ in range(count)]
+    assert fleet.backend == "numpy"
+    origin = [100.0 * i for i in range(count)]  # each plant on its own time base
+    for k in range(steps):
+        batch = []
+        for i in range(count):
+            if i == 1 and 100 <= k < 130:
+                continue  # a dropout: bridged by prediction on the next sample
+            y = traj.y[i, k].numpy().copy()
+            if i == 2 and k == 50:
+                y[:] = np.nan  # a bad sample: rejected, nothing changes
+            batch.append((i, origin[i] + float(traj.t[k]), y))
+        if k == 200:
+            batch.append((3, origin[3] + float(traj.t[k]), traj.y[3, k].numpy()))  # repeated stamp
+            batch.append((4, 0.0, traj.y[4, k].numpy()))  # a jump back: re-initialises
+        if plant.p:
+            for i in range(count):
+                fleet.set_input(i, traj.u[k].numpy())
+                single[i].set_input(traj.u[k].numpy())
+        results = fleet.update(batch)
+        for (i, t, y), got in zip(batch, results):
+            try:
+                want = single[i].update(t, y)
+            except Rejected as err:
+                assert isinstance(got, Rejected) and got.reason == err.reason
+                continue
+            assert not isinstance(got, Rejected), got
+            assert got.event == want.event and got.predicted_steps == want.predicted_steps
+            np.testing.assert_allclose(got.xhat, want.xhat, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(got.s, want.s, rtol=0, atol=1e-12)
+    later = fleet.plants[1].t_last + 10 * dt
+    events = {r.event for r in fleet.update([(1, later, traj.y[1, -1].numpy())])}
+    assert events == {"gap_predicted"}
+    err = np.linalg.norm(np.concatenate([p.xhat for p in fleet.plants]) - traj.x[:, -1].numpy(), axis=1)
+    assert np.isfinite(err).all()
+
+
+def test_fleet_of_one_plant_and_refusals():
+    cfg = load_config(REPO / "config" / "sin_cos_oscillator.yaml")
+    module, _ = load_model(REPO / "models" / cfg["observer.model"])
+    observer = Observer(cfg.plant, cfg.observer_settings(), module)
+    with pytest.raises(ValueError, match="at least one plant"):
+        FleetObserver(observer, cfg.xhat0, 0)
+    fleet = FleetObserver(observer, cfg.xhat0, 1)
+    first, bad = fleet.update([(0, 0.0, np.array([1.0])), (0, 0.001, np.array([1.0]))])
+    assert first.event == "first" and isinstance(bad, Rejected) and bad.reason == "stamp_too_close"
+
+
+@pytest.mark.ros
+def test_fleet_node_observes_three_namespaced_simulators(tmp_path):
+    """One fleet_observer_node, three plant_simulator_node processes in their namespaces
+    with different initial states: every plant's estimate converges to its own state."""
+    import time
+    from ros_harness import RosHarness
+    plants = ["/plant_a", "/plant_b", "/plant_c"]
+    starts = [[1.0, 1.0], [-0.5, 0.8], [0.3, -0.9]]
+    # The collector also listens to each measured_output, so that a simulator waiting for
+    # two subscribers (the fleet node and the collector) starts only once both matched it.
+    topics = [f"{ns}/{t}" for ns in plants
+              for t in ("true_state", "estimated_state", "measured_output")]
+    ros = RosHarness(tmp_path, topics, reliable=True)
+    try:
+        config = str(REPO / "config" / "sin_cos_oscillator.yaml")
+        reliable = ["-p", "qos.reliability:=reliable", "-p", "qos.depth:=500"]
+        ros.start("fleet_observer_node", "--params-file", config, *reliable,
+                  "-p", 'fleet.namespaces:=["/plant_a", "/plant_b", "/plant_c"]')
+        ros.spin_until(lambda: all(ros.node.count_publishers(f"{ns}/estimated_state") >= 1
+                                   for ns in plants), 30, "the fleet observer's publishers")
+        for ns, x0 in zip(plants, starts):
+            ros.start("plant_simulator_node", "--params-file", config, *reliable,
+                      "-p", "simulation.horizon:=12.0", "-p", "simulator.rate_factor:=3.0",
+                      "-p", f"simulation.x0:=[{x0[0]}, {x0[1]}]",
+                      "-p", "simulator.wait_for_subscribers:=2", "-p", "simulator.wait_timeout:=30.0",
+                      "-r", f"__ns:={ns}", tag=f"sim{ns.replace('/', '_')}")
+        for ns in plants:
+            assert ros.wait_exit(f"sim{ns.replace('/', '_')}", 60) == 0
+        ros.spin_until(lambda: all(ros.node.count(f"{ns}/estimated_state") >= 1150 for ns in plants)
+                       or time.monotonic() - ros.node.last_arrival > 2.0, 30, "the last estimates")
+        for ns, x0 in zip(plants, starts):
+            t, x, xhat = ros.node.aligned(f"{ns}/true_state", f"{ns}/estimated_state")
+            assert t.size >= 0.95 * 1201, (ns, t.size)
+            assert x[0].tolist() == x0  # each estimate is matched with its own plant
+            err = np.linalg.norm(x - xhat, axis=1)
+            assert err[0] > 0.3 and err[-50:].max() < 0.05, (ns, err[0], err[-50:].max())
+    finally:
+        ros.close()
