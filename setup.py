@@ -40,6 +40,7 @@ setup(
             "nn_smo_evaluate = nn_smo_ros.cli.evaluate:main",
             "nn_smo_demo = nn_smo_ros.cli.demo:main",
             "nn_smo_compare = nn_smo_ros.cli.compare:main",
+            "nn_smo_reproduce = nn_smo_ros.cli.reproduce:main",
             "plant_simulator_node = nn_smo_ros.nodes.plant_simulator:main",
             "observer_node = nn_smo_ros.nodes.observer:main",
             "fleet_observer_node = nn_smo_ros.nodes.fleet_observer:main",

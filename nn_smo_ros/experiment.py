@@ -222,6 +222,11 @@ def evaluate(cfg: Config, gain_network: Optional[torch.nn.Module], metadata: Opt
     return Evaluation(traj, xhat, metrics, wall)
 
 
+def summary(ev: Evaluation) -> Dict[str, Any]:
+    """Headline numbers plus the full metrics (what ``docs/<model>_eval.json`` holds)."""
+    return {"headline": headline(ev.metrics), "metrics": ev.metrics}
+
+
 def headline(metrics: Dict[str, Any]) -> Dict[str, float]:
     """The few numbers worth printing: RMSE whole/after transient, MSE after, settling."""
     after = metrics["windows"].get("after_transient", metrics["windows"]["whole"])

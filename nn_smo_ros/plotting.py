@@ -17,6 +17,13 @@ def _pyplot():
     return plt
 
 
+def _drawable(values: np.ndarray, limit: float = 1e12) -> np.ndarray:
+    """Values with the non-finite and the absurd (a diverged estimate) as NaN, which
+    matplotlib leaves out, so that one blown-up run cannot break a figure's axes."""
+    values = np.asarray(values, dtype=np.float64)
+    return np.where(np.isfinite(values) & (np.abs(values) < limit), values, np.nan)
+
+
 def _save(plt, fig, path: Path) -> Path:
     fig.tight_layout()
     path = Path(path)
@@ -26,28 +33,32 @@ def _save(plt, fig, path: Path) -> Path:
     return path
 
 
-def plot_estimates(t: np.ndarray, x_true: np.ndarray, x_hat: np.ndarray,
-                   state_names: Sequence[str], path: Path, title: str = "",
-                   measured: Sequence[str] = ()) -> Path:
+def plot_estimates(t: np.ndarray, x_true: np.ndarray, x_hat, state_names: Sequence[str],
+                   path: Path, title: str = "", measured: Sequence[str] = ()) -> Path:
     """True vs estimated states (left) and the absolute error over time (right, log scale).
 
-    ``t`` (N,), ``x_true`` and ``x_hat`` (N, n) for one trajectory.
+    ``t`` (N,), ``x_true`` (N, n) for one trajectory; ``x_hat`` (N, n), or a dict
+    label -> (N, n) to draw several observers' estimates of the same run.
     """
     plt = _pyplot()
+    estimates = {k: _drawable(v) for k, v in
+                 (x_hat if isinstance(x_hat, dict) else {"estimate": x_hat}).items()}
     n = x_true.shape[1]
     fig, axes = plt.subplots(n, 2, figsize=(11, 2.4 * n + 0.6), sharex=True, squeeze=False)
-    err = np.abs(x_true - x_hat)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, name in enumerate(state_names):
-        ax = axes[i, 0]
-        ax.plot(t, x_true[:, i], color="k", lw=1.6, label="true")
-        ax.plot(t, x_hat[:, i], color="tab:red", lw=1.2, ls="--", label="estimate")
-        ax.set_ylabel(name + (" (measured)" if name in measured else ""))
-        ax.grid(alpha=0.3)
-        ax = axes[i, 1]
-        ax.semilogy(t, np.maximum(err[:, i], 1e-12), color="tab:blue", lw=1.0)
-        ax.set_ylabel(f"|{name} - {name}_hat|")
-        ax.grid(alpha=0.3)
-    axes[0, 0].legend(loc="upper right", fontsize=8)
+        axes[i, 0].plot(t, x_true[:, i], color="k", lw=1.8, label="true")
+        for j, (label, xh) in enumerate(estimates.items()):
+            colour = "tab:red" if len(estimates) == 1 else colours[j % len(colours)]
+            axes[i, 0].plot(t, xh[:, i], color=colour, lw=1.1, ls="--", label=label)
+            axes[i, 1].semilogy(t, np.maximum(np.abs(x_true[:, i] - xh[:, i]), 1e-12),
+                                color="tab:blue" if len(estimates) == 1 else colour, lw=1.0,
+                                label=label)
+        axes[i, 0].set_ylabel(name + (" (measured)" if name in measured else ""))
+        axes[i, 1].set_ylabel(f"|{name} - {name}_hat|")
+        axes[i, 0].grid(alpha=0.3)
+        axes[i, 1].grid(alpha=0.3)
+    axes[0, 0].legend(loc="upper right", fontsize=7, ncol=2 if len(estimates) > 3 else 1)
     axes[0, 0].set_title("true vs estimated state")
     axes[0, 1].set_title("absolute error")
     axes[-1, 0].set_xlabel("t (s)")
@@ -64,7 +75,7 @@ def plot_error_band(t: np.ndarray, x_true: np.ndarray, x_hat: np.ndarray, path: 
     ``x_true``, ``x_hat``: (B, N, n).
     """
     plt = _pyplot()
-    norm = np.linalg.norm(x_true - x_hat, axis=-1)
+    norm = _drawable(np.linalg.norm(x_true - _drawable(x_hat), axis=-1))
     fig, ax = plt.subplots(figsize=(7, 3.6))
     lo, med, hi = np.nanpercentile(norm, [10, 50, 90], axis=0)
     ax.fill_between(t, np.maximum(lo, 1e-12), np.maximum(hi, 1e-12), alpha=0.3,
@@ -87,6 +98,7 @@ def plot_method_errors(t: np.ndarray, errors: Dict[str, np.ndarray], path: Path,
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8, 4))
     for method, norm in errors.items():
+        norm = _drawable(norm)
         rows = norm[np.isfinite(norm).all(axis=1)]
         if rows.size:
             ax.semilogy(t, np.maximum(np.median(rows, axis=0), 1e-12), lw=1.3,

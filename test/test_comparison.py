@@ -58,6 +58,7 @@ def test_quick_report_has_every_method(tmp_path):
         assert f"| {method} |" in report
     assert "Quick mode" in report
     data = json.loads((tmp_path / "sin_cos_oscillator.json").read_text())
-    assert set(data) == set(METHODS)
+    assert set(data["methods"]) == set(METHODS) and data["quick"] is True
     for set_name in ("in_domain", "out_of_domain", "named"):
         assert (tmp_path / f"sin_cos_oscillator_errors_{set_name}.png").stat().st_size > 5000
+    assert (tmp_path / "sin_cos_oscillator_trajectory_named.png").stat().st_size > 5000

@@ -44,5 +44,5 @@ def test_shipped_model_reproduces_its_documented_accuracy(config, model, report)
     got, want = headline(ev.metrics), doc["headline"]
     assert got["diverged"] == want["diverged"]  # documented, even when not 0
     for key in ("rmse_after_transient", "mse_after_transient", "rmse_whole"):
-        assert got[key] == pytest.approx(want[key], rel=1e-3), key
+        assert got[key] == pytest.approx(want[key], rel=1e-3, nan_ok=True), key  # NaN: all diverged
     assert got["convergence_time_s"] == pytest.approx(want["convergence_time_s"], abs=0.05)

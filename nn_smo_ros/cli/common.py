@@ -10,7 +10,7 @@ from typing import Any, Dict, List, Optional
 from ..bag.rosbag2 import BagError
 from ..config import Config, ConfigError, load_config, parse_override, resolve_share_file
 from ..core.model_file import ModelFileError
-from ..experiment import Evaluation, headline
+from ..experiment import Evaluation, headline, summary  # noqa: F401 (re-exported)
 from ..plotting import plot_error_band, plot_estimates
 
 DEFAULT_CONFIG = "sin_cos_oscillator.yaml"
@@ -77,8 +77,3 @@ def write_json(data: Any, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(data, indent=2, default=float))
     return path
-
-
-def summary(ev: Evaluation) -> Dict[str, Any]:
-    """Headline numbers plus the full metrics."""
-    return {"headline": headline(ev.metrics), "metrics": ev.metrics}

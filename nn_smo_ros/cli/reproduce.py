@@ -1,0 +1,86 @@
+"""``nn_smo_reproduce``: regenerate the whole reproduction of the paper (issue 5).
+
+For every variant of :data:`nn_smo_ros.reproduction.VARIANTS` (or those named with
+``--systems``): train its gain network if it is not shipped (or with ``--retrain``), run
+the comparison protocol against the tuned baselines, measure the paper's method under the
+readings of its protocol the paper leaves open, and write ``<output>/results.md`` with
+the per-system reports and figures under ``<output>/results/``.
+
+    nn_smo_reproduce                       # everything, into docs/ (shipped models reused)
+    nn_smo_reproduce --retrain             # also retrain every model into models/
+    nn_smo_reproduce --quick --output /tmp/r   # the whole pipeline on tiny budgets (CI)
+
+Quick mode never touches ``models/`` or ``docs/``: its models go to ``<output>/models``.
+"""
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import List, Optional
+
+import torch
+
+from ..comparison import BUDGET
+from ..config import ConfigError
+from ..reproduction import PRESETS, VARIANTS, run_variant, variant_by_key, write_summary
+from .common import run_main
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="nn_smo_reproduce", description=__doc__.splitlines()[0])
+    parser.add_argument("--systems", nargs="+", default=[v.key for v in VARIANTS],
+                        metavar="KEY", help="variants to run (default: all): "
+                        + ", ".join(v.key for v in VARIANTS))
+    parser.add_argument("--preset", default="paper", choices=sorted(PRESETS))
+    parser.add_argument("--retrain", action="store_true",
+                        help="train every gain network again (default: reuse shipped ones)")
+    parser.add_argument("--quick", action="store_true",
+                        help="tiny budgets: checks the pipeline, not the method")
+    parser.add_argument("--trajectories", type=int, default=50, help="conditions per test set")
+    parser.add_argument("--validation", type=int, default=20, help="conditions of the tuning set")
+    parser.add_argument("--budget", type=int, default=BUDGET, help="candidates per tuned method")
+    parser.add_argument("--output", type=Path, default=None,
+                        help="folder for results.md and results/ (default docs; required "
+                             "with --quick)")
+    return parser
+
+
+def main_body(argv: Optional[List[str]] = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.quick and args.output is None:
+        raise ConfigError("--quick needs --output (it must not overwrite docs/)")
+    variants = [variant_by_key(k) for k in args.systems]
+    # Run from the repository root: docs/ and models/ are the source tree's.
+    output = args.output or Path("docs")
+    models = output / "models" if args.quick else Path("models")
+    torch.set_num_threads(1)
+    start = time.perf_counter()
+    done = []
+    for variant in variants:
+        print(f"== {variant.key}: {variant.title}", file=sys.stderr, flush=True)
+        done.append(run_variant(
+            variant, models, output / "results", args.preset, args.quick,
+            args.retrain, output, args.trajectories, args.validation, args.budget,
+            progress=lambda line: print(f"  {line}", file=sys.stderr, flush=True)))
+        print(f"   {done[-1].report} ({done[-1].wall_time_s:.0f} s)", file=sys.stderr, flush=True)
+    command = "nn_smo_reproduce " + " ".join(shlex.quote(a) for a in (argv if argv is not None
+                                                                       else sys.argv[1:]))
+    summary = write_summary(done, output / "results.md", args.preset, args.quick,
+                            3 if args.quick else args.trajectories,
+                            2 if args.quick else args.validation,
+                            2 if args.quick else args.budget,
+                            time.perf_counter() - start, command.strip())
+    print(f"summary {summary} ({time.perf_counter() - start:.0f} s)")
+    return 0
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Console-script entry point."""
+    return run_main(main_body, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

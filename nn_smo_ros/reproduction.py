@@ -1,0 +1,335 @@
+"""Reproduction of the paper's seven examples against the classical observers (issue 5).
+
+One list, :data:`VARIANTS`, names every benchmark system and variant of the paper with
+its configuration file and the figures the paper reports for it. :func:`run_variant`
+trains the variant's gain network when asked (or when it is not shipped), runs the
+comparison protocol of :mod:`nn_smo_ros.comparison` and returns its headline row;
+:func:`paper_readings` measures the paper's method under the readings of its protocol
+that the paper leaves open (metric window, noise level, how the truth is discretised);
+:func:`write_summary` writes ``docs/results.md``. ``nn_smo_reproduce`` drives it.
+
+A *preset* is a set of parameter overrides applied to every variant's configuration;
+``paper`` (no overrides: the configuration files are the paper's set-up) is the faithful
+reproduction.
+"""
+from __future__ import annotations
+
+import json
+import platform
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
+
+import numpy as np
+import torch
+
+from .comparison import BUDGET, METHODS, MethodResult, write_comparison
+from .config import Config, load_config, resolve_share_file
+from .core.metrics import estimation_metrics
+from .core.model_file import check_model, load_model
+from .core.observer import Observer
+from .experiment import (evaluate, initial_conditions, save_trained, simulate_measurements,
+                         summary, train)
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One benchmark system/variant: its report name, configuration and the paper's figures.
+
+    ``paper`` keys: 'mse', 'rmse', 'mae' (after the transient, as its reverse-Duffing
+    table), 'settling_time_s', 'training_loss'.
+    """
+
+    key: str
+    config: str
+    title: str
+    paper: Mapping[str, float] = field(default_factory=dict)
+
+
+VARIANTS = (
+    Variant("rossler", "rossler.yaml", "1: Rössler attractor, y = x2, noise 0.01",
+            {"training_loss": 5.8e-3}),
+    Variant("harmonic_oscillator", "harmonic_oscillator.yaml",
+            "2: harmonic oscillator, unknown frequency, y = x1", {"training_loss": 8.64e-3}),
+    Variant("sin_cos_oscillator", "sin_cos_oscillator.yaml", "3: y = x1",
+            {"settling_time_s": 2.98}),
+    Variant("sin_cos_oscillator_sum", "sin_cos_oscillator_sum.yaml", "3: y = x1 + x2"),
+    Variant("sanfelice", "sanfelice.yaml", "4: Sanfelice-Praly, y = x1 + x2"),
+    Variant("sanfelice_modified", "sanfelice_modified.yaml", "5: modified system 4, y = x1"),
+    Variant("three_tank_exp1", "three_tank_exp1.yaml", "6: three tanks, experiment 1 (u = 0)"),
+    Variant("three_tank_exp2", "three_tank_exp2.yaml",
+            "6: three tanks, experiment 2 (square-wave pumps)"),
+    Variant("reverse_duffing", "reverse_duffing.yaml", "7: reverse Duffing, no noise",
+            {"mse": 2.226e-6, "rmse": 1.492e-3, "mae": 8.884e-4}),
+    Variant("reverse_duffing_noisy", "reverse_duffing_noisy.yaml",
+            "7: reverse Duffing, noisy output", {"mse": 3.521e-6, "rmse": 1.875e-3, "mae": 1.025e-3}),
+)
+
+#: Parameter overrides per preset, applied to every variant.
+PRESETS: Dict[str, Dict[str, Any]] = {"paper": {}}
+
+#: Tiny budgets of ``--quick``: the whole pipeline runs, the numbers mean nothing.
+QUICK = {"training.adam_steps": 2, "training.lbfgs_steps": 0, "training.trajectories": 2,
+         "training.validation_trajectories": 0}
+
+
+def variant_by_key(key: str) -> Variant:
+    """Look a variant up by its key; the error lists the keys."""
+    for v in VARIANTS:
+        if v.key == key:
+            return v
+    raise ValueError(f"unknown variant '{key}'; choose from {[v.key for v in VARIANTS]}")
+
+
+def variant_config(variant: Variant, preset: str = "paper", quick: bool = False) -> Config:
+    """The variant's configuration (found like ``--config``) with the preset's (and quick
+    mode's) overrides."""
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset '{preset}'; choose from {sorted(PRESETS)}")
+    path = resolve_share_file(variant.config, "config")
+    overrides = dict(PRESETS[preset])
+    if quick:
+        base = load_config(path, overrides=overrides)
+        dt = base["simulation.dt"]
+        overrides.update(QUICK)
+        # A few dozen steps whatever the system's time scale.
+        overrides["training.horizon"] = 20 * dt
+        overrides["evaluation.horizon"] = 40 * dt
+        overrides["evaluation.transient"] = 20 * dt
+    return load_config(path, overrides=overrides)
+
+
+@dataclass
+class VariantResult:
+    """Headline of one variant: its comparison and where the files are."""
+
+    variant: Variant
+    model: str
+    model_trained_s: Optional[float]
+    results: Dict[str, MethodResult]
+    report: Path
+    wall_time_s: float
+    readings: List[Dict[str, Any]] = field(default_factory=list)
+    training_loss: Optional[float] = None
+
+
+def obtain_model(cfg: Config, models_dir: Path, retrain: bool,
+                 progress: Callable[[str], None], evaluation_dir: Optional[Path] = None) -> tuple:
+    """The variant's gain network: loaded from ``models_dir``, or trained (and saved
+    there) when ``retrain`` is set or the file is missing. A model trained here is also
+    evaluated into ``evaluation_dir/<model>_eval.json`` (the documented accuracy that
+    ``test/test_shipped_models.py`` holds it to), when that folder is given.
+
+    Returns (module, file name, training seconds or None when loaded, metadata)."""
+    name = Path(cfg["observer.model"]).name
+    path = models_dir / name
+    trained_s = None
+    if retrain or not path.is_file():
+        progress(f"training {name} ({cfg['training.adam_steps']} Adam + "
+                 f"{cfg['training.lbfgs_steps']} L-BFGS steps)")
+        model = train(cfg, progress=False)
+        save_trained(model, path)
+        trained_s = model.result.wall_time_s
+    module, metadata = load_model(path)
+    check_model(metadata, cfg.plant, cfg["simulation.dt"], cfg["observer.integrator"],
+                source=f"model file '{path}'")
+    if trained_s is not None and evaluation_dir is not None:
+        ev = evaluate(cfg, module, metadata)
+        evaluation_dir.mkdir(parents=True, exist_ok=True)
+        (evaluation_dir / f"{path.stem}_eval.json").write_text(
+            json.dumps(summary(ev), indent=2, default=float))
+    return module, name, trained_s, metadata
+
+
+def run_variant(variant: Variant, models_dir: Path, output: Path,
+                preset: str = "paper", quick: bool = False, retrain: bool = False,
+                evaluation_dir: Optional[Path] = None,
+                trajectories: int = 50, validation: int = 20, budget: int = BUDGET,
+                methods: Sequence[str] = METHODS,
+                progress: Callable[[str], None] = lambda line: None) -> VariantResult:
+    """Train (if needed), compare and report one variant (see the module docstring)."""
+    start = time.perf_counter()
+    cfg = variant_config(variant, preset, quick)
+    module, name, trained_s, metadata = obtain_model(cfg, models_dir, retrain or quick, progress,
+                                                     None if quick else evaluation_dir)
+    if quick:
+        trajectories, validation, budget = 3, 2, 2
+    done = write_comparison(cfg, module, name, output, variant.key, trajectories, validation,
+                            budget, None, methods, quick, progress=progress)
+    readings = paper_readings(cfg, module, 4 if quick else trajectories) if variant.paper else []
+    return VariantResult(variant, name, trained_s, done.results, done.report,
+                         time.perf_counter() - start, readings,
+                         metadata.get("training", {}).get("best_loss"))
+
+
+def paper_readings(cfg: Config, gain_network: torch.nn.Module, count: int) -> List[Dict[str, Any]]:
+    """The paper's method under the readings its text leaves open.
+
+    For the truth integrated as the observer's own model (Euler at dt: what a paper's
+    simulation of both usually does) and finely (RK4 in 10 sub-steps), and for the
+    configured noise level, a tenth of it and none: the mean MSE / RMSE / MAE over the
+    in-domain conditions (the named condition first) on windows from t = 0 and from
+    2, 5, 10 and 15 s, and the median settling time.
+    """
+    noise = cfg["simulation.measurement_noise_std"]
+    noise_levels = sorted({noise, noise / 10, 0.0}, reverse=True) if noise else [0.0]
+    horizon = cfg["evaluation.horizon"]
+    windows = [w for w in (0.0, 2.0, 5.0, 10.0, 15.0) if w < horizon]
+    rows = []
+    x0, xhat0 = initial_conditions(cfg, count, cfg["evaluation.seed"], include_default=True)
+    named_x0, named_xhat0 = (torch.tensor([v], dtype=x0.dtype) for v in cfg.named_condition())
+    x0, xhat0 = torch.cat([named_x0, x0[1:]]), torch.cat([named_xhat0, xhat0[1:]])
+    for truth, integ, substeps in (("euler, same dt", "euler", 1), ("rk4 x10", "rk4", 10)):
+        for level in noise_levels:
+            c = cfg.with_overrides({"simulation.integrator": integ, "simulation.substeps": substeps,
+                                    "simulation.measurement_noise_std": level})
+            traj = simulate_measurements(c, x0, horizon, c["evaluation.seed"])
+            observer = Observer(c.plant, c.observer_settings(), gain_network)
+            with torch.no_grad():
+                xhat = observer.rollout(traj.t, traj.u, traj.y, xhat0).xhat.numpy()
+            for w in windows:
+                m = estimation_metrics(traj.t.numpy(), traj.x.numpy(), xhat, c.plant.state_names,
+                                       w, c["evaluation.threshold"])
+                block = m["windows"].get("after_transient", m["windows"]["whole"])
+                rows.append({"truth": truth, "noise_std": level, "window_from_s": w,
+                             "mse": block["mse"]["overall"]["mean"],
+                             "rmse": block["rmse"]["overall"]["mean"],
+                             "mae": block["mae"]["overall"]["mean"],
+                             "named_mse": float(np.mean((traj.x.numpy()[0] - xhat[0])[
+                                 traj.t.numpy() >= w] ** 2)),
+                             "settling_time_s": m["convergence_time"]["median"]})
+    return rows
+
+
+# ---- the summary document ------------------------------------------------------------
+def _fmt(v: Optional[float], unit: str = "") -> str:
+    if v is None or not np.isfinite(v):
+        return "—"
+    return f"{v:.2f}{unit}" if unit else f"{v:.2e}"
+
+
+def _after(result: MethodResult, set_name: str, metric: str = "rmse") -> float:
+    m = result.metrics[set_name]
+    block = m["windows"].get("after_transient", m["windows"]["whole"])
+    return block[metric]["overall"]["mean"]
+
+
+def _best_baseline(results: Dict[str, MethodResult], set_name: str) -> Optional[str]:
+    classical = [k for k in results if k not in ("nn_smc", "nn", "smc")]
+    scored = [(k, _after(results[k], set_name)) for k in classical
+              if np.isfinite(_after(results[k], set_name))]
+    return min(scored, key=lambda kv: kv[1])[0] if scored else None
+
+
+def headline_rows(done: Sequence[VariantResult]) -> List[str]:
+    """Markdown rows: per variant, the paper's method against the best tuned baseline."""
+    lines = ["| system | set | nn_smc RMSE after transient | best baseline | its RMSE after "
+             "transient | nn_smc settling | baseline settling | diverged (nn_smc / worst other) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for d in done:
+        for set_name in ("in_domain", "out_of_domain"):
+            r = d.results
+            best = _best_baseline(r, set_name)
+            nn = r.get("nn_smc")
+            worst = max((res.metrics[set_name]["diverged"], k) for k, res in r.items()
+                        if k != "nn_smc") if len(r) > 1 else (0, "")
+            lines.append(
+                f"| {d.variant.title} | {set_name.replace('_', ' ')} | "
+                f"{_fmt(_after(nn, set_name)) if nn else '—'} | {best or '—'} | "
+                f"{_fmt(_after(r[best], set_name)) if best else '—'} | "
+                f"{_fmt(nn.metrics[set_name]['convergence_time']['median'], ' s') if nn else '—'} | "
+                f"{_fmt(r[best].metrics[set_name]['convergence_time']['median'], ' s') if best else '—'} | "
+                f"{nn.metrics[set_name]['diverged'] if nn else '—'} / {worst[0]}"
+                f"{f' ({worst[1]})' if worst[0] else ''} |")
+    return lines
+
+
+def paper_rows(done: Sequence[VariantResult]) -> List[str]:
+    """Markdown rows: the paper's reported figures beside ours, under each reading."""
+    lines = []
+    for d in done:
+        if not d.readings:
+            continue
+        p = d.variant.paper
+        lines += [f"### {d.variant.title}", "",
+                  "Paper: " + ", ".join(f"{k.replace('_', ' ')} {v:g}" for k, v in p.items())
+                  + (f". Ours: training loss {d.training_loss:.3g} (best, of the shipped model)"
+                     if "training_loss" in p and d.training_loss is not None else "") + ".", "",
+                  "| truth | noise std | window | MSE | RMSE | MAE | MSE, named condition | settling (median) |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for row in d.readings:
+            lines.append(f"| {row['truth']} | {row['noise_std']:g} | t ≥ {row['window_from_s']:g} s | "
+                         f"{_fmt(row['mse'])} | {_fmt(row['rmse'])} | {_fmt(row['mae'])} | "
+                         f"{_fmt(row['named_mse'])} | {_fmt(row['settling_time_s'], ' s')} |")
+        if "mse" in p:
+            best = min(d.readings, key=lambda r: abs(np.log(max(r["mse"], 1e-300) / p["mse"])))
+            lines += ["", f"Closest reading to the paper's MSE {p['mse']:g}: truth {best['truth']}, "
+                          f"noise std {best['noise_std']:g}, window t ≥ {best['window_from_s']:g} s "
+                          f"(MSE {best['mse']:.3e}, {best['mse'] / p['mse']:.2g}× the paper's)."]
+        if "settling_time_s" in p:
+            rows = [r for r in d.readings if r["window_from_s"] == 0.0]
+            lines += ["", "Settling (median over conditions): " + "; ".join(
+                f"{r['truth']}, noise {r['noise_std']:g}: {_fmt(r['settling_time_s'], ' s')}"
+                for r in rows) + f" (paper: {p['settling_time_s']:g} s)."]
+        lines.append("")
+    return lines
+
+
+PROTOCOL = """\
+## Protocol
+
+For every variant (configuration under `config/`, the paper's set-up: features `[t, y]`
+(`[t, u, y]` with inputs), 2 × 64 tanh, K0 = 5, α = 0.01, λ = 1e−3, Adam then L-BFGS,
+training on simulated measurements only, never on true states):
+
+- **Test sets**, simulated once and shared by every method (same dt, integrator, noise
+  realisation and initial errors): *in domain*, {trajectories} initial conditions drawn by
+  Latin hypercube inside the training boxes (evaluation seed); *out of domain*,
+  {trajectories} drawn from the boxes doubled about their centres, outside the training
+  boxes; *named*, the paper's test condition. Observer initial states are drawn from the
+  observer box, independently of the plant's, as in the paper.
+- **Baselines**: EKF and UKF (our tested implementations, `nn_smo_ros.core.baselines`),
+  a high-gain observer, a constant-gain Luenberger-type observer, the sliding-mode term
+  alone (`smc`) and the gain network without SMC (`nn`). Each tunable method is tuned on
+  {validation} separate validation conditions with a budget of {budget} candidates; the
+  test sets are never used for tuning.
+- **Metrics** (`nn_smo_ros.core.metrics`): mean ± std over the conditions of a set, over the
+  whole horizon and after the transient (`evaluation.transient` of each configuration,
+  stated in each report); convergence time is the median time after which the error norm
+  stays below `evaluation.threshold`. Diverged runs (non-finite, or beyond 100 × max(1, |x|))
+  are counted and left out of the means. **Headline numbers: RMSE over all states after the
+  transient.**
+- The truth is integrated with the configured integrator and sub-steps (`simulation.*`);
+  the observers integrate their model with Euler at dt, as the paper.
+"""
+
+
+def write_summary(done: Sequence[VariantResult], path: Path, preset: str, quick: bool,
+                  trajectories: int, validation: int, budget: int, wall_time_s: float,
+                  command: str) -> Path:
+    """Write ``results.md``: protocol, the headline table, the paper's figures beside ours."""
+    lines = ["# Results: the paper's seven examples against the classical observers", "",
+             f"Regenerated by `{command}` (preset `{preset}`)."
+             + (" **Quick mode: tiny budgets, the numbers mean nothing.**" if quick else ""), "",
+             PROTOCOL.format(trajectories=trajectories, validation=validation, budget=budget), "",
+             "## Headline", "", *headline_rows(done), "",
+             "Per system, every method × metric and the figures (error over time per set, true "
+             "vs estimated on the named condition):", ""]
+    lines += [f"- [{d.variant.title}](results/{d.report.name}), model `{d.model}`"
+              + (f" (trained in this run, {d.model_trained_s:.1f} s)"
+                 if d.model_trained_s is not None else " (shipped)")
+              for d in done]
+    lines += ["", "## The paper's figures beside ours", "",
+              "The paper's method (the shipped model) under the readings its text leaves open: "
+              "how the truth is discretised, the noise level, and the metric's window.", "",
+              *paper_rows(done),
+              "## Machine", "",
+              f"{platform.platform()}, {platform.processor() or platform.machine()}, Python "
+              f"{sys.version.split()[0]}, torch {torch.__version__}, numpy {np.__version__}; "
+              f"one torch thread; wall time {wall_time_s:.0f} s in all "
+              f"({', '.join(f'{d.variant.key} {d.wall_time_s:.0f} s' for d in done)})."]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines) + "\n")
+    return path

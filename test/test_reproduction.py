@@ -1,0 +1,75 @@
+"""The reproduction pipeline end to end, on tiny budgets (``nn_smo_reproduce --quick``)."""
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from nn_smo_ros.config import load_config
+from nn_smo_ros.reproduction import VARIANTS, paper_readings, variant_by_key, variant_config
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def test_every_variant_of_the_paper_is_listed_with_an_existing_config():
+    keys = [v.key for v in VARIANTS]
+    assert len(keys) == len(set(keys)) == 10  # systems 1-7, with 3, 6 and 7 in two variants
+    plants = {load_config(REPO / "config" / v.config).plant.name for v in VARIANTS}
+    assert len(plants) == 7
+    assert variant_by_key("reverse_duffing").paper["mse"] == 2.226e-6
+    with pytest.raises(ValueError, match="choose from"):
+        variant_by_key("lorenz")
+
+
+@pytest.mark.slow
+def test_quick_pipeline_writes_every_report_and_leaves_the_shipped_models_alone(tmp_path):
+    shipped = {p: p.stat().st_mtime_ns for p in (REPO / "models").glob("*.pt")}
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-m", "nn_smo_ros.cli.reproduce", "--quick",
+                           "--output", str(out)], cwd=REPO, capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    summary = (out / "results.md").read_text()
+    assert "Quick mode" in summary and "## Protocol" in summary and "torch" in summary
+    for v in VARIANTS:
+        assert f"[{v.title}](results/{v.key}.md)" in summary
+        report = (out / "results" / f"{v.key}.md").read_text()
+        for name in ("in_domain", "out_of_domain", "named"):
+            assert (out / "results" / f"{v.key}_errors_{name}.png").stat().st_size > 1000
+        assert (out / "results" / f"{v.key}_trajectory_named.png").stat().st_size > 1000
+        data = json.loads((out / "results" / f"{v.key}.json").read_text())
+        assert set(data["methods"]) == {"nn_smc", "nn", "smc", "luenberger", "high_gain", "ekf", "ukf"}
+        for method, entry in data["methods"].items():
+            whole = entry["metrics"]["in_domain"]["windows"]["whole"]["rmse"]["overall"]["mean"]
+            assert math.isfinite(whole) and whole > 0, (v.key, method)
+            assert f"| {method} |" in report
+        assert (out / "models" / load_config(REPO / "config" / v.config)["observer.model"]).is_file()
+    # The paper's reverse-Duffing figures are set beside ours.
+    assert "Paper: mse 2.226e-06" in summary and "Closest reading to the paper's MSE" in summary
+    assert {p: p.stat().st_mtime_ns for p in (REPO / "models").glob("*.pt")} == shipped
+
+
+def test_quick_needs_an_output_folder():
+    proc = subprocess.run([sys.executable, "-m", "nn_smo_ros.cli.reproduce", "--quick"],
+                          cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "--quick needs --output" in proc.stderr
+
+
+def test_paper_readings_cover_truth_noise_and_windows():
+    """On the shipped reverse-Duffing model: finer truth never makes the late window worse
+    than the transient, and the rows span every reading."""
+    from nn_smo_ros.core.model_file import load_model
+    cfg = variant_config(variant_by_key("reverse_duffing_noisy"))
+    module, _ = load_model(REPO / "models" / cfg["observer.model"])
+    rows = paper_readings(cfg, module, count=3)
+    readings = {(r["truth"], r["noise_std"]) for r in rows}
+    assert readings == {(t, s) for t in ("euler, same dt", "rk4 x10") for s in (0.1, 0.01, 0.0)}
+    assert {r["window_from_s"] for r in rows} == {0.0, 2.0, 5.0, 10.0, 15.0}
+    for key in readings:
+        by_window = {r["window_from_s"]: r["mse"] for r in rows if (r["truth"], r["noise_std"]) == key}
+        assert by_window[15.0] < by_window[0.0]  # the transient dominates the whole-horizon MSE
+    noisy = [r["mse"] for r in rows if r["noise_std"] == 0.1 and r["window_from_s"] == 10.0]
+    clean = [r["mse"] for r in rows if r["noise_std"] == 0.0 and r["window_from_s"] == 10.0]
+    assert min(noisy) > max(clean)  # noise of std 0.1 on y shows in the late error
