@@ -1,0 +1,174 @@
+"""Training cost: wall time per shipped model, and batched-rollout throughput (issue 7).
+
+Two parts, in one run:
+
+* **Shipped models.** Each ``models/*.pt`` records the wall time of the training run that
+  made it (``training.wall_time_s`` in its metadata, measured by ``nn_smo_train`` on this
+  kind of machine), with its budget. ``--retrain NAME ...`` (or ``--retrain all``) trains
+  those models again, in this process, with the same configuration and seed, and puts the
+  new wall time beside the recorded one (the models in ``models/`` are not touched).
+* **Rollout throughput.** Trajectory-steps per second of :meth:`Observer.rollout` for
+  batch sizes 1 ... 1024 over ``--steps`` steps of system 3, forward only and forward +
+  backward of the training loss, for a gain network whose gains depend only on
+  ``(t, y)`` (the paper's features: one batched network call per rollout) and one that
+  reads the estimate (``y, s, xhat``: one network call per step).
+
+    .venv/bin/python benchmarks/training.py [--device cpu|cuda] [--retrain all] [--out docs/benchmarks]
+
+Writes ``training.json`` (or ``training_<device>.json``) and ``training_throughput.png``.
+Nothing needs a GPU; ``--device cuda`` runs the throughput part on one when there is one.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+REPO = Path(__file__).resolve().parent.parent
+BATCHES = (1, 4, 16, 64, 256, 1024)
+
+
+def shipped_models(retrain) -> list:
+    """Recorded (and, for names in ``retrain``, re-measured) training wall times."""
+    from nn_smo_ros.config import load_config
+    from nn_smo_ros.core.model_file import load_model
+    from nn_smo_ros.experiment import train
+
+    configs = {load_config(c)["observer.model"]: c for c in sorted((REPO / "config").glob("*.yaml"))}
+    rows = []
+    for path in sorted((REPO / "models").glob("*.pt")):
+        _, meta = load_model(path)
+        tr = meta["training"]
+        row = {"model": path.name, "config": configs.get(path.name, Path("?")).name,
+               "adam_steps": tr["adam_steps"], "lbfgs_steps": tr["lbfgs_steps"],
+               "trajectories": tr["trajectories"], "horizon_s": tr["horizon_s"],
+               "steps_per_trajectory": int(round(tr["horizon_s"] / meta["dt"])) + 1,
+               "recorded_wall_time_s": round(tr["wall_time_s"], 1), "retrained_wall_time_s": None}
+        if path.name in configs and ("all" in retrain or path.name in retrain
+                                     or path.stem in retrain):
+            cfg = load_config(configs[path.name])
+            start = time.perf_counter()
+            train(cfg, progress=False)
+            row["retrained_wall_time_s"] = round(time.perf_counter() - start, 1)
+        rows.append(row)
+        print(f"{row['model']:36s} {row['adam_steps']:4d}+{row['lbfgs_steps']:<3d} "
+              f"{row['trajectories']:3d} x {row['steps_per_trajectory']:5d} steps  "
+              f"recorded {row['recorded_wall_time_s']:7.1f} s  retrained "
+              f"{row['retrained_wall_time_s'] if row['retrained_wall_time_s'] is not None else '-'}",
+              flush=True)
+    return rows
+
+
+def rollout_throughput(device: str, steps: int, repeats: int) -> list:
+    """Trajectory-steps/s of the batched rollout, per batch size and network kind."""
+    from nn_smo_ros.core import GainNetwork, Observer, ObserverSettings, make_plant
+    from nn_smo_ros.core.training import TrainingData, TrainingSettings, observer_loss
+
+    plant = make_plant("sin_cos_oscillator")
+    dev = torch.device(device)
+    settings = TrainingSettings()
+    rows = []
+    for kind, features in (("gain(t, y)", ("t", "y")), ("gain(y, s, xhat)", ("y", "s", "xhat"))):
+        torch.manual_seed(0)
+        net = GainNetwork(plant.n, plant.m, plant.p, features=features).double().to(dev)
+        observer = Observer(plant, ObserverSettings(dt=0.01), net)
+        for batch in BATCHES:
+            gen = torch.Generator().manual_seed(batch)
+            t = torch.arange(steps, dtype=torch.float64) * 0.01
+            data = TrainingData(t=t.to(dev), u=torch.zeros(steps, 0, dtype=torch.float64, device=dev),
+                                y=torch.rand(batch, steps, 1, generator=gen, dtype=torch.float64).to(dev),
+                                xhat0=torch.rand(batch, 2, generator=gen, dtype=torch.float64).to(dev))
+            timings = {}
+            for phase in ("forward", "forward_backward"):
+                best = float("inf")
+                for _ in range(repeats):
+                    net.zero_grad(set_to_none=True)
+                    _sync(dev)
+                    start = time.perf_counter()
+                    if phase == "forward":
+                        with torch.no_grad():
+                            observer_loss(observer, data, settings)
+                    else:
+                        observer_loss(observer, data, settings)["loss"].backward()
+                    _sync(dev)
+                    best = min(best, time.perf_counter() - start)
+                timings[phase] = best
+            row = {"network": kind, "batch": batch, "steps": steps, "device": device,
+                   "forward_s": timings["forward"], "forward_backward_s": timings["forward_backward"],
+                   "forward_traj_steps_per_s": batch * steps / timings["forward"],
+                   "train_traj_steps_per_s": batch * steps / timings["forward_backward"]}
+            rows.append(row)
+            print(f"{kind:18s} batch {batch:5d}: forward {row['forward_traj_steps_per_s']:12.0f} "
+                  f"traj-steps/s, forward+backward {row['train_traj_steps_per_s']:12.0f} traj-steps/s",
+                  flush=True)
+    return rows
+
+
+def _sync(dev: torch.device) -> None:
+    if dev.type == "cuda":
+        torch.cuda.synchronize(dev)
+
+
+def plot(rows: list, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for kind in dict.fromkeys(r["network"] for r in rows):
+        sel = [r for r in rows if r["network"] == kind]
+        b = [r["batch"] for r in sel]
+        ax.loglog(b, [r["forward_traj_steps_per_s"] for r in sel], "o-", label=f"{kind}, forward")
+        ax.loglog(b, [r["train_traj_steps_per_s"] for r in sel], "s--", label=f"{kind}, forward+backward")
+    ax.set_xlabel("batch (trajectories)")
+    ax.set_ylabel("trajectory-steps / s")
+    ax.set_title(f"Batched observer rollout, system 3, {rows[0]['steps']} steps, {rows[0]['device']}")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--device", default="cpu", help="cpu (default) or cuda")
+    parser.add_argument("--steps", type=int, default=500, help="rollout length (steps)")
+    parser.add_argument("--repeats", type=int, default=3, help="timed repeats; the best is kept")
+    parser.add_argument("--retrain", nargs="*", default=[],
+                        help="model names (or 'all') to train again and time")
+    parser.add_argument("--threads", type=int, default=torch.get_num_threads(),
+                        help="torch intra-op threads (default: all cores)")
+    parser.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks")
+    args = parser.parse_args()
+    if args.device.startswith("cuda") and not torch.cuda.is_available():
+        print("--device cuda: torch sees no CUDA device here (this build or machine has none); "
+              "run with --device cpu", file=sys.stderr)
+        return 2
+    torch.set_num_threads(args.threads)
+    start = time.perf_counter()
+    report = {"benchmark": "training cost", "machine": platform.platform(),
+              "processor": platform.processor() or platform.machine(),
+              "cpu_threads": args.threads, "python": sys.version.split()[0],
+              "torch": torch.__version__, "device": args.device}
+    if args.device == "cpu":
+        report["shipped_models"] = shipped_models(set(args.retrain))
+    report["rollout_throughput"] = rollout_throughput(args.device, args.steps, args.repeats)
+    report["wall_time_s"] = round(time.perf_counter() - start, 1)
+    args.out.mkdir(parents=True, exist_ok=True)
+    name = "training.json" if args.device == "cpu" else f"training_{args.device.replace(':', '')}.json"
+    (args.out / name).write_text(json.dumps(report, indent=2))
+    png = args.out / ("training_throughput.png" if args.device == "cpu"
+                      else f"training_throughput_{args.device.replace(':', '')}.png")
+    plot(report["rollout_throughput"], png)
+    print(f"written {args.out / name} and {png}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

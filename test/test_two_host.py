@@ -1,0 +1,77 @@
+"""The two-host benchmark (``benchmarks/two_host.py``), shortened to 4 s phases.
+
+Plant and observer in two network namespaces joined by a veth: it needs root and a
+usable ``ip netns``, and is skipped otherwise. About 40 s on two cores. Checks that the
+estimates crossed the link in every phase except the outage, that the delay phase adds
+its 20 ms, that the estimate is within tolerance again after the outage, and that the
+namespaces are gone afterwards.
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.ros
+REPO = Path(__file__).resolve().parent.parent
+SCRIPT = REPO / "benchmarks" / "two_host.py"
+# The config's evaluation.threshold, which the README's convergence claims use (below
+# 0.05 from t = 8 s on). After a 2 s outage the open-loop prediction (or the re-started
+# observer) must bring the error back below it within the 4 s recovery phase.
+TOLERANCE = 0.05
+
+
+def _unavailable():
+    if os.geteuid() != 0:
+        return "needs root for ip netns; run as root"
+    proc = subprocess.run([sys.executable, str(SCRIPT), "--check"], capture_output=True,
+                          text=True, timeout=60)
+    return None if proc.returncode == 0 else (proc.stdout + proc.stderr).strip()
+
+
+def _namespaces():
+    out = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
+    return {line.split()[0] for line in out.splitlines() if line.strip()}
+
+
+def test_two_host_shortened(tmp_path):
+    reason = _unavailable()
+    if reason:
+        pytest.skip(reason)
+    proc = subprocess.Popen(
+        [sys.executable, str(SCRIPT), "--phase-seconds", "4", "--warmup-seconds", "6",
+         "--tolerance", str(TOLERANCE), "--out", str(tmp_path), "--no-figure"],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        out, _ = proc.communicate(timeout=150)
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGINT)  # it tears down on SIGINT
+        out, _ = proc.communicate(timeout=30)
+        pytest.fail(f"two_host.py did not finish in 150 s:\n{out}")
+
+    ours = {f"nnsmo{proc.pid}a", f"nnsmo{proc.pid}b"}
+    assert not ours & _namespaces(), "the namespaces are still there"
+    links = subprocess.run(["ip", "-o", "link", "show"], capture_output=True, text=True).stdout
+    assert f"nnsmo{proc.pid}" not in links, "a veth/TAP of the run is left in the root namespace"
+    assert proc.returncode == 0, out
+
+    result = json.loads((tmp_path / "two_host.json").read_text())
+    phases = {p["name"]: p for p in result["phases"]}
+    for name in ("baseline", "delay", "loss", "recovery"):
+        p = phases[name]
+        assert p["published"] > 200 and p["estimates"] > 0.5 * p["published"], (name, out)
+    # Link down: nothing crossed (open-loop predictions made in B do not count).
+    assert phases["outage"]["estimates"] == 0, out
+    assert result["outage"]["measurements_received_in_b"] == 0, out
+    assert result["traffic_check"]["passed"], result["traffic_check"]
+    # One-way delay of 20 ms on A's egress: no estimate can beat it (median and minimum;
+    # the first 0.25 s of the phase, messages already in flight, are left out).
+    assert phases["delay"]["estimate_latency_ms"]["p50"] >= 20.0, phases["delay"]
+    assert phases["delay"]["link_latency_ms"]["min"] >= 20.0, phases["delay"]
+    assert phases["baseline"]["estimate_latency_ms"]["p50"] < 20.0, phases["baseline"]
+    rec = result["recovery"]
+    assert rec["reconverged_after_link_up_s"] is not None, (rec, out)
+    assert rec["error_at_end"] < TOLERANCE, rec
