@@ -38,6 +38,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence
 
+from _machine import machine  # noqa: F401  (re-exported for latency.py, soak.py)
+
 import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
@@ -585,30 +587,6 @@ def diagnostics_series(r: Run, t0_ns: int) -> List[dict]:
 def startup_line(log: str) -> str:
     """The node's 'observing ...' / 'relaying ...' log line (mode, model, step backend)."""
     return next((line for line in log.splitlines() if "observing " in line or "relaying " in line), "")
-
-
-def machine() -> dict:
-    """Machine and versions, for the JSON reports."""
-    import platform
-    import torch
-    from importlib.metadata import PackageNotFoundError, version
-    rclpy_version = "unknown"  # no metadata on a colcon / apt install
-    for dist in ("ros-rclpy", "rclpy"):  # the PyPI wheel first: a stale rclpy egg-info may linger
-        try:
-            rclpy_version = f"{version(dist)} ({dist})"
-            break
-        except PackageNotFoundError:
-            continue
-    cpu = "unknown"
-    try:
-        cpu = next(line.split(":", 1)[1].strip() for line in
-                   Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    return {"platform": platform.platform(), "cpu": cpu, "cpus": os.cpu_count(),
-            "python": sys.version.split()[0], "torch": torch.__version__, "rclpy": rclpy_version,
-            "rmw": os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp (default)"),
-            "load_average_at_start": list(os.getloadavg())}
 
 
 if __name__ == "__main__":

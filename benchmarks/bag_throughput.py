@@ -25,7 +25,6 @@ from nn_smo_ros.nodes.collector import ros_environment, start_node
 
 ENV = ros_environment()  # before rclpy starts
 
-import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402

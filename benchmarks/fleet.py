@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import sys
 import tempfile
 import time
@@ -35,6 +34,7 @@ ENV = ros_environment()  # before rclpy starts (loopback, this run's own domain)
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from _machine import machine, save_figure  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 SIZES = (1, 10, 100, 1000)
@@ -137,12 +137,7 @@ def plot(rows: list, path: Path) -> None:
         ax.loglog(n, [r[key]["median_us"] for r in rows], style, label=f"{key} (median)")
     ax.set_xlabel("plants N")
     ax.set_ylabel("compute per tick (µs)")
-    ax.set_title("One batched fleet observer vs N single-plant observers")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, ax, path, "One batched fleet observer vs N single-plant observers")
 
 
 def main() -> int:
@@ -169,9 +164,7 @@ def main() -> int:
     print(f"resident memory: observer_node {memory['observer_node']} MB (N plants as N processes: "
           f"N x that), fleet_observer_node with 1000 plants {memory['fleet_observer_node']} MB")
     report = {"benchmark": "fleet observer vs separate observers, one thread",
-              "machine": platform.platform(), "python": sys.version.split()[0],
-              "torch": torch.__version__, "numpy": np.__version__, "rows": rows,
-              "resident_memory_mb": memory}
+              "machine": machine(), "rows": rows, "resident_memory_mb": memory}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "fleet.json").write_text(json.dumps(report, indent=2))
     plot(rows, args.out / "fleet.png")

@@ -21,13 +21,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import sys
 import time
 from pathlib import Path
 
+import nn_smo_ros.nodes  # noqa: F401  (first: one BLAS thread, as in the nodes)
 import numpy as np
 import torch
+from _machine import machine
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -106,8 +107,8 @@ def main() -> int:
     configs = [c for c in sorted((REPO / "config").glob("*.yaml"))
                if load_config(c)["observer.model"]
                and (REPO / "models" / load_config(c)["observer.model"]).is_file()]
-    report = {"benchmark": "observer per-tick cost, one thread", "machine": platform.platform(),
-              "python": sys.version.split()[0], "torch": torch.__version__, "models": []}
+    report = {"benchmark": "observer per-tick cost, one thread", "machine": machine(),
+              "models": []}
     print(f"{'model':38s} {'path':14s} {'median µs':>10s} {'p99 µs':>10s} {'max µs':>10s}")
     for config in configs:
         entry = bench_config(config, args.ticks)

@@ -22,13 +22,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
+from _machine import machine, save_figure
 
 REPO = Path(__file__).resolve().parent.parent
 BATCHES = (1, 4, 16, 64, 256, 1024)
@@ -127,12 +126,7 @@ def plot(rows: list, path: Path) -> None:
         ax.loglog(b, [r["train_traj_steps_per_s"] for r in sel], "s--", label=f"{kind}, forward+backward")
     ax.set_xlabel("batch (trajectories)")
     ax.set_ylabel("trajectory-steps / s")
-    ax.set_title(f"Batched observer rollout, system 3, {rows[0]['steps']} steps, {rows[0]['device']}")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, ax, path, f"Batched observer rollout, system 3, {rows[0]['steps']} steps, {rows[0]['device']}")
 
 
 def main() -> int:
@@ -152,10 +146,8 @@ def main() -> int:
         return 2
     torch.set_num_threads(args.threads)
     start = time.perf_counter()
-    report = {"benchmark": "training cost", "machine": platform.platform(),
-              "processor": platform.processor() or platform.machine(),
-              "cpu_threads": args.threads, "python": sys.version.split()[0],
-              "torch": torch.__version__, "device": args.device}
+    report = {"benchmark": "training cost", "machine": machine(), "cpu_threads": args.threads,
+              "device": args.device}
     if args.device == "cpu":
         report["shipped_models"] = shipped_models(set(args.retrain))
     report["rollout_throughput"] = rollout_throughput(args.device, args.steps, args.repeats)

@@ -10,7 +10,7 @@ from typing import Any, Dict, List, Optional
 from ..bag.rosbag2 import BagError
 from ..config import Config, ConfigError, load_config, parse_override, resolve_share_file
 from ..core.model_file import ModelFileError
-from ..experiment import Evaluation, headline, summary  # noqa: F401 (re-exported)
+from ..experiment import Evaluation
 from ..plotting import plot_error_band, plot_estimates
 
 DEFAULT_CONFIG = "sin_cos_oscillator.yaml"

@@ -15,10 +15,10 @@ import sys
 from pathlib import Path
 from typing import List, Optional
 
-from ..experiment import evaluate, headline, save_trained, train
+from ..experiment import evaluate, headline, save_trained, summary, train
 from ..plotting import plot_loss_curve
 from ..config import resolve_share_file
-from .common import (add_config_arguments, config_from_args, format_headline, run_main, summary,
+from .common import (add_config_arguments, config_from_args, format_headline, run_main,
                      write_evaluation_figures, write_json)
 
 

@@ -11,8 +11,8 @@ from typing import List, Optional
 
 from ..config import resolve_share_file
 from ..core.model_file import load_model
-from ..experiment import evaluate, headline
-from .common import (add_config_arguments, config_from_args, format_headline, run_main, summary,
+from ..experiment import evaluate, headline, summary
+from .common import (add_config_arguments, config_from_args, format_headline, run_main,
                      write_evaluation_figures, write_json)
 
 

@@ -1,0 +1,45 @@
+"""What every benchmark records about where it ran, and how it saves a figure."""
+from __future__ import annotations
+
+import os
+import platform
+import sys
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+
+def machine() -> dict:
+    """Machine and versions, for the JSON reports (no rclpy import: the training
+    benchmark also runs where there is no ROS)."""
+    import numpy
+    import torch
+    rclpy_version = "unknown"  # no metadata on a colcon / apt install
+    for dist in ("ros-rclpy", "rclpy"):  # the PyPI wheel first: a stale rclpy egg-info may linger
+        try:
+            rclpy_version = f"{version(dist)} ({dist})"
+            break
+        except PackageNotFoundError:
+            continue
+    cpu = "unknown"
+    try:
+        cpu = next(line.split(":", 1)[1].strip() for line in
+                   Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return {"platform": platform.platform(), "cpu": cpu, "cpus": os.cpu_count(),
+            "python": sys.version.split()[0], "torch": torch.__version__,
+            "numpy": numpy.__version__, "rclpy": rclpy_version,
+            "rmw": os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp (default)"),
+            "load_average_at_start": list(os.getloadavg())}
+
+
+def save_figure(fig, ax, path: Path, title: str) -> Path:
+    """Title, grid, legend, tight layout; write ``path`` (PNG) and close the figure."""
+    import matplotlib.pyplot as plt
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
