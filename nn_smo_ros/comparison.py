@@ -156,9 +156,12 @@ def make_estimator(cfg: Config, method: str, params: Dict[str, Any],
 def run_method(cfg: Config, estimator, test_set: TestSet) -> Tuple[np.ndarray, Dict[str, Any]]:
     """Estimates ``(B, N, n)`` (diverged runs as NaN) and the metrics on one set."""
     traj = test_set.trajectories
-    with torch.no_grad():
-        xhat = estimator.rollout(traj.t, traj.u, traj.y, test_set.xhat0).xhat.numpy().copy()
     x = traj.x.numpy()
+    try:
+        with torch.no_grad():
+            xhat = estimator.rollout(traj.t, traj.u, traj.y, test_set.xhat0).xhat.numpy().copy()
+    except (RuntimeError, ValueError):  # a numerical failure of the method: every run diverged
+        xhat = np.full_like(x, np.nan)
     scale = 100.0 * np.maximum(1.0, np.abs(x).max(axis=(1, 2)))
     bad = ~np.isfinite(xhat).all(axis=(1, 2)) | (np.nan_to_num(np.abs(xhat), nan=np.inf)
                                                  .max(axis=(1, 2)) > scale)

@@ -102,3 +102,22 @@ def test_a_diverging_filter_is_flagged_not_nan():
     assert not finite.all()  # it does diverge ...
     first = int((~finite).nonzero()[0])
     assert first >= 1 and not finite[first:].any()  # ... and stays flagged (inf) from then on
+
+
+def test_one_blown_up_ukf_run_does_not_stop_the_batch():
+    """The reproduction's Rössler run: one condition's covariance blew up and the batched
+    factorisation failed for all. Now that row is flagged and the others go on."""
+    plant = make_plant("reverse_duffing")
+    x0 = torch.tensor([[0.9, -0.9], [0.5, 0.5]], dtype=torch.float64)
+    traj = simulate(plant, x0, InputSignal(kind="zero", p=0), 0.05, 200, "euler", 0.0, 0.0, seed=0)
+    ukf = UnscentedKalmanFilter(plant, FilterSettings(dt=0.05, q=1e-8, r=1e-8, p0=1e3,
+                                                      divergence_bound=1e3))
+    xhat = ukf.rollout(traj.t, traj.u, traj.y, torch.tensor([[-60.0, 60.0], [0.4, 0.6]],
+                                                           dtype=torch.float64)).xhat
+    assert not torch.isfinite(xhat[0]).all()                      # the far-off one diverged
+    assert torch.isfinite(xhat[1]).all()                          # the other one went on
+    assert float((xhat[1, -1] - traj.x[1, -1]).norm()) < 0.05     # ... and converged
+    points = ukf._sigma_points(torch.zeros(2, 2, dtype=torch.float64),
+                               torch.stack([torch.full((2, 2), float("nan"), dtype=torch.float64),
+                                            torch.eye(2, dtype=torch.float64)]))
+    assert torch.isfinite(points).all()

@@ -93,15 +93,17 @@ class _KalmanBase:
         cov = self.settings.p0 * self._eye(n, x).expand(b, n, n).clone()
         xs: List[torch.Tensor] = [x]
         corrections: List[torch.Tensor] = []
+        dead = torch.zeros(b, dtype=torch.bool, device=x.device)
         for k in range(n_steps - 1):
             x_post, cov = self.update(x, cov, y[:, k])
             corrections.append(x_post - x)
             x, cov = self.predict(x_post, cov, u_b[:, k])
             # A filter that blew up stays blown up (reported as diverged), not NaN-poisoned.
-            bad = ~torch.isfinite(x).all(-1) | (x.abs() > self.settings.divergence_bound).any(-1)
-            if bad.any():
-                x = torch.where(bad[:, None], torch.full_like(x, float("inf")), x)
-                cov = torch.where(bad[:, None, None], self._eye(n, x).expand(b, n, n), cov)
+            dead = (dead | ~torch.isfinite(x).all(-1)
+                    | (x.abs() > self.settings.divergence_bound).any(-1))
+            if dead.any():
+                x = torch.where(dead[:, None], torch.full_like(x, float("inf")), x)
+                cov = torch.where(dead[:, None, None], self._eye(n, x).expand(b, n, n), cov)
             xs.append(x)
         return Rollout(xhat=torch.stack(xs, dim=1), correction=torch.stack(corrections, dim=1))
 
@@ -159,12 +161,23 @@ class UnscentedKalmanFilter(_KalmanBase):
     def _sigma_points(self, x: torch.Tensor, cov: torch.Tensor) -> torch.Tensor:
         """(B, 2n+1, n) points ``x, x ± scale · columns of chol(P)``."""
         n = self.plant.n
-        jitter = 1e-12 * self._eye(n, x)
+        eye = self._eye(n, x)
+        # A blown-up run's covariance (non-finite or absurd) would make the factorisation
+        # fail for the whole batch: such rows get the identity (their estimate is already
+        # flagged as diverged by the rollout).
+        sane = torch.isfinite(cov).all(-1).all(-1) & (cov.abs().amax((-1, -2)) < 1e150)
+        if not sane.all():
+            cov = torch.where(sane[:, None, None], cov, eye.expand_as(cov))
+        jitter = 1e-12 * eye
         root, info = torch.linalg.cholesky_ex(cov + jitter)
         if (info > 0).any():  # not positive definite: repair by clipping the eigenvalues
-            vals, vecs = torch.linalg.eigh(_symmetrise(cov))
-            fixed = vecs @ torch.diag_embed(vals.clamp(min=1e-12)) @ vecs.transpose(-1, -2)
-            root = torch.linalg.cholesky(fixed + jitter)
+            try:
+                vals, vecs = torch.linalg.eigh(_symmetrise(cov))
+                fixed = vecs @ torch.diag_embed(vals.clamp(min=1e-12)) @ vecs.transpose(-1, -2)
+                root = torch.linalg.cholesky(fixed + jitter)
+            except RuntimeError:  # eigh did not converge (ill-conditioned): keep the diagonal
+                root = torch.diag_embed(torch.diagonal(cov, dim1=-2, dim2=-1).abs()
+                                        .clamp(min=1e-12).sqrt())
         cols = self.scale * root.transpose(-1, -2)  # rows are the columns of chol(P)
         return torch.cat([x[:, None], x[:, None] + cols, x[:, None] - cols], dim=1)
 
