@@ -67,8 +67,15 @@ VARIANTS = (
             "7: reverse Duffing, noisy output", {"mse": 3.521e-6, "rmse": 1.875e-3, "mae": 1.025e-3}),
 )
 
-#: Parameter overrides per preset, applied to every variant.
-PRESETS: Dict[str, Dict[str, Any]] = {"paper": {}}
+#: Parameter overrides per preset, applied to every variant. ``paper``: the configuration
+#: files as they are (the paper's set-up: the truth simulated with the observers' own
+#: Euler step). ``fine_truth``: the same, but the truth integrated with RK4 in 10
+#: sub-steps per sample, so that no observer is rewarded for sharing the simulator's
+#: discretisation (an "inverse crime": model-based observers then reach 1e-17).
+PRESETS: Dict[str, Dict[str, Any]] = {
+    "paper": {},
+    "fine_truth": {"simulation.integrator": "rk4", "simulation.substeps": 10},
+}
 
 #: Tiny budgets of ``--quick``: the whole pipeline runs, the numbers mean nothing.
 QUICK = {"training.adam_steps": 2, "training.lbfgs_steps": 0, "training.trajectories": 2,
@@ -264,10 +271,13 @@ def paper_rows(done: Sequence[VariantResult]) -> List[str]:
                          f"{_fmt(row['mse'])} | {_fmt(row['rmse'])} | {_fmt(row['mae'])} | "
                          f"{_fmt(row['named_mse'])} | {_fmt(row['settling_time_s'], ' s')} |")
         if "mse" in p:
-            best = min(d.readings, key=lambda r: abs(np.log(max(r["mse"], 1e-300) / p["mse"])))
-            lines += ["", f"Closest reading to the paper's MSE {p['mse']:g}: truth {best['truth']}, "
-                          f"noise std {best['noise_std']:g}, window t ≥ {best['window_from_s']:g} s "
-                          f"(MSE {best['mse']:.3e}, {best['mse'] / p['mse']:.2g}× the paper's)."]
+            for key, what in (("mse", "the mean over the conditions"),
+                              ("named_mse", "the paper's named condition alone")):
+                best = min(d.readings, key=lambda r: abs(np.log(max(r[key], 1e-300) / p["mse"])))
+                lines += ["", f"Closest reading to the paper's MSE {p['mse']:g}, as {what}: truth "
+                              f"{best['truth']}, noise std {best['noise_std']:g}, window t ≥ "
+                              f"{best['window_from_s']:g} s (MSE {best[key]:.3e}, "
+                              f"{best[key] / p['mse']:.2g}× the paper's)."]
         if "settling_time_s" in p:
             rows = [r for r in d.readings if r["window_from_s"] == 0.0]
             lines += ["", "Settling (median over conditions): " + "; ".join(
@@ -315,6 +325,8 @@ def write_summary(done: Sequence[VariantResult], path: Path, preset: str, quick:
              + (" **Quick mode: tiny budgets, the numbers mean nothing.**" if quick else ""), "",
              PROTOCOL.format(trajectories=trajectories, validation=validation, budget=budget), "",
              "## Headline", "", *headline_rows(done), "",
+             "What these numbers mean and why the paper's method loses: "
+             "[findings.md](findings.md) (written from the committed run).", "",
              "Per system, every method × metric and the figures (error over time per set, true "
              "vs estimated on the named condition):", ""]
     lines += [f"- [{d.variant.title}](results/{d.report.name}), model `{d.model}`"

@@ -47,7 +47,8 @@ def test_quick_pipeline_writes_every_report_and_leaves_the_shipped_models_alone(
             assert f"| {method} |" in report
         assert (out / "models" / load_config(REPO / "config" / v.config)["observer.model"]).is_file()
     # The paper's reverse-Duffing figures are set beside ours.
-    assert "Paper: mse 2.226e-06" in summary and "Closest reading to the paper's MSE" in summary
+    assert "Paper: mse 2.226e-06" in summary
+    assert "Closest reading to the paper's MSE 2.226e-06, as the paper's named condition" in summary
     assert {p: p.stat().st_mtime_ns for p in (REPO / "models").glob("*.pt")} == shipped
 
 
