@@ -151,6 +151,8 @@ class FleetObserverNode(Node):
                 continue
             for pub, n, values in zip(self.publishers_by_plant[index], names,
                                       (result.xhat, result.yhat, result.s)):
+                if pub.get_subscription_count() == 0:  # as observer_node: no work for nobody
+                    continue
                 out = to_joint_state(0.0, n, values, header.frame_id)
                 out.header.stamp = header.stamp
                 pub.publish(out)

@@ -230,6 +230,10 @@ class ObserverNode(Node):
         for pub, names, values in ((self.pub_x, self.plant.state_names, update.xhat),
                                    (self.pub_y, self.plant.output_names, update.yhat),
                                    (self.pub_s, self.plant.output_names, update.s)):
+            # A topic nobody subscribes to costs a message build and a serialisation for
+            # nothing (each ~0.1 ms in rclpy); the count is one C call.
+            if pub.get_subscription_count() == 0:
+                continue
             out = to_joint_state(0.0, names, values, msg.header.frame_id)
             out.header.stamp = stamp
             pub.publish(out)

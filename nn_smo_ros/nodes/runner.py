@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import signal
@@ -54,6 +55,11 @@ def run_node(make_node: Callable[[], Node], tag: str, args: Optional[List[str]] 
     code = 0
     try:
         node = make_node()
+        # Everything loaded so far (torch, rclpy, the model: millions of objects) is moved
+        # out of the collector's reach: a full collection traversing it stalls a tick by
+        # tens of ms, the 1 kHz latency benchmark's worst tail.
+        gc.collect()
+        gc.freeze()
         # One executor for the node's life: rclpy.spin_once(node) adds and removes the node
         # on the global executor at every call, which costs more than the observer's tick.
         executor = SingleThreadedExecutor()
