@@ -139,7 +139,8 @@ def test_player_keeps_timing_content_remapping_and_clock(ros, tmp_path):
     ros.start("bag_player", "-p", f"player.bag:={_q([str(bag)])}", "-p", "player.rate:=2.0",
               "-p", f"player.topics:={_q(['/measured_output'])}",
               "-p", f"player.remap:={_q(['/measured_output:=/replayed'])}",
-              "-p", "player.clock:=50.0", "-p", "player.wait_for_subscribers:=1",
+              # Two readers of /replayed here (the collector and the timing one): wait for both.
+              "-p", "player.clock:=50.0", "-p", "player.wait_for_subscribers:=2",
               "-p", "player.delay:=0.5", tag="player")
     assert ros.wait_exit("player", 60) == 0, ros.logs()
     ros.spin_until(lambda: ros.node.count("/replayed") >= 201, 5, "the last replayed messages")
