@@ -79,18 +79,18 @@ class FleetObserver:
             plant = self.plants[index]
             y = np.asarray(y, dtype=np.float64).reshape(-1)
             try:
-                event, predicted = plant.prepare(t, y)
+                event, predicted, missed = plant.prepare(t, y)
             except Rejected as rejected:
                 results[pos] = rejected
                 continue
-            ready.append((pos, plant, t, y, event, predicted))
+            ready.append((pos, plant, t, y, event, predicted, missed))
         if not ready:
             return
         if not isinstance(self.stepper, NumpyObserver):  # torch fallback: row by row
-            for pos, plant, t, y, event, predicted in ready:
+            for pos, plant, t, y, event, predicted, missed in ready:
                 yhat = self.stepper.plant.output(plant.xhat)
                 nxt = self.stepper.step(plant.xhat, t - plant.t0, plant.u, y.reshape(1, -1), yhat)
-                results[pos] = plant.commit(t, y, yhat, nxt, event, predicted)
+                results[pos] = plant.commit(t, y, yhat, nxt, event, predicted, missed=missed)
             return
         plants = [entry[1] for entry in ready]
         xhat = np.concatenate([p.xhat for p in plants])                      # (k, n)
@@ -100,6 +100,6 @@ class FleetObserver:
         yhat = self.stepper.plant.output(xhat)
         nxt = self.stepper.step(xhat, times, inputs, outputs, yhat)
         diverged = self.stepper.diverged(nxt)
-        for j, (pos, plant, t, y, event, predicted) in enumerate(ready):
+        for j, (pos, plant, t, y, event, predicted, missed) in enumerate(ready):
             results[pos] = plant.commit(t, y, yhat[j:j + 1], nxt[j:j + 1], event, predicted,
-                                        bool(diverged[j]))
+                                        bool(diverged[j]), missed)

@@ -41,7 +41,8 @@ class Update:
     ``xhat`` (n,) is the estimate at the measurement's time ``t`` (s), ``yhat`` (m,) its
     output and ``s`` (m,) the output error ``y - yhat``; ``event`` is 'ok', 'first',
     'gap_predicted', 'gap_reset', 'time_jump_reset' or 'diverged_reset'; ``predicted_steps``
-    counts open-loop steps used to bridge a gap.
+    counts open-loop steps used to bridge a gap; ``missed_samples`` the sensor periods
+    between the previous accepted stamp and this one (lost, dropped or never sent).
     """
 
     t: float
@@ -50,6 +51,7 @@ class Update:
     s: np.ndarray
     event: str
     predicted_steps: int = 0
+    missed_samples: int = 0
 
 
 @dataclass
@@ -68,11 +70,9 @@ class Preview:
 
 @dataclass
 class _PreviewState:
-    """The preview copy: ``x`` (1, n) at ``t_last + k dt``, grown from ``base`` (the
-    filter's ``xhat`` when it was made, at ``t_last + dt``)."""
+    """The preview copy: ``x`` (1, n) at ``t_last + k dt``, grown from the filter's
+    ``xhat`` (at ``t_last + dt``); dropped whenever the filter moves on."""
 
-    t_last: float
-    base: np.ndarray
     k: int
     x: np.ndarray
     diverged: bool = False
@@ -131,6 +131,7 @@ class OnlineObserver:
         self.xhat = self.xhat0.copy()
         self.t0: Optional[float] = None
         self.t_last: Optional[float] = None
+        self._preview = None
 
     def set_input(self, u) -> None:
         """Hold a new input ``(p,)`` until the next one (zero-order hold)."""
@@ -202,10 +203,8 @@ class OnlineObserver:
         if k < 1 or k * self.dt > self.max_gap + 1e-9:
             return None
         state = self._preview
-        if (state is None or state.t_last != self.t_last or k < state.k
-                or not np.array_equal(state.base, self.xhat)):
-            state = _PreviewState(t_last=self.t_last, base=np.array(self.xhat, copy=True),
-                                  k=1, x=np.array(self.xhat, copy=True))
+        if state is None or k < state.k:
+            state = _PreviewState(k=1, x=np.array(self.xhat, copy=True))
             self._preview = state
         while state.k < k and not state.diverged:
             state.x = self.stepper.predict(state.x, self.u)
@@ -220,20 +219,21 @@ class OnlineObserver:
     def update(self, t: float, y) -> Update:
         """Use measurement ``y`` (m,) taken at ``t`` (s); see :class:`Update`."""
         y = np.asarray(y, dtype=np.float64).reshape(-1)
-        event, predicted = self.prepare(t, y)
+        event, predicted, missed = self.prepare(t, y)
         yhat = self.stepper.plant.output(self.xhat)
         nxt = self.stepper.step(self.xhat, t - self.t0, self.u, y.reshape(1, -1), yhat)
-        return self.commit(t, y, yhat, nxt, event, predicted)
+        return self.commit(t, y, yhat, nxt, event, predicted, missed=missed)
 
-    def prepare(self, t: float, y: np.ndarray) -> Tuple[str, int]:
+    def prepare(self, t: float, y: np.ndarray) -> Tuple[str, int, int]:
         """First half of :meth:`update`: check ``y`` (m,) at ``t`` (s), classify it, bridge a
         gap by prediction or re-initialise; ``xhat`` is then the estimate at ``t``.
 
-        Returns ``(event, predicted_steps)``. Raises :class:`Rejected` with nothing changed.
+        Returns ``(event, predicted_steps, missed_samples)``. Raises :class:`Rejected` with
+        nothing changed.
         (A fleet prepares many plants, steps them in one batch, then commits each.)
         """
         self.check_measurement(t, y)
-        event, predicted = "ok", 0
+        event, predicted, missed = "ok", 0, 0
         if self.t_last is None:
             event = "first"
         else:
@@ -243,6 +243,7 @@ class OnlineObserver:
                 event = "time_jump_reset"
             else:
                 steps = int(round(gap / self.dt))
+                missed = max(steps - 1, 0)
                 if steps > 1:
                     if gap > self.max_gap and self.gap_policy == "reset":
                         self.reset()
@@ -257,10 +258,10 @@ class OnlineObserver:
             event = "diverged_reset"
         if self.t0 is None:
             self.t0 = t
-        return event, predicted
+        return event, predicted, missed
 
     def commit(self, t: float, y: np.ndarray, yhat: np.ndarray, nxt: np.ndarray, event: str,
-               predicted: int, diverged: Optional[bool] = None) -> Update:
+               predicted: int, diverged: Optional[bool] = None, missed: int = 0) -> Update:
         """Second half of :meth:`update`: take the stepped estimate ``nxt`` (1, n) for
         ``t + dt`` (reset to ``xhat0`` if it diverged; ``diverged`` may be given when the
         caller checked a whole batch) and report the estimate at ``t`` with ``yhat`` (1, m)."""
@@ -272,8 +273,9 @@ class OnlineObserver:
         xhat = self.xhat
         self.xhat = nxt
         self.t_last = t
+        self._preview = None  # the filter moved on: a preview starts again from here
         return Update(t=t, xhat=xhat[0].copy(), yhat=yhat[0].copy(), s=y - yhat[0],
-                      event=event, predicted_steps=predicted)
+                      event=event, predicted_steps=predicted, missed_samples=missed)
 
 
 class _TorchStepper:

@@ -125,8 +125,7 @@ class ObserverNode(Node):
         # Dropout prediction: open-loop estimates published while no measurement arrives.
         self.predicted_ticks = 0
         self._last_measurement_ros: Optional[int] = None  # node clock at the last one, ns
-        self._last_frame_id = ""
-        self._last_stamp_ns = 0        # header stamp of the last measurement, ns
+        self._last_header = None       # of the last measurement (stamp, frame of predictions)
         self._preview_steps = 0        # steps of the last predicted estimate published
         self._predicting = False
         self._prediction_stopped = False
@@ -215,15 +214,12 @@ class ObserverNode(Node):
         try:
             t, y = from_joint_state(msg, self.plant.output_names)
             self.online.check_far_future(t, now * 1e-9, self.cfg["observer.future_tolerance"])
-            t_prev = self.online.t_last
             update = self.online.update(t, y)
         except Rejected as r:
             self._reject(r.reason, r.detail, MEASURED_OUTPUT)
             return
-        if t_prev is not None and t > t_prev:
-            # Periods between two accepted stamps: lost on the way, dropped from a full
-            # queue, or never sent; accepted + missed_samples spans the sensor's record.
-            self.missed_samples += max(int(round((t - t_prev) / self.online.dt)) - 1, 0)
+        # accepted + missed_samples spans the sensor's record.
+        self.missed_samples += update.missed_samples
         self._measurement_resumed(now, msg)
         self.gap_predicted_steps += update.predicted_steps
         stamp = msg.header.stamp
@@ -255,8 +251,7 @@ class ObserverNode(Node):
             self.get_logger().info(f"measurements resumed after {gap:.2f} s "
                                    f"({self._preview_steps} steps predicted open loop)")
         self._last_measurement_ros = now_ns
-        self._last_frame_id = msg.header.frame_id
-        self._last_stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self._last_header = msg.header  # read only if a prediction is published
         self._preview_steps = 0
         self._predicting = self._prediction_stopped = False
 
@@ -284,10 +279,12 @@ class ObserverNode(Node):
             return  # this step is out already
         # Whole steps after the last stamp, in integer ns (a float of epoch seconds
         # resolves only about 0.2 us).
-        ns = self._last_stamp_ns + preview.steps * int(round(self.online.dt * 1e9))
+        stamp = self._last_header.stamp
+        ns = (stamp.sec * 1_000_000_000 + stamp.nanosec
+              + preview.steps * int(round(self.online.dt * 1e9)))
         for pub, names, values in ((self.pub_x, self.plant.state_names, preview.xhat),
                                    (self.pub_y, self.plant.output_names, preview.yhat)):
-            out = to_joint_state(0.0, names, values, self._last_frame_id)
+            out = to_joint_state(0.0, names, values, self._last_header.frame_id)
             out.header.stamp.sec, out.header.stamp.nanosec = divmod(ns, 1_000_000_000)
             pub.publish(out)
         self._preview_steps = preview.steps
