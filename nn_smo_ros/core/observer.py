@@ -259,7 +259,9 @@ class Observer:
             dummy_y = y.reshape(flat, -1)
             gains = self.gain_network(tt, u_b.reshape(flat, -1), dummy_y, dummy_y,
                                       xhat0.new_zeros((flat, self.plant.n)))
-            gains = gains.reshape(b, n_steps, self.plant.n, self.plant.m)
+            # One unbind, not an index per step: each index's backward would add a
+            # full-size zero gradient of ``gains`` (quadratic in the horizon).
+            gains = gains.reshape(b, n_steps, self.plant.n, self.plant.m).unbind(1)
         xs = [xhat0]
         corrections = []
         xhat = xhat0
@@ -269,7 +271,7 @@ class Observer:
             u_k = u_b[:, k]
             yhat = self.plant.output(xhat)
             if gains is not None:
-                gain = gains[:, k]
+                gain = gains[k]
             else:
                 gain = self.gain(t[k].to(xhat0).expand(b, 1), u_k, y[:, k], xhat, yhat)
             nxt, free = self._advance(xhat, u_k, y[:, k], gain, with_open_loop=True, yhat=yhat)
