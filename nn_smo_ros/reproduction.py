@@ -51,6 +51,8 @@ class Variant:
 VARIANTS = (
     Variant("rossler", "rossler.yaml", "1: Rössler attractor, y = x2, noise 0.01",
             {"training_loss": 5.8e-3}),
+    Variant("rossler_paper_dt", "rossler_paper_dt.yaml",
+            "1: Rössler attractor at the paper's dt = 0.001", {"training_loss": 5.8e-3}),
     Variant("harmonic_oscillator", "harmonic_oscillator.yaml",
             "2: harmonic oscillator, unknown frequency, y = x1", {"training_loss": 8.64e-3}),
     Variant("sin_cos_oscillator", "sin_cos_oscillator.yaml", "3: y = x1",
@@ -67,15 +69,33 @@ VARIANTS = (
             "7: reverse Duffing, noisy output", {"mse": 3.521e-6, "rmse": 1.875e-3, "mae": 1.025e-3}),
 )
 
-#: Parameter overrides per preset, applied to every variant. ``paper``: the configuration
-#: files as they are (the paper's set-up: the truth simulated with the observers' own
-#: Euler step). ``fine_truth``: the same, but the truth integrated with RK4 in 10
-#: sub-steps per sample, so that no observer is rewarded for sharing the simulator's
-#: discretisation (an "inverse crime": model-based observers then reach 1e-17).
-PRESETS: Dict[str, Dict[str, Any]] = {
-    "paper": {},
-    "fine_truth": {"simulation.integrator": "rk4", "simulation.substeps": 10},
+#: The paper's set-up, restored by every preset whatever the configuration files say (they
+#: carry the best configuration found beyond the paper, issue 6, whose models are
+#: ``models/*.pt``): features ``[t, u, y]`` (``u`` dropped for autonomous plants), the
+#: adaptive SMC term, λ = 1e−3, training initial conditions in the plants' own boxes,
+#: the truth simulated with the observers' Euler step.
+PAPER_SETUP: Dict[str, Any] = {
+    "gain_network.features": ["t", "u", "y"], "observer.mode": "nn_smc",
+    "training.weight_penalty": 1e-3, "training.x0_low": [], "training.x0_high": [],
+    "training.xhat0_low": [], "training.xhat0_high": [],
+    "simulation.integrator": "euler", "simulation.substeps": 1,
 }
+
+#: Parameter overrides per preset, applied to every variant. ``paper``: the paper's set-up
+#: (the truth simulated with the observers' own Euler step). ``fine_truth``: the same, but
+#: the truth integrated with RK4 in 10 sub-steps per sample, so that no observer is
+#: rewarded for sharing the simulator's discretisation (an "inverse crime": model-based
+#: observers then reach 1e-17).
+PRESETS: Dict[str, Dict[str, Any]] = {
+    "paper": dict(PAPER_SETUP),
+    "fine_truth": {**PAPER_SETUP, "simulation.integrator": "rk4", "simulation.substeps": 10},
+}
+
+#: Where the presets' models (the paper's method, trained with :data:`PAPER_SETUP`) are
+#: shipped, relative to the repository root; ``--retrain`` writes them there.
+PAPER_MODELS = Path("models") / "paper"
+#: Their documented evaluations (``<model>_eval.json``, held by ``test_shipped_models``).
+PAPER_EVALUATIONS = Path("docs") / "paper"
 
 #: Tiny budgets of ``--quick``: the whole pipeline runs, the numbers mean nothing.
 QUICK = {"training.adam_steps": 2, "training.lbfgs_steps": 0, "training.trajectories": 2,
@@ -166,9 +186,59 @@ def run_variant(variant: Variant, models_dir: Path, output: Path,
     done = write_comparison(cfg, module, name, output, variant.key, trajectories, validation,
                             budget, None, methods, quick, progress=progress)
     readings = paper_readings(cfg, module, 4 if quick else trajectories) if variant.paper else []
-    return VariantResult(variant, name, trained_s, done.results, done.report,
-                         time.perf_counter() - start, readings,
-                         metadata.get("training", {}).get("best_loss"))
+    result = VariantResult(variant, name, trained_s, done.results, done.report,
+                           time.perf_counter() - start, readings,
+                           metadata.get("training", {}).get("best_loss"))
+    save_run_record(result)
+    return result
+
+
+def _run_record_path(report: Path, key: str) -> Path:
+    return report.parent / f"{key}_run.json"
+
+
+def save_run_record(result: VariantResult) -> Path:
+    """Write ``<key>_run.json`` beside the variant's report: what the summary needs beyond
+    the comparison's own ``<key>.json`` (so a later summary can include this variant
+    without running it again)."""
+    path = _run_record_path(result.report, result.variant.key)
+    path.write_text(json.dumps({"model": result.model, "model_trained_s": result.model_trained_s,
+                                "wall_time_s": result.wall_time_s, "readings": result.readings,
+                                "training_loss": result.training_loss}, indent=2, default=float))
+    return path
+
+
+def load_variant_result(variant: Variant, results_dir: Path, preset: str = "paper",
+                        models_dir: Optional[Path] = None,
+                        trajectories: int = 50) -> Optional[VariantResult]:
+    """A variant's saved result from ``results_dir`` (None if it was never run there).
+
+    Saved comparisons from before run records existed get their paper readings
+    measured now (seconds: the paper's method only), when ``models_dir`` is given.
+    """
+    report, data_path = results_dir / f"{variant.key}.md", results_dir / f"{variant.key}.json"
+    if not data_path.is_file():
+        return None
+    data = json.loads(data_path.read_text())
+    results = {m: MethodResult(m, r["params"], r["validation_score"], 0, 0.0, r["metrics"])
+               for m, r in data["methods"].items()}
+    record_path = _run_record_path(report, variant.key)
+    if record_path.is_file():
+        rec = json.loads(record_path.read_text())
+    else:
+        rec = {"model": data["model"], "model_trained_s": None,
+               "wall_time_s": data["wall_time_s"], "readings": [], "training_loss": None}
+        if models_dir is not None:
+            cfg = variant_config(variant, preset, data.get("quick", False))
+            module, metadata = load_model(models_dir / data["model"])
+            rec["training_loss"] = metadata.get("training", {}).get("best_loss")
+            if variant.paper:
+                rec["readings"] = paper_readings(cfg, module, trajectories)
+    result = VariantResult(variant, rec["model"], rec["model_trained_s"], results, report,
+                           rec["wall_time_s"], rec["readings"], rec["training_loss"])
+    if models_dir is not None and not record_path.is_file():
+        save_run_record(result)
+    return result
 
 
 def paper_readings(cfg: Config, gain_network: torch.nn.Module, count: int) -> List[Dict[str, Any]]:
@@ -318,7 +388,7 @@ training on simulated measurements only, never on true states):
 
 def write_summary(done: Sequence[VariantResult], path: Path, preset: str, quick: bool,
                   trajectories: int, validation: int, budget: int, wall_time_s: float,
-                  command: str) -> Path:
+                  command: str, extra: str = "") -> Path:
     """Write ``results.md``: protocol, the headline table, the paper's figures beside ours."""
     lines = ["# Results: the paper's seven examples against the classical observers", "",
              f"Regenerated by `{command}` (preset `{preset}`)."
@@ -337,10 +407,11 @@ def write_summary(done: Sequence[VariantResult], path: Path, preset: str, quick:
               "The paper's method (the shipped model) under the readings its text leaves open: "
               "how the truth is discretised, the noise level, and the metric's window.", "",
               *paper_rows(done),
+              *([extra.rstrip(), ""] if extra else []),
               "## Machine", "",
               f"{platform.platform()}, {platform.processor() or platform.machine()}, Python "
               f"{sys.version.split()[0]}, torch {torch.__version__}, numpy {np.__version__}; "
-              f"one torch thread; wall time {wall_time_s:.0f} s in all "
+              f"one torch thread; wall time {wall_time_s:.0f} s in all, summed over the variants' runs "
               f"({', '.join(f'{d.variant.key} {d.wall_time_s:.0f} s' for d in done)})."]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n")

@@ -12,6 +12,8 @@ from nn_smo_ros.core.model_file import load_model
 from nn_smo_ros.core.online import OnlineObserver
 from nn_smo_ros.core.systems import PLANTS
 
+from shipped import model_id, shipped_models
+
 REPO = Path(__file__).resolve().parent.parent
 CASES = [(name, mode, integ) for name in sorted(PLANTS)
          for mode in ("nn_smc", "nn", "smc", "constant_smc") for integ in ("euler", "rk4")]
@@ -51,13 +53,12 @@ def test_batched_step_and_prediction_agree_with_torch(name, mode, integrator):
     np.testing.assert_array_equal(fast.diverged(xhat), observer.diverged(torch.from_numpy(xhat)))
 
 
-@pytest.mark.parametrize("model", sorted(p.name for p in (REPO / "models").glob("*.pt")))
-def test_shipped_model_runs_closed_loop_like_torchscript(model):
+@pytest.mark.parametrize("model,cfg", [pytest.param(m, c, id=model_id(m))
+                                       for m, c, _ in shipped_models()])
+def test_shipped_model_runs_closed_loop_like_torchscript(model, cfg):
     """Over a whole simulated run the fast path and the TorchScript module stay within 1e-6."""
-    cfg = next(load_config(c) for c in sorted((REPO / "config").glob("*.yaml"))
-               if load_config(c)["observer.model"] == model)
     plant = cfg.plant
-    module, _ = load_model(REPO / "models" / model)
+    module, _ = load_model(model)
     observer = Observer(plant, cfg.observer_settings(), module)
     dt = cfg["simulation.dt"]
     steps = min(2000, int(round(cfg["simulation.horizon"] / dt)))

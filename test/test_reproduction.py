@@ -15,7 +15,8 @@ REPO = Path(__file__).resolve().parent.parent
 
 def test_every_variant_of_the_paper_is_listed_with_an_existing_config():
     keys = [v.key for v in VARIANTS]
-    assert len(keys) == len(set(keys)) == 10  # systems 1-7, with 3, 6 and 7 in two variants
+    # systems 1-7, with 3, 6 and 7 in two variants, and Rössler also at the paper's dt
+    assert len(keys) == len(set(keys)) == 11
     plants = {load_config(REPO / "config" / v.config).plant.name for v in VARIANTS}
     assert len(plants) == 7
     assert variant_by_key("reverse_duffing").paper["mse"] == 2.226e-6
@@ -25,7 +26,7 @@ def test_every_variant_of_the_paper_is_listed_with_an_existing_config():
 
 @pytest.mark.slow
 def test_quick_pipeline_writes_every_report_and_leaves_the_shipped_models_alone(tmp_path):
-    shipped = {p: p.stat().st_mtime_ns for p in (REPO / "models").glob("*.pt")}
+    shipped = {p: p.stat().st_mtime_ns for p in (REPO / "models").rglob("*.pt")}
     out = tmp_path / "out"
     proc = subprocess.run([sys.executable, "-m", "nn_smo_ros.cli.reproduce", "--quick",
                            "--output", str(out)], cwd=REPO, capture_output=True, text=True,
@@ -49,13 +50,40 @@ def test_quick_pipeline_writes_every_report_and_leaves_the_shipped_models_alone(
     # The paper's reverse-Duffing figures are set beside ours.
     assert "Paper: mse 2.226e-06" in summary
     assert "Closest reading to the paper's MSE 2.226e-06, as the paper's named condition" in summary
-    assert {p: p.stat().st_mtime_ns for p in (REPO / "models").glob("*.pt")} == shipped
+    # A run of one variant keeps the others in the summary; --summary-only runs nothing.
+    report = out / "results" / "sin_cos_oscillator.md"
+    before = report.stat().st_mtime_ns
+    for extra in (["--systems", "sin_cos_oscillator"], ["--summary-only"]):
+        proc = subprocess.run([sys.executable, "-m", "nn_smo_ros.cli.reproduce", "--quick",
+                               "--output", str(out), *extra], cwd=REPO, capture_output=True,
+                              text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        again = (out / "results.md").read_text()
+        assert all(f"[{v.title}](results/{v.key}.md)" in again for v in VARIANTS)
+        assert "Closest reading to the paper's MSE 2.226e-06" in again
+    assert report.stat().st_mtime_ns > before
+    assert {p: p.stat().st_mtime_ns for p in (REPO / "models").rglob("*.pt")} == shipped
 
 
-def test_quick_needs_an_output_folder():
+def test_quick_needs_an_output_folder_and_retrain_the_paper_preset():
     proc = subprocess.run([sys.executable, "-m", "nn_smo_ros.cli.reproduce", "--quick"],
                           cwd=REPO, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "--quick needs --output" in proc.stderr
+    proc = subprocess.run([sys.executable, "-m", "nn_smo_ros.cli.reproduce", "--retrain",
+                           "--preset", "fine_truth"], cwd=REPO, capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2 and "use it with --preset paper" in proc.stderr
+
+
+def test_presets_restore_the_paper_set_up_whatever_the_configuration_files_say():
+    for v in VARIANTS:
+        cfg = variant_config(v, "paper")
+        assert cfg["observer.mode"] == "nn_smc" and cfg["training.weight_penalty"] == 1e-3
+        assert "t" in cfg["gain_network.features"] and "xhat" not in cfg["gain_network.features"]
+        assert cfg.ic_box("x0") == tuple(map(list, cfg.plant.x0_range))
+        assert cfg["simulation.integrator"] == "euler" and cfg["simulation.substeps"] == 1
+        fine = variant_config(v, "fine_truth")
+        assert (fine["simulation.integrator"], fine["simulation.substeps"]) == ("rk4", 10)
 
 
 def test_paper_readings_cover_truth_noise_and_windows():
@@ -63,7 +91,7 @@ def test_paper_readings_cover_truth_noise_and_windows():
     than the transient, and the rows span every reading."""
     from nn_smo_ros.core.model_file import load_model
     cfg = variant_config(variant_by_key("reverse_duffing_noisy"))
-    module, _ = load_model(REPO / "models" / cfg["observer.model"])
+    module, _ = load_model(REPO / "models" / "paper" / cfg["observer.model"])
     rows = paper_readings(cfg, module, count=3)
     readings = {(r["truth"], r["noise_std"]) for r in rows}
     assert readings == {(t, s) for t in ("euler, same dt", "rk4 x10") for s in (0.1, 0.01, 0.0)}

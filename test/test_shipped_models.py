@@ -1,44 +1,34 @@
 """Every shipped model reproduces its documented held-out accuracy.
 
-For each configuration under config/ whose ``observer.model`` is shipped under models/
-with a documented evaluation ``docs/<model>_eval.json`` (written by ``nn_smo_evaluate
---json``), the model is evaluated again on the same held-out conditions and must give the
-documented figures (up to floating-point differences between torch builds).
+Shipped models are ``models/*.pt`` (the best configuration found, run with the
+configuration files as they are) and ``models/paper/*.pt`` (the paper's set-up, run with
+the files plus the ``paper`` preset's overrides). Each one's documented evaluation
+(``docs/<model>_eval.json`` and ``docs/paper/<model>_eval.json``, written when it was
+trained) is computed again on the same held-out conditions and must give the same figures
+(up to floating-point differences between torch builds).
 """
 import json
-from pathlib import Path
 
 import pytest
 
-from nn_smo_ros.config import load_config
 from nn_smo_ros.core.model_file import load_model
 from nn_smo_ros.experiment import evaluate, headline
 
-REPO = Path(__file__).resolve().parent.parent
+from shipped import REPO, model_id, shipped_models
 
-
-def _documented():
-    for config in sorted((REPO / "config").glob("*.yaml")):
-        cfg = load_config(config)
-        model = cfg["observer.model"]
-        report = REPO / "docs" / f"{Path(model).stem}_eval.json"
-        if model and (REPO / "models" / model).is_file() and report.is_file():
-            yield pytest.param(config, REPO / "models" / model, report, id=config.stem)
-
-
-CASES = list(_documented())
+CASES = [pytest.param(cfg, model, report, id=model_id(model))
+         for model, cfg, report in shipped_models() if report.is_file()]
 
 
 def test_every_shipped_model_is_documented():
-    shipped = {p.name for p in (REPO / "models").glob("*.pt")}
-    documented = {case.values[1].name for case in CASES}
+    shipped = set((REPO / "models").rglob("*.pt"))
+    documented = {case.values[1] for case in CASES}
     assert shipped and shipped == documented, f"shipped without a documented evaluation: {shipped - documented}"
 
 
-@pytest.mark.parametrize("config,model,report", CASES)
-def test_shipped_model_reproduces_its_documented_accuracy(config, model, report):
+@pytest.mark.parametrize("cfg,model,report", CASES)
+def test_shipped_model_reproduces_its_documented_accuracy(cfg, model, report):
     doc = json.loads(report.read_text())
-    cfg = load_config(config)
     module, metadata = load_model(model)
     ev = evaluate(cfg, module, metadata, count=doc["metrics"]["trajectories"])
     got, want = headline(ev.metrics), doc["headline"]

@@ -7,7 +7,7 @@ readings of its protocol the paper leaves open, and write ``<output>/results.md`
 the per-system reports and figures under ``<output>/results/``.
 
     nn_smo_reproduce                       # everything, into docs/ (shipped models reused)
-    nn_smo_reproduce --retrain             # also retrain every model into models/
+    nn_smo_reproduce --retrain             # also retrain every model into models/paper/
     nn_smo_reproduce --quick --output /tmp/r   # the whole pipeline on tiny budgets (CI)
 
 Quick mode never touches ``models/`` or ``docs/``: its models go to ``<output>/models``.
@@ -25,7 +25,8 @@ import torch
 
 from ..comparison import BUDGET
 from ..config import ConfigError
-from ..reproduction import PRESETS, VARIANTS, run_variant, variant_by_key, write_summary
+from ..reproduction import (PAPER_EVALUATIONS, PAPER_MODELS, PRESETS, VARIANTS, load_variant_result, run_variant, variant_by_key,
+                            write_summary)
 from .common import run_main
 
 
@@ -42,6 +43,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--trajectories", type=int, default=50, help="conditions per test set")
     parser.add_argument("--validation", type=int, default=20, help="conditions of the tuning set")
     parser.add_argument("--budget", type=int, default=BUDGET, help="candidates per tuned method")
+    parser.add_argument("--summary-only", action="store_true",
+                        help="run nothing: rebuild results.md from the variants saved under "
+                             "<output>/results (and the ablation section, if there is one)")
     parser.add_argument("--output", type=Path, default=None,
                         help="folder for results.md and results/ (default docs; required "
                              "with --quick)")
@@ -52,27 +56,41 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     args = build_parser().parse_args(argv)
     if args.quick and args.output is None:
         raise ConfigError("--quick needs --output (it must not overwrite docs/)")
+    if args.retrain and args.preset != "paper":
+        raise ConfigError(f"--retrain trains the paper's models ({PAPER_MODELS}); use it with "
+                          f"--preset paper, not '{args.preset}'")
     variants = [variant_by_key(k) for k in args.systems]
     # Run from the repository root: docs/ and models/ are the source tree's.
     output = args.output or Path("docs")
-    models = output / "models" if args.quick else Path("models")
+    models = output / "models" if args.quick else PAPER_MODELS
     torch.set_num_threads(1)
     start = time.perf_counter()
-    done = []
-    for variant in variants:
+    fresh = {}
+    for variant in ([] if args.summary_only else variants):
         print(f"== {variant.key}: {variant.title}", file=sys.stderr, flush=True)
-        done.append(run_variant(
+        fresh[variant.key] = run_variant(
             variant, models, output / "results", args.preset, args.quick,
-            args.retrain, output, args.trajectories, args.validation, args.budget,
-            progress=lambda line: print(f"  {line}", file=sys.stderr, flush=True)))
-        print(f"   {done[-1].report} ({done[-1].wall_time_s:.0f} s)", file=sys.stderr, flush=True)
+            args.retrain, output if args.quick else PAPER_EVALUATIONS, args.trajectories,
+            args.validation, args.budget,
+            progress=lambda line: print(f"  {line}", file=sys.stderr, flush=True))
+        print(f"   {fresh[variant.key].report} ({fresh[variant.key].wall_time_s:.0f} s)",
+              file=sys.stderr, flush=True)
+    # The summary covers every variant saved under the output, not only those run now.
+    done = [fresh.get(v.key) or load_variant_result(v, output / "results", args.preset, models,
+                                                    args.trajectories) for v in VARIANTS]
+    done = [d for d in done if d is not None]
+    if not done:
+        raise ConfigError(f"no variant results under {output / 'results'}")
     command = "nn_smo_reproduce " + " ".join(shlex.quote(a) for a in (argv if argv is not None
                                                                        else sys.argv[1:]))
+    wall = sum(d.wall_time_s for d in done)
+    ablation = output / "ablation" / "ablation.md"
     summary = write_summary(done, output / "results.md", args.preset, args.quick,
                             3 if args.quick else args.trajectories,
                             2 if args.quick else args.validation,
                             2 if args.quick else args.budget,
-                            time.perf_counter() - start, command.strip())
+                            wall, command.strip(),
+                            ablation.read_text() if ablation.is_file() else "")
     print(f"summary {summary} ({time.perf_counter() - start:.0f} s)")
     return 0
 

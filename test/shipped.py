@@ -1,0 +1,29 @@
+"""The shipped models and the configuration each is run with (shared by the tests)."""
+from pathlib import Path
+from typing import List, Tuple
+
+from nn_smo_ros.config import Config, load_config
+from nn_smo_ros.reproduction import PAPER_EVALUATIONS, PAPER_MODELS, PRESETS
+
+REPO = Path(__file__).resolve().parent.parent
+#: (models folder, documented evaluations folder, overrides on the configuration files):
+#: the best configuration found (the files as they are) and the paper's set-up.
+SHIPPED = ((Path("models"), Path("docs"), {}),
+           (PAPER_MODELS, PAPER_EVALUATIONS, PRESETS["paper"]))
+
+
+def shipped_models() -> List[Tuple[Path, Config, Path]]:
+    """(model file, its configuration, its documented evaluation) per shipped model."""
+    found = []
+    for models, docs, overrides in SHIPPED:
+        for config in sorted((REPO / "config").glob("*.yaml")):
+            cfg = load_config(config, overrides=overrides)
+            name = cfg["observer.model"]
+            if name and (REPO / models / name).is_file():
+                found.append((REPO / models / name, cfg, REPO / docs / f"{Path(name).stem}_eval.json"))
+    return found
+
+
+def model_id(path: Path) -> str:
+    """A test id: 'paper/x' or 'x'."""
+    return str(path.relative_to(REPO / "models").with_suffix(""))
