@@ -1,0 +1,338 @@
+"""Beyond the paper (issue 6): a ladder of changes to the learned observer, each measured.
+
+Every rung of :data:`LADDER` adds one change to the rung below it (so each row of the
+ablation table is one change's effect) and trains a gain network with it, still from
+simulated measurements only, never true states. Each rung is scored on the comparison's
+shared test sets (:func:`nn_smo_ros.comparison.make_test_sets`: the same initial
+conditions, noise realisations and truth as the tuned baselines) and on two validation
+sets, one inside and one outside the training box. The rung kept for a system is the one
+with the lowest validation score (:func:`selection_score`), never chosen on the test sets.
+
+The comparison against the baselines reads their tuned results from the reproduction's
+per-system JSON (``nn_smo_reproduce --preset fine_truth``), which was run on the same sets.
+``nn_smo_ablate`` drives it; results are resumable, one JSON per system and rung.
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
+
+import numpy as np
+import torch
+
+from .comparison import TestSet, _outside_box_sample, make_estimator, make_test_sets, run_method
+from .config import Config, ConfigError, load_config, resolve_share_file
+from .core.model_file import load_model
+from .experiment import evaluate, save_trained, simulate_measurements, summary, train
+from .reproduction import PAPER_SETUP, Variant, variant_config
+
+#: The classical observers a user would pick instead (the goal's "best tuned baseline").
+BASELINES = ("luenberger", "high_gain", "ekf", "ukf", "smc")
+
+
+@dataclass(frozen=True)
+class Rung:
+    """One change to the learned observer, on top of rung ``parent``."""
+
+    key: str
+    parent: Optional[str]
+    change: str
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+
+
+#: The ladder, from the paper's set-up up; each rung adds its change to its parent's
+#: (``no_time`` and ``state_features`` are siblings on ``paper``, ``wide_ics`` and
+#: ``low_penalty`` on ``no_smc``). ``features`` lists ``u``
+#: for every plant; it is dropped for autonomous ones.
+LADDER = (
+    Rung("paper", None, "the paper's set-up (the shipped paper model, not retrained)"),
+    Rung("no_time", "paper", "gain features [u, y]: the paper's without the time t, which "
+         "leaves its training range after the training horizon",
+         {"gain_network.features": ["u", "y"]}),
+    Rung("state_features", "paper", "gain features [u, y, s, x̂] instead of [t, u, y]: "
+         "the gain depends on where the estimate is, not on the clock",
+         {"gain_network.features": ["u", "y", "s", "xhat"]}),
+    Rung("no_smc", "state_features", "no SMC term (observer mode nn)", {"observer.mode": "nn"}),
+    Rung("wide_ics", "no_smc", "training initial conditions over the whole test range "
+         "(the boxes doubled about their centres)", {"training.wide_boxes": True}),
+    Rung("low_penalty", "no_smc", "weight penalty λ = 1e−6 instead of 1e−3",
+         {"training.weight_penalty": 1e-6}),
+)
+
+
+def rung_by_key(key: str) -> Rung:
+    """Look a rung up; the error lists the rungs."""
+    for r in LADDER:
+        if r.key == key:
+            return r
+    raise ValueError(f"unknown rung '{key}'; choose from {[r.key for r in LADDER]}")
+
+
+def rung_overrides(key: str) -> Dict[str, Any]:
+    """The rung's overrides with every parent's below them."""
+    rung = rung_by_key(key)
+    below = rung_overrides(rung.parent) if rung.parent else {}
+    return {**below, **rung.overrides}
+
+
+def _doubled(box) -> List[List[float]]:
+    lo, hi = np.asarray(box[0], float), np.asarray(box[1], float)
+    centre, half = (lo + hi) / 2, (hi - lo) / 2
+    return [(centre - 2 * half).tolist(), (centre + 2 * half).tolist()]
+
+
+def rung_settings(base: Config, key: str) -> Dict[str, Any]:
+    """The parameter values a rung sets on a system's (test) configuration.
+
+    ``training.wide_boxes`` is not a parameter: it widens the training boxes to the
+    out-of-domain test range of :func:`nn_smo_ros.comparison.make_test_sets`.
+    """
+    overrides = dict(rung_overrides(key))
+    if overrides.pop("training.wide_boxes", False):
+        for which in ("x0", "xhat0"):
+            lo, hi = _doubled(base.ic_box(which))
+            if base.plant.state_lower is not None:  # e.g. tank levels cannot go below 0
+                lo = [max(a, b) for a, b in zip(lo, base.plant.state_lower)]
+            overrides[f"training.{which}_low"], overrides[f"training.{which}_high"] = lo, hi
+    return overrides
+
+
+def rung_config(base: Config, key: str) -> Config:
+    """The training/observer configuration of a rung on a system's (test) configuration."""
+    return base.with_overrides(rung_settings(base, key))
+
+
+def ablation_sets(base: Config, trajectories: int, validation: int) -> Dict[str, TestSet]:
+    """The comparison's test sets plus ``validation`` in the box and ``validation_out``
+    outside it (another seed), all simulated with the base configuration."""
+    seed = base["evaluation.seed"]
+    sets = make_test_sets(base, trajectories, seed, base["evaluation.horizon"],
+                          validation_count=validation)
+    x0 = _outside_box_sample(*base.ic_box("x0"), validation, seed + 700)
+    xhat0 = _outside_box_sample(*base.ic_box("xhat0"), validation, seed + 701)
+    if base.plant.state_lower is not None:
+        x0, xhat0 = base.plant.constrain(x0), base.plant.constrain(xhat0)
+    traj = simulate_measurements(base, x0, base["evaluation.horizon"], seed + 750)
+    sets["validation_out"] = TestSet("validation_out", x0, xhat0, traj)
+    return sets
+
+
+def headline_of(metrics: Dict[str, Any]) -> Dict[str, float]:
+    """RMSE/MSE after the transient (mean over the non-diverged runs), median settling,
+    settled fraction and diverged count of one set's metrics."""
+    after = metrics["windows"].get("after_transient", metrics["windows"]["whole"])
+    conv = metrics["convergence_time"]
+    return {"rmse_after": after["rmse"]["overall"]["mean"],
+            "rmse_after_std": after["rmse"]["overall"]["std"],
+            "mse_after": after["mse"]["overall"]["mean"],
+            "settling_s": conv["median"], "settled_fraction": conv["settled_fraction"],
+            "diverged": int(metrics["diverged"]), "trajectories": int(metrics["trajectories"])}
+
+
+def selection_score(sets: Mapping[str, Mapping[str, float]]) -> float:
+    """Validation score of a rung: mean of the in-box and out-of-box validation RMSE after
+    the transient; infinite if any validation run diverged."""
+    val = [sets[k] for k in ("validation", "validation_out")]
+    if any(v["diverged"] for v in val):
+        return math.inf
+    values = [v["rmse_after"] for v in val]
+    return float(np.mean(values)) if all(np.isfinite(values)) else math.inf
+
+
+def run_rung(variant: Variant, key: str, sets: Dict[str, TestSet], base: Config,
+             models_root: Path, paper_models: Path, output: Path,
+             progress: Callable[[str], None] = lambda line: None) -> Dict[str, Any]:
+    """Train (unless ``paper``) and score one rung; writes ``output/<variant>/<rung>.json``."""
+    path = output / variant.key / f"{key}.json"
+    if path.is_file():
+        return json.loads(path.read_text())
+    cfg = rung_config(base, key)
+    name = Path(base["observer.model"]).name
+    trained_s, best_loss = None, None
+    if key == "paper":
+        module, metadata = load_model(paper_models / name)
+        best_loss = metadata.get("training", {}).get("best_loss")
+        model_path = paper_models / name
+    else:
+        progress(f"{variant.key}/{key}: training ({cfg['training.adam_steps']} Adam + "
+                 f"{cfg['training.lbfgs_steps']} L-BFGS steps)")
+        model = train(cfg, progress=False)
+        model_path = save_trained(model, models_root / key / name)
+        module, metadata = load_model(model_path)
+        trained_s, best_loss = model.result.wall_time_s, model.result.best_loss
+    estimator = make_estimator(cfg, cfg["observer.mode"], {}, module)
+    scored = {name_: headline_of(run_method(cfg, estimator, s)[1]) for name_, s in sets.items()}
+    record = {"variant": variant.key, "rung": key, "overrides": rung_overrides(key),
+              "mode": cfg["observer.mode"], "model": str(model_path),
+              "trained_s": trained_s, "best_loss": best_loss,
+              "validation_score": selection_score(scored), "sets": scored}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(record, indent=2, default=float))
+    progress(f"{variant.key}/{key}: validation score {record['validation_score']:.3e}, "
+             f"in-domain RMSE after transient {scored['in_domain']['rmse_after']:.3e}")
+    return record
+
+
+def baseline_results(comparison_json: Path) -> Dict[str, Dict[str, Dict[str, float]]]:
+    """Baselines' headline per set from a reproduction's per-system JSON."""
+    data = json.loads(comparison_json.read_text())
+    return {m: {s: headline_of(metrics) for s, metrics in r["metrics"].items()}
+            for m, r in data["methods"].items() if m in BASELINES}
+
+
+def chosen_rung(records: Sequence[Dict[str, Any]]) -> Dict[str, Any]:
+    """The rung with the lowest validation score (the first on ties)."""
+    return min(records, key=lambda r: r["validation_score"])
+
+
+def verdict(ours: Dict[str, Dict[str, float]], baselines: Dict[str, Dict[str, Dict[str, float]]],
+            set_name: str) -> Dict[str, Any]:
+    """Ours against the best baseline (lowest RMSE after the transient) on one set."""
+    finite = {m: b[set_name] for m, b in baselines.items()
+              if set_name in b and np.isfinite(b[set_name]["rmse_after"])}
+    best = min(finite, key=lambda m: finite[m]["rmse_after"]) if finite else None
+    o = ours[set_name]
+    if best is None:
+        return {"best": None, "wins": bool(o["diverged"] == 0), "ratio": math.nan}
+    b = finite[best]
+    return {"best": best, "ratio": o["rmse_after"] / b["rmse_after"] if b["rmse_after"] else math.inf,
+            "wins": bool(o["diverged"] == 0 and o["rmse_after"] < b["rmse_after"]
+                         and o["settling_s"] < b["settling_s"])}
+
+
+def ship(variant: Variant, record: Dict[str, Any], models_dir: Path, evaluations: Path) -> Path:
+    """Ship a kept rung: copy its model to ``models_dir`` and write its documented accuracy
+    under the shipped configuration (``evaluations/<model>_eval.json``).
+
+    The variant's configuration file must already carry the rung's settings (features,
+    observer mode, training boxes...): a mismatch is refused, naming the parameter,
+    before anything is written.
+    """
+    path = resolve_share_file(variant.config, "config")
+    cfg = load_config(path)
+    # The paper's set-up where the rung keeps it; not its truth (the shipped configurations
+    # keep the cheap Euler simulator: see docs/results.md).
+    want = {**{k: v for k, v in PAPER_SETUP.items() if not k.startswith("simulation.")},
+            **rung_settings(variant_config(variant, "fine_truth"), record["rung"])}
+    for key, value in want.items():
+        got = cfg[key]
+        same = (np.allclose(got, value) if isinstance(value, list) and value
+                and not isinstance(value[0], str) else got == value)
+        if not same:
+            raise ConfigError(f"{path}: {key} is {got!r}, but the kept rung "
+                              f"'{record['rung']}' was trained with {value!r}")
+    module, metadata = load_model(Path(record["model"]))
+    target = models_dir / Path(cfg["observer.model"]).name
+    models_dir.mkdir(parents=True, exist_ok=True)
+    tmp = target.with_suffix(".tmp")
+    tmp.write_bytes(Path(record["model"]).read_bytes())
+    tmp.replace(target)
+    ev = evaluate(cfg, module, metadata)
+    evaluations.mkdir(parents=True, exist_ok=True)
+    (evaluations / f"{target.stem}_eval.json").write_text(
+        json.dumps(summary(ev), indent=2, default=float))
+    return target
+
+
+# ---- the results section ---------------------------------------------------------------
+def _f(v: Optional[float], unit: str = "") -> str:
+    if v is None or not np.isfinite(v):
+        return "never" if unit == " s" and v is not None else "—"
+    return f"{v:.2f}{unit}" if unit else f"{v:.2e}"
+
+
+def _cell(h: Dict[str, float]) -> str:
+    return (f"{_f(h['rmse_after'])} / {_f(h['settling_s'], ' s')} / "
+            f"{h['diverged']}")
+
+
+def ablation_table(records: Sequence[Dict[str, Any]], chosen: str) -> List[str]:
+    """Markdown rows: one per rung, its change and its effect on every set."""
+    lines = ["| rung | change | validation score | in domain: RMSE after / settling / "
+             "diverged | out of domain | named: RMSE after | training |",
+             "|---|---|---|---|---|---|---|"]
+    for r in records:
+        s = r["sets"]
+        mark = " **(kept)**" if r["rung"] == chosen else ""
+        trained = "shipped" if r["trained_s"] is None else f"{r['trained_s']:.0f} s"
+        lines.append(f"| `{r['rung']}`{mark} | {rung_by_key(r['rung']).change} | "
+                     f"{_f(r['validation_score'])} | {_cell(s['in_domain'])} | "
+                     f"{_cell(s['out_of_domain'])} | {_f(s['named']['rmse_after'])} | {trained} |")
+    return lines
+
+
+def comparison_table(ours: Dict[str, Any], baselines: Dict[str, Dict[str, Dict[str, float]]]
+                     ) -> List[str]:
+    """Markdown rows: the kept rung against every tuned baseline, on the same sets."""
+    lines = ["| method | in domain: RMSE after / settling / diverged | out of domain | "
+             "named: RMSE after / settling |", "|---|---|---|---|"]
+    rows = [(f"ours (`{ours['rung']}`)", ours["sets"])] + list(baselines.items())
+    for name, sets in rows:
+        named = sets["named"]
+        lines.append(f"| {name} | {_cell(sets['in_domain'])} | {_cell(sets['out_of_domain'])} | "
+                     f"{_f(named['rmse_after'])} / {_f(named['settling_s'], ' s')} |")
+    return lines
+
+
+@dataclass
+class SystemOutcome:
+    """One variant's ablation records, the kept rung and the verdict per test set."""
+
+    variant: Variant
+    records: List[Dict[str, Any]]
+    chosen: Dict[str, Any]
+    baselines: Dict[str, Dict[str, Dict[str, float]]]
+    verdicts: Dict[str, Dict[str, Any]]
+
+    @property
+    def wins(self) -> bool:
+        return all(v["wins"] for v in self.verdicts.values())
+
+
+def outcome(variant: Variant, records: List[Dict[str, Any]], comparison_json: Path
+            ) -> SystemOutcome:
+    """Choose the rung (on validation) and judge it against the baselines (on test)."""
+    chosen = chosen_rung(records)
+    base = baseline_results(comparison_json)
+    verdicts = {s: verdict(chosen["sets"], base, s) for s in ("in_domain", "out_of_domain")}
+    return SystemOutcome(variant, records, chosen, base, verdicts)
+
+
+def section(outcomes: Sequence[SystemOutcome], comparison_dir: str, command: str) -> List[str]:
+    """The results-document section of issue 6: goal check, then per system the ablation
+    table and the comparison against every baseline."""
+    lines = ["## Beyond the paper: the learned observer against the best tuned baseline", "",
+             f"Regenerated by `{command}`. Truth integrated finely (preset `fine_truth`: RK4, "
+             "10 sub-steps per sample), so that no observer is rewarded for sharing the "
+             "simulator's Euler step; the baselines' tuned results are those of "
+             f"[{comparison_dir}/results.md]({comparison_dir}/results.md), on the same test "
+             "sets. Each rung adds one change to the rung above it and is trained from "
+             "simulated measurements only. The rung kept per system is the one with the lowest "
+             "validation score (mean RMSE after the transient over 20 validation conditions in "
+             "the training box and 20 outside it; infinite if any diverged): chosen on "
+             "validation, never on the test sets. Cells: RMSE after the transient (mean over "
+             "the conditions) / median settling time / diverged runs of 50.", "",
+             "### Goal check", "",
+             "| system | kept rung | best baseline in / out | RMSE ratio ours ÷ best, in / out "
+             "| lower RMSE and faster settling, in / out | ours diverged (in + out + named) |",
+             "|---|---|---|---|---|---|"]
+    for o in outcomes:
+        v, s = o.verdicts, o.chosen["sets"]
+        div = s["in_domain"]["diverged"] + s["out_of_domain"]["diverged"] + s["named"]["diverged"]
+        lines.append(f"| {o.variant.title} | `{o.chosen['rung']}` | {v['in_domain']['best']} / "
+                     f"{v['out_of_domain']['best']} | {v['in_domain']['ratio']:.2g} / "
+                     f"{v['out_of_domain']['ratio']:.2g} | "
+                     f"{'yes' if v['in_domain']['wins'] else 'no'} / "
+                     f"{'yes' if v['out_of_domain']['wins'] else 'no'} | {div} |")
+    won = sum(o.wins for o in outcomes)
+    lines += ["", f"Variants won on both sets: {won} of {len(outcomes)}.", ""]
+    for o in outcomes:
+        lines += [f"### {o.variant.title}", "", "Ablation (each rung adds one change):", "",
+                  *ablation_table(o.records, o.chosen["rung"]), "",
+                  "Kept rung against every tuned baseline:", "",
+                  *comparison_table(o.chosen, o.baselines), ""]
+    return lines

@@ -1,0 +1,109 @@
+"""``nn_smo_ablate``: the ablation ladder of the learned observer against the tuned baselines (issue 6).
+
+For every variant (or those named with ``--systems``) and every rung of
+:data:`nn_smo_ros.ablation.LADDER` (or those named with ``--rungs``): train the rung's gain
+network from simulated measurements, score it on the comparison's test sets and on two
+validation sets, and keep per system the rung with the best validation score. The
+baselines' tuned results come from ``nn_smo_reproduce --preset fine_truth`` (``--comparison``),
+run on the same sets. Results are resumable: a rung already scored under ``--output`` is
+not run again.
+
+    nn_smo_reproduce --preset fine_truth --output docs/fine_truth   # the baselines, first
+    nn_smo_ablate                                                    # every system and rung
+    nn_smo_ablate --systems sin_cos_oscillator --rungs paper no_smc
+
+Writes ``<output>/<system>/<rung>.json``, the trained rungs under ``--models`` and
+``<output>/ablation.md`` (the section that ``nn_smo_reproduce`` adds to ``results.md``).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import List, Optional
+
+import torch
+
+from ..ablation import (LADDER, ablation_sets, outcome, rung_by_key, run_rung, section,
+                        ship)
+from ..config import ConfigError
+from ..reproduction import VARIANTS, variant_by_key, variant_config
+from .common import run_main
+
+#: Variants the ladder runs on by default: one per benchmark configuration at dt = 0.01
+#: (the paper-dt Rössler variant reproduces the paper only).
+DEFAULT_SYSTEMS = [v.key for v in VARIANTS if v.key != "rossler_paper_dt"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="nn_smo_ablate", description=__doc__.splitlines()[0])
+    parser.add_argument("--systems", nargs="+", default=DEFAULT_SYSTEMS, metavar="KEY",
+                        help="variants (default: " + ", ".join(DEFAULT_SYSTEMS) + ")")
+    parser.add_argument("--rungs", nargs="+", default=[r.key for r in LADDER], metavar="RUNG",
+                        help="rungs to run (default all): " + ", ".join(r.key for r in LADDER))
+    parser.add_argument("--output", type=Path, default=Path("docs/ablation"),
+                        help="folder of the per-rung JSON and ablation.md (default docs/ablation)")
+    parser.add_argument("--models", type=Path, default=Path("ablation_models"),
+                        help="folder for the trained rungs' model files (default ./ablation_models)")
+    parser.add_argument("--paper-models", type=Path, default=Path("models/paper"),
+                        help="the paper's shipped models (rung 'paper'; default models/paper)")
+    parser.add_argument("--comparison", type=Path, default=Path("docs/fine_truth/results"),
+                        help="per-system JSON of the fine-truth reproduction (the baselines)")
+    parser.add_argument("--trajectories", type=int, default=50, help="conditions per test set")
+    parser.add_argument("--validation", type=int, default=20,
+                        help="conditions per validation set (in and out of the box)")
+    parser.add_argument("--ship", action="store_true",
+                        help="copy each system's kept rung to models/ and document its accuracy "
+                             "in docs/<model>_eval.json (its configuration file must carry "
+                             "the rung's settings)")
+    parser.add_argument("--report-only", action="store_true",
+                        help="run nothing: write ablation.md from the scored rungs")
+    return parser
+
+
+def main_body(argv: Optional[List[str]] = None) -> int:
+    args = build_parser().parse_args(argv)
+    variants = [variant_by_key(k) for k in args.systems]
+    rungs = [rung_by_key(k).key for k in args.rungs]
+    torch.set_num_threads(1)
+    start = time.perf_counter()
+    say = lambda line: print(f"  {line}", file=sys.stderr, flush=True)  # noqa: E731
+    outcomes = []
+    for variant in variants:
+        comparison = args.comparison / f"{variant.key}.json"
+        if not comparison.is_file():
+            raise ConfigError(f"no baseline results for '{variant.key}' at {comparison}; run "
+                              "nn_smo_reproduce --preset fine_truth --output "
+                              f"{args.comparison.parent} first")
+        base = variant_config(variant, "fine_truth")
+        if not args.report_only:
+            print(f"== {variant.key}: {variant.title}", file=sys.stderr, flush=True)
+            sets = ablation_sets(base, args.trajectories, args.validation)
+            for key in rungs:
+                run_rung(variant, key, sets, base, args.models, args.paper_models, args.output, say)
+        records = [json.loads(p.read_text())
+                   for r in LADDER if (p := args.output / variant.key / f"{r.key}.json").is_file()]
+        if records:
+            outcomes.append(outcome(variant, records, comparison))
+            if args.ship:
+                target = ship(variant, outcomes[-1].chosen, Path("models"), Path("docs"))
+                say(f"{variant.key}: shipped rung '{outcomes[-1].chosen['rung']}' as {target}")
+    command = "nn_smo_ablate " + " ".join(shlex.quote(a) for a in (argv if argv is not None
+                                                                    else sys.argv[1:]))
+    lines = section(outcomes, str(args.comparison.parent), command.strip())
+    args.output.mkdir(parents=True, exist_ok=True)
+    (args.output / "ablation.md").write_text("\n".join(lines) + "\n")
+    print(f"{args.output / 'ablation.md'} ({time.perf_counter() - start:.0f} s)")
+    return 0
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Console-script entry point."""
+    return run_main(main_body, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,119 @@
+"""The ablation ladder of issue 6: rungs, scoring, choice on validation, the report, shipping."""
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from nn_smo_ros.ablation import (LADDER, ablation_sets, chosen_rung, outcome, rung_config,
+                                 rung_overrides, rung_settings, run_rung, section,
+                                 selection_score, ship, verdict)
+from nn_smo_ros.config import ConfigError
+from nn_smo_ros.reproduction import PAPER_MODELS, Variant, variant_by_key, variant_config
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def test_each_rung_adds_its_change_to_its_parent():
+    keys = [r.key for r in LADDER]
+    assert keys[0] == "paper" and rung_overrides("paper") == {}
+    for rung in LADDER[1:]:
+        assert rung.parent in keys[:keys.index(rung.key)]
+        assert rung_overrides(rung.key) == {**rung_overrides(rung.parent), **rung.overrides}
+    assert rung_overrides("no_smc")["observer.mode"] == "nn"
+    assert "t" not in rung_overrides("no_smc")["gain_network.features"]
+
+
+def test_wide_boxes_double_the_training_box_and_leave_the_test_box_alone():
+    base = variant_config(variant_by_key("reverse_duffing"), "fine_truth")
+    wide = rung_config(base, "wide_ics")
+    (lo, hi), (wlo, whi) = base.ic_box("x0"), wide.ic_box("x0")
+    np.testing.assert_allclose(np.subtract(whi, wlo), 2 * np.subtract(hi, lo))
+    np.testing.assert_allclose(np.add(whi, wlo), np.add(hi, lo))
+    tank = variant_config(variant_by_key("three_tank_exp1"), "fine_truth")
+    assert min(rung_settings(tank, "wide_ics")["training.x0_low"]) >= 0.0  # levels stay >= 0
+    assert "training.wide_boxes" not in rung_settings(base, "wide_ics")
+
+
+def _h(rmse, settling=1.0, diverged=0):
+    return {"rmse_after": rmse, "rmse_after_std": 0.0, "mse_after": rmse ** 2,
+            "settling_s": settling, "settled_fraction": 1.0, "diverged": diverged,
+            "trajectories": 50}
+
+
+def test_selection_is_on_validation_and_a_diverged_validation_run_disqualifies():
+    assert selection_score({"validation": _h(1e-3), "validation_out": _h(3e-3)}) == \
+        pytest.approx(2e-3)
+    assert selection_score({"validation": _h(1e-6), "validation_out": _h(1e-6, diverged=1)}) \
+        == math.inf
+    records = [{"rung": "a", "validation_score": 2.0}, {"rung": "b", "validation_score": 1.0},
+               {"rung": "c", "validation_score": math.inf}]
+    assert chosen_rung(records)["rung"] == "b"
+
+
+def test_a_win_needs_lower_rmse_faster_settling_and_no_divergence():
+    baselines = {"ekf": {"in_domain": _h(1e-3, 2.0)}, "ukf": {"in_domain": _h(2e-3, 0.5)},
+                 "smc": {"in_domain": _h(float("nan"))}}
+    v = verdict({"in_domain": _h(5e-4, 1.5)}, baselines, "in_domain")
+    assert v["best"] == "ekf" and v["wins"] and v["ratio"] == pytest.approx(0.5)
+    assert not verdict({"in_domain": _h(5e-4, 2.5)}, baselines, "in_domain")["wins"]  # slower
+    assert not verdict({"in_domain": _h(5e-4, 1.5, diverged=1)}, baselines, "in_domain")["wins"]
+    assert not verdict({"in_domain": _h(2e-3, 0.1)}, baselines, "in_domain")["wins"]
+
+
+@pytest.mark.slow
+def test_rungs_are_trained_scored_resumed_reported_and_shipped(tmp_path):
+    variant = variant_by_key("reverse_duffing")
+    base = variant_config(variant, "fine_truth", quick=True)  # a few steps, not results
+    sets = ablation_sets(base, trajectories=3, validation=2)
+    assert set(sets) == {"in_domain", "out_of_domain", "named", "validation", "validation_out"}
+    out, models = tmp_path / "ablation", tmp_path / "models"
+    records = [run_rung(variant, key, sets, base, models, REPO / PAPER_MODELS, out)
+               for key in ("paper", "state_features", "no_smc")]
+    for rec in records:
+        assert set(rec["sets"]) == set(sets)
+        for h in rec["sets"].values():
+            assert h["trajectories"] in (1, 2, 3)
+        assert json.loads((out / variant.key / f"{rec['rung']}.json").read_text()) == \
+            json.loads(json.dumps(rec, default=float))
+    assert records[0]["trained_s"] is None and records[2]["mode"] == "nn"
+    trained = Path(records[2]["model"])
+    assert trained.parent == models / "no_smc" and trained.is_file()
+    stamp = (out / variant.key / "no_smc.json").stat().st_mtime_ns
+    assert run_rung(variant, "no_smc", sets, base, models, REPO / PAPER_MODELS, out) == records[2]
+    assert (out / variant.key / "no_smc.json").stat().st_mtime_ns == stamp  # not run again
+
+    # The report, against baseline results in the comparison's JSON format.
+    metrics = {"windows": {"whole": {"rmse": {"overall": {"mean": 1.0, "std": 0.0}},
+                                     "mse": {"overall": {"mean": 1.0, "std": 0.0}}}},
+               "convergence_time": {"median": 9.0, "settled_fraction": 0.5},
+               "diverged": 0, "trajectories": 3}
+    comparison = tmp_path / "reverse_duffing.json"
+    comparison.write_text(json.dumps({"methods": {"ekf": {"metrics": {
+        s: metrics for s in ("in_domain", "out_of_domain", "named")}}}}))
+    done = outcome(variant, records, comparison)
+    lines = "\n".join(section([done], "docs/fine_truth", "nn_smo_ablate"))
+    assert f"`{done.chosen['rung']}` **(kept)**" in lines
+    assert "| ekf |" in lines and "Variants won on both sets:" in lines
+
+    # Shipping refuses a configuration file that does not carry the kept rung's settings,
+    # before anything is written; with them, it copies the model and documents it.
+    def config(features, mode):
+        path = tmp_path / f"rd_{mode}.yaml"
+        path.write_text("/**:\n  ros__parameters:\n    plant: {name: reverse_duffing, output: x1}\n"
+                        "    simulation: {dt: 0.01}\n"
+                        "    observer: {model: reverse_duffing_x1.pt, mode: %s}\n"
+                        "    gain_network: {features: %s}\n" % (mode, json.dumps(features)))
+        return Variant("rd", str(path), "rd")
+    with pytest.raises(ConfigError, match="gain_network.features"):
+        ship(config(["t", "y"], "nn"), records[2], tmp_path / "shipped", tmp_path / "docs")
+    with pytest.raises(ConfigError, match="observer.mode"):
+        ship(config(["u", "y", "s", "xhat"], "nn_smc"), records[2], tmp_path / "shipped",
+             tmp_path / "docs")
+    assert not (tmp_path / "shipped").exists() and not (tmp_path / "docs").exists()
+    target = ship(config(["u", "y", "s", "xhat"], "nn"), records[2], tmp_path / "shipped",
+                  tmp_path / "docs")
+    assert target.read_bytes() == trained.read_bytes()
+    doc = json.loads((tmp_path / "docs" / "reverse_duffing_x1_eval.json").read_text())
+    assert doc["metrics"]["trajectories"] == 50 and "rmse_after_transient" in doc["headline"]
