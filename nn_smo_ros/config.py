@@ -232,6 +232,10 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("training.mse_y_weight", "float", 1.0, "Weight of MSE_y (output error)", low=0.0),
     _p("training.correction_scale", "str", "step", "MSE_d on the per-step correction or its rate",
        choices=("step", "rate")),
+    _p("training.ahead_horizon", "float", 0.0,
+       "Add the output error of open-loop predictions this far ahead (s) of each estimate "
+       "to the loss (MSE_a: it sees the unmeasured states); 0 = off (the paper)", low=0.0),
+    _p("training.ahead_weight", "float", 1.0, "Weight of MSE_a", low=0.0),
     _p("training.truncate_every", "int", 0, "Truncated BPTT window (steps); 0 = full horizon",
        low=0),
     _p("training.grad_clip", "float", 0.0, "Gradient-norm clip; 0 = none", low=0.0),
@@ -457,8 +461,10 @@ class Config:
         """Optimiser and loss settings."""
         keys = ("adam_steps", "adam_lr", "lbfgs_steps", "weight_penalty", "penalty_layers",
                 "mse_d_weight", "mse_y_weight", "correction_scale", "truncate_every",
-                "grad_clip", "seed")
-        return TrainingSettings(**{k: self[f"training.{k}"] for k in keys})
+                "ahead_weight", "grad_clip", "seed")
+        return TrainingSettings(
+            **{k: self[f"training.{k}"] for k in keys},
+            ahead_steps=int(round(self["training.ahead_horizon"] / self["simulation.dt"])))
 
     def gain_network_spec(self) -> Dict[str, Any]:
         """Keyword arguments of :class:`GainNetwork` (beyond n, m, p)."""

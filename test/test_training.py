@@ -1,5 +1,6 @@
 """Training without ground truth: a small budget on system 3 reaches a stated accuracy."""
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,6 +10,7 @@ from nn_smo_ros.config import load_config
 from nn_smo_ros.core import TrainingData, load_model
 from nn_smo_ros.experiment import evaluate, headline, save_trained, simulated_training_data, train
 
+REPO = Path(__file__).resolve().parent.parent
 SMALL = {"training.trajectories": 8, "training.validation_trajectories": 4,
          "training.adam_steps": 60, "training.lbfgs_steps": 4, "training.horizon": 8.0,
          "evaluation.trajectories": 20, "evaluation.horizon": 20.0, "evaluation.transient": 10.0}
@@ -87,3 +89,32 @@ def test_truncated_backpropagation_keeps_the_forward_pass():
         grads.append((float(terms["loss"].detach()), torch.cat([p.grad.flatten() for p in net.parameters()])))
     assert grads[0][0] == pytest.approx(grads[1][0], rel=1e-12)
     assert torch.isfinite(grads[1][1]).all() and not torch.allclose(grads[0][1], grads[1][1])
+
+
+def test_prediction_error_sees_the_unmeasured_state_that_the_output_error_does_not():
+    """MSE_a is zero on the true states and grows with an error in the unmeasured x2,
+    which leaves the current output error at zero."""
+    from nn_smo_ros.core import Observer, ObserverSettings, make_plant, simulate
+    from nn_smo_ros.core.signals import InputSignal
+    from nn_smo_ros.core.training import TrainingData, prediction_error
+    plant = make_plant("sin_cos_oscillator", output="x1")
+    traj = simulate(plant, torch.tensor([[0.5, -0.3], [-1.0, 0.8]], dtype=torch.float64),
+                    InputSignal(), 0.01, 300)  # Euler at dt: the observer's own model
+    observer = Observer(plant, ObserverSettings(dt=0.01, mode="smc"))
+    data = TrainingData(traj.t, traj.u, traj.y, traj.x[:, 0])
+    assert float(prediction_error(observer, traj.x, data, 20)) < 1e-24
+    wrong = traj.x.clone()
+    wrong[..., 1] += 0.1  # x2 off, y = x1 still exact
+    errors = [float(prediction_error(observer, wrong, data, h)) for h in (5, 20, 50)]
+    assert errors[0] > 1e-6 and errors[0] < errors[1] < errors[2]
+    n_samples = traj.t.shape[0]
+    with pytest.raises(ValueError, match=f"ahead_horizon of {n_samples} steps"):
+        prediction_error(observer, traj.x, data, n_samples)
+
+
+def test_ahead_horizon_is_read_in_seconds():
+    cfg = load_config(REPO / "config" / "reverse_duffing.yaml",
+                      overrides={"training.ahead_horizon": 0.5, "training.ahead_weight": 2.0})
+    settings = cfg.training_settings()
+    assert (settings.ahead_steps, settings.ahead_weight) == (50, 2.0)
+    assert load_config(REPO / "config" / "reverse_duffing.yaml").training_settings().ahead_steps == 0

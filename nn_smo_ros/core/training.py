@@ -9,6 +9,18 @@ Loss, averaged over steps and trajectories:
     \mathrm{MSE}_d = \lVert \hat x_{k+1} - f_d(\hat x_k) - B u_k \rVert^2, \qquad
     \mathrm{MSE}_y = \lVert y_k - \hat y_k \rVert^2,
 
+optionally plus :math:`w_a\,\mathrm{MSE}_{a}`, the output error of open-loop predictions
+``H`` steps ahead from each estimate (beyond the paper, issue 6),
+
+.. math::
+
+    \mathrm{MSE}_{a} = \frac1H \sum_{j=1}^{H} \lVert y_{k+j} - h(f_d^{\,j}(\hat x_k)) \rVert^2,
+
+which, unlike :math:`\mathrm{MSE}_y`, is small only when the unmeasured states are right
+too (for an observable plant the next outputs depend on them): :math:`\mathrm{MSE}_y`
+alone is minimised by a gain that kills the output error fast and leaves the unmeasured
+states to a slow error pole.
+
 where :math:`f_d` is one open-loop step of the model, so :math:`\mathrm{MSE}_d` is the
 size of the observer's correction. Only ``t, u, y`` and the observers' initial states
 enter; the plant's true state never does. The observer is rolled out over the horizon
@@ -76,6 +88,9 @@ class TrainingSettings:
     #: 'rate': on the correction divided by dt, which does not vanish as dt -> 0.
     correction_scale: str = "step"
     truncate_every: int = 0
+    #: H of MSE_a (open-loop output prediction H steps ahead); 0 = off (the paper).
+    ahead_steps: int = 0
+    ahead_weight: float = 1.0
     grad_clip: float = 0.0
     seed: int = 0
     log_every: int = 10
@@ -113,7 +128,38 @@ def observer_loss(observer: Observer, data: TrainingData, settings: TrainingSett
         if observer.gain_network is not None else torch.zeros(())
     loss = (settings.mse_d_weight * mse_d + settings.mse_y_weight * mse_y
             + settings.weight_penalty * penalty)
-    return {"loss": loss, "mse_d": mse_d, "mse_y": mse_y, "penalty": penalty}
+    terms = {"loss": loss, "mse_d": mse_d, "mse_y": mse_y, "penalty": penalty}
+    if settings.ahead_steps > 0:
+        terms["mse_ahead"] = prediction_error(observer, rollout.xhat, data,
+                                              settings.ahead_steps)
+        terms["loss"] = loss + settings.ahead_weight * terms["mse_ahead"]
+    return terms
+
+
+def prediction_error(observer: Observer, xhat: torch.Tensor, data: TrainingData,
+                     steps: int) -> torch.Tensor:
+    """``MSE_a``: mean squared output error of open-loop predictions ``1..steps`` ahead.
+
+    ``xhat`` (B, N, n) are the observer's estimates; from every ``xhat[:, k]`` with
+    ``k + steps < N`` the model is stepped ``steps`` times with the recorded inputs, all
+    starting points at once, and each prediction's output compared with ``data.y``.
+    """
+    b, n_steps, n = xhat.shape
+    count = n_steps - steps
+    if count < 1:
+        raise ValueError(f"training.ahead_horizon of {steps} steps needs a training horizon "
+                         f"of more than {steps} steps, got {n_steps}")
+    plant = observer.plant
+    u = data.u.to(xhat)
+    u = u.unsqueeze(0).expand(b, -1, -1) if u.dim() == 2 else u
+    x = xhat[:, :count].reshape(b * count, n)
+    total = xhat.new_zeros(())
+    for j in range(1, steps + 1):
+        u_j = u[:, j - 1:j - 1 + count].reshape(b * count, -1) if plant.p else None
+        x = observer.predict(x, u_j)
+        err = data.y[:, j:j + count].reshape(b * count, -1).to(x) - plant.output(x)
+        total = total + (err ** 2).sum(-1).mean()
+    return total / steps
 
 
 class _Progress:
