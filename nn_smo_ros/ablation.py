@@ -45,9 +45,9 @@ class Rung:
 
 
 #: The ladder, from the paper's set-up up; each rung adds its change to its parent's
-#: (``no_time`` and ``state_features`` are siblings on ``paper``, ``wide_ics`` and
-#: ``low_penalty`` on ``no_smc``). ``features`` lists ``u``
-#: for every plant; it is dropped for autonomous ones.
+#: (``no_time`` and ``state_features`` are siblings on ``paper``; ``wide_ics`` and
+#: ``low_penalty`` on ``ahead``). ``features`` lists ``u`` for every plant; it is dropped
+#: for autonomous ones.
 LADDER = (
     Rung("paper", None, "the paper's set-up (the shipped paper model, not retrained)"),
     Rung("no_time", "paper", "gain features [u, y]: the paper's without the time t, which "
@@ -57,9 +57,11 @@ LADDER = (
          "the gain depends on where the estimate is, not on the clock",
          {"gain_network.features": ["u", "y", "s", "xhat"]}),
     Rung("no_smc", "state_features", "no SMC term (observer mode nn)", {"observer.mode": "nn"}),
-    Rung("wide_ics", "no_smc", "training initial conditions over the whole test range "
+    Rung("ahead", "no_smc", "loss on the output error of open-loop predictions up to a tenth "
+         "of the transient window ahead (MSE_a, weight 1)", {"training.ahead_of_transient": 0.1}),
+    Rung("wide_ics", "ahead", "training initial conditions over the whole test range "
          "(the boxes doubled about their centres)", {"training.wide_boxes": True}),
-    Rung("low_penalty", "no_smc", "weight penalty λ = 1e−6 instead of 1e−3",
+    Rung("low_penalty", "ahead", "weight penalty λ = 1e−6 instead of 1e−3",
          {"training.weight_penalty": 1e-6}),
 )
 
@@ -88,10 +90,15 @@ def _doubled(box) -> List[List[float]]:
 def rung_settings(base: Config, key: str) -> Dict[str, Any]:
     """The parameter values a rung sets on a system's (test) configuration.
 
-    ``training.wide_boxes`` is not a parameter: it widens the training boxes to the
-    out-of-domain test range of :func:`nn_smo_ros.comparison.make_test_sets`.
+    Two entries are not parameters: ``training.wide_boxes`` widens the training boxes to
+    the out-of-domain test range of :func:`nn_smo_ros.comparison.make_test_sets`, and
+    ``training.ahead_of_transient`` sets ``training.ahead_horizon`` to that fraction of
+    the system's ``evaluation.transient`` (its time scale).
     """
     overrides = dict(rung_overrides(key))
+    fraction = overrides.pop("training.ahead_of_transient", 0.0)
+    if fraction:
+        overrides["training.ahead_horizon"] = fraction * base["evaluation.transient"]
     if overrides.pop("training.wide_boxes", False):
         for which in ("x0", "xhat0"):
             lo, hi = _doubled(base.ic_box(which))
@@ -149,7 +156,10 @@ def run_rung(variant: Variant, key: str, sets: Dict[str, TestSet], base: Config,
     """Train (unless ``paper``) and score one rung; writes ``output/<variant>/<rung>.json``."""
     path = output / variant.key / f"{key}.json"
     if path.is_file():
-        return json.loads(path.read_text())
+        record = json.loads(path.read_text())
+        if record["overrides"] == json.loads(json.dumps(rung_overrides(key))):
+            return record
+        progress(f"{variant.key}/{key}: scored with other settings; running it again")
     cfg = rung_config(base, key)
     name = Path(base["observer.model"]).name
     trained_s, best_loss = None, None

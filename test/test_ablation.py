@@ -36,6 +36,16 @@ def test_wide_boxes_double_the_training_box_and_leave_the_test_box_alone():
     assert "training.wide_boxes" not in rung_settings(base, "wide_ics")
 
 
+def test_the_prediction_horizon_scales_with_the_systems_transient():
+    for key, horizon in (("reverse_duffing", 0.5), ("three_tank_exp1", 6.0)):
+        base = variant_config(variant_by_key(key), "fine_truth")
+        settings = rung_config(base, "ahead").training_settings()
+        assert settings.ahead_steps == round(horizon / base["simulation.dt"])
+        assert settings.ahead_weight == 1.0
+    assert variant_config(variant_by_key("reverse_duffing"), "paper").training_settings() \
+        .ahead_steps == 0
+
+
 def _h(rmse, settling=1.0, diverged=0):
     return {"rmse_after": rmse, "rmse_after_std": 0.0, "mse_after": rmse ** 2,
             "settling_s": settling, "settled_fraction": 1.0, "diverged": diverged,
@@ -70,7 +80,7 @@ def test_rungs_are_trained_scored_resumed_reported_and_shipped(tmp_path):
     assert set(sets) == {"in_domain", "out_of_domain", "named", "validation", "validation_out"}
     out, models = tmp_path / "ablation", tmp_path / "models"
     records = [run_rung(variant, key, sets, base, models, REPO / PAPER_MODELS, out)
-               for key in ("paper", "state_features", "no_smc")]
+               for key in ("paper", "state_features", "ahead")]
     for rec in records:
         assert set(rec["sets"]) == set(sets)
         for h in rec["sets"].values():
@@ -79,10 +89,15 @@ def test_rungs_are_trained_scored_resumed_reported_and_shipped(tmp_path):
             json.loads(json.dumps(rec, default=float))
     assert records[0]["trained_s"] is None and records[2]["mode"] == "nn"
     trained = Path(records[2]["model"])
-    assert trained.parent == models / "no_smc" and trained.is_file()
-    stamp = (out / variant.key / "no_smc.json").stat().st_mtime_ns
-    assert run_rung(variant, "no_smc", sets, base, models, REPO / PAPER_MODELS, out) == records[2]
-    assert (out / variant.key / "no_smc.json").stat().st_mtime_ns == stamp  # not run again
+    assert trained.parent == models / "ahead" and trained.is_file()
+    stamp = (out / variant.key / "ahead.json").stat().st_mtime_ns
+    assert run_rung(variant, "ahead", sets, base, models, REPO / PAPER_MODELS, out) == records[2]
+    assert (out / variant.key / "ahead.json").stat().st_mtime_ns == stamp  # not run again
+    stale = json.loads((out / variant.key / "state_features.json").read_text())
+    stale["overrides"] = {"gain_network.features": ["y"]}  # scored with other settings
+    (out / variant.key / "state_features.json").write_text(json.dumps(stale))
+    again = run_rung(variant, "state_features", sets, base, models, REPO / PAPER_MODELS, out)
+    assert again["overrides"] == {"gain_network.features": ["u", "y", "s", "xhat"]}
 
     # The report, against baseline results in the comparison's JSON format.
     metrics = {"windows": {"whole": {"rmse": {"overall": {"mean": 1.0, "std": 0.0}},
@@ -99,17 +114,21 @@ def test_rungs_are_trained_scored_resumed_reported_and_shipped(tmp_path):
 
     # Shipping refuses a configuration file that does not carry the kept rung's settings,
     # before anything is written; with them, it copies the model and documents it.
-    def config(features, mode):
-        path = tmp_path / f"rd_{mode}.yaml"
+    def config(features, mode, ahead=0.5):
+        path = tmp_path / f"rd_{mode}_{ahead}.yaml"
         path.write_text("/**:\n  ros__parameters:\n    plant: {name: reverse_duffing, output: x1}\n"
                         "    simulation: {dt: 0.01}\n"
                         "    observer: {model: reverse_duffing_x1.pt, mode: %s}\n"
-                        "    gain_network: {features: %s}\n" % (mode, json.dumps(features)))
+                        "    gain_network: {features: %s}\n"
+                        "    training: {ahead_horizon: %s}\n" % (mode, json.dumps(features), ahead))
         return Variant("rd", str(path), "rd")
     with pytest.raises(ConfigError, match="gain_network.features"):
         ship(config(["t", "y"], "nn"), records[2], tmp_path / "shipped", tmp_path / "docs")
     with pytest.raises(ConfigError, match="observer.mode"):
         ship(config(["u", "y", "s", "xhat"], "nn_smc"), records[2], tmp_path / "shipped",
+             tmp_path / "docs")
+    with pytest.raises(ConfigError, match="training.ahead_horizon"):
+        ship(config(["u", "y", "s", "xhat"], "nn", 0.0), records[2], tmp_path / "shipped",
              tmp_path / "docs")
     assert not (tmp_path / "shipped").exists() and not (tmp_path / "docs").exists()
     target = ship(config(["u", "y", "s", "xhat"], "nn"), records[2], tmp_path / "shipped",
