@@ -45,8 +45,8 @@ class Rung:
 
 
 #: The ladder, from the paper's set-up up; each rung adds its change to its parent's
-#: (``no_time`` and ``state_features`` are siblings on ``paper``; ``wide_ics`` and
-#: ``low_penalty`` on ``ahead``). ``features`` lists ``u`` for every plant; it is dropped
+#: (``no_time`` and ``state_features`` are siblings on ``paper``; ``zero_init``,
+#: ``wide_ics`` and ``low_penalty`` on ``ahead``). ``features`` lists ``u`` for every plant; it is dropped
 #: for autonomous ones.
 LADDER = (
     Rung("paper", None, "the paper's set-up (the shipped paper model, not retrained)"),
@@ -59,6 +59,9 @@ LADDER = (
     Rung("no_smc", "state_features", "no SMC term (observer mode nn)", {"observer.mode": "nn"}),
     Rung("ahead", "no_smc", "loss on the output error of open-loop predictions up to a tenth "
          "of the transient window ahead (MSE_a, weight 1)", {"training.ahead_of_transient": 0.1}),
+    Rung("zero_init", "ahead", "output layer initialised at zero: training starts from the "
+         "open-loop observer, whose rollout stays finite where a random initial gain makes it "
+         "diverge (then no step of training can be taken)", {"gain_network.output_init": "zero"}),
     Rung("wide_ics", "ahead", "training initial conditions over the whole test range "
          "(the boxes doubled about their centres)", {"training.wide_boxes": True}),
     Rung("low_penalty", "ahead", "weight penalty λ = 1e−6 instead of 1e−3",

@@ -28,7 +28,7 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
 import yaml
 
-from .core.gain_network import FEATURES, OUTPUT_ACTIVATIONS
+from .core.gain_network import FEATURES, OUTPUT_ACTIVATIONS, OUTPUT_INITS
 from .core.integrators import INTEGRATORS
 from .core.observer import MODES, ObserverSettings
 from .core.signals import InputSignal
@@ -209,6 +209,9 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("gain_network.output_activation", "str", "linear", "Output layer activation",
        choices=OUTPUT_ACTIVATIONS),
     _p("gain_network.output_scale", "float", 1.0, "Scale of the network output", low=0.0),
+    _p("gain_network.output_init", "str", "xavier",
+       "Output layer's initial weights: xavier (the paper) or zero (training starts from "
+       "the open-loop observer)", choices=OUTPUT_INITS),
     # --- training ---
     _p("training.trajectories", "int", 32, "Training initial conditions (x0, xhat0 pairs)", low=1),
     _p("training.validation_trajectories", "int", 8, "Validation initial conditions", low=0),
@@ -472,7 +475,8 @@ class Config:
                 "hidden_width": self["gain_network.hidden_width"],
                 "hidden_layers": self["gain_network.hidden_layers"],
                 "output_activation": self["gain_network.output_activation"],
-                "output_scale": self["gain_network.output_scale"]}
+                "output_scale": self["gain_network.output_scale"],
+                "output_init": self["gain_network.output_init"]}
 
     def model_output_path(self) -> Path:
         """Where the trainer writes its model."""

@@ -69,3 +69,18 @@ def test_weight_penalty_layers():
     assert float(net.weight_penalty("output").detach()) == pytest.approx(float((linears[-1].weight.detach() ** 2).sum()))
     with pytest.raises(ValueError):
         net.weight_penalty("biases")
+
+
+def test_zero_output_init_starts_from_the_open_loop_observer():
+    import torch
+    from nn_smo_ros.core.gain_network import GainNetwork
+    net = GainNetwork(3, 1, 0, ["y", "s", "xhat"], output_init="zero").double()
+    z = torch.randn(5, 1, dtype=torch.float64)
+    gain = net(torch.zeros(5, 1), torch.zeros(5, 0), z, z, torch.randn(5, 3, dtype=torch.float64))
+    assert gain.shape == (5, 3, 1) and torch.count_nonzero(gain) == 0
+    assert torch.count_nonzero(net.mlp[0].weight) > 0  # hidden layers stay Xavier
+    loss = (net(torch.zeros(5, 1), torch.zeros(5, 0), z, z, torch.ones(5, 3)) - 1).pow(2).sum()
+    loss.backward()
+    assert net.mlp[-1].weight.grad.abs().sum() > 0  # and it can learn
+    with pytest.raises(ValueError, match="output_init must be one of"):
+        GainNetwork(3, 1, 0, ["y"], output_init="ones")

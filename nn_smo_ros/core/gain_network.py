@@ -16,6 +16,7 @@ from torch import nn
 
 FEATURES = ("t", "u", "y", "yhat", "s", "xhat")
 OUTPUT_ACTIVATIONS = ("linear", "tanh")
+OUTPUT_INITS = ("xavier", "zero")
 
 
 class GainNetwork(nn.Module):
@@ -34,12 +35,17 @@ class GainNetwork(nn.Module):
         The paper's tanh bounds each gain entry to ``[-output_scale, output_scale]``.
     output_scale : float
         Multiplies the last layer's output.
+    output_init : 'xavier' or 'zero'
+        Initialisation of the output layer's weights. 'xavier' is the paper's; 'zero'
+        starts training from the open-loop observer (gain 0 but for the bias, also 0),
+        whose rollout stays finite where a random gain makes the observer diverge.
     """
 
 
     def __init__(self, n: int, m: int, p: int, features: Sequence[str] = ("t", "u", "y"),
                  hidden_width: int = 64, hidden_layers: int = 2,
-                 output_activation: str = "linear", output_scale: float = 1.0) -> None:
+                 output_activation: str = "linear", output_scale: float = 1.0,
+                 output_init: str = "xavier") -> None:
         super().__init__()
         unknown = sorted(set(features) - set(FEATURES))
         if unknown or not features:
@@ -48,6 +54,8 @@ class GainNetwork(nn.Module):
         if output_activation not in OUTPUT_ACTIVATIONS:
             raise ValueError(f"output_activation must be one of {OUTPUT_ACTIVATIONS}, "
                              f"got '{output_activation}'")
+        if output_init not in OUTPUT_INITS:
+            raise ValueError(f"output_init must be one of {OUTPUT_INITS}, got '{output_init}'")
         if hidden_width < 1 or hidden_layers < 1:
             raise ValueError("hidden_width and hidden_layers must be >= 1")
         self.n, self.m, self.p = int(n), int(m), int(p)
@@ -77,6 +85,9 @@ class GainNetwork(nn.Module):
             if isinstance(layer, nn.Linear):
                 nn.init.xavier_normal_(layer.weight)
                 nn.init.zeros_(layer.bias)
+        if output_init == "zero":
+            nn.init.zeros_(self.mlp[-1].weight)
+        self.output_init = output_init
         self.register_buffer("feature_mean", torch.zeros(self.in_dim))
         self.register_buffer("feature_scale", torch.ones(self.in_dim))
 
@@ -170,4 +181,4 @@ class GainNetwork(nn.Module):
         return {"features": list(self.features), "hidden_width": linears[0].out_features,
                 "hidden_layers": len(linears) - 1,
                 "output_activation": "tanh" if self.output_tanh else "linear",
-                "output_scale": self.output_scale}
+                "output_scale": self.output_scale, "output_init": self.output_init}
