@@ -18,7 +18,7 @@ Writes ``<output>/<system>/<rung>.json``, the trained rungs under ``--models`` a
 from __future__ import annotations
 
 import argparse
-import json
+import os
 import shlex
 import sys
 import time
@@ -27,8 +27,8 @@ from typing import List, Optional
 
 import torch
 
-from ..ablation import (LADDER, ablation_sets, outcome, rung_by_key, run_rung, section,
-                        ship)
+from ..ablation import (LADDER, ablation_sets, load_records, outcome, rung_by_key, run_rung,
+                        section, ship)
 from ..config import ConfigError
 from ..reproduction import VARIANTS, variant_by_key, variant_config
 from .common import run_main
@@ -84,8 +84,7 @@ def main_body(argv: Optional[List[str]] = None) -> int:
             sets = ablation_sets(base, args.trajectories, args.validation)
             for key in rungs:
                 run_rung(variant, key, sets, base, args.models, args.paper_models, args.output, say)
-        records = [json.loads(p.read_text())
-                   for r in LADDER if (p := args.output / variant.key / f"{r.key}.json").is_file()]
+        records = load_records(args.output, variant)
         if records:
             outcomes.append(outcome(variant, records, comparison))
             if args.ship:
@@ -93,7 +92,8 @@ def main_body(argv: Optional[List[str]] = None) -> int:
                 say(f"{variant.key}: shipped rung '{outcomes[-1].chosen['rung']}' as {target}")
     command = "nn_smo_ablate " + " ".join(shlex.quote(a) for a in (argv if argv is not None
                                                                     else sys.argv[1:]))
-    lines = section(outcomes, str(args.comparison.parent), command.strip())
+    lines = section(outcomes, Path(os.path.relpath(args.comparison.parent, "docs")).as_posix(),
+                    command.strip())
     args.output.mkdir(parents=True, exist_ok=True)
     (args.output / "ablation.md").write_text("\n".join(lines) + "\n")
     print(f"{args.output / 'ablation.md'} ({time.perf_counter() - start:.0f} s)")
