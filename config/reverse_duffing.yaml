@@ -1,4 +1,7 @@
 # System 7: reverse Duffing oscillator, y = x1, training ICs (x0, xhat0) in [-1,1]^2 x [-2,2]^2.
+# Beyond the paper (issue 6, docs/results.md): rung 'ahead' of nn_smo_ablate, trained on
+# measurements of the finely integrated plant (nn_smo_ablate --systems reverse_duffing --rungs ahead).
+# The paper's own set-up: the 'paper' preset of nn_smo_reproduce, model models/paper/reverse_duffing_x1.pt.
 /**:
   ros__parameters:
     plant:
@@ -9,6 +12,6 @@
     observer:
       model: reverse_duffing_x1.pt
     gain_network:
-      features: ["t", "y"]
+      features: ["u", "y", "s", "xhat"]
     training:
       trajectories: 32

@@ -1,4 +1,7 @@
 # System 1 of the paper: Rössler attractor, y = x2, noise N(0,1)*0.01 (read here as measurement noise; process_noise_std gives the other reading). Paper: train x0=[1,1,1], xhat0=[0,1,2], T=10 s; test x0=[-4,5,4], T=20 s.
+# Beyond the paper (issue 6, docs/results.md): rung 'no_time' of nn_smo_ablate, trained on
+# measurements of the finely integrated plant (nn_smo_ablate --systems rossler --rungs no_time).
+# The paper's own set-up: the 'paper' preset of nn_smo_reproduce, model models/paper/rossler_x2.pt.
 /**:
   ros__parameters:
     plant:
@@ -11,10 +14,12 @@
     observer:
       xhat0: [0.0, 1.0, 2.0]
       model: rossler_x2.pt
+      mode: nn_smc
     gain_network:
-      features: ["t", "y"]
+      features: ["u", "y"]
     training:
       horizon: 10.0
+      ahead_horizon: 0.0
     evaluation:
       horizon: 20.0
       transient: 10.0

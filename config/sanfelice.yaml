@@ -1,4 +1,7 @@
 # System 4: Sanfelice-Praly academic system with y = x1 + x2 (weakly observable; x1 grows).
+# Beyond the paper (issue 6, docs/results.md): no rung of nn_smo_ablate scored better on
+# validation than the paper's set-up here, so models/sanfelice_x1_plus_x2.pt is the paper's model
+# (models/paper/sanfelice_x1_plus_x2.pt, the 'paper' preset of nn_smo_reproduce).
 /**:
   ros__parameters:
     plant:
@@ -8,5 +11,8 @@
       dt: 0.01
     observer:
       model: sanfelice_x1_plus_x2.pt
+      mode: nn_smc
     gain_network:
-      features: ["t", "y"]
+      features: ["t", "u", "y"]
+    training:
+      ahead_horizon: 0.0

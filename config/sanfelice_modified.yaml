@@ -1,4 +1,7 @@
 # System 5: system 4 with the nonlinearity moved to x2, y = x1.
+# Beyond the paper (issue 6, docs/results.md): rung 'ahead' of nn_smo_ablate, trained on
+# measurements of the finely integrated plant (nn_smo_ablate --systems sanfelice_modified --rungs ahead).
+# The paper's own set-up: the 'paper' preset of nn_smo_reproduce, model models/paper/sanfelice_modified_x1.pt.
 /**:
   ros__parameters:
     plant:
@@ -9,4 +12,4 @@
     observer:
       model: sanfelice_modified_x1.pt
     gain_network:
-      features: ["t", "y"]
+      features: ["u", "y", "s", "xhat"]

@@ -1,4 +1,7 @@
 # System 3 of the paper: x1' = x2 + sin x1, x2' = -x1 + cos x2, y = x1.
+# Beyond the paper (issue 6, docs/results.md): rung 'ahead' of nn_smo_ablate, trained on
+# measurements of the finely integrated plant (nn_smo_ablate --systems sin_cos_oscillator --rungs ahead).
+# The paper's own set-up: the 'paper' preset of nn_smo_reproduce, model models/paper/sin_cos_oscillator_x1.pt.
 # The package's default plant. Used by the nodes (--ros-args --params-file) and the tools.
 /**:
   ros__parameters:
@@ -10,13 +13,13 @@
       integrator: euler
       horizon: 20.0
     observer:
-      mode: nn_smc
+      mode: nn
       k0: 5.0
       alpha: 0.01
       integrator: euler
       model: sin_cos_oscillator_x1.pt
     gain_network:
-      features: ["t", "y"]
+      features: ["u", "y", "s", "xhat"]
       hidden_width: 64
       hidden_layers: 2
     training:

@@ -1,4 +1,7 @@
 # System 3 with the summed output y = x1 + x2.
+# Beyond the paper (issue 6, docs/results.md): rung 'ahead' of nn_smo_ablate, trained on
+# measurements of the finely integrated plant (nn_smo_ablate --systems sin_cos_oscillator_sum --rungs ahead).
+# The paper's own set-up: the 'paper' preset of nn_smo_reproduce, model models/paper/sin_cos_oscillator_x1_plus_x2.pt.
 /**:
   ros__parameters:
     plant:
@@ -9,4 +12,4 @@
     observer:
       model: sin_cos_oscillator_x1_plus_x2.pt
     gain_network:
-      features: ["t", "y"]
+      features: ["u", "y", "s", "xhat"]

@@ -1,4 +1,7 @@
 # System 6, experiment 1: three tanks (AMIRA DTS200 parameters), no inflow (u = 0), y = x2. Levels in m, time in s.
+# Beyond the paper (issue 6, docs/results.md): no rung of nn_smo_ablate scored better on
+# validation than the paper's set-up here, so models/three_tank_x2.pt is the paper's model
+# (models/paper/three_tank_x2.pt, the 'paper' preset of nn_smo_reproduce).
 /**:
   ros__parameters:
     plant:
@@ -12,10 +15,12 @@
     observer:
       xhat0: [0.3, 0.3, 0.3]
       model: three_tank_x2.pt
+      mode: nn_smc
     gain_network:
       features: ["t", "u", "y"]
     training:
       horizon: 150.0
+      ahead_horizon: 0.0
     evaluation:
       horizon: 300.0
       transient: 60.0

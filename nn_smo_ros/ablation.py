@@ -216,9 +216,20 @@ def baseline_results(comparison_json: Path) -> Dict[str, Dict[str, Dict[str, flo
             for m, r in data["methods"].items() if m in BASELINES}
 
 
+def _validation_key(record: Dict[str, Any]) -> tuple:
+    """Fewest diverged validation runs first, then the lowest mean validation RMSE after
+    the transient (over the runs that did not diverge)."""
+    val = [record["sets"][k] for k in ("validation", "validation_out")]
+    rmse = [v["rmse_after"] for v in val]
+    return (sum(v["diverged"] for v in val),
+            float(np.mean(rmse)) if all(np.isfinite(rmse)) else math.inf)
+
+
 def chosen_rung(records: Sequence[Dict[str, Any]]) -> Dict[str, Any]:
-    """The rung with the lowest validation score (the first on ties)."""
-    return min(records, key=lambda r: r["validation_score"])
+    """The rung with the lowest validation score; where every rung diverged on some
+    validation run, the one with the fewest such runs (then the lowest RMSE); the first
+    on ties."""
+    return min(records, key=_validation_key)
 
 
 def verdict(ours: Dict[str, Dict[str, float]], baselines: Dict[str, Dict[str, Dict[str, float]]],
@@ -352,8 +363,9 @@ def section(outcomes: Sequence[SystemOutcome], comparison_dir: str, command: str
              "sets. Each rung adds one change to the rung above it and is trained from "
              "simulated measurements only. The rung kept per system is the one with the lowest "
              "validation score (mean RMSE after the transient over 20 validation conditions in "
-             "the training box and 20 outside it; infinite if any diverged): chosen on "
-             "validation, never on the test sets. Cells: RMSE after the transient (mean over "
+             "the training box and 20 outside it; infinite if any diverged; where every rung "
+             "diverged somewhere, the one with the fewest diverged validation runs): chosen "
+             "on validation, never on the test sets. Cells: RMSE after the transient (mean over "
              "the conditions) / median settling time / diverged runs of 50.", "",
              "### Goal check", "",
              "| system | kept rung | best baseline in / out | RMSE ratio ours ÷ best, in / out "

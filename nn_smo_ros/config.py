@@ -143,9 +143,9 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("input.amplitude", "float[]", [1.0], "Sine amplitude"),
     _p("input.offset", "float[]", [0.0], "Sine offset"),
     # --- observer ---
-    _p("observer.mode", "str", "nn_smc",
-       "nn_smc (paper: gain network + adaptive SMC), nn, constant_smc, constant, smc",
-       choices=tuple(MODES)),
+    _p("observer.mode", "str", "nn",
+       "nn (gain network only: the best found, docs/results.md), nn_smc (the paper: gain "
+       "network + adaptive SMC), constant_smc, constant, smc", choices=tuple(MODES)),
     _p("observer.k0", "float", 5.0, "SMC gain K0 in K = K0 + alpha ||s||^2 (1/s)", low=0.0),
     _p("observer.alpha", "float", 0.01, "SMC adaptation alpha in K = K0 + alpha ||s||^2", low=0.0),
     _p("observer.boundary_layer", "float", 1.0, "phi in tanh(s / phi); 1 = the paper", low=1e-9),
@@ -155,8 +155,9 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("observer.xhat0", "float[]", [], "Initial estimate (n values); [] = the plant's default"),
     _p("observer.divergence_bound", "float", 1e6,
        "An estimate beyond this magnitude (or non-finite) is reset and reported", low=0.0),
-    _p("observer.model", "str", "",
-       "Gain-network model file: a path, or a file name under share/nn_smo_ros/models"),
+    _p("observer.model", "str", "sin_cos_oscillator_x1.pt",
+       "Gain-network model file: a path, or a file name under share/nn_smo_ros/models "
+       "(the default: the default plant's shipped model)"),
     _p("observer.model_sha256", "str", "", "If set, the model file's SHA-256 must match"),
     _p("observer.fast_path", "bool", True,
        "Step on the NumPy fast path (weights read from the model file; used only if it "
@@ -203,7 +204,9 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("simulator.wait_timeout", "float", 10.0,
        "Give up waiting for subscribers after this long (s) and start anyway", low=0.0),
     # --- gain network ---
-    _p("gain_network.features", "str[]", ["t", "u", "y"], "Network inputs", choices=FEATURES),
+    _p("gain_network.features", "str[]", ["u", "y", "s", "xhat"],
+       "Network inputs (the paper: [t, u, y]; u is dropped for autonomous plants)",
+       choices=FEATURES),
     _p("gain_network.hidden_width", "int", 64, "Neurons per hidden layer", low=1),
     _p("gain_network.hidden_layers", "int", 2, "Hidden layers (tanh)", low=1),
     _p("gain_network.output_activation", "str", "linear", "Output layer activation",
@@ -235,9 +238,10 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("training.mse_y_weight", "float", 1.0, "Weight of MSE_y (output error)", low=0.0),
     _p("training.correction_scale", "str", "step", "MSE_d on the per-step correction or its rate",
        choices=("step", "rate")),
-    _p("training.ahead_horizon", "float", 0.0,
+    _p("training.ahead_horizon", "float", 0.5,
        "Add the output error of open-loop predictions this far ahead (s) of each estimate "
-       "to the loss (MSE_a: it sees the unmeasured states); 0 = off (the paper)", low=0.0),
+       "to the loss (MSE_a: it sees the unmeasured states; about a tenth of the plant's "
+       "transient; at most the training horizon); 0 = off (the paper)", low=0.0),
     _p("training.ahead_weight", "float", 1.0, "Weight of MSE_a", low=0.0),
     _p("training.truncate_every", "int", 0, "Truncated BPTT window (steps); 0 = full horizon",
        low=0),

@@ -57,9 +57,16 @@ def test_selection_is_on_validation_and_a_diverged_validation_run_disqualifies()
         pytest.approx(2e-3)
     assert selection_score({"validation": _h(1e-6), "validation_out": _h(1e-6, diverged=1)}) \
         == math.inf
-    records = [{"rung": "a", "validation_score": 2.0}, {"rung": "b", "validation_score": 1.0},
-               {"rung": "c", "validation_score": math.inf}]
+    def rec(name, *validation):
+        sets = dict(zip(("validation", "validation_out"), validation))
+        return {"rung": name, "sets": sets, "validation_score": selection_score(sets)}
+    records = [rec("a", _h(2.0), _h(2.0)), rec("b", _h(1.0), _h(1.0)),
+               rec("c", _h(0.1), _h(0.1, diverged=1))]
     assert chosen_rung(records)["rung"] == "b"
+    # Every rung diverged somewhere: the fewest diverged validation runs wins.
+    records = [rec("a", _h(float("nan"), diverged=20), _h(float("nan"), diverged=20)),
+               rec("b", _h(0.5), _h(0.3, diverged=6)), rec("c", _h(0.2, diverged=3), _h(0.1))]
+    assert chosen_rung(records)["rung"] == "c"
 
 
 def test_a_win_needs_lower_rmse_faster_settling_and_no_divergence():

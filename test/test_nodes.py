@@ -61,6 +61,22 @@ def test_converges_on_system3(ros):
 
 
 @pytest.mark.slow
+def test_runs_with_no_parameters_on_the_default_plant_and_its_shipped_model(ros):
+    """``ros2 run nn_smo_ros observer_node`` with nothing set: the default plant (system 3)
+    and its shipped gain network, in the mode it was trained for."""
+    ros.start_observed_plant([*RELIABLE, "-p", "simulation.horizon:=10.0"],
+                             simulator_args=["-p", "simulator.rate_factor:=5.0"])
+    assert ros.wait_exit("plant_simulator_node", 70) == 0
+    ros.spin_until(lambda: ros.node.count("estimated_state") >= 1001
+                   or time.monotonic() - ros.node.last_arrival > 1.0, 30, "the last estimates")
+    t, x, xhat = ros.node.aligned("true_state", "estimated_state")
+    t = t - t[0]
+    err = np.linalg.norm(x - xhat, axis=1)
+    assert t.size >= 980 and err[0] > 0.5
+    assert err[t >= 5.0].max() < 0.05, err[t >= 5.0].max()
+
+
+@pytest.mark.slow
 def test_converges_on_three_tanks_with_inputs(ros):
     """System 6, experiment 2: square-wave pumps, only the middle tank measured."""
     t, x, xhat = _run_plant_and_observer(ros, "three_tank_exp2.yaml", 300.0, 30.0)

@@ -59,7 +59,7 @@ def test_training_is_reproducible():
 def test_plugin_plant_trains_and_evaluates_without_touching_the_core(tmp_path):
     cfg = load_config(None, overrides={
         "plant.name": "helper_plants:DampedOscillator", "plant.params.w": 1.5,
-        "gain_network.features": ["t", "y"], **SMALL, "training.adam_steps": 30})
+        **SMALL, "training.adam_steps": 30})  # the default features, mode and loss
     model = train(cfg, progress=False)
     module, meta = load_model(save_trained(model, tmp_path / "damped.pt"))
     assert meta["plant"] == {"name": "damped_oscillator", "output": "position",
@@ -107,9 +107,9 @@ def test_prediction_error_sees_the_unmeasured_state_that_the_output_error_does_n
     wrong[..., 1] += 0.1  # x2 off, y = x1 still exact
     errors = [float(prediction_error(observer, wrong, data, h)) for h in (5, 20, 50)]
     assert errors[0] > 1e-6 and errors[0] < errors[1] < errors[2]
-    n_samples = traj.t.shape[0]
-    with pytest.raises(ValueError, match=f"ahead_horizon of {n_samples} steps"):
-        prediction_error(observer, traj.x, data, n_samples)
+    n_samples = traj.t.shape[0]  # a horizon beyond the data predicts as far as they go
+    assert float(prediction_error(observer, wrong, data, 10 * n_samples)) == \
+        pytest.approx(float(prediction_error(observer, wrong, data, n_samples - 1)))
 
 
 def test_ahead_horizon_is_read_in_seconds():
@@ -117,4 +117,6 @@ def test_ahead_horizon_is_read_in_seconds():
                       overrides={"training.ahead_horizon": 0.5, "training.ahead_weight": 2.0})
     settings = cfg.training_settings()
     assert (settings.ahead_steps, settings.ahead_weight) == (50, 2.0)
-    assert load_config(REPO / "config" / "reverse_duffing.yaml").training_settings().ahead_steps == 0
+    paper = load_config(REPO / "config" / "reverse_duffing.yaml",
+                        overrides={"training.ahead_horizon": 0.0})  # the paper: no MSE_a
+    assert paper.training_settings().ahead_steps == 0

@@ -143,12 +143,12 @@ def prediction_error(observer: Observer, xhat: torch.Tensor, data: TrainingData,
     ``xhat`` (B, N, n) are the observer's estimates; from every ``xhat[:, k]`` with
     ``k + steps < N`` the model is stepped ``steps`` times with the recorded inputs, all
     starting points at once, and each prediction's output compared with ``data.y``.
+    ``steps`` is at most ``N - 1`` (a training horizon shorter than the prediction
+    horizon predicts as far as the data go).
     """
     b, n_steps, n = xhat.shape
+    steps = min(steps, n_steps - 1)
     count = n_steps - steps
-    if count < 1:
-        raise ValueError(f"training.ahead_horizon of {steps} steps needs a training horizon "
-                         f"of more than {steps} steps, got {n_steps}")
     plant = observer.plant
     u = data.u.to(xhat)
     u = u.unsqueeze(0).expand(b, -1, -1) if u.dim() == 2 else u
