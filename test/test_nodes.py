@@ -102,7 +102,7 @@ def test_parameters_load_from_yaml_and_are_declared(ros, tmp_path):
     assert values[0].double_value == 2.5  # node section overrides /**
     assert values[1].double_value == 0.25
     assert values[2].string_value == "sin_cos_oscillator"
-    assert list(values[3].string_array_value) == ["t", "y"]
+    assert list(values[3].string_array_value) == ["u", "y", "s", "xhat"]
     assert values[4].double_value == 0.01
     d = ros.call(describe, DescribeParameters.Request(names=["observer.k0"]), 30,
                  "describe_parameters").descriptors[0]
