@@ -16,15 +16,13 @@ from __future__ import annotations
 
 import json
 import math
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
-import torch
 
-from .comparison import TestSet, _outside_box_sample, make_estimator, make_test_sets, run_method
+from .comparison import TestSet, outside_box_sample, make_estimator, make_test_sets, run_method
 from .config import Config, ConfigError, load_config, resolve_share_file
 from .core.model_file import load_model
 from .experiment import evaluate, save_trained, simulate_measurements, summary, train
@@ -128,8 +126,8 @@ def ablation_sets(base: Config, trajectories: int, validation: int) -> Dict[str,
     seed = base["evaluation.seed"]
     sets = make_test_sets(base, trajectories, seed, base["evaluation.horizon"],
                           validation_count=validation)
-    x0 = _outside_box_sample(*base.ic_box("x0"), validation, seed + 700)
-    xhat0 = _outside_box_sample(*base.ic_box("xhat0"), validation, seed + 701)
+    x0 = outside_box_sample(*base.ic_box("x0"), validation, seed + 700)
+    xhat0 = outside_box_sample(*base.ic_box("xhat0"), validation, seed + 701)
     if base.plant.state_lower is not None:
         x0, xhat0 = base.plant.constrain(x0), base.plant.constrain(xhat0)
     traj = simulate_measurements(base, x0, base["evaluation.horizon"], seed + 750)

@@ -55,7 +55,7 @@ class TestSet:
     trajectories: Trajectories
 
 
-def _outside_box_sample(low, high, count: int, seed: int) -> torch.Tensor:
+def outside_box_sample(low, high, count: int, seed: int) -> torch.Tensor:
     """``count`` points of the box doubled about its centre, outside the original box."""
     lo, hi = torch.tensor(low, dtype=DTYPE), torch.tensor(high, dtype=DTYPE)
     centre, half = (lo + hi) / 2, (hi - lo) / 2
@@ -75,8 +75,8 @@ def make_test_sets(cfg: Config, count: int, seed: int, horizon: float,
     box_x, box_xhat = cfg.ic_box("x0"), cfg.ic_box("xhat0")
     plans: Dict[str, Tuple[torch.Tensor, torch.Tensor]] = {
         "in_domain": initial_conditions(cfg, count, seed, include_default=False),
-        "out_of_domain": (_outside_box_sample(*box_x, count, seed + 1),
-                          _outside_box_sample(*box_xhat, count, seed + 2)),
+        "out_of_domain": (outside_box_sample(*box_x, count, seed + 1),
+                          outside_box_sample(*box_xhat, count, seed + 2)),
         "named": tuple(torch.tensor([v], dtype=DTYPE) for v in cfg.named_condition()),
     }
     if validation_count:
