@@ -24,8 +24,8 @@ import numpy as np
 
 from .comparison import TestSet, outside_box_sample, make_estimator, make_test_sets, run_method
 from .config import Config, ConfigError, load_config, resolve_share_file
-from .core.model_file import load_model
-from .experiment import evaluate, save_trained, simulate_measurements, summary, train
+from .core.model_file import copy_model, load_model
+from .experiment import document_evaluation, evaluate, save_trained, simulate_measurements, train
 from .reproduction import PAPER_SETUP, Variant, variant_config
 
 #: The classical observers a user would pick instead (the goal's "best tuned baseline").
@@ -164,7 +164,7 @@ def run_rung(variant: Variant, key: str, sets: Dict[str, TestSet], base: Config,
     path = output / variant.key / f"{key}.json"
     if path.is_file():
         record = json.loads(path.read_text())
-        if record["overrides"] == json.loads(json.dumps(rung_overrides(key))):
+        if _is_current(record):
             return record
         progress(f"{variant.key}/{key}: scored with other settings; running it again")
     cfg = rung_config(base, key)
@@ -194,6 +194,11 @@ def run_rung(variant: Variant, key: str, sets: Dict[str, TestSet], base: Config,
     return record
 
 
+def _is_current(record: Dict[str, Any]) -> bool:
+    """Whether a saved record was scored with its rung's present settings (as JSON)."""
+    return record["overrides"] == json.loads(json.dumps(rung_overrides(record["rung"])))
+
+
 def load_records(output: Path, variant: Variant) -> List[Dict[str, Any]]:
     """The variant's scored rungs under ``output``, in ladder order; a record scored with
     other settings than its rung's current ones is left out."""
@@ -202,7 +207,7 @@ def load_records(output: Path, variant: Variant) -> List[Dict[str, Any]]:
         path = output / variant.key / f"{rung.key}.json"
         if path.is_file():
             record = json.loads(path.read_text())
-            if record["overrides"] == json.loads(json.dumps(rung_overrides(rung.key))):
+            if _is_current(record):
                 records.append(record)
     return records
 
@@ -267,15 +272,8 @@ def ship(variant: Variant, record: Dict[str, Any], models_dir: Path, evaluations
             raise ConfigError(f"{path}: {key} is {got!r}, but the kept rung "
                               f"'{record['rung']}' was trained with {value!r}")
     module, metadata = load_model(Path(record["model"]))
-    target = models_dir / Path(cfg["observer.model"]).name
-    models_dir.mkdir(parents=True, exist_ok=True)
-    tmp = target.with_suffix(".tmp")
-    tmp.write_bytes(Path(record["model"]).read_bytes())
-    tmp.replace(target)
-    ev = evaluate(cfg, module, metadata)
-    evaluations.mkdir(parents=True, exist_ok=True)
-    (evaluations / f"{target.stem}_eval.json").write_text(
-        json.dumps(summary(ev), indent=2, default=float))
+    target = copy_model(record["model"], models_dir / Path(cfg["observer.model"]).name)
+    document_evaluation(evaluate(cfg, module, metadata), evaluations, target)
     return target
 
 

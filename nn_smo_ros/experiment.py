@@ -5,6 +5,7 @@ simulated experiment is set up the same way everywhere.
 """
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -220,6 +221,15 @@ def evaluate(cfg: Config, gain_network: Optional[torch.nn.Module], metadata: Opt
     metrics = estimation_metrics(traj.t.numpy(), traj.x.numpy(), xhat, cfg.plant.state_names,
                                  cfg["evaluation.transient"], cfg["evaluation.threshold"])
     return Evaluation(traj, xhat, metrics, wall)
+
+
+def document_evaluation(ev: Evaluation, folder: Path, model: Path) -> Path:
+    """Write ``folder/<model stem>_eval.json`` (:func:`summary`): a shipped model's
+    documented accuracy, which ``test/test_shipped_models.py`` holds it to."""
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{Path(model).stem}_eval.json"
+    path.write_text(json.dumps(summary(ev), indent=2, default=float))
+    return path
 
 
 def summary(ev: Evaluation) -> Dict[str, Any]:

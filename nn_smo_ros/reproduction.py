@@ -31,8 +31,8 @@ from .config import Config, load_config, resolve_share_file
 from .core.metrics import estimation_metrics
 from .core.model_file import check_model, load_model
 from .core.observer import Observer
-from .experiment import (evaluate, initial_conditions, save_trained, simulate_measurements,
-                         summary, train)
+from .experiment import (document_evaluation, evaluate, initial_conditions, save_trained,
+                         simulate_measurements, train)
 
 
 @dataclass(frozen=True)
@@ -166,10 +166,7 @@ def obtain_model(cfg: Config, models_dir: Path, retrain: bool,
     check_model(metadata, cfg.plant, cfg["simulation.dt"], cfg["observer.integrator"],
                 source=f"model file '{path}'")
     if trained_s is not None and evaluation_dir is not None:
-        ev = evaluate(cfg, module, metadata)
-        evaluation_dir.mkdir(parents=True, exist_ok=True)
-        (evaluation_dir / f"{path.stem}_eval.json").write_text(
-            json.dumps(summary(ev), indent=2, default=float))
+        document_evaluation(evaluate(cfg, module, metadata), evaluation_dir, path)
     return module, name, trained_s, metadata
 
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import shlex
 import sys
 import time
 from pathlib import Path
@@ -31,7 +30,7 @@ from ..ablation import (LADDER, ablation_sets, load_records, outcome, rung_by_ke
                         section, ship)
 from ..config import ConfigError
 from ..reproduction import VARIANTS, variant_by_key, variant_config
-from .common import run_main
+from .common import command_line, run_main
 
 #: Variants the ladder runs on by default: one per benchmark configuration at dt = 0.01
 #: (the paper-dt Rössler variant reproduces the paper only).
@@ -90,10 +89,9 @@ def main_body(argv: Optional[List[str]] = None) -> int:
             if args.ship:
                 target = ship(variant, outcomes[-1].chosen, Path("models"), Path("docs"))
                 say(f"{variant.key}: shipped rung '{outcomes[-1].chosen['rung']}' as {target}")
-    command = "nn_smo_ablate " + " ".join(shlex.quote(a) for a in (argv if argv is not None
-                                                                    else sys.argv[1:]))
+    command = command_line("nn_smo_ablate", argv)
     lines = section(outcomes, Path(os.path.relpath(args.comparison.parent, "docs")).as_posix(),
-                    command.strip())
+                    command)
     args.output.mkdir(parents=True, exist_ok=True)
     (args.output / "ablation.md").write_text("\n".join(lines) + "\n")
     print(f"{args.output / 'ablation.md'} ({time.perf_counter() - start:.0f} s)")

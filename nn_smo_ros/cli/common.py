@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from pathlib import Path
 from typing import Any, Dict, List, Optional
@@ -43,6 +44,11 @@ def run_main(fn, argv: Optional[List[str]] = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+
+
+def command_line(prog: str, argv: Optional[List[str]]) -> str:
+    """How this tool was invoked (for the documents it writes), shell-quoted."""
+    return " ".join([prog, *(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))])
 
 
 def format_headline(h: Dict[str, float]) -> str:

@@ -15,7 +15,6 @@ Quick mode never touches ``models/`` or ``docs/``: its models go to ``<output>/m
 from __future__ import annotations
 
 import argparse
-import shlex
 import sys
 import time
 from pathlib import Path
@@ -25,9 +24,9 @@ import torch
 
 from ..comparison import BUDGET
 from ..config import ConfigError
-from ..reproduction import (PAPER_EVALUATIONS, PAPER_MODELS, PRESETS, VARIANTS, load_variant_result, run_variant, variant_by_key,
-                            write_summary)
-from .common import run_main
+from ..reproduction import (PAPER_EVALUATIONS, PAPER_MODELS, PRESETS, VARIANTS,
+                            load_variant_result, run_variant, variant_by_key, write_summary)
+from .common import command_line, run_main
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -81,15 +80,14 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     done = [d for d in done if d is not None]
     if not done:
         raise ConfigError(f"no variant results under {output / 'results'}")
-    command = "nn_smo_reproduce " + " ".join(shlex.quote(a) for a in (argv if argv is not None
-                                                                       else sys.argv[1:]))
+    command = command_line("nn_smo_reproduce", argv)
     wall = sum(d.wall_time_s for d in done)
     ablation = output / "ablation" / "ablation.md"
     summary = write_summary(done, output / "results.md", args.preset, args.quick,
                             3 if args.quick else args.trajectories,
                             2 if args.quick else args.validation,
                             2 if args.quick else args.budget,
-                            wall, command.strip(),
+                            wall, command,
                             ablation.read_text() if ablation.is_file() else "")
     print(f"summary {summary} ({time.perf_counter() - start:.0f} s)")
     return 0

@@ -85,20 +85,14 @@ def build_metadata(plant: Plant, gain_network: GainNetwork, dt: float, integrato
     }
 
 
-def save_model(gain_network: GainNetwork, metadata: Mapping[str, Any], path: os.PathLike) -> Path:
-    """Script ``gain_network`` and write it with ``metadata`` to ``path``, atomically.
-
-    The file is written next to its destination and renamed over it only once complete,
-    so a failure never leaves a half-written file or destroys an existing model.
-    """
-    path = Path(path)
+def _write_atomically(path: Path, write) -> Path:
+    """Call ``write(tmp)`` on a file next to ``path``, then rename it over ``path``: a
+    failure never leaves a half-written file or destroys an existing model."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    scripted = _script(gain_network.eval())
-    text = json.dumps(metadata, indent=2, sort_keys=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=str(path.parent))
     os.close(fd)
     try:
-        _jit_save(scripted, tmp, {METADATA_FILE: text})
+        write(tmp)
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; a model is a shared file
@@ -107,6 +101,19 @@ def save_model(gain_network: GainNetwork, metadata: Mapping[str, Any], path: os.
         if os.path.exists(tmp):
             os.unlink(tmp)
     return path
+
+
+def save_model(gain_network: GainNetwork, metadata: Mapping[str, Any], path: os.PathLike) -> Path:
+    """Script ``gain_network`` and write it with ``metadata`` to ``path``, atomically."""
+    scripted = _script(gain_network.eval())
+    text = json.dumps(metadata, indent=2, sort_keys=True)
+    return _write_atomically(Path(path), lambda tmp: _jit_save(scripted, tmp, {METADATA_FILE: text}))
+
+
+def copy_model(source: os.PathLike, path: os.PathLike) -> Path:
+    """Copy the model file ``source`` to ``path``, atomically (as :func:`save_model`)."""
+    data = Path(source).read_bytes()
+    return _write_atomically(Path(path), lambda tmp: Path(tmp).write_bytes(data))
 
 
 def sha256_of(path: os.PathLike) -> str:

@@ -152,12 +152,13 @@ def prediction_error(observer: Observer, xhat: torch.Tensor, data: TrainingData,
     plant = observer.plant
     u = data.u.to(xhat)
     u = u.unsqueeze(0).expand(b, -1, -1) if u.dim() == 2 else u
+    y = data.y.to(xhat)
     x = xhat[:, :count].reshape(b * count, n)
     total = xhat.new_zeros(())
     for j in range(1, steps + 1):
         u_j = u[:, j - 1:j - 1 + count].reshape(b * count, -1) if plant.p else None
         x = observer.predict(x, u_j)
-        err = data.y[:, j:j + count].reshape(b * count, -1).to(x) - plant.output(x)
+        err = y[:, j:j + count].reshape(b * count, -1) - plant.output(x)
         total = total + (err ** 2).sum(-1).mean()
     return total / steps
 
