@@ -88,3 +88,34 @@ def test_divergence_flag():
     obs = Observer(make_plant("reverse_duffing"), ObserverSettings(mode="smc", divergence_bound=10.0))
     flags = obs.diverged(torch.tensor([[1.0, 2.0], [11.0, 0.0], [float("nan"), 0.0]]))
     assert flags.tolist() == [False, True, True]
+
+
+def test_rk4_model_injects_the_correction_once_per_sample():
+    """x̂_{k+1} = Φ_rk4(x̂_k) + dt (L s_k + ν_k): the correction is not integrated through
+    the RK4 stages, where the held y_k would be compared with ŷ at later times."""
+    plant = make_plant("sin_cos_oscillator")
+    obs = Observer(plant, ObserverSettings(dt=DT, mode="constant_smc", integrator="rk4",
+                                           constant_gain=[5.0, 4.0], k0=2.0))
+    xhat = torch.tensor([[0.3, -0.2], [1.0, 0.5]], dtype=torch.float64)
+    y = torch.tensor([[0.5], [0.2]], dtype=torch.float64)
+    expected = obs.predict(xhat, None) + DT * obs.correction(xhat, y, obs.gain(
+        torch.zeros(2, 1), torch.zeros(2, 0), y, xhat))
+    assert torch.allclose(obs.step(xhat, 0.0, None, y), expected, atol=1e-15)
+
+
+def test_rk4_model_removes_the_euler_floor_under_a_fine_truth():
+    """System 3 integrated finely (RK4, 10 sub-steps): with the Euler model every
+    constant-gain observer keeps an error of ~1e−2 after the transient (x̂2 follows the
+    forward difference of x1); with the RK4 model the same gain goes far below it."""
+    plant = make_plant("sin_cos_oscillator")
+    x0 = torch.tensor([[1.0, 0.5], [-0.8, 0.3], [0.2, -1.0]], dtype=torch.float64)
+    traj = simulate(plant, x0, InputSignal(), DT, 1000, integrator="rk4", substeps=10)
+    after = {}
+    for integrator in ("euler", "rk4"):
+        obs = Observer(plant, ObserverSettings(dt=DT, mode="constant", integrator=integrator,
+                                               constant_gain=[5.0, 4.0]))
+        with torch.no_grad():
+            xhat = obs.rollout(traj.t, traj.u, traj.y, torch.zeros(3, 2, dtype=torch.float64)).xhat
+        after[integrator] = (xhat - traj.x)[:, 500:].square().mean().sqrt().item()
+    assert after["euler"] > 4e-3
+    assert after["rk4"] < after["euler"] / 10

@@ -191,18 +191,15 @@ class NumpyObserver:
             gain = self.gain_network(t_col, u_arg, y, yhat, xhat)
         elif self.constant_gain is not None:
             gain = self.constant_gain
+        # As Observer._advance: the model's flow by the integrator, the correction once.
         u_field = u_arg if self.plant.p else None
         dt = self.settings.dt
         if self.settings.integrator == "euler":
-            dx = self.plant.vector_field(xhat, u_field)
-            corr = self.correction(xhat, y - yhat, gain)
-            return self.plant.constrain(xhat + dt * (dx if corr is None else dx + corr))
-
-        def rhs(z):
-            dz = self.plant.vector_field(z, u_field)
-            corr = self.correction(z, y - self.plant.output(z), gain)
-            return dz if corr is None else dz + corr
-        return self.plant.constrain(self._integrate(rhs, xhat, dt))
+            free = xhat + dt * self.plant.vector_field(xhat, u_field)
+        else:
+            free = self._integrate(lambda z: self.plant.vector_field(z, u_field), xhat, dt)
+        corr = self.correction(xhat, y - yhat, gain)
+        return self.plant.constrain(free if corr is None else free + dt * corr)
 
     def predict(self, xhat: np.ndarray, u: Optional[np.ndarray]) -> np.ndarray:
         """Open-loop step ``f_d(xhat) + B u`` (no measurement), ``(B, n)``."""

@@ -17,7 +17,14 @@ paper's :math:`\tanh(s)\in\mathbb{R}^m` cannot be added to an n-vector; its proo
 from :math:`x`). :math:`\phi = 1` reproduces the paper's ``tanh(s)``. The corrections are
 rates: in a step of length ``dt`` they move :math:`\hat x` by ``dt`` times their value.
 
-Measurements are held over a step: :math:`\hat x_{k+1}` is computed from :math:`y_k`, :math:`u_k`.
+Measurements are held over a step: :math:`\hat x_{k+1}` is computed from :math:`y_k`, :math:`u_k`:
+
+.. math::
+
+    \hat x_{k+1} = \Phi_{dt}(\hat x_k, u_k) + dt\,(L_k s_k + \nu_k),
+
+where :math:`\Phi_{dt}` is the model's flow over one step by the configured integrator
+(Euler: :math:`\hat x_k + dt\,(f(\hat x_k) + B u_k)`, the paper's discretisation).
 """
 from __future__ import annotations
 
@@ -63,6 +70,8 @@ class ObserverSettings:
     boundary_layer : float
         ``phi`` in ``tanh(s / phi)``; 1 is the paper's ``tanh(s)``.
     integrator : 'euler' or 'rk4'
+        How the model's flow ``Phi_dt`` is integrated; the correction is injected once
+        per sample either way.
     mode : one of :data:`MODES`
     constant_gain : (n*m) floats, row-major, for the 'constant*' modes
     divergence_bound : float
@@ -153,13 +162,6 @@ class Observer:
             corr = nu if corr is None else corr + nu
         return corr
 
-    def vector_field(self, xhat: torch.Tensor, u: Optional[torch.Tensor], y: torch.Tensor,
-                     gain: Optional[torch.Tensor]) -> torch.Tensor:
-        """Right-hand side ``f(xhat) + B u + L s + nu`` with ``y``, ``u`` and ``L`` held; ``(B, n)``."""
-        dx = self.plant.vector_field(xhat, u)
-        corr = self.correction(xhat, y, gain)
-        return dx if corr is None else dx + corr
-
     def gain(self, t: torch.Tensor, u: torch.Tensor, y: torch.Tensor, xhat: torch.Tensor,
              yhat: Optional[torch.Tensor] = None) -> Optional[torch.Tensor]:
         """Observer gain ``L`` ``(B, n, m)`` at time ``t`` ``(B, 1)``; None in the SMC-only mode."""
@@ -194,21 +196,21 @@ class Observer:
         return self._advance(xhat, u_b, y, gain, yhat=yhat)
 
     def _advance(self, xhat, u_b, y, gain, with_open_loop: bool = False, yhat=None):
-        """Integrate one step; optionally also return the open-loop step ``f_d(xhat) + B u``.
+        """One step: the model's flow over ``dt`` by the integrator, plus the correction
+        injected once per sample (``dt`` times its rate at ``(x̂_k, y_k)``); optionally
+        also return the open-loop step ``f_d(xhat) + B u``, which it shares.
 
-        With Euler the model's vector field is shared by both, which saves a third of the
-        work of a training rollout.
+        Why not integrate the correction through the integrator's stages: ``y_k`` is held
+        over the step, so the later stages would compare it with ``ŷ`` at later times, a
+        bias of about ``dt/2 · ẋ`` whatever the gain (1.3e−2 on system 3 for every
+        constant-gain observer, against 2e−5 this way; ``docs/method.md``). With Euler the
+        two readings are the same step.
         """
         u_arg = u_b if self.plant.p else None
-        dt = self.settings.dt
-        if self.settings.integrator == "euler":
-            free = xhat + dt * self.plant.vector_field(xhat, u_arg)
-            corr = self.correction(xhat, y, gain, yhat)
-            nxt = self.plant.constrain(free if corr is None else free + dt * corr)
-            return (nxt, free) if with_open_loop else nxt
-        nxt = self.plant.constrain(
-            self._integrate(lambda z: self.vector_field(z, u_arg, y, gain), xhat, dt))
-        return (nxt, self._open_loop(xhat, u_arg)) if with_open_loop else nxt
+        free = self._open_loop(xhat, u_arg)
+        corr = self.correction(xhat, y, gain, yhat)
+        nxt = self.plant.constrain(free if corr is None else free + self.settings.dt * corr)
+        return (nxt, free) if with_open_loop else nxt
 
     def _open_loop(self, xhat: torch.Tensor, u_arg: Optional[torch.Tensor]) -> torch.Tensor:
         return self._integrate(lambda z: self.plant.vector_field(z, u_arg), xhat, self.settings.dt)
