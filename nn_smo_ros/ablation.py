@@ -22,7 +22,8 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 
-from .comparison import TestSet, outside_box_sample, make_estimator, make_test_sets, run_method
+from .comparison import (TestSet, compare, outside_box_sample, make_estimator, make_test_sets,
+                         run_method)
 from .config import Config, ConfigError, load_config, resolve_share_file
 from .core.model_file import copy_model, load_model
 from .experiment import document_evaluation, evaluate, save_trained, simulate_measurements, train
@@ -70,6 +71,10 @@ LADDER = (
          "(the boxes doubled about their centres)", {"training.wide_boxes": True}),
     Rung("low_penalty", "ahead", "weight penalty λ = 1e−6 instead of 1e−3",
          {"training.weight_penalty": 1e-6}),
+    Rung("rk4_model", "ahead", "the observer's model integrated with RK4 instead of Euler "
+         "(the correction still injected once per sample): the Euler model's one-step error "
+         "is a floor that every Euler-model observer shares under the fine truth; the "
+         "baselines are tuned again with the same model", {"observer.integrator": "rk4"}),
 )
 
 
@@ -181,10 +186,13 @@ def run_rung(variant: Variant, key: str, sets: Dict[str, TestSet], base: Config,
         model_path = save_trained(model, models_root / key / name)
         module, metadata = load_model(model_path)
         trained_s, best_loss = model.result.wall_time_s, model.result.best_loss
+    if cfg["observer.integrator"] != "euler":
+        tune_model_baselines(variant, base, sets, cfg["observer.integrator"], output, progress)
     estimator = make_estimator(cfg, cfg["observer.mode"], {}, module)
     scored = {name_: headline_of(run_method(cfg, estimator, s)[1]) for name_, s in sets.items()}
     record = {"variant": variant.key, "rung": key, "overrides": rung_overrides(key),
-              "mode": cfg["observer.mode"], "model": str(model_path),
+              "mode": cfg["observer.mode"], "integrator": cfg["observer.integrator"],
+              "model": str(model_path),
               "trained_s": trained_s, "best_loss": best_loss,
               "validation_score": selection_score(scored), "sets": scored}
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -217,6 +225,53 @@ def baseline_results(comparison_json: Path) -> Dict[str, Dict[str, Dict[str, flo
     data = json.loads(comparison_json.read_text())
     return {m: {s: headline_of(metrics) for s, metrics in r["metrics"].items()}
             for m, r in data["methods"].items() if m in BASELINES}
+
+
+def model_baselines_path(output: Path, variant: Variant, integrator: str) -> Path:
+    """Where the baselines tuned with the observer model ``integrator`` are saved."""
+    return output / variant.key / f"baselines_{integrator}.json"
+
+
+def tune_model_baselines(variant: Variant, base: Config, sets: Dict[str, TestSet],
+                         integrator: str, output: Path,
+                         progress: Callable[[str], None] = lambda line: None) -> Path:
+    """Tune every baseline with the observer's model integrated by ``integrator`` (as
+    :func:`nn_smo_ros.comparison.compare` does for the reproduction: the same candidates
+    and validation set) and save their headlines; kept if already saved.
+
+    A rung that changes the observer's model must face baselines that get the same model,
+    or its win would only be the better integrator's.
+    """
+    path = model_baselines_path(output, variant, integrator)
+    if path.is_file():
+        return path
+    progress(f"{variant.key}: tuning the baselines with the {integrator} model")
+    cfg = base.with_overrides({"observer.integrator": integrator})
+    results = compare(cfg, None, sets, methods=BASELINES, progress=progress)
+    record = {"variant": variant.key, "integrator": integrator,
+              "params": {m: r.params for m, r in results.items()},
+              "tuning_s": {m: r.tuning_time_s for m, r in results.items()},
+              "methods": {m: {s: headline_of(metrics) for s, metrics in r.metrics.items()}
+                          for m, r in results.items()}}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(record, indent=2, default=float))
+    return path
+
+
+def all_baselines(comparison_json: Path, output: Path, variant: Variant,
+                  records: Sequence[Dict[str, Any]]) -> Dict[str, Dict[str, Dict[str, float]]]:
+    """The reproduction's baselines (Euler model) plus, for every other observer model a
+    scored rung uses, the baselines tuned with that model (named ``<method>, <integrator>
+    model``). Raises ConfigError when those have not been tuned."""
+    result = baseline_results(comparison_json)
+    for integrator in sorted({r.get("integrator", "euler") for r in records} - {"euler"}):
+        path = model_baselines_path(output, variant, integrator)
+        if not path.is_file():
+            raise ConfigError(f"{variant.key}: a rung uses the {integrator} model, but no "
+                              f"baselines were tuned with it ({path}); run that rung again")
+        for m, sets in json.loads(path.read_text())["methods"].items():
+            result[f"{m}, {integrator} model"] = sets
+    return result
 
 
 def _validation_key(record: Dict[str, Any]) -> tuple:
@@ -338,11 +393,12 @@ class SystemOutcome:
         return all(v["wins"] for v in self.verdicts.values())
 
 
-def outcome(variant: Variant, records: List[Dict[str, Any]], comparison_json: Path
-            ) -> SystemOutcome:
-    """Choose the rung (on validation) and judge it against the baselines (on test)."""
+def outcome(variant: Variant, records: List[Dict[str, Any]], comparison_json: Path,
+            output: Path) -> SystemOutcome:
+    """Choose the rung (on validation) and judge it against the baselines (on test): the
+    best of them with the Euler model and with every other model a rung uses."""
     chosen = chosen_rung(records)
-    base = baseline_results(comparison_json)
+    base = all_baselines(comparison_json, output, variant, records)
     verdicts = {s: verdict(chosen["sets"], base, s) for s in ("in_domain", "out_of_domain")}
     return SystemOutcome(variant, records, chosen, base, verdicts)
 
@@ -356,7 +412,10 @@ def section(outcomes: Sequence[SystemOutcome], comparison_dir: str, command: str
              "10 sub-steps per sample), so that no observer is rewarded for sharing the "
              "simulator's Euler step; the baselines' tuned results are those of "
              f"[docs/{comparison_dir}/results.md]({comparison_dir}/results.md), on the same test "
-             "sets. Each rung adds one change to the rung above it and is trained from "
+             "sets. Where a rung integrates the observer's model otherwise than with Euler, "
+             "every baseline is tuned again with that model on the same validation set (rows "
+             "`<method>, rk4 model`), and the best baseline is the best of all of them. Each "
+             "rung adds one change to the rung above it and is trained from "
              "simulated measurements only. The rung kept per system is the one with the lowest "
              "validation score (mean RMSE after the transient over 20 validation conditions in "
              "the training box and 20 outside it; infinite if any diverged; where every rung "

@@ -6,9 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from nn_smo_ros.ablation import (LADDER, ablation_sets, chosen_rung, outcome, rung_config,
-                                 rung_overrides, rung_settings, run_rung, section,
-                                 selection_score, ship, verdict)
+from nn_smo_ros.ablation import (BASELINES, LADDER, ablation_sets, chosen_rung,
+                                 model_baselines_path, outcome, rung_config, rung_overrides,
+                                 rung_settings, run_rung, section, selection_score, ship,
+                                 verdict)
 from nn_smo_ros.config import ConfigError
 from nn_smo_ros.reproduction import PAPER_MODELS, Variant, variant_by_key, variant_config
 
@@ -87,7 +88,7 @@ def test_rungs_are_trained_scored_resumed_reported_and_shipped(tmp_path):
     assert set(sets) == {"in_domain", "out_of_domain", "named", "validation", "validation_out"}
     out, models = tmp_path / "ablation", tmp_path / "models"
     records = [run_rung(variant, key, sets, base, models, REPO / PAPER_MODELS, out)
-               for key in ("paper", "state_features", "ahead")]
+               for key in ("paper", "state_features", "ahead", "rk4_model")]
     for rec in records:
         assert set(rec["sets"]) == set(sets)
         for h in rec["sets"].values():
@@ -95,6 +96,11 @@ def test_rungs_are_trained_scored_resumed_reported_and_shipped(tmp_path):
         assert json.loads((out / variant.key / f"{rec['rung']}.json").read_text()) == \
             json.loads(json.dumps(rec, default=float))
     assert records[0]["trained_s"] is None and records[2]["mode"] == "nn"
+    assert [r["integrator"] for r in records] == ["euler", "euler", "euler", "rk4"]
+    # The RK4-model rung faces baselines tuned again with the RK4 model, on the same sets.
+    tuned = json.loads(model_baselines_path(out, variant, "rk4").read_text())
+    assert tuned["integrator"] == "rk4" and set(tuned["methods"]) == set(BASELINES)
+    assert set(tuned["methods"]["ekf"]) == set(sets) - {"validation"}
     trained = Path(records[2]["model"])
     assert trained.parent == models / "ahead" and trained.is_file()
     stamp = (out / variant.key / "ahead.json").stat().st_mtime_ns
@@ -114,10 +120,15 @@ def test_rungs_are_trained_scored_resumed_reported_and_shipped(tmp_path):
     comparison = tmp_path / "reverse_duffing.json"
     comparison.write_text(json.dumps({"methods": {"ekf": {"metrics": {
         s: metrics for s in ("in_domain", "out_of_domain", "named")}}}}))
-    done = outcome(variant, records, comparison)
+    done = outcome(variant, records, comparison, out)
+    assert set(done.baselines) == {"ekf"} | {f"{m}, rk4 model" for m in BASELINES}
     lines = "\n".join(section([done], "docs/fine_truth", "nn_smo_ablate"))
     assert f"`{done.chosen['rung']}` **(kept)**" in lines
-    assert "| ekf |" in lines and "Variants won on both sets:" in lines
+    assert "| ekf |" in lines and "| ekf, rk4 model |" in lines
+    assert "Variants won on both sets:" in lines
+    model_baselines_path(out, variant, "rk4").unlink()
+    with pytest.raises(ConfigError, match="no baselines were tuned with it"):
+        outcome(variant, records, comparison, out)
 
     # Shipping refuses a configuration file that does not carry the kept rung's settings,
     # before anything is written; with them, it copies the model and documents it.

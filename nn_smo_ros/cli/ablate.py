@@ -85,7 +85,7 @@ def main_body(argv: Optional[List[str]] = None) -> int:
                 run_rung(variant, key, sets, base, args.models, args.paper_models, args.output, say)
         records = load_records(args.output, variant)
         if records:
-            outcomes.append(outcome(variant, records, comparison))
+            outcomes.append(outcome(variant, records, comparison, args.output))
             if args.ship:
                 target = ship(variant, outcomes[-1].chosen, Path("models"), Path("docs"))
                 say(f"{variant.key}: shipped rung '{outcomes[-1].chosen['rung']}' as {target}")
