@@ -74,10 +74,11 @@ VARIANTS = (
 #: carry the best configuration found beyond the paper, issue 6, whose models are
 #: ``models/*.pt``): features ``[t, u, y]`` (``u`` dropped for autonomous plants), the
 #: adaptive SMC term, λ = 1e−3, Xavier initialisation, no prediction loss, training
-#: initial conditions in the plants' own boxes, the truth simulated with the observers'
-#: Euler step.
+#: initial conditions in the plants' own boxes, the observers' model and the truth both
+#: integrated with the same Euler step.
 PAPER_SETUP: Dict[str, Any] = {
     "gain_network.features": ["t", "u", "y"], "observer.mode": "nn_smc",
+    "observer.integrator": "euler",
     "training.weight_penalty": 1e-3, "training.x0_low": [], "training.x0_high": [],
     "training.xhat0_low": [], "training.xhat0_high": [], "training.ahead_horizon": 0.0,
     "gain_network.output_init": "xavier",

@@ -82,6 +82,7 @@ def test_presets_restore_the_paper_set_up_whatever_the_configuration_files_say()
         assert "t" in cfg["gain_network.features"] and "xhat" not in cfg["gain_network.features"]
         assert cfg.ic_box("x0") == tuple(map(list, cfg.plant.x0_range))
         assert cfg["simulation.integrator"] == "euler" and cfg["simulation.substeps"] == 1
+        assert cfg["observer.integrator"] == "euler"  # the paper's model, whatever is shipped
         fine = variant_config(v, "fine_truth")
         assert (fine["simulation.integrator"], fine["simulation.substeps"]) == ("rk4", 10)
 
