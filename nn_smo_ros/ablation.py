@@ -51,7 +51,7 @@ class Rung:
 
 #: The ladder, from the paper's set-up up; each rung adds its change to its parent's
 #: (``no_time`` and ``state_features`` are siblings on ``paper``; ``zero_init``,
-#: ``wide_ics`` and ``low_penalty`` on ``ahead``). ``features`` lists ``u`` for every plant; it is dropped
+#: ``wide_ics``, ``low_penalty`` and ``rk4_model`` on ``ahead``). ``features`` lists ``u`` for every plant; it is dropped
 #: for autonomous ones.
 LADDER = (
     Rung("paper", None, "the paper's set-up (the shipped paper model, not retrained)"),
@@ -75,6 +75,13 @@ LADDER = (
          "(the correction still injected once per sample): the Euler model's one-step error "
          "is a floor that every Euler-model observer shares under the fine truth; the "
          "baselines are tuned again with the same model", {"observer.integrator": "rk4"}),
+    Rung("rk4_low_penalty", "rk4_model", "weight penalty λ = 1e−6 instead of 1e−3: at 1e−3 "
+         "the penalty is about half of the trained loss (system 3: 0.037 of 0.072), more than "
+         "MSE_y and MSE_a together, which holds the gain back", {"training.weight_penalty": 1e-6}),
+    Rung("rk4_decades", "rk4_low_penalty", "plus MSE_log (weight 1e−3, floor 1e−10): the "
+         "output error counted in decades, so that training keeps rewarding a faster decay "
+         "after the transient, where the error after the transient is decided and MSE_y no "
+         "longer sees it", {"training.log_output_weight": 1e-3, "training.log_output_floor": 1e-10}),
 )
 
 

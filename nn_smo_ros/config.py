@@ -243,6 +243,11 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        "to the loss (MSE_a: it sees the unmeasured states; about a tenth of the plant's "
        "transient; at most the training horizon); 0 = off (the paper)", low=0.0),
     _p("training.ahead_weight", "float", 1.0, "Weight of MSE_a", low=0.0),
+    _p("training.log_output_weight", "float", 0.0,
+       "Weight of MSE_log, the output error in decades above log_output_floor (rewards a "
+       "fast decay after the transient); 0 = off (the paper)", low=0.0),
+    _p("training.log_output_floor", "float", 1e-8,
+       "Output error (output units) below which MSE_log stops counting decades", low=1e-300),
     _p("training.truncate_every", "int", 0, "Truncated BPTT window (steps); 0 = full horizon",
        low=0),
     _p("training.grad_clip", "float", 0.0, "Gradient-norm clip; 0 = none", low=0.0),
@@ -468,7 +473,7 @@ class Config:
         """Optimiser and loss settings."""
         keys = ("adam_steps", "adam_lr", "lbfgs_steps", "weight_penalty", "penalty_layers",
                 "mse_d_weight", "mse_y_weight", "correction_scale", "truncate_every",
-                "ahead_weight", "grad_clip", "seed")
+                "ahead_weight", "log_output_weight", "log_output_floor", "grad_clip", "seed")
         return TrainingSettings(
             **{k: self[f"training.{k}"] for k in keys},
             ahead_steps=int(round(self["training.ahead_horizon"] / self["simulation.dt"])))

@@ -120,3 +120,33 @@ def test_ahead_horizon_is_read_in_seconds():
     paper = load_config(REPO / "config" / "reverse_duffing.yaml",
                         overrides={"training.ahead_horizon": 0.0})  # the paper: no MSE_a
     assert paper.training_settings().ahead_steps == 0
+
+
+def test_log_output_error_counts_decades_above_its_floor():
+    """MSE_log: log10(1 + |y − ŷ|² / ε²), averaged; a hundred times smaller output error
+    takes four decades off each sample far above the floor, and it is off by default."""
+    from nn_smo_ros.core import Observer, ObserverSettings, make_plant, simulate
+    from nn_smo_ros.core.signals import InputSignal
+    from nn_smo_ros.core.training import TrainingData, TrainingSettings, observer_loss
+    plant = make_plant("sin_cos_oscillator", output="x1")
+    traj = simulate(plant, torch.tensor([[0.5, -0.3]], dtype=torch.float64), InputSignal(),
+                    0.01, 50)
+    observer = Observer(plant, ObserverSettings(dt=0.01, mode="smc", k0=0.0))  # open loop
+    assert "mse_log" not in observer_loss(observer, TrainingData(
+        traj.t, traj.u, traj.y, traj.x[:, 0]), TrainingSettings())
+    values = []
+    for offset in (1e-1, 1e-3):
+        data = TrainingData(traj.t, traj.u, traj.y, traj.x[:, 0] + torch.tensor([offset, 0.0]))
+        settings = TrainingSettings(log_output_weight=2.0, log_output_floor=1e-10)
+        terms = observer_loss(observer, data, settings)
+        yhat = plant.output(observer.rollout(data.t, data.u, data.y, data.xhat0).xhat[0])
+        expected = torch.log10(1 + ((traj.y[0] - yhat) ** 2).sum(-1) / 1e-20).mean()
+        assert float(terms["mse_log"]) == pytest.approx(float(expected), rel=1e-12)
+        without = observer_loss(observer, data, TrainingSettings())["loss"]
+        assert float(terms["loss"]) == pytest.approx(float(without) + 2.0 * float(expected))
+        values.append(float(terms["mse_log"]))
+    assert values[0] - values[1] == pytest.approx(4.0, abs=0.1)
+    cfg = load_config(REPO / "config" / "reverse_duffing.yaml",
+                      overrides={"training.log_output_weight": 1e-3})
+    assert cfg.training_settings().log_output_weight == 1e-3
+    assert cfg.training_settings().log_output_floor == 1e-8

@@ -21,6 +21,17 @@ too (for an observable plant the next outputs depend on them): :math:`\mathrm{MS
 alone is minimised by a gain that kills the output error fast and leaves the unmeasured
 states to a slow error pole.
 
+and optionally :math:`w_l\,\mathrm{MSE}_{log}`, the output error counted in decades above
+a floor :math:`\varepsilon` (beyond the paper, issue 6),
+
+.. math::
+
+    \mathrm{MSE}_{log} = \log_{10}\!\left(1 + \lVert y_k - \hat y_k \rVert^2 / \varepsilon^2\right),
+
+which keeps rewarding a faster decay once the output error is far below its initial size
+(where :math:`\mathrm{MSE}_y` no longer sees it, so the error after the transient is left
+to whatever rate the transient asked for);
+
 where :math:`f_d` is one open-loop step of the model, so :math:`\mathrm{MSE}_d` is the
 size of the observer's correction. Only ``t, u, y`` and the observers' initial states
 enter; the plant's true state never does. The observer is rolled out over the horizon
@@ -91,6 +102,9 @@ class TrainingSettings:
     #: H of MSE_a (open-loop output prediction H steps ahead); 0 = off (the paper).
     ahead_steps: int = 0
     ahead_weight: float = 1.0
+    #: w_l of MSE_log (the output error in decades above ``log_output_floor``); 0 = off.
+    log_output_weight: float = 0.0
+    log_output_floor: float = 1e-8
     grad_clip: float = 0.0
     seed: int = 0
     log_every: int = 10
@@ -129,10 +143,14 @@ def observer_loss(observer: Observer, data: TrainingData, settings: TrainingSett
     loss = (settings.mse_d_weight * mse_d + settings.mse_y_weight * mse_y
             + settings.weight_penalty * penalty)
     terms = {"loss": loss, "mse_d": mse_d, "mse_y": mse_y, "penalty": penalty}
+    if settings.log_output_weight > 0:
+        out_sq = ((data.y.reshape(yhat.shape) - yhat) ** 2).sum(-1)
+        terms["mse_log"] = torch.log10(1.0 + out_sq / settings.log_output_floor ** 2).mean()
+        terms["loss"] = terms["loss"] + settings.log_output_weight * terms["mse_log"]
     if settings.ahead_steps > 0:
         terms["mse_ahead"] = prediction_error(observer, rollout.xhat, data,
                                               settings.ahead_steps)
-        terms["loss"] = loss + settings.ahead_weight * terms["mse_ahead"]
+        terms["loss"] = terms["loss"] + settings.ahead_weight * terms["mse_ahead"]
     return terms
 
 
