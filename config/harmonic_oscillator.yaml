@@ -9,9 +9,12 @@
       output: "x1"
     simulation:
       dt: 0.01
+      integrator: "rk4"
+      substeps: 2
     observer:
       model: harmonic_oscillator_x1.pt
       mode: nn_smc
+      integrator: "euler"
     gain_network:
       features: ["u", "y", "s", "xhat"]
     evaluation:

@@ -1,6 +1,6 @@
 # System 7: reverse Duffing oscillator, y = x1, training ICs (x0, xhat0) in [-1,1]^2 x [-2,2]^2.
-# Beyond the paper (issue 6, docs/results.md): rung 'ahead' of nn_smo_ablate, trained on
-# measurements of the finely integrated plant (nn_smo_ablate --systems reverse_duffing --rungs ahead).
+# Beyond the paper (issue 6, docs/results.md): rung 'rk4_model' of nn_smo_ablate, trained on
+# measurements of the finely integrated plant (nn_smo_ablate --systems reverse_duffing --rungs rk4_model).
 # The paper's own set-up: the 'paper' preset of nn_smo_reproduce, model models/paper/reverse_duffing_x1.pt.
 /**:
   ros__parameters:
@@ -9,6 +9,8 @@
       output: "x1"
     simulation:
       dt: 0.01
+      integrator: "rk4"
+      substeps: 2
     observer:
       model: reverse_duffing_x1.pt
     gain_network:

@@ -1,6 +1,6 @@
 # System 7 with measurement noise w ~ N(0, 0.01) (std 0.1 read from variance 0.01).
-# Beyond the paper (issue 6, docs/results.md): rung 'ahead' of nn_smo_ablate, trained on
-# measurements of the finely integrated plant (nn_smo_ablate --systems reverse_duffing_noisy --rungs ahead).
+# Beyond the paper (issue 6, docs/results.md): rung 'rk4_model' of nn_smo_ablate, trained on
+# measurements of the finely integrated plant (nn_smo_ablate --systems reverse_duffing_noisy --rungs rk4_model).
 # The paper's own set-up: the 'paper' preset of nn_smo_reproduce, model models/paper/reverse_duffing_x1_noisy.pt.
 /**:
   ros__parameters:
@@ -10,6 +10,8 @@
     simulation:
       dt: 0.01
       measurement_noise_std: 0.1
+      integrator: "rk4"
+      substeps: 2
     observer:
       model: reverse_duffing_x1_noisy.pt
     gain_network:

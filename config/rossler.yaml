@@ -11,10 +11,13 @@
       dt: 0.01
       measurement_noise_std: 0.01
       x0: [1.0, 1.0, 1.0]
+      integrator: "rk4"
+      substeps: 2
     observer:
       xhat0: [0.0, 1.0, 2.0]
       model: rossler_x2.pt
       mode: nn_smc
+      integrator: "euler"
     gain_network:
       features: ["u", "y"]
     training:

@@ -11,6 +11,7 @@
     observer:
       xhat0: [0.0, 1.0, 2.0]
       model: rossler_x2_dt0001.pt
+      integrator: "euler"
     gain_network:
       features: ["t", "y"]
     training:

@@ -9,9 +9,12 @@
       output: "x1+x2"
     simulation:
       dt: 0.01
+      integrator: "rk4"
+      substeps: 2
     observer:
       model: sanfelice_x1_plus_x2.pt
       mode: nn_smc
+      integrator: "euler"
     gain_network:
       features: ["t", "u", "y"]
     training:

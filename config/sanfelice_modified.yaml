@@ -9,7 +9,10 @@
       output: "x1"
     simulation:
       dt: 0.01
+      integrator: "rk4"
+      substeps: 2
     observer:
       model: sanfelice_modified_x1.pt
+      integrator: "euler"
     gain_network:
       features: ["u", "y", "s", "xhat"]

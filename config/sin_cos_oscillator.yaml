@@ -1,6 +1,6 @@
 # System 3 of the paper: x1' = x2 + sin x1, x2' = -x1 + cos x2, y = x1.
-# Beyond the paper (issue 6, docs/results.md): rung 'ahead' of nn_smo_ablate, trained on
-# measurements of the finely integrated plant (nn_smo_ablate --systems sin_cos_oscillator --rungs ahead).
+# Beyond the paper (issue 6, docs/results.md): rung 'rk4_model' of nn_smo_ablate, trained on
+# measurements of the finely integrated plant (nn_smo_ablate --systems sin_cos_oscillator --rungs rk4_model).
 # The paper's own set-up: the 'paper' preset of nn_smo_reproduce, model models/paper/sin_cos_oscillator_x1.pt.
 # The package's default plant. Used by the nodes (--ros-args --params-file) and the tools.
 /**:
@@ -10,13 +10,14 @@
       output: x1
     simulation:
       dt: 0.01
-      integrator: euler
+      integrator: "rk4"
       horizon: 20.0
+      substeps: 2
     observer:
       mode: nn
       k0: 5.0
       alpha: 0.01
-      integrator: euler
+      integrator: "rk4"
       model: sin_cos_oscillator_x1.pt
     gain_network:
       features: ["u", "y", "s", "xhat"]

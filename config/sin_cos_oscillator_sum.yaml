@@ -1,6 +1,6 @@
 # System 3 with the summed output y = x1 + x2.
-# Beyond the paper (issue 6, docs/results.md): rung 'ahead' of nn_smo_ablate, trained on
-# measurements of the finely integrated plant (nn_smo_ablate --systems sin_cos_oscillator_sum --rungs ahead).
+# Beyond the paper (issue 6, docs/results.md): rung 'rk4_model' of nn_smo_ablate, trained on
+# measurements of the finely integrated plant (nn_smo_ablate --systems sin_cos_oscillator_sum --rungs rk4_model).
 # The paper's own set-up: the 'paper' preset of nn_smo_reproduce, model models/paper/sin_cos_oscillator_x1_plus_x2.pt.
 /**:
   ros__parameters:
@@ -9,6 +9,8 @@
       output: "x1+x2"
     simulation:
       dt: 0.01
+      integrator: "rk4"
+      substeps: 2
     observer:
       model: sin_cos_oscillator_x1_plus_x2.pt
     gain_network:

@@ -10,12 +10,15 @@
     simulation:
       dt: 0.1
       horizon: 300.0
+      integrator: "rk4"
+      substeps: 2
     input:
       kind: zero
     observer:
       xhat0: [0.3, 0.3, 0.3]
       model: three_tank_x2.pt
       mode: nn_smc
+      integrator: "euler"
     gain_network:
       features: ["t", "u", "y"]
     training:

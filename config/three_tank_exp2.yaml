@@ -10,6 +10,8 @@
     simulation:
       dt: 0.1
       horizon: 300.0
+      integrator: "rk4"
+      substeps: 2
     input:
       kind: square
       u_max: [1.0e-4]
@@ -19,6 +21,7 @@
       xhat0: [0.3, 0.3, 0.3]
       model: three_tank_x2_square.pt
       mode: nn_smc
+      integrator: "euler"
     gain_network:
       features: ["t", "u", "y"]
     training:

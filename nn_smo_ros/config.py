@@ -149,7 +149,9 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("observer.k0", "float", 5.0, "SMC gain K0 in K = K0 + alpha ||s||^2 (1/s)", low=0.0),
     _p("observer.alpha", "float", 0.01, "SMC adaptation alpha in K = K0 + alpha ||s||^2", low=0.0),
     _p("observer.boundary_layer", "float", 1.0, "phi in tanh(s / phi); 1 = the paper", low=1e-9),
-    _p("observer.integrator", "str", "euler", "Observer integrator", choices=tuple(INTEGRATORS)),
+    _p("observer.integrator", "str", "rk4",
+       "Integrator of the observer's model over a step (the correction is injected once per "
+       "sample either way); 'euler' is the paper's", choices=tuple(INTEGRATORS)),
     _p("observer.constant_gain", "float[]", [],
        "n*m gain entries (row-major) for the constant* modes"),
     _p("observer.xhat0", "float[]", [], "Initial estimate (n values); [] = the plant's default"),
