@@ -75,6 +75,9 @@ LADDER = (
          "(the correction still injected once per sample): the Euler model's one-step error "
          "is a floor that every Euler-model observer shares under the fine truth; the "
          "baselines are tuned again with the same model", {"observer.integrator": "rk4"}),
+    Rung("rk4_zero_init", "zero_init", "the RK4 model (as rk4_model) on zero_init, for the "
+         "plants where ahead cannot train from a random initial gain",
+         {"observer.integrator": "rk4"}),
     Rung("rk4_low_penalty", "rk4_model", "weight penalty λ = 1e−6 instead of 1e−3: at 1e−3 "
          "the penalty is about half of the trained loss (system 3: 0.037 of 0.072), more than "
          "MSE_y and MSE_a together, which holds the gain back", {"training.weight_penalty": 1e-6}),
