@@ -82,7 +82,7 @@ LADDER = (
          "the penalty is about half of the trained loss (system 3: 0.037 of 0.072), more than "
          "MSE_y and MSE_a together, which holds the gain back", {"training.weight_penalty": 1e-6}),
     Rung("rk4_ahead_x10", "rk4_low_penalty", "MSE_a weighted 10 instead of 1: the learned "
-         "gains of rk4_low_penalty leave a slow error pole (about −1/s on system 3, where the "
+         "gains of rk4_low_penalty leave a slow error pole (median −1.5/s on system 3, where the "
          "tuned high-gain observer has a double pole at −7/s), and MSE_a is the term that sees "
          "the unmeasured state", {"training.ahead_weight": 10.0}),
     Rung("rk4_decades", "rk4_low_penalty", "plus MSE_log (weight 1e−3, floor 1e−10): the "
