@@ -85,6 +85,11 @@ LADDER = (
          "gains of rk4_low_penalty leave a slow error pole (median −1.5/s on system 3, where the "
          "tuned high-gain observer has a double pole at −7/s), and MSE_a is the term that sees "
          "the unmeasured state", {"training.ahead_weight": 10.0}),
+    Rung("rk4_gain_scale", "rk4_ahead_x10", "the gain network's output scaled by 10 and "
+         "started at zero: Adam moves each weight by about its learning rate per step, so "
+         "150–300 steps cannot reach the gains of the tuned high-gain observer "
+         "(system 3: [14, 49], where rk4_ahead_x10 learns about [13, 13])",
+         {"gain_network.output_scale": 10.0, "gain_network.output_init": "zero"}),
     Rung("rk4_decades", "rk4_low_penalty", "plus MSE_log (weight 1e−3, floor 1e−10): the "
          "output error counted in decades, so that training keeps rewarding a faster decay "
          "after the transient, where the error after the transient is decided and MSE_y no "
