@@ -132,19 +132,24 @@ def test_rungs_are_trained_scored_resumed_reported_and_shipped(tmp_path):
 
     # Shipping refuses a configuration file that does not carry the kept rung's settings,
     # before anything is written; with them, it copies the model and documents it.
-    def config(features, mode, ahead=0.5):
-        path = tmp_path / f"rd_{mode}_{ahead}.yaml"
+    def config(features, mode, ahead=0.5, integrator="euler"):
+        path = tmp_path / f"rd_{mode}_{ahead}_{integrator}.yaml"
+        observer = f", integrator: {integrator}" if integrator else ""
         path.write_text("/**:\n  ros__parameters:\n    plant: {name: reverse_duffing, output: x1}\n"
                         "    simulation: {dt: 0.01}\n"
-                        "    observer: {model: reverse_duffing_x1.pt, mode: %s}\n"
+                        "    observer: {model: reverse_duffing_x1.pt, mode: %s%s}\n"
                         "    gain_network: {features: %s}\n"
-                        "    training: {ahead_horizon: %s}\n" % (mode, json.dumps(features), ahead))
+                        "    training: {ahead_horizon: %s}\n"
+                        % (mode, observer, json.dumps(features), ahead))
         return Variant("rd", str(path), "rd")
     with pytest.raises(ConfigError, match="gain_network.features"):
         ship(config(["t", "y"], "nn"), records[2], tmp_path / "shipped", tmp_path / "docs")
     with pytest.raises(ConfigError, match="observer.mode"):
         ship(config(["u", "y", "s", "xhat"], "nn_smc"), records[2], tmp_path / "shipped",
              tmp_path / "docs")
+    with pytest.raises(ConfigError, match="observer.integrator"):  # RK4 by default
+        ship(config(["u", "y", "s", "xhat"], "nn", integrator=None), records[2],
+             tmp_path / "shipped", tmp_path / "docs")
     with pytest.raises(ConfigError, match="training.ahead_horizon"):
         ship(config(["u", "y", "s", "xhat"], "nn", 0.0), records[2], tmp_path / "shipped",
              tmp_path / "docs")
