@@ -132,7 +132,10 @@ def test_sensor_faults_dropout_burst_qos_and_model_change(ros, tmp_path):
     cfg = load_config(REPO / "config/sin_cos_oscillator.yaml")
     plant = cfg.plant
     n_total = 1000 + BURST
-    traj = simulate(plant, torch.tensor([cfg.x0], dtype=torch.float64), InputSignal(), DT, n_total)
+    # The plant as the shipped configuration simulates it (RK4 in sub-steps), not the
+    # observer's one-step model: the "truth" shares no discretisation with it.
+    traj = simulate(plant, torch.tensor([cfg.x0], dtype=torch.float64), InputSignal(), DT, n_total,
+                    cfg["simulation.integrator"], substeps=cfg["simulation.substeps"])
     truth, y_true = traj.x[0].numpy(), traj.y[0].numpy()
     model = tmp_path / "model.pt"  # a copy, replaced on disk mid-run
     shutil.copyfile(REPO / "models/sin_cos_oscillator_x1.pt", model)
