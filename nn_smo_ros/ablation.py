@@ -85,6 +85,9 @@ LADDER = (
          "gains of rk4_low_penalty leave a slow error pole (median −1.5/s on system 3, where the "
          "tuned high-gain observer has a double pole at −7/s), and MSE_a is the term that sees "
          "the unmeasured state", {"training.ahead_weight": 10.0}),
+    Rung("rk4_ahead_long", "rk4_low_penalty", "MSE_a over 0.4 of the transient window "
+         "instead of 0.1 (system 3: 2 s): an error left in the unmeasured state along a slow "
+         "pole shows in predictions that far ahead", {"training.ahead_of_transient": 0.4}),
     Rung("rk4_gain_scale", "rk4_ahead_x10", "the gain network's output scaled by 10 and "
          "started at zero: Adam moves each weight by about its learning rate per step, so "
          "150–300 steps cannot reach the gains of the tuned high-gain observer "
