@@ -9,7 +9,9 @@ sets, one inside and one outside the training box. The rung kept for a system is
 with the lowest validation score (:func:`selection_score`), never chosen on the test sets.
 
 The comparison against the baselines reads their tuned results from the reproduction's
-per-system JSON (``nn_smo_reproduce --preset fine_truth``), which was run on the same sets.
+per-system JSON (``nn_smo_reproduce --preset fine_truth``), which was run on the same sets;
+for a rung whose observer model is integrated otherwise (``rk4_model``...), every baseline
+is tuned again with that model (:func:`tune_model_baselines`) and the bar is the best of all.
 ``nn_smo_ablate`` drives it; results are resumable, one JSON per system and rung.
 """
 from __future__ import annotations
@@ -51,7 +53,8 @@ class Rung:
 
 #: The ladder, from the paper's set-up up; each rung adds its change to its parent's
 #: (``no_time`` and ``state_features`` are siblings on ``paper``; ``zero_init``,
-#: ``wide_ics``, ``low_penalty`` and ``rk4_model`` on ``ahead``). ``features`` lists ``u`` for every plant; it is dropped
+#: ``wide_ics``, ``low_penalty`` and ``rk4_model`` on ``ahead``; ``rk4_ahead_x10``,
+#: ``rk4_ahead_long`` and ``rk4_decades`` on ``rk4_low_penalty``). ``features`` lists ``u`` for every plant; it is dropped
 #: for autonomous ones.
 LADDER = (
     Rung("paper", None, "the paper's set-up (the shipped paper model, not retrained)"),
