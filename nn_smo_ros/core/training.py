@@ -137,15 +137,15 @@ def observer_loss(observer: Observer, data: TrainingData, settings: TrainingSett
                          f"got '{settings.correction_scale}'")
     mse_d = (correction ** 2).sum(-1).mean()
     yhat = observer.plant.output(rollout.xhat.reshape(-1, observer.plant.n))
-    mse_y = ((data.y.reshape(yhat.shape) - yhat) ** 2).sum(-1).mean()
+    output_sq = ((data.y.reshape(yhat.shape) - yhat) ** 2).sum(-1)
+    mse_y = output_sq.mean()
     penalty = observer.gain_network.weight_penalty(settings.penalty_layers) \
         if observer.gain_network is not None else torch.zeros(())
     loss = (settings.mse_d_weight * mse_d + settings.mse_y_weight * mse_y
             + settings.weight_penalty * penalty)
     terms = {"loss": loss, "mse_d": mse_d, "mse_y": mse_y, "penalty": penalty}
     if settings.log_output_weight > 0:
-        out_sq = ((data.y.reshape(yhat.shape) - yhat) ** 2).sum(-1)
-        terms["mse_log"] = torch.log10(1.0 + out_sq / settings.log_output_floor ** 2).mean()
+        terms["mse_log"] = torch.log10(1.0 + output_sq / settings.log_output_floor ** 2).mean()
         terms["loss"] = terms["loss"] + settings.log_output_weight * terms["mse_log"]
     if settings.ahead_steps > 0:
         terms["mse_ahead"] = prediction_error(observer, rollout.xhat, data,
