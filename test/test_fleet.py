@@ -94,8 +94,12 @@ def test_fleet_node_observes_three_namespaced_simulators(tmp_path):
                   "-p", 'fleet.namespaces:=["/plant_a", "/plant_b", "/plant_c"]')
         ros.spin_until(lambda: all(ros.node.count_publishers(f"{ns}/estimated_state") >= 1
                                    for ns in plants), 30, "the fleet observer's publishers")
+        # The plants stepped by Euler (one evaluation a step, not RK4's eight): five
+        # processes share two CI cores at 3x real time, and this test is about the fleet's
+        # plumbing; the RK4 model's floor against an Euler plant (~1e-2) is below 0.05.
+        euler = ["-p", "simulation.integrator:=euler", "-p", "simulation.substeps:=1"]
         for ns, x0 in zip(plants, starts):
-            ros.start("plant_simulator_node", "--params-file", config, *reliable,
+            ros.start("plant_simulator_node", "--params-file", config, *reliable, *euler,
                       "-p", "simulation.horizon:=12.0", "-p", "simulator.rate_factor:=3.0",
                       "-p", f"simulation.x0:=[{x0[0]}, {x0[1]}]",
                       "-p", "simulator.wait_for_subscribers:=2", "-p", "simulator.wait_timeout:=30.0",
