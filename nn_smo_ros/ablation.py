@@ -248,8 +248,11 @@ def load_records(output: Path, variant: Variant) -> List[Dict[str, Any]]:
 def baseline_results(comparison_json: Path) -> Dict[str, Dict[str, Dict[str, float]]]:
     """Baselines' headline per set from a reproduction's per-system JSON."""
     data = json.loads(comparison_json.read_text())
-    return {m: {s: headline_of(metrics) for s, metrics in r["metrics"].items()}
-            for m, r in data["methods"].items() if m in BASELINES}
+    return {m: _headlines(r["metrics"]) for m, r in data["methods"].items() if m in BASELINES}
+
+
+def _headlines(metrics_per_set: Mapping[str, Dict[str, Any]]) -> Dict[str, Dict[str, float]]:
+    return {s: headline_of(metrics) for s, metrics in metrics_per_set.items()}
 
 
 def model_baselines_path(output: Path, variant: Variant, integrator: str) -> Path:
@@ -276,8 +279,7 @@ def tune_model_baselines(variant: Variant, base: Config, sets: Dict[str, TestSet
     record = {"variant": variant.key, "integrator": integrator,
               "params": {m: r.params for m, r in results.items()},
               "tuning_s": {m: r.tuning_time_s for m, r in results.items()},
-              "methods": {m: {s: headline_of(metrics) for s, metrics in r.metrics.items()}
-                          for m, r in results.items()}}
+              "methods": {m: _headlines(r.metrics) for m, r in results.items()}}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(record, indent=2, default=float))
     return path

@@ -192,20 +192,19 @@ class NumpyObserver:
         elif self.constant_gain is not None:
             gain = self.constant_gain
         # As Observer._advance: the model's flow by the integrator, the correction once.
-        u_field = u_arg if self.plant.p else None
-        dt = self.settings.dt
-        if self.settings.integrator == "euler":
-            free = xhat + dt * self.plant.vector_field(xhat, u_field)
-        else:
-            free = self._integrate(lambda z: self.plant.vector_field(z, u_field), xhat, dt)
+        free = self._flow(xhat, u_arg if self.plant.p else None)
         corr = self.correction(xhat, y - yhat, gain)
-        return self.plant.constrain(free if corr is None else free + dt * corr)
+        return self.plant.constrain(free if corr is None else free + self.settings.dt * corr)
+
+    def _flow(self, xhat: np.ndarray, u_field: Optional[np.ndarray]) -> np.ndarray:
+        """The model's open-loop step ``Phi_dt(xhat, u)`` by the integrator, ``(B, n)``."""
+        return self._integrate(lambda z: self.plant.vector_field(z, u_field), xhat,
+                               self.settings.dt)
 
     def predict(self, xhat: np.ndarray, u: Optional[np.ndarray]) -> np.ndarray:
         """Open-loop step ``f_d(xhat) + B u`` (no measurement), ``(B, n)``."""
         u_field = self._input(u, xhat.shape[0]) if self.plant.p else None
-        return self.plant.constrain(
-            self._integrate(lambda z: self.plant.vector_field(z, u_field), xhat, self.settings.dt))
+        return self.plant.constrain(self._flow(xhat, u_field))
 
     def diverged(self, xhat: np.ndarray) -> np.ndarray:
         """Per-row flag ``(B,)``: not finite or beyond the divergence bound."""
