@@ -54,7 +54,8 @@ class Rung:
 #: The ladder, from the paper's set-up up; each rung adds its change to its parent's
 #: (``no_time`` and ``state_features`` are siblings on ``paper``; ``zero_init``,
 #: ``wide_ics``, ``low_penalty`` and ``rk4_model`` on ``ahead``; ``rk4_ahead_x10``,
-#: ``rk4_ahead_long`` and ``rk4_decades`` on ``rk4_low_penalty``). ``features`` lists ``u`` for every plant; it is dropped
+#: ``rk4_ahead_long`` and ``rk4_decades`` on ``rk4_low_penalty``; ``rk4_high_gain``
+#: on ``rk4_model``). ``features`` lists ``u`` for every plant; it is dropped
 #: for autonomous ones.
 LADDER = (
     Rung("paper", None, "the paper's set-up (the shipped paper model, not retrained)"),
@@ -100,6 +101,13 @@ LADDER = (
          "output error counted in decades, so that training keeps rewarding a faster decay "
          "after the transient, where the error after the transient is decided and MSE_y no "
          "longer sees it", {"training.log_output_weight": 1e-3, "training.log_output_floor": 1e-10}),
+    Rung("rk4_high_gain", "rk4_model", "the gain in the high-gain structure, the network "
+         "scheduling its θ (θ = 5 exp(2 tanh N(z)), so 0.7–37/s, started at 5/s): every "
+         "free gain learned so far left the unmeasured state's pole slow (system 3: l1 ≈ l2, "
+         "a pole near −1.3/s), where the structure puts all of them at −θ",
+         {"gain_network.structure": "high_gain", "gain_network.theta_init": 5.0,
+          "gain_network.output_init": "zero", "gain_network.output_activation": "tanh",
+          "gain_network.output_scale": 2.0}),
 )
 
 

@@ -28,7 +28,8 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
 import yaml
 
-from .core.gain_network import FEATURES, OUTPUT_ACTIVATIONS, OUTPUT_INITS
+from .core.baselines import high_gain_chain
+from .core.gain_network import FEATURES, OUTPUT_ACTIVATIONS, OUTPUT_INITS, STRUCTURES
 from .core.integrators import INTEGRATORS
 from .core.observer import MODES, ObserverSettings
 from .core.signals import InputSignal
@@ -217,6 +218,13 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("gain_network.output_init", "str", "xavier",
        "Output layer's initial weights: xavier (the paper) or zero (training starts from "
        "the open-loop observer)", choices=OUTPUT_INITS),
+    _p("gain_network.structure", "str", "free",
+       "free: the network outputs every gain entry; high_gain (one output): it outputs "
+       "log(theta / theta_init) of a high-gain gain [c1 theta, ..., cn theta^n] along the "
+       "plant's derivative chain", choices=STRUCTURES),
+    _p("gain_network.theta_init", "float", 1.0,
+       "High-gain theta (1/s) where the network outputs 0 (structure high_gain only)",
+       low=1e-6),
     # --- training ---
     _p("training.trajectories", "int", 32, "Training initial conditions (x0, xhat0 pairs)", low=1),
     _p("training.validation_trajectories", "int", 8, "Validation initial conditions", low=0),
@@ -394,6 +402,10 @@ class Config:
         self.plant_params = {k: float(v) for k, v in plant_params.items()}
         self._plant: Optional[Plant] = None
         self.plant  # build (and so validate) the plant now
+        if self["gain_network.structure"] == "high_gain" and self.plant.m != 1:
+            raise ConfigError(f"{source}: gain_network.structure 'high_gain' needs a plant with "
+                              f"one output; '{self.plant.name}' has m = {self.plant.m} "
+                              f"{self.plant.output_names}")
 
     def __getitem__(self, name: str) -> Any:
         return self.values[name]
@@ -487,7 +499,11 @@ class Config:
                 "hidden_layers": self["gain_network.hidden_layers"],
                 "output_activation": self["gain_network.output_activation"],
                 "output_scale": self["gain_network.output_scale"],
-                "output_init": self["gain_network.output_init"]}
+                "output_init": self["gain_network.output_init"],
+                "structure": self["gain_network.structure"],
+                "theta_init": self["gain_network.theta_init"],
+                "chain": (high_gain_chain(self.plant)
+                          if self["gain_network.structure"] == "high_gain" else [])}
 
     def model_output_path(self) -> Path:
         """Where the trainer writes its model."""

@@ -23,6 +23,15 @@ class DampedOscillator(Plant):
         return torch.stack((x[:, 1], -w * w * x[:, 0] - 2 * z * w * x[:, 1]), dim=-1)
 
 
+class FullyMeasuredOscillator(DampedOscillator):
+    """The damped oscillator with both states measured (m = 2)."""
+
+    name = "fully_measured_oscillator"
+    output_names = ("position", "velocity")
+    output_variants = {"both": [[1.0, 0.0], [0.0, 1.0]]}
+    default_output = "both"
+
+
 class PendulumWithAngleSensor(Plant):
     """A pendulum with a nonlinear output ``y = sin(theta)`` (Jacobian by autograd)."""
 

@@ -99,3 +99,16 @@ def test_rcl_parses_every_config(path):
     ctx = Context()
     rclpy.init(args=["--ros-args", "--params-file", str(path)], context=ctx)
     rclpy.shutdown(context=ctx)
+
+
+def test_high_gain_structure_is_checked_at_start_up():
+    cfg = load_config(None, overrides={"gain_network.structure": "high_gain",
+                                       "gain_network.theta_init": 4.0})
+    spec = cfg.gain_network_spec()
+    assert spec["structure"] == "high_gain" and spec["theta_init"] == 4.0
+    assert spec["chain"] == [0, 1]  # system 3 measured at x1: x1 -> x2
+    assert load_config(None).gain_network_spec()["chain"] == []
+    with pytest.raises(ConfigError, match=r"'high_gain' needs a plant with one output; "
+                                          r"'fully_measured_oscillator' has m = 2"):
+        load_config(None, overrides={"plant.name": "helper_plants:FullyMeasuredOscillator",
+                                     "gain_network.structure": "high_gain"})

@@ -116,3 +116,27 @@ def test_a_disagreeing_fast_path_is_refused():
     fast = NumpyObserver(observer)
     fast.gain_network.layers[0][1][0] += 1.0  # a corrupted copy of one bias
     assert fast.verify() > 1e-6
+
+
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
+def test_high_gain_structured_network_agrees_with_torch(integrator, tmp_path):
+    from nn_smo_ros.core.baselines import high_gain_chain
+    from nn_smo_ros.core.model_file import build_metadata, gain_network_from_model, save_model
+    plant = make_plant("rossler", "x2")
+    torch.manual_seed(3)
+    net = GainNetwork(plant.n, 1, plant.p, ["y", "s", "xhat"], structure="high_gain",
+                      theta_init=2.0, chain=high_gain_chain(plant), output_activation="tanh",
+                      output_scale=2.0).double()
+    meta = build_metadata(plant, net, 0.01, integrator, {}, {})
+    module, loaded_meta = load_model(save_model(net, meta, tmp_path / "hg.pt"))  # the node's
+    rebuilt = gain_network_from_model(module, loaded_meta)  # what fine-tuning starts from
+    assert rebuilt.spec() == net.spec() and rebuilt.spec()["chain"] == [1, 0, 2]
+    args = (torch.zeros(4, 1, dtype=torch.float64), torch.zeros(4, 0, dtype=torch.float64),
+            torch.randn(4, 1, dtype=torch.float64), torch.randn(4, 1, dtype=torch.float64),
+            torch.randn(4, 3, dtype=torch.float64))
+    with torch.no_grad():
+        assert torch.equal(rebuilt(*args), net(*args)) and torch.equal(module(*args), net(*args))
+    observer = Observer(plant, ObserverSettings(dt=0.01, mode="nn", integrator=integrator), module)
+    fast = NumpyObserver(observer)
+    assert fast.gain_network.high_gain
+    assert fast.verify() < 1e-12

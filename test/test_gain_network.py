@@ -1,4 +1,6 @@
-"""The gain network: shapes, features, output activation, normalisation, gradcheck."""
+"""The gain network: shapes, features, output activation, normalisation, gradcheck, structure."""
+import math
+
 import pytest
 import torch
 
@@ -84,3 +86,54 @@ def test_zero_output_init_starts_from_the_open_loop_observer():
     assert net.mlp[-1].weight.grad.abs().sum() > 0  # and it can learn
     with pytest.raises(ValueError, match="output_init must be one of"):
         GainNetwork(3, 1, 0, ["y"], output_init="ones")
+
+
+@pytest.mark.parametrize("name,output", [("rossler", "x2"), ("sin_cos_oscillator", "x1"),
+                                         ("harmonic_oscillator", "x1")])
+def test_high_gain_structure_at_rest_is_the_high_gain_baseline(name, output):
+    from nn_smo_ros.core import make_plant
+    from nn_smo_ros.core.baselines import high_gain_chain, high_gain_settings
+    plant = make_plant(name, output)
+    net = GainNetwork(plant.n, 1, plant.p, ["y", "s", "xhat"], output_init="zero",
+                      structure="high_gain", theta_init=3.0, chain=high_gain_chain(plant)).double()
+    g = torch.Generator().manual_seed(1)
+    args = (torch.zeros(6, 1, dtype=torch.float64), torch.zeros(6, plant.p, dtype=torch.float64),
+            torch.randn(6, 1, generator=g, dtype=torch.float64),
+            torch.randn(6, 1, generator=g, dtype=torch.float64),
+            torch.randn(6, plant.n, generator=g, dtype=torch.float64))
+    expected = torch.tensor(high_gain_settings(plant, 3.0, 0.01).constant_gain, dtype=torch.float64)
+    gain = net(*args)
+    assert gain.shape == (6, plant.n, 1)
+    torch.testing.assert_close(gain[:, :, 0], expected.expand(6, -1), rtol=1e-12, atol=0)
+    # A scheduled θ keeps the structure: entry chain[i] is C(n, i+1) θ^(i+1) with one θ per row.
+    torch.nn.init.normal_(net.mlp[-1].weight, std=0.3)
+    gain = net(*args)[:, :, 0]
+    chain = high_gain_chain(plant)
+    theta = gain[:, chain[0]] / plant.n
+    assert not torch.allclose(theta, theta[0].expand(6))  # it does depend on the features
+    for i, state in enumerate(chain):
+        torch.testing.assert_close(gain[:, state], math.comb(plant.n, i + 1) * theta ** (i + 1))
+    scripted = torch.jit.script(net)
+    torch.testing.assert_close(scripted(*args)[:, :, 0], gain, rtol=0, atol=0)
+
+
+def test_high_gain_theta_is_bounded_by_the_tanh_output():
+    net = GainNetwork(2, 1, 0, ["y"], structure="high_gain", theta_init=5.0, chain=[0, 1],
+                      output_activation="tanh", output_scale=2.0).double()
+    torch.nn.init.normal_(net.mlp[-1].weight, std=100.0)
+    y = torch.linspace(-50, 50, 201, dtype=torch.float64)[:, None]
+    theta = net(torch.zeros(201, 1), torch.zeros(201, 0), y, y, torch.zeros(201, 2))[:, 0, 0] / 2
+    assert theta.min() >= 5.0 * math.exp(-2.0) * (1 - 1e-12)
+    assert theta.max() <= 5.0 * math.exp(2.0) * (1 + 1e-12)
+    assert theta.max() / theta.min() > 40  # the bounds are reached, not a constant
+
+
+def test_high_gain_structure_refuses_what_it_cannot_be():
+    with pytest.raises(ValueError, match="needs one output; the plant has m = 2"):
+        GainNetwork(3, 2, 0, ["y"], structure="high_gain", chain=[0, 1, 2])
+    with pytest.raises(ValueError, match=r"chain ordering all 3 states, got \[0, 1\]"):
+        GainNetwork(3, 1, 0, ["y"], structure="high_gain", chain=[0, 1])
+    with pytest.raises(ValueError, match="structure must be one of"):
+        GainNetwork(3, 1, 0, ["y"], structure="diagonal")
+    with pytest.raises(ValueError, match="theta_init must be > 0"):
+        GainNetwork(2, 1, 0, ["y"], structure="high_gain", chain=[0, 1], theta_init=0.0)

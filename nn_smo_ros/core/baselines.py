@@ -241,23 +241,31 @@ def derivative_chain(plant: Plant, measured_index: int, samples: int = 64) -> Li
     return chain
 
 
+def high_gain_chain(plant: Plant, measured_index: Optional[int] = None) -> List[int]:
+    """The :func:`derivative_chain` from the measured state of a single-output plant.
+
+    ``measured_index`` defaults to the state the linear output reads most (the first
+    state for a nonlinear output). The high-gain baseline and the gain network's
+    'high_gain' structure both place their gains along it.
+    """
+    if plant.m != 1:
+        raise ValueError(f"the high-gain structure needs one output; '{plant.name}' has {plant.m}")
+    if measured_index is None:
+        c = plant.output_matrix(torch.zeros(1, plant.n, dtype=torch.float64))
+        measured_index = int(torch.argmax(c[0].abs())) if c is not None else 0
+    return derivative_chain(plant, measured_index)
+
+
 def high_gain_settings(plant: Plant, theta: float, dt: float, integrator: str = "euler",
                        measured_index: Optional[int] = None) -> ObserverSettings:
     """A constant-gain observer with the high-gain structure, for a single-output plant.
 
     The gain ``θᵢ cᵢ`` (see :func:`high_gain_vector`) goes to the i-th state of the
-    :func:`derivative_chain` from the measured state (default: the state the linear
-    output reads most).
+    :func:`high_gain_chain`.
     """
-    if plant.m != 1:
-        raise ValueError(f"the high-gain baseline needs one output; '{plant.name}' has {plant.m}")
-    n = plant.n
-    if measured_index is None:
-        c = plant.output_matrix(torch.zeros(1, n, dtype=torch.float64))
-        measured_index = int(torch.argmax(c[0].abs())) if c is not None else 0
-    gains = [0.0] * n
-    for position, value in zip(derivative_chain(plant, measured_index),
-                               high_gain_vector(n, theta)):
+    gains = [0.0] * plant.n
+    for position, value in zip(high_gain_chain(plant, measured_index),
+                               high_gain_vector(plant.n, theta)):
         gains[position] = value
     return ObserverSettings(dt=dt, mode="constant", integrator=integrator, k0=0.0, alpha=0.0,
                             constant_gain=gains)

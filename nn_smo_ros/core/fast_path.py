@@ -99,6 +99,8 @@ class NumpyGain:
             self.features: List[str] = list(module.features)
             self.output_tanh = bool(module.output_tanh)
             self.output_scale = float(module.output_scale)
+            self.high_gain = bool(getattr(module, "high_gain", False))
+            self.theta_init = float(getattr(module, "theta_init", 1.0))
             state = {k: v.detach().cpu().numpy().astype(np.float64)
                      for k, v in module.state_dict().items()}
             children = [(name, getattr(child, "original_name", type(child).__name__))
@@ -119,6 +121,12 @@ class NumpyGain:
         w_t, b = self.layers[0]
         self.layers[0] = (w_t / scale[:, None], b - (mean / scale) @ w_t)
         self._last = len(self.layers) - 1
+        if self.high_gain:  # L = (c * θ^[1..n]) @ placement, θ = θ0 exp(out)
+            buffers = {k: v.detach().cpu().numpy().astype(np.float64)
+                       for k, v in module.named_buffers()}
+            self.chain_coefficients = buffers["chain_coefficients"]
+            self.chain_placement = buffers["chain_placement"]
+            self.chain_powers = np.arange(1.0, self.n + 1.0)
 
     def __call__(self, t: np.ndarray, u: np.ndarray, y: np.ndarray, yhat: np.ndarray,
                  xhat: np.ndarray) -> np.ndarray:
@@ -136,6 +144,10 @@ class NumpyGain:
             h = np.tanh(h)
         if self.output_scale != 1.0:
             h = self.output_scale * h
+        if self.high_gain:
+            theta = self.theta_init * np.exp(h)  # (B, 1)
+            return ((self.chain_coefficients * theta ** self.chain_powers)
+                    @ self.chain_placement)[:, :, None]
         return h.reshape(-1, self.n, self.m)
 
 

@@ -6,9 +6,17 @@ the estimated output ``yhat_k``, the output error ``s_k = y_k - yhat_k`` and the
 ``xhat_k`` can be added. Features are normalised with a mean and scale fitted on the
 training data and stored as buffers, so a saved model carries its own normalisation.
 
+With ``structure='high_gain'`` the network learns only the high-gain observer's tuning
+knob: ``L(z) = Π [c1 θ(z), c2 θ(z)², ..., cn θ(z)ⁿ]ᵀ`` with ``θ(z) = θ0 exp(N(z))``, ``cᵢ``
+the coefficients of ``(s + 1)ⁿ`` and ``Π`` placing the i-th entry on the i-th state of the
+plant's derivative chain (see :func:`nn_smo_ros.core.baselines.high_gain_chain`). A
+constant ``θ`` is the classical high-gain observer; the network schedules it along the
+estimate, so that the unmeasured states' poles move with the measured one's.
+
 The module is TorchScript-compatible: :func:`torch.jit.script` turns it into the file
 that the observer node loads.
 """
+import math
 from typing import List, Sequence
 
 import torch
@@ -17,6 +25,7 @@ from torch import nn
 FEATURES = ("t", "u", "y", "yhat", "s", "xhat")
 OUTPUT_ACTIVATIONS = ("linear", "tanh")
 OUTPUT_INITS = ("xavier", "zero")
+STRUCTURES = ("free", "high_gain")
 
 
 class GainNetwork(nn.Module):
@@ -39,13 +48,21 @@ class GainNetwork(nn.Module):
         Initialisation of the output layer's weights. 'xavier' is the paper's; 'zero'
         starts training from the open-loop observer (gain 0 but for the bias, also 0),
         whose rollout stays finite where a random gain makes the observer diverge.
+    structure : 'free' or 'high_gain'
+        'free': the network's ``n m`` outputs are the gain's entries. 'high_gain' (one
+        output, ``m = 1``): its output is ``log(θ / θ0)`` and the gain has the high-gain
+        structure along ``chain``.
+    theta_init : float
+        ``θ0`` (1/s), the high-gain ``θ`` when the network outputs 0 ('high_gain' only).
+    chain : sequence of int
+        The states in derivative-chain order, measured state first ('high_gain' only).
     """
-
 
     def __init__(self, n: int, m: int, p: int, features: Sequence[str] = ("t", "u", "y"),
                  hidden_width: int = 64, hidden_layers: int = 2,
                  output_activation: str = "linear", output_scale: float = 1.0,
-                 output_init: str = "xavier") -> None:
+                 output_init: str = "xavier", structure: str = "free",
+                 theta_init: float = 1.0, chain: Sequence[int] = ()) -> None:
         super().__init__()
         unknown = sorted(set(features) - set(FEATURES))
         if unknown or not features:
@@ -56,6 +73,16 @@ class GainNetwork(nn.Module):
                              f"got '{output_activation}'")
         if output_init not in OUTPUT_INITS:
             raise ValueError(f"output_init must be one of {OUTPUT_INITS}, got '{output_init}'")
+        if structure not in STRUCTURES:
+            raise ValueError(f"structure must be one of {STRUCTURES}, got '{structure}'")
+        if structure == "high_gain":
+            if m != 1:
+                raise ValueError(f"the high-gain structure needs one output; the plant has m = {m}")
+            if sorted(int(i) for i in chain) != list(range(n)):
+                raise ValueError(f"the high-gain structure needs a chain ordering all {n} states, "
+                                 f"got {list(chain)}")
+            if not theta_init > 0.0:
+                raise ValueError(f"theta_init must be > 0, got {theta_init}")
         if hidden_width < 1 or hidden_layers < 1:
             raise ValueError("hidden_width and hidden_layers must be >= 1")
         self.n, self.m, self.p = int(n), int(m), int(p)
@@ -79,7 +106,10 @@ class GainNetwork(nn.Module):
         for _ in range(hidden_layers):
             layers += [nn.Linear(width_in, hidden_width), nn.Tanh()]
             width_in = hidden_width
-        layers.append(nn.Linear(width_in, n * m))
+        self.high_gain = structure == "high_gain"
+        self.structure = structure
+        self.theta_init = float(theta_init)
+        layers.append(nn.Linear(width_in, 1 if self.high_gain else n * m))
         self.mlp = nn.Sequential(*layers)
         for layer in self.mlp:
             if isinstance(layer, nn.Linear):
@@ -90,6 +120,18 @@ class GainNetwork(nn.Module):
         self.output_init = output_init
         self.register_buffer("feature_mean", torch.zeros(self.in_dim))
         self.register_buffer("feature_scale", torch.ones(self.in_dim))
+        # High-gain structure: entry i of [θ, θ², ..., θⁿ] * coefficients goes to state
+        # chain[i] through a permutation. Saved only where it is used, so that a 'free'
+        # model's file keeps the keys it always had.
+        placement = torch.zeros(n, n)
+        coefficients = torch.zeros(n)
+        if self.high_gain:
+            for i, state in enumerate(chain):
+                placement[i, int(state)] = 1.0
+                coefficients[i] = float(math.comb(n, i + 1))
+        self.register_buffer("chain_placement", placement, persistent=self.high_gain)
+        self.register_buffer("chain_coefficients", coefficients, persistent=self.high_gain)
+        self.register_buffer("chain_powers", torch.arange(1.0, n + 1.0), persistent=False)
 
     def forward(self, t: torch.Tensor, u: torch.Tensor, y: torch.Tensor,
                 yhat: torch.Tensor, xhat: torch.Tensor) -> torch.Tensor:
@@ -124,7 +166,12 @@ class GainNetwork(nn.Module):
         out = self.mlp(z)
         if self.output_tanh:
             out = torch.tanh(out)
-        return (self.output_scale * out).reshape(-1, self.n, self.m)
+        out = self.output_scale * out
+        if self.high_gain:
+            theta = self.theta_init * torch.exp(out)  # (B, 1)
+            return ((self.chain_coefficients * theta ** self.chain_powers)
+                    @ self.chain_placement).unsqueeze(-1)
+        return out.reshape(-1, self.n, self.m)
 
     def weight_penalty(self, layers: str = "all") -> torch.Tensor:
         """``sum ||W_i||^2`` over the Linear weights (not biases).
@@ -181,4 +228,7 @@ class GainNetwork(nn.Module):
         return {"features": list(self.features), "hidden_width": linears[0].out_features,
                 "hidden_layers": len(linears) - 1,
                 "output_activation": "tanh" if self.output_tanh else "linear",
-                "output_scale": self.output_scale, "output_init": self.output_init}
+                "output_scale": self.output_scale, "output_init": self.output_init,
+                "structure": self.structure, "theta_init": self.theta_init,
+                "chain": [int(i) for i in torch.argmax(self.chain_placement, 1).tolist()]
+                if self.high_gain else []}

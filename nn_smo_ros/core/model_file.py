@@ -200,6 +200,12 @@ def gain_network_from_model(module: torch.nn.Module, metadata: Mapping[str, Any]
     net = GainNetwork(metadata["n"], metadata["m"], metadata["p"], features=spec["features"],
                       hidden_width=spec["hidden_width"], hidden_layers=spec["hidden_layers"],
                       output_activation=spec["output_activation"],
-                      output_scale=spec["output_scale"]).to(torch.float64)
-    net.load_state_dict(module.state_dict())
+                      output_scale=spec["output_scale"],
+                      structure=spec.get("structure", "free"),
+                      theta_init=spec.get("theta_init", 1.0),
+                      chain=spec.get("chain", [])).to(torch.float64)
+    # A scripted file also carries the buffers the eager module does not save (the
+    # high-gain placement of a 'free' network): its own state is what it saves.
+    own = net.state_dict()
+    net.load_state_dict({k: v for k, v in module.state_dict().items() if k in own})
     return net
