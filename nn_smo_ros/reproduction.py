@@ -73,15 +73,16 @@ VARIANTS = (
 #: The paper's set-up, restored by every preset whatever the configuration files say (they
 #: carry the best configuration found beyond the paper, issue 6, whose models are
 #: ``models/*.pt``): features ``[t, u, y]`` (``u`` dropped for autonomous plants), the
-#: adaptive SMC term, λ = 1e−3, Xavier initialisation, no prediction loss, training
-#: initial conditions in the plants' own boxes, the observers' model and the truth both
-#: integrated with the same Euler step.
+#: adaptive SMC term, λ = 1e−3, a free gain with a linear output, Xavier initialisation,
+#: no prediction loss, training initial conditions in the plants' own boxes, the
+#: observers' model and the truth both integrated with the same Euler step.
 PAPER_SETUP: Dict[str, Any] = {
     "gain_network.features": ["t", "u", "y"], "observer.mode": "nn_smc",
     "observer.integrator": "euler",
     "training.weight_penalty": 1e-3, "training.x0_low": [], "training.x0_high": [],
     "training.xhat0_low": [], "training.xhat0_high": [], "training.ahead_horizon": 0.0,
-    "gain_network.output_init": "xavier",
+    "gain_network.output_init": "xavier", "gain_network.structure": "free",
+    "gain_network.output_activation": "linear", "gain_network.output_scale": 1.0,
     "simulation.integrator": "euler", "simulation.substeps": 1,
 }
 
