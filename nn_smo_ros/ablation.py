@@ -327,10 +327,14 @@ def chosen_rung(records: Sequence[Dict[str, Any]]) -> Dict[str, Any]:
 
 def verdict(ours: Dict[str, Dict[str, float]], baselines: Dict[str, Dict[str, Dict[str, float]]],
             set_name: str) -> Dict[str, Any]:
-    """Ours against the best baseline (lowest RMSE after the transient) on one set."""
+    """Ours against the best baseline on one set: the one with the fewest diverged runs,
+    then the lowest RMSE after the transient (over its runs that did not diverge), as the
+    kept rung is chosen; a baseline that diverged where another did not is not the best,
+    however low its error on the runs it survived."""
     finite = {m: b[set_name] for m, b in baselines.items()
               if set_name in b and np.isfinite(b[set_name]["rmse_after"])}
-    best = min(finite, key=lambda m: finite[m]["rmse_after"]) if finite else None
+    best = min(finite, key=lambda m: (finite[m]["diverged"], finite[m]["rmse_after"])) \
+        if finite else None
     o = ours[set_name]
     if best is None:
         return {"best": None, "wins": bool(o["diverged"] == 0), "ratio": math.nan}
@@ -449,7 +453,8 @@ def section(outcomes: Sequence[SystemOutcome], comparison_dir: str, command: str
              f"[docs/{comparison_dir}/results.md]({comparison_dir}/results.md), on the same test "
              "sets. Where a rung integrates the observer's model otherwise than with Euler, "
              "every baseline is tuned again with that model on the same validation set (rows "
-             "`<method>, rk4 model`), and the best baseline is the best of all of them. Each "
+             "`<method>, rk4 model`), and the best baseline is the best of all of them: the fewest "
+             "diverged runs, then the lowest RMSE after the transient. Each "
              "rung adds one change to the rung above it and is trained from "
              "simulated measurements only. The rung kept per system is the one with the lowest "
              "validation score (mean RMSE after the transient over 20 validation conditions in "

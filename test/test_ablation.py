@@ -70,7 +70,7 @@ def test_selection_is_on_validation_and_a_diverged_validation_run_disqualifies()
     assert chosen_rung(records)["rung"] == "c"
 
 
-def test_a_win_needs_lower_rmse_faster_settling_and_no_divergence():
+def test_a_win_needs_lower_rmse_faster_settling_and_no_divergence_against_the_most_reliable_best():
     baselines = {"ekf": {"in_domain": _h(1e-3, 2.0)}, "ukf": {"in_domain": _h(2e-3, 0.5)},
                  "smc": {"in_domain": _h(float("nan"))}}
     v = verdict({"in_domain": _h(5e-4, 1.5)}, baselines, "in_domain")
@@ -78,6 +78,12 @@ def test_a_win_needs_lower_rmse_faster_settling_and_no_divergence():
     assert not verdict({"in_domain": _h(5e-4, 2.5)}, baselines, "in_domain")["wins"]  # slower
     assert not verdict({"in_domain": _h(5e-4, 1.5, diverged=1)}, baselines, "in_domain")["wins"]
     assert not verdict({"in_domain": _h(2e-3, 0.1)}, baselines, "in_domain")["wins"]
+    # A baseline that diverged on some runs is not the best, whatever its error on the rest.
+    baselines["high_gain"] = {"in_domain": _h(1e-9, 0.3, diverged=14)}
+    v = verdict({"in_domain": _h(5e-4, 1.5)}, baselines, "in_domain")
+    assert v["best"] == "ekf" and v["wins"]
+    baselines["ekf"]["in_domain"] = _h(1e-3, 2.0, diverged=1)
+    assert verdict({"in_domain": _h(5e-4, 1.5)}, baselines, "in_domain")["best"] == "ukf"
 
 
 @pytest.mark.slow
