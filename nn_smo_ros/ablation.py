@@ -55,7 +55,7 @@ class Rung:
 #: (``no_time`` and ``state_features`` are siblings on ``paper``; ``zero_init``,
 #: ``wide_ics``, ``low_penalty`` and ``rk4_model`` on ``ahead``; ``rk4_ahead_x10``,
 #: ``rk4_ahead_long`` and ``rk4_decades`` on ``rk4_low_penalty``; ``rk4_high_gain``
-#: on ``rk4_model``). ``features`` lists ``u`` for every plant; it is dropped
+#: on ``rk4_model``, ``rk4_high_gain_slow`` and ``rk4_high_gain_wide`` on it). ``features`` lists ``u`` for every plant; it is dropped
 #: for autonomous ones.
 LADDER = (
     Rung("paper", None, "the paper's set-up (the shipped paper model, not retrained)"),
@@ -108,6 +108,14 @@ LADDER = (
          {"gain_network.structure": "high_gain", "gain_network.theta_init": 5.0,
           "gain_network.output_init": "zero", "gain_network.output_activation": "tanh",
           "gain_network.output_scale": 2.0}),
+    Rung("rk4_high_gain_slow", "rk4_high_gain", "θ started at 1/s instead of 5 (so 0.14–7.4/s): "
+         "with output noise a high gain passes the noise into the estimate, and the tuned "
+         "high-gain observers of the noisy plants have θ = 0.6–1.6/s",
+         {"gain_network.theta_init": 1.0}),
+    Rung("rk4_high_gain_wide", "rk4_high_gain", "θ scheduled over 0.25–100/s instead of "
+         "0.7–37/s (output scale 3): a chain of integrators with the high-gain structure is "
+         "deadbeat at θ = 1/dt, and the Kalman filters settle within 0.05–0.3 s",
+         {"gain_network.output_scale": 3.0}),
 )
 
 
