@@ -55,7 +55,8 @@ class Rung:
 #: (``no_time`` and ``state_features`` are siblings on ``paper``; ``zero_init``,
 #: ``wide_ics``, ``low_penalty`` and ``rk4_model`` on ``ahead``; ``rk4_ahead_x10``,
 #: ``rk4_ahead_long`` and ``rk4_decades`` on ``rk4_low_penalty``; ``rk4_high_gain``
-#: on ``rk4_model``, ``rk4_high_gain_slow`` and ``rk4_high_gain_wide`` on it). ``features`` lists ``u`` for every plant; it is dropped
+#: on ``rk4_model``, ``rk4_high_gain_slow`` and ``rk4_high_gain_wide`` on it, ``rk4_late`` on
+#: ``rk4_model`` and ``rk4_high_gain_late`` on ``rk4_high_gain_slow``). ``features`` lists ``u`` for every plant; it is dropped
 #: for autonomous ones.
 LADDER = (
     Rung("paper", None, "the paper's set-up (the shipped paper model, not retrained)"),
@@ -116,6 +117,14 @@ LADDER = (
          "0.7–37/s (output scale 3): a chain of integrators with the high-gain structure is "
          "deadbeat at θ = 1/dt, and the Kalman filters settle within 0.05–0.3 s",
          {"gain_network.output_scale": 3.0}),
+    Rung("rk4_late", "rk4_model", "plus MSE_late (weight 10) over the second half of each "
+         "training trajectory: the mean squared innovation, which a Kalman gain minimises at "
+         "steady state; over the whole horizon the transient outweighs it, and with output "
+         "noise the gains trained so far pass the noise on (reverse Duffing, σ = 0.1: the "
+         "learned high-gain θ climbs to 5.5/s where the tuned one is 1.6/s)",
+         {"training.late_output_weight": 10.0, "training.late_of_horizon": 0.5}),
+    Rung("rk4_high_gain_late", "rk4_high_gain_slow", "plus MSE_late as rk4_late",
+         {"training.late_output_weight": 10.0, "training.late_of_horizon": 0.5}),
 )
 
 
@@ -143,12 +152,17 @@ def _doubled(box) -> List[List[float]]:
 def rung_settings(base: Config, key: str) -> Dict[str, Any]:
     """The parameter values a rung sets on a system's (test) configuration.
 
-    Two entries are not parameters: ``training.wide_boxes`` widens the training boxes to
-    the out-of-domain test range of :func:`nn_smo_ros.comparison.make_test_sets`, and
+    Three entries are not parameters: ``training.wide_boxes`` widens the training boxes to
+    the out-of-domain test range of :func:`nn_smo_ros.comparison.make_test_sets`,
     ``training.ahead_of_transient`` sets ``training.ahead_horizon`` to that fraction of
-    the system's ``evaluation.transient`` (its time scale).
+    the system's ``evaluation.transient`` (its time scale), and
+    ``training.late_of_horizon`` sets ``training.late_start`` to that fraction of its
+    ``training.horizon``.
     """
     overrides = dict(rung_overrides(key))
+    late = overrides.pop("training.late_of_horizon", 0.0)
+    if late:
+        overrides["training.late_start"] = late * base["training.horizon"]
     fraction = overrides.pop("training.ahead_of_transient", 0.0)
     if fraction:
         overrides["training.ahead_horizon"] = fraction * base["evaluation.transient"]

@@ -258,6 +258,13 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        "fast decay after the transient); 0 = off (the paper)", low=0.0),
     _p("training.log_output_floor", "float", 1e-8,
        "Output error (output units) below which MSE_log stops counting decades", low=1e-300),
+    _p("training.late_output_weight", "float", 0.0,
+       "Weight of MSE_late, the mean squared innovation y_k - yhat_k from late_start on "
+       "(what a Kalman gain minimises at steady state, with noisy outputs); 0 = off (the paper)",
+       low=0.0),
+    _p("training.late_start", "float", 0.0,
+       "Time (s) from the start of each training trajectory at which MSE_late starts",
+       low=0.0),
     _p("training.truncate_every", "int", 0, "Truncated BPTT window (steps); 0 = full horizon",
        low=0),
     _p("training.grad_clip", "float", 0.0, "Gradient-norm clip; 0 = none", low=0.0),
@@ -402,6 +409,11 @@ class Config:
         self.plant_params = {k: float(v) for k, v in plant_params.items()}
         self._plant: Optional[Plant] = None
         self.plant  # build (and so validate) the plant now
+        if self["training.late_output_weight"] > 0 and \
+                self["training.late_start"] >= self["training.horizon"]:
+            raise ConfigError(f"{source}: training.late_start = {self['training.late_start']} s "
+                              f"must be below training.horizon = {self['training.horizon']} s "
+                              "(MSE_late would have no sample)")
         if self["gain_network.structure"] == "high_gain" and self.plant.m != 1:
             raise ConfigError(f"{source}: gain_network.structure 'high_gain' needs a plant with "
                               f"one output; '{self.plant.name}' has m = {self.plant.m} "
@@ -487,7 +499,8 @@ class Config:
         """Optimiser and loss settings."""
         keys = ("adam_steps", "adam_lr", "lbfgs_steps", "weight_penalty", "penalty_layers",
                 "mse_d_weight", "mse_y_weight", "correction_scale", "truncate_every",
-                "ahead_weight", "log_output_weight", "log_output_floor", "grad_clip", "seed")
+                "ahead_weight", "log_output_weight", "log_output_floor", "late_output_weight",
+                "late_start", "grad_clip", "seed")
         return TrainingSettings(
             **{k: self[f"training.{k}"] for k in keys},
             ahead_steps=int(round(self["training.ahead_horizon"] / self["simulation.dt"])))

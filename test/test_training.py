@@ -150,3 +150,35 @@ def test_log_output_error_counts_decades_above_its_floor():
                       overrides={"training.log_output_weight": 1e-3})
     assert cfg.training_settings().log_output_weight == 1e-3
     assert cfg.training_settings().log_output_floor == 1e-8
+
+
+def test_late_output_error_is_the_mean_squared_innovation_after_its_start():
+    """MSE_late: the mean of |y_k − ŷ_k|² over t_k ≥ late_start, where ŷ_k comes from the
+    estimate that has seen y up to k − 1; off by default; a start past the horizon is refused."""
+    from nn_smo_ros.core import Observer, ObserverSettings, make_plant, simulate
+    from nn_smo_ros.core.signals import InputSignal
+    from nn_smo_ros.core.training import TrainingData, TrainingSettings, observer_loss
+    from nn_smo_ros.config import ConfigError
+    plant = make_plant("sin_cos_oscillator", output="x1")
+    traj = simulate(plant, torch.tensor([[0.5, -0.3], [0.1, 0.2]], dtype=torch.float64),
+                    InputSignal(), 0.01, 100)
+    observer = Observer(plant, ObserverSettings(dt=0.01, mode="constant", k0=0.0,
+                                                constant_gain=[3.0, 2.0]))
+    data = TrainingData(traj.t, traj.u, traj.y, traj.x[:, 0] + torch.tensor([0.3, -0.2]))
+    assert "mse_late" not in observer_loss(observer, data, TrainingSettings())
+    settings = TrainingSettings(late_output_weight=5.0, late_start=0.6)
+    terms = observer_loss(observer, data, settings)
+    xhat = observer.rollout(data.t, data.u, data.y, data.xhat0).xhat
+    innovation = traj.y - plant.output(xhat.reshape(-1, 2)).reshape(2, -1, 1)
+    late = traj.t >= 0.6 - 1e-12
+    assert int(late.sum()) == len(traj.t) - 60
+    expected = (innovation[:, late] ** 2).sum(-1).mean()
+    assert float(terms["mse_late"]) == pytest.approx(float(expected), rel=1e-12)
+    assert float(terms["mse_late"]) < float(terms["mse_y"])  # the transient is left out
+    without = observer_loss(observer, data, TrainingSettings())["loss"]
+    assert float(terms["loss"]) == pytest.approx(float(without) + 5.0 * float(expected))
+    with pytest.raises(ValueError, match="leaves no sample"):
+        observer_loss(observer, data, TrainingSettings(late_output_weight=1.0, late_start=5.0))
+    with pytest.raises(ConfigError, match="late_start = 12.0 s must be below training.horizon"):
+        load_config(REPO / "config" / "reverse_duffing.yaml",
+                    overrides={"training.late_output_weight": 1.0, "training.late_start": 12.0})

@@ -105,6 +105,9 @@ class TrainingSettings:
     #: w_l of MSE_log (the output error in decades above ``log_output_floor``); 0 = off.
     log_output_weight: float = 0.0
     log_output_floor: float = 1e-8
+    #: w_s of MSE_late (the innovation's mean square from ``late_start`` s on); 0 = off.
+    late_output_weight: float = 0.0
+    late_start: float = 0.0
     grad_clip: float = 0.0
     seed: int = 0
     log_every: int = 10
@@ -147,6 +150,17 @@ def observer_loss(observer: Observer, data: TrainingData, settings: TrainingSett
     if settings.log_output_weight > 0:
         terms["mse_log"] = torch.log10(1.0 + output_sq / settings.log_output_floor ** 2).mean()
         terms["loss"] = terms["loss"] + settings.log_output_weight * terms["mse_log"]
+    if settings.late_output_weight > 0:
+        # ŷ_k comes from x̂_k, which has seen y up to k-1: output_sq is the squared
+        # innovation, whose steady-state mean a Kalman gain minimises (prediction-error
+        # identification); over the whole horizon the transient outweighs it.
+        late = (data.t >= data.t[0] + settings.late_start).to(output_sq.device)
+        if not bool(late.any()):
+            raise ValueError(f"training.late_start = {settings.late_start} s leaves no sample "
+                             f"of the {float(data.t[-1] - data.t[0]):g} s training horizon")
+        per_step = output_sq.reshape(-1, data.t.shape[0])
+        terms["mse_late"] = per_step[:, late].mean()
+        terms["loss"] = terms["loss"] + settings.late_output_weight * terms["mse_late"]
     if settings.ahead_steps > 0:
         terms["mse_ahead"] = prediction_error(observer, rollout.xhat, data,
                                               settings.ahead_steps)
