@@ -1,7 +1,7 @@
 # System 4: Sanfelice-Praly academic system with y = x1 + x2 (weakly observable; x1 grows).
-# Beyond the paper (issue 6, docs/results.md): no rung of nn_smo_ablate scored better on
-# validation than the paper's set-up here, so models/sanfelice_x1_plus_x2.pt is the paper's model
-# (models/paper/sanfelice_x1_plus_x2.pt, the 'paper' preset of nn_smo_reproduce).
+# Beyond the paper (issue 6, docs/results.md): rung 'rk4_high_gain' of nn_smo_ablate, trained on
+# measurements of the finely integrated plant (nn_smo_ablate --systems sanfelice --rungs rk4_high_gain).
+# The paper's own set-up: the 'paper' preset of nn_smo_reproduce, model models/paper/sanfelice_x1_plus_x2.pt.
 /**:
   ros__parameters:
     plant:
@@ -13,9 +13,14 @@
       substeps: 2
     observer:
       model: sanfelice_x1_plus_x2.pt
-      mode: nn_smc
-      integrator: "euler"
+      mode: "nn"
+      integrator: "rk4"
     gain_network:
-      features: ["t", "u", "y"]
+      features: ["u", "y", "s", "xhat"]
+      output_init: "zero"
+      structure: "high_gain"
+      output_activation: "tanh"
+      output_scale: 2.0
+      theta_init: 5.0
     training:
-      ahead_horizon: 0.0
+      ahead_horizon: 0.5

@@ -1,6 +1,6 @@
 # System 5: system 4 with the nonlinearity moved to x2, y = x1.
-# Beyond the paper (issue 6, docs/results.md): rung 'rk4_model' of nn_smo_ablate, trained on
-# measurements of the finely integrated plant (nn_smo_ablate --systems sanfelice_modified --rungs rk4_model).
+# Beyond the paper (issue 6, docs/results.md): rung 'rk4_high_gain' of nn_smo_ablate, trained on
+# measurements of the finely integrated plant (nn_smo_ablate --systems sanfelice_modified --rungs rk4_high_gain).
 # The paper's own set-up: the 'paper' preset of nn_smo_reproduce, model models/paper/sanfelice_modified_x1.pt.
 /**:
   ros__parameters:
@@ -16,3 +16,8 @@
       integrator: "rk4"
     gain_network:
       features: ["u", "y", "s", "xhat"]
+      output_init: "zero"
+      structure: "high_gain"
+      output_activation: "tanh"
+      output_scale: 2.0
+      theta_init: 5.0

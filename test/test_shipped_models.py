@@ -33,6 +33,10 @@ def test_shipped_model_reproduces_its_documented_accuracy(cfg, model, report):
     ev = evaluate(cfg, module, metadata, count=doc["metrics"]["trajectories"])
     got, want = headline(ev.metrics), doc["headline"]
     assert got["diverged"] == want["diverged"]  # documented, even when not 0
-    for key in ("rmse_after_transient", "mse_after_transient", "rmse_whole"):
-        assert got[key] == pytest.approx(want[key], rel=1e-3, nan_ok=True), key  # NaN: all diverged
+    # A model at the floor of its RK4 model (system 5: RMSE 3e-14) is at round-off, which
+    # differs between torch builds and thread counts: below 1e-12 (state units) figures
+    # count as equal.
+    for key, floor in (("rmse_after_transient", 1e-12), ("mse_after_transient", 1e-24),
+                       ("rmse_whole", 1e-12)):
+        assert got[key] == pytest.approx(want[key], rel=1e-3, abs=floor, nan_ok=True), key  # NaN: all diverged
     assert got["convergence_time_s"] == pytest.approx(want["convergence_time_s"], abs=0.05)
