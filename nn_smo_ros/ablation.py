@@ -56,7 +56,7 @@ class Rung:
 #: ``wide_ics``, ``low_penalty`` and ``rk4_model`` on ``ahead``; ``rk4_ahead_x10``,
 #: ``rk4_ahead_long`` and ``rk4_decades`` on ``rk4_low_penalty``; ``rk4_high_gain``
 #: on ``rk4_model``, ``rk4_high_gain_slow`` and ``rk4_high_gain_wide`` on it, ``rk4_late`` on
-#: ``rk4_model`` (``rk4_late_x10`` on it) and ``rk4_high_gain_late`` on
+#: ``rk4_model`` (``rk4_late_x10`` on it, ``rk4_late_x100`` on that) and ``rk4_high_gain_late`` on
 #: ``rk4_high_gain_slow``). ``features`` lists ``u`` for every plant; it is dropped
 #: for autonomous ones.
 LADDER = (
@@ -128,6 +128,8 @@ LADDER = (
          {"training.late_output_weight": 10.0, "training.late_of_horizon": 0.5}),
     Rung("rk4_late_x10", "rk4_late", "MSE_late weighted 100 instead of 10",
          {"training.late_output_weight": 100.0}),
+    Rung("rk4_late_x100", "rk4_late_x10", "MSE_late weighted 1000",
+         {"training.late_output_weight": 1000.0}),
 )
 
 
