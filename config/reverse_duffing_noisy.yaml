@@ -1,6 +1,6 @@
 # System 7 with measurement noise w ~ N(0, 0.01) (std 0.1 read from variance 0.01).
-# Beyond the paper (issue 6, docs/results.md): rung 'rk4_model' of nn_smo_ablate, trained on
-# measurements of the finely integrated plant (nn_smo_ablate --systems reverse_duffing_noisy --rungs rk4_model).
+# Beyond the paper (issue 6, docs/results.md): rung 'rk4_late_x100' of nn_smo_ablate, trained on
+# measurements of the finely integrated plant (nn_smo_ablate --systems reverse_duffing_noisy --rungs rk4_late_x100).
 # The paper's own set-up: the 'paper' preset of nn_smo_reproduce, model models/paper/reverse_duffing_x1_noisy.pt.
 /**:
   ros__parameters:
@@ -18,3 +18,5 @@
       features: ["u", "y", "s", "xhat"]
     training:
       trajectories: 32
+      late_output_weight: 1000.0
+      late_start: 5.0
