@@ -221,7 +221,8 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("gain_network.structure", "str", "free",
        "free: the network outputs every gain entry; high_gain (one output): it outputs "
        "log(theta / theta_init) of a high-gain gain [c1 theta, ..., cn theta^n] along the "
-       "plant's derivative chain", choices=STRUCTURES),
+       "plant's derivative chain (output_activation tanh with output_scale a bounds it to "
+       "theta_init * exp(+-a))", choices=STRUCTURES),
     _p("gain_network.theta_init", "float", 1.0,
        "High-gain theta (1/s) where the network outputs 0 (structure high_gain only)",
        low=1e-6),
