@@ -74,8 +74,8 @@ VARIANTS = (
 #: carry the best configuration found beyond the paper, issue 6, whose models are
 #: ``models/*.pt``): features ``[t, u, y]`` (``u`` dropped for autonomous plants), the
 #: adaptive SMC term, λ = 1e−3, a free gain with a linear output, Xavier initialisation,
-#: no prediction loss, training initial conditions in the plants' own boxes, the
-#: observers' model and the truth both integrated with the same Euler step.
+#: no prediction, decades or late loss, training initial conditions in the plants' own
+#: boxes, the observers' model and the truth both integrated with the same Euler step.
 PAPER_SETUP: Dict[str, Any] = {
     "gain_network.features": ["t", "u", "y"], "observer.mode": "nn_smc",
     "observer.integrator": "euler",
@@ -83,6 +83,7 @@ PAPER_SETUP: Dict[str, Any] = {
     "training.xhat0_low": [], "training.xhat0_high": [], "training.ahead_horizon": 0.0,
     "gain_network.output_init": "xavier", "gain_network.structure": "free",
     "gain_network.output_activation": "linear", "gain_network.output_scale": 1.0,
+    "training.log_output_weight": 0.0, "training.late_output_weight": 0.0,
     "simulation.integrator": "euler", "simulation.substeps": 1,
 }
 
