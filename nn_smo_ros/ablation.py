@@ -51,6 +51,9 @@ class Rung:
     overrides: Mapping[str, Any] = field(default_factory=dict)
 
 
+#: MSE_late weighted 10 over the second half of each training trajectory (two rungs add it).
+_LATE_LOSS = {"training.late_output_weight": 10.0, "training.late_of_horizon": 0.5}
+
 #: The ladder, from the paper's set-up up; each rung adds its change to its parent's
 #: (``no_time`` and ``state_features`` are siblings on ``paper``; ``zero_init``,
 #: ``wide_ics``, ``low_penalty`` and ``rk4_model`` on ``ahead``; ``rk4_ahead_x10``,
@@ -123,9 +126,8 @@ LADDER = (
          "steady state; over the whole horizon the transient outweighs it, and with output "
          "noise the gains trained so far pass the noise on (reverse Duffing, σ = 0.1: the "
          "learned high-gain θ climbs to 5.5/s where the tuned one is 1.6/s)",
-         {"training.late_output_weight": 10.0, "training.late_of_horizon": 0.5}),
-    Rung("rk4_high_gain_late", "rk4_high_gain_slow", "plus MSE_late as rk4_late",
-         {"training.late_output_weight": 10.0, "training.late_of_horizon": 0.5}),
+         _LATE_LOSS),
+    Rung("rk4_high_gain_late", "rk4_high_gain_slow", "plus MSE_late as rk4_late", _LATE_LOSS),
     Rung("rk4_late_x10", "rk4_late", "MSE_late weighted 100 instead of 10",
          {"training.late_output_weight": 100.0}),
     Rung("rk4_late_x100", "rk4_late_x10", "MSE_late weighted 1000",

@@ -121,12 +121,12 @@ class NumpyGain:
         w_t, b = self.layers[0]
         self.layers[0] = (w_t / scale[:, None], b - (mean / scale) @ w_t)
         self._last = len(self.layers) - 1
-        if self.high_gain:  # L = (c * θ^[1..n]) @ placement, θ = θ0 exp(out)
-            buffers = {k: v.detach().cpu().numpy().astype(np.float64)
-                       for k, v in module.named_buffers()}
-            self.chain_coefficients = buffers["chain_coefficients"]
-            self.chain_placement = buffers["chain_placement"]
-            self.chain_powers = np.arange(1.0, self.n + 1.0)
+        if self.high_gain:
+            # The module computes L = (c * θ^[1..n]) @ placement; the permutation folded
+            # in once here leaves L = c_state * θ^p_state per tick, no product.
+            placement = state["chain_placement"]
+            self.state_coefficients = state["chain_coefficients"] @ placement
+            self.state_powers = np.arange(1.0, self.n + 1.0) @ placement
 
     def __call__(self, t: np.ndarray, u: np.ndarray, y: np.ndarray, yhat: np.ndarray,
                  xhat: np.ndarray) -> np.ndarray:
@@ -146,8 +146,7 @@ class NumpyGain:
             h = self.output_scale * h
         if self.high_gain:
             theta = self.theta_init * np.exp(h)  # (B, 1)
-            return ((self.chain_coefficients * theta ** self.chain_powers)
-                    @ self.chain_placement)[:, :, None]
+            return (self.state_coefficients * theta ** self.state_powers)[:, :, None]
         return h.reshape(-1, self.n, self.m)
 
 
