@@ -13,6 +13,10 @@
       substeps: 2
     observer:
       model: reverse_duffing_x1.pt
+      # Saturation of the estimate against high-gain peaking (docs/faults.md); a box that
+      # holds every state the plant reaches (its test trajectories stay within |x1| < 3.4, |x2| < 2.2).
+      estimate_lower: [-5.0, -4.0]
+      estimate_upper: [5.0, 4.0]
     gain_network:
       features: ["u", "y", "s", "xhat"]
       output_init: "zero"

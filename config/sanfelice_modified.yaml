@@ -13,6 +13,10 @@
       substeps: 2
     observer:
       model: sanfelice_modified_x1.pt
+      # Saturation of the estimate against high-gain peaking (docs/faults.md); a box that
+      # holds every state the plant reaches (its test trajectories stay within |x1| < 4.3, |x2| < 2.7).
+      estimate_lower: [-6.0, -4.0]
+      estimate_upper: [6.0, 4.0]
       integrator: "rk4"
     gain_network:
       features: ["u", "y", "s", "xhat"]

@@ -19,6 +19,10 @@
       alpha: 0.01
       integrator: "rk4"
       model: sin_cos_oscillator_x1.pt
+      # Saturation of the estimate against high-gain peaking (docs/faults.md); a box that
+      # holds every state the plant reaches (the plant's orbits stay within |x| < 4.5).
+      estimate_lower: [-6.0, -6.0]
+      estimate_upper: [6.0, 6.0]
     gain_network:
       features: ["u", "y", "s", "xhat"]
       hidden_width: 64

@@ -384,8 +384,10 @@ def ship(variant: Variant, record: Dict[str, Any], models_dir: Path, evaluations
     path = resolve_share_file(variant.config, "config")
     cfg = load_config(path)
     # The paper's set-up where the rung keeps it; not its truth (the shipped configurations
-    # keep the cheap Euler simulator: see docs/results.md).
-    want = {**{k: v for k, v in PAPER_SETUP.items() if not k.startswith("simulation.")},
+    # keep the cheap Euler simulator: see docs/results.md), nor its lack of saturation (a
+    # deployment setting of the estimate, measured by benchmarks/peaking.py).
+    want = {**{k: v for k, v in PAPER_SETUP.items()
+               if not k.startswith(("simulation.", "observer.estimate_"))},
             **rung_settings(variant_config(variant, "fine_truth"), record["rung"])}
     for key, value in want.items():
         got = cfg[key]

@@ -144,12 +144,16 @@ def make_estimator(cfg: Config, method: str, params: Dict[str, Any],
         settings = cfg.observer_settings()
         settings.mode, settings.constant_gain = "constant", list(params["gain"])
         return Observer(plant, settings)
+    # Every method gets the configured saturation of the estimate (none by default).
+    bounds = {"estimate_lower": list(cfg["observer.estimate_lower"]),
+              "estimate_upper": list(cfg["observer.estimate_upper"])}
     if method == "high_gain":
-        return Observer(plant, high_gain_settings(plant, params["theta"], dt, integrator))
+        return Observer(plant, high_gain_settings(plant, params["theta"], dt, integrator,
+                                                  **bounds))
     if method in ("ekf", "ukf"):
         cls = ExtendedKalmanFilter if method == "ekf" else UnscentedKalmanFilter
         return cls(plant, FilterSettings(dt=dt, q=params["q"], r=params["r"], p0=params["p0"],
-                                         integrator=integrator))
+                                         integrator=integrator, **bounds))
     raise ValueError(f"unknown method '{method}'; expected one of {list(METHODS)}")
 
 

@@ -32,6 +32,7 @@ from .core.baselines import high_gain_chain
 from .core.gain_network import FEATURES, OUTPUT_ACTIVATIONS, OUTPUT_INITS, STRUCTURES
 from .core.integrators import INTEGRATORS
 from .core.observer import MODES, ObserverSettings
+from .core.saturation import EstimateBounds
 from .core.signals import InputSignal
 from .core.systems import Plant, make_plant
 from .core.training import TrainingSettings
@@ -158,6 +159,13 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("observer.xhat0", "float[]", [], "Initial estimate (n values); [] = the plant's default"),
     _p("observer.divergence_bound", "float", 1e6,
        "An estimate beyond this magnitude (or non-finite) is reset and reported", low=0.0),
+    _p("observer.estimate_lower", "float[]", [],
+       "Saturation of the estimate: after every step each x̂_i is held at or above this (n "
+       "values; the remedy for high-gain peaking). The box should hold every state the "
+       "plant can reach; [] = no bound"),
+    _p("observer.estimate_upper", "float[]", [],
+       "Saturation of the estimate: upper bounds (n values), as observer.estimate_lower; "
+       "[] = no bound"),
     _p("observer.model", "str", "sin_cos_oscillator_x1.pt",
        "Gain-network model file: a path, or a file name under share/nn_smo_ros/models "
        "(the default: the default plant's shipped model)"),
@@ -410,6 +418,18 @@ class Config:
         self.plant_params = {k: float(v) for k, v in plant_params.items()}
         self._plant: Optional[Plant] = None
         self.plant  # build (and so validate) the plant now
+        try:
+            bounds = EstimateBounds(self["observer.estimate_lower"],
+                                    self["observer.estimate_upper"], self.plant.n,
+                                    self.plant.state_names)
+        except ValueError as err:
+            raise ConfigError(f"{source}: {err}") from None
+        outside = [f"{name} = {v}" for name, v, lo, hi in zip(
+            self.plant.state_names, self.xhat0, bounds.lower, bounds.upper) if not lo <= v <= hi]
+        if outside:
+            raise ConfigError(f"{source}: the initial estimate observer.xhat0 lies outside the "
+                              f"estimate's saturation box ({', '.join(outside)}; box "
+                              f"{list(bounds.lower)} to {list(bounds.upper)})")
         if self["training.late_output_weight"] > 0 and \
                 self["training.late_start"] >= self["training.horizon"]:
             raise ConfigError(f"{source}: training.late_start = {self['training.late_start']} s "
@@ -492,7 +512,9 @@ class Config:
                 boundary_layer=self["observer.boundary_layer"],
                 integrator=self["observer.integrator"], mode=self["observer.mode"],
                 constant_gain=list(self["observer.constant_gain"]),
-                divergence_bound=self["observer.divergence_bound"])
+                divergence_bound=self["observer.divergence_bound"],
+                estimate_lower=list(self["observer.estimate_lower"]),
+                estimate_upper=list(self["observer.estimate_upper"]))
         except ValueError as err:
             raise ConfigError(f"{self.source}: {err}") from err
 

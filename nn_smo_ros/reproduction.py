@@ -75,7 +75,8 @@ VARIANTS = (
 #: ``models/*.pt``): features ``[t, u, y]`` (``u`` dropped for autonomous plants), the
 #: adaptive SMC term, λ = 1e−3, a free gain with a linear output, Xavier initialisation,
 #: no prediction, decades or late loss, training initial conditions in the plants' own
-#: boxes, the observers' model and the truth both integrated with the same Euler step.
+#: boxes, no saturation of the estimate, the observers' model and the truth both
+#: integrated with the same Euler step.
 PAPER_SETUP: Dict[str, Any] = {
     "gain_network.features": ["t", "u", "y"], "observer.mode": "nn_smc",
     "observer.integrator": "euler",
@@ -84,6 +85,7 @@ PAPER_SETUP: Dict[str, Any] = {
     "gain_network.output_init": "xavier", "gain_network.structure": "free",
     "gain_network.output_activation": "linear", "gain_network.output_scale": 1.0,
     "training.log_output_weight": 0.0, "training.late_output_weight": 0.0,
+    "observer.estimate_lower": [], "observer.estimate_upper": [],
     "simulation.integrator": "euler", "simulation.substeps": 1,
 }
 

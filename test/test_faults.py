@@ -362,16 +362,22 @@ def test_sensor_faults_dropout_burst_qos_and_model_change(ros, tmp_path):
     assert after["rejected_total"] == before["rejected_total"]
     burst_est = [(t, v) for t, v in ros.node.samples["estimated_state"]
                  if stamp(999) + 0.5 * DT < t < stamp(n_total - 1) + 0.5 * DT]
-    # Finite. Neither close nor bounded by the plant's orbit (|x| < 4): a gap longer than
-    # observer.max_gap is bridged only up to max_gap, and the estimate then re-converges
-    # (docs/faults.md); the shipped gain has the high-gain structure (θ up to 37/s), which
-    # peaks on re-convergence by about θ times the output error (|x̂| 31.6 out of the
-    # training box, where the free gain reached 9.4; two CI runs passed 10 and 50 here).
-    assert burst_est and all(np.isfinite(v).all() for _, v in burst_est)
+    # Finite and inside the configured saturation box (observer.estimate_*, ±6), though not
+    # always close: a gap longer than observer.max_gap is bridged only up to max_gap, and
+    # the estimate then re-converges (docs/faults.md). The shipped gain has the high-gain
+    # structure (θ up to 37/s), which peaks on re-convergence by about θ times the output
+    # error; unsaturated, its estimates passed 10 and 50 here in two CI runs.
+    lower, upper = np.asarray(cfg["observer.estimate_lower"]), np.asarray(cfg["observer.estimate_upper"])
+    assert lower.size == plant.n and upper.size == plant.n
+    assert burst_est and all(np.isfinite(v).all() and (lower <= v).all() and (v <= upper).all()
+                             for _, v in burst_est), max(np.abs(v).max() for _, v in burst_est)
+    saturated = int(after["saturated_estimates"]) - int(before["saturated_estimates"])
+    assert 0 <= saturated <= got
     print(f"burst: {BURST} published in {burst_s:.2f} s, last estimate after {processed_s:.2f} s; "
           f"observer: {got} accepted, {missed} "
           f"missed, {bridged} bridged by prediction, "
-          f"{int(after.get('event.gap_predicted', 0)) - int(before.get('event.gap_predicted', 0))} gaps")
+          f"{int(after.get('event.gap_predicted', 0)) - int(before.get('event.gap_predicted', 0))} gaps, "
+          f"{saturated} estimates on the saturation box")
 
     # ---- case 7: SIGTERM: status 0 within a second
     code, seconds = _sigterm(ros, "observer")

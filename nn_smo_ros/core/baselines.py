@@ -18,13 +18,14 @@ integrator at the same ``dt`` (Euler by default), and propagate the covariance w
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import List, Optional
+from dataclasses import dataclass, field
+from typing import List, Optional, Sequence
 
 import torch
 
 from .integrators import get_integrator
 from .observer import ObserverSettings, Rollout
+from .saturation import estimate_bounds
 from .systems import Plant
 
 
@@ -41,6 +42,8 @@ class FilterSettings:
     integrator : 'euler' or 'rk4' for the mean's prediction
     alpha, beta, kappa : UKF sigma-point spread, prior knowledge, secondary scaling
     divergence_bound : an estimate beyond it (or non-finite) counts as diverged
+    estimate_lower, estimate_upper : saturation of the mean after every update and
+        prediction (n floats each, or [] for none), as the observers'
     """
 
     dt: float
@@ -52,6 +55,8 @@ class FilterSettings:
     beta: float = 2.0
     kappa: float = 0.0
     divergence_bound: float = 1e6
+    estimate_lower: List[float] = field(default_factory=list)
+    estimate_upper: List[float] = field(default_factory=list)
 
 
 class _KalmanBase:
@@ -63,6 +68,7 @@ class _KalmanBase:
         self.plant = plant
         self.settings = settings
         self._integrate = get_integrator(settings.integrator)
+        self.bounds = estimate_bounds(settings, plant.n, plant.state_names)
 
     def _predict_mean(self, x: torch.Tensor, u: Optional[torch.Tensor]) -> torch.Tensor:
         u_arg = u if self.plant.p else None
@@ -96,8 +102,10 @@ class _KalmanBase:
         dead = torch.zeros(b, dtype=torch.bool, device=x.device)
         for k in range(n_steps - 1):
             x_post, cov = self.update(x, cov, y[:, k])
+            x_post = self.bounds.apply(x_post)  # the sigma points stay unclipped
             corrections.append(x_post - x)
             x, cov = self.predict(x_post, cov, u_b[:, k])
+            x = self.bounds.apply(x)
             # A filter that blew up stays blown up (reported as diverged), not NaN-poisoned.
             dead = (dead | ~torch.isfinite(x).all(-1)
                     | (x.abs() > self.settings.divergence_bound).any(-1))
@@ -257,15 +265,19 @@ def high_gain_chain(plant: Plant, measured_index: Optional[int] = None) -> List[
 
 
 def high_gain_settings(plant: Plant, theta: float, dt: float, integrator: str = "euler",
-                       measured_index: Optional[int] = None) -> ObserverSettings:
+                       measured_index: Optional[int] = None,
+                       estimate_lower: Sequence[float] = (),
+                       estimate_upper: Sequence[float] = ()) -> ObserverSettings:
     """A constant-gain observer with the high-gain structure, for a single-output plant.
 
     The gain ``θᵢ cᵢ`` (see :func:`high_gain_vector`) goes to the i-th state of the
-    :func:`high_gain_chain`.
+    :func:`high_gain_chain`; the estimate is saturated to ``[estimate_lower,
+    estimate_upper]`` (none by default).
     """
     gains = [0.0] * plant.n
     for position, value in zip(high_gain_chain(plant, measured_index),
                                high_gain_vector(plant.n, theta)):
         gains[position] = value
     return ObserverSettings(dt=dt, mode="constant", integrator=integrator, k0=0.0, alpha=0.0,
-                            constant_gain=gains)
+                            constant_gain=gains, estimate_lower=list(estimate_lower),
+                            estimate_upper=list(estimate_upper))

@@ -167,6 +167,7 @@ class NumpyObserver:
                               else observer.constant_gain.numpy().copy())
         self._integrate = get_integrator(self.settings.integrator)
         self._no_input = np.zeros((1, self.plant.p))
+        self.bounds = observer.bounds
 
     # ---- the equation (see nn_smo_ros.core.observer for its statement) ----------------
     def correction(self, xhat: np.ndarray, s: np.ndarray, gain: Optional[np.ndarray]):
@@ -187,7 +188,8 @@ class NumpyObserver:
     def step(self, xhat: np.ndarray, t, u: Optional[np.ndarray], y: np.ndarray,
              yhat: Optional[np.ndarray] = None) -> np.ndarray:
         """One step from ``t`` (s; a float, or (B,) one per row) to ``t + dt``: ``xhat``
-        (B, n), ``u`` (B, p)/(p,)/None, ``y`` (B, m) -> ``(B, n)`` (constraints applied)."""
+        (B, n), ``u`` (B, p)/(p,)/None, ``y`` (B, m) -> ``(B, n)`` (constraints and
+        saturation applied)."""
         b = xhat.shape[0]
         if yhat is None:
             yhat = self.plant.output(xhat)
@@ -205,7 +207,12 @@ class NumpyObserver:
         # As Observer._advance: the model's flow by the integrator, the correction once.
         free = self._flow(xhat, u_arg if self.plant.p else None)
         corr = self.correction(xhat, y - yhat, gain)
-        return self.plant.constrain(free if corr is None else free + self.settings.dt * corr)
+        return self.limit(free if corr is None else free + self.settings.dt * corr)
+
+    def limit(self, xhat: np.ndarray) -> np.ndarray:
+        """The plant's hard constraints, then the estimate's saturation (as the torch
+        observer's ``limit``)."""
+        return self.bounds.apply_numpy(self.plant.constrain(xhat))
 
     def _flow(self, xhat: np.ndarray, u_field: Optional[np.ndarray]) -> np.ndarray:
         """The model's open-loop step ``Phi_dt(xhat, u)`` by the integrator, ``(B, n)``."""
@@ -215,7 +222,7 @@ class NumpyObserver:
     def predict(self, xhat: np.ndarray, u: Optional[np.ndarray]) -> np.ndarray:
         """Open-loop step ``f_d(xhat) + B u`` (no measurement), ``(B, n)``."""
         u_field = self._input(u, xhat.shape[0]) if self.plant.p else None
-        return self.plant.constrain(self._flow(xhat, u_field))
+        return self.limit(self._flow(xhat, u_field))
 
     def diverged(self, xhat: np.ndarray) -> np.ndarray:
         """Per-row flag ``(B,)``: not finite or beyond the divergence bound."""

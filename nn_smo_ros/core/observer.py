@@ -34,6 +34,7 @@ from typing import List, Optional
 import torch
 
 from .integrators import get_integrator
+from .saturation import estimate_bounds
 from .systems import Plant
 
 #: Observer variants (for the paper's method and its ablations):
@@ -76,6 +77,9 @@ class ObserverSettings:
     constant_gain : (n*m) floats, row-major, for the 'constant*' modes
     divergence_bound : float
         An estimate with any ``|xhat_i|`` above this (or not finite) counts as diverged.
+    estimate_lower, estimate_upper : n floats each (state units), or [] for no bound
+        Saturation of the estimate after every step (:mod:`.saturation`: the remedy for
+        high-gain peaking); ``±inf`` leaves a side open.
     """
 
     dt: float = 0.01
@@ -86,6 +90,8 @@ class ObserverSettings:
     mode: str = "nn_smc"
     constant_gain: List[float] = field(default_factory=list)
     divergence_bound: float = 1e6
+    estimate_lower: List[float] = field(default_factory=list)
+    estimate_upper: List[float] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -131,6 +137,10 @@ class Observer:
             self.constant_gain = torch.tensor(settings.constant_gain, dtype=torch.float64
                                               ).reshape(plant.n, plant.m)
         self._integrate = get_integrator(settings.integrator)
+        try:
+            self.bounds = estimate_bounds(settings, plant.n, plant.state_names)
+        except ValueError as err:
+            raise ObserverError(str(err)) from None
 
     # ---- the equation ------------------------------------------------------------
     def sliding_surface(self, y: torch.Tensor, xhat: torch.Tensor) -> torch.Tensor:
@@ -186,7 +196,8 @@ class Observer:
 
         Returns
         -------
-        (B, n) estimate at ``t + dt``, with the plant's constraints applied.
+        (B, n) estimate at ``t + dt``, with the plant's constraints and the estimate's
+        saturation applied.
         """
         b = xhat.shape[0]
         u_b = self._batched_input(u, b, xhat)
@@ -209,8 +220,12 @@ class Observer:
         u_arg = u_b if self.plant.p else None
         free = self._open_loop(xhat, u_arg)
         corr = self.correction(xhat, y, gain, yhat)
-        nxt = self.plant.constrain(free if corr is None else free + self.settings.dt * corr)
+        nxt = self.limit(free if corr is None else free + self.settings.dt * corr)
         return (nxt, free) if with_open_loop else nxt
+
+    def limit(self, xhat: torch.Tensor) -> torch.Tensor:
+        """The plant's hard constraints, then the estimate's saturation, ``(B, n)``."""
+        return self.bounds.apply(self.plant.constrain(xhat))
 
     def _open_loop(self, xhat: torch.Tensor, u_arg: Optional[torch.Tensor]) -> torch.Tensor:
         return self._integrate(lambda z: self.plant.vector_field(z, u_arg), xhat, self.settings.dt)
@@ -218,7 +233,7 @@ class Observer:
     def predict(self, xhat: torch.Tensor, u: Optional[torch.Tensor]) -> torch.Tensor:
         """Open-loop step ``f_d(xhat) + B u`` (no measurement: prediction only), ``(B, n)``."""
         u_b = self._batched_input(u, xhat.shape[0], xhat)
-        return self.plant.constrain(self._open_loop(xhat, u_b if self.plant.p else None))
+        return self.limit(self._open_loop(xhat, u_b if self.plant.p else None))
 
     def _batched_input(self, u, b, like):
         if self.plant.p == 0 or u is None:

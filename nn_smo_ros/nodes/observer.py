@@ -96,6 +96,10 @@ class ObserverNode(Node):
             self.get_logger().warn(f"NumPy fast path not used, stepping through torch: "
                                    f"{self.online.fast_path_problem}")
         self.online.warm_up()
+        if self.observer.bounds.active:
+            self.get_logger().info(f"estimate saturated to observer.estimate_lower = "
+                                   f"{list(self.observer.bounds.lower)}, estimate_upper = "
+                                   f"{list(self.observer.bounds.upper)}")
         # Incompatible QoS on any of these: warned and counted per topic (diagnostics).
         self.qos_incompatible = Counter()
         qos = measurement_qos(cfg["qos.reliability"], cfg["qos.depth"])
@@ -122,6 +126,7 @@ class ObserverNode(Node):
         self.accepted = 0
         self.gap_predicted_steps = 0   # open-loop steps that bridged gaps inside update()
         self.missed_samples = 0        # sensor periods with no accepted measurement (stamps)
+        self.saturated_estimates = 0   # estimates held on an observer.estimate_* bound
         # Dropout prediction: open-loop estimates published while no measurement arrives.
         self.predicted_ticks = 0
         self._last_measurement_ros: Optional[int] = None  # node clock at the last one, ns
@@ -222,6 +227,8 @@ class ObserverNode(Node):
         self.missed_samples += update.missed_samples
         self._measurement_resumed(now, msg)
         self.gap_predicted_steps += update.predicted_steps
+        if self.observer.bounds.at_bound(update.xhat):
+            self.saturated_estimates += 1
         stamp = msg.header.stamp
         for pub, names, values in ((self.pub_x, self.plant.state_names, update.xhat),
                                    (self.pub_y, self.plant.output_names, update.yhat),
@@ -367,6 +374,7 @@ class ObserverNode(Node):
             "predicted_ticks": str(self.predicted_ticks),
             "gap_predicted_steps": str(self.gap_predicted_steps),
             "missed_samples": str(self.missed_samples),
+            "saturated_estimates": str(self.saturated_estimates),
             "qos_incompatible_total": str(sum(self.qos_incompatible.values())),
             **{f"qos_incompatible.{k}": str(v) for k, v in sorted(self.qos_incompatible.items())},
             "model": self.model_id,
