@@ -16,10 +16,6 @@
     observer:
       xhat0: [0.0, 1.0, 2.0]
       model: rossler_x2.pt
-      # Saturation of the estimate against high-gain peaking (docs/faults.md); a box that
-      # holds every state the plant reaches (the attractor lies within |x1|, |x2| < 11, 0 < x3 < 23).
-      estimate_lower: [-20.0, -20.0, -5.0]
-      estimate_upper: [20.0, 20.0, 40.0]
       mode: "nn"
       integrator: "rk4"
     gain_network:

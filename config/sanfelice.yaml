@@ -13,10 +13,6 @@
       substeps: 2
     observer:
       model: sanfelice_x1_plus_x2.pt
-      # Saturation of the estimate against high-gain peaking (docs/faults.md); a box that
-      # holds every state the plant reaches (its test trajectories stay within |x1| < 84, |x2| < 4.3).
-      estimate_lower: [-150.0, -8.0]
-      estimate_upper: [150.0, 8.0]
       mode: "nn"
       integrator: "rk4"
     gain_network:
