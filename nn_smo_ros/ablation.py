@@ -25,10 +25,10 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
 import numpy as np
 
 from .comparison import (TestSet, compare, outside_box_sample, make_estimator, make_test_sets,
-                         run_method)
+                         plant_bounded_set, run_method)
 from .config import Config, ConfigError, load_config, resolve_share_file
 from .core.model_file import copy_model, load_model
-from .experiment import document_evaluation, evaluate, save_trained, simulate_measurements, train
+from .experiment import document_evaluation, evaluate, save_trained, train
 from .reproduction import PAPER_SETUP, Variant, variant_config
 
 #: The classical observers a user would pick instead (the goal's "best tuned baseline").
@@ -193,12 +193,11 @@ def ablation_sets(base: Config, trajectories: int, validation: int) -> Dict[str,
     seed = base["evaluation.seed"]
     sets = make_test_sets(base, trajectories, seed, base["evaluation.horizon"],
                           validation_count=validation)
-    x0 = outside_box_sample(*base.ic_box("x0"), validation, seed + 700)
-    xhat0 = outside_box_sample(*base.ic_box("xhat0"), validation, seed + 701)
-    if base.plant.state_lower is not None:
-        x0, xhat0 = base.plant.constrain(x0), base.plant.constrain(xhat0)
-    traj = simulate_measurements(base, x0, base["evaluation.horizon"], seed + 750)
-    sets["validation_out"] = TestSet("validation_out", x0, xhat0, traj)
+    sets["validation_out"] = plant_bounded_set(
+        base, "validation_out",
+        lambda c, sd: (outside_box_sample(*base.ic_box("x0"), c, sd + 700),
+                       outside_box_sample(*base.ic_box("xhat0"), c, sd + 701)),
+        validation, seed, base["evaluation.horizon"], seed + 750)
     return sets
 
 
@@ -226,17 +225,27 @@ def selection_score(sets: Mapping[str, Mapping[str, float]]) -> float:
 
 def run_rung(variant: Variant, key: str, sets: Dict[str, TestSet], base: Config,
              models_root: Path, paper_models: Path, output: Path,
-             progress: Callable[[str], None] = lambda line: None) -> Dict[str, Any]:
-    """Train (unless ``paper``) and score one rung; writes ``output/<variant>/<rung>.json``."""
+             progress: Callable[[str], None] = lambda line: None,
+             rescore: bool = False) -> Dict[str, Any]:
+    """Train (unless ``paper``) and score one rung; writes ``output/<variant>/<rung>.json``.
+
+    A saved record with the rung's present settings is returned as it is; with
+    ``rescore`` its saved model is scored again on ``sets`` (changed test sets) without
+    training, keeping the record's training figures.
+    """
     path = output / variant.key / f"{key}.json"
-    if path.is_file():
-        record = json.loads(path.read_text())
-        if _is_current(record):
-            return record
-        progress(f"{variant.key}/{key}: scored with other settings; running it again")
     cfg = rung_config(base, key)
     name = Path(base["observer.model"]).name
     trained_s, best_loss = None, None
+    if path.is_file():
+        record = json.loads(path.read_text())
+        if _is_current(record):
+            if not (rescore and Path(record["model"]).is_file()):
+                return record
+            progress(f"{variant.key}/{key}: scoring the saved model again ({record['model']})")
+            return _score_rung(variant, key, sets, base, cfg, Path(record["model"]),
+                               record["trained_s"], record["best_loss"], output, progress)
+        progress(f"{variant.key}/{key}: scored with other settings; running it again")
     if key == "paper":
         module, metadata = load_model(paper_models / name)
         best_loss = metadata.get("training", {}).get("best_loss")
@@ -248,6 +257,17 @@ def run_rung(variant: Variant, key: str, sets: Dict[str, TestSet], base: Config,
         model_path = save_trained(model, models_root / key / name)
         module, metadata = load_model(model_path)
         trained_s, best_loss = model.result.wall_time_s, model.result.best_loss
+    return _score_rung(variant, key, sets, base, cfg, model_path, trained_s, best_loss, output,
+                       progress, module)
+
+
+def _score_rung(variant: Variant, key: str, sets: Dict[str, TestSet], base: Config, cfg: Config,
+                model_path: Path, trained_s: Optional[float], best_loss: Optional[float],
+                output: Path, progress: Callable[[str], None], module=None) -> Dict[str, Any]:
+    """Score a rung's model on every set and save its record (see :func:`run_rung`)."""
+    path = output / variant.key / f"{key}.json"
+    if module is None:
+        module, _ = load_model(model_path)
     if cfg["observer.integrator"] != "euler":
         tune_model_baselines(variant, base, sets, cfg["observer.integrator"], output, progress)
     estimator = make_estimator(cfg, cfg["observer.mode"], {}, module)
@@ -299,16 +319,18 @@ def model_baselines_path(output: Path, variant: Variant, integrator: str) -> Pat
 
 def tune_model_baselines(variant: Variant, base: Config, sets: Dict[str, TestSet],
                          integrator: str, output: Path,
-                         progress: Callable[[str], None] = lambda line: None) -> Path:
+                         progress: Callable[[str], None] = lambda line: None,
+                         again: bool = False) -> Path:
     """Tune every baseline with the observer's model integrated by ``integrator`` (as
     :func:`nn_smo_ros.comparison.compare` does for the reproduction: the same candidates
     and validation set) and save their headlines; kept if already saved.
 
     A rung that changes the observer's model must face baselines that get the same model,
-    or its win would only be the better integrator's.
+    or its win would only be the better integrator's. ``again`` tunes them anew (changed
+    test sets).
     """
     path = model_baselines_path(output, variant, integrator)
-    if path.is_file():
+    if path.is_file() and not again:
         return path
     progress(f"{variant.key}: tuning the baselines with the {integrator} model")
     cfg = base.with_overrides({"observer.integrator": integrator})
@@ -473,10 +495,40 @@ def outcome(variant: Variant, records: List[Dict[str, Any]], comparison_json: Pa
     return SystemOutcome(variant, records, chosen, base, verdicts)
 
 
-def section(outcomes: Sequence[SystemOutcome], comparison_dir: str, command: str) -> List[str]:
+def saturated_goal_lines(peaking: Mapping[str, Any]) -> List[str]:
+    """The goal check again with every method's estimate saturated to the shipped box,
+    from ``benchmarks/peaking.py``'s JSON (ours against the RK4-model high-gain observer,
+    EKF and UKF, the bar of every system it covers), as Markdown lines."""
+    lines = ["#### With the estimate saturated to the shipped box", "",
+             "The shipped configurations of the systems below hold every method's estimate in "
+             "a box (`observer.estimate_lower/upper`, against high-gain peaking); the ladder "
+             "above scores without it. The same test sets with every method boxed "
+             "([`benchmarks/peaking.py`](benchmarks.md#peaking-and-the-saturation-box-venvbinpython-benchmarkspeakingpy)"
+             "; ours against the RK4-model high-gain observer, EKF and UKF):", "",
+             "| system | box (lower … upper) | best baseline in / out | ours in | best in | ours out "
+             "| best out | lower RMSE and faster settling, in / out |",
+             "|---|---|---|---|---|---|---|---|"]
+    cell = lambda h: f"{_f(h['rmse_after'])} / {_f(h['settling_s'], ' s')} / {h['diverged']}"  # noqa: E731
+    for system in peaking["systems"]:
+        boxed = {r["method"]: r for r in system["rows"] if r["saturated"]}
+        ours = boxed.pop("ours")
+        v = {k: verdict(ours, boxed, k) for k in ("in_domain", "out_of_domain")}
+        box = f"{system['observer.estimate_lower']} … {system['observer.estimate_upper']}"
+        best = {k: boxed[v[k]["best"]][k] for k in v}
+        lines.append(f"| {system['title']} | {box} | {v['in_domain']['best']} / "
+                     f"{v['out_of_domain']['best']} | {cell(ours['in_domain'])} | "
+                     f"{cell(best['in_domain'])} | {cell(ours['out_of_domain'])} | "
+                     f"{cell(best['out_of_domain'])} | "
+                     + " / ".join("yes" if v[k]["wins"] else "no" for k in v) + " |")
+    return lines + [""]
+
+
+def section(outcomes: Sequence[SystemOutcome], comparison_dir: str, command: str,
+            peaking: Optional[Mapping[str, Any]] = None) -> List[str]:
     """The results-document section of issue 6: goal check, then per system the ablation
     table and the comparison against every baseline. ``comparison_dir`` is the baselines'
-    folder relative to ``docs/`` (the section goes into ``docs/results.md``)."""
+    folder relative to ``docs/`` (the section goes into ``docs/results.md``); ``peaking``,
+    ``benchmarks/peaking.py``'s JSON, adds the goal check with the saturation box."""
     lines = ["## Beyond the paper: the learned observer against the best tuned baseline", "",
              f"Regenerated by `{command}`. Truth integrated finely (preset `fine_truth`: RK4, "
              "10 sub-steps per sample), so that no observer is rewarded for sharing the "
@@ -516,6 +568,8 @@ def section(outcomes: Sequence[SystemOutcome], comparison_dir: str, command: str
             lines.append(f"- {o.variant.title}, {what}: {got:.3g} in domain "
                          f"({'met' if got < bound else 'missed'}).")
     lines.append("")
+    if peaking:
+        lines += saturated_goal_lines(peaking)
     for o in outcomes:
         lines += [f"### {o.variant.title}", "", "Ablation (each rung adds one change):", "",
                   *ablation_table(o.records, o.chosen["rung"]), "",

@@ -7,7 +7,10 @@ Protocol, for one configured system:
   hypercube) inside the training boxes with the evaluation seed; ``out_of_domain``, drawn
   from the boxes doubled about their centres but outside the training boxes; ``named``,
   the paper's test condition (``evaluation.named_x0`` / ``named_xhat0``, by default the
-  configured ``simulation.x0`` / ``observer.xhat0``).
+  configured ``simulation.x0`` / ``observer.xhat0``). A condition from which the *plant
+  itself* escapes (its simulated state not finite, or beyond ``observer.divergence_bound``,
+  as the Rössler system does from some initial states with ``x3 < 0``) is not a test of
+  an observer: it is drawn again from the same region (:func:`plant_bounded_set`).
 * **Tuning**: every method with free parameters is tuned on a separate ``validation``
   set (in domain, another seed) by searching a stated candidate list (:data:`BUDGET`
   candidates per method, seeded), keeping the candidate with the lowest mean RMSE after
@@ -68,26 +71,78 @@ def outside_box_sample(low, high, count: int, seed: int) -> torch.Tensor:
     return torch.cat(out)[:count]
 
 
+def plant_escaped(cfg: Config, traj: Trajectories) -> torch.Tensor:
+    """Per run ``(B,)``: the simulated plant state is not finite or leaves
+    ``observer.divergence_bound`` somewhere on the horizon."""
+    x = traj.x
+    return ~torch.isfinite(x).all(-1).all(-1) | \
+        (x.abs().nan_to_num(nan=math.inf) > cfg["observer.divergence_bound"]).any(-1).any(-1)
+
+
+#: Redraws tried per set before :func:`plant_bounded_set` gives up.
+MAX_REDRAWS = 20
+
+
+def plant_bounded_set(cfg: Config, name: str,
+                      draw: Callable[[int, int], Tuple[torch.Tensor, torch.Tensor]],
+                      count: int, seed: int, horizon: float, noise_seed: int) -> TestSet:
+    """A test set of ``count`` conditions ``draw(count, seed) -> (x0, xhat0)`` on which
+    the plant stays bounded over ``horizon``.
+
+    Conditions from which the plant escapes are replaced by new draws from the same
+    region (seeds ``seed + 1000 j``) and the set is simulated again; a set whose first draw
+    has none is exactly that draw. Raises ValueError naming the set when ``MAX_REDRAWS``
+    redraws cannot fill it.
+    """
+    def prepared(x0, xhat0):
+        if cfg.plant.state_lower is not None:  # e.g. tank levels stay >= 0
+            x0, xhat0 = cfg.plant.constrain(x0), cfg.plant.constrain(xhat0)
+        return x0, xhat0
+
+    x0, xhat0 = prepared(*draw(count, seed))
+    traj = simulate_measurements(cfg, x0, horizon, noise_seed)
+    escaped = plant_escaped(cfg, traj)
+    for j in range(1, MAX_REDRAWS + 1):
+        if not escaped.any():
+            return TestSet(name, x0, xhat0, traj)
+        bad = int(escaped.sum())
+        nx0, nxhat0 = prepared(*draw(bad, seed + 1000 * j))
+        x0, xhat0 = x0.clone(), xhat0.clone()
+        x0[escaped], xhat0[escaped] = nx0, nxhat0
+        traj = simulate_measurements(cfg, x0, horizon, noise_seed)
+        escaped = plant_escaped(cfg, traj)
+    raise ValueError(f"test set '{name}': the plant '{cfg.plant.name}' escapes from "
+                     f"{int(escaped.sum())} of {count} initial conditions even after "
+                     f"{MAX_REDRAWS} redraws; narrow the boxes (training.x0_low/high)")
+
+
 def make_test_sets(cfg: Config, count: int, seed: int, horizon: float,
                    validation_count: int = 0) -> Dict[str, TestSet]:
     """The shared sets (see the module docstring); ``validation`` too if asked for."""
     method = cfg["training.sampling"]
     box_x, box_xhat = cfg.ic_box("x0"), cfg.ic_box("xhat0")
-    plans: Dict[str, Tuple[torch.Tensor, torch.Tensor]] = {
-        "in_domain": initial_conditions(cfg, count, seed, include_default=False),
-        "out_of_domain": (outside_box_sample(*box_x, count, seed + 1),
-                          outside_box_sample(*box_xhat, count, seed + 2)),
-        "named": tuple(torch.tensor([v], dtype=DTYPE) for v in cfg.named_condition()),
+    plans: Dict[str, Tuple[Callable, int, int]] = {  # name -> (draw, count, seed)
+        "in_domain": (lambda c, sd: initial_conditions(cfg, c, sd, include_default=False),
+                      count, seed),
+        "out_of_domain": (lambda c, sd: (outside_box_sample(*box_x, c, sd + 1),
+                                         outside_box_sample(*box_xhat, c, sd + 2)), count, seed),
+        "named": (lambda c, sd: tuple(torch.tensor([v], dtype=DTYPE)
+                                      for v in cfg.named_condition()), 1, seed),
     }
     if validation_count:
-        plans["validation"] = (sample_box(*box_x, validation_count, method, seed + 500, DTYPE),
-                               sample_box(*box_xhat, validation_count, method, seed + 501, DTYPE))
+        plans["validation"] = (lambda c, sd: (sample_box(*box_x, c, method, sd + 500, DTYPE),
+                                              sample_box(*box_xhat, c, method, sd + 501, DTYPE)),
+                               validation_count, seed)
     sets = {}
-    for k, (name, (x0, xhat0)) in enumerate(plans.items()):
-        if cfg.plant.state_lower is not None:  # e.g. tank levels stay >= 0
-            x0, xhat0 = cfg.plant.constrain(x0), cfg.plant.constrain(xhat0)
-        traj = simulate_measurements(cfg, x0, horizon, seed + 100 * k)
-        sets[name] = TestSet(name, x0, xhat0, traj)
+    for k, (name, (draw, n, sd)) in enumerate(plans.items()):
+        if name == "named":  # the paper's one condition, as it is
+            x0, xhat0 = draw(1, sd)
+            if cfg.plant.state_lower is not None:
+                x0, xhat0 = cfg.plant.constrain(x0), cfg.plant.constrain(xhat0)
+            sets[name] = TestSet(name, x0, xhat0, simulate_measurements(cfg, x0, horizon,
+                                                                        seed + 100 * k))
+            continue
+        sets[name] = plant_bounded_set(cfg, name, draw, n, sd, horizon, seed + 100 * k)
     return sets
 
 

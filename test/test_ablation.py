@@ -112,6 +112,13 @@ def test_rungs_are_trained_scored_resumed_reported_and_shipped(tmp_path):
     stamp = (out / variant.key / "ahead.json").stat().st_mtime_ns
     assert run_rung(variant, "ahead", sets, base, models, REPO / PAPER_MODELS, out) == records[2]
     assert (out / variant.key / "ahead.json").stat().st_mtime_ns == stamp  # not run again
+    # Rescoring scores the saved model again (new file), trains nothing, keeps the
+    # training figures, and gives the same scores on the same sets.
+    model_stamp = trained.stat().st_mtime_ns
+    again = run_rung(variant, "ahead", sets, base, models, REPO / PAPER_MODELS, out, rescore=True)
+    assert (out / variant.key / "ahead.json").stat().st_mtime_ns != stamp
+    assert trained.stat().st_mtime_ns == model_stamp
+    assert again["trained_s"] == records[2]["trained_s"] and again["sets"] == records[2]["sets"]
     stale = json.loads((out / variant.key / "state_features.json").read_text())
     stale["overrides"] = {"gain_network.features": ["y"]}  # scored with other settings
     (out / variant.key / "state_features.json").write_text(json.dumps(stale))
@@ -165,3 +172,28 @@ def test_rungs_are_trained_scored_resumed_reported_and_shipped(tmp_path):
     assert target.read_bytes() == trained.read_bytes()
     doc = json.loads((tmp_path / "docs" / "reverse_duffing_x1_eval.json").read_text())
     assert doc["metrics"]["trajectories"] == 50 and "rmse_after_transient" in doc["headline"]
+
+
+def test_the_goal_check_with_the_saturation_box_reads_the_peaking_benchmark():
+    """benchmarks/peaking.py's JSON gives the goal check again with every method boxed:
+    the best baseline by the same rule (fewest diverged, then lowest RMSE)."""
+    def row(method, saturated, rmse, settling, diverged):
+        h = {"rmse_after": rmse, "settling_s": settling, "diverged": diverged,
+             "max_abs_estimate": 1.0}
+        return {"method": method, "saturated": saturated, "in_domain": h, "out_of_domain": h}
+
+    peaking = {"systems": [{
+        "title": "7: reverse Duffing", "observer.estimate_lower": [-5.0, -4.0],
+        "observer.estimate_upper": [5.0, 4.0], "rows": [
+            row("ours", False, 9.0, 9.0, 3),          # unboxed rows are not used
+            row("ours", True, 1e-9, 0.8, 0),
+            row("high_gain, rk4 model", True, 3e-9, 1.1, 0),
+            row("ukf, rk4 model", True, 1e-10, 0.1, 1),  # lower, but diverged once
+        ]}]}
+    lines = "\n".join(section([], "docs/fine_truth", "nn_smo_ablate", peaking))
+    assert "#### With the estimate saturated to the shipped box" in lines
+    table_row = next(line for line in lines.splitlines() if line.startswith("| 7: reverse Duffing"))
+    assert "[-5.0, -4.0] … [5.0, 4.0]" in table_row
+    assert "| high_gain, rk4 model / high_gain, rk4 model |" in table_row
+    assert table_row.endswith("| yes / yes |")
+    assert "with the estimate saturated" not in "\n".join(section([], "d", "c")).lower()

@@ -5,11 +5,13 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 
 from nn_smo_ros.comparison import (METHODS, candidates, compare, make_estimator, make_test_sets,
                                    run_method, score)
 from nn_smo_ros.config import load_config
+from nn_smo_ros.reproduction import variant_by_key, variant_config
 
 REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
@@ -62,3 +64,33 @@ def test_quick_report_has_every_method(tmp_path):
     for set_name in ("in_domain", "out_of_domain", "named"):
         assert (tmp_path / f"sin_cos_oscillator_errors_{set_name}.png").stat().st_size > 5000
     assert (tmp_path / "sin_cos_oscillator_trajectory_named.png").stat().st_size > 5000
+
+
+def test_conditions_from_which_the_plant_escapes_are_drawn_again(monkeypatch):
+    """The Rössler plant escapes to infinity from some initial states with x3 < 0: such a
+    condition tests no observer, so a set replaces it by a new draw from the same region;
+    a set without one is its first draw exactly."""
+    from nn_smo_ros.comparison import plant_bounded_set, plant_escaped
+    cfg = variant_config(variant_by_key("rossler"), "fine_truth")
+    escaping = torch.tensor([[5.52, -7.87, -0.15]], dtype=torch.float64)
+    good = torch.tensor([[1.0, 1.0, 1.0]], dtype=torch.float64)
+    calls = []
+
+    def draw(count, seed):
+        calls.append((count, seed))
+        first = not calls[:-1]
+        x0 = torch.cat([escaping, good]) if first else good.repeat(count, 1) + 0.1 * len(calls)
+        return x0, torch.zeros_like(x0)
+
+    # Escapes within 2 s (beyond 1e6 at t = 1.97 s).
+    ts = plant_bounded_set(cfg, "out_of_domain", draw, 2, 7, 3.0, noise_seed=3)
+    assert calls == [(2, 7), (1, 1007)]
+    assert not plant_escaped(cfg, ts.trajectories).any()
+    assert torch.equal(ts.x0[1], good[0]) and torch.allclose(ts.x0[0], good[0] + 0.2)
+    untouched = plant_bounded_set(cfg, "in_domain", lambda c, sd: (good, good), 1, 0, 3.0, 3)
+    assert torch.equal(untouched.x0, good)
+    monkeypatch.setattr("nn_smo_ros.comparison.MAX_REDRAWS", 2)
+    with pytest.raises(ValueError, match="test set 'out_of_domain': the plant 'rossler' escapes "
+                                         "from 1 of 1 initial conditions even after 2 redraws"):
+        plant_bounded_set(cfg, "out_of_domain", lambda c, sd: (escaping.repeat(c, 1),
+                                                               escaping.repeat(c, 1)), 1, 0, 3.0, 3)

@@ -18,6 +18,7 @@ Writes ``<output>/<system>/<rung>.json``, the trained rungs under ``--models`` a
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -27,7 +28,7 @@ from typing import List, Optional
 import torch
 
 from ..ablation import (LADDER, ablation_sets, load_records, outcome, rung_by_key, run_rung,
-                        section, ship)
+                        section, ship, tune_model_baselines)
 from ..config import ConfigError
 from ..reproduction import VARIANTS, variant_by_key, variant_config
 from .common import command_line, run_main
@@ -60,6 +61,11 @@ def build_parser() -> argparse.ArgumentParser:
                              "the rung's settings)")
     parser.add_argument("--report-only", action="store_true",
                         help="run nothing: write ablation.md from the scored rungs")
+    parser.add_argument("--rescore", action="store_true",
+                        help="train nothing: score every rung's saved model again and tune "
+                             "the model baselines again, on the test sets as they are drawn "
+                             "now (after a change of the protocol); rungs never scored are "
+                             "left out")
     return parser
 
 
@@ -81,8 +87,16 @@ def main_body(argv: Optional[List[str]] = None) -> int:
         if not args.report_only:
             print(f"== {variant.key}: {variant.title}", file=sys.stderr, flush=True)
             sets = ablation_sets(base, args.trajectories, args.validation)
-            for key in rungs:
-                run_rung(variant, key, sets, base, args.models, args.paper_models, args.output, say)
+            chosen = rungs
+            if args.rescore:
+                saved = load_records(args.output, variant)
+                chosen = [k for k in rungs if k in {r["rung"] for r in saved}]
+                for integrator in sorted({r["integrator"] for r in saved} - {"euler"}):
+                    tune_model_baselines(variant, base, sets, integrator, args.output, say,
+                                         again=True)
+            for key in chosen:
+                run_rung(variant, key, sets, base, args.models, args.paper_models, args.output,
+                         say, rescore=args.rescore)
         records = load_records(args.output, variant)
         if records:
             outcomes.append(outcome(variant, records, comparison, args.output))
@@ -90,8 +104,11 @@ def main_body(argv: Optional[List[str]] = None) -> int:
                 target = ship(variant, outcomes[-1].chosen, Path("models"), Path("docs"))
                 say(f"{variant.key}: shipped rung '{outcomes[-1].chosen['rung']}' as {target}")
     command = command_line("nn_smo_ablate", argv)
+    # The goal check with the saturation box, where benchmarks/peaking.py has measured it.
+    peaking_json = Path("docs/benchmarks/peaking.json")
+    peaking = json.loads(peaking_json.read_text()) if peaking_json.is_file() else None
     lines = section(outcomes, Path(os.path.relpath(args.comparison.parent, "docs")).as_posix(),
-                    command)
+                    command, peaking)
     args.output.mkdir(parents=True, exist_ok=True)
     (args.output / "ablation.md").write_text("\n".join(lines) + "\n")
     print(f"{args.output / 'ablation.md'} ({time.perf_counter() - start:.0f} s)")
