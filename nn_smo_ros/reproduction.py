@@ -374,7 +374,10 @@ training on simulated measurements only, never on true states):
   Latin hypercube inside the training boxes (evaluation seed); *out of domain*,
   {trajectories} drawn from the boxes doubled about their centres, outside the training
   boxes; *named*, the paper's test condition. Observer initial states are drawn from the
-  observer box, independently of the plant's, as in the paper.
+  observer box, independently of the plant's, as in the paper. A condition from which the
+  plant itself escapes (not finite, or beyond `observer.divergence_bound`: the Rössler
+  system from some states with x3 < 0) tests no observer and is drawn again from the same
+  region.
 - **Baselines**: EKF and UKF (our tested implementations, `nn_smo_ros.core.baselines`),
   a high-gain observer, a constant-gain Luenberger-type observer, the sliding-mode term
   alone (`smc`) and the gain network without SMC (`nn`). Each tunable method is tuned on

@@ -91,7 +91,8 @@ def main_body(argv: Optional[List[str]] = None) -> int:
             if args.rescore:
                 saved = load_records(args.output, variant)
                 chosen = [k for k in rungs if k in {r["rung"] for r in saved}]
-                for integrator in sorted({r["integrator"] for r in saved} - {"euler"}):
+                used = {r.get("integrator", "euler") for r in saved}  # old records: Euler
+                for integrator in sorted(used - {"euler"}):
                     tune_model_baselines(variant, base, sets, integrator, args.output, say,
                                          again=True)
             for key in chosen:
