@@ -143,7 +143,11 @@ def test_player_keeps_timing_content_remapping_and_clock(ros, tmp_path):
               "-p", "player.clock:=50.0", "-p", "player.wait_for_subscribers:=2",
               "-p", "player.delay:=0.5", tag="player")
     assert ros.wait_exit("player", 60) == 0, ros.logs()
-    ros.spin_until(lambda: ros.node.count("/replayed") >= 201, 5, "the last replayed messages")
+    # Both readers of /replayed (the collector and the timing one) must have had the last
+    # message: their callbacks run one after the other, and a CI run under load once saw
+    # the collector's 201st with the timing reader still at 200.
+    ros.spin_until(lambda: ros.node.count("/replayed") >= 201 and len(arrivals) >= 201, 15,
+                   "the last replayed messages")
     got = ros.node.samples["/replayed"]
     assert len(got) == 201 and ros.node.count("true_state") == 0  # only the selected topic
     np.testing.assert_allclose([t for t, _ in got], topics["/measured_output"]["t"], atol=1e-9)
