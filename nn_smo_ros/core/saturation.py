@@ -2,7 +2,7 @@
 
 Why: a high-gain observer *peaks*. While it re-converges from a large output error its
 unmeasured states overshoot by about θ times that error (Khalil & Praly, "High-gain
-observers in nonlinear feedback control", 2014, §3), and the overshoot can leave the
+observers in nonlinear feedback control", 2014), and the overshoot can leave the
 region where the model is valid. The usual remedy is to saturate the estimate to a box
 that holds every state the plant can reach: projecting onto a box that contains the true
 state never moves any component of ``x̂`` further from it, so the saturation can only
@@ -71,8 +71,8 @@ class EstimateBounds:
         """Whether any component of ``xhat`` (any shape ending in n) sits on a finite bound."""
         if not self.active:
             return False
-        # Plain floats: a third of the cost of array comparisons for a few states (the
-        # node asks once per measurement).
+        # Plain floats: two thirds of the cost of array comparisons for a few states
+        # (1.1 µs against 1.6 µs; the node asks once per measurement).
         values = np.asarray(xhat, dtype=np.float64).reshape(-1, len(self.lower)).tolist()
         return any(not lo < v < hi for row in values
                    for lo, v, hi in zip(self.lower, row, self.upper))
