@@ -31,7 +31,7 @@ SETS = ("in_domain", "out_of_domain")
 def run_system(variant, trajectories: int):
     """Figures of one system, and the shipped model's error envelopes for the figure."""
     from nn_smo_ros.ablation import (ablation_sets, chosen_rung, headline_of, load_records,
-                                     rung_config)
+                                     model_baselines_path, rung_config)
     from nn_smo_ros.comparison import make_estimator, run_method
     from nn_smo_ros.config import load_config, resolve_share_file
     from nn_smo_ros.core.model_file import load_model
@@ -43,7 +43,7 @@ def run_system(variant, trajectories: int):
     rung = chosen_rung(load_records(REPO / "docs/ablation", variant))["rung"]
     cfg = rung_config(base, rung)
     module, _ = load_model(resolve_share_file(shipped["observer.model"], "models"))
-    params = json.loads((REPO / "docs/ablation" / variant.key / "baselines_rk4.json")
+    params = json.loads(model_baselines_path(REPO / "docs/ablation", variant, "rk4")
                         .read_text())["params"]
     sets = ablation_sets(base, trajectories, 20)
     rows, envelopes = [], {}

@@ -344,13 +344,19 @@ def tune_model_baselines(variant: Variant, base: Config, sets: Dict[str, TestSet
     return path
 
 
+def model_integrators(records: Sequence[Dict[str, Any]]) -> List[str]:
+    """The observer-model integrators other than Euler that scored rungs use (records
+    older than the field are Euler), each needing baselines tuned with it."""
+    return sorted({r.get("integrator", "euler") for r in records} - {"euler"})
+
+
 def all_baselines(comparison_json: Path, output: Path, variant: Variant,
                   records: Sequence[Dict[str, Any]]) -> Dict[str, Dict[str, Dict[str, float]]]:
     """The reproduction's baselines (Euler model) plus, for every other observer model a
     scored rung uses, the baselines tuned with that model (named ``<method>, <integrator>
     model``). Raises ConfigError when those have not been tuned."""
     result = baseline_results(comparison_json)
-    for integrator in sorted({r.get("integrator", "euler") for r in records} - {"euler"}):
+    for integrator in model_integrators(records):
         path = model_baselines_path(output, variant, integrator)
         if not path.is_file():
             raise ConfigError(f"{variant.key}: a rung uses the {integrator} model, but no "
@@ -508,7 +514,6 @@ def saturated_goal_lines(peaking: Mapping[str, Any]) -> List[str]:
              "| system | box (lower … upper) | best baseline in / out | ours in | best in | ours out "
              "| best out | lower RMSE and faster settling, in / out |",
              "|---|---|---|---|---|---|---|---|"]
-    cell = lambda h: f"{_f(h['rmse_after'])} / {_f(h['settling_s'], ' s')} / {h['diverged']}"  # noqa: E731
     for system in peaking["systems"]:
         boxed = {r["method"]: r for r in system["rows"] if r["saturated"]}
         ours = boxed.pop("ours")
@@ -516,9 +521,9 @@ def saturated_goal_lines(peaking: Mapping[str, Any]) -> List[str]:
         box = f"{system['observer.estimate_lower']} … {system['observer.estimate_upper']}"
         best = {k: boxed[v[k]["best"]][k] for k in v}
         lines.append(f"| {system['title']} | {box} | {v['in_domain']['best']} / "
-                     f"{v['out_of_domain']['best']} | {cell(ours['in_domain'])} | "
-                     f"{cell(best['in_domain'])} | {cell(ours['out_of_domain'])} | "
-                     f"{cell(best['out_of_domain'])} | "
+                     f"{v['out_of_domain']['best']} | {_cell(ours['in_domain'])} | "
+                     f"{_cell(best['in_domain'])} | {_cell(ours['out_of_domain'])} | "
+                     f"{_cell(best['out_of_domain'])} | "
                      + " / ".join("yes" if v[k]["wins"] else "no" for k in v) + " |")
     return lines + [""]
 

@@ -83,6 +83,13 @@ def plant_escaped(cfg: Config, traj: Trajectories) -> torch.Tensor:
 MAX_REDRAWS = 20
 
 
+def _constrained(cfg: Config, x0: torch.Tensor, xhat0: torch.Tensor):
+    """Initial conditions with the plant's hard constraints applied (tank levels >= 0)."""
+    if cfg.plant.state_lower is not None:
+        x0, xhat0 = cfg.plant.constrain(x0), cfg.plant.constrain(xhat0)
+    return x0, xhat0
+
+
 def plant_bounded_set(cfg: Config, name: str,
                       draw: Callable[[int, int], Tuple[torch.Tensor, torch.Tensor]],
                       count: int, seed: int, horizon: float, noise_seed: int) -> TestSet:
@@ -94,19 +101,14 @@ def plant_bounded_set(cfg: Config, name: str,
     has none is exactly that draw. Raises ValueError naming the set when ``MAX_REDRAWS``
     redraws cannot fill it.
     """
-    def prepared(x0, xhat0):
-        if cfg.plant.state_lower is not None:  # e.g. tank levels stay >= 0
-            x0, xhat0 = cfg.plant.constrain(x0), cfg.plant.constrain(xhat0)
-        return x0, xhat0
-
-    x0, xhat0 = prepared(*draw(count, seed))
+    x0, xhat0 = _constrained(cfg, *draw(count, seed))
     traj = simulate_measurements(cfg, x0, horizon, noise_seed)
     escaped = plant_escaped(cfg, traj)
     for j in range(1, MAX_REDRAWS + 1):
         if not escaped.any():
             return TestSet(name, x0, xhat0, traj)
         bad = int(escaped.sum())
-        nx0, nxhat0 = prepared(*draw(bad, seed + 1000 * j))
+        nx0, nxhat0 = _constrained(cfg, *draw(bad, seed + 1000 * j))
         x0, xhat0 = x0.clone(), xhat0.clone()
         x0[escaped], xhat0[escaped] = nx0, nxhat0
         traj = simulate_measurements(cfg, x0, horizon, noise_seed)
@@ -136,9 +138,7 @@ def make_test_sets(cfg: Config, count: int, seed: int, horizon: float,
     sets = {}
     for k, (name, (draw, n, sd)) in enumerate(plans.items()):
         if name == "named":  # the paper's one condition, as it is
-            x0, xhat0 = draw(1, sd)
-            if cfg.plant.state_lower is not None:
-                x0, xhat0 = cfg.plant.constrain(x0), cfg.plant.constrain(xhat0)
+            x0, xhat0 = _constrained(cfg, *draw(1, sd))
             sets[name] = TestSet(name, x0, xhat0, simulate_measurements(cfg, x0, horizon,
                                                                         seed + 100 * k))
             continue

@@ -27,8 +27,8 @@ from typing import List, Optional
 
 import torch
 
-from ..ablation import (LADDER, ablation_sets, load_records, outcome, rung_by_key, run_rung,
-                        section, ship, tune_model_baselines)
+from ..ablation import (LADDER, ablation_sets, load_records, model_integrators, outcome,
+                        rung_by_key, run_rung, section, ship, tune_model_baselines)
 from ..config import ConfigError
 from ..reproduction import VARIANTS, variant_by_key, variant_config
 from .common import command_line, run_main
@@ -91,8 +91,7 @@ def main_body(argv: Optional[List[str]] = None) -> int:
             if args.rescore:
                 saved = load_records(args.output, variant)
                 chosen = [k for k in rungs if k in {r["rung"] for r in saved}]
-                used = {r.get("integrator", "euler") for r in saved}  # old records: Euler
-                for integrator in sorted(used - {"euler"}):
+                for integrator in model_integrators(saved):
                     tune_model_baselines(variant, base, sets, integrator, args.output, say,
                                          again=True)
             for key in chosen:

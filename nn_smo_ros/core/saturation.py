@@ -86,8 +86,7 @@ class EstimateBounds:
 
 
 def estimate_bounds(settings, n: int, state_names: Sequence[str] = ()) -> EstimateBounds:
-    """The :class:`EstimateBounds` of an observer's or filter's settings (fields
-    ``estimate_lower``, ``estimate_upper``; absent means no bound)."""
-    return EstimateBounds(getattr(settings, "estimate_lower", ()) or (),
-                          getattr(settings, "estimate_upper", ()) or (), n, state_names)
+    """The :class:`EstimateBounds` of an observer's or filter's settings (their fields
+    ``estimate_lower``, ``estimate_upper``)."""
+    return EstimateBounds(settings.estimate_lower, settings.estimate_upper, n, state_names)
 
