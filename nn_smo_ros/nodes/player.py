@@ -5,7 +5,8 @@ republishing the stored serialized messages unchanged with the QoS they were off
 with. Options (the ``player.*`` parameters): a rate factor, looping, a topic selection,
 remapping ``from:=to``, ``/clock`` at a given rate, a start delay and waiting for
 subscribers. A damaged file is played up to its last readable record, with a warning that
-says how far that was. The node exits when the bag has been played (unless looping).
+says how far that was. The node exits when the bag has been played (unless looping) and
+its reliable subscribers have acknowledged the last messages (at most 5 s per topic).
 
 Usage::
 
@@ -19,6 +20,7 @@ import time
 from typing import Dict, List, Optional
 
 from builtin_interfaces.msg import Time
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -150,8 +152,18 @@ class BagPlayerNode(Node):
                 self._origin = time.monotonic()
                 self._next_clock = 0
             else:
+                self._wait_for_delivery()
                 self.finished = True
                 self.get_logger().info(f"played {self.published} messages")
+
+    def _wait_for_delivery(self, timeout_s: float = 5.0) -> None:
+        """Before exiting, let reliable subscribers acknowledge what was published: the node
+        is destroyed right after ``finished``, and samples still in flight then are lost
+        (a CI run under load saw the last few of 201 never arrive)."""
+        for topic, pub in self.publishers_by_topic.items():
+            if not pub.wait_for_all_acked(Duration(seconds=timeout_s)):
+                self.get_logger().warn(f"{topic}: not every subscriber acknowledged the last "
+                                       f"messages within {timeout_s} s; exiting anyway")
 
 
 def build_parser() -> argparse.ArgumentParser:
