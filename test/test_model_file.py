@@ -1,14 +1,33 @@
-"""Model files: export -> load round trip, metadata validation, refusal of bad files."""
+"""Model files: export -> load round trip, metadata validation, refusal of bad files.
+
+The hostile files (a looping ``__setstate__``, a foreign ``forward``) are loaded in a
+subprocess with a timeout: a loader that ran their code would hang or print there, not here.
+"""
+import hashlib
+import io
 import json
+import os
+import subprocess
+import sys
+import threading
+import time
 import warnings
+import zipfile
+from pathlib import Path
+from typing import Callable, Optional, Tuple
 
 import pytest
 import torch
+from torch import Tensor
 
+import nn_smo_ros
 from nn_smo_ros.core import (GainNetwork, ModelFileError, ModelMismatchError, build_metadata,
                              check_model, gain_network_from_model, load_model, make_plant,
                              save_model)
 from nn_smo_ros.core.model_file import sha256_of
+
+REPO = Path(__file__).resolve().parent.parent
+SHIPPED = REPO / "models/harmonic_oscillator_x1.pt"  # n = 3, m = 1, p = 0
 
 
 @pytest.fixture()
@@ -54,29 +73,275 @@ def test_mismatched_model_is_refused_with_what_differs(trained):
         check_model(meta, make_plant("three_tank", params={"S_T": 0.02}), 0.1, "euler")
 
 
+def _archive(source: bytes, change: Callable[[str, bytes], Optional[bytes]] = lambda n, b: b,
+             add: Tuple[Tuple[str, bytes], ...] = ()) -> bytes:
+    """``source`` (a zip archive) rewritten: each member through ``change`` (None drops it),
+    then the ``add`` members."""
+    out = io.BytesIO()
+    with zipfile.ZipFile(io.BytesIO(source)) as zin, zipfile.ZipFile(out, "w") as zout:
+        for info in zin.infolist():
+            data = change(info.filename, zin.read(info))
+            if data is not None:
+                zout.writestr(info, data)
+        for name, data in add:
+            zout.writestr(name, data)
+    return out.getvalue()
+
+
+def _metadata_of(path: Path) -> str:
+    with zipfile.ZipFile(path) as z:
+        return z.read(f"{z.namelist()[0].split('/')[0]}/extra/metadata.json").decode()
+
+
 @pytest.mark.filterwarnings("ignore:`torch.jit:DeprecationWarning")
+@pytest.mark.filterwarnings("ignore:Duplicate name:UserWarning")  # the 'twice' case, on purpose
 def test_bad_files_are_refused(tmp_path, trained):
     with pytest.raises(ModelFileError, match="does not exist"):
         load_model(tmp_path / "missing.pt")
     garbage = tmp_path / "garbage.pt"
     garbage.write_bytes(b"not a zip archive at all")
-    with pytest.raises(ModelFileError, match="not a readable TorchScript archive"):
+    with pytest.raises(ModelFileError, match="garbage.pt' is not a readable TorchScript archive "
+                                             r"\(expected the zip archive torch.jit.save writes\)"):
         load_model(garbage)
     truncated = tmp_path / "truncated.pt"
     truncated.write_bytes(trained[3].read_bytes()[:2000])
-    with pytest.raises(ModelFileError, match="not a readable TorchScript archive"):
+    with pytest.raises(ModelFileError, match="not a readable TorchScript archive .*expected the zip"):
         load_model(truncated)
     plain = tmp_path / "plain.pt"
     torch.jit.save(torch.jit.script(torch.nn.Linear(2, 2)), str(plain))
-    with pytest.raises(ModelFileError, match="carries no nn_smo_ros gain-network metadata"):
+    with pytest.raises(ModelFileError, match="carries no nn_smo_ros gain-network metadata "
+                                             r"\(expected 'plain/extra/metadata.json' with format"):
         load_model(plain)
+    good = trained[3].read_bytes()
+    top = zipfile.ZipFile(trained[3]).namelist()[0].split("/")[0]  # save_model's temporary name
+    cases = {  # file bytes -> what the refusal must say
+        "text.pt": (_archive(good, lambda n, b: None, (("text/notes.txt", b"hello"),)),
+                    "it has no data.pkl, constants.pkl, version (a zip archive, but not a TorchScript"),
+        "no_meta.pt": (_archive(good, lambda n, b: None if n.endswith("metadata.json") else b),
+                       f"carries no nn_smo_ros gain-network metadata (expected '{top}/extra/metadata.json'"),
+        "bad_json.pt": (_archive(good, lambda n, b: b"{" if n.endswith("metadata.json") else b),
+                        "has corrupt metadata"),
+        "no_width.pt": (_archive(good, lambda n, b: json.dumps(
+            {**json.loads(b), "gain_network": {k: v for k, v in json.loads(b)["gain_network"].items()
+                                               if k != "hidden_width"}}).encode()
+            if n.endswith("metadata.json") else b),
+            "has invalid metadata: 'gain_network.hidden_width' must be an integer, got missing"),
+        "huge.pt": (_archive(good, lambda n, b: json.dumps(
+            {**json.loads(b), "gain_network": {**json.loads(b)["gain_network"], "hidden_width": 10 ** 6}}
+        ).encode() if n.endswith("metadata.json") else b),
+            "describing a network of at least 1000004000000 weights (hidden_width 1000000, "
+            "hidden_layers 2), more than its"),
+        "trailing.pt": (good + b"trailing bytes", "bytes or a comment follow the zip directory"),
+        "prefixed.pt": (b"#!/bin/sh\n" + good, "bytes precede the zip archive"),
+        "twice.pt": (_archive(good, add=((f"{top}/constants.pkl", b"\x80\x02)."),)),
+                     "a member name occurs twice"),
+        "extra.pt": (_archive(good, add=((f"{top}/extra/run.sh", b"rm -rf"),)),
+                     "unexpected member(s) extra/run.sh"),
+        "elsewhere.pt": (_archive(good, add=(("other/data.pkl", b""),)),
+                         f"member 'other/data.pkl' is not a file in the archive's one folder '{top}/'"),
+        "pickle.pt": (_archive(good, lambda n, b: b"\x80\x02cos\nsystem\nq\x00." if n.endswith("/data.pkl") else b),
+                      "has a pickle 'data.pkl' that imports 'os.system'"),
+    }
+    for name, (data, message) in cases.items():
+        (tmp_path / name).write_bytes(data)
+        with pytest.raises(ModelFileError) as err:
+            load_model(tmp_path / name)
+        assert f"'{tmp_path / name}'" in str(err.value) and message in str(err.value), (name, str(err.value))
+
+
+def test_every_shipped_model_passes_the_code_check():
+    """Models written by the earlier exporters (no output_init, no high_gain) load too."""
+    shipped = sorted((REPO / "models").rglob("*.pt"))
+    assert len(shipped) >= 20
+    for path in shipped:
+        module, metadata = load_model(path)
+        assert metadata["plant"]["name"] and isinstance(module, torch.jit.ScriptModule), path
+
+
+def test_export_from_another_process_state_loads(trained, tmp_path):
+    """Code is compared up to what torch varies between processes: mangled class names
+    (other architectures scripted first) and the order of Final constants (hash seed)."""
+    plant, _, meta, _ = trained
+    for width in (3, 5):  # a GainNetwork of a new architecture is now mangled in this process
+        save_model(GainNetwork(3, 1, 2, hidden_width=width).double(), meta, tmp_path / "other.pt")
+    net = GainNetwork(3, 1, 2, features=("t", "u", "y", "s"), hidden_width=7).double()
+    path = save_model(net, build_metadata(plant, net, 0.1, "euler", {}, {}), tmp_path / "mangled.pt")
+    assert any("___torch_mangle_" in n for n in zipfile.ZipFile(path).namelist())
+    load_model(path)
+
+    def swap(name: str, data: bytes) -> bytes:
+        text = data.decode("utf-8") if name.endswith(".py") else ""
+        if "in_features : Final[int]" in text:
+            lines = text.splitlines(keepends=True)
+            i, j = [k for k, line in enumerate(lines) if "_features : Final[int]" in line]
+            lines[i], lines[j] = lines[j], lines[i]
+            return "".join(lines).encode()
+        return data
+    swapped = tmp_path / "swapped.pt"
+    swapped.write_bytes(_archive(path.read_bytes(), swap))
+    module, _ = load_model(swapped)
+    args = (torch.zeros(2, 1, dtype=torch.float64), torch.zeros(2, 2, dtype=torch.float64),
+            torch.ones(2, 1, dtype=torch.float64), torch.zeros(2, 1, dtype=torch.float64),
+            torch.zeros(2, 3, dtype=torch.float64))
+    with torch.no_grad():
+        assert torch.equal(module(*args), net(*args))
+
+
+# ---- hostile files: the loader runs in a subprocess, with a timeout --------------------------
+class LoopingSetstate(torch.nn.Module):
+    """A module whose ``__setstate__`` (run by torch.jit.load) never returns."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.weight = torch.nn.Parameter(torch.zeros(5000, dtype=torch.float64))  # weighs like a model
+
+    def forward(self, t: Tensor, u: Tensor, y: Tensor, yhat: Tensor, xhat: Tensor) -> Tensor:
+        return torch.zeros(xhat.shape[0], 3, 1, dtype=xhat.dtype)
+
+    @torch.jit.export
+    def __getstate__(self) -> Tuple[Tensor, bool]:
+        return (self.weight, self.training)
+
+    @torch.jit.export
+    def __setstate__(self, state: Tuple[Tensor, bool]) -> None:
+        self.weight = state[0]
+        self.training = state[1]
+        i = 0
+        while True:
+            i += 1
+
+
+class ForeignForward(torch.nn.Module):
+    """A module whose ``forward`` is not a gain network's (and says so when it runs)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.weight = torch.nn.Parameter(torch.zeros(5000, dtype=torch.float64))
+
+    def forward(self, t: Tensor, u: Tensor, y: Tensor, yhat: Tensor, xhat: Tensor) -> Tensor:
+        print("FOREIGN CODE RAN")
+        return torch.zeros(xhat.shape[0], 3, 1, dtype=xhat.dtype)
+
+
+# Loads argv[1] as the observer node does, then calls the module once as its first tick does.
+_LOAD_AND_RUN = """
+import sys, time
+import torch
+from nn_smo_ros.core.model_file import ModelFileError, load_model
+start = time.perf_counter()
+try:
+    module, _ = load_model(sys.argv[1])
+except ModelFileError as err:
+    print(f"REFUSED after {1e3 * (time.perf_counter() - start):.1f} ms: {err}")
+    sys.exit(3)
+z = torch.zeros(1, 1, dtype=torch.float64)
+module(z, torch.zeros(1, 0, dtype=torch.float64), z, z, torch.zeros(1, 3, dtype=torch.float64))
+print("LOADED AND RAN")
+"""
+
+
+def _load_in_subprocess(path: Path, timeout: float = 90.0) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(Path(nn_smo_ros.__file__).resolve().parents[1])}
+    try:  # run() SIGKILLs on timeout: a loop inside torch.jit.load ignores SIGTERM and SIGINT
+        return subprocess.run([sys.executable, "-c", _LOAD_AND_RUN, str(path)], env=env,
+                              capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"loading {path.name} hung for {timeout:.0f} s: its code ran")
+
+
+def _hostile(module: torch.nn.Module, path: Path) -> Path:
+    """``module`` scripted and saved with a shipped model's metadata, as a forger would."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", category=DeprecationWarning)
+        torch.jit.save(torch.jit.script(module), str(path),
+                       _extra_files={"metadata.json": _metadata_of(SHIPPED)})
+    return path
+
+
+def test_looping_setstate_is_refused_before_it_runs(tmp_path):
+    path = _hostile(LoopingSetstate(), tmp_path / "looping.pt")
+    assert path.stat().st_size < 64 * 1024
+    start = time.monotonic()
+    r = _load_in_subprocess(path)
+    assert r.returncode == 3 and "REFUSED" in r.stdout, (r.stdout, r.stderr)
+    assert f"model file '{path}' has code 'code/__torch__/" in r.stdout, r.stdout
+    assert "defining __setstate__, which torch runs while it reads the file" in r.stdout
+    refused_ms = float(r.stdout.split("REFUSED after ")[1].split(" ms")[0])
+    assert refused_ms < 5000, r.stdout  # measured: 80-160 ms, the first export's scripting
+    assert time.monotonic() - start < 90
+
+
+def test_foreign_forward_is_refused_and_never_runs(tmp_path, trained):
+    foreign = _hostile(ForeignForward(), tmp_path / "foreign.pt")
+    # Subtler: a genuine export with one line added to its forward, all else untouched.
+    edited = tmp_path / "edited.pt"
+    touched = []
+
+    def add_print(name, data):
+        # Wherever this process's scripting put GainNetwork's forward (after other tests
+        # scripted modules, its classes carry ___torch_mangle_N names in other members).
+        if "/code/" in name and b"    parts = annotate(" in data:
+            touched.append(name)
+            return data.replace(b"    parts = annotate(",
+                                b"    print(\"FOREIGN CODE RAN\")\n    parts = annotate(", 1)
+        return data
+    edited.write_bytes(_archive(trained[3].read_bytes(), add_print))
+    assert len(touched) == 1, touched  # the edit happened, once
+    for path, differs in ((foreign, "(has ForeignForward; lacks GainNetwork, Linear"),
+                          (edited, "(changes GainNetwork)")):
+        r = _load_in_subprocess(path)
+        assert "FOREIGN CODE RAN" not in r.stdout + r.stderr, (r.stdout, r.stderr)
+        assert r.returncode == 3, (r.stdout, r.stderr)
+        assert (f"model file '{path}' has TorchScript code that this nn_smo_ros does not "
+                f"export for its architecture {differs}") in r.stdout, r.stdout
+        assert "refused before any of it runs" in r.stdout
 
 
 def test_sha256_is_checked(trained):
     path = trained[3]
     load_model(path, sha256_of(path))
+    load_model(path, sha256_of(path).upper())
     with pytest.raises(ModelFileError, match="has SHA-256 .* but the configuration expects 00ff"):
         load_model(path, "00ff")
+
+
+def test_the_bytes_hashed_are_the_bytes_loaded(tmp_path):
+    """The model file is a FIFO: its first reader gets the model whose SHA-256 is
+    configured; a second open (a loader that hashes, then reads again to load) would get
+    another model after 20 s, as if the file were swapped between the check and the use.
+    The loader must open it once and load what it hashed."""
+    from nn_smo_ros.core.model_file import load_model_file
+    good = SHIPPED.read_bytes()
+    swapped = (REPO / "models/paper/harmonic_oscillator_x1.pt").read_bytes()
+    assert good != swapped and len(good) < 64 * 1024  # fits a pipe's buffer: no reader needed
+    fifo = tmp_path / "model.pt"
+    os.mkfifo(fifo)
+    opens = []
+    loaded_done = threading.Event()
+
+    def serve():
+        for content in (good, swapped):
+            if content is swapped and loaded_done.wait(20):
+                return  # the loader finished with one open
+            with open(fifo, "wb") as f:  # blocks until a reader opens
+                opens.append(len(content))
+                f.write(content)
+    writer = threading.Thread(target=serve, daemon=True)
+    writer.start()
+    try:
+        loaded = load_model_file(fifo, hashlib.sha256(good).hexdigest())
+    finally:
+        loaded_done.set()
+        if writer.is_alive():  # still waiting for a first reader: release it
+            fd = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)
+            writer.join(5)
+            os.close(fd)
+    assert len(opens) == 1, f"the loader opened the model file {len(opens)} times"
+    assert loaded.sha256 == hashlib.sha256(good).hexdigest()
+    assert loaded.metadata == json.loads(_metadata_of(SHIPPED))
+    expected, _ = load_model(SHIPPED)
+    assert all(torch.equal(a, b) for a, b in zip(loaded.module.state_dict().values(),
+                                                 expected.state_dict().values()))
 
 
 def test_failed_save_keeps_the_existing_model(trained, monkeypatch):

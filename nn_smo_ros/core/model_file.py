@@ -5,17 +5,31 @@ A model file is a ``torch.jit.script``-ed :class:`GainNetwork` saved with a JSON
 sizes, ``dt`` and integrator the network was trained for, its architecture, feature
 normalisation, the training configuration and final loss, so that a loader can refuse a
 model that does not fit the configured plant instead of silently estimating garbage.
+
+A TorchScript file is code: ``torch.jit.load`` runs a scripted class's ``__setstate__`` while
+it reads the file, and the module's ``forward`` is whatever the file says. :func:`load_model`
+therefore reads the file once, hashes those bytes, and before any of it runs checks, with
+:mod:`zipfile` and :mod:`pickletools` (neither runs anything), that the archive holds exactly
+the code this package's exporter writes for the architecture its metadata names (a fresh
+:class:`GainNetwork` of that architecture, scripted and saved in memory); only the weights
+are the file's own. See docs/faults.md, "Model files and plugin plants are code".
 """
 from __future__ import annotations
 
+import functools
 import hashlib
+import io
 import json
 import math
 import os
+import pickletools
+import re
+import struct
 import tempfile
 import warnings
+import zipfile
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Tuple
+from typing import Any, Dict, List, Mapping, NamedTuple, NoReturn, Optional, Tuple, Union
 
 import torch
 
@@ -42,13 +56,14 @@ def _script(module: torch.nn.Module) -> torch.jit.ScriptModule:
         return torch.jit.script(module)
 
 
-def _jit_load(path: str, extra: Dict[str, Any]) -> torch.jit.ScriptModule:
+def _jit_load(source: Union[str, io.BytesIO]) -> torch.jit.ScriptModule:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", category=DeprecationWarning, message=r".*torch\.jit.*")
-        return torch.jit.load(path, map_location="cpu", _extra_files=extra)
+        return torch.jit.load(source, map_location="cpu")
 
 
-def _jit_save(module: torch.jit.ScriptModule, path: str, extra: Dict[str, str]) -> None:
+def _jit_save(module: torch.jit.ScriptModule, path: Union[str, io.BytesIO],
+              extra: Dict[str, str]) -> None:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", category=DeprecationWarning, message=r".*torch\.jit.*")
         torch.jit.save(module, path, _extra_files=extra)
@@ -117,7 +132,8 @@ def copy_model(source: os.PathLike, path: os.PathLike) -> Path:
 
 
 def sha256_of(path: os.PathLike) -> str:
-    """Hex SHA-256 of a file."""
+    """Hex SHA-256 of a file (for callers that watch a file; :func:`load_model` hashes the
+    bytes it loads instead)."""
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
@@ -125,38 +141,446 @@ def sha256_of(path: os.PathLike) -> str:
     return h.hexdigest()
 
 
+# ---- the archive as a trust boundary ----------------------------------------------------
+# A gain-network file is about 50 KB (the largest member, a 64 x 64 float64 weight, 32 KB).
+# The cap only keeps a hostile file from exhausting memory (a zip bomb, /dev/zero).
+_MAX_FILE_BYTES = 256 << 20  # also the most its members may inflate to, all together
+_MAX_DIMENSION = 1000  # states, outputs or inputs of a plant (the shipped ones: 2 to 3)
+# Of the members besides code/, data/ and extra/ (whose set must be a fresh export's),
+# the one whose content differs between saves: a random id, read as a string.
+_HARMLESS_IDS = {".data/serialization_id"}
+# TorchScript names the second class of a qualified name it compiles in a process (another
+# Linear shape, another GainNetwork) '<module>.___torch_mangle_<k>.<Class>', k a
+# process-wide counter: the numbers depend on what the process scripted before, so code is
+# compared up to a consistent renaming of its classes.
+_MANGLE = re.compile(r"\.___torch_mangle_\d+(?=\.)")
+_TYPE_REF = re.compile(r"__torch__(?:\.[A-Za-z_]\w*)+")
+_CLASS_DEF = re.compile(r"^class ([A-Za-z_]\w*)\(", re.M)
+# torch prints a class's Final constants (Linear's in/out_features) in the order of a Python
+# set, which changes with PYTHONHASHSEED: their order is not compared.
+_CONSTANT_LINE = re.compile(r"^\s+\w+ : Final\[")
+# What torch's own unpickler may be asked to build, besides the archive's scripted classes:
+# tensors from storages, ordered dicts, typed containers. None of these runs file code.
+_DATA_GLOBALS = re.compile(r"torch\._utils _rebuild_tensor_v2|collections OrderedDict"
+                           r"|torch\.jit\._pickle (restore_type_tag|build_[a-z]+list)"
+                           r"|torch [A-Za-z0-9]*Storage")
+_DEBUG_GLOBALS = re.compile(r"torch\.jit\._pickle build_intlist")  # source ranges only
+# Pickle opcodes that import or build through a name torch does not write for a module.
+_BANNED_OPCODES = {"INST", "OBJ", "STACK_GLOBAL", "EXT1", "EXT2", "EXT4", "PERSID"}
+# Earlier exporters whose files this loader accepts, by the SHA-256 of their GainNetwork
+# class's code (renamed as _canonical_code does). That text does not depend on the
+# architecture, which lives in data.pkl and in torch's Linear and Sequential classes, and
+# those are still compared with a fresh export. Both wrote 'free' networks only.
+_EARLIER_GAIN_NETWORK_CODE = {
+    # before the zero-initialised output layer (commit 26d3980): no output_init attribute;
+    # 13 of the shipped models (most of models/paper/).
+    "6aa76ca03ab3c1f4f70c02fa5ab2d90b098c6c13b42d506b8f7d4b7e2241996e": "before output_init",
+    # before the high-gain structure (commit 291f7c9): forward has no high_gain branch;
+    # models/paper/rossler_x2_dt0001.pt and models/sin_cos_oscillator_x1_plus_x2.pt.
+    "10f96a67ba520719cdc63812d4598fa11f8c3caea1cf5032ad029dc8f5f1b52e": "before high_gain",
+}
+_ROOT = "__torch__.nn_smo_ros.core.gain_network.GainNetwork#0"
+
+
+def _refuse(path: Path, what: str) -> ModelFileError:
+    return ModelFileError(f"model file '{path}' {what}")
+
+
+def _read_once(path: Path) -> bytes:
+    """The file's bytes, read once: what is hashed is what is loaded."""
+    chunks: List[bytes] = []
+    size = 0
+    try:
+        with open(path, "rb") as f:
+            while size <= _MAX_FILE_BYTES:  # a pipe gives its bytes in pieces
+                chunk = f.read(min(1 << 20, _MAX_FILE_BYTES + 1 - size))
+                if not chunk:
+                    break
+                chunks.append(chunk)
+                size += len(chunk)
+    except FileNotFoundError:
+        raise _refuse(path, "does not exist") from None
+    except IsADirectoryError:
+        raise _refuse(path, "is a directory, not a model file") from None
+    except OSError as err:
+        raise _refuse(path, f"cannot be read: {err.strerror or err}") from None
+    if size > _MAX_FILE_BYTES:
+        raise _refuse(path, f"is larger than {_MAX_FILE_BYTES >> 20} MiB; a gain-network "
+                            "model is about 50 KB")
+    return b"".join(chunks)
+
+
+def _not_torchscript(path: Path, why: str) -> ModelFileError:
+    return _refuse(path, f"is not a readable TorchScript archive (expected the zip archive "
+                         f"torch.jit.save writes): {why}")
+
+
+def _members(path: Path, data: bytes) -> Tuple[str, Dict[str, bytes]]:
+    """``(top folder, {name under it: bytes})`` of the zip archive ``data``.
+
+    Refuses what would let torch's zip reader (miniz) see other members than Python's
+    zipfile does: data before the archive or after its directory, duplicate names, names
+    outside one top folder.
+    """
+    try:
+        archive = zipfile.ZipFile(io.BytesIO(data))
+        infos = archive.infolist()
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, ValueError) as err:
+        raise _not_torchscript(path, str(err) or type(err).__name__) from None
+    end = data[-22:]
+    if end[:4] != b"PK\x05\x06" or end[20:22] != b"\0\0":
+        raise _not_torchscript(path, "bytes or a comment follow the zip directory")
+    directory = struct.unpack("<I", end[16:20])[0]
+    if directory != getattr(archive, "start_dir", directory) or not data.startswith(b"PK\x03\x04"):
+        raise _not_torchscript(path, "bytes precede the zip archive")
+    names = [i.filename for i in infos]
+    if not names:
+        raise _not_torchscript(path, "the zip archive is empty")
+    if len(set(names)) != len(names):
+        raise _not_torchscript(path, "a member name occurs twice")
+    declared = sum(i.file_size for i in infos)
+    if declared > _MAX_FILE_BYTES:  # a zip bomb: refused before anything is inflated
+        raise _not_torchscript(path, f"its members declare {declared} bytes in all")
+    top = names[0].split("/", 1)[0]
+    members: Dict[str, bytes] = {}
+    for info in infos:
+        name = info.filename
+        inner = name[len(top) + 1:]
+        if (not name.startswith(top + "/") or not inner or name.endswith("/") or "\\" in name
+                or ".." in name.split("/")):
+            raise _not_torchscript(path, f"member '{name}' is not a file in the archive's "
+                                         f"one folder '{top}/'")
+        if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+            raise _not_torchscript(path, f"member '{name}' uses zip compression "
+                                         f"{info.compress_type}; torch writes 0 or 8")
+        try:
+            members[inner] = archive.read(info)  # checks the CRC and the local header's name
+        except (zipfile.BadZipFile, EOFError, ValueError, NotImplementedError,
+                RuntimeError) as err:  # RuntimeError: an encrypted member
+            raise _not_torchscript(path, f"member '{name}': {err}") from None
+    missing = [m for m in ("data.pkl", "constants.pkl", "version") if m not in members]
+    if missing or not any(m.startswith("code/") for m in members):
+        raise _not_torchscript(path, f"it has no {', '.join(missing) or 'code/'} (a zip "
+                                     "archive, but not a TorchScript module)")
+    return top, members
+
+
+def _field(path: Path, metadata: Mapping[str, Any], key: str,
+           kind: Union[type, Tuple[type, ...]], label: str = "") -> Any:
+    """``metadata[key]``, refused unless of ``kind`` (a bool is no number)."""
+    value = metadata.get(key)
+    ok = (isinstance(value, kind) and not (kind in (int, float, (int, float)) and isinstance(value, bool)))
+    if not ok:
+        want = {int: "an integer", float: "a number", (int, float): "a number", str: "a string",
+                list: "a list", dict: "an object"}[kind]
+        found = "missing" if key not in metadata else f"{json.dumps(value)[:60]}"
+        raise _refuse(path, f"has invalid metadata: '{label or key}' must be {want}, got {found}")
+    return value
+
+
+def _metadata(path: Path, top: str, members: Mapping[str, bytes]) -> Dict[str, Any]:
+    """The metadata document, with the fields the loader and :func:`check_model` use."""
+    text = members.get(f"extra/{METADATA_FILE}")
+    if text is None:
+        raise _refuse(path, f"carries no nn_smo_ros gain-network metadata (expected "
+                            f"'{top}/extra/{METADATA_FILE}' with format '{FORMAT}')")
+    try:
+        metadata = json.loads(text.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise _refuse(path, f"has corrupt metadata: {err}") from None
+    if not isinstance(metadata, dict) or metadata.get("format") != FORMAT:
+        found = metadata.get("format") if isinstance(metadata, dict) else type(metadata).__name__
+        raise _refuse(path, f"carries no nn_smo_ros gain-network metadata (expected format "
+                            f"'{FORMAT}', found {json.dumps(found)[:60]})")
+    for key, least in (("n", 1), ("m", 1), ("p", 0)):
+        if _field(path, metadata, key, int) < least:
+            raise _refuse(path, f"has invalid metadata: '{key}' must be >= {least}, "
+                                f"got {metadata[key]}")
+    _field(path, metadata, "dt", (int, float))
+    _field(path, metadata, "integrator", str)
+    plant = _field(path, metadata, "plant", dict)
+    _field(path, plant, "name", str, "plant.name")
+    spec = _field(path, metadata, "gain_network", dict)
+    features = _field(path, spec, "features", list, "gain_network.features")
+    if not all(isinstance(f, str) for f in features):
+        raise _refuse(path, "has invalid metadata: 'gain_network.features' must be a list of strings")
+    for key, kind in (("hidden_width", int), ("hidden_layers", int), ("output_activation", str),
+                      ("output_scale", (int, float))):
+        _field(path, spec, key, kind, f"gain_network.{key}")
+    for key, kind in (("output_init", str), ("structure", str), ("theta_init", (int, float)),
+                      ("chain", list)):
+        if key in spec:
+            _field(path, spec, key, kind, f"gain_network.{key}")
+    # The check builds a network of this architecture: sizes no file of this package has
+    # are refused before they are allocated. A plant has at most _MAX_DIMENSION states,
+    # outputs and inputs, and the file holds every weight (at least a byte each).
+    n, m, p = metadata["n"], metadata["m"], metadata["p"]
+    if max(n, m, p) > _MAX_DIMENSION:
+        raise _refuse(path, f"has invalid metadata: n = {n}, m = {m}, p = {p}; at most "
+                            f"{_MAX_DIMENSION} each")
+    width, layers = spec["hidden_width"], spec["hidden_layers"]
+    out = n * m if spec.get("structure", "free") == "free" else 1
+    weights = max(layers - 1, 0) * width * width + max(width, 0) * (1 + out)
+    held = sum(len(blob) for name, blob in members.items() if name.startswith("data/"))
+    if weights > held:
+        raise _refuse(path, f"has metadata describing a network of at least {weights} weights "
+                            f"(hidden_width {width}, hidden_layers {layers}), more than its "
+                            f"{held} bytes of tensors hold")
+    return metadata
+
+
+def _architecture(metadata: Mapping[str, Any]) -> str:
+    """The metadata fields that decide the exported code, as a cache key."""
+    spec = metadata["gain_network"]
+    keys = ("features", "hidden_width", "hidden_layers", "output_activation", "output_scale",
+            "output_init", "structure", "theta_init", "chain")
+    return json.dumps({"n": metadata["n"], "m": metadata["m"], "p": metadata["p"],
+                       **{k: spec[k] for k in keys if k in spec}}, sort_keys=True)
+
+
+def _fresh_gain_network(metadata: Mapping[str, Any]) -> GainNetwork:
+    """A new float64 :class:`GainNetwork` of the architecture ``metadata`` describes."""
+    spec = metadata["gain_network"]
+    return GainNetwork(metadata["n"], metadata["m"], metadata["p"], features=spec["features"],
+                       hidden_width=spec["hidden_width"], hidden_layers=spec["hidden_layers"],
+                       output_activation=spec["output_activation"],
+                       output_scale=spec["output_scale"],
+                       output_init=spec.get("output_init", "xavier"),
+                       structure=spec.get("structure", "free"),
+                       theta_init=spec.get("theta_init", 1.0),
+                       chain=spec.get("chain", [])).to(torch.float64)
+
+
+def _pickle_ops(path: Path, name: str, blob: bytes, allowed: "re.Pattern[str]",
+                classes: Mapping[str, str]) -> List[Tuple[str, Any]]:
+    """The opcodes of the pickle ``name`` (parsed, never run), refusing any import but
+    ``allowed`` names and the archive's own scripted ``classes``."""
+    try:
+        ops = [(op.name, arg) for op, arg, _ in pickletools.genops(blob)]
+    except Exception as err:  # noqa: BLE001 - pickletools raises ValueError and others
+        raise _not_torchscript(path, f"member '{name}' is not a valid pickle: {err}") from None
+    for op, arg in ops:
+        if op in _BANNED_OPCODES:
+            raise _refuse(path, f"has a pickle '{name}' with opcode {op}, which torch.jit.save "
+                                "never writes")
+        if op == "GLOBAL" and not (allowed.fullmatch(arg) or arg.replace(" ", ".") in classes):
+            raise _refuse(path, f"has a pickle '{name}' that imports '{arg.replace(' ', '.')}'; "
+                                "a gain-network model imports only torch's tensor builders "
+                                "and its own scripted classes")
+    return ops
+
+
+def _classes(path: Path, members: Mapping[str, bytes]) -> Dict[str, str]:
+    """``{qualified class name: code member defining it}`` over the archive's code/."""
+    classes: Dict[str, str] = {}
+    for name, blob in members.items():
+        if not name.startswith("code/"):
+            continue
+        if name.endswith(".py.debug_pkl") and name[:-len(".debug_pkl")] in members:
+            continue
+        if not name.endswith(".py"):
+            raise _refuse(path, f"has an unexpected member 'code/…/{name.rsplit('/', 1)[-1]}' "
+                                "(torch writes code/**/*.py and their .debug_pkl)")
+        try:
+            text = blob.decode("utf-8")
+        except UnicodeDecodeError:
+            raise _refuse(path, f"has code '{name}' that is not UTF-8 text") from None
+        namespace = name[len("code/"):-len(".py")].replace("/", ".")
+        for cls in _CLASS_DEF.findall(text):
+            classes[f"{namespace}.{cls}"] = name
+    return classes
+
+
+def _canonical_code(members: Mapping[str, bytes], classes: Mapping[str, str],
+                    roots: List[str]) -> List[Tuple[Tuple[str, ...], str]]:
+    """The code members with every scripted class renamed by the order in which a walk from
+    ``roots`` (data.pkl's classes, in its order) through the code meets it: two archives
+    give the same list iff their code is the same up to torch's mangle numbers.
+
+    Returns sorted ``(labels of the classes a member defines, its renamed text)``; a class
+    the walk never meets keeps a '?'-marked name, so that unreachable code differs too.
+    """
+    labels: Dict[str, str] = {}
+    count: Dict[str, int] = {}
+    pending = list(reversed(roots))
+    while pending:  # depth-first, references in text order
+        q = pending.pop()
+        if q in labels or q not in classes:
+            continue
+        base = _MANGLE.sub("", q)
+        labels[q] = f"{base}#{count.get(base, 0)}"
+        count[base] = count.get(base, 0) + 1
+        text = members[classes[q]].decode("utf-8")
+        pending.extend(reversed([r for r in _TYPE_REF.findall(text) if r not in labels]))
+    files: Dict[str, List[str]] = {}
+    for q, name in classes.items():
+        files.setdefault(name, []).append(labels.get(q, "?" + q))
+    code = [(tuple(sorted(files.get(name, []))),
+             _sorted_constants(_TYPE_REF.sub(lambda m: labels.get(m.group(0), m.group(0)),
+                                             blob.decode("utf-8"))))
+            for name, blob in members.items() if name.startswith("code/") and name.endswith(".py")]
+    return sorted(code)
+
+
+def _sorted_constants(text: str) -> str:
+    """``text`` with each run of consecutive Final-constant declarations sorted."""
+    out: List[str] = []
+    run: List[str] = []
+    for line in text.splitlines(keepends=True):
+        if _CONSTANT_LINE.match(line):
+            run.append(line)
+            continue
+        out += sorted(run) + [line]
+        run = []
+    return "".join(out + sorted(run))
+
+
+def _data_roots(ops: List[Tuple[str, Any]]) -> List[str]:
+    return [arg.replace(" ", ".") for op, arg in ops
+            if op == "GLOBAL" and arg.startswith("__torch__")]
+
+
+class _Reference(NamedTuple):
+    """What the exporter writes for one architecture, less the weights."""
+    code: List[Tuple[Tuple[str, ...], str]]
+    members: Dict[str, bytes]  # the members besides code/, data/ and extra/
+
+
+@functools.lru_cache(maxsize=32)
+def _reference(architecture: str) -> _Reference:
+    metadata = json.loads(architecture)
+    metadata = {"n": metadata.pop("n"), "m": metadata.pop("m"), "p": metadata.pop("p"),
+                "gain_network": metadata}
+    buffer = io.BytesIO()
+    _jit_save(_script(_fresh_gain_network(metadata).eval()), buffer, {})
+    _, members = _members(Path("<fresh export>"), buffer.getvalue())
+    classes = _classes(Path("<fresh export>"), members)
+    ops = _pickle_ops(Path("<fresh export>"), "data.pkl", members["data.pkl"], _DATA_GLOBALS, classes)
+    return _Reference(_canonical_code(members, classes, _data_roots(ops)),
+                      {k: v for k, v in members.items()
+                       if not k.startswith(("code/", "data/", "extra/"))})
+
+
+def _code_digest(code: List[Tuple[Tuple[str, ...], str]]) -> Optional[str]:
+    """SHA-256 of the GainNetwork class's renamed code (None if the archive has none)."""
+    text = dict(code).get((_ROOT,))
+    return None if text is None else hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _check_archive(path: Path, members: Mapping[str, bytes], metadata: Mapping[str, Any]) -> None:
+    """Refuse an archive whose code is not what this package's exporter writes for the
+    architecture in ``metadata`` (see the module docstring); nothing of it runs here."""
+    classes = _classes(path, members)
+    for name in sorted(set(classes.values())):
+        if "__setstate__" in members[name].decode("utf-8"):
+            # Said by name (the comparison below refuses it too): torch runs it inside
+            # torch.jit.load, where not even SIGTERM stops a loop.
+            raise _refuse(path, f"has code '{name}' defining __setstate__, which torch runs "
+                                "while it reads the file; the exporter writes none. Refused "
+                                "before any of it runs")
+    ops = _pickle_ops(path, "data.pkl", members["data.pkl"], _DATA_GLOBALS, classes)
+    for name, blob in members.items():
+        if name.endswith(".debug_pkl"):  # source ranges of the code, for error messages
+            _pickle_ops(path, name, blob, _DEBUG_GLOBALS, {})
+    try:  # the exporter's own code runs here, none of the file's
+        reference = _reference(_architecture(metadata))
+    except Exception as err:  # noqa: BLE001 - GainNetwork or torch refuse the architecture
+        raise _refuse(path, f"has metadata describing no valid gain network: {err}") from None
+    others = {k for k in members if not k.startswith(("code/", "data/", "extra/"))}
+    unexpected = sorted(others - set(reference.members)
+                        | {k for k in members if k.startswith("extra/") and k != f"extra/{METADATA_FILE}"}
+                        | {k for k in members if k.startswith("data/")
+                           and not re.fullmatch(r"data/\d+", k)})
+    if unexpected:
+        raise _refuse(path, f"has unexpected member(s) {', '.join(unexpected)} (a gain-network "
+                            f"model has {', '.join(sorted(reference.members))}, code/, data/<n> "
+                            f"and extra/{METADATA_FILE})")
+    code = _canonical_code(members, classes, _data_roots(ops))
+    rest = [entry for entry in code if entry[0] != (_ROOT,)]
+    reference_rest = [entry for entry in reference.code if entry[0] != (_ROOT,)]
+    earlier = (rest == reference_rest and _code_digest(code) in _EARLIER_GAIN_NETWORK_CODE
+               and metadata["gain_network"].get("structure", "free") == "free")
+    if code != reference.code and not earlier:
+        _refuse_code(path, metadata, code, reference.code)
+    # torch writes the lowest file-format version the code's operators need: the same code
+    # has the same; and constants.pkl holds the code's tensor constants (none, '()').
+    for name in sorted(set(reference.members) - _HARMLESS_IDS - {"data.pkl"}):
+        if name not in members:
+            raise _refuse(path, f"has no '{name}' member (torch.jit.save writes one)")
+        if members[name] != reference.members[name]:
+            raise _refuse(path, f"has a '{name}' member that differs from the exporter's "
+                                f"({members[name][:40]!r}, expected "
+                                f"{reference.members[name][:40]!r})")
+
+
+def _refuse_code(path: Path, metadata: Mapping[str, Any], code: List[Tuple[Tuple[str, ...], str]],
+                 expected: List[Tuple[Tuple[str, ...], str]]) -> NoReturn:
+    def short(labels: Tuple[str, ...]) -> str:  # '...linear.Linear#1' -> 'Linear#1'
+        return "+".join(label.rsplit(".", 1)[-1].replace("#0", "").lstrip("?")
+                        for label in labels) or "(no class)"
+    theirs, ours = dict(code), dict(expected)
+    parts = [f"{what} {', '.join(sorted(short(k) for k in keys))}" for what, keys in (
+        ("has", set(theirs) - set(ours)), ("lacks", set(ours) - set(theirs)),
+        ("changes", {k for k in set(theirs) & set(ours) if theirs[k] != ours[k]})) if keys]
+    raise _refuse(path, f"has TorchScript code that this nn_smo_ros does not export for its "
+                        f"architecture ({'; '.join(parts)}); refused before any of it runs. "
+                        f"(Written with torch {metadata.get('torch_version', '?')} and "
+                        f"nn_smo_ros {metadata.get('package_version', '?')}; this is torch "
+                        f"{torch.__version__})")
+
+
+class LoadedModel(NamedTuple):
+    """A model file as :func:`load_model_file` loaded it."""
+    module: torch.jit.ScriptModule  # the scripted gain network, in eval mode
+    metadata: Dict[str, Any]
+    sha256: str  # hex SHA-256 of the bytes that were checked and loaded
+
+
+def load_model_file(path: os.PathLike, expected_sha256: str = "") -> LoadedModel:
+    """Load a model file, refusing one whose code is not this package's exporter's.
+
+    The file is read once; its SHA-256 (checked against ``expected_sha256`` when given) is
+    of those bytes, and those bytes are what is validated and then loaded from memory.
+
+    Raises
+    ------
+    ModelFileError
+        The file is missing or unreadable, its SHA-256 differs from ``expected_sha256``,
+        it is not a TorchScript archive, it carries no valid gain-network metadata, or its
+        code is not what :func:`save_model` writes for that architecture.
+    """
+    path = Path(path)
+    data = _read_once(path)
+    actual = hashlib.sha256(data).hexdigest()
+    if expected_sha256 and actual != expected_sha256.lower():
+        raise ModelFileError(f"model file '{path}' has SHA-256 {actual}, "
+                             f"but the configuration expects {expected_sha256}")
+    top, members = _members(path, data)
+    metadata = _metadata(path, top, members)
+    _check_archive(path, members, metadata)
+    try:
+        module = _jit_load(io.BytesIO(data))
+    except Exception as err:  # noqa: BLE001 - torch raises RuntimeError/ValueError variants
+        raise _not_torchscript(path, str(err).splitlines()[0] if str(err)
+                               else type(err).__name__) from err
+    module.eval()
+    return LoadedModel(module, metadata, actual)
+
+
 def load_model(path: os.PathLike, expected_sha256: str = "") -> Tuple[torch.jit.ScriptModule, Dict[str, Any]]:
     """Load a model file; returns ``(scripted gain network, metadata)``.
+
+    See :func:`load_model_file` (which also returns the SHA-256 of what it loaded).
 
     Raises
     ------
     ModelFileError
         The file is missing, its SHA-256 differs from ``expected_sha256`` (when given), it
-        is not a TorchScript archive, or it carries no valid gain-network metadata.
+        is not a TorchScript archive, it carries no valid gain-network metadata, or its code
+        is not what this package's exporter writes.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise ModelFileError(f"model file '{path}' does not exist")
-    if expected_sha256:
-        actual = sha256_of(path)
-        if actual.lower() != expected_sha256.lower():
-            raise ModelFileError(f"model file '{path}' has SHA-256 {actual}, "
-                                 f"but the configuration expects {expected_sha256}")
-    extra = {METADATA_FILE: ""}
-    try:
-        module = _jit_load(str(path), extra)
-    except Exception as err:  # noqa: BLE001 - torch raises RuntimeError/ValueError variants
-        raise ModelFileError(f"model file '{path}' is not a readable TorchScript archive: "
-                             f"{str(err).splitlines()[0] if str(err) else type(err).__name__}") from err
-    try:
-        metadata = json.loads(extra[METADATA_FILE] or "null")
-    except json.JSONDecodeError as err:
-        raise ModelFileError(f"model file '{path}' has corrupt metadata: {err}") from err
-    if not isinstance(metadata, dict) or metadata.get("format") != FORMAT:
-        raise ModelFileError(f"model file '{path}' carries no nn_smo_ros gain-network metadata "
-                             f"(expected format '{FORMAT}')")
-    module.eval()
-    return module, metadata
+    loaded = load_model_file(path, expected_sha256)
+    return loaded.module, loaded.metadata
 
 
 def _close(a: float, b: float) -> bool:
@@ -196,14 +620,7 @@ def check_model(metadata: Mapping[str, Any], plant: Plant, dt: Optional[float] =
 
 def gain_network_from_model(module: torch.nn.Module, metadata: Mapping[str, Any]) -> GainNetwork:
     """Rebuild an eager :class:`GainNetwork` from a loaded model (for fine-tuning, fast paths)."""
-    spec = metadata["gain_network"]
-    net = GainNetwork(metadata["n"], metadata["m"], metadata["p"], features=spec["features"],
-                      hidden_width=spec["hidden_width"], hidden_layers=spec["hidden_layers"],
-                      output_activation=spec["output_activation"],
-                      output_scale=spec["output_scale"],
-                      structure=spec.get("structure", "free"),
-                      theta_init=spec.get("theta_init", 1.0),
-                      chain=spec.get("chain", [])).to(torch.float64)
+    net = _fresh_gain_network(metadata)
     # A scripted file also carries the buffers the eager module does not save (the
     # high-gain placement of a 'free' network): its own state is what it saves.
     own = net.state_dict()
