@@ -85,7 +85,7 @@ def bench_config(config: Path, ticks: int) -> dict:
     online.reset()
 
     def node_path(k):
-        msg = to_joint_state(k * dt, plant.output_names, y_np)
+        msg = to_joint_state(1.0 + k * dt, plant.output_names, y_np)  # a stamp of 0 is refused
         t, values = from_joint_state(msg, plant.output_names)
         upd = online.update(t, values)
         for names, vals in ((plant.state_names, upd.xhat), (plant.output_names, upd.yhat),

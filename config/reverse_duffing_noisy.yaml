@@ -1,6 +1,6 @@
 # System 7 with measurement noise w ~ N(0, 0.01) (std 0.1 read from variance 0.01).
 # Beyond the paper (issue 6, docs/results.md): rung 'rk4_late_x100' of nn_smo_ablate, trained on
-# measurements of the finely integrated plant (nn_smo_ablate --systems reverse_duffing_noisy --rungs rk4_late_x100).
+# measurements of the finely integrated plant (nn_smo_ablate --output docs/ablation --systems reverse_duffing_noisy --rungs rk4_late_x100).
 # The paper's own set-up: the 'paper' preset of nn_smo_reproduce, model models/paper/reverse_duffing_x1_noisy.pt.
 /**:
   ros__parameters:
@@ -13,6 +13,9 @@
       integrator: "rk4"
       substeps: 2
     observer:
+      # Scored without a box (docs/results.md); true holds the estimate in the plant's
+      # declared state range, as the nodes do by default.
+      estimate_saturation: false
       model: reverse_duffing_x1_noisy.pt
     gain_network:
       features: ["u", "y", "s", "xhat"]

@@ -1,6 +1,6 @@
 # System 3 with the summed output y = x1 + x2.
 # Beyond the paper (issue 6, docs/results.md): rung 'rk4_model' of nn_smo_ablate, trained on
-# measurements of the finely integrated plant (nn_smo_ablate --systems sin_cos_oscillator_sum --rungs rk4_model).
+# measurements of the finely integrated plant (nn_smo_ablate --output docs/ablation --systems sin_cos_oscillator_sum --rungs rk4_model).
 # The paper's own set-up: the 'paper' preset of nn_smo_reproduce, model models/paper/sin_cos_oscillator_x1_plus_x2.pt.
 /**:
   ros__parameters:
@@ -12,6 +12,9 @@
       integrator: "rk4"
       substeps: 2
     observer:
+      # Scored without a box (docs/results.md); true holds the estimate in the plant's
+      # declared state range, as the nodes do by default.
+      estimate_saturation: false
       model: sin_cos_oscillator_x1_plus_x2.pt
     gain_network:
       features: ["u", "y", "s", "xhat"]

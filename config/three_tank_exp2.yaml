@@ -9,7 +9,6 @@
       output: "x2"
     simulation:
       dt: 0.1
-      horizon: 300.0
       integrator: "rk4"
       substeps: 2
     input:

@@ -199,9 +199,9 @@ def make_estimator(cfg: Config, method: str, params: Dict[str, Any],
         settings = cfg.observer_settings()
         settings.mode, settings.constant_gain = "constant", list(params["gain"])
         return Observer(plant, settings)
-    # Every method gets the configured saturation of the estimate (none by default).
-    bounds = {"estimate_lower": list(cfg["observer.estimate_lower"]),
-              "estimate_upper": list(cfg["observer.estimate_upper"])}
+    # Every method gets the observer's saturation of the estimate (Config.estimate_box).
+    lower, upper = cfg.estimate_box()
+    bounds = {"estimate_lower": lower, "estimate_upper": upper}
     if method == "high_gain":
         return Observer(plant, high_gain_settings(plant, params["theta"], dt, integrator,
                                                   **bounds))

@@ -128,8 +128,11 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("simulation.substeps", "int", 1,
        "Plant integration steps per sample; > 1 makes the truth finer than the observer's "
        "one-step model (no 'inverse crime' in noise-free comparisons)", low=1, high=1000),
-    _p("simulation.horizon", "float", 20.0, "Simulated horizon of a run (s); 0 = unbounded (nodes)",
-       low=0.0),
+    # Only plant_simulator_node reads it (the tools use training.horizon and
+    # evaluation.horizon): a simulator started by hand runs until it is stopped.
+    _p("simulation.horizon", "float", 0.0,
+       "plant_simulator_node stops and exits after this much simulated time (s); 0 = runs "
+       "until stopped (SIGINT/SIGTERM)", low=0.0),
     _p("simulation.process_noise_std", "float", 0.0,
        "Process-noise intensity sigma_w: x += sigma_w sqrt(dt) N(0, I) each step", low=0.0),
     _p("simulation.measurement_noise_std", "float", 0.0,
@@ -148,9 +151,14 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("observer.mode", "str", "nn",
        "nn (gain network only: the best found, docs/results.md), nn_smc (the paper: gain "
        "network + adaptive SMC), constant_smc, constant, smc", choices=tuple(MODES)),
-    _p("observer.k0", "float", 5.0, "SMC gain K0 in K = K0 + alpha ||s||^2 (1/s)", low=0.0),
-    _p("observer.alpha", "float", 0.01, "SMC adaptation alpha in K = K0 + alpha ||s||^2", low=0.0),
-    _p("observer.boundary_layer", "float", 1.0, "phi in tanh(s / phi); 1 = the paper", low=1e-9),
+    # Upper bounds: a K0 or alpha beyond 1e4 is a typo, never a tuning (K0 dt > 2 is
+    # already unstable at dt = 0.01; 1e300 diverged 271 times in 4 s on the tanks).
+    _p("observer.k0", "float", 5.0, "SMC gain K0 in K = K0 + alpha ||s||^2 (1/s)", low=0.0,
+       high=1e4),
+    _p("observer.alpha", "float", 0.01, "SMC adaptation alpha in K = K0 + alpha ||s||^2",
+       low=0.0, high=1e4),
+    _p("observer.boundary_layer", "float", 1.0, "phi in tanh(s / phi); 1 = the paper", low=1e-9,
+       high=1e6),
     _p("observer.integrator", "str", "rk4",
        "Integrator of the observer's model over a step (the correction is injected once per "
        "sample either way); 'euler' is the paper's", choices=tuple(INTEGRATORS)),
@@ -158,14 +166,19 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        "n*m gain entries (row-major) for the constant* modes"),
     _p("observer.xhat0", "float[]", [], "Initial estimate (n values); [] = the plant's default"),
     _p("observer.divergence_bound", "float", 1e6,
-       "An estimate beyond this magnitude (or non-finite) is reset and reported", low=0.0),
+       "An estimate beyond this magnitude (or non-finite) is reset and reported", low=1e-6,
+       high=1e12),
+    _p("observer.estimate_saturation", "bool", True,
+       "Hold the estimate in a box after every step: observer.estimate_lower/upper, or, "
+       "where those are [], the plant's declared state range (none for a plant that "
+       "declares none); false = no box"),
     _p("observer.estimate_lower", "float[]", [],
        "Saturation of the estimate: after every step each x̂_i is held at or above this (n "
        "values; the remedy for high-gain peaking). The box should hold every state the "
-       "plant can reach; [] = no bound"),
+       "plant can reach; [] = the plant's declared state range (observer.estimate_saturation)"),
     _p("observer.estimate_upper", "float[]", [],
        "Saturation of the estimate: upper bounds (n values), as observer.estimate_lower; "
-       "[] = no bound"),
+       "[] = the plant's declared state range"),
     _p("observer.model", "str", "sin_cos_oscillator_x1.pt",
        "Gain-network model file: a path, or a file name under share/nn_smo_ros/models "
        "(the default: the default plant's shipped model)"),
@@ -190,6 +203,24 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("observer.future_tolerance", "float", 10.0,
        "A measurement stamped more than this (s) ahead of the node's clock (use_sim_time: "
        "/clock) is refused (stamp_far_future); 0 = no check", low=0.0),
+    _p("observer.input_wait", "float", 0.01,
+       "A measurement waits up to this long (s) for the input stamped at or after it, then "
+       "is used with the input held at its stamp (counted: input_wait_expired); 0 = use the "
+       "input held at its stamp at once (for inputs slower than the sensor, or sent on change)",
+       low=0.0, high=10.0),
+    _p("observer.time_jump", "float", 0.25,
+       "A stamp this far (s, at least 5 dt) or more ahead of the last one, or "
+       "observer.backward_reset behind it, is held until observer.time_jump_confirm "
+       "measurements confirm it (a dropout's end or a new time base); otherwise it is "
+       "refused as stamp_outlier", low=0.0),
+    _p("observer.time_jump_confirm", "int", 5,
+       "Consecutive measurements that confirm a time jump; 1 = act on the first", low=1,
+       high=1000),
+    _p("observer.publisher_policy", "str", "warn",
+       "More than one publisher on measured_output or input: 'warn' (use every message, "
+       "WARN in /diagnostics and the log, naming them) or 'exclusive' (refuse that topic's "
+       "messages as multiple_publishers, ERROR, until one is left)",
+       choices=("warn", "exclusive")),
     # --- ROS interfaces (nodes only) ---
     # --- fleet (fleet_observer_node: many plants of one system in one process) ---
     _p("fleet.namespaces", "str[]", [],
@@ -277,7 +308,10 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("training.truncate_every", "int", 0, "Truncated BPTT window (steps); 0 = full horizon",
        low=0),
     _p("training.grad_clip", "float", 0.0, "Gradient-norm clip; 0 = none", low=0.0),
-    _p("training.output", "str", "", "Where the trained model is written; '' = models/<observer.model>"),
+    _p("training.output", "str", "",
+       "Where nn_smo_train writes the model (overwriting a file there); '' = "
+       "./<observer.model file name> in the working directory, never over an existing "
+       "file (nn_smo_train --force to allow it)"),
     # --- bags: training from recordings, recorder, player ---
     _p("bag.output_topic", "str", "/measured_output",
        "Topic of the measured output in a bag (sensor_msgs/JointState)"),
@@ -311,13 +345,22 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("player.remap", "str[]", [], "Topic remappings 'from:=to' (bag topic names)"),
     _p("player.clock", "float", 0.0, "Publish /clock with the bag time at this rate (Hz); 0 = no",
        low=0.0),
-    _p("player.delay", "float", 0.0,
-       "Wait this long (s) before the first message (after the subscribers, if waited for)",
+    _p("player.delay", "float", 0.5,
+       "Wait this long (s) after every played topic has its subscribers, before the first "
+       "message: a publisher sees a subscriber before that subscriber has matched the "
+       "publisher, and a volatile subscriber misses what came before (ros2 bag play --delay)",
        low=0.0),
-    _p("player.wait_for_subscribers", "int", 0,
-       "Start once every played topic has this many subscribers", low=0),
-    _p("player.wait_timeout", "float", 10.0, "Give up waiting for subscribers after this long (s)",
-       low=0.0),
+    _p("player.wait_for_subscribers", "int", 1,
+       "Start only once every played topic has at least this many subscribers (0 = play at "
+       "once, as ros2 bag play does); see player.wait_for_topics for per-topic counts",
+       low=0),
+    _p("player.wait_for_topics", "str[]", [],
+       "Per-topic subscriber counts 'TOPIC=N' (the bag's name or the remapped one) that "
+       "override player.wait_for_subscribers, e.g. '/measured_output=2' when a recorder "
+       "and an observer must both listen"),
+    _p("player.wait_timeout", "float", 0.0,
+       "Give up waiting for subscribers after this long (s) and play anyway, with a warning "
+       "naming the topics still short; 0 = wait until they come", low=0.0),
     # --- evaluation ---
     _p("evaluation.trajectories", "int", 50, "Held-out initial conditions", low=1),
     _p("evaluation.horizon", "float", 20.0, "Evaluation horizon (s)", low=0.0),
@@ -419,9 +462,7 @@ class Config:
         self._plant: Optional[Plant] = None
         self.plant  # build (and so validate) the plant now
         try:
-            bounds = EstimateBounds(self["observer.estimate_lower"],
-                                    self["observer.estimate_upper"], self.plant.n,
-                                    self.plant.state_names)
+            bounds = EstimateBounds(*self.estimate_box(), self.plant.n, self.plant.state_names)
         except ValueError as err:
             raise ConfigError(f"{source}: {err}") from None
         outside = [f"{name} = {v}" for name, v, lo, hi in zip(
@@ -503,6 +544,20 @@ class Config:
         except ValueError as err:
             raise ConfigError(f"{self.source}: {err}") from err
 
+    def estimate_box(self) -> Tuple[List[float], List[float]]:
+        """The saturation box of the estimate, ``(lower, upper)`` (n values each, state
+        units; both [] = no box): ``observer.estimate_lower/upper`` when set, else the
+        plant's ``state_range``, unless ``observer.estimate_saturation`` is false."""
+        lower, upper = list(self["observer.estimate_lower"]), list(self["observer.estimate_upper"])
+        if not self["observer.estimate_saturation"]:
+            if lower or upper:
+                raise ConfigError(f"{self.source}: observer.estimate_saturation is false but "
+                                  "observer.estimate_lower/upper are set: set one or the other")
+            return [], []
+        if not lower and not upper and self.plant.state_range is not None:
+            return list(self.plant.state_range[0]), list(self.plant.state_range[1])
+        return lower, upper
+
     def observer_settings(self, dt: Optional[float] = None) -> ObserverSettings:
         """Observer settings; ``dt`` defaults to ``simulation.dt``."""
         try:
@@ -513,8 +568,7 @@ class Config:
                 integrator=self["observer.integrator"], mode=self["observer.mode"],
                 constant_gain=list(self["observer.constant_gain"]),
                 divergence_bound=self["observer.divergence_bound"],
-                estimate_lower=list(self["observer.estimate_lower"]),
-                estimate_upper=list(self["observer.estimate_upper"]))
+                estimate_lower=self.estimate_box()[0], estimate_upper=self.estimate_box()[1])
         except ValueError as err:
             raise ConfigError(f"{self.source}: {err}") from err
 
@@ -542,14 +596,19 @@ class Config:
                           if self["gain_network.structure"] == "high_gain" else [])}
 
     def model_output_path(self) -> Path:
-        """Where the trainer writes its model."""
+        """Where the trainer writes its model: ``training.output``, else the file name of
+        ``observer.model`` (or ``<plant>_<output>.pt``) in the working directory.
+
+        Never under ``models/``: a trainer run in a checkout replaced a shipped model. The
+        shipped ones are written only where the user names them (``--output models/...``).
+        """
         if self["training.output"]:
             return Path(self["training.output"])
-        if self["observer.model"]:  # the file the observer of this configuration loads
-            return Path("models") / Path(self["observer.model"]).name
+        if self["observer.model"]:  # the file name the observer of this configuration loads
+            return Path(Path(self["observer.model"]).name)
         plant = self.plant
         default = f"{plant.name}{'_' + plant.output_variant if plant.output_variant else ''}.pt"
-        return Path("models") / default.replace("+", "_plus_")
+        return Path(default.replace("+", "_plus_"))
 
 
 def load_config(path: Optional[os.PathLike], node_name: str = "",

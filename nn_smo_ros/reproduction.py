@@ -6,7 +6,8 @@ trains the variant's gain network when asked (or when it is not shipped), runs t
 comparison protocol of :mod:`nn_smo_ros.comparison` and returns its headline row;
 :func:`paper_readings` measures the paper's method under the readings of its protocol
 that the paper leaves open (metric window, noise level, how the truth is discretised);
-:func:`write_summary` writes ``docs/results.md``. ``nn_smo_reproduce`` drives it.
+:func:`write_summary` writes ``<output>/results.md`` (the documented one:
+``docs/results.md``, with ``--output docs``). ``nn_smo_reproduce`` drives it.
 
 A *preset* is a set of parameter overrides applied to every variant's configuration;
 ``paper`` (no overrides: the configuration files are the paper's set-up) is the faithful
@@ -86,6 +87,7 @@ PAPER_SETUP: Dict[str, Any] = {
     "gain_network.output_activation": "linear", "gain_network.output_scale": 1.0,
     "training.log_output_weight": 0.0, "training.late_output_weight": 0.0,
     "observer.estimate_lower": [], "observer.estimate_upper": [],
+    "observer.estimate_saturation": False,
     "simulation.integrator": "euler", "simulation.substeps": 1,
 }
 
@@ -100,7 +102,8 @@ PRESETS: Dict[str, Dict[str, Any]] = {
 }
 
 #: Where the presets' models (the paper's method, trained with :data:`PAPER_SETUP`) are
-#: shipped, relative to the repository root; ``--retrain`` writes them there.
+#: shipped, relative to the repository root; ``--retrain --models models/paper`` writes
+#: them there (without ``--models``, into ``<output>/models``).
 PAPER_MODELS = Path("models") / "paper"
 #: Their documented evaluations (``<model>_eval.json``, held by ``test_shipped_models``).
 PAPER_EVALUATIONS = Path("docs") / "paper"
@@ -151,17 +154,21 @@ class VariantResult:
 
 
 def obtain_model(cfg: Config, models_dir: Path, retrain: bool,
-                 progress: Callable[[str], None], evaluation_dir: Optional[Path] = None) -> tuple:
-    """The variant's gain network: loaded from ``models_dir``, or trained (and saved
-    there) when ``retrain`` is set or the file is missing. A model trained here is also
-    evaluated into ``evaluation_dir/<model>_eval.json`` (the documented accuracy that
-    ``test/test_shipped_models.py`` holds it to), when that folder is given.
+                 progress: Callable[[str], None], evaluation_dir: Optional[Path] = None,
+                 train_dir: Optional[Path] = None) -> tuple:
+    """The variant's gain network: loaded from ``models_dir``, or trained when ``retrain``
+    is set or the file is missing, and saved into ``train_dir`` (default ``models_dir``:
+    a folder of shipped models is written only when the caller names it so). A model
+    trained here is also evaluated into ``evaluation_dir/<model>_eval.json`` (the
+    documented accuracy that ``test/test_shipped_models.py`` holds it to), when that
+    folder is given.
 
     Returns (module, file name, training seconds or None when loaded, metadata)."""
     name = Path(cfg["observer.model"]).name
     path = models_dir / name
     trained_s = None
     if retrain or not path.is_file():
+        path = (train_dir or models_dir) / name
         progress(f"training {name} ({cfg['training.adam_steps']} Adam + "
                  f"{cfg['training.lbfgs_steps']} L-BFGS steps)")
         model = train(cfg, progress=False)
@@ -180,12 +187,15 @@ def run_variant(variant: Variant, models_dir: Path, output: Path,
                 evaluation_dir: Optional[Path] = None,
                 trajectories: int = 50, validation: int = 20, budget: int = BUDGET,
                 methods: Sequence[str] = METHODS,
-                progress: Callable[[str], None] = lambda line: None) -> VariantResult:
-    """Train (if needed), compare and report one variant (see the module docstring)."""
+                progress: Callable[[str], None] = lambda line: None,
+                train_dir: Optional[Path] = None) -> VariantResult:
+    """Train (if needed, into ``train_dir``, default ``models_dir``), compare and report
+    one variant (see the module docstring)."""
     start = time.perf_counter()
     cfg = variant_config(variant, preset, quick)
     module, name, trained_s, metadata = obtain_model(cfg, models_dir, retrain or quick, progress,
-                                                     None if quick else evaluation_dir)
+                                                     None if quick else evaluation_dir,
+                                                     train_dir)
     if quick:
         trajectories, validation, budget = 3, 2, 2
     done = write_comparison(cfg, module, name, output, variant.key, trajectories, validation,
@@ -401,8 +411,10 @@ def write_summary(done: Sequence[VariantResult], path: Path, preset: str, quick:
     findings = Path(os.path.relpath(Path("docs") / "findings.md", path.parent)).as_posix()
     lines = ["# Results: the paper's seven examples against the classical observers", "",
              (f"Built by `{command}` from the variants' runs saved under `results/`; one "
-              f"command regenerates them all: `nn_smo_reproduce --preset {preset}`"
-              + (" (`--retrain` to train the models again)." if preset == "paper" else ".")
+              f"command regenerates them all: `nn_smo_reproduce --preset {preset} --output "
+              f"{path.parent.as_posix()}`"
+              + (" (`--retrain --models models/paper` to train the models again)."
+                 if preset == "paper" else ".")
               if "--summary-only" in command else
               f"Regenerated by `{command}` (preset `{preset}`).")
              + (" **Quick mode: tiny budgets, the numbers mean nothing.**" if quick else ""), "",

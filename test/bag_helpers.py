@@ -36,13 +36,16 @@ def write_rosbags_bag(path: Path, topics: Dict[str, Dict], t0: float = 100.0) ->
     """A rosbag2 (v9, MCAP) bag by rosbags' writer.
 
     ``topics``: name -> {"t": (K,), "names": [...], "values": (K, d)} (JointState), or
-    name -> {"type": "std_msgs/msg/String", "count": K}. Log time = t0 + stamp.
+    name -> {"type": "std_msgs/msg/String", "count": K}. Log time = t0 + stamp. A JointState
+    topic's "format" (default "cdr") is its declared serialization format (the bytes stay
+    CDR).
     """
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
         records = []
         for name, spec in topics.items():
             if spec.get("type", JOINT_STATE) == JOINT_STATE:
-                conn = writer.add_connection(name, JOINT_STATE, typestore=TYPESTORE)
+                conn = writer.add_connection(name, JOINT_STATE, typestore=TYPESTORE,
+                                             serialization_format=spec.get("format", "cdr"))
                 for t, v in zip(spec["t"], spec["values"]):
                     records.append((t0 + t, conn, joint_state_cdr(t, spec["names"], v)))
             else:

@@ -67,3 +67,25 @@ class NoOutput(Plant):
 
 class NotAPlant:
     """Not a Plant subclass."""
+
+
+class DrivenPendulum(Plant):
+    """A damped pendulum driven by a torque: ``theta' = omega, omega' = -sin theta - 0.2
+    omega + u``, ``y = theta``."""
+
+    name = "driven_pendulum"
+    state_names = ("theta", "omega")
+    output_names = ("theta",)
+    input_names = ("torque",)
+    output_variants = {"theta": [[1.0, 0.0]]}
+    default_output = "theta"
+    x0 = (0.5, 0.0)
+    xhat0 = (0.0, 0.0)
+    x0_range = ((-1.0, -1.0), (1.0, 1.0))
+    xhat0_range = ((-1.0, -1.0), (1.0, 1.0))
+
+    def input_matrix_values(self):
+        return [[0.0], [1.0]]
+
+    def drift(self, x):
+        return torch.stack((x[:, 1], -torch.sin(x[:, 0]) - 0.2 * x[:, 1]), dim=-1)

@@ -6,6 +6,7 @@ from typing import Callable, List
 
 import rclpy
 from rclpy.context import Context
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 
 from nn_smo_ros.nodes.collector import TopicCollector, ros_environment, start_node, stop_node
@@ -39,6 +40,24 @@ class RosHarness:
             lambda name, args: self.start(name, *args),
             lambda: self.executor.spin_once(timeout_sec=0.02), common, observer_args,
             simulator_args)
+
+    def start_observer(self, *ros_args: str, tag: str = "observer", node: str = "observer",
+                       estimates_matched: bool = True, timeout: float = 60.0):
+        """Start ``observer_node`` (``node`` its name) with /diagnostics every 0.2 s and wait
+        until they say it is ready and, if ``estimates_matched``, that it has matched this
+        harness's reader of ``estimated_state`` on its own side (seeing its publisher from
+        here is not enough). Returns ``(process, Diagnostics)``."""
+        diag = Diagnostics(self, node)
+        proc = self.start("observer_node", *ros_args, "-p", "observer.diagnostics_period:=0.2",
+                          *(["-r", f"__node:={node}"] if node != "observer" else []), tag=tag)
+
+        def ready():
+            latest = diag.latest()
+            return latest.get("ready") == "true" and (
+                not estimates_matched or int(latest.get("subscribers.estimated_state", 0)) >= 1)
+        self.spin_until(lambda: ready() or proc.poll() is not None, timeout, f"{node} to be ready")
+        assert proc.poll() is None, self.log(tag)
+        return proc, diag
 
     def log(self, tag: str) -> str:
         return self.procs[tag][1].read_text()
@@ -88,3 +107,23 @@ class RosHarness:
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.shutdown(context=self.context)
+
+
+class Diagnostics:
+    """The observer's /diagnostics as they arrive: ``latest()`` key -> value."""
+
+    def __init__(self, ros, node_name="observer"):
+        self.arrays = []
+        self.prefix = f"{node_name}: "
+        ros.node.create_subscription(DiagnosticArray, "/diagnostics", self.arrays.append, 100)
+
+    def statuses(self):
+        return [s for a in self.arrays for s in a.status if s.name.startswith(self.prefix)]
+
+    def latest(self):
+        st = self.statuses()
+        return {kv.key: kv.value for kv in st[-1].values} if st else {}
+
+    def latest_status(self):
+        st = self.statuses()
+        return st[-1] if st else None

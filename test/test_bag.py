@@ -14,7 +14,7 @@ from rosbags.rosbag2 import Reader as RosbagsReader
 
 from bag_helpers import JOINT_STATE, decode, joint_state_cdr, simulated_topics, write_rosbags_bag
 from nn_smo_ros.bag import BagError, BagReader, BagWriter, message_definition, qos_profile_dict
-from nn_smo_ros.bag.measurements import read_named_vectors, read_recording
+from nn_smo_ros.bag.measurements import check_topic, read_named_vectors, read_recording
 from nn_smo_ros.config import load_config
 from nn_smo_ros.core.recorded import RecordedRun, hold, segments, to_uniform_grid
 from nn_smo_ros.experiment import recorded_training_data
@@ -275,3 +275,28 @@ def test_not_a_bag(tmp_path):
     with pytest.raises(BagError, match="holds no .mcap file"):
         BagReader([tmp_path / "empty"])
     shutil.rmtree(tmp_path / "empty")
+
+
+def test_reader_takes_both_forms_of_type_names_and_flags_other_serialization(tmp_path):
+    """'sensor_msgs/JointState' (the older form, in a bag's schema and metadata) is read as
+    sensor_msgs/msg/JointState, so the bag trainer takes it; a topic serialized otherwise
+    than CDR is named by :meth:`BagReader.require_serialization`."""
+    bag = tmp_path / "old_names"
+    with BagWriter(bag) as writer:
+        writer.add_topic("/measured_output", "sensor_msgs/JointState", [qos_profile_dict()])
+        for k in range(5):
+            writer.write("/measured_output", joint_state_cdr(0.01 * k, ["x1"], [0.5 * k]),
+                         int(1e9 + 1e7 * k))
+    reader = BagReader([bag])
+    assert reader.topics["/measured_output"].type == JOINT_STATE
+    assert {m.type for m in reader.messages()} == {JOINT_STATE}
+    reader.require_serialization()  # cdr: nothing to say
+    check_topic(reader, "/measured_output", "measured output")  # the bag trainer's check
+    np.testing.assert_allclose(read_named_vectors(reader, "/measured_output", ["x1"]).values[:, 0],
+                               [0.5 * k for k in range(5)])
+    topics = simulated_topics(SYSTEM3, [0.8, -0.5], horizon=0.1)
+    topics["/true_state"]["format"] = "wrong_format"
+    foreign = BagReader([write_rosbags_bag(tmp_path / "foreign", topics)])
+    with pytest.raises(BagError, match=r"^topic '/true_state' is serialized as 'wrong_format'; "
+                                       r"only 'cdr' is supported"):
+        foreign.require_serialization()

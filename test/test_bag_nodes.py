@@ -24,6 +24,7 @@ from nn_smo_ros.bag.measurements import read_named_vectors
 from nn_smo_ros.config import load_config
 from nn_smo_ros.nodes.collector import ros_environment
 from nn_smo_ros.nodes.messages import to_joint_state
+from nn_smo_ros.nodes.plant_simulator import SIM_TIME_ORIGIN
 from ros_harness import REPO, RosHarness
 
 pytestmark = pytest.mark.ros
@@ -58,6 +59,23 @@ def _publish_vectors(ros, topic: str, count: int):
         if k % 50 == 0:
             ros.executor.spin_once(timeout_sec=0.001)
     return sent
+
+
+def _wait_bag_has(ros, bag: Path, topics, stamp: float, timeout: float = 30.0) -> None:
+    """Wait until the bag being written holds a message stamped ``stamp`` (s) or later on
+    each of ``topics``: a recorder stopped while it lags loses what it has not taken yet
+    (it syncs its open chunk every recorder.flush_period, 1 s). Read every 0.5 s."""
+    ns, state = int(round(stamp * 1e9)), {"next": 0.0}
+
+    def done():
+        if time.monotonic() < state["next"]:
+            return False
+        state["next"] = time.monotonic() + 0.5
+        last = {}
+        for m in BagReader([bag]).messages(topics):
+            last[m.topic] = max(last.get(m.topic, 0), m.publish_time)
+        return all(last.get(t, 0) >= ns for t in topics)
+    ros.spin_until(done, timeout, f"the recorder to have t = {stamp} s on {topics}")
 
 
 def _start_recorder(ros, bag: Path, topics, tag="recorder", *extra):
@@ -166,12 +184,50 @@ def test_player_loops_and_plays_a_bare_mcap(ros, tmp_path):
     cfg = load_config(CONFIG)
     bag = write_rosbags_bag(tmp_path / "short", simulated_topics(cfg, [0.3, 0.4], horizon=0.5))
     [mcap_file] = list(bag.glob("*.mcap"))
+    # Only /true_state has a subscriber here (this test's): a topic nobody listens to
+    # would hold the player back (player.wait_for_subscribers, 1 by default).
     ros.start("bag_player", "-p", f"player.bag:={_q([str(mcap_file)])}", "-p", "player.loop:=true",
-              "-p", "player.rate:=5.0", "-p", "player.wait_for_subscribers:=1", tag="player")
+              "-p", "player.rate:=5.0", "-p", f"player.topics:={_q(['/true_state'])}",
+              tag="player")
     ros.spin_until(lambda: ros.node.count("true_state") >= 3 * 51, 60, "three loops")
     stamps = [t for t, _ in ros.node.samples["true_state"]]
     assert min(np.diff(stamps)) < 0  # it started over
     assert ros.procs["player"][0].poll() is None  # looping: still running
+
+
+def test_replay_into_an_observer_loses_none_of_its_start(ros, tmp_path):
+    """A bag replayed into observer_node: the observer gets every measurement from the
+    first one (issue 21: it once missed the first 1.6 s, the transient).
+
+    This test's node listens to /measured_output too, as a recorder would: a player that
+    counted subscribers over all topics, or one per topic, could start before the observer
+    matched. It waits for the observer's own word that it is ready and has matched this
+    test's reader, and the player for two subscribers on /measured_output.
+    """
+    cfg = load_config(CONFIG)
+    topics = simulated_topics(cfg, [0.3, -0.2], horizon=4.0)
+    for topic in topics.values():
+        topic["t"] = topic["t"] + 1.0  # stamped from 1 s: a stamp of 0 is ROS's "not set"
+    bag = write_rosbags_bag(tmp_path / "run", topics)
+    played = len(topics["/measured_output"]["t"])
+    env = ros_environment()
+    r = subprocess.run([str(BIN / "bag_player"), str(bag), "--wait-for-topics", "/nowhere=1"],
+                       env=env, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "player.wait_for_topics entry '/nowhere=1'" in r.stderr, r.stderr
+    ros.node.add_topic("measured_output")
+    _, diag = ros.start_observer("--params-file", str(CONFIG), *RELIABLE)
+    ros.start("bag_player", "-p", f"player.bag:={_q([str(bag)])}", "-p", "player.rate:=2.0",
+              "-p", f"player.topics:={_q(['/measured_output', '/true_state'])}",
+              "-p", f"player.wait_for_topics:={_q(['/measured_output=2'])}", tag="player")
+    assert ros.wait_exit("player", 60) == 0, ros.logs()
+    assert "subscribers: /measured_output 2 (" in ros.log("player")
+    ros.spin_until(lambda: int(diag.latest().get("accepted", 0)) >= played, 20,
+                   f"the observer to accept all {played} measurements")
+    assert diag.latest()["accepted"] == str(played) and diag.latest()["rejected_total"] == "0"
+    ros.spin_until(lambda: ros.node.count("measured_output") >= played
+                   and ros.node.count("true_state") >= played, 20, "the replayed topics")
+    first = min(t for t, _ in ros.node.samples["estimated_state"])
+    assert first == pytest.approx(topics["/measured_output"]["t"][0], abs=1e-9)
 
 
 @pytest.mark.slow
@@ -185,7 +241,7 @@ def test_record_retrain_replay_converges(ros, tmp_path):
     ros.start_observed_plant([*common, "-p", "simulation.horizon:=60.0"], simulator_args=[
         "-p", "simulator.rate_factor:=4.0", "-p", "simulator.wait_for_subscribers:=3"])
     assert ros.wait_exit("plant_simulator_node", 120) == 0, ros.logs()
-    time.sleep(1.0)
+    _wait_bag_has(ros, bag_a, ["/measured_output"], SIM_TIME_ORIGIN + 60.0)
     ros.procs["rec_a"][0].send_signal(signal.SIGINT)
     assert ros.wait_exit("rec_a", 10) == 0
     reader = BagReader([bag_a])
@@ -215,33 +271,44 @@ def test_record_retrain_replay_converges(ros, tmp_path):
               # the recorder, and this test's node (still subscribed from step 1)
               "-p", "simulator.wait_for_subscribers:=2", tag="sim_b")
     assert ros.wait_exit("sim_b", 60) == 0
-    time.sleep(1.0)
+    _wait_bag_has(ros, bag_b, ["/measured_output", "/true_state"], SIM_TIME_ORIGIN + 20.0)
     ros.procs["rec_b"][0].send_signal(signal.SIGINT)
     assert ros.wait_exit("rec_b", 10) == 0
     # 4. The observer node with the retrained model, fed by the player.
     ros.node.clear()
     # A deep history: when this test process falls behind on two busy cores, the observer
-    # keeps the estimates it has not acknowledged yet instead of overwriting them.
-    obs = ros.start("observer_node", *common, "-p", f"observer.model:={_q(str(model))}",
-                    "-p", "qos.depth:=4000", tag="observer")
-    ros.spin_until(lambda: ros.node.count_publishers("estimated_state") >= 1
-                   or obs.poll() is not None, 30, "the observer")
-    assert obs.poll() is None, ros.log("observer")
-    # Recorded at 5x real time: 0.25x plays it at 1.25x (125 measurements/s).
+    # keeps the estimates it has not acknowledged yet instead of overwriting them. Ready
+    # as the observer itself sees it: subscribed, and this test's reader matched.
+    _, diag = ros.start_observer(*common, "-p", f"observer.model:={_q(str(model))}",
+                                 "-p", "qos.depth:=4000")
+    # Recorded at 5x real time: 0.25x plays it at 1.25x (125 measurements/s). This test's
+    # node still subscribes to /measured_output (from step 1): the player must wait for
+    # the observer as the second subscriber there.
     ros.start("bag_player", "-p", f"player.bag:={_q([str(bag_b)])}", "-p", "player.rate:=0.25",
               "-p", f"player.topics:={_q(['/measured_output', '/true_state'])}",
-              "-p", "player.wait_for_subscribers:=1", "-p", "player.delay:=1.0", tag="player")
+              "-p", f"player.wait_for_topics:={_q(['/measured_output=2'])}", tag="player")
     assert ros.wait_exit("player", 60) == 0, ros.logs()
-    ros.spin_until(lambda: time.monotonic() - ros.node.last_arrival > 1.0, 20, "the last estimates")
+    played = BagReader([bag_b]).topics["/measured_output"].count
+    ros.spin_until(lambda: int(diag.latest().get("accepted", 0)) >= played, 20,
+                   f"the observer to accept all {played} measurements")
+    true_count = BagReader([bag_b]).topics["/true_state"].count
+
+    def missing():
+        """Offsets (s) of the played true states that have no estimate at their stamp."""
+        truth = sorted(s for s, _ in ros.node.samples["true_state"])
+        estimated = {round(s, 6) for s, _ in ros.node.samples["estimated_state"]}
+        return [round(s - truth[0], 2) for s in truth if round(s, 6) not in estimated]
+    try:  # every estimate of the replay, and every true state, has arrived
+        ros.spin_until(lambda: ros.node.count("true_state") >= true_count and not missing(),
+                       20, "an estimate at every true state's stamp")
+    except AssertionError:
+        pass  # reported below, with what is missing
+    gaps = missing()
+    assert ros.node.count("true_state") == true_count and not gaps, (
+        f"missing estimates at t = {gaps[:5]} ... {gaps[-5:]}; bag: "
+        f"{BagReader([bag_b]).describe_topics()}; received {ros.node.count('true_state')} "
+        f"true, {ros.node.count('estimated_state')} estimated\n" + ros.logs())
     t, x, xhat = ros.node.aligned("true_state", "estimated_state")
-    truth = np.array(sorted(s for s, _ in ros.node.samples["true_state"]))
-    estimated = {round(s, 6) for s, _ in ros.node.samples["estimated_state"]}
-    missing = [round(s - truth[0], 2) for s in truth if round(s, 6) not in estimated]
-    assert t.size >= 0.95 * BagReader([bag_b]).topics["/true_state"].count, (
-        f"{t.size} matched samples; missing estimates at t = {missing[:5]} ... {missing[-5:]}; "
-        f"bag: {BagReader([bag_b]).describe_topics()}; received "
-        f"{ros.node.count('true_state')} true, {ros.node.count('estimated_state')} estimated\n"
-        + ros.logs())
     t = t - t[0]
     err = np.linalg.norm(x - xhat, axis=1)
     assert err[0] > 0.5  # xhat0 = [1, 2] starts far off
@@ -261,3 +328,49 @@ def test_bad_bag_or_taken_output_exits_2_with_the_reason(tmp_path):
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "already exists; refusing to overwrite" in r.stderr
     assert (taken / "keep.txt").read_text() == "precious"
+
+
+@pytest.mark.parametrize("formats,selected", [
+    ({"/measured_output": "wrong_format", "/true_state": "wrong_format"}, []),
+    # One topic fine and selected: ros2 bag play still refuses the bag, at open.
+    ({"/measured_output": "wrong_format", "/true_state": "cdr"}, ["/true_state"]),
+], ids=["every_topic", "an_unselected_topic"])
+def test_player_refuses_a_bag_not_serialized_as_cdr(ros, tmp_path, formats, selected):
+    """As ``ros2 bag play`` ("Could not find converter for format wrong_format"): bytes of
+    another serialization format are not republished as if they were CDR."""
+    topics = simulated_topics(load_config(CONFIG), [0.3, 0.4], horizon=0.2)
+    for name, fmt in formats.items():
+        topics[name]["format"] = fmt
+    bag = write_rosbags_bag(tmp_path / "foreign", topics)
+    chosen = ["-p", f"player.topics:={_q(selected)}"] if selected else []
+    ros.start("bag_player", "-p", f"player.bag:={_q([str(bag)])}", *chosen,
+              "-p", "player.wait_for_subscribers:=0", tag="player")
+    assert ros.wait_exit("player", 60) == 2, ros.logs()
+    log = ros.log("player")
+    assert "topic '/measured_output' is serialized as 'wrong_format'" in log, log
+    assert ("/true_state' is serialized" in log) == (formats["/true_state"] != "cdr"), log
+    assert "only 'cdr' is supported" in log, log
+    assert ros.node.count("true_state") == 0  # nothing was played
+
+
+def test_player_plays_type_names_written_without_msg(ros, tmp_path):
+    """A bag whose type reads 'sensor_msgs/JointState' (the older form, which ros2 bag
+    play plays) is played as sensor_msgs/msg/JointState."""
+    from bag_helpers import joint_state_cdr
+    from nn_smo_ros.bag.rosbag2 import BagWriter, qos_profile_dict
+    bag = tmp_path / "old_type_name"
+    values = [[0.1 * k, -0.2 * k] for k in range(30)]
+    with BagWriter(bag) as writer:
+        writer.add_topic("/true_state", "sensor_msgs/JointState",
+                         [qos_profile_dict(reliability="reliable")])
+        for k, v in enumerate(values):
+            writer.write("/true_state", joint_state_cdr(0.01 * k, ["x1", "x2"], v),
+                         int((100.0 + 0.01 * k) * 1e9))
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["topics_with_message_count"][0]["topic_metadata"]["type"] == "sensor_msgs/JointState"
+    ros.start("bag_player", "-p", f"player.bag:={_q([str(bag)])}",
+              "-p", "player.wait_for_subscribers:=1", "-p", "player.delay:=0.5", tag="player")
+    assert ros.wait_exit("player", 60) == 0, ros.logs()
+    ros.spin_until(lambda: ros.node.count("true_state") >= len(values), 15,
+                   "the played messages")
+    assert [list(v) for _, v in ros.node.samples["true_state"]] == values

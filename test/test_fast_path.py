@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 import torch
 
-from nn_smo_ros.config import load_config
 from nn_smo_ros.core import GainNetwork, Observer, ObserverSettings, make_plant, simulate, InputSignal
 from nn_smo_ros.core.fast_path import FastPathUnavailable, NumpyObserver, fast_observer
 from nn_smo_ros.core.model_file import load_model
@@ -61,7 +60,8 @@ def test_shipped_model_runs_closed_loop_like_torchscript(model, cfg):
     module, _ = load_model(model)
     observer = Observer(plant, cfg.observer_settings(), module)
     dt = cfg["simulation.dt"]
-    steps = min(2000, int(round(cfg["simulation.horizon"] / dt)))
+    # The offline run's horizon (simulation.horizon is the simulator node's: 0 = until stopped).
+    steps = min(2000, int(round(cfg["evaluation.horizon"] / dt)))
     signal = cfg.input_signal() if plant.p else InputSignal()
     traj = simulate(plant, torch.tensor([cfg.x0], dtype=torch.float64), signal, dt, steps)
     fast = OnlineObserver(observer, cfg.xhat0)

@@ -27,7 +27,7 @@ import time
 import numpy as np
 import pytest
 import torch
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
@@ -37,7 +37,8 @@ from nn_smo_ros.config import load_config
 from nn_smo_ros.core import InputSignal, Observer, simulate
 from nn_smo_ros.core.model_file import load_model, sha256_of
 from nn_smo_ros.nodes.messages import to_joint_state
-from ros_harness import REPO, RosHarness
+from nn_smo_ros.nodes.plant_simulator import SIM_TIME_ORIGIN
+from ros_harness import REPO, Diagnostics, RosHarness
 
 pytestmark = pytest.mark.ros
 TOPICS = ["estimated_state", "estimated_output", "output_error"]
@@ -52,26 +53,6 @@ def ros(tmp_path):
     harness = RosHarness(tmp_path, TOPICS, reliable=True)
     yield harness
     harness.close()
-
-
-class Diagnostics:
-    """The observer's /diagnostics as they arrive: ``latest()`` key -> value."""
-
-    def __init__(self, ros, node_name="observer"):
-        self.arrays = []
-        self.prefix = f"{node_name}: "
-        ros.node.create_subscription(DiagnosticArray, "/diagnostics", self.arrays.append, 100)
-
-    def statuses(self):
-        return [s for a in self.arrays for s in a.status if s.name.startswith(self.prefix)]
-
-    def latest(self):
-        st = self.statuses()
-        return {kv.key: kv.value for kv in st[-1].values} if st else {}
-
-    def latest_status(self):
-        st = self.statuses()
-        return st[-1] if st else None
 
 
 def _key(stamp_sec, stamp_nanosec, names, values):
@@ -409,7 +390,7 @@ def test_sensor_faults_dropout_burst_qos_and_model_change(ros, tmp_path):
 
 def test_restarted_simulator_bad_inputs_and_sigterm(ros, tmp_path):
     """The three tanks (with inputs), the real plant_simulator_node publishing /clock time
-    (stamps from 0), SIGTERM'd mid-run and started again: the observer re-initialises on
+    (stamps from SIM_TIME_ORIGIN), SIGTERM'd mid-run and started again: the observer re-initialises on
     the jump back (time_jump_reset), predicts while the simulator is down, and skips the
     bad inputs this test injects. The simulator warns about an incompatible subscriber.
     """
@@ -464,7 +445,7 @@ def test_restarted_simulator_bad_inputs_and_sigterm(ros, tmp_path):
     est = np.stack([v for _, v in ros.node.samples["estimated_state"]])
     assert np.isfinite(est).all()
 
-    # Case 7, simulator: SIGTERM mid-run; case 5: started again, stamps back to 0.
+    # Case 7, simulator: SIGTERM mid-run; case 5: started again, stamps back to the start.
     code, seconds = _sigterm(ros, "sim1")
     print(f"plant_simulator_node SIGTERM: exit {code} after {seconds:.3f} s")
     assert code == 0 and seconds < 1.0, (code, seconds, ros.log("sim1"))
@@ -478,8 +459,8 @@ def test_restarted_simulator_bad_inputs_and_sigterm(ros, tmp_path):
                    "the time jump in diagnostics")
     # While sim1 was gone and sim2 starting, the observer predicted (dt = 0.1 s here).
     est = ros.node.samples["estimated_state"]
-    restart = [i for i, (t, _) in enumerate(est) if i >= n_before and t == 0.0]
-    assert restart, "no estimate at the restarted simulator's t = 0"
+    restart = [i for i, (t, _) in enumerate(est) if i >= n_before and t == SIM_TIME_ORIGIN]
+    assert restart, "no estimate at the restarted simulator's first stamp"
     assert est[restart[0]][1].tolist() == cfg.xhat0  # re-initialised
     predicted = [t for t, _ in est[n_before:restart[0]] if t > last_stamp + 0.05]
     assert predicted, "no predicted estimates while the simulator was down"
@@ -487,7 +468,7 @@ def test_restarted_simulator_bad_inputs_and_sigterm(ros, tmp_path):
     assert np.abs(gaps / 0.1 - np.round(gaps / 0.1)).max() < 1e-3
     assert gaps.max() <= cfg["observer.max_gap"] + 1e-6  # and none beyond max_gap
     log = ros.log("observer")
-    assert "time_jump_reset at t = 0.000 s" in log
+    assert f"time_jump_reset at t = {SIM_TIME_ORIGIN:.3f} s" in log
     assert all(np.isfinite(v).all() for _, v in est)
     print(f"simulator restart: {len(predicted)} predicted estimates while it was down "
           f"(up to {gaps.max():.1f} s of sensor time after its last sample at t = "
@@ -513,4 +494,4 @@ def test_restarted_simulator_bad_inputs_and_sigterm(ros, tmp_path):
     assert reader.topics["/measured_output"].count == len(got), (
         reader.topics["/measured_output"].count, len(got))
     stamps = [m.publish_time for m in reader.messages(["/measured_output"])]
-    assert stamps.count(0) == 2  # the two simulators' t = 0
+    assert stamps.count(int(SIM_TIME_ORIGIN * 1e9)) == 2  # the two simulators' first samples

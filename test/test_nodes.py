@@ -202,11 +202,13 @@ def test_bad_messages_are_counted_and_skipped_reset_and_diagnostics(ros):
     ros.spin_until(lambda: ros.node.count("estimated_state") == 1002, 10, "estimate after reset")
     assert ros.node.samples["estimated_state"][-1][1].tolist() == cfg.xhat0
 
-    # A jump back in time (a bag played in a loop) re-initialises cleanly, too.
-    pub.publish(to_joint_state(origin + 25.0, plant.output_names, np.array([0.3])))
-    pub.publish(to_joint_state(origin + 1.0, plant.output_names, np.array([0.3])))
-    ros.spin_until(lambda: ros.node.count("estimated_state") == 1004, 10, "estimate after the jump")
-    assert ros.node.samples["estimated_state"][-1][1].tolist() == cfg.xhat0
+    # A jump back in time (a bag played in a loop) re-initialises cleanly, too, once
+    # observer.time_jump_confirm (5) samples confirm the new time base.
+    for k in range(5):
+        pub.publish(to_joint_state(origin + 1.0 + 0.01 * k, plant.output_names, np.array([0.3])))
+    ros.spin_until(lambda: ros.node.count("estimated_state") == 1007, 10, "estimate after the jump")
+    t_jump, x_jump = ros.node.samples["estimated_state"][-5]
+    assert t_jump == pytest.approx(origin + 1.0) and x_jump.tolist() == cfg.xhat0
     ros.spin_until(lambda: latest_values().get("event.time_jump_reset") == "1", 10,
                    "the time jump in diagnostics")
 
@@ -226,10 +228,28 @@ def test_sim_time_with_clock(ros):
     ros.spin_until(lambda: ros.node.count("estimated_state") >= 301
                    or time.monotonic() - ros.node.last_arrival > 1.0, 30, "the last estimates")
     stamps = np.array([t for t, _ in ros.node.samples["estimated_state"]])
-    assert stamps.size >= 295 and stamps[0] == pytest.approx(0.0)
+    # Simulated time starts at 1 s (SIM_TIME_ORIGIN: a stamp of 0 is ROS's "not set").
+    assert stamps.size >= 295 and stamps[0] == pytest.approx(1.0)
     steps = np.diff(stamps) / 0.01
     assert steps == pytest.approx(np.round(steps)) and (np.round(steps) >= 1).all()  # sim time
-    assert clocks and clocks[-1].clock.sec <= 3
+    assert clocks and clocks[-1].clock.sec <= 4
     # The observer's own clock (diagnostics stamps) is the simulated one, not wall time.
-    ros.spin_until(lambda: any(0 < d.header.stamp.sec + d.header.stamp.nanosec * 1e-9 <= 3.1
+    ros.spin_until(lambda: any(0 < d.header.stamp.sec + d.header.stamp.nanosec * 1e-9 <= 4.1
                                for d in diagnostics), 30, "diagnostics stamped in sim time")
+
+
+def test_simulator_started_without_parameters_runs_until_stopped(ros):
+    """``plant_simulator_node`` as a user starts it, with no horizon set: it goes on past
+    the tools' 20 s (here at 20x real time: 25 s of simulated time in about 1.3 s), and
+    ends cleanly on SIGINT."""
+    from nn_smo_ros.nodes.collector import stop_node
+    proc = ros.start("plant_simulator_node", "-p", "simulator.rate_factor:=20.0")
+
+    def simulated() -> float:
+        """The latest true-state stamp (s): simulated time from 0 when faster than real time."""
+        return max((t for t, _ in ros.node.samples.get("true_state", [])), default=-1.0)
+    ros.spin_until(lambda: simulated() > 25.0 or proc.poll() is not None, 120,
+                   "25 s of simulated time")
+    assert proc.poll() is None, ros.logs()
+    assert "until stopped (simulation.horizon = 0)" in ros.log("plant_simulator_node")
+    assert stop_node(proc) == 0

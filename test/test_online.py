@@ -6,7 +6,8 @@ import pytest
 import torch
 
 from nn_smo_ros.core import GainNetwork, Observer, ObserverSettings, make_plant
-from nn_smo_ros.core.online import OnlineObserver, Rejected
+from nn_smo_ros.core.online import (InputHold, MeasurementQueue, OnlineObserver, Rejected,
+                                    StampGate)
 
 DT = 0.01
 
@@ -92,11 +93,95 @@ def test_input_is_held_and_checked():
     plant = make_plant("three_tank")
     online = OnlineObserver(Observer(plant, ObserverSettings(dt=0.1, mode="smc")), [0.3, 0.3, 0.3])
     online.set_input([1e-4, 0.0])
-    assert online.u.tolist() == [1e-4, 0.0]
+    assert online.inputs.at(123.0).tolist() == [1e-4, 0.0]  # unstamped: held for any stamp
     for bad, reason in (([1.0], "wrong_length"), ([np.nan, 0.0], "non_finite")):
         with pytest.raises(Rejected, match=reason):
             online.set_input(bad)
-    assert online.u.tolist() == [1e-4, 0.0]
+    assert online.inputs.at(123.0).tolist() == [1e-4, 0.0]
+
+
+def test_inputs_are_held_by_stamp_whatever_their_arrival_order():
+    hold = InputHold(p=1, backward_reset=1.0)
+    assert hold.at(5.0).tolist() == [0.0] and not hold.covers(5.0)  # zeros before any
+    for t, u in ((0.2, 2.0), (0.0, 0.0), (0.1, 1.0)):  # out of order
+        hold.add([u], t)
+    assert [hold.at(t)[0] for t in (0.0, 0.05, 0.1, 0.15, 0.2, 9.0)] == [0, 0, 1, 1, 2, 2]
+    assert hold.covers(0.2) and not hold.covers(0.21)
+    hold.add([5.0], 0.1)  # the same stamp again: the newer value wins
+    assert hold.at(0.1)[0] == 5.0
+    hold.add([7.0], 0.0)  # 0.2 s back is no new time base (backward_reset 1 s)
+    assert hold.at(0.0)[0] == 7.0 and hold.newest == 0.2
+    hold.add([9.0], -5.0)  # a jump back by more than backward_reset: a new time base
+    assert hold.stamps == [-5.0] and hold.at(0.2)[0] == 9.0
+    for k in range(3000):  # bounded memory
+        hold.add([k], float(k))
+    assert len(hold.stamps) <= 2 * hold.keep and hold.at(2999.5)[0] == 2999
+
+
+def test_input_in_force_at_the_stamp_is_used_not_the_last_received():
+    """The pendulum defect: the measurement handled before the input of its stamp."""
+    plant = make_plant("three_tank")
+    settings = ObserverSettings(dt=0.1, mode="smc")
+    reference = OnlineObserver(Observer(plant, settings), [0.3, 0.3, 0.3])
+    last_received = OnlineObserver(Observer(plant, settings), [0.3, 0.3, 0.3])
+    for k in range(6):
+        u = [1e-4 if k >= 3 else 0.0, 0.0]  # a switch at k = 3
+        y = [0.3 - 0.001 * k]
+        reference.set_input(u, k * 0.1)   # in order: input, then measurement
+        reference.update(k * 0.1, y)
+        if k == 3:                         # the old policy, measurement first at the switch
+            last_received.update(k * 0.1, y)
+            last_received.set_input(u)
+        else:
+            last_received.set_input(u)
+            last_received.update(k * 0.1, y)
+    assert not np.allclose(last_received.xhat, reference.xhat, atol=1e-12, rtol=0)
+    queue_obs = OnlineObserver(Observer(plant, settings), [0.3, 0.3, 0.3])
+    used = []
+    queue = MeasurementQueue(queue_obs, StampGate(0.5, 1.0, confirm=1), input_wait=0.01,
+                             use=lambda t, y, item: used.append(queue_obs.update(t, y)),
+                             outlier=lambda t, item: None)
+    for k in range(6):
+        u = [1e-4 if k >= 3 else 0.0, 0.0]
+        y = [0.3 - 0.001 * k]
+        queue.measurement(k * 0.1, np.array(y), k, now=float(k))  # first: it waits ...
+        assert len(used) == k
+        queue.input(u, k * 0.1, now=float(k) + 0.001)              # ... for its input
+        assert len(used) == k + 1
+    np.testing.assert_array_equal(queue_obs.xhat, reference.xhat)  # as if in order
+    assert queue.input_wait_expired == 0 and queue.inputs_late == 0
+    queue.measurement(0.6, np.array([0.29]), 6, now=10.0)  # no input comes: released
+    queue.poll(now=10.005)
+    assert len(used) == 6
+    queue.poll(now=10.011)                                 # after input_wait
+    assert len(used) == 7 and queue.input_wait_expired == 1
+    queue.input([0.0, 0.0], 0.55, now=10.02)  # older than a measurement used already
+    assert queue.inputs_late == 1
+
+
+def test_one_outlier_stamp_never_moves_the_time_base():
+    gate = StampGate(jump=0.25, backward_reset=1.0, confirm=3)
+    assert gate.offer(10.0, "a", base=None) == (["a"], [])
+    assert gate.offer(10.01, "b", base=10.0) == (["b"], [])
+    for bad in (0.0, -3.0, 1e9, 10.51):  # zero, far back, far future, +0.5 s
+        assert gate.offer(bad, "bad", base=10.01) == ([], [])  # held
+        assert gate.offer(10.02, "c", base=10.01) == (["c"], ["bad"])  # the old base goes on
+    # A new time base (a restarted simulator): confirmed by three in a row, then used.
+    assert gate.offer(1.0, "n1", base=10.02) == ([], [])
+    assert gate.offer(1.01, "n2", base=10.02) == ([], [])
+    assert gate.offer(1.02, "n3", base=10.02) == (["n1", "n2", "n3"], [])
+    # A dropout of 2 s: the same, forward.
+    assert gate.offer(3.02, "d1", base=1.02) == ([], [])
+    assert gate.offer(3.03, "d2", base=1.02) == ([], [])
+    assert gate.offer(3.04, "d3", base=1.02) == (["d1", "d2", "d3"], [])
+    # Two outliers, the second before the first: it starts a candidate of its own.
+    assert gate.offer(80.0, "x", base=3.04) == ([], [])
+    assert gate.offer(50.0, "y", base=3.04) == ([], ["x"])
+    assert gate.offer(3.05, "g", base=3.04) == (["g"], ["y"])
+    # A lossy burst: samples far apart, but in order, confirm a forward jump.
+    assert [gate.offer(3.05 + 2.0 * i, i, base=3.05)[0] for i in range(1, 4)] == [[], [], [1, 2, 3]]
+    with pytest.raises(ValueError):
+        StampGate(0.25, 1.0, confirm=0)
 
 
 def test_preview_predicts_open_loop_incrementally_without_touching_the_filter():

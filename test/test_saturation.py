@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from nn_smo_ros.comparison import make_estimator
-from nn_smo_ros.config import ConfigError, load_config
+from nn_smo_ros.config import Config, ConfigError, load_config
 from nn_smo_ros.core import InputSignal, Observer, ObserverError, ObserverSettings, make_plant, simulate
 from nn_smo_ros.core.baselines import (ExtendedKalmanFilter, FilterSettings, UnscentedKalmanFilter,
                                        high_gain_settings)
@@ -113,21 +113,27 @@ def test_every_compared_method_gets_the_configured_bounds():
 def test_the_shipped_default_model_peaks_without_saturation_and_not_with_it():
     """The node's default (system 3, gain with the high-gain structure): from estimates
     far out of its training box the unsaturated estimate peaks past 20; the shipped
-    configuration's box holds it at 6, and the NumPy fast path (what the node steps)
+    configuration's box holds it at 6 (and so does the plant's declared range, the
+    default of a configuration that sets no box), and the NumPy fast path (what the node steps)
     agrees with torch through the clip."""
     cfg = load_config(REPO / "config/sin_cos_oscillator.yaml")
     module, _ = load_model(REPO / "models/sin_cos_oscillator_x1.pt")
     plant, traj, xhat0 = _far_start()
     settings = cfg.observer_settings()
     held = Observer(plant, settings, module)
-    settings_free = cfg.with_overrides({"observer.estimate_lower": [],
-                                        "observer.estimate_upper": []}).observer_settings()
+    # [] alone is the plant's declared state range now; no box at all is said so.
+    settings_free = cfg.with_overrides({"observer.estimate_lower": [], "observer.estimate_upper": [],
+                                        "observer.estimate_saturation": False}).observer_settings()
     free = Observer(plant, settings_free, module)
     with torch.no_grad():
         xhat_free = free.rollout(traj.t, traj.u, traj.y, xhat0).xhat
         xhat_held = held.rollout(traj.t, traj.u, traj.y, xhat0).xhat
     assert xhat_free.abs().max() > 20.0
     assert xhat_held.abs().max() <= 6.0 + 1e-12
+    default = Config({}).observer_settings()  # no parameters at all: the node's default
+    assert (default.estimate_lower, default.estimate_upper) == ([-6.0, -6.0], [6.0, 6.0])
+    with pytest.raises(ConfigError, match="estimate_saturation is false but"):
+        cfg.with_overrides({"observer.estimate_saturation": False})
     assert (xhat_held[:, 700:] - traj.x[:, 700:]).abs().max() < 1e-6  # converged all the same
     # The fast path through the clip: every step the same as torch's rollout.
     fast = fast_observer(held)

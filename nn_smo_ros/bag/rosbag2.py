@@ -69,6 +69,12 @@ def _normalise_type(name: str, package: str) -> str:
     return name
 
 
+def normalise_type_name(name: str) -> str:
+    """A bag's type name in the ``pkg/msg/Type`` form: ``pkg/Type`` (the older form, which
+    ``ros2 bag play`` also plays) gains its ``/msg/``; any other name is returned as is."""
+    return _normalise_type(name, "") if name.count("/") == 1 else name
+
+
 def _field_types(text: str, package: str) -> List[str]:
     """The non-primitive field types of a .msg text, in order of appearance."""
     out = []
@@ -482,7 +488,8 @@ class BagReader:
                 if channel is None:
                     continue  # a message before its channel: not a valid MCAP, skip it
                 schema = schemas.get(channel.schema_id)
-                type_name = schema.name if schema is not None else "?"
+                # 'pkg/Type' and 'pkg/msg/Type' name one type (ros2 bag play takes both).
+                type_name = normalise_type_name(schema.name) if schema is not None else "?"
                 info = self.topics.get(channel.topic)
                 if info is None:
                     info = self.topics[channel.topic] = TopicInfo(
@@ -507,6 +514,23 @@ class BagReader:
     def start_time(self) -> Optional[int]:
         firsts = [m[0].log_time for m in self._per_file if m]
         return min(firsts) if firsts else None
+
+    def require_serialization(self, supported: Sequence[str] = (SERIALIZATION_FORMAT,)) -> None:
+        """Raise :class:`BagError` naming every topic whose serialization format (the MCAP
+        channel's message encoding) is not one of ``supported``.
+
+        The stored bytes are republished or decoded as CDR; read as CDR, bytes of another
+        format are garbage. ``ros2 bag play`` refuses such a bag as a whole ("Could not
+        find converter for format ..."), whichever topics are selected.
+        """
+        bad = sorted((t for t in self.topics.values() if t.encoding not in supported),
+                     key=lambda t: t.name)
+        if bad:
+            raise BagError(
+                "; ".join(f"topic '{t.name}' is serialized as '{t.encoding}'" for t in bad)
+                + f"; only {' or '.join(repr(f) for f in supported)} is supported (what ROS 2 "
+                "publishes; ros2 bag play refuses such a bag too: 'Could not find converter "
+                f"for format {bad[0].encoding}')")
 
     def describe_topics(self) -> str:
         """'name (type, N messages)' for every topic, for error messages."""

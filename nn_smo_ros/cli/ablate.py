@@ -9,11 +9,14 @@ run on the same sets. Results are resumable: a rung already scored under ``--out
 not run again.
 
     nn_smo_reproduce --preset fine_truth --output docs/fine_truth   # the baselines, first
-    nn_smo_ablate                                                    # every system and rung
-    nn_smo_ablate --systems sin_cos_oscillator --rungs paper no_smc
+    nn_smo_ablate --output docs/ablation                             # every system and rung
+    nn_smo_ablate --output docs/ablation --systems sin_cos_oscillator --rungs paper no_smc
 
 Writes ``<output>/<system>/<rung>.json``, the trained rungs under ``--models`` and
 ``<output>/ablation.md`` (the section that ``nn_smo_reproduce`` adds to ``results.md``).
+The output is ``./nn_smo_ablate_output`` unless named: the documented results
+(``docs/ablation``) are written only by ``--output docs/ablation`` (and ``models/`` and
+``docs/`` by ``--ship``, which says so).
 """
 from __future__ import annotations
 
@@ -44,8 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="variants (default: " + ", ".join(DEFAULT_SYSTEMS) + ")")
     parser.add_argument("--rungs", nargs="+", default=[r.key for r in LADDER], metavar="RUNG",
                         help="rungs to run (default all): " + ", ".join(r.key for r in LADDER))
-    parser.add_argument("--output", type=Path, default=Path("docs/ablation"),
-                        help="folder of the per-rung JSON and ablation.md (default docs/ablation)")
+    parser.add_argument("--output", type=Path, default=Path("nn_smo_ablate_output"),
+                        help="folder of the per-rung JSON and ablation.md (default "
+                             "./nn_smo_ablate_output; the documented one: docs/ablation)")
     parser.add_argument("--models", type=Path, default=Path("ablation_models"),
                         help="folder for the trained rungs' model files (default ./ablation_models)")
     parser.add_argument("--paper-models", type=Path, default=Path("models/paper"),

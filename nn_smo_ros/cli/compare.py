@@ -3,7 +3,9 @@
 Builds the shared test sets (in domain, out of domain, the named condition), tunes every
 baseline on a separate validation set, scores all methods on the same data and writes a
 markdown report, the metrics as JSON and the error-over-time figures (see
-:mod:`nn_smo_ros.comparison` for the protocol).
+:mod:`nn_smo_ros.comparison` for the protocol), into ``--output`` (default
+``./nn_smo_compare_output``; the documented reports: ``--output docs/results``, which this
+tool writes only when named: run from the repository root, the old default rewrote them).
 """
 from __future__ import annotations
 
@@ -37,8 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--quick", action="store_true",
                         help="tiny sets and budget: checks the pipeline, not the method")
     parser.add_argument("--tag", default="", help="suffix of the report's file names")
-    parser.add_argument("--output", type=Path, default=Path("docs/results"),
-                        help="folder for <system>.md, <system>.json and the figures")
+    parser.add_argument("--output", type=Path, default=Path("nn_smo_compare_output"),
+                        help="folder for <system>.md, <system>.json and the figures "
+                             "(default ./nn_smo_compare_output; docs/results only if named)")
     return parser
 
 

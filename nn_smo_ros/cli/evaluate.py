@@ -1,6 +1,8 @@
 """``nn_smo_evaluate``: evaluate a model file on held-out initial conditions.
 
-Prints the metrics, writes them as JSON and draws the trajectory and error figures.
+Prints the metrics, writes them as JSON and draws the trajectory and error figures. The
+model is ``--model``, else the configuration's ``observer.model``, found as
+``observer_node`` finds it (a path, or a file name under ``share/nn_smo_ros/models``).
 """
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ import sys
 from pathlib import Path
 from typing import List, Optional
 
-from ..config import resolve_share_file
+from ..config import ConfigError, resolve_share_file
 from ..core.model_file import load_model
 from ..experiment import evaluate, headline, summary
 from .common import (add_config_arguments, config_from_args, format_headline, run_main,
@@ -19,8 +21,9 @@ from .common import (add_config_arguments, config_from_args, format_headline, ru
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="nn_smo_evaluate", description=__doc__.splitlines()[0])
     add_config_arguments(parser)
-    parser.add_argument("--model", required=True,
-                        help="model file (a path, or a name under share/nn_smo_ros/models)")
+    parser.add_argument("--model", default=None,
+                        help="model file (a path, or a name under share/nn_smo_ros/models); "
+                             "default: observer.model of the configuration")
     parser.add_argument("--trajectories", type=int, default=None,
                         help="number of held-out conditions (default evaluation.trajectories)")
     parser.add_argument("--figures", type=Path, default=Path("figures"),
@@ -32,7 +35,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main_body(argv: Optional[List[str]] = None) -> int:
     args = build_parser().parse_args(argv)
     cfg = config_from_args(args)
-    path = resolve_share_file(args.model, "models")
+    name = args.model or cfg["observer.model"]
+    if not name:
+        raise ConfigError(f"no model to evaluate: give --model, or set observer.model in "
+                          f"{cfg.source}")
+    path = resolve_share_file(name, "models")
     module, metadata = load_model(path, cfg["observer.model_sha256"])
     ev = evaluate(cfg, module, metadata, count=args.trajectories)
     print(f"{cfg.plant!r}, model {path}, {ev.metrics['trajectories']} held-out conditions, "

@@ -6,11 +6,13 @@ the comparison protocol against the tuned baselines, measure the paper's method 
 readings of its protocol the paper leaves open, and write ``<output>/results.md`` with
 the per-system reports and figures under ``<output>/results/``.
 
-    nn_smo_reproduce                       # everything, into docs/ (shipped models reused)
-    nn_smo_reproduce --retrain             # also retrain every model into models/paper/
+    nn_smo_reproduce --output docs         # everything, into docs/ (shipped models reused)
+    nn_smo_reproduce --output docs --retrain --models models/paper   # and retrain them there
     nn_smo_reproduce --quick --output /tmp/r   # the whole pipeline on tiny budgets (CI)
 
-Quick mode never touches ``models/`` or ``docs/``: its models go to ``<output>/models``.
+Nothing is written under ``docs/`` or ``models/`` unless named: the default output is
+``./nn_smo_reproduce_output``, and models trained without ``--models`` (``--retrain``, or
+one not shipped) go to ``<output>/models``. Quick mode's models go to ``<output>/models``.
 """
 from __future__ import annotations
 
@@ -27,6 +29,9 @@ from ..config import ConfigError
 from ..reproduction import (PAPER_EVALUATIONS, PAPER_MODELS, PRESETS, VARIANTS,
                             load_variant_result, run_variant, variant_by_key, write_summary)
 from .common import command_line, run_main
+
+#: Where results go unless ``--output`` names a folder (never docs/: see the docstring).
+DEFAULT_OUTPUT = "nn_smo_reproduce_output"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -46,22 +51,33 @@ def build_parser() -> argparse.ArgumentParser:
                         help="run nothing: rebuild results.md from the variants saved under "
                              "<output>/results (and the ablation section, if there is one)")
     parser.add_argument("--output", type=Path, default=None,
-                        help="folder for results.md and results/ (default docs; required "
-                             "with --quick)")
+                        help="folder for results.md and results/ (default "
+                             f"./{DEFAULT_OUTPUT}; the documented ones: docs, or docs/fine_truth "
+                             "with --preset fine_truth; required with --quick)")
+    parser.add_argument("--models", type=Path, default=None,
+                        help=f"folder of the paper's models: read from it, and trained into it "
+                             f"with --retrain or where one is missing (default: read the "
+                             f"shipped {PAPER_MODELS}, train into <output>/models)")
     return parser
 
 
 def main_body(argv: Optional[List[str]] = None) -> int:
     args = build_parser().parse_args(argv)
     if args.quick and args.output is None:
-        raise ConfigError("--quick needs --output (it must not overwrite docs/)")
+        # A summary covers every variant saved under its output: tiny-budget results must
+        # not join a real run's in the default folder.
+        raise ConfigError("--quick needs --output (a folder of its own for tiny-budget results)")
+    if args.quick and args.models is not None:
+        raise ConfigError("--quick trains its tiny models into <output>/models; --models "
+                          "does not apply")
     if args.retrain and args.preset != "paper":
         raise ConfigError(f"--retrain trains the paper's models ({PAPER_MODELS}); use it with "
                           f"--preset paper, not '{args.preset}'")
     variants = [variant_by_key(k) for k in args.systems]
-    # Run from the repository root: docs/ and models/ are the source tree's.
-    output = args.output or Path("docs")
-    models = output / "models" if args.quick else PAPER_MODELS
+    # docs/ and models/ (the source tree's, from the repository root) only when named.
+    output = args.output or Path(DEFAULT_OUTPUT)
+    models = output / "models" if args.quick else (args.models or PAPER_MODELS)
+    train_dir = None if args.quick or args.models else output / "models"
     torch.set_num_threads(1)
     start = time.perf_counter()
     fresh = {}
@@ -69,9 +85,11 @@ def main_body(argv: Optional[List[str]] = None) -> int:
         print(f"== {variant.key}: {variant.title}", file=sys.stderr, flush=True)
         fresh[variant.key] = run_variant(
             variant, models, output / "results", args.preset, args.quick,
-            args.retrain, output if args.quick else PAPER_EVALUATIONS, args.trajectories,
+            args.retrain, None if args.quick else output / PAPER_EVALUATIONS.name,
+            args.trajectories,
             args.validation, args.budget,
-            progress=lambda line: print(f"  {line}", file=sys.stderr, flush=True))
+            progress=lambda line: print(f"  {line}", file=sys.stderr, flush=True),
+            train_dir=train_dir)
         print(f"   {fresh[variant.key].report} ({fresh[variant.key].wall_time_s:.0f} s)",
               file=sys.stderr, flush=True)
     # The summary covers every variant saved under the output, not only those run now.

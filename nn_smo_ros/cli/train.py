@@ -4,6 +4,11 @@ Without ``--bag`` the training data are simulated from the configuration; with `
 they are the measured output and input recorded in one or more rosbag2 MCAP bags. Either
 way only ``t, u, y`` and the observers' initial states reach the loss. A bag's true-state
 topic, if present, gives an evaluation report and figure after training.
+
+The model goes where ``--output`` (or ``training.output``) says, replacing a file there;
+by default to ``./<observer.model file name>`` in the working directory, which is never
+overwritten without ``--force``. Nothing is written under ``models/`` unless named: run in
+a checkout, the old default (``models/<observer.model>``) replaced a shipped model.
 """
 from __future__ import annotations
 
@@ -12,6 +17,7 @@ import sys
 from pathlib import Path
 from typing import List, Optional
 
+from ..config import ConfigError
 from ..experiment import headline, save_trained, train
 from ..plotting import plot_estimates, plot_loss_curve, save_history_csv
 from .common import add_config_arguments, config_from_args, format_headline, run_main
@@ -21,7 +27,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="nn_smo_train", description=__doc__.splitlines()[0])
     add_config_arguments(parser)
     parser.add_argument("--output", type=Path, default=None,
-                        help="model file to write (default: training.output or models/<plant>.pt)")
+                        help="model file to write, replacing one there (default: "
+                             "training.output, else ./<observer.model file name>, which an "
+                             "existing file blocks unless --force)")
+    parser.add_argument("--force", action="store_true",
+                        help="let the default output replace an existing file")
     parser.add_argument("--figures", type=Path, default=Path("figures"),
                         help="folder for the loss curve (PNG and CSV); default ./figures")
     parser.add_argument("--bag", type=Path, nargs="+", default=None, metavar="BAG",
@@ -42,6 +52,12 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     args = build_parser().parse_args(argv)
     cfg = config_from_args(args)
     output = args.output or cfg.model_output_path()
+    named = args.output is not None or bool(cfg["training.output"])
+    # Checked before training: a default the user did not name must not replace a file.
+    if not named and output.exists() and not args.force:
+        raise ConfigError(f"'{output}' exists and no output was named; refusing to overwrite "
+                          "it: name the file to write with --output (or training.output), or "
+                          "add --force to replace it")
     evaluation = None
     if args.bag:
         from ..bag.trainer import bag_data_source, evaluate_on_recording, load_bag_data

@@ -10,9 +10,11 @@ observer to 1e-6, otherwise through torch; ``backend`` says which.
 """
 from __future__ import annotations
 
+import bisect
 import math
+from collections import deque
 from dataclasses import dataclass
-from typing import Optional, Tuple
+from typing import Any, Callable, List, Optional, Tuple
 
 import numpy as np
 import torch
@@ -21,8 +23,9 @@ from .fast_path import FastPathUnavailable, NumpyObserver, NumpyPlant, fast_obse
 from .observer import Observer
 
 #: Why a measurement or input was refused (counted by the node, shown in diagnostics).
-REJECT_REASONS = ("non_finite", "wrong_length", "wrong_names", "stamp_repeated",
-                  "stamp_backwards", "stamp_too_close", "stamp_far_future")
+REJECT_REASONS = ("non_finite", "wrong_length", "wrong_names", "stamp_invalid",
+                  "stamp_repeated", "stamp_backwards", "stamp_too_close", "stamp_far_future",
+                  "stamp_outlier", "multiple_publishers")
 
 
 class Rejected(ValueError):
@@ -78,6 +81,187 @@ class _PreviewState:
     diverged: bool = False
 
 
+class InputHold:
+    """The plant input by stamp: the input in force at time ``t`` is the last one stamped
+    at or before ``t`` (zero-order hold by stamp, as the simulator applies it).
+
+    A measurement and the input of the same stamp travel on separate topics and may arrive
+    in either order; holding "the last input received" instead put a spike of ``dt * B du``
+    into the estimate at every input switch whose measurement came first. ``covers(t)``
+    says whether the input in force at ``t`` is known for sure (an input stamped at or
+    after ``t`` has arrived).
+
+    Parameters
+    ----------
+    p : input dimension
+    backward_reset : s; an input stamped this far behind the newest one starts a new time
+        base (a restarted simulator, a looped bag): the older inputs are forgotten
+    keep : inputs kept (the oldest are dropped; a few seconds at usual rates)
+    """
+
+    def __init__(self, p: int, backward_reset: float = 1.0, keep: int = 512) -> None:
+        self.p = p
+        self.backward_reset = float(backward_reset)
+        self.keep = int(keep)
+        self.stamps: List[float] = []
+        self.values: List[np.ndarray] = []
+        self.zero = np.zeros(p)
+
+    def check(self, u) -> np.ndarray:
+        """``u`` as a (p,) array, or :class:`Rejected` (wrong length, not finite)."""
+        u = np.asarray(u, dtype=np.float64).reshape(-1)
+        if u.shape[0] != self.p:
+            raise Rejected("wrong_length", f"input has {u.shape[0]} values, expected p = {self.p}")
+        if not np.isfinite(u).all():
+            raise Rejected("non_finite", f"input {u.tolist()} is not finite")
+        return u.copy()
+
+    def add(self, u, t: Optional[float] = None) -> None:
+        """Hold input ``u`` (p,) from stamp ``t`` (s) on; ``t`` None: from now on, for every
+        later measurement whatever its stamp (an unstamped input replaces all others)."""
+        u = self.check(u)
+        if t is None or not math.isfinite(t):
+            self.stamps, self.values = [-math.inf], [u]
+            return
+        if self.stamps and t <= self.stamps[-1] - self.backward_reset:
+            self.stamps, self.values = [], []
+        i = bisect.bisect_left(self.stamps, t)
+        if i < len(self.stamps) and self.stamps[i] == t:
+            self.values[i] = u  # the same stamp again: the newer value wins
+        else:
+            self.stamps.insert(i, t)
+            self.values.insert(i, u)
+        if len(self.stamps) > 2 * self.keep:  # trimmed in blocks: amortised O(1)
+            del self.stamps[:self.keep], self.values[:self.keep]
+
+    @property
+    def newest(self) -> Optional[float]:
+        """Stamp (s) of the newest input, None before the first."""
+        return self.stamps[-1] if self.stamps else None
+
+    def covers(self, t: float) -> bool:
+        """Whether the input in force at ``t`` (s) is known: one stamped at or after ``t``
+        has arrived (or inputs are unstamped)."""
+        return bool(self.stamps) and self.stamps[-1] >= t
+
+    def at(self, t: float) -> np.ndarray:
+        """The input (p,) in force at ``t`` (s): the last stamped at or before ``t``; before
+        the first one the earliest known (zeros before any input)."""
+        if not self.stamps:
+            return self.zero
+        i = bisect.bisect_right(self.stamps, t) - 1
+        return self.values[max(i, 0)]
+
+
+class StampGate:
+    """Keeps one outlier stamp from moving the time base.
+
+    A measurement stamped far from the time base (``jump`` s or more ahead of the last
+    accepted stamp, or ``backward_reset`` s or more behind it) is held, not used: it may
+    be one corrupt stamp (a zero, a wrapped or far-future value, a clock glitch), or the
+    first of a new time base (a restarted simulator, a looped bag) or the end of a dropout.
+    Once ``confirm`` consecutive measurements agree with it (each after the previous, and
+    each off the old base too: a lossy burst may drop many between two), they are released
+    in order and the observer takes the new time base; a measurement that agrees with the
+    old base instead makes the held ones outliers. Everything else passes straight through.
+
+    Parameters
+    ----------
+    jump : s; forward gaps from this on need confirming (below it a gap is a dropout,
+        bridged at once)
+    backward_reset : s; backward steps from this on need confirming (smaller ones are
+        refused by :class:`OnlineObserver` as ``stamp_backwards``)
+    confirm : consecutive measurements that confirm a jump (1 = none: act at once)
+    """
+
+    def __init__(self, jump: float, backward_reset: float, confirm: int = 5) -> None:
+        if confirm < 1:
+            raise ValueError(f"confirm must be >= 1, got {confirm}")
+        self.jump = float(jump)
+        self.backward_reset = float(backward_reset)
+        self.confirm = int(confirm)
+        self.pending: List[Tuple[float, Any]] = []
+
+    def _is_jump(self, base: float, t: float) -> bool:
+        gap = t - base
+        return gap >= self.jump or gap <= -self.backward_reset
+
+    def offer(self, t: float, item: Any, base: Optional[float]) -> Tuple[List[Any], List[Any]]:
+        """Measurement ``item`` stamped ``t`` (s), the time base being ``base`` (the last
+        accepted stamp, s, or None). Returns ``(to_use, outliers)``: items to use now, in
+        stamp order, and held items found to be outliers."""
+        if base is None or not self._is_jump(base, t):
+            outliers = [i for _, i in self.pending]
+            self.pending = []
+            return [item], outliers
+        outliers: List[Any] = []
+        if self.pending and t <= self.pending[-1][0]:
+            outliers = [i for _, i in self.pending]  # agrees with neither: a new candidate
+            self.pending = []
+        self.pending.append((t, item))
+        if len(self.pending) >= self.confirm:
+            confirmed = [i for _, i in self.pending]
+            self.pending = []
+            return confirmed, outliers
+        return [], outliers
+
+
+class MeasurementQueue:
+    """The order in which measurements reach an :class:`OnlineObserver`.
+
+    A measurement of a plant with inputs waits until the input in force at its stamp is
+    known (:meth:`InputHold.covers`), at most ``input_wait`` s after it arrived; then it
+    is used with the input held at its stamp and counted in ``input_wait_expired``.
+    Measurements leave in arrival order, through a :class:`StampGate`. ``use(t, y, item)``
+    is called for each measurement to use, ``outlier(t, item)`` for each the gate refused;
+    ``now`` is a monotonic time (s) of the caller's.
+
+    ``inputs_late`` counts inputs that came after a measurement of a later stamp had been
+    used already (it was used with the input held before them).
+    """
+
+    def __init__(self, online: "OnlineObserver", gate: StampGate, input_wait: float,
+                 use: Callable[[float, np.ndarray, Any], None],
+                 outlier: Callable[[float, Any], None]) -> None:
+        self.online = online
+        self.gate = gate
+        self.input_wait = float(input_wait) if online.plant.p else 0.0
+        self.use = use
+        self.outlier = outlier
+        self.waiting: deque = deque()  # (t, y, item, arrived)
+        self.input_wait_expired = 0
+        self.inputs_late = 0
+
+    def measurement(self, t: float, y: np.ndarray, item: Any, now: float) -> None:
+        """A measurement ``y`` (m,) stamped ``t`` (s) arrived at ``now``."""
+        self.waiting.append((t, y, item, now))
+        self.poll(now)
+
+    def input(self, u, t: float, now: float) -> None:
+        """An input ``u`` (p,) stamped ``t`` (s) arrived at ``now``; :class:`Rejected` if
+        it cannot be used."""
+        last = self.online.t_last
+        self.online.set_input(u, t)
+        if last is not None and last - self.online.backward_reset < t < last:
+            self.inputs_late += 1
+        self.poll(now)
+
+    def poll(self, now: float) -> None:
+        """Release every measurement whose input is known or whose wait has run out."""
+        while self.waiting:
+            t, y, item, arrived = self.waiting[0]
+            if self.input_wait > 0 and not self.online.inputs.covers(t):
+                if now - arrived < self.input_wait:
+                    return
+                self.input_wait_expired += 1
+            self.waiting.popleft()
+            to_use, outliers = self.gate.offer(t, (t, y, item), self.online.t_last)
+            for t_bad, _, bad in outliers:
+                self.outlier(t_bad, bad)
+            for t_use, y_use, good in to_use:
+                self.use(t_use, y_use, good)
+
+
 class OnlineObserver:
     """Step an :class:`Observer` once per measurement.
 
@@ -108,7 +292,8 @@ class OnlineObserver:
         self.max_gap = float(max_gap)
         self.gap_policy = gap_policy
         self.backward_reset = float(backward_reset)
-        self.u = np.zeros(self.plant.p)
+        self.inputs = InputHold(self.plant.p, self.backward_reset)
+        self.u = np.zeros(self.plant.p)  # the input of the last step
         self.fast_path_problem = "" if fast_path else "disabled"
         self.stepper = _TorchStepper(observer)
         if fast_path:
@@ -133,14 +318,10 @@ class OnlineObserver:
         self.t_last: Optional[float] = None
         self._preview = None
 
-    def set_input(self, u) -> None:
-        """Hold a new input ``(p,)`` until the next one (zero-order hold)."""
-        u = np.asarray(u, dtype=np.float64).reshape(-1)
-        if u.shape[0] != self.plant.p:
-            raise Rejected("wrong_length", f"input has {u.shape[0]} values, expected p = {self.plant.p}")
-        if not np.isfinite(u).all():
-            raise Rejected("non_finite", f"input {u.tolist()} is not finite")
-        self.u = u.copy()
+    def set_input(self, u, t: Optional[float] = None) -> None:
+        """Input ``u`` (p,) in force from stamp ``t`` (s) on (:class:`InputHold`); ``t`` None:
+        for every later measurement. :class:`Rejected` if it cannot be used."""
+        self.inputs.add(u, t)
 
     def check_measurement(self, t: float, y: np.ndarray) -> None:
         """Raise :class:`Rejected` if ``y`` (m,) at ``t`` cannot be used; no state changes."""
@@ -233,6 +414,7 @@ class OnlineObserver:
         (A fleet prepares many plants, steps them in one batch, then commits each.)
         """
         self.check_measurement(t, y)
+        self.u = self.inputs.at(t)
         event, predicted, missed = "ok", 0, 0
         if self.t_last is None:
             event = "first"
@@ -243,6 +425,8 @@ class OnlineObserver:
                 event = "time_jump_reset"
             else:
                 steps = int(round(gap / self.dt))
+                # Sensor periods lost (an outlier stamp never gets here: StampGate; one
+                # stamped 0 once made this 1.8e11).
                 missed = max(steps - 1, 0)
                 if steps > 1:
                     if gap > self.max_gap and self.gap_policy == "reset":
@@ -250,8 +434,10 @@ class OnlineObserver:
                         event = "gap_reset"
                     else:
                         predicted = min(steps - 1, int(self.max_gap / self.dt))
-                        for _ in range(predicted):
-                            self.xhat = self.stepper.predict(self.xhat, self.u)
+                        t_last = self.t_last
+                        for k in range(1, predicted + 1):  # each step with its own input
+                            self.xhat = self.stepper.predict(self.xhat,
+                                                             self.inputs.at(t_last + k * self.dt))
                         event = "gap_predicted"
         if predicted and bool(self.stepper.diverged(self.xhat)[0]):
             self.xhat = self.xhat0.copy()

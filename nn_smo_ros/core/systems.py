@@ -85,6 +85,11 @@ class Plant:
         Box from which initial conditions are sampled for training and testing.
     state_lower, state_upper : tuple of float or None
         Hard state constraints (``x >= 0`` for tank levels), applied after each step.
+    state_range : (low, high) tuples of length n, or None
+        A box that holds every state the plant reaches from its initial-condition boxes
+        (its orbits, transients included): the observer's default saturation box
+        (``observer.estimate_saturation``). None where no such box is known (Rössler
+        passes x3 = 111 on its way to the attractor).
     """
 
     name: ClassVar[str] = ""
@@ -99,6 +104,7 @@ class Plant:
     xhat0_range: Tuple[Tuple[float, ...], Tuple[float, ...]] = ((), ())
     state_lower: Optional[Tuple[float, ...]] = None
     state_upper: Optional[Tuple[float, ...]] = None
+    state_range: Optional[Tuple[Tuple[float, ...], Tuple[float, ...]]] = None
     #: Output variants selectable with the ``output`` option: name -> rows of C.
     output_variants: ClassVar[Dict[str, Sequence[Sequence[float]]]] = {}
     default_output: ClassVar[str] = ""
@@ -304,6 +310,7 @@ class SinCosOscillator(Plant):
     xhat0 = (1.0, 2.0)
     x0_range = ((-1.0, -1.0), (1.0, 1.0))
     xhat0_range = ((-2.0, -2.0), (2.0, 2.0))
+    state_range = ((-6.0, -6.0), (6.0, 6.0))  # the box of benchmarks/peaking.py
 
     def drift(self, x, ops: ArrayOps = TORCH_OPS):
         x1, x2 = ops.unbind(x)
@@ -341,6 +348,7 @@ class SanfeliceModified(Sanfelice):
     output_names = ("x1",)
     output_variants = {"x1": [[1.0, 0.0]]}
     default_output = "x1"
+    state_range = ((-6.0, -4.0), (6.0, 4.0))  # the box of benchmarks/peaking.py
 
     def drift(self, x, ops: ArrayOps = TORCH_OPS):
         x1, x2 = ops.unbind(x)
@@ -412,6 +420,7 @@ class ReverseDuffing(Plant):
     xhat0 = (-1.0, 1.0)
     x0_range = ((-1.0, -1.0), (1.0, 1.0))
     xhat0_range = ((-2.0, -2.0), (2.0, 2.0))
+    state_range = ((-5.0, -4.0), (5.0, 4.0))  # the box of benchmarks/peaking.py
 
     def drift(self, x, ops: ArrayOps = TORCH_OPS):
         x1, x2 = ops.unbind(x)

@@ -68,8 +68,8 @@ class FleetObserverNode(Node):
         cfg = self.cfg
         self.plant = cfg.plant
         settings = cfg.observer_settings()
-        gain_network, self.model_path = (load_configured_model(cfg, settings)
-                                         if MODES[settings.mode][0] else (None, None))
+        gain_network, self.model_path, _ = (load_configured_model(cfg, settings)
+                                            if MODES[settings.mode][0] else (None, None, None))
         self.namespaces = fleet_namespaces(cfg)
         self.fleet = FleetObserver(Observer(self.plant, settings, gain_network), cfg.xhat0,
                                    len(self.namespaces), max_gap=cfg["observer.max_gap"],

@@ -69,9 +69,16 @@ def from_joint_state(msg: JointState, names: Sequence[str]) -> Tuple[float, np.n
     """``(t, values)`` of a named vector; :class:`Rejected` if it is not the expected one.
 
     ``names`` are the expected component names; a message with no names is accepted when
-    its length is right (some drivers leave ``name`` empty). Whether the values are finite
-    is the core's check (:class:`~nn_smo_ros.core.online.OnlineObserver`).
+    its length is right (some drivers leave ``name`` empty). A stamp that is zero (ROS's
+    "not set"), negative or not normalised is refused as ``stamp_invalid``. Whether the
+    values are finite is the core's check (:class:`~nn_smo_ros.core.online.OnlineObserver`).
     """
+    stamp = msg.header.stamp
+    if stamp.sec < 0 or stamp.nanosec >= 1_000_000_000 or (stamp.sec == 0 and stamp.nanosec == 0):
+        what = ("zero: not set" if stamp.sec == 0 and stamp.nanosec == 0 else
+                "negative" if stamp.sec < 0 else "not normalised (nanosec >= 1e9)")
+        raise Rejected("stamp_invalid", f"header.stamp sec = {stamp.sec}, nanosec = "
+                                        f"{stamp.nanosec} is {what}; expected the sample time")
     values = np.asarray(msg.position, dtype=np.float64)
     if values.shape[0] != len(names):
         raise Rejected("wrong_length", f"{values.shape[0]} values, expected {len(names)} "

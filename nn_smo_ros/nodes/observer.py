@@ -9,9 +9,13 @@ measurement's stamp:
 * ``output_error``: ``s = y - yhat``
 
 and then steps the observer (network gain + adaptive SMC, :mod:`nn_smo_ros.core.observer`).
-Inputs are held from their last message. Bad messages (NaN/Inf, wrong length or names,
-repeated, backwards or far-future stamps) are counted, logged (throttled) and skipped;
-they never touch the estimate. ``~/reset`` (std_srvs/Trigger) re-initialises the
+Inputs are matched to measurements by stamp: each measurement uses the input in force at
+its stamp (zero-order hold by stamp), waiting up to ``observer.input_wait`` for it. Bad
+messages (NaN/Inf, wrong length or names; zero, negative, unnormalised, repeated,
+backwards or far-future stamps) are counted, logged (throttled) and skipped; they never
+touch the estimate. A stamp far off the time base is used only once
+``observer.time_jump_confirm`` measurements confirm it (else ``stamp_outlier``). More
+than one publisher on an input topic is a WARN (``observer.publisher_policy``). ``~/reset`` (std_srvs/Trigger) re-initialises the
 estimate; ``/diagnostics`` reports rates, per-tick compute time, rejections and the model.
 
 Faults it reports rather than dies of (``docs/faults.md``): a sensor dropout (after
@@ -35,14 +39,15 @@ import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_services_default
 from rcl_interfaces.msg import SetParametersResult
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from ..config import Config, ConfigError, resolve_share_file
-from ..core.model_file import ModelFileError, check_model, load_model, sha256_of
+from ..core.model_file import ModelFileError, check_model, load_model_file, sha256_of
 from ..core.observer import MODES, Observer
-from ..core.online import REJECT_REASONS, OnlineObserver, Rejected
+from ..core.online import REJECT_REASONS, MeasurementQueue, OnlineObserver, Rejected, StampGate
 from .messages import (ESTIMATED_OUTPUT, ESTIMATED_STATE, INPUT, MEASURED_OUTPUT, OUTPUT_ERROR,
                        estimate_qos, from_joint_state, measurement_qos, to_joint_state)
 from .qos_events import publisher_callbacks, subscription_callbacks
@@ -53,10 +58,11 @@ from .runner import run_node
 RUNTIME_PARAMETERS = ("observer.k0", "observer.alpha", "observer.boundary_layer")
 
 
-def load_configured_model(cfg: Config, settings) -> Tuple[torch.nn.Module, Path]:
+def load_configured_model(cfg: Config, settings) -> Tuple[torch.nn.Module, Path, str]:
     """The gain network named by ``observer.model``, from that path only (or the package's
     ``share/nn_smo_ros/models``), its SHA-256 checked against ``observer.model_sha256`` when
-    set and its metadata against the configured plant, before anything is used.
+    set and its metadata against the configured plant, before anything is used. Returns
+    ``(module, path, sha256 of the bytes loaded)``.
 
     Raises ModelFileError naming the file and what is wrong.
     """
@@ -68,10 +74,10 @@ def load_configured_model(cfg: Config, settings) -> Tuple[torch.nn.Module, Path]
         path = resolve_share_file(name, "models")
     except ConfigError as err:
         raise ModelFileError(f"model file not found: {err}") from None
-    module, metadata = load_model(path, cfg["observer.model_sha256"])
-    check_model(metadata, cfg.plant, settings.dt, settings.integrator,
+    loaded = load_model_file(path, cfg["observer.model_sha256"])
+    check_model(loaded.metadata, cfg.plant, settings.dt, settings.integrator,
                 source=f"model file '{path}'")
-    return module, path
+    return loaded.module, path, loaded.sha256
 
 
 class ObserverNode(Node):
@@ -96,6 +102,12 @@ class ObserverNode(Node):
             self.get_logger().warn(f"NumPy fast path not used, stepping through torch: "
                                    f"{self.online.fast_path_problem}")
         self.online.warm_up()
+        # Measurements wait for the input of their stamp, and a stamp far off the time
+        # base waits for confirmation (docs/faults.md: inputs by stamp, one bad stamp).
+        gate = StampGate(max(cfg["observer.time_jump"], 5 * settings.dt),
+                         cfg["observer.backward_reset"], cfg["observer.time_jump_confirm"])
+        self.queue = MeasurementQueue(self.online, gate, cfg["observer.input_wait"],
+                                      self._use_measurement, self._refuse_outlier)
         if self.observer.bounds.active:
             self.get_logger().info(f"estimate saturated to observer.estimate_lower = "
                                    f"{list(self.observer.bounds.lower)}, estimate_upper = "
@@ -103,20 +115,31 @@ class ObserverNode(Node):
         # Incompatible QoS on any of these: warned and counted per topic (diagnostics).
         self.qos_incompatible = Counter()
         qos = measurement_qos(cfg["qos.reliability"], cfg["qos.depth"])
-        self.create_subscription(JointState, MEASURED_OUTPUT, self._on_measurement, qos,
-                                 event_callbacks=subscription_callbacks(
-                                     self, MEASURED_OUTPUT, qos, self.qos_incompatible))
+        # Subscribed before anything is advertised: whoever sees estimated_state can rely
+        # on the observer listening already (and on /diagnostics saying 'ready').
+        self.publishers_on = {}  # resolved input topic -> matched publishers (DDS event)
+        self.subscriptions_in = [self.create_subscription(
+            JointState, MEASURED_OUTPUT, self._on_measurement, qos,
+            event_callbacks=subscription_callbacks(self, MEASURED_OUTPUT, qos,
+                                                   self.qos_incompatible,
+                                                   self._on_publishers_matched))]
         if self.plant.p:
-            self.create_subscription(JointState, INPUT, self._on_input, qos,
-                                     event_callbacks=subscription_callbacks(
-                                         self, INPUT, qos, self.qos_incompatible))
+            self.subscriptions_in.append(self.create_subscription(
+                JointState, INPUT, self._on_input, qos,
+                event_callbacks=subscription_callbacks(self, INPUT, qos, self.qos_incompatible,
+                                                       self._on_publishers_matched)))
         out_qos = estimate_qos(cfg["qos.depth"])
         self.pub_x, self.pub_y, self.pub_s = (
             self.create_publisher(JointState, topic, out_qos, event_callbacks=publisher_callbacks(
                 self, topic, out_qos, self.qos_incompatible))
             for topic in (ESTIMATED_STATE, ESTIMATED_OUTPUT, OUTPUT_ERROR))
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_service(Trigger, "~/reset", self._on_reset)
+        # A deep request queue: the default (10) dropped 79-90 of 100 back-to-back calls.
+        reset_qos = qos_profile_services_default
+        reset_qos = type(reset_qos)(history=reset_qos.history, depth=1000,
+                                    reliability=reset_qos.reliability,
+                                    durability=reset_qos.durability)
+        self.create_service(Trigger, "~/reset", self._on_reset, qos_profile=reset_qos)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         # Statistics for /diagnostics.
         self.rejected = Counter({r: 0 for r in REJECT_REASONS})
@@ -139,7 +162,11 @@ class ObserverNode(Node):
         self._last_measurement_wall: Optional[float] = None
         self.tick_us = deque(maxlen=2000)
         self.last_error_norm = float("nan")
+        self._events_at_last_report = Counter()
+        self._expired_at_last_report = 0
         self.create_timer(cfg["observer.diagnostics_period"], self._publish_diagnostics)
+        if self.queue.input_wait > 0:  # releases measurements whose input wait ran out
+            self.create_timer(self.queue.input_wait, lambda: self.queue.poll(time.monotonic()))
         if cfg["observer.predict_after"] > 0:
             # At the model rate on the node's clock (follows use_sim_time).
             self.create_timer(settings.dt, self._predict_tick)
@@ -150,9 +177,9 @@ class ObserverNode(Node):
 
     # ---- start-up -------------------------------------------------------------------
     def _load_model(self, cfg: Config, settings) -> torch.nn.Module:
-        module, path = load_configured_model(cfg, settings)
+        module, path, sha256 = load_configured_model(cfg, settings)
         self.model_path = path
-        self.model_sha256 = sha256_of(path)
+        self.model_sha256 = sha256  # of the bytes loaded, not of a second read
         self.model_id = f"{path.name} sha256:{self.model_sha256[:12]}"
         # Watched on the diagnostics timer: size and mtime first, SHA-256 only if they moved.
         self._model_seen = self._model_signature()
@@ -206,26 +233,69 @@ class ObserverNode(Node):
         more = f" (and {quiet} more since the last such warning)" if quiet else ""
         self.get_logger().warn(f"skipped a message on {topic} ({reason}): {detail}{more}")
 
+    def _on_publishers_matched(self, topic: str, count: int) -> None:
+        self.publishers_on[topic] = count
+        if count > 1:
+            self.get_logger().warn(
+                f"{count} publishers on {topic} ({self._publisher_names(topic)}): " + (
+                    "refusing its messages until one is left (observer.publisher_policy "
+                    "'exclusive')" if self.cfg["observer.publisher_policy"] == "exclusive" else
+                    "using every message; a second sensor or a stray node mixes into the "
+                    "estimate (observer.publisher_policy 'exclusive' refuses them)"))
+
+    def _publisher_names(self, topic: str) -> str:
+        names = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                       for i in self.get_publishers_info_by_topic(topic))
+        return ", ".join(names) or "not discovered yet"
+
+    def _refused_for_publishers(self, topic: str, resolved: str) -> bool:
+        count = self.publishers_on.get(resolved, 0)
+        if count > 1 and self.cfg["observer.publisher_policy"] == "exclusive":
+            self._reject("multiple_publishers", f"{count} publishers on {resolved} and "
+                         "observer.publisher_policy is 'exclusive'", topic)
+            return True
+        return False
+
     def _on_input(self, msg: JointState) -> None:
+        if self._refused_for_publishers(INPUT, self.subscriptions_in[-1].topic_name):
+            return
         try:
-            _, u = from_joint_state(msg, self.plant.input_names)
-            self.online.set_input(u)
+            t, u = from_joint_state(msg, self.plant.input_names)
+            self.queue.input(u, t, time.monotonic())
         except Rejected as r:
             self._reject(r.reason, r.detail, INPUT)
 
     def _on_measurement(self, msg: JointState) -> None:
-        start = time.perf_counter()
+        if self._refused_for_publishers(MEASURED_OUTPUT, self.subscriptions_in[0].topic_name):
+            return
         now = self.get_clock().now().nanoseconds
         try:
             t, y = from_joint_state(msg, self.plant.output_names)
             self.online.check_far_future(t, now * 1e-9, self.cfg["observer.future_tolerance"])
+        except Rejected as r:
+            self._reject(r.reason, r.detail, MEASURED_OUTPUT)
+            return
+        # Used now, or once its input has come (observer.input_wait), or once its stamp
+        # is confirmed (observer.time_jump): MeasurementQueue calls _use_measurement.
+        self.queue.measurement(t, y, msg, time.monotonic())
+
+    def _refuse_outlier(self, t: float, msg: JointState) -> None:
+        base = self.online.t_last
+        self._reject("stamp_outlier", f"stamp {t:.6f} s is "
+                     f"{'?' if base is None else f'{t - base:+.3f}'} s from the time base and "
+                     "the measurements after it did not confirm it (observer.time_jump, "
+                     "observer.time_jump_confirm)", MEASURED_OUTPUT)
+
+    def _use_measurement(self, t: float, y: np.ndarray, msg: JointState) -> None:
+        start = time.perf_counter()
+        try:
             update = self.online.update(t, y)
         except Rejected as r:
             self._reject(r.reason, r.detail, MEASURED_OUTPUT)
             return
         # accepted + missed_samples spans the sensor's record.
         self.missed_samples += update.missed_samples
-        self._measurement_resumed(now, msg)
+        self._measurement_resumed(self.get_clock().now().nanoseconds, msg)
         self.gap_predicted_steps += update.predicted_steps
         if self.observer.bounds.at_bound(update.xhat):
             self.saturated_estimates += 1
@@ -303,6 +373,7 @@ class ObserverNode(Node):
 
     def _on_reset(self, request, response):
         self.online.reset()
+        self.queue.gate.pending.clear()  # held stamps belonged to the old estimate
         # No time base any more: no prediction until the next measurement.
         self._last_measurement_ros = None
         self._predicting = self._prediction_stopped = False
@@ -354,9 +425,33 @@ class ObserverNode(Node):
             problems.append(f"model file {self._model_state}; still using the loaded model")
         if self.qos_incompatible:
             problems.append("incompatible QoS on " + ", ".join(sorted(self.qos_incompatible)))
+        errors = []
+        exclusive = self.cfg["observer.publisher_policy"] == "exclusive"
+        for topic, count in sorted(self.publishers_on.items()):
+            if count > 1:
+                (errors if exclusive else problems).append(
+                    f"{count} publishers on {topic} ({self._publisher_names(topic)})"
+                    + (": its messages refused" if exclusive else ""))
+        # Resets and divergences since the last report: an estimate that was thrown away.
+        recent = self.events - self._events_at_last_report
+        self._events_at_last_report = Counter(self.events)
+        if recent["diverged_reset"]:
+            errors.append(f"{recent['diverged_reset']} diverged estimate(s) reset in the last "
+                          f"{period:.1f} s")
+        resets = {k: v for k, v in recent.items() if k.endswith("_reset") and k != "diverged_reset"}
+        if resets:
+            problems.append("re-initialised in the last period: " + ", ".join(
+                f"{k} {v}" for k, v in sorted(resets.items())))
+        expired = self.queue.input_wait_expired - self._expired_at_last_report
+        self._expired_at_last_report = self.queue.input_wait_expired
+        if expired:
+            problems.append(f"{expired} measurement(s) used without the input of their stamp "
+                            f"after observer.input_wait = {self.queue.input_wait} s")
+        problems = errors + problems
         status = DiagnosticStatus(name=f"{self.get_name()}: state observer",
                                   hardware_id=self.model_id)
-        status.level = DiagnosticStatus.WARN if problems else DiagnosticStatus.OK
+        status.level = (DiagnosticStatus.ERROR if errors else
+                        DiagnosticStatus.WARN if problems else DiagnosticStatus.OK)
         status.message = "; ".join(problems) if problems else "estimating"
         values = {
             "update_rate_hz": f"{rate:.2f}",
@@ -375,8 +470,18 @@ class ObserverNode(Node):
             "gap_predicted_steps": str(self.gap_predicted_steps),
             "missed_samples": str(self.missed_samples),
             "saturated_estimates": str(self.saturated_estimates),
+            "input_wait_expired": str(self.queue.input_wait_expired),
+            "inputs_late": str(self.queue.inputs_late),
+            "stamps_held": str(len(self.queue.gate.pending)),
             "qos_incompatible_total": str(sum(self.qos_incompatible.values())),
             **{f"qos_incompatible.{k}": str(v) for k, v in sorted(self.qos_incompatible.items())},
+            # Matched endpoints as this node sees them: a replay or a test can wait until
+            # the observer itself has matched its readers and its sensor.
+            **{f"subscribers.{pub.topic_name.lstrip('/')}": str(pub.get_subscription_count())
+               for pub in (self.pub_x, self.pub_y, self.pub_s)},
+            **{f"publishers.{sub.topic_name.lstrip('/')}": str(self.count_publishers(sub.topic_name))
+               for sub in self.subscriptions_in},
+            "ready": "true",  # subscribed, model loaded and checked, publishers advertised
             "model": self.model_id,
             **({"model_file": self._model_state} if self.model_path is not None else {}),
             "plant": f"{self.plant.name} (y = {', '.join(self.plant.output_names)})",

@@ -10,10 +10,12 @@ Publishes at every tick (``simulation.dt`` of simulated time):
 All three share the sample time as ``header.stamp``. ``simulator.rate_factor`` runs it
 faster (or slower) than real time; with ``/clock`` published, ``use_sim_time`` consumers
 follow it. Stamps are the wall time at the start plus the simulated time when it runs at
-real time or slower without ``/clock``, else the simulated time from 0 (a time base
+real time or slower without ``/clock``, else the simulated time from 1 s (a stamp of 0
+means "not set" in ROS; a time base
 faster than the wall clock would run ahead of every receiver's clock, and the observer
-refuses stamps more than ``observer.future_tolerance`` ahead). With
-``simulation.horizon > 0`` the node stops and exits after the horizon.
+refuses stamps more than ``observer.future_tolerance`` ahead). It runs until stopped
+(SIGINT/SIGTERM) by default; with ``simulation.horizon > 0`` (s of simulated time) it stops
+and exits after the horizon, as the demo and the tests ask for.
 """
 from __future__ import annotations
 
@@ -35,6 +37,11 @@ from .messages import (INPUT, MEASURED_OUTPUT, TRUE_STATE, measurement_qos, seco
 from .parameters import declare_config
 from .qos_events import publisher_callbacks
 from .runner import run_node
+
+
+#: Stamp (s) of the first sample on simulated time: a stamp of 0 means "not set" in ROS,
+#: and the observer refuses it (stamp_invalid).
+SIM_TIME_ORIGIN = 1.0
 
 
 class PlantSimulatorNode(Node):
@@ -71,8 +78,9 @@ class PlantSimulatorNode(Node):
         self.timer = self.create_timer(self.dt / cfg["simulator.rate_factor"], self._tick)
         self.get_logger().info(
             f"simulating {self.plant!r} at dt = {self.dt} s, x0 = {cfg.x0}, "
-            f"{cfg['simulator.rate_factor']}x real time, horizon "
-            f"{self.horizon if self.horizon > 0 else 'unbounded'} s")
+            f"{cfg['simulator.rate_factor']}x real time, "
+            + (f"horizon {self.horizon} s" if self.horizon > 0
+               else "until stopped (simulation.horizon = 0)"))
 
     def _restart(self) -> None:
         cfg = self.cfg
@@ -85,10 +93,11 @@ class PlantSimulatorNode(Node):
         self._reset_time_origin()
 
     def _reset_time_origin(self) -> None:
-        # Stamps: simulated time from 0 with /clock or faster than real time (wall-based
-        # stamps would then run ahead of the wall clock: far-future to the observer),
-        # else wall time at the start plus t_k.
-        self.t_origin = (0.0 if self.pub_clock is not None or self.cfg["simulator.rate_factor"] > 1.0
+        # Stamps: simulated time from SIM_TIME_ORIGIN with /clock or faster than real time
+        # (wall-based stamps would then run ahead of the wall clock: far-future to the
+        # observer), else wall time at the start plus t_k.
+        self.t_origin = (SIM_TIME_ORIGIN if self.pub_clock is not None
+                         or self.cfg["simulator.rate_factor"] > 1.0
                          else self.get_clock().now().nanoseconds * 1e-9)
 
     def _on_reset(self, request, response):

@@ -3,14 +3,30 @@
 Plays bag directories or bare ``.mcap`` files (any rosbag2 writer), in log-time order,
 republishing the stored serialized messages unchanged with the QoS they were offered
 with. Options (the ``player.*`` parameters): a rate factor, looping, a topic selection,
-remapping ``from:=to``, ``/clock`` at a given rate, a start delay and waiting for
-subscribers. A damaged file is played up to its last readable record, with a warning that
-says how far that was. The node exits when the bag has been played (unless looping) and
+remapping ``from:=to``, ``/clock`` at a given rate, a start delay, and waiting for
+subscribers.
+
+Start policy: nothing is played until every played topic has its subscribers
+(``player.wait_for_subscribers``, 1 by default, per topic by ``player.wait_for_topics``
+'TOPIC=N'), logged with the nodes that listen, then ``player.delay`` (0.5 s) more so that
+the subscribers match the player too. ``ros2 bag play`` starts at once (its ``--delay``
+only adds a pause): a subscriber that has not matched yet loses the start of the bag,
+which for an observer is the transient; its ``--wait-for-all-acked`` waits for reliable
+acknowledgements after each message, which helps once subscribers have matched, not
+before.
+
+A damaged file is played up to its last readable record, with a warning that says how far
+that was. The node exits when the bag has been played (unless looping) and
 its reliable subscribers have acknowledged the last messages (at most 5 s per topic).
+
+As ``ros2 bag play``: a bag with any topic serialized otherwise than ``cdr`` is refused
+whole (exit status 2, naming the topics and their formats), and type names written the
+older way, ``pkg/Type``, are played as ``pkg/msg/Type``.
 
 Usage::
 
     bag_player my_bag [-r 2.0] [-l] [--topics /a /b] [--remap /a:=/b] [--clock 100]
+               [--wait-for-subscribers N] [--wait-for-topics /a=2] [--delay S]
 """
 from __future__ import annotations
 
@@ -70,6 +86,11 @@ class BagPlayerNode(Node):
             raise ConfigError(str(err)) from None
         for problem in self.reader.problems:
             self.get_logger().warn(f"playing what is readable: {problem.describe()}")
+        try:
+            # Before any topic selection: ros2 bag play refuses the whole bag at open.
+            self.reader.require_serialization()
+        except BagError as err:
+            raise ConfigError(f"cannot play {cfg['player.bag']}: {err}") from None
         remap = parse_remaps(cfg["player.remap"])
         selected = cfg["player.topics"]
         missing = [t for t in selected if t not in self.reader.topics]
@@ -100,6 +121,8 @@ class BagPlayerNode(Node):
         self.finished = False
         self._started_at = time.monotonic()
         self._subscribed_at: Optional[float] = None
+        self._next_wait_log = 0.0
+        self.wanted = self._wanted_subscribers()
         self._origin: Optional[float] = None
         self._index = 0
         self._next_clock = 0
@@ -110,18 +133,56 @@ class BagPlayerNode(Node):
             f"{', '.join(remap.get(n, n) for n in self.publishers_by_topic)} at {self.rate}x"
             + (", looping" if self.loop else ""))
 
+    def _wanted_subscribers(self) -> Dict[str, int]:
+        """Subscribers each played topic needs before playing, by bag topic name:
+        ``player.wait_for_subscribers``, overridden per topic by ``player.wait_for_topics``
+        entries 'TOPIC=N' (TOPIC as in the bag or as remapped)."""
+        wanted = {name: self.cfg["player.wait_for_subscribers"] for name in self.publishers_by_topic}
+        published = {pub.topic_name: name for name, pub in self.publishers_by_topic.items()}
+        for entry in self.cfg["player.wait_for_topics"]:
+            topic, sep, count = entry.rpartition("=")
+            name = topic if topic in wanted else published.get(topic)
+            if not sep or not count.strip().isdigit() or name is None:
+                raise ConfigError(
+                    f"player.wait_for_topics entry '{entry}': expected 'TOPIC=N' with TOPIC one "
+                    f"of the played topics {sorted(wanted)} (or their remapped names) and N a "
+                    "count of subscribers")
+            wanted[name] = int(count)
+        return wanted
+
+    def _subscribers(self, name: str) -> str:
+        """'2 (observer, test_harness)': who listens to a played topic, for the log."""
+        pub = self.publishers_by_topic[name]
+        nodes = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}".lstrip("/")
+                       for i in self.get_subscriptions_info_by_topic(pub.topic_name))
+        return f"{pub.get_subscription_count()}" + (f" ({', '.join(nodes)})" if nodes else "")
+
     def _ready(self) -> bool:
-        """Subscribers there (or given up on), then ``player.delay`` more."""
+        """Every played topic has its subscribers (or the wait was given up on), then
+        ``player.delay`` more."""
         now = time.monotonic()
         if self._subscribed_at is None:
-            wanted = self.cfg["player.wait_for_subscribers"]
-            if wanted > 0 and not all(p.get_subscription_count() >= wanted
-                                      for p in self.publishers_by_topic.values()):
-                if now - self._started_at <= self.cfg["player.wait_timeout"]:
+            short = {name: (pub.get_subscription_count(), self.wanted[name])
+                     for name, pub in self.publishers_by_topic.items()
+                     if pub.get_subscription_count() < self.wanted[name]}
+            if short:
+                waited = now - self._started_at
+                what = ", ".join(f"{self.publishers_by_topic[n].topic_name} {have} of {want}"
+                                 for n, (have, want) in sorted(short.items()))
+                timeout = self.cfg["player.wait_timeout"]
+                if timeout <= 0 or waited <= timeout:
+                    if now >= self._next_wait_log:
+                        self._next_wait_log = now + 5.0
+                        self.get_logger().info(f"waiting for subscribers: {what} (for "
+                                               f"{waited:.0f} s; player.wait_for_subscribers / "
+                                               "player.wait_for_topics)")
                     return False
-                self.get_logger().warn("not every topic has its subscribers after "
-                                       f"{self.cfg['player.wait_timeout']} s; playing anyway")
+                self.get_logger().warn(f"subscribers still missing after player.wait_timeout = "
+                                       f"{timeout} s: {what}; playing anyway")
             self._subscribed_at = now
+            self.get_logger().info("subscribers: " + "; ".join(
+                f"{self.publishers_by_topic[n].topic_name} {self._subscribers(n)}"
+                for n in sorted(self.publishers_by_topic)))
         # A publisher sees a subscriber before that subscriber has matched it, and a
         # volatile subscriber misses what came before: the delay lets both sides match.
         return now - self._subscribed_at >= self.cfg["player.delay"]
@@ -178,7 +239,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="publish /clock (default 100 Hz) (player.clock)")
     parser.add_argument("--delay", type=float, help="seconds before playing (player.delay)")
     parser.add_argument("--wait-for-subscribers", type=int, metavar="N",
-                        help="start once each topic has N subscribers (player.wait_for_subscribers)")
+                        help="start once each topic has N subscribers, default 1 "
+                             "(player.wait_for_subscribers)")
+    parser.add_argument("--wait-for-topics", nargs="+", metavar="TOPIC=N",
+                        help="per-topic subscriber counts (player.wait_for_topics)")
     return parser
 
 
@@ -188,7 +252,8 @@ def main(args: Optional[List[str]] = None) -> int:
     ros_args = cli_overrides(build_parser(), argv, {
         "bag": "player.bag", "rate": "player.rate", "loop": "player.loop",
         "topics": "player.topics", "remap": "player.remap", "clock": "player.clock",
-        "delay": "player.delay", "wait_for_subscribers": "player.wait_for_subscribers"})
+        "delay": "player.delay", "wait_for_subscribers": "player.wait_for_subscribers",
+        "wait_for_topics": "player.wait_for_topics"})
     return run_node(BagPlayerNode, "bag_player", ros_args)
 
 

@@ -10,7 +10,7 @@ the counts in ``/diagnostics``).
 from __future__ import annotations
 
 from collections import Counter
-from typing import Optional
+from typing import Callable, Optional
 
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
@@ -51,9 +51,15 @@ def publisher_callbacks(node: Node, topic: str, qos: QoSProfile,
 
 
 def subscription_callbacks(node: Node, topic: str, qos: QoSProfile,
-                           counts: Optional[Counter] = None) -> SubscriptionEventCallbacks:
-    """Event callbacks for a subscription to ``topic`` with ``qos``: warn and count in ``counts``."""
+                           counts: Optional[Counter] = None,
+                           matched: Optional[Callable[[str, int], None]] = None
+                           ) -> SubscriptionEventCallbacks:
+    """Event callbacks for a subscription to ``topic`` with ``qos``: warn and count in
+    ``counts``; ``matched(topic, publishers)`` whenever the number of matched publishers
+    changes (the DDS matched event: at once, not on a graph poll)."""
     counts = Counter() if counts is None else counts
     name = node.resolve_topic_name(topic)  # as the graph sees it (namespace, remapping)
     return SubscriptionEventCallbacks(
-        incompatible_qos=lambda event: _warn(node, counts, name, qos, "subscription", event))
+        incompatible_qos=lambda event: _warn(node, counts, name, qos, "subscription", event),
+        matched=None if matched is None else (
+            lambda event: matched(name, int(event.current_count))))
