@@ -15,8 +15,10 @@ messages (NaN/Inf, wrong length or names; zero, negative, unnormalised, repeated
 backwards or far-future stamps) are counted, logged (throttled) and skipped; they never
 touch the estimate. A stamp far off the time base is used only once
 ``observer.time_jump_confirm`` measurements confirm it (else ``stamp_outlier``). More
-than one publisher on an input topic is a WARN (``observer.publisher_policy``). ``~/reset`` (std_srvs/Trigger) re-initialises the
-estimate; ``/diagnostics`` reports rates, per-tick compute time, rejections and the model.
+than one publisher on an input topic is a WARN (``observer.publisher_policy``).
+``~/reset`` (std_srvs/Trigger) re-initialises the estimate; ``/diagnostics`` reports
+rates, per-tick compute time, rejections, the model, and ``ready`` with the endpoints the
+node has matched.
 
 Faults it reports rather than dies of (``docs/faults.md``): a sensor dropout (after
 ``observer.predict_after`` s without a measurement it publishes open-loop predicted
