@@ -462,6 +462,12 @@ def test_restarted_simulator_bad_inputs_and_sigterm(ros, tmp_path):
     restart = [i for i, (t, _) in enumerate(est) if i >= n_before and t == SIM_TIME_ORIGIN]
     assert restart, "no estimate at the restarted simulator's first stamp"
     assert est[restart[0]][1].tolist() == cfg.xhat0  # re-initialised
+    # Measured from the observer's own last measurement (its log), not this test's: the
+    # SIGTERM'd simulator's last sample can reach the observer and not this collector (a
+    # clean-clone CI run: gaps up to 5.1 s from the collector's last, 5.0 from the observer's).
+    last_stamp = min([v for v in map(float, re.findall(
+        r"after t = (\d+\.\d+) s: predicting open loop", ros.log("observer")))
+        if v >= last_stamp - 1e-6] or [last_stamp])
     predicted = [t for t, _ in est[n_before:restart[0]] if t > last_stamp + 0.05]
     assert predicted, "no predicted estimates while the simulator was down"
     gaps = np.array(predicted) - last_stamp

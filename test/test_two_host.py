@@ -69,12 +69,14 @@ def test_two_host_shortened(tmp_path):
     assert result["traffic_check"]["passed"], result["traffic_check"]
     # One-way delay of 20 ms on A's egress: no estimate can beat it (median and minimum;
     # the first 0.25 s of the phase, messages already in flight, are left out). The
-    # minimum is allowed 0.5 ms of slack: netem's timer releases a packet early, by up to
-    # 150 µs in the CI runs so far (19.972 and 19.849 ms; 19.984 ms in
+    # minimum is allowed slack: netem's timer releases a packet early, by up to
+    # 150 µs in the CI runs of faster machines (19.972 and 19.849 ms; 19.984 ms in
     # docs/benchmarks/two_host.json); without the impairment the link's minimum is
     # 0.02 ms and its median 0.56 ms, so the delay is still plainly there.
     assert phases["delay"]["estimate_latency_ms"]["p50"] >= 20.0, phases["delay"]
-    assert phases["delay"]["link_latency_ms"]["min"] >= 19.5, phases["delay"]
+    # On session 8's machine (4-5x slower) a clean-clone CI run saw a minimum of 18.45 ms:
+    # netem's timer then releases up to ~1.6 ms early; the median above still shows the delay.
+    assert phases["delay"]["link_latency_ms"]["min"] >= 18.0, phases["delay"]
     assert phases["baseline"]["estimate_latency_ms"]["p50"] < 20.0, phases["baseline"]
     rec = result["recovery"]
     assert rec["reconverged_after_link_up_s"] is not None, (rec, out)
