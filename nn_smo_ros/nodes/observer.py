@@ -29,6 +29,7 @@ stays in use).
 """
 from __future__ import annotations
 
+import copy
 import os
 import sys
 import time
@@ -52,7 +53,7 @@ from ..core.observer import MODES, Observer
 from ..core.online import REJECT_REASONS, MeasurementQueue, OnlineObserver, Rejected, StampGate
 from .messages import (ESTIMATED_OUTPUT, ESTIMATED_STATE, INPUT, MEASURED_OUTPUT, OUTPUT_ERROR,
                        estimate_qos, from_joint_state, measurement_qos, to_joint_state)
-from .qos_events import publisher_callbacks, subscription_callbacks
+from .qos_events import endpoint_nodes, publisher_callbacks, subscription_callbacks
 from .parameters import declare_config
 from .runner import run_node
 
@@ -120,6 +121,7 @@ class ObserverNode(Node):
         # Subscribed before anything is advertised: whoever sees estimated_state can rely
         # on the observer listening already (and on /diagnostics saying 'ready').
         self.publishers_on = {}  # resolved input topic -> matched publishers (DDS event)
+        self.exclusive = cfg["observer.publisher_policy"] == "exclusive"
         self.subscriptions_in = [self.create_subscription(
             JointState, MEASURED_OUTPUT, self._on_measurement, qos,
             event_callbacks=subscription_callbacks(self, MEASURED_OUTPUT, qos,
@@ -130,6 +132,8 @@ class ObserverNode(Node):
                 JointState, INPUT, self._on_input, qos,
                 event_callbacks=subscription_callbacks(self, INPUT, qos, self.qos_incompatible,
                                                        self._on_publishers_matched)))
+        # Resolved once (namespace, remapping): read on every message.
+        self.input_topics = [sub.topic_name for sub in self.subscriptions_in]
         out_qos = estimate_qos(cfg["qos.depth"])
         self.pub_x, self.pub_y, self.pub_s = (
             self.create_publisher(JointState, topic, out_qos, event_callbacks=publisher_callbacks(
@@ -137,10 +141,8 @@ class ObserverNode(Node):
             for topic in (ESTIMATED_STATE, ESTIMATED_OUTPUT, OUTPUT_ERROR))
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         # A deep request queue: the default (10) dropped 79-90 of 100 back-to-back calls.
-        reset_qos = qos_profile_services_default
-        reset_qos = type(reset_qos)(history=reset_qos.history, depth=1000,
-                                    reliability=reset_qos.reliability,
-                                    durability=reset_qos.durability)
+        reset_qos = copy.copy(qos_profile_services_default)
+        reset_qos.depth = 1000
         self.create_service(Trigger, "~/reset", self._on_reset, qos_profile=reset_qos)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         # Statistics for /diagnostics.
@@ -241,25 +243,24 @@ class ObserverNode(Node):
             self.get_logger().warn(
                 f"{count} publishers on {topic} ({self._publisher_names(topic)}): " + (
                     "refusing its messages until one is left (observer.publisher_policy "
-                    "'exclusive')" if self.cfg["observer.publisher_policy"] == "exclusive" else
+                    "'exclusive')" if self.exclusive else
                     "using every message; a second sensor or a stray node mixes into the "
                     "estimate (observer.publisher_policy 'exclusive' refuses them)"))
 
     def _publisher_names(self, topic: str) -> str:
-        names = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                       for i in self.get_publishers_info_by_topic(topic))
-        return ", ".join(names) or "not discovered yet"
+        return ", ".join(endpoint_nodes(self.get_publishers_info_by_topic(topic))) or \
+            "not discovered yet"
 
     def _refused_for_publishers(self, topic: str, resolved: str) -> bool:
         count = self.publishers_on.get(resolved, 0)
-        if count > 1 and self.cfg["observer.publisher_policy"] == "exclusive":
+        if count > 1 and self.exclusive:
             self._reject("multiple_publishers", f"{count} publishers on {resolved} and "
                          "observer.publisher_policy is 'exclusive'", topic)
             return True
         return False
 
     def _on_input(self, msg: JointState) -> None:
-        if self._refused_for_publishers(INPUT, self.subscriptions_in[-1].topic_name):
+        if self._refused_for_publishers(INPUT, self.input_topics[-1]):
             return
         try:
             t, u = from_joint_state(msg, self.plant.input_names)
@@ -268,7 +269,7 @@ class ObserverNode(Node):
             self._reject(r.reason, r.detail, INPUT)
 
     def _on_measurement(self, msg: JointState) -> None:
-        if self._refused_for_publishers(MEASURED_OUTPUT, self.subscriptions_in[0].topic_name):
+        if self._refused_for_publishers(MEASURED_OUTPUT, self.input_topics[0]):
             return
         now = self.get_clock().now().nanoseconds
         try:
@@ -279,16 +280,19 @@ class ObserverNode(Node):
             return
         # Used now, or once its input has come (observer.input_wait), or once its stamp
         # is confirmed (observer.time_jump): MeasurementQueue calls _use_measurement.
-        self.queue.measurement(t, y, msg, time.monotonic())
+        self.queue.measurement(t, y, (msg, now), time.monotonic())
 
-    def _refuse_outlier(self, t: float, msg: JointState) -> None:
+    def _refuse_outlier(self, t: float, item) -> None:
         base = self.online.t_last
         self._reject("stamp_outlier", f"stamp {t:.6f} s is "
                      f"{'?' if base is None else f'{t - base:+.3f}'} s from the time base and "
                      "the measurements after it did not confirm it (observer.time_jump, "
                      "observer.time_jump_confirm)", MEASURED_OUTPUT)
 
-    def _use_measurement(self, t: float, y: np.ndarray, msg: JointState) -> None:
+    def _use_measurement(self, t: float, y: np.ndarray, item) -> None:
+        """One measurement ``y`` (m,) at ``t`` (s) that MeasurementQueue released; ``item``
+        is ``(message, node clock at its arrival in ns)``."""
+        msg, arrived_ns = item
         start = time.perf_counter()
         try:
             update = self.online.update(t, y)
@@ -297,7 +301,7 @@ class ObserverNode(Node):
             return
         # accepted + missed_samples spans the sensor's record.
         self.missed_samples += update.missed_samples
-        self._measurement_resumed(self.get_clock().now().nanoseconds, msg)
+        self._measurement_resumed(arrived_ns, msg)
         self.gap_predicted_steps += update.predicted_steps
         if self.observer.bounds.at_bound(update.xhat):
             self.saturated_estimates += 1
@@ -428,12 +432,11 @@ class ObserverNode(Node):
         if self.qos_incompatible:
             problems.append("incompatible QoS on " + ", ".join(sorted(self.qos_incompatible)))
         errors = []
-        exclusive = self.cfg["observer.publisher_policy"] == "exclusive"
         for topic, count in sorted(self.publishers_on.items()):
             if count > 1:
-                (errors if exclusive else problems).append(
+                (errors if self.exclusive else problems).append(
                     f"{count} publishers on {topic} ({self._publisher_names(topic)})"
-                    + (": its messages refused" if exclusive else ""))
+                    + (": its messages refused" if self.exclusive else ""))
         # Resets and divergences since the last report: an estimate that was thrown away.
         recent = self.events - self._events_at_last_report
         self._events_at_last_report = Counter(self.events)

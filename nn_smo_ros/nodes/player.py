@@ -45,6 +45,7 @@ from ..bag.rosbag2 import BagError, BagReader
 from ..config import ConfigError
 from .interfaces import import_message_type
 from .parameters import declare_config
+from .qos_events import endpoint_nodes
 from .runner import cli_overrides, run_node
 
 
@@ -153,8 +154,7 @@ class BagPlayerNode(Node):
     def _subscribers(self, name: str) -> str:
         """'2 (observer, test_harness)': who listens to a played topic, for the log."""
         pub = self.publishers_by_topic[name]
-        nodes = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}".lstrip("/")
-                       for i in self.get_subscriptions_info_by_topic(pub.topic_name))
+        nodes = endpoint_nodes(self.get_subscriptions_info_by_topic(pub.topic_name))
         return f"{pub.get_subscription_count()}" + (f" ({', '.join(nodes)})" if nodes else "")
 
     def _ready(self) -> bool:

@@ -41,6 +41,12 @@ def _warn(node: Node, counts: Counter, topic: str, qos: QoSProfile, side: str, e
         f"({event.total_count} incompatible so far)")
 
 
+def endpoint_nodes(infos) -> list:
+    """Sorted '/namespace/node' names of the endpoints in ``infos`` (rclpy's
+    ``get_publishers_info_by_topic`` / ``get_subscriptions_info_by_topic``), for logs."""
+    return sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
+
+
 def publisher_callbacks(node: Node, topic: str, qos: QoSProfile,
                         counts: Optional[Counter] = None) -> PublisherEventCallbacks:
     """Event callbacks for a publisher of ``topic`` with ``qos``: warn and count in ``counts``."""
