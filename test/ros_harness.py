@@ -17,13 +17,14 @@ REPO = Path(__file__).resolve().parent.parent
 class RosHarness:
     """Starts nodes, collects their topics, and cleans everything up."""
 
-    def __init__(self, tmp_path: Path, topics: List[str], reliable: bool = False) -> None:
+    def __init__(self, tmp_path: Path, topics: List[str], reliable: bool = False,
+                 depth: int = 1000) -> None:
         self.tmp_path = tmp_path
         self.env = ros_environment()  # loopback only, this process's domain (conftest)
         self.context = Context()
         rclpy.init(context=self.context)
         self.node = TopicCollector(topics, node_name="test_harness", reliable=reliable,
-                                   context=self.context)
+                                   depth=depth, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.procs = {}

@@ -86,21 +86,24 @@ def test_fleet_node_observes_three_namespaced_simulators(tmp_path):
     # two subscribers (the fleet node and the collector) starts only once both matched it.
     topics = [f"{ns}/{t}" for ns in plants
               for t in ("true_state", "estimated_state", "measured_output")]
-    ros = RosHarness(tmp_path, topics, reliable=True)
+    # Every history (the nodes' writers and readers, the collector's) holds 10 s of one
+    # topic: a clean-clone CI run lost 96 of plant_b's 1201 estimates with 500 (1.7 s), when
+    # the collector, which takes nine topics in one Python process, stalled behind.
+    ros = RosHarness(tmp_path, topics, reliable=True, depth=3000)
     try:
         config = str(REPO / "config" / "sin_cos_oscillator.yaml")
-        reliable = ["-p", "qos.reliability:=reliable", "-p", "qos.depth:=500"]
+        reliable = ["-p", "qos.reliability:=reliable", "-p", "qos.depth:=3000"]
         ros.start("fleet_observer_node", "--params-file", config, *reliable,
                   "-p", 'fleet.namespaces:=["/plant_a", "/plant_b", "/plant_c"]')
         ros.spin_until(lambda: all(ros.node.count_publishers(f"{ns}/estimated_state") >= 1
                                    for ns in plants), 30, "the fleet observer's publishers")
         # The plants stepped by Euler (one evaluation a step, not RK4's eight): five
-        # processes share two CI cores at 3x real time, and this test is about the fleet's
+        # processes share two CI cores at 2x real time, and this test is about the fleet's
         # plumbing; the RK4 model's floor against an Euler plant (~1e-2) is below 0.05.
         euler = ["-p", "simulation.integrator:=euler", "-p", "simulation.substeps:=1"]
         for ns, x0 in zip(plants, starts):
             ros.start("plant_simulator_node", "--params-file", config, *reliable, *euler,
-                      "-p", "simulation.horizon:=12.0", "-p", "simulator.rate_factor:=3.0",
+                      "-p", "simulation.horizon:=12.0", "-p", "simulator.rate_factor:=2.0",
                       "-p", f"simulation.x0:=[{x0[0]}, {x0[1]}]",
                       "-p", "simulator.wait_for_subscribers:=2", "-p", "simulator.wait_timeout:=30.0",
                       "-r", f"__ns:={ns}", tag=f"sim{ns.replace('/', '_')}")
