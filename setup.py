@@ -8,7 +8,9 @@ PACKAGE = "nn_smo_ros"
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=find_packages(exclude=["test", "test.*"]),
+    # The research bench (experiments/) and the benchmarks run from a checkout: not installed.
+    packages=find_packages(exclude=["test", "test.*", "experiments", "experiments.*",
+                                    "benchmarks", "benchmarks.*"]),
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
@@ -40,9 +42,6 @@ setup(
             "nn_smo_train = nn_smo_ros.cli.train:main",
             "nn_smo_evaluate = nn_smo_ros.cli.evaluate:main",
             "nn_smo_demo = nn_smo_ros.cli.demo:main",
-            "nn_smo_compare = nn_smo_ros.cli.compare:main",
-            "nn_smo_reproduce = nn_smo_ros.cli.reproduce:main",
-            "nn_smo_ablate = nn_smo_ros.cli.ablate:main",
             "plant_simulator_node = nn_smo_ros.nodes.plant_simulator:main",
             "observer_node = nn_smo_ros.nodes.observer:main",
             "fleet_observer_node = nn_smo_ros.nodes.fleet_observer:main",

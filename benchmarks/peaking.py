@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -24,18 +25,19 @@ import numpy as np
 from _machine import machine, save_figure
 
 REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))  # the research bench (experiments/) runs from the checkout
 METHODS = ("nn", "high_gain", "ekf", "ukf")
 SETS = ("in_domain", "out_of_domain")
 
 
 def run_system(variant, trajectories: int):
     """Figures of one system, and the shipped model's error envelopes for the figure."""
-    from nn_smo_ros.ablation import (ablation_sets, chosen_rung, headline_of, load_records,
-                                     model_baselines_path, rung_config)
-    from nn_smo_ros.comparison import make_estimator, run_method
+    from experiments.ablation import (ablation_sets, chosen_rung, headline_of, load_records,
+                                      model_baselines_path, rung_config)
+    from experiments.reproduction import variant_config
     from nn_smo_ros.config import load_config, resolve_share_file
     from nn_smo_ros.core.model_file import load_model
-    from nn_smo_ros.reproduction import variant_config
+    from nn_smo_ros.evaluation import make_estimator, run_method
 
     shipped = load_config(resolve_share_file(variant.config, "config"))
     box = {k: list(shipped[k]) for k in ("observer.estimate_lower", "observer.estimate_upper")}
@@ -77,8 +79,8 @@ def run_system(variant, trajectories: int):
 
 
 def main(argv=None) -> int:
+    from experiments.reproduction import VARIANTS
     from nn_smo_ros.config import load_config, resolve_share_file
-    from nn_smo_ros.reproduction import VARIANTS
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--systems", nargs="*", default=None,

@@ -1,7 +1,7 @@
 # System 2: harmonic oscillator with unknown frequency x3 (constant, unmeasured), y = x1. Paper: train x0=[2,-1,3], xhat0=[1,1,2], T=10 s.
-# Beyond the paper (issue 6, docs/results.md): rung 'state_features' of nn_smo_ablate, trained on
-# measurements of the finely integrated plant (nn_smo_ablate --output docs/ablation --systems harmonic_oscillator --rungs state_features).
-# The paper's own set-up: the 'paper' preset of nn_smo_reproduce, model models/paper/harmonic_oscillator_x1.pt.
+# Beyond the paper (issue 6, docs/results.md): rung 'state_features' of python -m experiments.ablate, trained on
+# measurements of the finely integrated plant (python -m experiments.ablate --output docs/ablation --systems harmonic_oscillator --rungs state_features).
+# The paper's own set-up: the 'paper' preset of python -m experiments.reproduce, model models/paper/harmonic_oscillator_x1.pt.
 /**:
   ros__parameters:
     plant:

@@ -1,7 +1,7 @@
 # System 7 with measurement noise w ~ N(0, 0.01) (std 0.1 read from variance 0.01).
-# Beyond the paper (issue 6, docs/results.md): rung 'rk4_late_x100' of nn_smo_ablate, trained on
-# measurements of the finely integrated plant (nn_smo_ablate --output docs/ablation --systems reverse_duffing_noisy --rungs rk4_late_x100).
-# The paper's own set-up: the 'paper' preset of nn_smo_reproduce, model models/paper/reverse_duffing_x1_noisy.pt.
+# Beyond the paper (issue 6, docs/results.md): rung 'rk4_late_x100' of python -m experiments.ablate, trained on
+# measurements of the finely integrated plant (python -m experiments.ablate --output docs/ablation --systems reverse_duffing_noisy --rungs rk4_late_x100).
+# The paper's own set-up: the 'paper' preset of python -m experiments.reproduce, model models/paper/reverse_duffing_x1_noisy.pt.
 /**:
   ros__parameters:
     plant:

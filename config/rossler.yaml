@@ -1,7 +1,7 @@
 # System 1 of the paper: Rössler attractor, y = x2, noise N(0,1)*0.01 (read here as measurement noise; process_noise_std gives the other reading). Paper: train x0=[1,1,1], xhat0=[0,1,2], T=10 s; test x0=[-4,5,4], T=20 s.
-# Beyond the paper (issue 6, docs/results.md): rung 'rk4_high_gain_slow' of nn_smo_ablate, trained on
-# measurements of the finely integrated plant (nn_smo_ablate --output docs/ablation --systems rossler --rungs rk4_high_gain_slow).
-# The paper's own set-up: the 'paper' preset of nn_smo_reproduce, model models/paper/rossler_x2.pt.
+# Beyond the paper (issue 6, docs/results.md): rung 'rk4_high_gain_slow' of python -m experiments.ablate, trained on
+# measurements of the finely integrated plant (python -m experiments.ablate --output docs/ablation --systems rossler --rungs rk4_high_gain_slow).
+# The paper's own set-up: the 'paper' preset of python -m experiments.reproduce, model models/paper/rossler_x2.pt.
 /**:
   ros__parameters:
     plant:

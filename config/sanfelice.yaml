@@ -1,7 +1,7 @@
 # System 4: Sanfelice-Praly academic system with y = x1 + x2 (weakly observable; x1 grows).
-# Beyond the paper (issue 6, docs/results.md): rung 'rk4_high_gain' of nn_smo_ablate, trained on
-# measurements of the finely integrated plant (nn_smo_ablate --output docs/ablation --systems sanfelice --rungs rk4_high_gain).
-# The paper's own set-up: the 'paper' preset of nn_smo_reproduce, model models/paper/sanfelice_x1_plus_x2.pt.
+# Beyond the paper (issue 6, docs/results.md): rung 'rk4_high_gain' of python -m experiments.ablate, trained on
+# measurements of the finely integrated plant (python -m experiments.ablate --output docs/ablation --systems sanfelice --rungs rk4_high_gain).
+# The paper's own set-up: the 'paper' preset of python -m experiments.reproduce, model models/paper/sanfelice_x1_plus_x2.pt.
 /**:
   ros__parameters:
     plant:

@@ -1,7 +1,7 @@
 # System 3 of the paper: x1' = x2 + sin x1, x2' = -x1 + cos x2, y = x1.
-# Beyond the paper (issue 6, docs/results.md): rung 'rk4_high_gain' of nn_smo_ablate, trained on
-# measurements of the finely integrated plant (nn_smo_ablate --output docs/ablation --systems sin_cos_oscillator --rungs rk4_high_gain).
-# The paper's own set-up: the 'paper' preset of nn_smo_reproduce, model models/paper/sin_cos_oscillator_x1.pt.
+# Beyond the paper (issue 6, docs/results.md): rung 'rk4_high_gain' of python -m experiments.ablate, trained on
+# measurements of the finely integrated plant (python -m experiments.ablate --output docs/ablation --systems sin_cos_oscillator --rungs rk4_high_gain).
+# The paper's own set-up: the 'paper' preset of python -m experiments.reproduce, model models/paper/sin_cos_oscillator_x1.pt.
 # The package's default plant. Used by the nodes (--ros-args --params-file) and the tools.
 /**:
   ros__parameters:

@@ -1,7 +1,7 @@
 # System 3 with the summed output y = x1 + x2.
-# Beyond the paper (issue 6, docs/results.md): rung 'rk4_model' of nn_smo_ablate, trained on
-# measurements of the finely integrated plant (nn_smo_ablate --output docs/ablation --systems sin_cos_oscillator_sum --rungs rk4_model).
-# The paper's own set-up: the 'paper' preset of nn_smo_reproduce, model models/paper/sin_cos_oscillator_x1_plus_x2.pt.
+# Beyond the paper (issue 6, docs/results.md): rung 'rk4_model' of python -m experiments.ablate, trained on
+# measurements of the finely integrated plant (python -m experiments.ablate --output docs/ablation --systems sin_cos_oscillator_sum --rungs rk4_model).
+# The paper's own set-up: the 'paper' preset of python -m experiments.reproduce, model models/paper/sin_cos_oscillator_x1_plus_x2.pt.
 /**:
   ros__parameters:
     plant:

@@ -1,7 +1,7 @@
 # System 6, experiment 1: three tanks (AMIRA DTS200 parameters), no inflow (u = 0), y = x2. Levels in m, time in s.
-# Beyond the paper (issue 6, docs/results.md): no rung of nn_smo_ablate scored better on
+# Beyond the paper (issue 6, docs/results.md): no rung of python -m experiments.ablate scored better on
 # validation than the paper's set-up here, so models/three_tank_x2.pt is the paper's model
-# (models/paper/three_tank_x2.pt, the 'paper' preset of nn_smo_reproduce).
+# (models/paper/three_tank_x2.pt, the 'paper' preset of python -m experiments.reproduce).
 /**:
   ros__parameters:
     plant:

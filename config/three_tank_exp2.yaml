@@ -1,7 +1,7 @@
 # System 6, experiment 2: three tanks, square-wave pumps u = u_max if sin(5 pi f t) > 0 else u_min (f = 0.004 Hz: period 100 s), x >= 0 and xhat >= 0 enforced.
-# Beyond the paper (issue 6, docs/results.md): no rung of nn_smo_ablate scored better on
+# Beyond the paper (issue 6, docs/results.md): no rung of python -m experiments.ablate scored better on
 # validation than the paper's set-up here, so models/three_tank_x2_square.pt is the paper's model
-# (models/paper/three_tank_x2_square.pt, the 'paper' preset of nn_smo_reproduce).
+# (models/paper/three_tank_x2_square.pt, the 'paper' preset of python -m experiments.reproduce).
 /**:
   ros__parameters:
     plant:

@@ -14,3 +14,4 @@ os.environ.pop("ROS_STATIC_PEERS", None)
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "test"))  # helper plants for plugin tests
+sys.path.insert(1, str(REPO))  # the research bench (experiments/), run from the checkout

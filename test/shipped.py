@@ -2,8 +2,8 @@
 from pathlib import Path
 from typing import List, Tuple
 
+from experiments.reproduction import PAPER_EVALUATIONS, PAPER_MODELS, PRESETS
 from nn_smo_ros.config import Config, load_config
-from nn_smo_ros.reproduction import PAPER_EVALUATIONS, PAPER_MODELS, PRESETS
 
 REPO = Path(__file__).resolve().parent.parent
 #: (models folder, documented evaluations folder, overrides on the configuration files):

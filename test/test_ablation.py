@@ -6,12 +6,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from nn_smo_ros.ablation import (BASELINES, LADDER, ablation_sets, chosen_rung,
-                                 model_baselines_path, outcome, rung_config, rung_overrides,
-                                 rung_settings, run_rung, section, selection_score, ship,
-                                 verdict)
+from experiments.ablation import (BASELINES, LADDER, ablation_sets, chosen_rung,
+                                  model_baselines_path, outcome, rung_config, rung_overrides,
+                                  rung_settings, run_rung, section, selection_score, ship,
+                                  verdict)
+from experiments.reproduction import PAPER_MODELS, Variant, variant_by_key, variant_config
 from nn_smo_ros.config import ConfigError
-from nn_smo_ros.reproduction import PAPER_MODELS, Variant, variant_by_key, variant_config
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -135,7 +135,7 @@ def test_rungs_are_trained_scored_resumed_reported_and_shipped(tmp_path):
         s: metrics for s in ("in_domain", "out_of_domain", "named")}}}}))
     done = outcome(variant, records, comparison, out)
     assert set(done.baselines) == {"ekf"} | {f"{m}, rk4 model" for m in BASELINES}
-    lines = "\n".join(section([done], "docs/fine_truth", "nn_smo_ablate"))
+    lines = "\n".join(section([done], "docs/fine_truth", "python -m experiments.ablate"))
     assert f"`{done.chosen['rung']}` **(kept)**" in lines
     assert "| ekf |" in lines and "| ekf, rk4 model |" in lines
     assert "Variants won on both sets:" in lines
@@ -190,7 +190,7 @@ def test_the_goal_check_with_the_saturation_box_reads_the_peaking_benchmark():
             row("high_gain, rk4 model", True, 3e-9, 1.1, 0),
             row("ukf, rk4 model", True, 1e-10, 0.1, 1),  # lower, but diverged once
         ]}]}
-    lines = "\n".join(section([], "docs/fine_truth", "nn_smo_ablate", peaking))
+    lines = "\n".join(section([], "docs/fine_truth", "python -m experiments.ablate", peaking))
     assert "#### With the estimate saturated to the shipped box" in lines
     table_row = next(line for line in lines.splitlines() if line.startswith("| 7: reverse Duffing"))
     assert "[-5.0, -4.0] … [5.0, 4.0]" in table_row

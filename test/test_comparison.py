@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 import torch
 
-from nn_smo_ros.comparison import (METHODS, candidates, compare, make_estimator, make_test_sets,
-                                   run_method, score)
+from experiments.comparison import compare
+from experiments.reproduction import variant_by_key, variant_config
 from nn_smo_ros.config import load_config
-from nn_smo_ros.reproduction import variant_by_key, variant_config
+from nn_smo_ros.evaluation import (METHODS, candidates, make_estimator, make_test_sets,
+                                   run_method, score)
 
 REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
@@ -51,9 +52,9 @@ def test_tuning_keeps_the_best_validation_candidate_and_scores_on_the_same_data(
 
 
 def test_quick_report_has_every_method(tmp_path):
-    r = subprocess.run([str(BIN / "nn_smo_compare"), "--config", str(REPO / "config/sin_cos_oscillator.yaml"),
-                        "--quick", "--output", str(tmp_path)], capture_output=True, text=True,
-                       timeout=600)
+    r = subprocess.run([sys.executable, "-m", "experiments.compare", "--config",
+                        str(REPO / "config/sin_cos_oscillator.yaml"), "--quick", "--output",
+                        str(tmp_path)], cwd=REPO, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     report = (tmp_path / "sin_cos_oscillator.md").read_text()
     for method in METHODS:
@@ -70,7 +71,7 @@ def test_conditions_from_which_the_plant_escapes_are_drawn_again(monkeypatch):
     """The Rössler plant escapes to infinity from some initial states with x3 < 0: such a
     condition tests no observer, so a set replaces it by a new draw from the same region;
     a set without one is its first draw exactly."""
-    from nn_smo_ros.comparison import plant_bounded_set, plant_escaped
+    from nn_smo_ros.evaluation import plant_bounded_set, plant_escaped
     cfg = variant_config(variant_by_key("rossler"), "fine_truth")
     escaping = torch.tensor([[5.52, -7.87, -0.15]], dtype=torch.float64)
     good = torch.tensor([[1.0, 1.0, 1.0]], dtype=torch.float64)
@@ -89,7 +90,7 @@ def test_conditions_from_which_the_plant_escapes_are_drawn_again(monkeypatch):
     assert torch.equal(ts.x0[1], good[0]) and torch.allclose(ts.x0[0], good[0] + 0.2)
     untouched = plant_bounded_set(cfg, "in_domain", lambda c, sd: (good, good), 1, 0, 3.0, 3)
     assert torch.equal(untouched.x0, good)
-    monkeypatch.setattr("nn_smo_ros.comparison.MAX_REDRAWS", 2)
+    monkeypatch.setattr("nn_smo_ros.evaluation.MAX_REDRAWS", 2)
     with pytest.raises(ValueError, match="test set 'out_of_domain': the plant 'rossler' escapes "
                                          "from 1 of 1 initial conditions even after 2 redraws"):
         plant_bounded_set(cfg, "out_of_domain", lambda c, sd: (escaping.repeat(c, 1),

@@ -12,10 +12,13 @@ import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
+# As in a checkout: the research bench and the benchmarks beside the package, not in it.
 PACKAGE_FILES = ["package.xml", "setup.py", "setup.cfg", "resource", "nn_smo_ros", "config",
-                 "models", "launch"]
+                 "models", "launch", "experiments", "benchmarks"]
+#: What `ros2 pkg executables nn_smo_ros` lists: the nodes and the user tools, nothing of the
+#: research bench (experiments/, run from a checkout).
 EXECUTABLES = {"nn_smo_train", "nn_smo_evaluate", "nn_smo_demo", "observer_node",
-               "plant_simulator_node"}
+               "plant_simulator_node", "fleet_observer_node", "bag_recorder", "bag_player"}
 
 
 def _copy_package(dest: Path) -> Path:
@@ -57,7 +60,7 @@ def test_colcon_build_layout(tmp_path):
                        text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     install = tmp_path / "ws/install/nn_smo_ros"
-    assert EXECUTABLES <= {p.name for p in (install / "lib/nn_smo_ros").iterdir()}
+    assert EXECUTABLES == {p.name for p in (install / "lib/nn_smo_ros").iterdir()}
     assert (install / "share/ament_index/resource_index/packages/nn_smo_ros").is_file()
     assert (install / "share/nn_smo_ros/package.xml").is_file()
     shipped = {p.name for p in (REPO / "config").glob("*.yaml")}
@@ -88,8 +91,8 @@ def test_pip_install_layout(tmp_path):
     assert data + "share/ament_index/resource_index/packages/nn_smo_ros" in names
     assert data + "share/nn_smo_ros/config/sin_cos_oscillator.yaml" in names
     entry_points = wheel.read("nn_smo_ros-0.1.0.dist-info/entry_points.txt").decode()
-    for exe in EXECUTABLES:
-        assert f"{exe} = nn_smo_ros." in entry_points
+    scripts = {line.split(" = ")[0] for line in entry_points.splitlines() if " = " in line}
+    assert scripts == EXECUTABLES and "experiments/__init__.py" not in names
     assert EXECUTABLES <= {p.name for p in BIN.iterdir()}  # and this environment has them
 
 

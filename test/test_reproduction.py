@@ -1,4 +1,4 @@
-"""The reproduction pipeline end to end, on tiny budgets (``nn_smo_reproduce --quick``)."""
+"""The reproduction pipeline end to end, on tiny budgets (``python -m experiments.reproduce --quick``)."""
 import json
 import math
 import subprocess
@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from nn_smo_ros.config import load_config
-from nn_smo_ros.reproduction import VARIANTS, paper_readings, variant_by_key, variant_config
+from experiments.reproduction import VARIANTS, paper_readings, variant_by_key, variant_config
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -28,7 +28,7 @@ def test_every_variant_of_the_paper_is_listed_with_an_existing_config():
 def test_quick_pipeline_writes_every_report_and_leaves_the_shipped_models_alone(tmp_path):
     shipped = {p: p.stat().st_mtime_ns for p in (REPO / "models").rglob("*.pt")}
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "nn_smo_ros.cli.reproduce", "--quick",
+    proc = subprocess.run([sys.executable, "-m", "experiments.reproduce", "--quick",
                            "--output", str(out)], cwd=REPO, capture_output=True, text=True,
                           timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -54,7 +54,7 @@ def test_quick_pipeline_writes_every_report_and_leaves_the_shipped_models_alone(
     report = out / "results" / "sin_cos_oscillator.md"
     before = report.stat().st_mtime_ns
     for extra in (["--systems", "sin_cos_oscillator"], ["--summary-only"]):
-        proc = subprocess.run([sys.executable, "-m", "nn_smo_ros.cli.reproduce", "--quick",
+        proc = subprocess.run([sys.executable, "-m", "experiments.reproduce", "--quick",
                                "--output", str(out), *extra], cwd=REPO, capture_output=True,
                               text=True, timeout=600)
         assert proc.returncode == 0, proc.stderr[-3000:]
@@ -66,10 +66,10 @@ def test_quick_pipeline_writes_every_report_and_leaves_the_shipped_models_alone(
 
 
 def test_quick_needs_an_output_folder_and_retrain_the_paper_preset():
-    proc = subprocess.run([sys.executable, "-m", "nn_smo_ros.cli.reproduce", "--quick"],
+    proc = subprocess.run([sys.executable, "-m", "experiments.reproduce", "--quick"],
                           cwd=REPO, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "--quick needs --output" in proc.stderr
-    proc = subprocess.run([sys.executable, "-m", "nn_smo_ros.cli.reproduce", "--retrain",
+    proc = subprocess.run([sys.executable, "-m", "experiments.reproduce", "--retrain",
                            "--preset", "fine_truth"], cwd=REPO, capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 2 and "use it with --preset paper" in proc.stderr

@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 import torch
 
-from nn_smo_ros.comparison import make_estimator
 from nn_smo_ros.config import Config, ConfigError, load_config
 from nn_smo_ros.core import InputSignal, Observer, ObserverError, ObserverSettings, make_plant, simulate
 from nn_smo_ros.core.baselines import (ExtendedKalmanFilter, FilterSettings, UnscentedKalmanFilter,
@@ -14,6 +13,7 @@ from nn_smo_ros.core.fast_path import fast_observer
 from nn_smo_ros.core.model_file import load_model
 from nn_smo_ros.core.online import OnlineObserver
 from nn_smo_ros.core.saturation import EstimateBounds
+from nn_smo_ros.evaluation import make_estimator
 
 REPO = Path(__file__).resolve().parent.parent
 DT = 0.01

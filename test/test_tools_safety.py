@@ -1,17 +1,18 @@
 """The command-line tools never write into ``models/`` or ``docs/`` unless told to (issue 18,
 part 6), and ``nn_smo_evaluate`` takes the configuration's model when none is named.
 
-Each tool runs as the installed console script in a scratch working directory laid out
-like a checkout (``models/`` and ``docs/`` holding files), never in the repository: what
-the old defaults did there was to replace a shipped model and rewrite tracked reports.
+Each tool runs as the installed console script (the research bench's as ``python -m``) in
+a scratch working directory laid out like a checkout (``models/`` and ``docs/`` holding
+files), never in the repository: what the old defaults did there was to replace a shipped model and rewrite tracked reports.
 """
 import hashlib
+import os
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
-from nn_smo_ros.reproduction import obtain_model, variant_by_key, variant_config
+from experiments.reproduction import obtain_model, variant_by_key, variant_config
 
 REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
@@ -25,8 +26,16 @@ TINY_TRAINING = ["--quiet", "--set", "training.adam_steps=1", "--set", "training
 
 
 def _run(*args, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([str(BIN / args[0]), *args[1:]], cwd=cwd, capture_output=True,
-                          text=True, timeout=600)
+    """An installed tool (``nn_smo_train``) or a bench module (``python -m experiments.compare``,
+    found from any working directory through PYTHONPATH, as a checkout's user would)."""
+    env = None
+    if args[0].startswith("python -m "):
+        command = [sys.executable, "-m", args[0].split()[-1]]
+        env = {**os.environ, "PYTHONPATH": str(REPO)}
+    else:
+        command = [str(BIN / args[0])]
+    return subprocess.run([*command, *args[1:]], cwd=cwd, capture_output=True, text=True,
+                          timeout=600, env=env)
 
 
 def _checkout_like(root: Path) -> dict:
@@ -94,7 +103,7 @@ def test_evaluate_falls_back_on_the_configured_observer_model(tmp_path):
 
 def test_compare_from_a_checkout_writes_its_own_folder_not_docs(tmp_path):
     committed = _checkout_like(tmp_path)
-    r = _run("nn_smo_compare", "--config", CONFIG, "--quick", "--methods", "luenberger",
+    r = _run("python -m experiments.compare", "--config", CONFIG, "--quick", "--methods", "luenberger",
              "--horizon", "1.0", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert _tree(tmp_path, ("models", "docs")) == committed
@@ -110,15 +119,15 @@ def test_reproduce_from_a_checkout_writes_docs_only_when_named(tmp_path):
     for name in ("sin_cos_oscillator.json", "sin_cos_oscillator_run.json"):
         shutil.copy2(REPO / "docs/results" / name, tmp_path / "docs/results" / name)
     committed = _tree(tmp_path, ("models", "docs"))
-    r = _run("nn_smo_reproduce", "--summary-only", cwd=tmp_path)
+    r = _run("python -m experiments.reproduce", "--summary-only", cwd=tmp_path)
     assert r.returncode == 2
     assert "error: no variant results under nn_smo_reproduce_output/results" in r.stderr, r.stderr
     assert _tree(tmp_path, ("models", "docs")) == committed
-    r = _run("nn_smo_reproduce", "--summary-only", "--output", "docs", cwd=tmp_path)
+    r = _run("python -m experiments.reproduce", "--summary-only", "--output", "docs", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     summary = (tmp_path / "docs/results.md").read_text()
-    assert ("Built by `nn_smo_reproduce --summary-only --output docs` from the variants' runs "
-            "saved under `results/`; one command regenerates them all: `nn_smo_reproduce "
+    assert ("Built by `python -m experiments.reproduce --summary-only --output docs` from the variants' runs "
+            "saved under `results/`; one command regenerates them all: `python -m experiments.reproduce "
             "--preset paper --output docs` (`--retrain --models models/paper` to train the "
             "models again).") in summary
     assert _tree(tmp_path, ("models",)) == {k: v for k, v in committed.items()
@@ -126,7 +135,7 @@ def test_reproduce_from_a_checkout_writes_docs_only_when_named(tmp_path):
 
 
 def test_a_retrained_paper_model_goes_to_the_training_folder_not_the_shipped_one(tmp_path):
-    """What ``nn_smo_reproduce --retrain`` without ``--models`` does per variant (tiny
+    """What ``python -m experiments.reproduce --retrain`` without ``--models`` does per variant (tiny
     budget here): it reads ``models/paper`` but writes the new model elsewhere."""
     cfg = variant_config(variant_by_key("sin_cos_oscillator"), "paper", quick=True)
     shipped = _tree(REPO, ("models",))
@@ -138,7 +147,7 @@ def test_a_retrained_paper_model_goes_to_the_training_folder_not_the_shipped_one
 
 def test_ablate_from_a_checkout_writes_its_own_folder_not_docs(tmp_path):
     committed = _checkout_like(tmp_path)
-    r = _run("nn_smo_ablate", "--report-only", "--systems", "sin_cos_oscillator",
+    r = _run("python -m experiments.ablate", "--report-only", "--systems", "sin_cos_oscillator",
              "--comparison", str(REPO / "docs/fine_truth/results"), cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert _tree(tmp_path, ("models", "docs")) == committed

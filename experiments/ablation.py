@@ -3,16 +3,16 @@
 Every rung of :data:`LADDER` adds one change to the rung below it (so each row of the
 ablation table is one change's effect) and trains a gain network with it, still from
 simulated measurements only, never true states. Each rung is scored on the comparison's
-shared test sets (:func:`nn_smo_ros.comparison.make_test_sets`: the same initial
+shared test sets (:func:`nn_smo_ros.evaluation.make_test_sets`: the same initial
 conditions, noise realisations and truth as the tuned baselines) and on two validation
 sets, one inside and one outside the training box. The rung kept for a system is the one
 with the lowest validation score (:func:`selection_score`), never chosen on the test sets.
 
 The comparison against the baselines reads their tuned results from the reproduction's
-per-system JSON (``nn_smo_reproduce --preset fine_truth``), which was run on the same sets;
+per-system JSON (``python -m experiments.reproduce --preset fine_truth``), which was run on the same sets;
 for a rung whose observer model is integrated otherwise (``rk4_model``...), every baseline
 is tuned again with that model (:func:`tune_model_baselines`) and the bar is the best of all.
-``nn_smo_ablate`` drives it; results are resumable, one JSON per system and rung.
+``python -m experiments.ablate`` drives it; results are resumable, one JSON per system and rung.
 """
 from __future__ import annotations
 
@@ -24,12 +24,14 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 
-from .comparison import (TestSet, compare, outside_box_sample, make_estimator, make_test_sets,
-                         plant_bounded_set, run_method)
-from .config import Config, ConfigError, load_config, resolve_share_file
-from .core.model_file import copy_model, load_model
-from .experiment import document_evaluation, evaluate, save_trained, train
-from .reproduction import PAPER_SETUP, Variant, variant_config
+from nn_smo_ros.config import Config, ConfigError, load_config, resolve_share_file
+from nn_smo_ros.core.model_file import copy_model, load_model
+from nn_smo_ros.evaluation import (TestSet, make_estimator, make_test_sets, outside_box_sample,
+                                   plant_bounded_set, run_method)
+from nn_smo_ros.experiment import document_evaluation, evaluate, save_trained, train
+
+from experiments.comparison import compare
+from experiments.reproduction import PAPER_SETUP, Variant, variant_config
 
 #: The classical observers a user would pick instead (the goal's "best tuned baseline").
 BASELINES = ("luenberger", "high_gain", "ekf", "ukf", "smc")
@@ -160,7 +162,7 @@ def rung_settings(base: Config, key: str) -> Dict[str, Any]:
     """The parameter values a rung sets on a system's (test) configuration.
 
     Three entries are not parameters: ``training.wide_boxes`` widens the training boxes to
-    the out-of-domain test range of :func:`nn_smo_ros.comparison.make_test_sets`,
+    the out-of-domain test range of :func:`nn_smo_ros.evaluation.make_test_sets`,
     ``training.ahead_of_transient`` sets ``training.ahead_horizon`` to that fraction of
     the system's ``evaluation.transient`` (its time scale), and
     ``training.late_of_horizon`` sets ``training.late_start`` to that fraction of its
@@ -322,7 +324,7 @@ def tune_model_baselines(variant: Variant, base: Config, sets: Dict[str, TestSet
                          progress: Callable[[str], None] = lambda line: None,
                          again: bool = False) -> Path:
     """Tune every baseline with the observer's model integrated by ``integrator`` (as
-    :func:`nn_smo_ros.comparison.compare` does for the reproduction: the same candidates
+    :func:`experiments.comparison.compare` does for the reproduction: the same candidates
     and validation set) and save their headlines; kept if already saved.
 
     A rung that changes the observer's model must face baselines that get the same model,

@@ -1,9 +1,9 @@
-"""``nn_smo_compare``: the learned observer against tuned classical observers on one system.
+"""``python -m experiments.compare``: the learned observer against tuned classical observers on one system.
 
 Builds the shared test sets (in domain, out of domain, the named condition), tunes every
 baseline on a separate validation set, scores all methods on the same data and writes a
 markdown report, the metrics as JSON and the error-over-time figures (see
-:mod:`nn_smo_ros.comparison` for the protocol), into ``--output`` (default
+:mod:`nn_smo_ros.evaluation` for the protocol), into ``--output`` (default
 ``./nn_smo_compare_output``; the documented reports: ``--output docs/results``, which this
 tool writes only when named: run from the repository root, the old default rewrote them).
 """
@@ -16,14 +16,16 @@ from typing import List, Optional
 
 import torch
 
-from ..comparison import BUDGET, METHODS, results_table, write_comparison
-from ..config import resolve_share_file
-from ..core.model_file import check_model, load_model
-from .common import add_config_arguments, config_from_args, run_main
+from nn_smo_ros.cli.common import add_config_arguments, config_from_args, run_main
+from nn_smo_ros.config import resolve_share_file
+from nn_smo_ros.core.model_file import check_model, load_model
+from nn_smo_ros.evaluation import BUDGET, METHODS
+
+from experiments.comparison import results_table, write_comparison
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="nn_smo_compare", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m experiments.compare", description=__doc__.splitlines()[0])
     add_config_arguments(parser)
     parser.add_argument("--model", default=None,
                         help="gain-network model (default: observer.model of the configuration)")

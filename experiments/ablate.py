@@ -1,19 +1,19 @@
-"""``nn_smo_ablate``: the ablation ladder of the learned observer against the tuned baselines (issue 6).
+"""``python -m experiments.ablate``: the ablation ladder of the learned observer against the tuned baselines (issue 6).
 
 For every variant (or those named with ``--systems``) and every rung of
-:data:`nn_smo_ros.ablation.LADDER` (or those named with ``--rungs``): train the rung's gain
+:data:`experiments.ablation.LADDER` (or those named with ``--rungs``): train the rung's gain
 network from simulated measurements, score it on the comparison's test sets and on two
 validation sets, and keep per system the rung with the best validation score. The
-baselines' tuned results come from ``nn_smo_reproduce --preset fine_truth`` (``--comparison``),
+baselines' tuned results come from ``python -m experiments.reproduce --preset fine_truth`` (``--comparison``),
 run on the same sets. Results are resumable: a rung already scored under ``--output`` is
 not run again.
 
-    nn_smo_reproduce --preset fine_truth --output docs/fine_truth   # the baselines, first
-    nn_smo_ablate --output docs/ablation                             # every system and rung
-    nn_smo_ablate --output docs/ablation --systems sin_cos_oscillator --rungs paper no_smc
+    python -m experiments.reproduce --preset fine_truth --output docs/fine_truth   # the baselines, first
+    python -m experiments.ablate --output docs/ablation                             # every system and rung
+    python -m experiments.ablate --output docs/ablation --systems sin_cos_oscillator --rungs paper no_smc
 
 Writes ``<output>/<system>/<rung>.json``, the trained rungs under ``--models`` and
-``<output>/ablation.md`` (the section that ``nn_smo_reproduce`` adds to ``results.md``).
+``<output>/ablation.md`` (the section that ``python -m experiments.reproduce`` adds to ``results.md``).
 The output is ``./nn_smo_ablate_output`` unless named: the documented results
 (``docs/ablation``) are written only by ``--output docs/ablation`` (and ``models/`` and
 ``docs/`` by ``--ship``, which says so).
@@ -30,11 +30,12 @@ from typing import List, Optional
 
 import torch
 
-from ..ablation import (LADDER, ablation_sets, load_records, model_integrators, outcome,
-                        rung_by_key, run_rung, section, ship, tune_model_baselines)
-from ..config import ConfigError
-from ..reproduction import VARIANTS, variant_by_key, variant_config
-from .common import command_line, run_main
+from nn_smo_ros.cli.common import command_line, run_main
+from nn_smo_ros.config import ConfigError
+
+from experiments.ablation import (LADDER, ablation_sets, load_records, model_integrators, outcome,
+                            rung_by_key, run_rung, section, ship, tune_model_baselines)
+from experiments.reproduction import VARIANTS, variant_by_key, variant_config
 
 #: Variants the ladder runs on by default: one per benchmark configuration at dt = 0.01
 #: (the paper-dt Rössler variant reproduces the paper only).
@@ -42,7 +43,7 @@ DEFAULT_SYSTEMS = [v.key for v in VARIANTS if v.key != "rossler_paper_dt"]
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="nn_smo_ablate", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m experiments.ablate", description=__doc__.splitlines()[0])
     parser.add_argument("--systems", nargs="+", default=DEFAULT_SYSTEMS, metavar="KEY",
                         help="variants (default: " + ", ".join(DEFAULT_SYSTEMS) + ")")
     parser.add_argument("--rungs", nargs="+", default=[r.key for r in LADDER], metavar="RUNG",
@@ -85,7 +86,7 @@ def main_body(argv: Optional[List[str]] = None) -> int:
         comparison = args.comparison / f"{variant.key}.json"
         if not comparison.is_file():
             raise ConfigError(f"no baseline results for '{variant.key}' at {comparison}; run "
-                              "nn_smo_reproduce --preset fine_truth --output "
+                              "python -m experiments.reproduce --preset fine_truth --output "
                               f"{args.comparison.parent} first")
         base = variant_config(variant, "fine_truth")
         if not args.report_only:
@@ -107,7 +108,7 @@ def main_body(argv: Optional[List[str]] = None) -> int:
             if args.ship:
                 target = ship(variant, outcomes[-1].chosen, Path("models"), Path("docs"))
                 say(f"{variant.key}: shipped rung '{outcomes[-1].chosen['rung']}' as {target}")
-    command = command_line("nn_smo_ablate", argv)
+    command = command_line("python -m experiments.ablate", argv)
     # The goal check with the saturation box, where benchmarks/peaking.py has measured it.
     peaking_json = Path("docs/benchmarks/peaking.json")
     peaking = json.loads(peaking_json.read_text()) if peaking_json.is_file() else None

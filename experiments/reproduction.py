@@ -3,11 +3,11 @@
 One list, :data:`VARIANTS`, names every benchmark system and variant of the paper with
 its configuration file and the figures the paper reports for it. :func:`run_variant`
 trains the variant's gain network when asked (or when it is not shipped), runs the
-comparison protocol of :mod:`nn_smo_ros.comparison` and returns its headline row;
+comparison protocol of :mod:`nn_smo_ros.evaluation` and returns its headline row;
 :func:`paper_readings` measures the paper's method under the readings of its protocol
 that the paper leaves open (metric window, noise level, how the truth is discretised);
 :func:`write_summary` writes ``<output>/results.md`` (the documented one:
-``docs/results.md``, with ``--output docs``). ``nn_smo_reproduce`` drives it.
+``docs/results.md``, with ``--output docs``). ``python -m experiments.reproduce`` drives it.
 
 A *preset* is a set of parameter overrides applied to every variant's configuration;
 ``paper`` (no overrides: the configuration files are the paper's set-up) is the faithful
@@ -27,13 +27,15 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
 import numpy as np
 import torch
 
-from .comparison import BUDGET, METHODS, MethodResult, write_comparison
-from .config import Config, load_config, resolve_share_file
-from .core.metrics import estimation_metrics
-from .core.model_file import check_model, load_model
-from .core.observer import Observer
-from .experiment import (document_evaluation, evaluate, initial_conditions, save_trained,
-                         simulate_measurements, train)
+from nn_smo_ros.config import Config, load_config, resolve_share_file
+from nn_smo_ros.core.metrics import estimation_metrics
+from nn_smo_ros.core.model_file import check_model, load_model
+from nn_smo_ros.core.observer import Observer
+from nn_smo_ros.evaluation import BUDGET, METHODS
+from nn_smo_ros.experiment import (document_evaluation, evaluate, initial_conditions,
+                                   save_trained, simulate_measurements, train)
+
+from experiments.comparison import MethodResult, write_comparison
 
 
 @dataclass(frozen=True)
@@ -411,7 +413,7 @@ def write_summary(done: Sequence[VariantResult], path: Path, preset: str, quick:
     findings = Path(os.path.relpath(Path("docs") / "findings.md", path.parent)).as_posix()
     lines = ["# Results: the paper's seven examples against the classical observers", "",
              (f"Built by `{command}` from the variants' runs saved under `results/`; one "
-              f"command regenerates them all: `nn_smo_reproduce --preset {preset} --output "
+              f"command regenerates them all: `python -m experiments.reproduce --preset {preset} --output "
               f"{path.parent.as_posix()}`"
               + (" (`--retrain --models models/paper` to train the models again)."
                  if preset == "paper" else ".")

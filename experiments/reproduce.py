@@ -1,14 +1,14 @@
-"""``nn_smo_reproduce``: regenerate the whole reproduction of the paper (issue 5).
+"""``python -m experiments.reproduce``: regenerate the whole reproduction of the paper (issue 5).
 
-For every variant of :data:`nn_smo_ros.reproduction.VARIANTS` (or those named with
+For every variant of :data:`experiments.reproduction.VARIANTS` (or those named with
 ``--systems``): train its gain network if it is not shipped (or with ``--retrain``), run
 the comparison protocol against the tuned baselines, measure the paper's method under the
 readings of its protocol the paper leaves open, and write ``<output>/results.md`` with
 the per-system reports and figures under ``<output>/results/``.
 
-    nn_smo_reproduce --output docs         # everything, into docs/ (shipped models reused)
-    nn_smo_reproduce --output docs --retrain --models models/paper   # and retrain them there
-    nn_smo_reproduce --quick --output /tmp/r   # the whole pipeline on tiny budgets (CI)
+    python -m experiments.reproduce --output docs         # everything, into docs/ (shipped models reused)
+    python -m experiments.reproduce --output docs --retrain --models models/paper   # and retrain them there
+    python -m experiments.reproduce --quick --output /tmp/r   # the whole pipeline on tiny budgets (CI)
 
 Nothing is written under ``docs/`` or ``models/`` unless named: the default output is
 ``./nn_smo_reproduce_output``, and models trained without ``--models`` (``--retrain``, or
@@ -24,18 +24,19 @@ from typing import List, Optional
 
 import torch
 
-from ..comparison import BUDGET
-from ..config import ConfigError
-from ..reproduction import (PAPER_EVALUATIONS, PAPER_MODELS, PRESETS, VARIANTS,
-                            load_variant_result, run_variant, variant_by_key, write_summary)
-from .common import command_line, run_main
+from nn_smo_ros.cli.common import command_line, run_main
+from nn_smo_ros.config import ConfigError
+from nn_smo_ros.evaluation import BUDGET
+
+from experiments.reproduction import (PAPER_EVALUATIONS, PAPER_MODELS, PRESETS, VARIANTS,
+                                load_variant_result, run_variant, variant_by_key, write_summary)
 
 #: Where results go unless ``--output`` names a folder (never docs/: see the docstring).
 DEFAULT_OUTPUT = "nn_smo_reproduce_output"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="nn_smo_reproduce", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m experiments.reproduce", description=__doc__.splitlines()[0])
     parser.add_argument("--systems", nargs="+", default=[v.key for v in VARIANTS],
                         metavar="KEY", help="variants to run (default: all): "
                         + ", ".join(v.key for v in VARIANTS))
@@ -98,7 +99,7 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     done = [d for d in done if d is not None]
     if not done:
         raise ConfigError(f"no variant results under {output / 'results'}")
-    command = command_line("nn_smo_reproduce", argv)
+    command = command_line("python -m experiments.reproduce", argv)
     wall = sum(d.wall_time_s for d in done)
     ablation = output / "ablation" / "ablation.md"
     summary = write_summary(done, output / "results.md", args.preset, args.quick,
