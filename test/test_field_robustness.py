@@ -70,8 +70,8 @@ def test_inputs_are_matched_to_measurements_by_stamp(ros):
     plant, dt = cfg.plant, cfg["simulation.dt"]
     signal = InputSignal(kind="square", p=1, u_max=[2.0], u_min=[0.0], frequency=1.0)
     steps = 300
-    traj = simulate(plant, torch.tensor([[0.5, 0.0]], dtype=torch.float64), signal, dt, steps, "rk4",
-                    substeps=4)
+    traj = simulate(plant, torch.tensor([[0.5, 0.0]], dtype=torch.float64), signal, dt, steps,
+                    "rk4", substeps=4)
     y, u = traj.y[0].numpy(), traj.u.numpy()
     assert np.unique(u).size == 2  # it switches
     t0 = math.floor(time.time())
@@ -260,3 +260,42 @@ def test_safe_defaults_box_ranges_status_and_reset(ros, tmp_path):
                    and tight.latest_status().level == DiagnosticStatus.ERROR, 20, "an ERROR")
     assert "diverged estimate(s) reset" in tight.latest_status().message
     assert int(tight.latest()["event.diverged_reset"]) > 0
+
+
+def test_parameters_set_at_run_time_tune_the_smc_and_leave_ros_own_alone(ros):
+    """``ros2 param set``: the SMC gains change while the observer runs, a parameter that
+    needs a restart is refused with a reason, and ROS's own ``use_sim_time`` is accepted
+    (rclpy's time source acts on it; the node used to refuse it)."""
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import GetParameters, SetParameters
+
+    _start_observer(ros, *SYSTEM3)
+    setter = ros.node.create_client(SetParameters, "/observer/set_parameters")
+    getter = ros.node.create_client(GetParameters, "/observer/get_parameters")
+    ros.spin_until(lambda: setter.service_is_ready() and getter.service_is_ready(), 30,
+                   "the observer's parameter services")
+
+    def call(client, request):
+        future = client.call_async(request)
+        ros.spin_until(future.done, 30, "a parameter service reply")
+        return future.result()
+
+    def value(name, kind, v):
+        field = {ParameterType.PARAMETER_DOUBLE: "double_value",
+                 ParameterType.PARAMETER_BOOL: "bool_value",
+                 ParameterType.PARAMETER_STRING: "string_value"}[kind]
+        return Parameter(name=name, value=ParameterValue(type=kind, **{field: v}))
+
+    results = call(setter, SetParameters.Request(parameters=[
+        value("observer.k0", ParameterType.PARAMETER_DOUBLE, 2.5),
+        value("observer.model", ParameterType.PARAMETER_STRING, "other.pt"),
+        value("use_sim_time", ParameterType.PARAMETER_BOOL, True)])).results
+    assert results[0].successful, results[0].reason
+    assert not results[1].successful and "cannot change at run time" in results[1].reason
+    assert results[2].successful, results[2].reason
+    got = call(getter, GetParameters.Request(names=["observer.k0", "use_sim_time"])).values
+    assert got[0].double_value == 2.5 and got[1].bool_value is True
+    # Out of range is refused by the declared range, naming it.
+    bad = call(setter, SetParameters.Request(parameters=[
+        value("observer.k0", ParameterType.PARAMETER_DOUBLE, -1.0)])).results[0]
+    assert not bad.successful

@@ -54,7 +54,7 @@ from ..core.online import REJECT_REASONS, MeasurementQueue, OnlineObserver, Reje
 from .messages import (ESTIMATED_OUTPUT, ESTIMATED_STATE, INPUT, MEASURED_OUTPUT, OUTPUT_ERROR,
                        estimate_qos, from_joint_state, measurement_qos, to_joint_state)
 from .qos_events import endpoint_nodes, publisher_callbacks, subscription_callbacks
-from .parameters import declare_config
+from .parameters import ROS_OWN_PARAMETERS, declare_config
 from .runner import run_node
 
 #: Parameters that may change while the node runs; the rest need a restart.
@@ -323,7 +323,8 @@ class ObserverNode(Node):
             self.events[update.event] += 1
             self.get_logger().warn(
                 f"{update.event} at t = {t:.3f} s"
-                + (f" ({update.predicted_steps} predicted steps)" if update.predicted_steps else ""),
+                + (f" ({update.predicted_steps} predicted steps)"
+                   if update.predicted_steps else ""),
                 throttle_duration_sec=1.0)
         self.tick_us.append((time.perf_counter() - start) * 1e6)
 
@@ -392,6 +393,8 @@ class ObserverNode(Node):
     def _on_set_parameters(self, params: List[Parameter]) -> SetParametersResult:
         changes = {}
         for p in params:
+            if p.name in ROS_OWN_PARAMETERS:  # e.g. use_sim_time: rclpy's time source acts
+                continue
             if p.name not in RUNTIME_PARAMETERS:
                 return SetParametersResult(
                     successful=False,
@@ -443,7 +446,8 @@ class ObserverNode(Node):
         if recent["diverged_reset"]:
             errors.append(f"{recent['diverged_reset']} diverged estimate(s) reset in the last "
                           f"{period:.1f} s")
-        resets = {k: v for k, v in recent.items() if k.endswith("_reset") and k != "diverged_reset"}
+        resets = {k: v for k, v in recent.items()
+                  if k.endswith("_reset") and k != "diverged_reset"}
         if resets:
             problems.append("re-initialised in the last period: " + ", ".join(
                 f"{k} {v}" for k, v in sorted(resets.items())))
@@ -484,8 +488,8 @@ class ObserverNode(Node):
             # the observer itself has matched its readers and its sensor.
             **{f"subscribers.{pub.topic_name.lstrip('/')}": str(pub.get_subscription_count())
                for pub in (self.pub_x, self.pub_y, self.pub_s)},
-            **{f"publishers.{sub.topic_name.lstrip('/')}": str(self.count_publishers(sub.topic_name))
-               for sub in self.subscriptions_in},
+            **{f"publishers.{sub.topic_name.lstrip('/')}":
+               str(self.count_publishers(sub.topic_name)) for sub in self.subscriptions_in},
             "ready": "true",  # subscribed, model loaded and checked, publishers advertised
             "model": self.model_id,
             **({"model_file": self._model_state} if self.model_path is not None else {}),

@@ -20,8 +20,8 @@ _TYPES = {
     "str[]": (ParameterType.PARAMETER_STRING_ARRAY, Parameter.Type.STRING_ARRAY),
 }
 _INT_MAX = 2 ** 31 - 1
-# Parameters that ROS itself declares or reads.
-_ROS_OWN = ("use_sim_time", "start_type_description_service")
+#: Parameters that ROS itself declares or reads (rclpy acts on their changes, not we).
+ROS_OWN_PARAMETERS = ("use_sim_time", "start_type_description_service")
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -51,13 +51,14 @@ def declare_config(node: Node) -> Config:
     overrides: Dict[str, Parameter] = dict(getattr(node, "_parameter_overrides", {}))
     known = {s.name for s in PARAMETERS}
     unknown = [k for k in overrides if k not in known and not k.startswith(PLANT_PARAM_PREFIX)
-               and k not in _ROS_OWN and not k.startswith("qos_overrides.")]
+               and k not in ROS_OWN_PARAMETERS and not k.startswith("qos_overrides.")]
     if unknown:
         Config({k: overrides[k].value for k in unknown})  # raises with suggestions
     values: Dict[str, Any] = {}
     for spec in PARAMETERS:
         _, py_type = _TYPES[spec.kind]
-        default = spec.default if spec.kind not in ("float[]", "str[]") or spec.default else py_type
+        default = (spec.default if spec.kind not in ("float[]", "str[]") or spec.default
+                   else py_type)
         try:
             param = node.declare_parameter(spec.name, default, descriptor(spec))
         except InvalidParameterTypeException as err:
