@@ -40,7 +40,8 @@ def _write(tmp_path, body):
 
 def test_unknown_key_is_refused_with_a_suggestion(tmp_path):
     p = _write(tmp_path, "/**:\n  ros__parameters:\n    observer:\n      k00: 1.0\n")
-    with pytest.raises(ConfigError, match=r"unknown parameter\(s\) 'observer.k00' \(did you mean observer.k0"):
+    with pytest.raises(ConfigError, match=r"unknown parameter\(s\) 'observer.k00' "
+                                          r"\(did you mean observer.k0"):
         load_config(p)
 
 
@@ -60,7 +61,8 @@ def test_bad_values_are_refused(key, value, message):
 
 def test_vector_lengths_are_checked():
     cfg = load_config(None, overrides={"simulation.x0": [1.0, 2.0, 3.0]})
-    with pytest.raises(ConfigError, match=r"'simulation.x0' has 3 entries; plant 'sin_cos_oscillator' has n = 2"):
+    with pytest.raises(ConfigError, match=r"'simulation.x0' has 3 entries; "
+                                          r"plant 'sin_cos_oscillator' has n = 2"):
         cfg.x0
 
 
@@ -112,3 +114,15 @@ def test_high_gain_structure_is_checked_at_start_up():
                                           r"'fully_measured_oscillator' has m = 2"):
         load_config(None, overrides={"plant.name": "helper_plants:FullyMeasuredOscillator",
                                      "gain_network.structure": "high_gain"})
+
+
+def test_the_parameter_reference_is_generated_from_the_schema():
+    """docs/parameters.md is what the schema says (regenerate it with
+    ``python -m nn_smo_ros.parameter_docs --output docs/parameters.md``)."""
+    from nn_smo_ros.parameter_docs import GROUPS, parameters_markdown
+    text = parameters_markdown()
+    assert {p.name.split(".")[0] for p in PARAMETERS} <= set(GROUPS)  # every group described
+    assert all(f"| `{p.name}` |" in text for p in PARAMETERS)
+    documented = (Path(__file__).resolve().parent.parent / "docs" / "parameters.md").read_text()
+    assert documented == text, ("docs/parameters.md is out of date: run python -m "
+                                "nn_smo_ros.parameter_docs --output docs/parameters.md")

@@ -1,0 +1,102 @@
+"""The parameter reference, generated from the schema (:data:`nn_smo_ros.config.PARAMETERS`).
+
+``python -m nn_smo_ros.parameter_docs`` prints it; ``--output docs/parameters.md`` writes
+the documented copy, which a test keeps equal to the schema. One table per group, in the
+schema's order: name, type, default, allowed values and description.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Dict, List, Optional
+
+from .config import PARAMETERS, ParamSpec
+
+#: What each group configures, and who reads it.
+GROUPS: Dict[str, str] = {
+    "plant": "The plant: which system, and which output is measured (every executable).",
+    "simulation": "The simulated plant (plant_simulator_node and the offline tools).",
+    "simulator": "plant_simulator_node's pacing and start-up.",
+    "input": "The plant's input signal u(t) (simulator and offline tools).",
+    "observer": "The observer: mode, SMC gains, model file, and its on-line policies "
+                "(observer_node, fleet_observer_node, the tools).",
+    "gain_network": "The gain network's architecture (training).",
+    "training": "Offline training of the gain network (nn_smo_train).",
+    "evaluation": "Offline evaluation (nn_smo_train, nn_smo_evaluate, the research bench).",
+    "qos": "The nodes' DDS quality of service.",
+    "fleet": "fleet_observer_node: the plants it observes and its tick.",
+    "bag": "Which topics a bag holds, and their names (recorder, player, trainer).",
+    "recorder": "bag_recorder.",
+    "player": "bag_player.",
+}
+
+
+def _cell(text: str) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _default(spec: ParamSpec) -> str:
+    value = spec.default
+    if isinstance(value, bool):
+        return "`true`" if value else "`false`"
+    if isinstance(value, str):
+        return f"`'{value}'`" if value else "`''`"
+    if isinstance(value, (list, tuple)):
+        return f"`{list(value)}`"
+    return f"`{value}`"
+
+
+def _allowed(spec: ParamSpec) -> str:
+    if spec.choices:
+        return ", ".join(f"`{c}`" for c in spec.choices)
+    if spec.low is not None and spec.high is not None:
+        return f"{spec.low:g} … {spec.high:g}"
+    if spec.low is not None:
+        return f"≥ {spec.low:g}"
+    if spec.high is not None:
+        return f"≤ {spec.high:g}"
+    return ""
+
+
+def parameters_markdown() -> str:
+    """The whole reference as markdown (one ``##`` section per parameter group)."""
+    groups: Dict[str, List[ParamSpec]] = {}
+    for spec in PARAMETERS:
+        groups.setdefault(spec.name.split(".")[0], []).append(spec)
+    lines = ["# Parameters", "",
+             "Generated from the schema by `python -m nn_smo_ros.parameter_docs --output "
+             "docs/parameters.md`; do not edit by hand (a test compares the two).", "",
+             "Every executable reads these as ROS parameters (`--ros-args --params-file "
+             "config/<system>.yaml`, `-p name:=value`) and the offline tools read the same "
+             "YAML (`--config`, `--set name=value`). Values are checked at start-up: a wrong "
+             "type, a value out of range or an unknown name (a typo) stops the node with "
+             "an error naming it. Plant parameters (`plant.params.<name>`, floats) are "
+             "declared from the plant's own defaults; see [plants](plants.md).", ""]
+    lines += [f"- [`{g}.*`](#{g}): {GROUPS.get(g, '')}" for g in groups]
+    for group, specs in groups.items():
+        lines += ["", f"## {group}", "", GROUPS.get(group, ""), "",
+                  "| parameter | type | default | allowed | description |",
+                  "|---|---|---|---|---|"]
+        lines += [f"| `{s.name}` | {s.kind} | {_cell(_default(s))} | {_cell(_allowed(s))} | "
+                  f"{_cell(s.description)} |" for s in specs]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """``python -m nn_smo_ros.parameter_docs [--output FILE]``."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--output", type=Path, default=None,
+                        help="file to write (default: print to stdout)")
+    args = parser.parse_args(argv)
+    text = parameters_markdown()
+    if args.output is None:
+        sys.stdout.write(text)
+    else:
+        args.output.write_text(text)
+        print(f"wrote {args.output} ({len(PARAMETERS)} parameters)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
