@@ -15,3 +15,23 @@ os.environ.pop("ROS_STATIC_PEERS", None)
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "test"))  # helper plants for plugin tests
 sys.path.insert(1, str(REPO))  # the research bench (experiments/), run from the checkout
+
+
+#: Test groups (markers, ``-m unit`` etc.), by file: every file not named here is ``unit``.
+GROUPS = {
+    "integration": ("test_nodes.py", "test_faults.py", "test_field_robustness.py",
+                    "test_fleet.py", "test_two_host.py", "test_package.py", "test_cli.py",
+                    "test_reproduction.py", "test_tools_safety.py"),
+    "interop": ("test_bag.py", "test_bag_nodes.py"),
+    "perf": ("test_soak.py",),
+}
+_GROUP_OF = {name: group for group, names in GROUPS.items() for name in names}
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark each test with its group, so that ``pytest -m unit`` runs the fast in-process
+    ones and ``-m "integration or interop"`` the ones with real processes and bags."""
+    import pytest
+    for item in items:
+        group = _GROUP_OF.get(item.path.name, "unit")
+        item.add_marker(getattr(pytest.mark, group))

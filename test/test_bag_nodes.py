@@ -49,8 +49,9 @@ def _publish_vectors(ros, topic: str, count: int):
     """Publish ``count`` JointStates (reliable) once a subscriber listens; returns them."""
     pub = ros.node.create_publisher(JointState, topic, QoSProfile(
         depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    # Matched on this (the writer's) side is enough: the writer is reliable and keeps every
+    # sample, so it sends again whatever the reader, not yet matched on its side, ignored.
     ros.spin_until(lambda: pub.get_subscription_count() >= 1, 20, f"a subscriber of {topic}")
-    time.sleep(0.3)  # let the match settle on both sides
     sent = []
     for k in range(count):
         msg = to_joint_state(10.0 + 0.01 * k, ["a", "b"], np.array([k, -0.5 * k]))
@@ -88,7 +89,7 @@ def test_recorder_sigterm_finishes_a_bag_every_reader_agrees_on(ros, tmp_path):
     bag = tmp_path / "clean"
     _start_recorder(ros, bag, ["/vectors"])
     sent = _publish_vectors(ros, "/vectors", 500)
-    time.sleep(1.5)  # the recorder is a separate process: let it drain
+    _wait_bag_has(ros, bag, ["/vectors"], sent[-1][0] * 1e-9)  # the recorder drained them
     proc = ros.procs["recorder"][0]
     start = time.monotonic()
     proc.send_signal(signal.SIGTERM)
@@ -125,7 +126,7 @@ def test_sigkilled_recorder_leaves_a_bag_readable_up_to_its_last_chunk(ros, tmp_
     bag = tmp_path / "killed"
     _start_recorder(ros, bag, ["/vectors"], "recorder", "-p", "recorder.flush_period:=0.2")
     sent = _publish_vectors(ros, "/vectors", 300)
-    time.sleep(1.5)  # several flush periods
+    _wait_bag_has(ros, bag, ["/vectors"], sent[-1][0] * 1e-9)  # all flushed, then the kill
     proc = ros.procs["recorder"][0]
     proc.send_signal(signal.SIGKILL)
     proc.wait(5)
@@ -172,7 +173,8 @@ def test_player_keeps_timing_content_remapping_and_clock(ros, tmp_path):
     np.testing.assert_array_equal(np.stack([v for _, v in got]),
                                   topics["/measured_output"]["values"])
     # 2 s of log time at 2x: about 1 s between the first and the last message.
-    assert len(arrivals) == 201 and 0.8 < arrivals[-1] - arrivals[0] < 1.5, arrivals[-1] - arrivals[0]
+    assert len(arrivals) == 201 and 0.8 < arrivals[-1] - arrivals[0] < 1.5, \
+        arrivals[-1] - arrivals[0]
     # /clock follows the bag's log time (t0 = 100 s in the helper), at 2x.
     assert len(clocks) > 10 and clocks == sorted(clocks)
     # (the last tick may run up to a timer period past the last message)
@@ -367,7 +369,8 @@ def test_player_plays_type_names_written_without_msg(ros, tmp_path):
             writer.write("/true_state", joint_state_cdr(0.01 * k, ["x1", "x2"], v),
                          int((100.0 + 0.01 * k) * 1e9))
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    assert meta["topics_with_message_count"][0]["topic_metadata"]["type"] == "sensor_msgs/JointState"
+    assert meta["topics_with_message_count"][0]["topic_metadata"]["type"] \
+        == "sensor_msgs/JointState"
     ros.start("bag_player", "-p", f"player.bag:={_q([str(bag)])}",
               "-p", "player.wait_for_subscribers:=1", "-p", "player.delay:=0.5", tag="player")
     assert ros.wait_exit("player", 60) == 0, ros.logs()
