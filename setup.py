@@ -13,7 +13,7 @@ setup(
                                     "benchmarks", "benchmarks.*"]),
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
-        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}", ["package.xml", "LICENSE"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
         (f"share/{PACKAGE}/models", sorted(glob("models/*.pt"))),
         (f"share/{PACKAGE}/models/paper", sorted(glob("models/paper/*.pt"))),

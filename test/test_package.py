@@ -13,8 +13,8 @@ import pytest
 REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
 # As in a checkout: the research bench and the benchmarks beside the package, not in it.
-PACKAGE_FILES = ["package.xml", "setup.py", "setup.cfg", "resource", "nn_smo_ros", "config",
-                 "models", "launch", "experiments", "benchmarks"]
+PACKAGE_FILES = ["package.xml", "setup.py", "setup.cfg", "LICENSE", "resource", "nn_smo_ros",
+                 "config", "models", "launch", "experiments", "benchmarks"]
 #: What `ros2 pkg executables nn_smo_ros` lists: the nodes and the user tools, nothing of the
 #: research bench (experiments/, run from a checkout).
 EXECUTABLES = {"nn_smo_train", "nn_smo_evaluate", "nn_smo_demo", "observer_node",
@@ -63,6 +63,7 @@ def test_colcon_build_layout(tmp_path):
     assert EXECUTABLES == {p.name for p in (install / "lib/nn_smo_ros").iterdir()}
     assert (install / "share/ament_index/resource_index/packages/nn_smo_ros").is_file()
     assert (install / "share/nn_smo_ros/package.xml").is_file()
+    assert "Apache License" in (install / "share/nn_smo_ros/LICENSE").read_text()
     shipped = {p.name for p in (REPO / "config").glob("*.yaml")}
     assert shipped == {p.name for p in (install / "share/nn_smo_ros/config").iterdir()}
     # The installed executable runs (as `ros2 run nn_smo_ros nn_smo_train` would start it).
@@ -120,3 +121,24 @@ def test_launch_file_and_its_logic():
         assert f'"{s.executable} = nn_smo_ros.' in setup_py
     with pytest.raises(ConfigError, match="cannot find 'nope.yaml'"):
         node_specs("nope.yaml")
+
+
+def test_readme_opens_with_title_paragraph_and_the_two_quick_start_commands():
+    """The README: its title, one paragraph, then '## Quick start' with the set-up-and-run
+    command and the test command, which are exactly what .ci/run runs."""
+    text = (REPO / "README.md").read_text()
+    blocks = text.split("\n\n")
+    assert blocks[0] == "# nn_smo_ros" and not blocks[1].startswith(("#", "```"))
+    assert blocks[2] == "## Quick start" and blocks[3].startswith("```bash\n")
+    commands = [line.split("  #")[0].strip() for line in blocks[3].splitlines()[1:-1]]
+    r = subprocess.run(["bash", str(REPO / ".ci/run"), "--print-commands"], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines() == commands
+    assert commands[0].startswith("bash scripts/setup.sh && ") and "pytest" in commands[1]
+    assert (REPO / "scripts/setup.sh").is_file()
+    # Every relative link of the README and of docs/index.md points to a file of the tree.
+    for page in (REPO / "README.md", REPO / "docs/index.md"):
+        for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", page.read_text()):
+            if not target.startswith(("http:", "https:")):
+                assert (page.parent / target).exists(), (page.name, target)
