@@ -40,6 +40,7 @@ def save_figure(fig, ax, path: Path, title: str) -> Path:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    from nn_smo_ros.plotting import write_png  # the package's compact palette PNG
+    write_png(fig, path, dpi=120)
     plt.close(fig)
     return path

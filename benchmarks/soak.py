@@ -65,7 +65,8 @@ def figure(report: dict, path: Path) -> None:
             fontsize=8, va="bottom")
     ax = axes[2]
     edges = [win[0]["t_start_s"]] + [w["t_end_s"] for w in win]
-    for key, label, alpha in (("p50_ms", "p50", 1.0), ("p99_ms", "p99", 1.0), ("max_ms", "max", 0.5)):
+    for key, label, alpha in (("p50_ms", "p50", 1.0), ("p99_ms", "p99", 1.0),
+                              ("max_ms", "max", 0.5)):
         ax.stairs([w[key] for w in win], edges, baseline=None, label=label, alpha=alpha, lw=1.5)
     ax.set_yscale("log")
     ax.set_ylabel(f"end-to-end latency per {report['window_s']:g} s (ms)")
@@ -74,29 +75,34 @@ def figure(report: dict, path: Path) -> None:
     for a in axes:
         a.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    from nn_smo_ros.plotting import write_png  # the package's compact palette PNG
+    write_png(fig, path, dpi=110)
     plt.close(fig)
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=600.0, help="seconds (default 600)")
-    parser.add_argument("--window", type=float, default=60.0, help="seconds per window (default 60)")
+    parser.add_argument("--window", type=float, default=60.0,
+                        help="seconds per window (default 60)")
     parser.add_argument("--warmup", type=float, default=10.0,
                         help="seconds before the memory and tick-cost references (default 10)")
     parser.add_argument("--rate", type=float, default=1000.0, help="publication rate, Hz")
     parser.add_argument("--depth", type=int, default=1000, help="QoS history depth on every hop")
-    parser.add_argument("--sample-period", type=float, default=2.0, help="VmRSS sampling period, s")
+    parser.add_argument("--sample-period", type=float, default=2.0,
+                        help="VmRSS sampling period, s")
     parser.add_argument("--config", type=Path, default=rb.DEFAULT_CONFIG)
     parser.add_argument("--out", type=Path, default=Path("docs/benchmarks"))
     parser.add_argument("--logs", type=Path, default=None, help="keep the nodes' logs here")
     args = parser.parse_args()
-    if not 0 < args.window <= args.duration or not 0 <= args.warmup < args.duration - args.window / 2:
+    if (not 0 < args.window <= args.duration
+            or not 0 <= args.warmup < args.duration - args.window / 2):
         parser.error("need 0 < --window <= --duration and a --warmup well inside the run")
 
     env = rb.bench_environment()
     print(f"soak: observer_node at {args.rate:g} Hz for {args.duration:g} s, windows of "
-          f"{args.window:g} s, config {args.config.name}, domain {env['ROS_DOMAIN_ID']}", flush=True)
+          f"{args.window:g} s, config {args.config.name}, domain {env['ROS_DOMAIN_ID']}",
+          flush=True)
     report = rb.soak(args.config, args.duration, args.window, args.warmup, args.rate, args.depth,
                      args.sample_period, env=env, log_dir=args.logs)
 
@@ -104,7 +110,8 @@ def main() -> int:
           f"{'max ms':>7s} {'tick med µs':>11s} {'tick p99 µs':>11s} {'RSS MB':>7s} {'CPU':>5s}")
     for w in report["windows"]:
         print(f"{w['t_start_s']:6.0f}-{w['t_end_s']:<6.0f} {w['published']:9d} {w['lost']:5d} "
-              f"{w['p50_ms']:7.3f} {w['p99_ms']:7.2f} {w['max_ms']:7.1f} {w['tick_us_median']:11.0f} "
+              f"{w['p50_ms']:7.3f} {w['p99_ms']:7.2f} {w['max_ms']:7.1f} "
+              f"{w['tick_us_median']:11.0f} "
               f"{w['tick_us_p99']:11.0f} {w['rss_mb_end']:7.1f} "
               f"{100 * w['observer_cpu_fraction']:4.0f}%")
     o, m, d, p = report["overall"], report["memory"], report["tick_drift"], report["publisher"]
@@ -130,7 +137,8 @@ def main() -> int:
           f"warm-up, {d['final_tick_us_median']:.0f} µs in the last "
           f"(x{d['ratio_final_over_reference']:.2f})")
     print(f"VmRSS: {m.get('rss_mb_at_warmup', float('nan')):.1f} MB at t = "
-          f"{m.get('t_warmup_sample_s', float('nan')):.0f} s -> {m.get('rss_mb_end', float('nan')):.1f}"
+          f"{m.get('t_warmup_sample_s', float('nan')):.0f} s -> "
+          f"{m.get('rss_mb_end', float('nan')):.1f}"
           f" MB at the end: {m['growth_mb']:+.2f} MB ({m['slope_mb_per_min_first_to_last']:+.3f} "
           f"MB/min first to last, {m.get('slope_mb_per_min_least_squares', float('nan')):+.3f} "
           f"least squares)")

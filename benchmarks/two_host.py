@@ -206,7 +206,8 @@ class TwoHost:
         # A /30 of 10.0.0.0/8 of this run's own (private, and seen only inside the namespaces).
         net = f"10.{(pid >> 14) % 256}.{(pid >> 6) % 256}.{(pid % 64) * 4}"
         base = net.rsplit(".", 1)
-        self.addr_a, self.addr_b = (f"{base[0]}.{int(base[1]) + 1}", f"{base[0]}.{int(base[1]) + 2}")
+        self.addr_a, self.addr_b = (f"{base[0]}.{int(base[1]) + 1}",
+                                    f"{base[0]}.{int(base[1]) + 2}")
         self.domain_id = 1 + pid % 100
         self.workdir = workdir
         self.requested_impairment = impairment
@@ -246,7 +247,8 @@ class TwoHost:
         for ns, dev in ((self.ns_a, self.veth_a), (self.ns_b, self.veth_b)):
             links = sorted(link["ifname"] for link in
                            json.loads(run(["ip", "-n", ns, "-j", "link", "show"]) or "[]"))
-            routes = json.loads(run(["ip", "-n", ns, "-j", "route", "show", "table", "all"]) or "[]")
+            routes = json.loads(run(["ip", "-n", ns, "-j", "route", "show", "table", "all"])
+                                or "[]")
             routes6 = json.loads(run(["ip", "-n", ns, "-6", "-j", "route", "show", "table", "all"],
                                      check=False) or "[]")
             summary = sorted(f"{r.get('type', 'unicast')} {r['dst']} dev {r.get('dev', '?')}"
@@ -264,7 +266,7 @@ class TwoHost:
     def _choose_impairment(self) -> str:
         if self.requested_impairment in ("auto", "netem"):
             run(["ip", "netns", "exec", self.ns_a, "tc", "qdisc", "add", "dev",
-                         self.veth_a, "root", "netem", "delay", "0ms"], check=False)
+                 self.veth_a, "root", "netem", "delay", "0ms"], check=False)
             has_netem = "netem" in run(["ip", "netns", "exec", self.ns_a, "tc", "qdisc", "show",
                                         "dev", self.veth_a], check=False)
             if has_netem:
@@ -360,9 +362,11 @@ class TwoHost:
     def counters(self) -> Dict[str, Dict[str, int]]:
         """Byte/packet counters of both veth ends and both loopbacks."""
         out = {}
-        for label, ns, dev in (("veth_a", self.ns_a, self.veth_a), ("veth_b", self.ns_b, self.veth_b),
+        for label, ns, dev in (("veth_a", self.ns_a, self.veth_a),
+                               ("veth_b", self.ns_b, self.veth_b),
                                ("lo_a", self.ns_a, "lo"), ("lo_b", self.ns_b, "lo")):
-            stats = json.loads(run(["ip", "-n", ns, "-s", "-j", "link", "show", dev]))[0]["stats64"]
+            shown = run(["ip", "-n", ns, "-s", "-j", "link", "show", dev])
+            stats = json.loads(shown)[0]["stats64"]
             out[label] = {"tx_bytes": stats["tx"]["bytes"], "tx_packets": stats["tx"]["packets"],
                           "rx_bytes": stats["rx"]["bytes"], "rx_packets": stats["rx"]["packets"]}
         return out
@@ -400,7 +404,8 @@ class TwoHost:
 
     def set_loss(self, loss_percent: float) -> None:
         if self.impairment == "netem":
-            self.tc("qdisc", "add", "dev", self.veth_a, "root", "netem", "loss", f"{loss_percent}%")
+            self.tc("qdisc", "add", "dev", self.veth_a, "root", "netem", "loss",
+                    f"{loss_percent}%")
             return
         threshold = int(round(loss_percent / 100.0 * 2 ** 32))
         self.tc("filter", "add", "dev", self.veth_a, "egress", "pref", str(LOSS_PREF),
@@ -605,7 +610,8 @@ def analyse(rows_a: List[dict], rows_b: List[dict], phases: List[dict], t_start_
 
     # Re-convergence: from link-up, the first time after which the error of the
     # measurement-driven estimates stays below the tolerance for the rest of the phase.
-    rec = sorted((pub[s], real[s]) for s in real if s in pub and t_up <= pub[s] < recovery["end_ns"])
+    rec = sorted((pub[s], real[s]) for s in real
+                 if s in pub and t_up <= pub[s] < recovery["end_ns"])
     rec_err = [(t, e) for t, r in rec if (e := error(r)) is not None]
     reconv = None
     if rec_err:
@@ -687,17 +693,21 @@ def print_table(result: dict) -> None:
     for p in result["phases"]:
         lat, link = p["estimate_latency_ms"], p["link_latency_ms"]
         loss = None if p["estimate_loss"] is None else 100 * p["estimate_loss"]
+        lat_text = (fmt(lat["p50"], ".2f") + " / " + fmt(lat["p99"], ".2f") + " / "
+                    + fmt(lat["max"], ".1f"))
+        link_text = (fmt(link["p50"], ".2f") + " / " + fmt(link["p99"], ".2f") + " / "
+                     + fmt(link["max"], ".1f"))
         print(f"{p['name']:<9} {p['seconds']:5.1f} {p['published']:6d} {p['estimates']:6d} "
               f"{fmt(loss):>6} {p['predicted_estimates']:5d} "
-              f"{fmt(lat['p50'], '.2f') + ' / ' + fmt(lat['p99'], '.2f') + ' / ' + fmt(lat['max'], '.1f'):>28} "
-              f"{fmt(link['p50'], '.2f') + ' / ' + fmt(link['p99'], '.2f') + ' / ' + fmt(link['max'], '.1f'):>22} "
+              f"{lat_text:>28} {link_text:>22} "
               f"{fmt(p['error_norm']['mean'], '.2e'):>9} {fmt(p['error_norm']['max'], '.2e'):>9} "
               f"{p['counters_delta']['veth_a']['tx_bytes'] / 1e3:12.1f}")
     o, r = result["outage"], result["recovery"]
     msgs = o["diagnostics_first_and_last_message_during"]
     print(f"\noutage ({o['seconds']:.1f} s): {o['measurements_received_in_b']} measurements and "
           f"{o['measurement_driven_estimates_arrived']} measurement-driven estimates reached B; "
-          f"{o['predicted_estimates_arrived']} open-loop predictions ({o['predicted_rate_hz']:.1f} Hz, "
+          f"{o['predicted_estimates_arrived']} open-loop predictions "
+          f"({o['predicted_rate_hz']:.1f} Hz, "
           f"|e| max {fmt(o['predicted_error_norm']['max'], '.2e')}); /diagnostics levels "
           f"{o['diagnostics_levels_during']}, first warning "
           f"{fmt(o['first_warning_after_link_down_s'], '.2f')} s after link-down, OK again "
@@ -748,7 +758,8 @@ def plot(result: dict, path: Path) -> None:
     axes[0].set_ylabel("‖x − x̂‖ (0 drawn at 1e-16)", fontsize=9)
     axes[0].legend(loc="upper right", fontsize=8, markerscale=4)
     axes[1].semilogy(t, link, ".", ms=1.5, color="C2", label="link: measurement A → B")
-    axes[1].semilogy(t, lat, ".", ms=1.5, color="C3", label="estimate: measurement in A → estimate in B")
+    axes[1].semilogy(t, lat, ".", ms=1.5, color="C3",
+                     label="estimate: measurement in A → estimate in B")
     axes[1].set_ylabel("latency (ms)")
     axes[1].legend(loc="upper right", fontsize=8, markerscale=6)
     arrivals = np.asarray(s["estimate_arrivals_s"])
@@ -770,13 +781,15 @@ def plot(result: dict, path: Path) -> None:
     fig.suptitle(f"Two namespaces over a veth ({result['impairment']['method']} impairments): "
                  "plant in A, observer in B", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    from nn_smo_ros.plotting import write_png  # the package's compact palette PNG
+    write_png(fig, path, dpi=120)
     plt.close(fig)
 
 
 # ---- the run ---------------------------------------------------------------------------------
 def run_benchmark(args, host: TwoHost, workdir: Path) -> dict:
-    config = (REPO / args.config).resolve() if not Path(args.config).is_absolute() else Path(args.config)
+    config = ((REPO / args.config).resolve() if not Path(args.config).is_absolute()
+              else Path(args.config))
     if not config.exists():
         raise BenchError(f"config not found: {config}")
     stale = cleanup_stale()
@@ -784,10 +797,12 @@ def run_benchmark(args, host: TwoHost, workdir: Path) -> dict:
     file_a, file_b = workdir / "collector_a.jsonl", workdir / "collector_b.jsonl"
     py = sys.executable
     host.start("collector_a", "a", [py, str(HERE / "_netns_collector.py"), "--out", str(file_a),
-                                    "--name", "collector_a", "--topic", "measured_output:best_effort",
+                                    "--name", "collector_a",
+                                    "--topic", "measured_output:best_effort",
                                     "--topic", "true_state:best_effort"])
     host.start("collector_b", "b", [py, str(HERE / "_netns_collector.py"), "--out", str(file_b),
-                                    "--name", "collector_b", "--topic", "measured_output:best_effort",
+                                    "--name", "collector_b",
+                                    "--topic", "measured_output:best_effort",
                                     "--topic", "true_state:best_effort",
                                     "--topic", "estimated_state:reliable",
                                     "--topic", "output_error:reliable", "--diagnostics"])
@@ -808,6 +823,7 @@ def run_benchmark(args, host: TwoHost, workdir: Path) -> dict:
     wait_for_topic(file_b, "estimated_state", 30, host, everyone)
 
     phases: List[dict] = []
+
     def phase(name: str, seconds: float, impairment: str, on=None, off=None) -> dict:
         if on:
             on()
@@ -879,7 +895,8 @@ def main() -> int:
     parser.add_argument("--loss-percent", type=float, default=5.0)
     parser.add_argument("--rate-factor", type=float, default=1.0,
                         help="simulated s per wall s (1: real time, 100 Hz at dt = 0.01 s)")
-    parser.add_argument("--reliability", choices=("best_effort", "reliable"), default="best_effort",
+    parser.add_argument("--reliability", choices=("best_effort", "reliable"),
+                        default="best_effort",
                         help="QoS of the measurement topics (the package default: best effort)")
     parser.add_argument("--depth", type=int, default=10, help="qos.depth of the nodes")
     parser.add_argument("--diagnostics-period", type=float, default=0.2,
@@ -989,7 +1006,8 @@ def main() -> int:
     print(f"\nwrote {args.out / 'two_host.json'}"
           + ("" if args.no_figure else f" and {args.out / 'two_host.png'}"))
     if not result["traffic_check"]["passed"]:
-        print("two_host: the traffic check FAILED (see traffic_check in the JSON)", file=sys.stderr)
+        print("two_host: the traffic check FAILED (see traffic_check in the JSON)",
+              file=sys.stderr)
         return 1
     return code
 

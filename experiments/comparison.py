@@ -141,14 +141,16 @@ def write_comparison(cfg: Config, gain_network: Optional[torch.nn.Module], model
         figures[set_name] = plot_method_errors(
             t, {m: r.errors[set_name] for m, r in results.items()},
             output / f"{stem}_errors_{set_name}.png",
-            title=f"{plant.name} (y = {', '.join(plant.output_names)}): {set_name.replace('_', ' ')}")
+            title=f"{plant.name} (y = {', '.join(plant.output_names)}): "
+                  f"{set_name.replace('_', ' ')}")
     named = sets["named"]
     figures["trajectory"] = plot_estimates(
         t, named.trajectories.x[0].numpy(),
         {m: r.named_estimate for m, r in results.items() if r.named_estimate is not None},
         plant.state_names, output / f"{stem}_trajectory_named.png",
         title=f"{plant.name}: named condition x0 = {named.x0[0].numpy().round(3).tolist()}, "
-              f"xhat0 = {named.xhat0[0].numpy().round(3).tolist()}", measured=plant.measured_states)
+              f"xhat0 = {named.xhat0[0].numpy().round(3).tolist()}",
+        measured=plant.measured_states)
     lines = [f"# {plant.name}, y = {', '.join(plant.output_names)} ({cfg.source})", "",
              f"{trajectories} conditions per test set, {horizon:g} s each at dt = "
              f"{cfg['simulation.dt']:g} s ({cfg['observer.integrator']}); measurement noise std "
@@ -165,8 +167,8 @@ def write_comparison(cfg: Config, gain_network: Optional[torch.nn.Module], model
                   f"![errors]({figures[set_name].name})", ""]
     lines += ["## Named condition: true vs estimated", "",
               f"![trajectories]({figures['trajectory'].name})", ""]
-    lines += ["## Tuned parameters", "", "| method | parameters | validation RMSE after transient |",
-              "|---|---|---|"]
+    lines += ["## Tuned parameters", "",
+              "| method | parameters | validation RMSE after transient |", "|---|---|---|"]
     lines += [f"| {m} | {describe_params(r.params)} | {r.validation_score:.3e} |"
               for m, r in results.items()]
     lines += ["", f"Machine: {platform.platform()}, torch {torch.__version__}; wall time "
@@ -179,5 +181,5 @@ def write_comparison(cfg: Config, gain_network: Optional[torch.nn.Module], model
     data_path.write_text(json.dumps({"config": cfg.source, "model": model_name, "quick": quick,
                                      "trajectories": trajectories, "horizon_s": horizon,
                                      "budget": budget, "wall_time_s": wall, "methods": data},
-                                    indent=2, default=float))
+                                    separators=(",", ":"), default=float))  # compact: 1/3
     return ComparisonReport(results, report, data_path, list(figures.values()), wall)

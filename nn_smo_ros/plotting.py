@@ -24,11 +24,35 @@ def _drawable(values: np.ndarray, limit: float = 1e12) -> np.ndarray:
     return np.where(np.isfinite(values) & (np.abs(values) < limit), values, np.nan)
 
 
-def _save(plt, fig, path: Path) -> Path:
-    fig.tight_layout()
+def write_png(fig, path: Path, dpi: int = 110) -> Path:
+    """Save ``fig`` as a 256-colour palette PNG at ``path`` (folders created).
+
+    Line plots use a few dozen colours: the palette keeps them exactly and anti-aliased
+    edges nearly so, at about a quarter of the size of matplotlib's RGBA PNG, and the
+    conversion is deterministic, so a figure drawn again is the same file.
+    """
+    import io
+
+    from PIL import Image
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=dpi)
+    image = Image.open(buffer)
+    image.load()
+    compress_png_image(image).save(path, format="PNG", optimize=True)
+    return path
+
+
+def compress_png_image(image):
+    """A PIL image (RGBA as matplotlib writes it) -> its 256-colour palette version."""
+    from PIL import Image
+    return image.convert("RGBA").quantize(colors=256, method=Image.Quantize.FASTOCTREE)
+
+
+def _save(plt, fig, path: Path) -> Path:
+    fig.tight_layout()
+    path = write_png(fig, path)
     plt.close(fig)
     return path
 
