@@ -104,7 +104,10 @@ class Target:
 
 
 def node_ros_args(config: Path, ns: str, depth: int) -> List[str]:
-    """``--ros-args`` part shared by the observer and the relay: config, namespace, reliable QoS."""
+    """``--ros-args`` part shared by the observer and the relay.
+
+    The config, the namespace and reliable QoS.
+    """
     return ["--params-file", str(config), "-r", f"__ns:={ns}",
             "-p", "qos.reliability:=reliable", "-p", f"qos.depth:={depth}"]
 
@@ -150,7 +153,8 @@ def read_proc(pid: int) -> Optional[Dict[str, float]]:
         stat = Path(f"/proc/{pid}/stat").read_text()
     except (FileNotFoundError, ProcessLookupError):
         return None
-    rss_kb = next(int(line.split()[1]) for line in status.splitlines() if line.startswith("VmRSS:"))
+    rss_kb = next(int(line.split()[1]) for line in status.splitlines()
+                  if line.startswith("VmRSS:"))
     fields = stat[stat.rindex(")") + 2:].split()  # after the command name, which may hold spaces
     cpu = (int(fields[11]) + int(fields[12])) / CLK_TCK  # utime, stime (fields 14, 15)
     return {"rss_mb": rss_kb / 1024.0, "cpu_s": cpu}
@@ -504,7 +508,8 @@ def run(config: Path, labels: Sequence[str], blocks: Sequence[dict], *, rate_hz:
         publisher = json.loads(lines[-1]) if lines else {"error": "no output"}
         if pub_proc.returncode != 0 or "error" in publisher:
             raise RuntimeError(f"the publisher failed ({publisher.get('error', '')}, exit "
-                               f"{pub_proc.returncode}); its log:\n{_tail(log_dir / 'publisher.log')}"
+                               f"{pub_proc.returncode}); its log:\n"
+                               f"{_tail(log_dir / 'publisher.log')}"
                                + "".join(f"\n--- {t.label} ---\n{_tail(t.log)}" for t in targets))
         for b, stats in zip(schedule, publisher["blocks"]):
             b.update({k: v for k, v in stats.items() if k not in b})
@@ -564,7 +569,10 @@ def target_figures(r: Run, index: int, kinds: Sequence[str] = ("measure",),
 
 
 def diagnostics_series(r: Run, t0_ns: int) -> List[dict]:
-    """The observer's /diagnostics over time: t (s from ``t0_ns``), tick cost (µs), rate, events."""
+    """The observer's /diagnostics over time.
+
+    t (s from ``t0_ns``), tick cost (µs), rate, events.
+    """
     out = []
     for t_ns, d in r.diagnostics:
         if "tick_compute_us_median" not in d:
@@ -586,13 +594,15 @@ def diagnostics_series(r: Run, t0_ns: int) -> List[dict]:
 
 def startup_line(log: str) -> str:
     """The node's 'observing ...' / 'relaying ...' log line (mode, model, step backend)."""
-    return next((line for line in log.splitlines() if "observing " in line or "relaying " in line), "")
+    return next((line for line in log.splitlines()
+                 if "observing " in line or "relaying " in line), "")
 
 
 if __name__ == "__main__":
     if len(sys.argv) == 3 and sys.argv[1] == "publish":
         sys.exit(_publisher_main(sys.argv[2]))
-    print("usage: _ros_bench.py publish SPEC.json (started by latency.py / soak.py)", file=sys.stderr)
+    print("usage: _ros_bench.py publish SPEC.json (started by latency.py / soak.py)",
+          file=sys.stderr)
     sys.exit(2)
 
 
@@ -640,7 +650,7 @@ def soak(config: Path = DEFAULT_CONFIG, duration_s: float = 600.0, window_s: flo
         last = b >= duration_s
         hi = float("inf") if last else b  # the last window keeps the last message's tail
         f = target_figures(r, 0, t_range_ns=(t0 + int(a * 1e9),
-                                              int(pub.max()) + 1 if last else t0 + int(b * 1e9)))
+                                             int(pub.max()) + 1 if last else t0 + int(b * 1e9)))
         d = [x for x in diag if a <= x["t_s"] < hi]
         s = [x for x in samples if a <= x["t_s"] < hi]
         cpu = ((s[-1]["cpu_s"] - s[0]["cpu_s"]) / (s[-1]["t_s"] - s[0]["t_s"])
@@ -694,7 +704,8 @@ def soak(config: Path = DEFAULT_CONFIG, duration_s: float = 600.0, window_s: flo
         "tick_drift": {"reference_window_s": [warmup_s, warmup_s + window_s],
                        "final_window_s": [duration_s - window_s, duration_s],
                        "reference_tick_us_median": ref_tick, "final_tick_us_median": fin_tick,
-                       "ratio_final_over_reference": fin_tick / ref_tick if ref_tick else float("nan")},
+                       "ratio_final_over_reference": (fin_tick / ref_tick if ref_tick
+                                                      else float("nan"))},
         "memory": memory,
         "observer_startup": startup_line(r.logs.get("observer", "")),
         "last_diagnostics": diag[-1] if diag else None,

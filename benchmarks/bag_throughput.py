@@ -88,7 +88,8 @@ def main() -> int:
     node.destroy_node()
     rclpy.shutdown()
     lossless = [r["rate_hz"] for r in results if r["lost"] == 0]
-    summary = {"benchmark": "bag_recorder throughput", "message": "sensor_msgs/JointState, 2 values",
+    summary = {"benchmark": "bag_recorder throughput",
+               "message": "sensor_msgs/JointState, 2 values",
                "qos": "reliable, keep last 1000", "seconds_per_rate": args.seconds,
                "max_lossless_rate_hz": max(lossless) if lossless else 0.0,
                "results": results, "machine": platform.platform(),

@@ -91,7 +91,8 @@ def bench(n_plants: int, ticks: int) -> dict:
             if with_messages:
                 measurements = messages_in(k)
             for i, obs in enumerate(separate):
-                u = obs.update(*(measurements[i] if with_messages else (origin[i] + k * dt, y[i, k])))
+                u = obs.update(*(measurements[i] if with_messages
+                                 else (origin[i] + k * dt, y[i, k])))
                 if with_messages:
                     messages_out(u)
             end = time.perf_counter_ns()
@@ -109,7 +110,8 @@ def resident_memory_mb(tmp: Path) -> dict:
     """VmRSS of a running observer_node and of a fleet_observer_node for 1000 plants."""
     config = str(REPO / "config" / "sin_cos_oscillator.yaml")
     result = {}
-    for name, args in (("observer_node", []), ("fleet_observer_node", ["-p", "fleet.count:=1000"])):
+    for name, args in (("observer_node", []),
+                       ("fleet_observer_node", ["-p", "fleet.count:=1000"])):
         proc = start_node(name, ["--params-file", config, *args], ENV, tmp / f"{name}.log")
         try:
             deadline = time.monotonic() + 60
@@ -119,7 +121,8 @@ def resident_memory_mb(tmp: Path) -> dict:
                 time.sleep(0.2)
             time.sleep(2.0)
             status = Path(f"/proc/{proc.pid}/status").read_text()
-            kb = int(next(l for l in status.splitlines() if l.startswith("VmRSS")).split()[1])
+            kb = int(next(line for line in status.splitlines()
+                          if line.startswith("VmRSS")).split()[1])
             result[name] = round(kb / 1024, 1)
         finally:
             stop_node(proc)
@@ -153,11 +156,13 @@ def main() -> int:
         ticks = args.ticks if n < 1000 else max(20, args.ticks // 5)
         r = bench(n, ticks)
         rows.append(r)
+        ratio_with_messages = (r["separate_with_messages"]["median_us"]
+                               / r["fleet_with_messages"]["median_us"])
         print(f"{n:5d} {r['fleet']['median_us']:10.1f} {r['separate']['median_us']:12.1f} "
               f"{r['separate']['median_us'] / r['fleet']['median_us']:6.1f}   "
               f"{r['fleet_with_messages']['median_us']:12.1f} "
               f"{r['separate_with_messages']['median_us']:15.1f} "
-              f"{r['separate_with_messages']['median_us'] / r['fleet_with_messages']['median_us']:6.1f}",
+              f"{ratio_with_messages:6.1f}",
               flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         memory = resident_memory_mb(Path(tmp))

@@ -53,7 +53,8 @@ def schedule(duration_s: float, block_s: float, warmup_s: float, rate_hz: float)
     for i, seconds in enumerate(per_block):
         order = (0, 1) if i % 2 == 0 else (1, 0)
         for target in order:
-            blocks.append({"target": target, "n": int(round(seconds * rate_hz)), "kind": "measure"})
+            blocks.append({"target": target, "n": int(round(seconds * rate_hz)),
+                           "kind": "measure"})
     return [b for b in blocks if b["n"] > 0]
 
 
@@ -92,7 +93,8 @@ def main() -> int:
                         "separate processes so publishing and receiving share no GIL",
               "interleaving": f"both nodes up throughout; ABBA blocks of {args.block:g} s "
                               f"after {args.warmup:g} s warm-up each (not counted)",
-              "config": args.config.name, "rate_hz": args.rate, "duration_s_per_node": args.duration,
+              "config": args.config.name, "rate_hz": args.rate,
+              "duration_s_per_node": args.duration,
               "qos": f"reliable, keep last {args.depth}, volatile (all hops)",
               "clock": "time.monotonic_ns (CLOCK_MONOTONIC, same host)",
               "machine": info, "nodes": {}, "blocks": []}
@@ -101,8 +103,8 @@ def main() -> int:
         warm = rb.target_figures(r, i, kinds=("warmup",))
         rec = r.received[label]
         mine = [b for b in r.blocks if b["target"] == i and b["kind"] == "measure"]
-        active_s = sum(b["n"] for b in mine + [b for b in r.blocks if b["target"] == i
-                                                 and b["kind"] == "warmup"]) / args.rate
+        warm_blocks = [b for b in r.blocks if b["target"] == i and b["kind"] == "warmup"]
+        active_s = sum(b["n"] for b in mine + warm_blocks) / args.rate
         s = r.samples[label]
         fig.update({
             "warmup_published": warm["published"], "warmup_lost": warm["lost"],
@@ -149,7 +151,8 @@ def main() -> int:
         f"{b['node'][0]}{b['p99_ms']:.2f}" for b in report["blocks"] if b["kind"] == "measure"))
     if "observer_diagnostics_last" in report:
         d = report["observer_diagnostics_last"]
-        print(f"observer /diagnostics (last 2000 ticks): compute median {d['tick_us_median']:.0f} µs, "
+        print("observer /diagnostics (last 2000 ticks): "
+              f"compute median {d['tick_us_median']:.0f} µs, "
               f"p99 {d['tick_us_p99']:.0f} µs, events {d['events']}")
     print(f"benchmark's own CPU (fraction of one core): publisher "
           f"{report['publisher_cpu_fraction_of_one_core']:.2f}, receiver "

@@ -1,4 +1,4 @@
-"""High-gain peaking and the saturation of the estimate (``observer.estimate_lower/upper``).
+r"""High-gain peaking and the saturation of the estimate (``observer.estimate_lower/upper``).
 
 For every system whose configuration file sets a saturation box, the shipped model (the
 kept rung of ``docs/ablation``) and the tuned baselines with the same RK4 model (their
@@ -8,7 +8,8 @@ saturation (as the ablation scored them) and once with the configuration's box. 
 method and set: RMSE after the transient, median settling time, diverged runs and the
 largest ``|x̂_i|`` of any run: how far each method peaks, and what the box changes.
 
-    .venv/bin/python benchmarks/peaking.py [--systems sin_cos_oscillator ...] [--out docs/benchmarks]
+    .venv/bin/python benchmarks/peaking.py [--systems sin_cos_oscillator ...] \
+        [--out docs/benchmarks]
 
 Writes ``peaking.json`` and ``peaking.png`` (per system, the largest ``|x̂_i - x_i|`` over
 the out-of-domain runs against time, for the shipped model with and without the box).

@@ -1,4 +1,4 @@
-"""A no-op relay: the observer node's message path without the observer (latency floor).
+r"""A no-op relay: the observer node's message path without the observer (latency floor).
 
 Subscribes ``measured_output`` (sensor_msgs/JointState) with exactly the QoS of
 ``observer_node``'s subscription (``qos.reliability``, keep last ``qos.depth``, volatile)
@@ -10,7 +10,8 @@ whole parameter schema, so it takes the same ``--params-file`` and ``-p`` overri
 ``observer_node``, and runs under the same ``run_node`` loop (same executor, same spin),
 so that the only difference from the observer is the observer's own work.
 
-    .venv/bin/python benchmarks/relay_node.py --ros-args --params-file config/sin_cos_oscillator.yaml \
+    .venv/bin/python benchmarks/relay_node.py --ros-args \
+        --params-file config/sin_cos_oscillator.yaml \
         -p qos.reliability:=reliable -p qos.depth:=1000 [-r __ns:=/relay]
 
 Used by ``benchmarks/latency.py`` as the baseline the observer is compared with.
@@ -41,7 +42,8 @@ class RelayNode(Node):
         self.relayed = 0
         self.create_subscription(JointState, MEASURED_OUTPUT, self._on_measurement,
                                  measurement_qos(cfg["qos.reliability"], cfg["qos.depth"]))
-        self.pub = self.create_publisher(JointState, ESTIMATED_STATE, estimate_qos(cfg["qos.depth"]))
+        self.pub = self.create_publisher(JointState, ESTIMATED_STATE,
+                                         estimate_qos(cfg["qos.depth"]))
         self.get_logger().info(
             f"relaying {MEASURED_OUTPUT} -> {ESTIMATED_STATE} ({self.n} values "
             f"{self.state_names}, qos {cfg['qos.reliability']}, depth {cfg['qos.depth']})")

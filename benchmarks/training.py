@@ -1,4 +1,4 @@
-"""Training cost: wall time per shipped model, and batched-rollout throughput (issue 7).
+r"""Training cost: wall time per shipped model, and batched-rollout throughput (issue 7).
 
 Two parts, in one run:
 
@@ -13,7 +13,8 @@ Two parts, in one run:
   ``(t, y)`` (the paper's features: one batched network call per rollout) and one that
   reads the estimate (``y, s, xhat``: one network call per step).
 
-    .venv/bin/python benchmarks/training.py [--device cpu|cuda] [--retrain all] [--out docs/benchmarks]
+    .venv/bin/python benchmarks/training.py [--device cpu|cuda] [--retrain all] \
+        [--out docs/benchmarks]
 
 Writes ``training.json`` (or ``training_<device>.json``) and ``training_throughput.png``.
 Nothing needs a GPU; ``--device cuda`` runs the throughput part on one when there is one.
@@ -39,7 +40,8 @@ def shipped_models(retrain) -> list:
     from nn_smo_ros.core.model_file import load_model
     from nn_smo_ros.experiment import train
 
-    configs = {load_config(c)["observer.model"]: c for c in sorted((REPO / "config").glob("*.yaml"))}
+    configs = {load_config(c)["observer.model"]: c
+               for c in sorted((REPO / "config").glob("*.yaml"))}
     rows = []
     for path in sorted((REPO / "models").glob("*.pt")):
         _, meta = load_model(path)
@@ -56,10 +58,11 @@ def shipped_models(retrain) -> list:
             train(cfg, progress=False)
             row["retrained_wall_time_s"] = round(time.perf_counter() - start, 1)
         rows.append(row)
+        retrained = row["retrained_wall_time_s"]
         print(f"{row['model']:36s} {row['adam_steps']:4d}+{row['lbfgs_steps']:<3d} "
               f"{row['trajectories']:3d} x {row['steps_per_trajectory']:5d} steps  "
               f"recorded {row['recorded_wall_time_s']:7.1f} s  retrained "
-              f"{row['retrained_wall_time_s'] if row['retrained_wall_time_s'] is not None else '-'}",
+              f"{retrained if retrained is not None else '-'}",
               flush=True)
     return rows
 
@@ -80,9 +83,10 @@ def rollout_throughput(device: str, steps: int, repeats: int) -> list:
         for batch in BATCHES:
             gen = torch.Generator().manual_seed(batch)
             t = torch.arange(steps, dtype=torch.float64) * 0.01
-            data = TrainingData(t=t.to(dev), u=torch.zeros(steps, 0, dtype=torch.float64, device=dev),
-                                y=torch.rand(batch, steps, 1, generator=gen, dtype=torch.float64).to(dev),
-                                xhat0=torch.rand(batch, 2, generator=gen, dtype=torch.float64).to(dev))
+            data = TrainingData(
+                t=t.to(dev), u=torch.zeros(steps, 0, dtype=torch.float64, device=dev),
+                y=torch.rand(batch, steps, 1, generator=gen, dtype=torch.float64).to(dev),
+                xhat0=torch.rand(batch, 2, generator=gen, dtype=torch.float64).to(dev))
             timings = {}
             for phase in ("forward", "forward_backward"):
                 best = float("inf")
@@ -99,12 +103,14 @@ def rollout_throughput(device: str, steps: int, repeats: int) -> list:
                     best = min(best, time.perf_counter() - start)
                 timings[phase] = best
             row = {"network": kind, "batch": batch, "steps": steps, "device": device,
-                   "forward_s": timings["forward"], "forward_backward_s": timings["forward_backward"],
+                   "forward_s": timings["forward"],
+                   "forward_backward_s": timings["forward_backward"],
                    "forward_traj_steps_per_s": batch * steps / timings["forward"],
                    "train_traj_steps_per_s": batch * steps / timings["forward_backward"]}
             rows.append(row)
             print(f"{kind:18s} batch {batch:5d}: forward {row['forward_traj_steps_per_s']:12.0f} "
-                  f"traj-steps/s, forward+backward {row['train_traj_steps_per_s']:12.0f} traj-steps/s",
+                  f"traj-steps/s, forward+backward {row['train_traj_steps_per_s']:12.0f} "
+                  "traj-steps/s",
                   flush=True)
     return rows
 
@@ -123,10 +129,12 @@ def plot(rows: list, path: Path) -> None:
         sel = [r for r in rows if r["network"] == kind]
         b = [r["batch"] for r in sel]
         ax.loglog(b, [r["forward_traj_steps_per_s"] for r in sel], "o-", label=f"{kind}, forward")
-        ax.loglog(b, [r["train_traj_steps_per_s"] for r in sel], "s--", label=f"{kind}, forward+backward")
+        ax.loglog(b, [r["train_traj_steps_per_s"] for r in sel], "s--",
+                  label=f"{kind}, forward+backward")
     ax.set_xlabel("batch (trajectories)")
     ax.set_ylabel("trajectory-steps / s")
-    save_figure(fig, ax, path, f"Batched observer rollout, system 3, {rows[0]['steps']} steps, {rows[0]['device']}")
+    save_figure(fig, ax, path, f"Batched observer rollout, system 3, {rows[0]['steps']} steps, "
+                               f"{rows[0]['device']}")
 
 
 def main() -> int:
@@ -153,7 +161,8 @@ def main() -> int:
     report["rollout_throughput"] = rollout_throughput(args.device, args.steps, args.repeats)
     report["wall_time_s"] = round(time.perf_counter() - start, 1)
     args.out.mkdir(parents=True, exist_ok=True)
-    name = "training.json" if args.device == "cpu" else f"training_{args.device.replace(':', '')}.json"
+    name = ("training.json" if args.device == "cpu"
+            else f"training_{args.device.replace(':', '')}.json")
     (args.out / name).write_text(json.dumps(report, indent=2))
     png = args.out / ("training_throughput.png" if args.device == "cpu"
                       else f"training_throughput_{args.device.replace(':', '')}.png")

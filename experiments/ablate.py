@@ -1,20 +1,23 @@
-"""``python -m experiments.ablate``: the ablation ladder of the learned observer against the tuned baselines (issue 6).
+r"""``python -m experiments.ablate``: the ablation ladder against the tuned baselines (issue 6).
 
 For every variant (or those named with ``--systems``) and every rung of
 :data:`experiments.ablation.LADDER` (or those named with ``--rungs``): train the rung's gain
 network from simulated measurements, score it on the comparison's test sets and on two
 validation sets, and keep per system the rung with the best validation score. The
-baselines' tuned results come from ``python -m experiments.reproduce --preset fine_truth`` (``--comparison``),
-run on the same sets. Results are resumable: a rung already scored under ``--output`` is
-not run again.
+baselines' tuned results come from ``python -m experiments.reproduce --preset fine_truth``
+(``--comparison``), run on the same sets. Results are resumable: a rung already scored
+under ``--output`` is not run again.
 
-    python -m experiments.reproduce --preset fine_truth --output docs/fine_truth   # the baselines, first
-    python -m experiments.ablate --output docs/ablation                             # every system and rung
-    python -m experiments.ablate --output docs/ablation --systems sin_cos_oscillator --rungs paper no_smc
+    # the baselines, first
+    python -m experiments.reproduce --preset fine_truth --output docs/fine_truth
+    # every system and rung
+    python -m experiments.ablate --output docs/ablation
+    python -m experiments.ablate --output docs/ablation --systems sin_cos_oscillator \
+        --rungs paper no_smc
 
 Writes ``<output>/<system>/<rung>.json``, the trained rungs under ``--models`` and
-``<output>/ablation.md`` (the section that ``python -m experiments.reproduce`` adds to ``results.md``).
-The output is ``./nn_smo_ablate_output`` unless named: the documented results
+``<output>/ablation.md`` (the section that ``python -m experiments.reproduce`` adds to
+``results.md``). The output is ``./nn_smo_ablate_output`` unless named: the documented results
 (``docs/ablation``) are written only by ``--output docs/ablation`` (and ``models/`` and
 ``docs/`` by ``--ship``, which says so).
 """
@@ -34,7 +37,7 @@ from nn_smo_ros.cli.common import command_line, run_main
 from nn_smo_ros.config import ConfigError
 
 from experiments.ablation import (LADDER, ablation_sets, load_records, model_integrators, outcome,
-                            rung_by_key, run_rung, section, ship, tune_model_baselines)
+                                  rung_by_key, run_rung, section, ship, tune_model_baselines)
 from experiments.reproduction import VARIANTS, variant_by_key, variant_config
 
 #: Variants the ladder runs on by default: one per benchmark configuration at dt = 0.01
@@ -43,7 +46,8 @@ DEFAULT_SYSTEMS = [v.key for v in VARIANTS if v.key != "rossler_paper_dt"]
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m experiments.ablate", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m experiments.ablate",
+                                     description=__doc__.splitlines()[0])
     parser.add_argument("--systems", nargs="+", default=DEFAULT_SYSTEMS, metavar="KEY",
                         help="variants (default: " + ", ".join(DEFAULT_SYSTEMS) + ")")
     parser.add_argument("--rungs", nargs="+", default=[r.key for r in LADDER], metavar="RUNG",
@@ -52,7 +56,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="folder of the per-rung JSON and ablation.md (default "
                              "./nn_smo_ablate_output; the documented one: docs/ablation)")
     parser.add_argument("--models", type=Path, default=Path("ablation_models"),
-                        help="folder for the trained rungs' model files (default ./ablation_models)")
+                        help="folder for the trained rungs' model files "
+                             "(default ./ablation_models)")
     parser.add_argument("--paper-models", type=Path, default=Path("models/paper"),
                         help="the paper's shipped models (rung 'paper'; default models/paper)")
     parser.add_argument("--comparison", type=Path, default=Path("docs/fine_truth/results"),

@@ -9,10 +9,11 @@ sets, one inside and one outside the training box. The rung kept for a system is
 with the lowest validation score (:func:`selection_score`), never chosen on the test sets.
 
 The comparison against the baselines reads their tuned results from the reproduction's
-per-system JSON (``python -m experiments.reproduce --preset fine_truth``), which was run on the same sets;
-for a rung whose observer model is integrated otherwise (``rk4_model``...), every baseline
-is tuned again with that model (:func:`tune_model_baselines`) and the bar is the best of all.
-``python -m experiments.ablate`` drives it; results are resumable, one JSON per system and rung.
+per-system JSON (``python -m experiments.reproduce --preset fine_truth``), which was run on
+the same sets; for a rung whose observer model is integrated otherwise (``rk4_model``...),
+every baseline is tuned again with that model (:func:`tune_model_baselines`) and the bar is
+the best of all. ``python -m experiments.ablate`` drives it; results are resumable, one JSON
+per system and rung.
 """
 from __future__ import annotations
 
@@ -107,7 +108,8 @@ LADDER = (
     Rung("rk4_decades", "rk4_low_penalty", "plus MSE_log (weight 1e−3, floor 1e−10): the "
          "output error counted in decades, so that training keeps rewarding a faster decay "
          "after the transient, where the error after the transient is decided and MSE_y no "
-         "longer sees it", {"training.log_output_weight": 1e-3, "training.log_output_floor": 1e-10}),
+         "longer sees it",
+         {"training.log_output_weight": 1e-3, "training.log_output_floor": 1e-10}),
     Rung("rk4_high_gain", "rk4_model", "the gain in the high-gain structure, the network "
          "scheduling its θ (θ = 5 exp(2 tanh N(z)), so 0.7–37/s, started at 5/s): every "
          "free gain learned so far left the unmeasured state's pole slow (system 3: l1 ≈ l2, "
@@ -398,7 +400,8 @@ def verdict(ours: Dict[str, Dict[str, float]], baselines: Dict[str, Dict[str, Di
     if best is None:
         return {"best": None, "wins": bool(o["diverged"] == 0), "ratio": math.nan}
     b = finite[best]
-    return {"best": best, "ratio": o["rmse_after"] / b["rmse_after"] if b["rmse_after"] else math.inf,
+    return {"best": best,
+            "ratio": o["rmse_after"] / b["rmse_after"] if b["rmse_after"] else math.inf,
             "wins": bool(o["diverged"] == 0 and o["rmse_after"] < b["rmse_after"]
                          and o["settling_s"] < b["settling_s"])}
 
@@ -452,7 +455,8 @@ def ablation_table(records: Sequence[Dict[str, Any]], chosen: str) -> List[str]:
     scored = {r["rung"]: r for r in records}
     for rung in LADDER:
         if rung.key not in scored:
-            lines.append(f"| `{rung.key}` | {rung.change} (on `{rung.parent}`) | not run | | | | |")
+            lines.append(f"| `{rung.key}` | {rung.change} (on `{rung.parent}`) "
+                         "| not run | | | | |")
             continue
         r = scored[rung.key]
         s = r["sets"]
@@ -511,10 +515,11 @@ def saturated_goal_lines(peaking: Mapping[str, Any]) -> List[str]:
              "The shipped configurations of the systems below hold every method's estimate in "
              "a box (`observer.estimate_lower/upper`, against high-gain peaking); the ladder "
              "above scores without it. The same test sets with every method boxed "
-             "([`benchmarks/peaking.py`](benchmarks.md#peaking-and-the-saturation-box-venvbinpython-benchmarkspeakingpy)"
+             "([`benchmarks/peaking.py`](benchmarks.md"
+             "#peaking-and-the-saturation-box-venvbinpython-benchmarkspeakingpy)"
              "; ours against the RK4-model high-gain observer, EKF and UKF):", "",
-             "| system | box (lower … upper) | best baseline in / out | ours in | best in | ours out "
-             "| best out | lower RMSE and faster settling, in / out |",
+             "| system | box (lower … upper) | best baseline in / out | ours in | best in "
+             "| ours out | best out | lower RMSE and faster settling, in / out |",
              "|---|---|---|---|---|---|---|---|"]
     for system in peaking["systems"]:
         boxed = {r["method"]: r for r in system["rows"] if r["saturated"]}
@@ -543,7 +548,8 @@ def section(outcomes: Sequence[SystemOutcome], comparison_dir: str, command: str
              f"[docs/{comparison_dir}/results.md]({comparison_dir}/results.md), on the same test "
              "sets. Where a rung integrates the observer's model otherwise than with Euler, "
              "every baseline is tuned again with that model on the same validation set (rows "
-             "`<method>, rk4 model`), and the best baseline is the best of all of them: the fewest "
+             "`<method>, rk4 model`), and the best baseline is the best of all of them: "
+             "the fewest "
              "diverged runs, then the lowest RMSE after the transient. Each "
              "rung adds one change to the rung above it and is trained from "
              "simulated measurements only. The rung kept per system is the one with the lowest "

@@ -1,8 +1,8 @@
-"""``python -m experiments.compare``: the learned observer against tuned classical observers on one system.
+"""``python -m experiments.compare``: the learned observer against tuned classical observers.
 
-Builds the shared test sets (in domain, out of domain, the named condition), tunes every
-baseline on a separate validation set, scores all methods on the same data and writes a
-markdown report, the metrics as JSON and the error-over-time figures (see
+On one system: builds the shared test sets (in domain, out of domain, the named condition),
+tunes every baseline on a separate validation set, scores all methods on the same data and
+writes a markdown report, the metrics as JSON and the error-over-time figures (see
 :mod:`nn_smo_ros.evaluation` for the protocol), into ``--output`` (default
 ``./nn_smo_compare_output``; the documented reports: ``--output docs/results``, which this
 tool writes only when named: run from the repository root, the old default rewrote them).
@@ -25,7 +25,8 @@ from experiments.comparison import results_table, write_comparison
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m experiments.compare", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m experiments.compare",
+                                     description=__doc__.splitlines()[0])
     add_config_arguments(parser)
     parser.add_argument("--model", default=None,
                         help="gain-network model (default: observer.model of the configuration)")

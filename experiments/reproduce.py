@@ -6,9 +6,12 @@ the comparison protocol against the tuned baselines, measure the paper's method 
 readings of its protocol the paper leaves open, and write ``<output>/results.md`` with
 the per-system reports and figures under ``<output>/results/``.
 
-    python -m experiments.reproduce --output docs         # everything, into docs/ (shipped models reused)
-    python -m experiments.reproduce --output docs --retrain --models models/paper   # and retrain them there
-    python -m experiments.reproduce --quick --output /tmp/r   # the whole pipeline on tiny budgets (CI)
+    # everything, into docs/ (shipped models reused)
+    python -m experiments.reproduce --output docs
+    # and retrain them there
+    python -m experiments.reproduce --output docs --retrain --models models/paper
+    # the whole pipeline on tiny budgets (CI)
+    python -m experiments.reproduce --quick --output /tmp/r
 
 Nothing is written under ``docs/`` or ``models/`` unless named: the default output is
 ``./nn_smo_reproduce_output``, and models trained without ``--models`` (``--retrain``, or
@@ -29,14 +32,16 @@ from nn_smo_ros.config import ConfigError
 from nn_smo_ros.evaluation import BUDGET
 
 from experiments.reproduction import (PAPER_EVALUATIONS, PAPER_MODELS, PRESETS, VARIANTS,
-                                load_variant_result, run_variant, variant_by_key, write_summary)
+                                      load_variant_result, run_variant, variant_by_key,
+                                      write_summary)
 
 #: Where results go unless ``--output`` names a folder (never docs/: see the docstring).
 DEFAULT_OUTPUT = "nn_smo_reproduce_output"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m experiments.reproduce", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m experiments.reproduce",
+                                     description=__doc__.splitlines()[0])
     parser.add_argument("--systems", nargs="+", default=[v.key for v in VARIANTS],
                         metavar="KEY", help="variants to run (default: all): "
                         + ", ".join(v.key for v in VARIANTS))

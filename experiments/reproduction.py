@@ -70,7 +70,8 @@ VARIANTS = (
     Variant("reverse_duffing", "reverse_duffing.yaml", "7: reverse Duffing, no noise",
             {"mse": 2.226e-6, "rmse": 1.492e-3, "mae": 8.884e-4}),
     Variant("reverse_duffing_noisy", "reverse_duffing_noisy.yaml",
-            "7: reverse Duffing, noisy output", {"mse": 3.521e-6, "rmse": 1.875e-3, "mae": 1.025e-3}),
+            "7: reverse Duffing, noisy output",
+            {"mse": 3.521e-6, "rmse": 1.875e-3, "mae": 1.025e-3}),
 )
 
 #: The paper's set-up, restored by every preset whatever the configuration files say (they
@@ -277,7 +278,8 @@ def paper_readings(cfg: Config, gain_network: torch.nn.Module, count: int) -> Li
     x0, xhat0 = torch.cat([named_x0, x0[1:]]), torch.cat([named_xhat0, xhat0[1:]])
     for truth, integ, substeps in (("euler, same dt", "euler", 1), ("rk4 x10", "rk4", 10)):
         for level in noise_levels:
-            c = cfg.with_overrides({"simulation.integrator": integ, "simulation.substeps": substeps,
+            c = cfg.with_overrides({"simulation.integrator": integ,
+                                    "simulation.substeps": substeps,
                                     "simulation.measurement_noise_std": level})
             traj = simulate_measurements(c, x0, horizon, c["evaluation.seed"])
             observer = Observer(c.plant, c.observer_settings(), gain_network)
@@ -329,12 +331,15 @@ def headline_rows(done: Sequence[VariantResult]) -> List[str]:
             nn = r.get("nn_smc")
             worst = max((res.metrics[set_name]["diverged"], k) for k, res in r.items()
                         if k != "nn_smc") if len(r) > 1 else (0, "")
+            nn_settling = (_fmt(nn.metrics[set_name]["convergence_time"]["median"], " s")
+                           if nn else "—")
+            best_settling = (_fmt(r[best].metrics[set_name]["convergence_time"]["median"], " s")
+                             if best else "—")
             lines.append(
                 f"| {d.variant.title} | {set_name.replace('_', ' ')} | "
                 f"{_fmt(_after(nn, set_name)) if nn else '—'} | {best or '—'} | "
                 f"{_fmt(_after(r[best], set_name)) if best else '—'} | "
-                f"{_fmt(nn.metrics[set_name]['convergence_time']['median'], ' s') if nn else '—'} | "
-                f"{_fmt(r[best].metrics[set_name]['convergence_time']['median'], ' s') if best else '—'} | "
+                f"{nn_settling} | {best_settling} | "
                 f"{nn.metrics[set_name]['diverged'] if nn else '—'} / {worst[0]}"
                 f"{f' ({worst[1]})' if worst[0] else ''} |")
     return lines
@@ -351,10 +356,12 @@ def paper_rows(done: Sequence[VariantResult]) -> List[str]:
                   "Paper: " + ", ".join(f"{k.replace('_', ' ')} {v:g}" for k, v in p.items())
                   + (f". Ours: training loss {d.training_loss:.3g} (best, of the shipped model)"
                      if "training_loss" in p and d.training_loss is not None else "") + ".", "",
-                  "| truth | noise std | window | MSE | RMSE | MAE | MSE, named condition | settling (median) |",
+                  "| truth | noise std | window | MSE | RMSE | MAE | MSE, named condition "
+                  "| settling (median) |",
                   "|---|---|---|---|---|---|---|---|"]
         for row in d.readings:
-            lines.append(f"| {row['truth']} | {row['noise_std']:g} | t ≥ {row['window_from_s']:g} s | "
+            lines.append(f"| {row['truth']} | {row['noise_std']:g} "
+                         f"| t ≥ {row['window_from_s']:g} s | "
                          f"{_fmt(row['mse'])} | {_fmt(row['rmse'])} | {_fmt(row['mae'])} | "
                          f"{_fmt(row['named_mse'])} | {_fmt(row['settling_time_s'], ' s')} |")
         if "mse" in p:
@@ -413,8 +420,8 @@ def write_summary(done: Sequence[VariantResult], path: Path, preset: str, quick:
     findings = Path(os.path.relpath(Path("docs") / "findings.md", path.parent)).as_posix()
     lines = ["# Results: the paper's seven examples against the classical observers", "",
              (f"Built by `{command}` from the variants' runs saved under `results/`; one "
-              f"command regenerates them all: `python -m experiments.reproduce --preset {preset} --output "
-              f"{path.parent.as_posix()}`"
+              f"command regenerates them all: `python -m experiments.reproduce "
+              f"--preset {preset} --output {path.parent.as_posix()}`"
               + (" (`--retrain --models models/paper` to train the models again)."
                  if preset == "paper" else ".")
               if "--summary-only" in command else
@@ -438,7 +445,8 @@ def write_summary(done: Sequence[VariantResult], path: Path, preset: str, quick:
               "## Machine", "",
               f"{platform.platform()}, {platform.processor() or platform.machine()}, Python "
               f"{sys.version.split()[0]}, torch {torch.__version__}, numpy {np.__version__}; "
-              f"one torch thread; wall time {wall_time_s:.0f} s in all, summed over the variants' runs "
+              f"one torch thread; wall time {wall_time_s:.0f} s in all, summed over the "
+              "variants' runs "
               f"({', '.join(f'{d.variant.key} {d.wall_time_s:.0f} s' for d in done)})."]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n")

@@ -21,7 +21,8 @@ def _nodes(context):
 def generate_launch_description():
     return LaunchDescription([
         DeclareLaunchArgument("config", default_value=DEFAULT_CONFIG,
-                              description="parameter file: a path or a name in share/nn_smo_ros/config"),
+                              description="parameter file: a path or a name in "
+                                          "share/nn_smo_ros/config"),
         DeclareLaunchArgument("simulator", default_value="true",
                               description="also start plant_simulator_node"),
         DeclareLaunchArgument("rate_factor", default_value="1.0",

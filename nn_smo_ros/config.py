@@ -121,7 +121,8 @@ def _p(name, kind, default, description, **kw) -> ParamSpec:
 PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("plant.name", "str", "sin_cos_oscillator",
        "Registered plant name, or a plugin plant 'package.module:ClassName'"),
-    _p("plant.output", "str", "", "Output variant of the plant (e.g. 'x1' or 'x1+x2'); '' = its default"),
+    _p("plant.output", "str", "",
+       "Output variant of the plant (e.g. 'x1' or 'x1+x2'); '' = its default"),
     # --- simulation ---
     _p("simulation.dt", "float", 0.01, "Sampling and integration step (s)", low=1e-6),
     _p("simulation.integrator", "str", "euler", "Plant integrator", choices=tuple(INTEGRATORS)),
@@ -328,8 +329,8 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("recorder.topics", "str[]", [],
        "Topics to record; [] = every topic of the plant and the observer"),
     _p("recorder.all_topics", "bool", False, "Record every topic discovered on the graph"),
-    _p("recorder.max_bag_size", "int", 0, "Split the bag when a file reaches this many bytes; 0 = no",
-       low=0),
+    _p("recorder.max_bag_size", "int", 0,
+       "Split the bag when a file reaches this many bytes; 0 = no", low=0),
     _p("recorder.max_bag_duration", "float", 0.0,
        "Split the bag after this many seconds per file; 0 = no", low=0.0),
     _p("recorder.chunk_size", "int", 1 << 20, "MCAP chunk size (bytes)", low=1024),
@@ -339,7 +340,8 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("recorder.discovery_period", "float", 0.2, "How often new topics are looked for (s)",
        low=0.01),
     _p("player.bag", "str[]", [], "Bag directories or .mcap files to play, in order"),
-    _p("player.rate", "float", 1.0, "Playback rate factor (2 = twice as fast)", low=1e-3, high=1e4),
+    _p("player.rate", "float", 1.0, "Playback rate factor (2 = twice as fast)",
+       low=1e-3, high=1e4),
     _p("player.loop", "bool", False, "Play again from the start when the end is reached"),
     _p("player.topics", "str[]", [], "Topics to play; [] = all"),
     _p("player.remap", "str[]", [], "Topic remappings 'from:=to' (bag topic names)"),
@@ -413,7 +415,8 @@ def read_parameter_file(path: os.PathLike, node_name: str = "") -> Dict[str, Any
     for key in sections:
         section = doc[key]
         if not isinstance(section, dict) or "ros__parameters" not in section:
-            raise ConfigError(f"configuration file '{path}': section '{key}' has no 'ros__parameters'")
+            raise ConfigError(f"configuration file '{path}': section '{key}' "
+                              "has no 'ros__parameters'")
         merged.update(flatten(section["ros__parameters"] or {}))
     if not sections:
         raise ConfigError(f"configuration file '{path}' has no '/**' section"
@@ -457,7 +460,8 @@ class Config:
                 f"'{k}'{_suggest(k, self.specs)}" for k in unknown))
         for key, value in plant_params.items():
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f"{source}: plant parameter '{key}' = {value!r}: expected a number")
+                raise ConfigError(
+                    f"{source}: plant parameter '{key}' = {value!r}: expected a number")
         self.plant_params = {k: float(v) for k, v in plant_params.items()}
         self._plant: Optional[Plant] = None
         self.plant  # build (and so validate) the plant now
@@ -486,7 +490,8 @@ class Config:
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> "Config":
         """A copy with some values replaced (validated again)."""
-        merged = {**self.values, **{PLANT_PARAM_PREFIX + k: v for k, v in self.plant_params.items()},
+        merged = {**self.values,
+                  **{PLANT_PARAM_PREFIX + k: v for k, v in self.plant_params.items()},
                   **overrides}
         extra = [s for k, s in self.specs.items() if k not in SPECS]
         return Config(merged, extra, self.source)
@@ -497,7 +502,8 @@ class Config:
         """The configured plant (built once)."""
         if self._plant is None:
             try:
-                self._plant = make_plant(self["plant.name"], self["plant.output"], self.plant_params)
+                self._plant = make_plant(self["plant.name"], self["plant.output"],
+                                         self.plant_params)
             except ValueError as err:
                 raise ConfigError(f"{self.source}: {err}") from err
         return self._plant
@@ -507,7 +513,8 @@ class Config:
         n = self.plant.n
         if len(value) != n:
             raise ConfigError(f"{self.source}: parameter '{key}' has {len(value)} entries; "
-                              f"plant '{self.plant.name}' has n = {n} states {self.plant.state_names}")
+                              f"plant '{self.plant.name}' has n = {n} states "
+                              f"{self.plant.state_names}")
         return value
 
     @property
@@ -531,7 +538,8 @@ class Config:
         lo = self._vector(f"training.{which}_low", default[0])
         hi = self._vector(f"training.{which}_high", default[1])
         if any(a > b for a, b in zip(lo, hi)):
-            raise ConfigError(f"{self.source}: training.{which}_low must be <= training.{which}_high")
+            raise ConfigError(f"{self.source}: training.{which}_low must be "
+                              f"<= training.{which}_high")
         return lo, hi
 
     def input_signal(self) -> InputSignal:
@@ -539,8 +547,8 @@ class Config:
         try:
             return InputSignal(kind=self["input.kind"], p=self.plant.p, value=self["input.value"],
                                u_max=self["input.u_max"], u_min=self["input.u_min"],
-                               frequency=self["input.frequency"], amplitude=self["input.amplitude"],
-                               offset=self["input.offset"])
+                               frequency=self["input.frequency"],
+                               amplitude=self["input.amplitude"], offset=self["input.offset"])
         except ValueError as err:
             raise ConfigError(f"{self.source}: {err}") from err
 

@@ -64,7 +64,8 @@ def outside_box_sample(low, high, count: int, seed: int) -> torch.Tensor:
     gen = torch.Generator().manual_seed(seed)
     out: List[torch.Tensor] = []
     while sum(len(o) for o in out) < count:
-        pts = centre + 2 * half * (2 * torch.rand(4 * count, len(low), generator=gen, dtype=DTYPE) - 1)
+        pts = centre + 2 * half * (
+            2 * torch.rand(4 * count, len(low), generator=gen, dtype=DTYPE) - 1)
         inside = ((pts >= lo) & (pts <= hi)).all(-1)
         out.append(pts[~inside])
     return torch.cat(out)[:count]
@@ -236,5 +237,3 @@ def score(metrics: Dict[str, Any]) -> float:
     value = metrics["windows"].get("after_transient", metrics["windows"]["whole"])
     value = value["rmse"]["overall"]["mean"]
     return float(value) if np.isfinite(value) else float("inf")
-
-

@@ -50,7 +50,8 @@ def observer_initial_states(cfg: Config, count: int, seed: int, include_default:
     return xhat0
 
 
-def simulate_measurements(cfg: Config, x0: torch.Tensor, horizon: float, seed: int) -> Trajectories:
+def simulate_measurements(cfg: Config, x0: torch.Tensor, horizon: float,
+                          seed: int) -> Trajectories:
     """Simulate the configured plant, input and noise from each row of ``x0``."""
     dt = cfg["simulation.dt"]
     steps = max(1, int(round(horizon / dt)))

@@ -60,7 +60,8 @@ def write_rosbags_bag(path: Path, topics: Dict[str, Dict], t0: float = 100.0) ->
 
 
 def simulated_topics(cfg, x0: Sequence[float], horizon: float, seed: int = 0,
-                     jitter: float = 0.0, nan_at: Optional[Sequence[int]] = None) -> Dict[str, Dict]:
+                     jitter: float = 0.0,
+                     nan_at: Optional[Sequence[int]] = None) -> Dict[str, Dict]:
     """The simulator's three topics for one run of ``cfg``'s plant, as arrays."""
     import torch
     from nn_smo_ros.experiment import simulate_measurements

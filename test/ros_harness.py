@@ -71,7 +71,8 @@ class RosHarness:
         deadline = time.monotonic() + timeout
         while not predicate():
             if time.monotonic() > deadline:
-                raise AssertionError(f"timed out after {timeout} s waiting for {what}\n{self.logs()}")
+                raise AssertionError(
+                    f"timed out after {timeout} s waiting for {what}\n{self.logs()}")
             self.executor.spin_once(timeout_sec=0.02)
 
     def call(self, client, request, timeout: float = 20.0, what: str = "a service"):

@@ -20,7 +20,8 @@ def shipped_models() -> List[Tuple[Path, Config, Path]]:
             cfg = load_config(config, overrides=overrides)
             name = cfg["observer.model"]
             if name and (REPO / models / name).is_file():
-                found.append((REPO / models / name, cfg, REPO / docs / f"{Path(name).stem}_eval.json"))
+                found.append((REPO / models / name, cfg,
+                              REPO / docs / f"{Path(name).stem}_eval.json"))
     return found
 
 

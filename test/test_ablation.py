@@ -58,6 +58,7 @@ def test_selection_is_on_validation_and_a_diverged_validation_run_disqualifies()
         pytest.approx(2e-3)
     assert selection_score({"validation": _h(1e-6), "validation_out": _h(1e-6, diverged=1)}) \
         == math.inf
+
     def rec(name, *validation):
         sets = dict(zip(("validation", "validation_out"), validation))
         return {"rung": name, "sets": sets, "validation_score": selection_score(sets)}
@@ -148,7 +149,8 @@ def test_rungs_are_trained_scored_resumed_reported_and_shipped(tmp_path):
     def config(features, mode, ahead=0.5, integrator="euler"):
         path = tmp_path / f"rd_{mode}_{ahead}_{integrator}.yaml"
         observer = f", integrator: {integrator}" if integrator else ""
-        path.write_text("/**:\n  ros__parameters:\n    plant: {name: reverse_duffing, output: x1}\n"
+        path.write_text("/**:\n  ros__parameters:\n"
+                        "    plant: {name: reverse_duffing, output: x1}\n"
                         "    simulation: {dt: 0.01}\n"
                         "    observer: {model: reverse_duffing_x1.pt, mode: %s%s}\n"
                         "    gain_network: {features: %s}\n"
@@ -192,7 +194,8 @@ def test_the_goal_check_with_the_saturation_box_reads_the_peaking_benchmark():
         ]}]}
     lines = "\n".join(section([], "docs/fine_truth", "python -m experiments.ablate", peaking))
     assert "#### With the estimate saturated to the shipped box" in lines
-    table_row = next(line for line in lines.splitlines() if line.startswith("| 7: reverse Duffing"))
+    table_row = next(line for line in lines.splitlines()
+                     if line.startswith("| 7: reverse Duffing"))
     assert "[-5.0, -4.0] … [5.0, 4.0]" in table_row
     assert "| high_gain, rk4 model / high_gain, rk4 model |" in table_row
     assert table_row.endswith("| yes / yes |")

@@ -29,7 +29,8 @@ TINY = ["--set", "training.adam_steps=3", "--set", "training.lbfgs_steps=0",
 
 def _write_ours(path, n=300, max_bytes=0, chunk_bytes=4096):
     writer = BagWriter(path, max_bytes=max_bytes, chunk_bytes=chunk_bytes)
-    writer.add_topic("/measured_output", JOINT_STATE, [qos_profile_dict(reliability="best_effort")])
+    writer.add_topic("/measured_output", JOINT_STATE,
+                     [qos_profile_dict(reliability="best_effort")])
     writer.add_topic("/true_state", JOINT_STATE, [qos_profile_dict()])
     sent = []
     for k in range(n):
@@ -61,7 +62,8 @@ def test_our_bag_reads_back_identically_with_mcap_ros2_and_rosbags(tmp_path):
     assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
     assert len(meta["relative_file_paths"]) > 1  # split by size
     assert meta["message_count"] == len(sent) == sum(f["message_count"] for f in meta["files"])
-    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    counts = {t["topic_metadata"]["name"]: t["message_count"]
+              for t in meta["topics_with_message_count"]}
     assert counts == {"/measured_output": 300, "/true_state": 300}
     assert meta["duration"]["nanoseconds"] == int(round(2.99 * 1e9))
     topic_meta = meta["topics_with_message_count"][0]["topic_metadata"]
@@ -103,7 +105,8 @@ def test_writer_splits_by_duration(tmp_path):
     for k in range(350):  # 3.5 s at 100 Hz
         writer.write("/v", joint_state_cdr(0.01 * k, ["a"], [k]), 10**9 + k * 10**7)
     writer.close()
-    meta = yaml.safe_load((tmp_path / "d/metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    meta = yaml.safe_load(
+        (tmp_path / "d/metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["relative_file_paths"] == [f"d_{i}.mcap" for i in range(4)]
     assert [f["message_count"] for f in meta["files"]] == [100, 100, 100, 50]
     assert all(f["duration"]["nanoseconds"] < 10**9 for f in meta["files"])
@@ -143,7 +146,8 @@ def test_bag_of_another_writer_trains_a_model(tmp_path):
     # Two bags train together: their segments add up.
     other = write_rosbags_bag(tmp_path / "theirs2", simulated_topics(SYSTEM3, [-0.3, 0.9], 8.0))
     r = subprocess.run([str(BIN / "nn_smo_train"), "--config",
-                        str(REPO / "config/sin_cos_oscillator.yaml"), "--bag", str(bag), str(other),
+                        str(REPO / "config/sin_cos_oscillator.yaml"),
+                        "--bag", str(bag), str(other),
                         "--output", str(tmp_path / "two.pt"), "--figures", str(tmp_path / "fig"),
                         *TINY], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
@@ -192,8 +196,9 @@ def test_uniform_grid_resamples_jitter_and_cuts_at_dropouts():
 
 def test_missing_topic_lists_what_the_bag_has(tmp_path):
     topics = simulated_topics(SYSTEM3, [0.8, -0.5], horizon=1.0)
-    bag = write_rosbags_bag(tmp_path / "b", {"/y": topics["/measured_output"],
-                                             "/chatter": {"type": "std_msgs/msg/String", "count": 4}})
+    bag = write_rosbags_bag(tmp_path / "b",
+                            {"/y": topics["/measured_output"],
+                             "/chatter": {"type": "std_msgs/msg/String", "count": 4}})
     with pytest.raises(BagError) as err:
         read_recording(BagReader([bag]), ["x1"], [], ["x1", "x2"], "/measured_output", "/input")
     text = str(err.value)
@@ -205,7 +210,8 @@ def test_missing_topic_lists_what_the_bag_has(tmp_path):
 def test_wrong_type_names_the_expected_one(tmp_path):
     bag = write_rosbags_bag(tmp_path / "b", {"/measured_output": {"type": "std_msgs/msg/String",
                                                                   "count": 5}})
-    with pytest.raises(BagError, match="is std_msgs/msg/String; expected sensor_msgs/msg/JointState"):
+    with pytest.raises(BagError,
+                       match="is std_msgs/msg/String; expected sensor_msgs/msg/JointState"):
         read_recording(BagReader([bag]), ["x1"], [], [], "/measured_output", "/input")
 
 

@@ -96,7 +96,7 @@ def test_a_diverging_filter_is_flagged_not_nan():
     ekf = ExtendedKalmanFilter(plant, FilterSettings(dt=0.05, q=1e-8, r=1e-8, p0=100.0,
                                                      divergence_bound=1e3))
     xhat = ekf.rollout(traj.t, traj.u, traj.y, torch.tensor([[-40.0, 40.0]],
-                                                           dtype=torch.float64)).xhat
+                                                            dtype=torch.float64)).xhat
     assert not torch.isnan(xhat).any()
     finite = torch.isfinite(xhat).all(-1)[0]
     assert not finite.all()  # it does diverge ...
@@ -113,7 +113,7 @@ def test_one_blown_up_ukf_run_does_not_stop_the_batch():
     ukf = UnscentedKalmanFilter(plant, FilterSettings(dt=0.05, q=1e-8, r=1e-8, p0=1e3,
                                                       divergence_bound=1e3))
     xhat = ukf.rollout(traj.t, traj.u, traj.y, torch.tensor([[-60.0, 60.0], [0.4, 0.6]],
-                                                           dtype=torch.float64)).xhat
+                                                            dtype=torch.float64)).xhat
     assert not torch.isfinite(xhat[0]).all()                      # the far-off one diverged
     assert torch.isfinite(xhat[1]).all()                          # the other one went on
     assert float((xhat[1, -1] - traj.x[1, -1]).norm()) < 0.05     # ... and converged

@@ -26,8 +26,8 @@ def test_train_then_evaluate(tmp_path):
     assert (tmp_path / "m/duffing.pt").is_file()
     assert (tmp_path / "figures/duffing_loss.png").stat().st_size > 5000
     assert "duffing_loss" in r.stdout
-    r = _run("nn_smo_evaluate", "--config", config, "--model", "m/duffing.pt", "--json", "out.json",
-             *TINY, cwd=tmp_path)
+    r = _run("nn_smo_evaluate", "--config", config, "--model", "m/duffing.pt",
+             "--json", "out.json", *TINY, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "RMSE (after transient)" in r.stdout
     report = json.loads((tmp_path / "out.json").read_text())

@@ -34,7 +34,8 @@ def test_test_sets_are_where_the_protocol_says():
     named = make_test_sets(rossler, 2, seed=5, horizon=0.1)["named"]
     assert named.x0.tolist() == [[-4.0, 5.0, 4.0]] and named.xhat0.tolist() == [rossler.xhat0]
     # Validation and test conditions differ (tuning never sees a test condition).
-    assert not any(torch.allclose(v, t) for v in sets["validation"].x0 for t in sets["in_domain"].x0)
+    assert not any(torch.allclose(v, t)
+                   for v in sets["validation"].x0 for t in sets["in_domain"].x0)
 
 
 def test_tuning_keeps_the_best_validation_candidate_and_scores_on_the_same_data():
@@ -93,5 +94,6 @@ def test_conditions_from_which_the_plant_escapes_are_drawn_again(monkeypatch):
     monkeypatch.setattr("nn_smo_ros.evaluation.MAX_REDRAWS", 2)
     with pytest.raises(ValueError, match="test set 'out_of_domain': the plant 'rossler' escapes "
                                          "from 1 of 1 initial conditions even after 2 redraws"):
-        plant_bounded_set(cfg, "out_of_domain", lambda c, sd: (escaping.repeat(c, 1),
-                                                               escaping.repeat(c, 1)), 1, 0, 3.0, 3)
+        plant_bounded_set(cfg, "out_of_domain",
+                          lambda c, sd: (escaping.repeat(c, 1), escaping.repeat(c, 1)),
+                          1, 0, 3.0, 3)

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 import torch
 
-from nn_smo_ros.core import GainNetwork, Observer, ObserverSettings, make_plant, simulate, InputSignal
+from nn_smo_ros.core import (GainNetwork, Observer, ObserverSettings, make_plant, simulate,
+                             InputSignal)
 from nn_smo_ros.core.fast_path import FastPathUnavailable, NumpyObserver, fast_observer
 from nn_smo_ros.core.model_file import load_model
 from nn_smo_ros.core.online import OnlineObserver

@@ -151,7 +151,8 @@ def test_sensor_faults_dropout_burst_qos_and_model_change(ros, tmp_path):
 
     # Case 6: incompatible QoS on both sides of the observer, no message needed.
     best_effort_pub = ros.node.create_publisher(  # into the observer's reliable subscription
-        JointState, "measured_output", QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+        JointState, "measured_output",
+        QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
     latched_sub = ros.node.create_subscription(  # wants history the observer does not keep
         JointState, "estimated_state", lambda m: None,
         QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -258,7 +259,8 @@ def test_sensor_faults_dropout_burst_qos_and_model_change(ros, tmp_path):
     assert stale_seen, "no stale diagnostics during the dropout"
     level, message, stale_values = stale_seen[-1]
     assert level == DiagnosticStatus.WARN
-    assert re.match(r"stale: no measurement for [12]\.\d\d s, predicting open loop", message), message
+    assert re.match(r"stale: no measurement for [12]\.\d\d s, predicting open loop",
+                    message), message
     assert stale_values["predicting"] == "true" and int(stale_values["predicted_ticks"]) > 50
     # Predicted estimates: stamped in the sensor's time base, whole steps after the last
     # measurement (k = 299), none touching the filter.
@@ -266,14 +268,16 @@ def test_sensor_faults_dropout_burst_qos_and_model_change(ros, tmp_path):
     est = ros.node.samples["estimated_state"]
     predicted = [(t, v) for t, v in est if last_t + 0.5 * DT < t < stamp(500) - 0.5 * DT]
     steps = np.array([(t - last_t) / DT for t, _ in predicted])
-    assert len(predicted) >= 100, f"only {len(predicted)} predicted estimates in {dropout_wall:.2f} s"
+    assert len(predicted) >= 100, \
+        f"only {len(predicted)} predicted estimates in {dropout_wall:.2f} s"
     assert np.abs(steps - np.round(steps)).max() < 1e-3 and (np.diff(steps) > 0).all()
     assert round(steps[0]) >= 5  # observer.predict_after = 0.05 s: not before 5 steps
     # They are the open-loop model run from the first one (the plant model: f, no
     # correction), and the first estimate after the dropout (k = 500, the gap bridged from
     # the last measured state by update()) continues the same prediction: the preview
     # never touched the filter.
-    obs = Observer(plant, cfg.observer_settings(), load_model(REPO / "models/sin_cos_oscillator_x1.pt")[0])
+    obs = Observer(plant, cfg.observer_settings(),
+                   load_model(REPO / "models/sin_cos_oscillator_x1.pt")[0])
     x = torch.tensor(predicted[0][1]).reshape(1, -1)
     j = int(round(steps[0]))
     reference = {j: x[0].numpy().copy()}
@@ -286,7 +290,8 @@ def test_sensor_faults_dropout_burst_qos_and_model_change(ros, tmp_path):
     measured = {round(t, 6): v for t, v in est}
     np.testing.assert_allclose(measured[round(stamp(500), 6)], reference[201], atol=1e-6)
     # predicted estimates stay finite and near the truth (the model is exact here)
-    err_pred = [np.linalg.norm(v - truth[int(round(s)) + 299]) for (_, v), s in zip(predicted, steps)]
+    err_pred = [np.linalg.norm(v - truth[int(round(s)) + 299])
+                for (_, v), s in zip(predicted, steps)]
     assert max(err_pred) < 0.5, max(err_pred)
     # Convergence goes on after the resumption: whatever error the open-loop bridge left
     # (the shipped model has nearly converged before the dropout), below 0.05 two seconds
@@ -302,8 +307,10 @@ def test_sensor_faults_dropout_burst_qos_and_model_change(ros, tmp_path):
           f"from 2 s later, {err[999]:.4f} at the end; last stale report: {message!r}, "
           f"predicted_ticks {stale_values['predicted_ticks']}")
     log = ros.log("observer")
-    assert re.search(r"no measurement for 0\.\d+ s after t = \d+\.\d{3} s: predicting open loop", log)
-    assert re.search(r"measurements resumed after [12]\.\d\d s \(\d+ steps predicted open loop\)", log)
+    assert re.search(r"no measurement for 0\.\d+ s after t = \d+\.\d{3} s: "
+                     r"predicting open loop", log)
+    assert re.search(r"measurements resumed after [12]\.\d\d s "
+                     r"\(\d+ steps predicted open loop\)", log)
     # the model file: warned once, named with both hashes, in diagnostics, model kept
     warning = (f"model file {model} changed on disk since it was loaded (loaded sha256 "
                f"{loaded_sha}, now {new_sha}); still using the loaded model; restart to use "
@@ -324,7 +331,8 @@ def test_sensor_faults_dropout_burst_qos_and_model_change(ros, tmp_path):
     # delivery repairs transport losses, within heartbeat periods when the burst
     # overflows the shared-memory transport). Then one more report with its count.
     last = round(stamp(n_total - 1), 6)
-    ros.spin_until(lambda: any(round(t, 6) == last for t, _ in ros.node.samples["estimated_state"][-50:]),
+    ros.spin_until(lambda: any(round(t, 6) == last
+                               for t, _ in ros.node.samples["estimated_state"][-50:]),
                    60, "the estimate of the burst's last sample")
     processed_s = time.monotonic() - burst_start
     reports = len(diag.statuses())
@@ -348,16 +356,19 @@ def test_sensor_faults_dropout_burst_qos_and_model_change(ros, tmp_path):
     # the estimate then re-converges (docs/faults.md). The shipped gain has the high-gain
     # structure (θ up to 37/s), which peaks on re-convergence by about θ times the output
     # error; unsaturated, its estimates passed 10 and 50 here in two CI runs.
-    lower, upper = np.asarray(cfg["observer.estimate_lower"]), np.asarray(cfg["observer.estimate_upper"])
+    lower = np.asarray(cfg["observer.estimate_lower"])
+    upper = np.asarray(cfg["observer.estimate_upper"])
     assert lower.size == plant.n and upper.size == plant.n
     assert burst_est and all(np.isfinite(v).all() and (lower <= v).all() and (v <= upper).all()
                              for _, v in burst_est), max(np.abs(v).max() for _, v in burst_est)
     saturated = int(after["saturated_estimates"]) - int(before["saturated_estimates"])
     assert 0 <= saturated <= got
+    gap_count = (int(after.get("event.gap_predicted", 0))
+                 - int(before.get("event.gap_predicted", 0)))
     print(f"burst: {BURST} published in {burst_s:.2f} s, last estimate after {processed_s:.2f} s; "
           f"observer: {got} accepted, {missed} "
           f"missed, {bridged} bridged by prediction, "
-          f"{int(after.get('event.gap_predicted', 0)) - int(before.get('event.gap_predicted', 0))} gaps, "
+          f"{gap_count} gaps, "
           f"{saturated} estimates on the saturation box")
 
     # ---- case 7: SIGTERM: status 0 within a second
@@ -390,9 +401,10 @@ def test_sensor_faults_dropout_burst_qos_and_model_change(ros, tmp_path):
 
 def test_restarted_simulator_bad_inputs_and_sigterm(ros, tmp_path):
     """The three tanks (with inputs), the real plant_simulator_node publishing /clock time
-    (stamps from SIM_TIME_ORIGIN), SIGTERM'd mid-run and started again: the observer re-initialises on
-    the jump back (time_jump_reset), predicts while the simulator is down, and skips the
-    bad inputs this test injects. The simulator warns about an incompatible subscriber.
+    (stamps from SIM_TIME_ORIGIN), SIGTERM'd mid-run and started again: the observer
+    re-initialises on the jump back (time_jump_reset), predicts while the simulator is down,
+    and skips the bad inputs this test injects. The simulator warns about an incompatible
+    subscriber.
     """
     config = REPO / "config/three_tank_exp2.yaml"
     cfg = load_config(config)
@@ -418,7 +430,8 @@ def test_restarted_simulator_bad_inputs_and_sigterm(ros, tmp_path):
                    and diag.latest().get("accepted") == "0" or observer.poll() is not None,
                    60, "the observer and the recorder")
     assert observer.poll() is None, ros.logs()
-    ros.start("plant_simulator_node", *common, *sim_args, "-p", "simulation.horizon:=0.0", tag="sim1")
+    ros.start("plant_simulator_node", *common, *sim_args, "-p", "simulation.horizon:=0.0",
+              tag="sim1")
     ros.spin_until(lambda: ros.node.count("estimated_state") >= 100, 60, "estimates from sim1")
 
     # Case 1 on the input topic: bad inputs between the simulator's good ones.
@@ -453,7 +466,8 @@ def test_restarted_simulator_bad_inputs_and_sigterm(ros, tmp_path):
             "(policy DURABILITY; this publisher offers reliable, volatile") in ros.log("sim1")
     n_before = ros.node.count("estimated_state")
     last_stamp = ros.node.samples["measured_output"][-1][0]
-    ros.start("plant_simulator_node", *common, *sim_args, "-p", "simulation.horizon:=20.0", tag="sim2")
+    ros.start("plant_simulator_node", *common, *sim_args, "-p", "simulation.horizon:=20.0",
+              tag="sim2")
     assert ros.wait_exit("sim2", 60) == 0, ros.log("sim2")
     ros.spin_until(lambda: diag.latest().get("event.time_jump_reset") == "1", 20,
                    "the time jump in diagnostics")

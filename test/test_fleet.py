@@ -59,7 +59,8 @@ def test_fleet_matches_separate_observers_through_gaps_rejections_and_resets(con
     later = fleet.plants[1].t_last + 10 * dt
     events = {r.event for r in fleet.update([(1, later, traj.y[1, -1].numpy())])}
     assert events == {"gap_predicted"}
-    err = np.linalg.norm(np.concatenate([p.xhat for p in fleet.plants]) - traj.x[:, -1].numpy(), axis=1)
+    err = np.linalg.norm(np.concatenate([p.xhat for p in fleet.plants]) - traj.x[:, -1].numpy(),
+                         axis=1)
     assert np.isfinite(err).all()
 
 
@@ -105,11 +106,13 @@ def test_fleet_node_observes_three_namespaced_simulators(tmp_path):
             ros.start("plant_simulator_node", "--params-file", config, *reliable, *euler,
                       "-p", "simulation.horizon:=12.0", "-p", "simulator.rate_factor:=2.0",
                       "-p", f"simulation.x0:=[{x0[0]}, {x0[1]}]",
-                      "-p", "simulator.wait_for_subscribers:=2", "-p", "simulator.wait_timeout:=30.0",
+                      "-p", "simulator.wait_for_subscribers:=2",
+                      "-p", "simulator.wait_timeout:=30.0",
                       "-r", f"__ns:={ns}", tag=f"sim{ns.replace('/', '_')}")
         for ns in plants:
             assert ros.wait_exit(f"sim{ns.replace('/', '_')}", 60) == 0
-        ros.spin_until(lambda: all(ros.node.count(f"{ns}/estimated_state") >= 1150 for ns in plants)
+        ros.spin_until(lambda: all(ros.node.count(f"{ns}/estimated_state") >= 1150
+                                   for ns in plants)
                        or time.monotonic() - ros.node.last_arrival > 2.0, 30, "the last estimates")
         for ns, x0 in zip(plants, starts):
             t, x, xhat = ros.node.aligned(f"{ns}/true_state", f"{ns}/estimated_state")

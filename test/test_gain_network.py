@@ -17,9 +17,9 @@ def _inputs(b, n, m, p, dtype=torch.float64):
 def test_shape_and_paper_architecture():
     net = GainNetwork(3, 1, 2)
     assert net.features == ["t", "u", "y"] and net.in_dim == 4
-    linears = [l for l in net.mlp if isinstance(l, torch.nn.Linear)]
-    assert [(l.in_features, l.out_features) for l in linears] == [(4, 64), (64, 64), (64, 3)]
-    assert sum(isinstance(l, torch.nn.Tanh) for l in net.mlp) == 2
+    linears = [layer for layer in net.mlp if isinstance(layer, torch.nn.Linear)]
+    assert [(lin.in_features, lin.out_features) for lin in linears] == [(4, 64), (64, 64), (64, 3)]
+    assert sum(isinstance(layer, torch.nn.Tanh) for layer in net.mlp) == 2
     assert net(*_inputs(7, 3, 1, 2, torch.float32)).shape == (7, 3, 1)
 
 
@@ -43,7 +43,8 @@ def test_tanh_output_is_bounded():
 def test_normalisation_fitted_from_data():
     net = GainNetwork(2, 1, 0, features=("t", "y", "s")).double()
     t = torch.linspace(0, 10, 101, dtype=torch.float64)
-    y = 3.0 + 2.0 * torch.randn(4, 101, 1, dtype=torch.float64, generator=torch.Generator().manual_seed(1))
+    y = 3.0 + 2.0 * torch.randn(4, 101, 1, dtype=torch.float64,
+                                generator=torch.Generator().manual_seed(1))
     net.fit_normalisation(t, torch.zeros(101, 0), y, [-1, -1], [1, 1])
     assert net.feature_mean[0] == pytest.approx(5.0)
     assert net.feature_mean[1] == pytest.approx(float(y.mean()))
@@ -58,17 +59,20 @@ def test_gradcheck():
     params = tuple(net.parameters())
 
     def as_fn_of_params(*ps):
-        return torch.func.functional_call(net, dict(zip([n for n, _ in net.named_parameters()], ps)),
-                                          (t.detach(), u.detach(), y.detach(), yhat.detach(), xhat.detach()))
-    assert torch.autograd.gradcheck(as_fn_of_params, tuple(p.detach().clone().requires_grad_() for p in params))
+        return torch.func.functional_call(
+            net, dict(zip([n for n, _ in net.named_parameters()], ps)),
+            (t.detach(), u.detach(), y.detach(), yhat.detach(), xhat.detach()))
+    assert torch.autograd.gradcheck(as_fn_of_params,
+                                    tuple(p.detach().clone().requires_grad_() for p in params))
 
 
 def test_weight_penalty_layers():
     net = GainNetwork(2, 1, 0, hidden_width=4)
-    linears = [l for l in net.mlp if isinstance(l, torch.nn.Linear)]
-    total = sum(float((l.weight.detach() ** 2).sum()) for l in linears)
+    linears = [layer for layer in net.mlp if isinstance(layer, torch.nn.Linear)]
+    total = sum(float((lin.weight.detach() ** 2).sum()) for lin in linears)
     assert float(net.weight_penalty("all").detach()) == pytest.approx(total)
-    assert float(net.weight_penalty("output").detach()) == pytest.approx(float((linears[-1].weight.detach() ** 2).sum()))
+    assert float(net.weight_penalty("output").detach()) == pytest.approx(
+        float((linears[-1].weight.detach() ** 2).sum()))
     with pytest.raises(ValueError):
         net.weight_penalty("biases")
 
@@ -101,7 +105,8 @@ def test_high_gain_structure_at_rest_is_the_high_gain_baseline(name, output):
             torch.randn(6, 1, generator=g, dtype=torch.float64),
             torch.randn(6, 1, generator=g, dtype=torch.float64),
             torch.randn(6, plant.n, generator=g, dtype=torch.float64))
-    expected = torch.tensor(high_gain_settings(plant, 3.0, 0.01).constant_gain, dtype=torch.float64)
+    expected = torch.tensor(high_gain_settings(plant, 3.0, 0.01).constant_gain,
+                            dtype=torch.float64)
     gain = net(*args)
     assert gain.shape == (6, plant.n, 1)
     torch.testing.assert_close(gain[:, :, 0], expected.expand(6, -1), rtol=1e-12, atol=0)

@@ -15,7 +15,8 @@ def test_metrics_by_hand():
     whole = m["windows"]["whole"]
     assert whole["mae"]["per_component"]["a"]["mean"] == pytest.approx(0.7 / 5)
     assert whole["mse"]["per_component"]["b"]["mean"] == pytest.approx((1 + 0.01 + 1e-4) / 5)
-    assert whole["rmse"]["overall"]["mean"] == pytest.approx(np.sqrt((0.25 + 0.04 + 1 + 0.01 + 1e-4) / 10))
+    assert whole["rmse"]["overall"]["mean"] == pytest.approx(
+        np.sqrt((0.25 + 0.04 + 1 + 0.01 + 1e-4) / 10))
     after = m["windows"]["after_transient"]
     assert after["mae"]["overall"]["mean"] == pytest.approx(0.01 / 6)
     smape_b = 100 * np.mean([0.01 / ((2.0 + 2.01) / 2), 0, 0])

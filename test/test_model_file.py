@@ -49,8 +49,10 @@ def test_round_trip_reproduces_outputs_exactly(trained):
         warnings.simplefilter("error", DeprecationWarning)  # the jit warning is filtered for us
         module, loaded_meta = load_model(path)
     g = torch.Generator().manual_seed(2)
-    args = (torch.rand(9, 1, generator=g, dtype=torch.float64), torch.rand(9, 2, generator=g, dtype=torch.float64),
-            torch.rand(9, 1, generator=g, dtype=torch.float64), torch.rand(9, 1, generator=g, dtype=torch.float64),
+    args = (torch.rand(9, 1, generator=g, dtype=torch.float64),
+            torch.rand(9, 2, generator=g, dtype=torch.float64),
+            torch.rand(9, 1, generator=g, dtype=torch.float64),
+            torch.rand(9, 1, generator=g, dtype=torch.float64),
             torch.rand(9, 3, generator=g, dtype=torch.float64))
     with torch.no_grad():
         assert torch.equal(module(*args), net(*args))
@@ -66,10 +68,12 @@ def test_mismatched_model_is_refused_with_what_differs(trained):
     with pytest.raises(ModelMismatchError) as err:
         check_model(meta, make_plant("rossler"), 0.01, "rk4")
     text = str(err.value)
-    for part in ("plant: model 'three_tank', configured 'rossler'", "dt: model 0.1 s, configured 0.01 s",
+    for part in ("plant: model 'three_tank', configured 'rossler'",
+                 "dt: model 0.1 s, configured 0.01 s",
                  "integrator: model 'euler', configured 'rk4'", "p: model 2, configured 0"):
         assert part in text
-    with pytest.raises(ModelMismatchError, match="plant parameter S_T: model 0.0154, configured 0.02"):
+    with pytest.raises(ModelMismatchError,
+                       match="plant parameter S_T: model 0.0154, configured 0.02"):
         check_model(meta, make_plant("three_tank", params={"S_T": 0.02}), 0.1, "euler")
 
 
@@ -100,34 +104,41 @@ def test_bad_files_are_refused(tmp_path, trained):
         load_model(tmp_path / "missing.pt")
     garbage = tmp_path / "garbage.pt"
     garbage.write_bytes(b"not a zip archive at all")
-    with pytest.raises(ModelFileError, match="garbage.pt' is not a readable TorchScript archive "
-                                             r"\(expected the zip archive torch.jit.save writes\)"):
+    with pytest.raises(ModelFileError,
+                       match="garbage.pt' is not a readable TorchScript archive "
+                             r"\(expected the zip archive torch.jit.save writes\)"):
         load_model(garbage)
     truncated = tmp_path / "truncated.pt"
     truncated.write_bytes(trained[3].read_bytes()[:2000])
-    with pytest.raises(ModelFileError, match="not a readable TorchScript archive .*expected the zip"):
+    with pytest.raises(ModelFileError,
+                       match="not a readable TorchScript archive .*expected the zip"):
         load_model(truncated)
     plain = tmp_path / "plain.pt"
     torch.jit.save(torch.jit.script(torch.nn.Linear(2, 2)), str(plain))
-    with pytest.raises(ModelFileError, match="carries no nn_smo_ros gain-network metadata "
-                                             r"\(expected 'plain/extra/metadata.json' with format"):
+    with pytest.raises(ModelFileError,
+                       match="carries no nn_smo_ros gain-network metadata "
+                             r"\(expected 'plain/extra/metadata.json' with format"):
         load_model(plain)
     good = trained[3].read_bytes()
     top = zipfile.ZipFile(trained[3]).namelist()[0].split("/")[0]  # save_model's temporary name
     cases = {  # file bytes -> what the refusal must say
         "text.pt": (_archive(good, lambda n, b: None, (("text/notes.txt", b"hello"),)),
-                    "it has no data.pkl, constants.pkl, version (a zip archive, but not a TorchScript"),
+                    "it has no data.pkl, constants.pkl, version (a zip archive, but not a "
+                    "TorchScript"),
         "no_meta.pt": (_archive(good, lambda n, b: None if n.endswith("metadata.json") else b),
-                       f"carries no nn_smo_ros gain-network metadata (expected '{top}/extra/metadata.json'"),
+                       "carries no nn_smo_ros gain-network metadata "
+                       f"(expected '{top}/extra/metadata.json'"),
         "bad_json.pt": (_archive(good, lambda n, b: b"{" if n.endswith("metadata.json") else b),
                         "has corrupt metadata"),
         "no_width.pt": (_archive(good, lambda n, b: json.dumps(
-            {**json.loads(b), "gain_network": {k: v for k, v in json.loads(b)["gain_network"].items()
-                                               if k != "hidden_width"}}).encode()
+            {**json.loads(b),
+             "gain_network": {k: v for k, v in json.loads(b)["gain_network"].items()
+                              if k != "hidden_width"}}).encode()
             if n.endswith("metadata.json") else b),
             "has invalid metadata: 'gain_network.hidden_width' must be an integer, got missing"),
         "huge.pt": (_archive(good, lambda n, b: json.dumps(
-            {**json.loads(b), "gain_network": {**json.loads(b)["gain_network"], "hidden_width": 10 ** 6}}
+            {**json.loads(b),
+             "gain_network": {**json.loads(b)["gain_network"], "hidden_width": 10 ** 6}}
         ).encode() if n.endswith("metadata.json") else b),
             "describing a network of at least 1000004000000 weights (hidden_width 1000000, "
             "hidden_layers 2), more than its"),
@@ -138,15 +149,18 @@ def test_bad_files_are_refused(tmp_path, trained):
         "extra.pt": (_archive(good, add=((f"{top}/extra/run.sh", b"rm -rf"),)),
                      "unexpected member(s) extra/run.sh"),
         "elsewhere.pt": (_archive(good, add=(("other/data.pkl", b""),)),
-                         f"member 'other/data.pkl' is not a file in the archive's one folder '{top}/'"),
-        "pickle.pt": (_archive(good, lambda n, b: b"\x80\x02cos\nsystem\nq\x00." if n.endswith("/data.pkl") else b),
+                         "member 'other/data.pkl' is not a file in the archive's one folder "
+                         f"'{top}/'"),
+        "pickle.pt": (_archive(good, lambda n, b: (b"\x80\x02cos\nsystem\nq\x00."
+                                                   if n.endswith("/data.pkl") else b)),
                       "has a pickle 'data.pkl' that imports 'os.system'"),
     }
     for name, (data, message) in cases.items():
         (tmp_path / name).write_bytes(data)
         with pytest.raises(ModelFileError) as err:
             load_model(tmp_path / name)
-        assert f"'{tmp_path / name}'" in str(err.value) and message in str(err.value), (name, str(err.value))
+        assert f"'{tmp_path / name}'" in str(err.value) and message in str(err.value), \
+            (name, str(err.value))
 
 
 def test_every_shipped_model_passes_the_code_check():
@@ -165,7 +179,8 @@ def test_export_from_another_process_state_loads(trained, tmp_path):
     for width in (3, 5):  # a GainNetwork of a new architecture is now mangled in this process
         save_model(GainNetwork(3, 1, 2, hidden_width=width).double(), meta, tmp_path / "other.pt")
     net = GainNetwork(3, 1, 2, features=("t", "u", "y", "s"), hidden_width=7).double()
-    path = save_model(net, build_metadata(plant, net, 0.1, "euler", {}, {}), tmp_path / "mangled.pt")
+    path = save_model(net, build_metadata(plant, net, 0.1, "euler", {}, {}),
+                      tmp_path / "mangled.pt")
     assert any("___torch_mangle_" in n for n in zipfile.ZipFile(path).namelist())
     load_model(path)
 
@@ -193,7 +208,8 @@ class LoopingSetstate(torch.nn.Module):
 
     def __init__(self) -> None:
         super().__init__()
-        self.weight = torch.nn.Parameter(torch.zeros(5000, dtype=torch.float64))  # weighs like a model
+        # weighs like a model
+        self.weight = torch.nn.Parameter(torch.zeros(5000, dtype=torch.float64))
 
     def forward(self, t: Tensor, u: Tensor, y: Tensor, yhat: Tensor, xhat: Tensor) -> Tensor:
         return torch.zeros(xhat.shape[0], 3, 1, dtype=xhat.dtype)

@@ -110,7 +110,8 @@ def test_parameters_load_from_yaml_and_are_declared(ros, tmp_path):
 
 
 @pytest.mark.parametrize("override,message", [
-    ("observer.model:=/nonexistent/model.pt", "model file not found: cannot find '/nonexistent/model.pt'"),
+    ("observer.model:=/nonexistent/model.pt",
+     "model file not found: cannot find '/nonexistent/model.pt'"),
     ("observer.k00:=1.0", "unknown parameter(s) 'observer.k00' (did you mean observer.k0"),
     ("observer.k0:=-1.0", "observer.k0"),
 ])
@@ -186,7 +187,8 @@ def test_bad_messages_are_counted_and_skipped_reset_and_diagnostics(ros):
 
     def latest_values():
         return {kv.key: kv.value for kv in diagnostics[-1].status[0].values} if diagnostics else {}
-    ros.spin_until(lambda: latest_values().get("accepted") == "1001", 10, "diagnostics to catch up")
+    ros.spin_until(lambda: latest_values().get("accepted") == "1001", 10,
+                   "diagnostics to catch up")
     values = latest_values()
     for kind in kinds:
         assert values[f"rejected.{kind}"] == str(per_kind), (kind, values)
@@ -206,7 +208,8 @@ def test_bad_messages_are_counted_and_skipped_reset_and_diagnostics(ros):
     # observer.time_jump_confirm (5) samples confirm the new time base.
     for k in range(5):
         pub.publish(to_joint_state(origin + 1.0 + 0.01 * k, plant.output_names, np.array([0.3])))
-    ros.spin_until(lambda: ros.node.count("estimated_state") == 1007, 10, "estimate after the jump")
+    ros.spin_until(lambda: ros.node.count("estimated_state") == 1007, 10,
+                   "estimate after the jump")
     t_jump, x_jump = ros.node.samples["estimated_state"][-5]
     assert t_jump == pytest.approx(origin + 1.0) and x_jump.tolist() == cfg.xhat0
     ros.spin_until(lambda: latest_values().get("event.time_jump_reset") == "1", 10,
@@ -222,7 +225,8 @@ def test_sim_time_with_clock(ros):
     common = ["--params-file", str(REPO / "config/sin_cos_oscillator.yaml"), *RELIABLE,
               "-p", "simulation.horizon:=3.0"]
     ros.start_observed_plant(
-        common, observer_args=["-p", "use_sim_time:=true", "-p", "observer.diagnostics_period:=0.1"],
+        common,
+        observer_args=["-p", "use_sim_time:=true", "-p", "observer.diagnostics_period:=0.1"],
         simulator_args=["-p", "simulator.publish_clock:=true", "-p", "simulator.rate_factor:=2.0"])
     assert ros.wait_exit("plant_simulator_node", 60) == 0
     ros.spin_until(lambda: ros.node.count("estimated_state") >= 301

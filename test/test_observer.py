@@ -46,7 +46,8 @@ def test_papers_minus_sign_would_push_the_estimate_away():
 
 def test_smc_term_value_and_direction():
     plant = make_plant("sin_cos_oscillator", "x1+x2")
-    obs = Observer(plant, ObserverSettings(dt=DT, mode="smc", k0=5.0, alpha=0.01, boundary_layer=0.5))
+    obs = Observer(plant, ObserverSettings(dt=DT, mode="smc", k0=5.0, alpha=0.01,
+                                           boundary_layer=0.5))
     s = torch.tensor([[0.3]], dtype=torch.float64)
     nu = obs.smc_term(s, torch.zeros(1, 2, dtype=torch.float64))
     k = 5.0 + 0.01 * 0.09
@@ -85,7 +86,8 @@ def test_mode_requirements():
 
 
 def test_divergence_flag():
-    obs = Observer(make_plant("reverse_duffing"), ObserverSettings(mode="smc", divergence_bound=10.0))
+    obs = Observer(make_plant("reverse_duffing"),
+                   ObserverSettings(mode="smc", divergence_bound=10.0))
     flags = obs.diverged(torch.tensor([[1.0, 2.0], [11.0, 0.0], [float("nan"), 0.0]]))
     assert flags.tolist() == [False, True, True]
 

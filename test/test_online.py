@@ -80,8 +80,9 @@ def test_exploding_estimate_is_reset_to_xhat0():
     net = GainNetwork(2, 1, 0, features=("y",)).double()
     with torch.no_grad():
         net.mlp[-1].bias.fill_(1e9)  # an absurd gain
-    online = OnlineObserver(Observer(plant, ObserverSettings(dt=DT, mode="nn", divergence_bound=1e3),
-                                     net), [0.0, 0.0])
+    online = OnlineObserver(Observer(plant, ObserverSettings(dt=DT, mode="nn",
+                                                             divergence_bound=1e3), net),
+                            [0.0, 0.0])
     for k in range(3):
         u = online.update(k * DT, [1.0])
         assert u.event == "diverged_reset"          # reported every time it happens
@@ -179,7 +180,8 @@ def test_one_outlier_stamp_never_moves_the_time_base():
     assert gate.offer(50.0, "y", base=3.04) == ([], ["x"])
     assert gate.offer(3.05, "g", base=3.04) == (["g"], ["y"])
     # A lossy burst: samples far apart, but in order, confirm a forward jump.
-    assert [gate.offer(3.05 + 2.0 * i, i, base=3.05)[0] for i in range(1, 4)] == [[], [], [1, 2, 3]]
+    assert [gate.offer(3.05 + 2.0 * i, i, base=3.05)[0] for i in range(1, 4)] \
+        == [[], [], [1, 2, 3]]
     with pytest.raises(ValueError):
         StampGate(0.25, 1.0, confirm=0)
 
@@ -205,8 +207,9 @@ def test_preview_predicts_open_loop_incrementally_without_touching_the_filter():
         p = online.preview(t_last + k * DT + 0.3 * DT)
         assert p.steps == k and p.t == pytest.approx(t_last + k * DT)
         np.testing.assert_allclose(p.xhat, expected[k], atol=1e-9)
-        np.testing.assert_allclose(p.yhat, obs.plant.output(torch.from_numpy(expected[k].reshape(1, -1)))[0].numpy(),
-                                   atol=1e-9)
+        np.testing.assert_allclose(
+            p.yhat, obs.plant.output(torch.from_numpy(expected[k].reshape(1, -1)))[0].numpy(),
+            atol=1e-9)
     assert len(calls) == 49  # incremental: one prediction per new step in all
     assert online.preview(t_last + 51 * DT) is None  # beyond max_gap = 0.5 s: stopped
     np.testing.assert_array_equal(online.xhat, filter_state)  # the filter untouched
@@ -229,7 +232,8 @@ def test_preview_predicts_open_loop_incrementally_without_touching_the_filter():
 
 def test_preview_stops_when_the_prediction_diverges():
     plant = make_plant("reverse_duffing")  # Euler on x1' = x2^3, x2' = -x1 from x2 = 20 blows up
-    online = OnlineObserver(Observer(plant, ObserverSettings(dt=DT, mode="smc", divergence_bound=50.0)),
+    online = OnlineObserver(Observer(plant, ObserverSettings(dt=DT, mode="smc",
+                                                             divergence_bound=50.0)),
                             [0.0, 20.0], max_gap=100.0)
     online.update(0.0, [0.0])
     steps = [online.preview(k * DT) for k in range(1, 200)]

@@ -1,4 +1,7 @@
-"""The reproduction pipeline end to end, on tiny budgets (``python -m experiments.reproduce --quick``)."""
+"""The reproduction pipeline end to end, on tiny budgets.
+
+As ``python -m experiments.reproduce --quick`` runs it.
+"""
 import json
 import math
 import subprocess
@@ -41,15 +44,18 @@ def test_quick_pipeline_writes_every_report_and_leaves_the_shipped_models_alone(
             assert (out / "results" / f"{v.key}_errors_{name}.png").stat().st_size > 1000
         assert (out / "results" / f"{v.key}_trajectory_named.png").stat().st_size > 1000
         data = json.loads((out / "results" / f"{v.key}.json").read_text())
-        assert set(data["methods"]) == {"nn_smc", "nn", "smc", "luenberger", "high_gain", "ekf", "ukf"}
+        assert set(data["methods"]) == {"nn_smc", "nn", "smc", "luenberger", "high_gain", "ekf",
+                                        "ukf"}
         for method, entry in data["methods"].items():
             whole = entry["metrics"]["in_domain"]["windows"]["whole"]["rmse"]["overall"]["mean"]
             assert math.isfinite(whole) and whole > 0, (v.key, method)
             assert f"| {method} |" in report
-        assert (out / "models" / load_config(REPO / "config" / v.config)["observer.model"]).is_file()
+        model = load_config(REPO / "config" / v.config)["observer.model"]
+        assert (out / "models" / model).is_file()
     # The paper's reverse-Duffing figures are set beside ours.
     assert "Paper: mse 2.226e-06" in summary
-    assert "Closest reading to the paper's MSE 2.226e-06, as the paper's named condition" in summary
+    assert ("Closest reading to the paper's MSE 2.226e-06, as the paper's named condition"
+            in summary)
     # A run of one variant keeps the others in the summary; --summary-only runs nothing.
     report = out / "results" / "sin_cos_oscillator.md"
     before = report.stat().st_mtime_ns
@@ -98,7 +104,8 @@ def test_paper_readings_cover_truth_noise_and_windows():
     assert readings == {(t, s) for t in ("euler, same dt", "rk4 x10") for s in (0.1, 0.01, 0.0)}
     assert {r["window_from_s"] for r in rows} == {0.0, 2.0, 5.0, 10.0, 15.0}
     for key in readings:
-        by_window = {r["window_from_s"]: r["mse"] for r in rows if (r["truth"], r["noise_std"]) == key}
+        by_window = {r["window_from_s"]: r["mse"] for r in rows
+                     if (r["truth"], r["noise_std"]) == key}
         assert by_window[15.0] < by_window[0.0]  # the transient dominates the whole-horizon MSE
     noisy = [r["mse"] for r in rows if r["noise_std"] == 0.1 and r["window_from_s"] == 10.0]
     clean = [r["mse"] for r in rows if r["noise_std"] == 0.0 and r["window_from_s"] == 10.0]

@@ -6,7 +6,8 @@ import pytest
 import torch
 
 from nn_smo_ros.config import Config, ConfigError, load_config
-from nn_smo_ros.core import InputSignal, Observer, ObserverError, ObserverSettings, make_plant, simulate
+from nn_smo_ros.core import (InputSignal, Observer, ObserverError, ObserverSettings, make_plant,
+                             simulate)
 from nn_smo_ros.core.baselines import (ExtendedKalmanFilter, FilterSettings, UnscentedKalmanFilter,
                                        high_gain_settings)
 from nn_smo_ros.core.fast_path import fast_observer
@@ -43,7 +44,8 @@ def test_bounds_are_checked_with_messages_naming_the_problem():
     assert one_sided.active
     x = np.array([[-1e9, -2.0], [5.0, 3.0]])
     assert one_sided.apply_numpy(x).tolist() == [[-1e9, 0.0], [5.0, 3.0]]
-    assert one_sided.at_bound(np.array([-5.0, 0.0])) and not one_sided.at_bound(np.array([-5.0, 1.0]))
+    assert one_sided.at_bound(np.array([-5.0, 0.0]))
+    assert not one_sided.at_bound(np.array([-5.0, 1.0]))
 
 
 def test_the_configuration_refuses_bad_bounds_at_start_up(tmp_path):
@@ -59,7 +61,8 @@ def test_the_configuration_refuses_bad_bounds_at_start_up(tmp_path):
     # Only finite bounds in a parameter file (a ROS double array); the box must be closed.
     text = base.read_text().replace("estimate_upper: [6.0, 6.0]", "estimate_upper: [.inf, 6.0]")
     (tmp_path / "c.yaml").write_text(text)
-    with pytest.raises(ConfigError, match=r"'observer.estimate_upper' = \[inf, 6.0\]: expected finite"):
+    with pytest.raises(ConfigError,
+                       match=r"'observer.estimate_upper' = \[inf, 6.0\]: expected finite"):
         load_config(tmp_path / "c.yaml")
     settings = load_config(base).observer_settings()
     assert settings.estimate_lower == [-6.0, -6.0] and settings.estimate_upper == [6.0, 6.0]
@@ -69,7 +72,7 @@ def test_saturation_cuts_the_peak_of_a_high_gain_observer_and_keeps_its_accuracy
     plant, traj, xhat0 = _far_start()
     free = Observer(plant, high_gain_settings(plant, 20.0, DT, "rk4"))
     held = Observer(plant, high_gain_settings(plant, 20.0, DT, "rk4", estimate_lower=[-6.0, -6.0],
-                                                  estimate_upper=[6.0, 6.0]))
+                                              estimate_upper=[6.0, 6.0]))
     x = traj.x
     xhat_free = free.rollout(traj.t, traj.u, traj.y, xhat0).xhat
     xhat_held = held.rollout(traj.t, traj.u, traj.y, xhat0).xhat
@@ -122,7 +125,8 @@ def test_the_shipped_default_model_peaks_without_saturation_and_not_with_it():
     settings = cfg.observer_settings()
     held = Observer(plant, settings, module)
     # [] alone is the plant's declared state range now; no box at all is said so.
-    settings_free = cfg.with_overrides({"observer.estimate_lower": [], "observer.estimate_upper": [],
+    settings_free = cfg.with_overrides({"observer.estimate_lower": [],
+                                        "observer.estimate_upper": [],
                                         "observer.estimate_saturation": False}).observer_settings()
     free = Observer(plant, settings_free, module)
     with torch.no_grad():

@@ -23,7 +23,8 @@ CASES = [pytest.param(cfg, model, report, id=model_id(model))
 def test_every_shipped_model_is_documented():
     shipped = set((REPO / "models").rglob("*.pt"))
     documented = {case.values[1] for case in CASES}
-    assert shipped and shipped == documented, f"shipped without a documented evaluation: {shipped - documented}"
+    assert shipped and shipped == documented, \
+        f"shipped without a documented evaluation: {shipped - documented}"
 
 
 @pytest.mark.parametrize("cfg,model,report", CASES)
@@ -38,5 +39,6 @@ def test_shipped_model_reproduces_its_documented_accuracy(cfg, model, report):
     # count as equal.
     for key, floor in (("rmse_after_transient", 1e-12), ("mse_after_transient", 1e-24),
                        ("rmse_whole", 1e-12)):
-        assert got[key] == pytest.approx(want[key], rel=1e-3, abs=floor, nan_ok=True), key  # NaN: all diverged
+        # NaN: all diverged
+        assert got[key] == pytest.approx(want[key], rel=1e-3, abs=floor, nan_ok=True), key
     assert got["convergence_time_s"] == pytest.approx(want["convergence_time_s"], abs=0.05)

@@ -46,7 +46,8 @@ def test_vector_field_matches_hand_computed(name, output, x, u, expected, dtype)
 def test_batched_and_jacobians(name):
     plant = make_plant(name)
     lo, hi = (torch.tensor(v, dtype=torch.float64) for v in plant.x0_range)
-    x = lo + (hi - lo) * torch.rand(5, plant.n, dtype=torch.float64, generator=torch.Generator().manual_seed(0))
+    x = lo + (hi - lo) * torch.rand(5, plant.n, dtype=torch.float64,
+                                    generator=torch.Generator().manual_seed(0))
     f = plant.drift(x)
     assert f.shape == (5, plant.n) and torch.isfinite(f).all()
     for i in range(5):  # batched rows equal single-row evaluation
@@ -60,7 +61,8 @@ def test_batched_and_jacobians(name):
 
 
 def test_output_variants():
-    assert make_plant("sin_cos_oscillator", "x1+x2").output(torch.tensor([[1.0, 2.0]])).item() == 3.0
+    assert make_plant("sin_cos_oscillator", "x1+x2").output(
+        torch.tensor([[1.0, 2.0]])).item() == 3.0
     assert make_plant("sanfelice", "x1").output(torch.tensor([[1.0, 2.0]])).item() == 1.0
     with pytest.raises(PlantError, match=r"no output 'x3'.*choose one of \['x1', 'x1\+x2'\]"):
         make_plant("sin_cos_oscillator", "x3")

@@ -3,7 +3,8 @@ part 6), and ``nn_smo_evaluate`` takes the configuration's model when none is na
 
 Each tool runs as the installed console script (the research bench's as ``python -m``) in
 a scratch working directory laid out like a checkout (``models/`` and ``docs/`` holding
-files), never in the repository: what the old defaults did there was to replace a shipped model and rewrite tracked reports.
+files), never in the repository: what the old defaults did there was to replace a shipped
+model and rewrite tracked reports.
 """
 import hashlib
 import os
@@ -65,7 +66,8 @@ def test_train_writes_into_the_working_directory_and_never_over_an_unnamed_file(
     # Again with the default: refused before any training, naming the file and the ways out.
     r = _run("nn_smo_train", "--config", CONFIG, *TINY_TRAINING, cwd=tmp_path)
     assert r.returncode == 2
-    assert (f"error: '{MODEL}' exists and no output was named; refusing to overwrite it" in r.stderr
+    assert (f"error: '{MODEL}' exists and no output was named; refusing to overwrite it"
+            in r.stderr
             and "--output" in r.stderr and "--force" in r.stderr), r.stderr
     assert "training the gain network" not in r.stderr and written.stat().st_ino == first
     # --force replaces it (atomically: a new file in its place) ...
@@ -103,12 +105,13 @@ def test_evaluate_falls_back_on_the_configured_observer_model(tmp_path):
 
 def test_compare_from_a_checkout_writes_its_own_folder_not_docs(tmp_path):
     committed = _checkout_like(tmp_path)
-    r = _run("python -m experiments.compare", "--config", CONFIG, "--quick", "--methods", "luenberger",
-             "--horizon", "1.0", cwd=tmp_path)
+    r = _run("python -m experiments.compare", "--config", CONFIG, "--quick",
+             "--methods", "luenberger", "--horizon", "1.0", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert _tree(tmp_path, ("models", "docs")) == committed
     out = tmp_path / "nn_smo_compare_output"
-    assert (out / "sin_cos_oscillator.md").is_file() and (out / "sin_cos_oscillator.json").is_file()
+    assert (out / "sin_cos_oscillator.md").is_file()
+    assert (out / "sin_cos_oscillator.json").is_file()
     assert "report nn_smo_compare_output/sin_cos_oscillator.md" in r.stdout
 
 
@@ -126,17 +129,19 @@ def test_reproduce_from_a_checkout_writes_docs_only_when_named(tmp_path):
     r = _run("python -m experiments.reproduce", "--summary-only", "--output", "docs", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     summary = (tmp_path / "docs/results.md").read_text()
-    assert ("Built by `python -m experiments.reproduce --summary-only --output docs` from the variants' runs "
-            "saved under `results/`; one command regenerates them all: `python -m experiments.reproduce "
-            "--preset paper --output docs` (`--retrain --models models/paper` to train the "
-            "models again).") in summary
+    assert ("Built by `python -m experiments.reproduce --summary-only --output docs` from the "
+            "variants' runs saved under `results/`; one command regenerates them all: "
+            "`python -m experiments.reproduce --preset paper --output docs` "
+            "(`--retrain --models models/paper` to train the models again).") in summary
     assert _tree(tmp_path, ("models",)) == {k: v for k, v in committed.items()
                                             if k.startswith("models")}
 
 
 def test_a_retrained_paper_model_goes_to_the_training_folder_not_the_shipped_one(tmp_path):
-    """What ``python -m experiments.reproduce --retrain`` without ``--models`` does per variant (tiny
-    budget here): it reads ``models/paper`` but writes the new model elsewhere."""
+    """What ``python -m experiments.reproduce --retrain`` without ``--models`` does per variant.
+
+    With a tiny budget here: it reads ``models/paper`` but writes the new model elsewhere.
+    """
     cfg = variant_config(variant_by_key("sin_cos_oscillator"), "paper", quick=True)
     shipped = _tree(REPO, ("models",))
     _, name, trained_s, _ = obtain_model(cfg, REPO / "models/paper", True, lambda line: None,

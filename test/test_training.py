@@ -86,7 +86,8 @@ def test_truncated_backpropagation_keeps_the_forward_pass():
         net.zero_grad()
         terms = observer_loss(obs, data, TrainingSettings(truncate_every=window))
         terms["loss"].backward()
-        grads.append((float(terms["loss"].detach()), torch.cat([p.grad.flatten() for p in net.parameters()])))
+        grads.append((float(terms["loss"].detach()),
+                      torch.cat([p.grad.flatten() for p in net.parameters()])))
     assert grads[0][0] == pytest.approx(grads[1][0], rel=1e-12)
     assert torch.isfinite(grads[1][1]).all() and not torch.allclose(grads[0][1], grads[1][1])
 

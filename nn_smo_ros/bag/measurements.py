@@ -155,7 +155,8 @@ def read_recording(reader: BagReader, output_names: Sequence[str], input_names: 
         raise BagError(f"input topic '{input_topic}' has no usable sample of "
                        f"{list(input_names)}; {inputs.describe()}")
     state = None
-    if state_topic and state_topic in reader.topics and reader.topics[state_topic].type == JOINT_STATE:
+    if (state_topic and state_topic in reader.topics
+            and reader.topics[state_topic].type == JOINT_STATE):
         state = read_named_vectors(reader, state_topic, state_names, decoder)
         if state.t.size < 2:
             state = None

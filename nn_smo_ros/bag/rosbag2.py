@@ -60,7 +60,11 @@ def interface_directories() -> List[Path]:
 
 
 def _normalise_type(name: str, package: str) -> str:
-    """'Header' in pkg 'std_msgs', 'std_msgs/Header', 'std_msgs/msg/Header' -> 'std_msgs/msg/Header'."""
+    """Normalise a message type name to the full 'std_msgs/msg/Header' form.
+
+    'Header' in pkg 'std_msgs', 'std_msgs/Header' and 'std_msgs/msg/Header' all give
+    'std_msgs/msg/Header'.
+    """
     parts = name.split("/")
     if len(parts) == 1:
         return f"{package}/msg/{parts[0]}"

@@ -82,7 +82,8 @@ def evaluate_on_recording(cfg: Config, gain_network: torch.nn.Module, data: Reco
     observer = Observer(cfg.plant, cfg.observer_settings(), gain_network)
     dtype = torch.float64
     with torch.no_grad():
-        xhat = observer.rollout(torch.as_tensor(t, dtype=dtype), torch.as_tensor(piece.u, dtype=dtype),
+        xhat = observer.rollout(torch.as_tensor(t, dtype=dtype),
+                                torch.as_tensor(piece.u, dtype=dtype),
                                 torch.as_tensor(piece.y, dtype=dtype)[None],
                                 torch.tensor([cfg.xhat0], dtype=dtype)).xhat[0].numpy()
     known = np.all(np.isfinite(piece.x), axis=1)  # the truth may start a little late

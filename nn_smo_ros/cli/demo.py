@@ -42,7 +42,8 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     print(f"[1/3] training the gain network for {cfg.plant!r} ({cfg.source})", file=sys.stderr)
     model = train(cfg, progress=not args.quiet)
     model_path = save_trained(model, out / "gain_network.pt")
-    plot_loss_curve(model.result.history, out / "loss.png", title=f"training loss: {cfg.plant.name}")
+    plot_loss_curve(model.result.history, out / "loss.png",
+                    title=f"training loss: {cfg.plant.name}")
     print(f"[2/3] evaluating on {cfg['evaluation.trajectories']} held-out initial conditions",
           file=sys.stderr)
     ev = evaluate(cfg, model.gain_network, model.metadata)

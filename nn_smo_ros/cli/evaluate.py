@@ -43,7 +43,8 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     module, metadata = load_model(path, cfg["observer.model_sha256"])
     ev = evaluate(cfg, module, metadata, count=args.trajectories)
     print(f"{cfg.plant!r}, model {path}, {ev.metrics['trajectories']} held-out conditions, "
-          f"{cfg['evaluation.horizon']} s, after-transient window t >= {cfg['evaluation.transient']} s")
+          f"{cfg['evaluation.horizon']} s, "
+          f"after-transient window t >= {cfg['evaluation.transient']} s")
     print(format_headline(headline(ev.metrics)))
     for p in write_evaluation_figures(cfg, ev, args.figures, Path(path).stem):
         print(f"  figure {p}")

@@ -41,7 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--input-topic", default=None,
                         help="input topic in the bag (default bag.input_topic)")
     parser.add_argument("--state-topic", default=None,
-                        help="true-state topic for the evaluation report (default bag.state_topic)")
+                        help="true-state topic for the evaluation report "
+                             "(default bag.state_topic)")
     parser.add_argument("--accept-damaged", action="store_true",
                         help="train on the readable part of a cut-off or corrupt bag file")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -74,7 +75,8 @@ def main_body(argv: Optional[List[str]] = None) -> int:
                 print(f"  warning: using the readable part only: {problem}", file=sys.stderr)
         print(f"  {data.describe()}", file=sys.stderr)
         model = train(cfg, data.train, data.validation, progress=not args.quiet,
-                      data_source=bag_data_source(args.bag, topics[0], topics[1], recordings, data))
+                      data_source=bag_data_source(args.bag, topics[0], topics[1], recordings,
+                                                  data))
         evaluation = evaluate_on_recording(cfg, model.gain_network, data)
     else:
         print(f"training the gain network for {cfg.plant!r} from {cfg.source}", file=sys.stderr)

@@ -106,7 +106,8 @@ class NumpyGain:
             children = [(name, getattr(child, "original_name", type(child).__name__))
                         for name, child in module.mlp.named_children()]
         except (AttributeError, RuntimeError) as err:
-            raise FastPathUnavailable(f"the gain network is not the package's MLP: {err}") from None
+            raise FastPathUnavailable(
+                f"the gain network is not the package's MLP: {err}") from None
         kinds = [kind for _, kind in children]
         expected = ["Linear", "Tanh"] * (len(kinds) // 2) + ["Linear"]
         if kinds != expected:
@@ -130,7 +131,10 @@ class NumpyGain:
 
     def __call__(self, t: np.ndarray, u: np.ndarray, y: np.ndarray, yhat: np.ndarray,
                  xhat: np.ndarray) -> np.ndarray:
-        """Gain ``(B, n, m)`` from ``t`` (B, 1) s, ``u`` (B, p), ``y``/``yhat`` (B, m), ``xhat`` (B, n)."""
+        """Gain ``(B, n, m)``.
+
+        From ``t`` (B, 1) s, ``u`` (B, p), ``y``/``yhat`` (B, m), ``xhat`` (B, n).
+        """
         cols = []
         for f in self.features:  # canonical order, as GainNetwork.forward assembles them
             cols.append(t if f == "t" else u if f == "u" else y if f == "y" else
@@ -162,7 +166,8 @@ class NumpyObserver:
         self.settings = observer.settings
         self.plant = NumpyPlant(observer.plant)
         self.use_smc = observer.use_smc
-        self.gain_network = None if observer.gain_network is None else NumpyGain(observer.gain_network)
+        self.gain_network = (None if observer.gain_network is None
+                             else NumpyGain(observer.gain_network))
         self.constant_gain = (None if observer.constant_gain is None
                               else observer.constant_gain.numpy().copy())
         self._integrate = get_integrator(self.settings.integrator)

@@ -77,7 +77,8 @@ class GainNetwork(nn.Module):
             raise ValueError(f"structure must be one of {STRUCTURES}, got '{structure}'")
         if structure == "high_gain":
             if m != 1:
-                raise ValueError(f"the high-gain structure needs one output; the plant has m = {m}")
+                raise ValueError("the high-gain structure needs one output; "
+                                 f"the plant has m = {m}")
             if sorted(int(i) for i in chain) != list(range(n)):
                 raise ValueError(f"the high-gain structure needs a chain ordering all {n} states, "
                                  f"got {list(chain)}")
@@ -178,23 +179,23 @@ class GainNetwork(nn.Module):
 
         ``layers``: 'all' (the paper), 'hidden' (all but the output layer) or 'output'.
         """
-        linears = [l for l in self.mlp if isinstance(l, nn.Linear)]
+        linears = [layer for layer in self.mlp if isinstance(layer, nn.Linear)]
         if layers == "hidden":
             linears = linears[:-1]
         elif layers == "output":
             linears = linears[-1:]
         elif layers != "all":
             raise ValueError(f"penalty layers must be 'all', 'hidden' or 'output', got '{layers}'")
-        return sum((l.weight ** 2).sum() for l in linears)
+        return sum((linear.weight ** 2).sum() for linear in linears)
 
     @torch.jit.unused
     def fit_normalisation(self, t: torch.Tensor, u: torch.Tensor, y: torch.Tensor,
                           xhat_low: Sequence[float], xhat_high: Sequence[float]) -> None:
         """Fit the feature normalisation on training data (no true state is used).
 
-        ``t`` (N,), ``u`` (N, p) or (B, N, p), ``y`` (B, N, m). ``yhat`` shares the statistics of ``y``;
-        ``s`` is taken as zero-mean with the spread of ``y``; ``xhat`` is scaled to
-        the box its initial conditions are sampled from.
+        ``t`` (N,), ``u`` (N, p) or (B, N, p), ``y`` (B, N, m). ``yhat`` shares the
+        statistics of ``y``; ``s`` is taken as zero-mean with the spread of ``y``; ``xhat``
+        is scaled to the box its initial conditions are sampled from.
         """
         y_flat = y.reshape(-1, y.shape[-1])
         y_mean, y_std = y_flat.mean(0), y_flat.std(0)
@@ -224,7 +225,7 @@ class GainNetwork(nn.Module):
     @torch.jit.unused
     def spec(self) -> dict:
         """The architecture, for the model file's metadata."""
-        linears = [l for l in self.mlp if isinstance(l, nn.Linear)]
+        linears = [layer for layer in self.mlp if isinstance(layer, nn.Linear)]
         return {"features": list(self.features), "hidden_width": linears[0].out_features,
                 "hidden_layers": len(linears) - 1,
                 "output_activation": "tanh" if self.output_tanh else "linear",

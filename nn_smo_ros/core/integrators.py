@@ -39,4 +39,5 @@ def get_integrator(name: str) -> Callable[[VectorField, torch.Tensor, float], to
     try:
         return INTEGRATORS[name]
     except KeyError:
-        raise ValueError(f"unknown integrator '{name}'; choose one of {sorted(INTEGRATORS)}") from None
+        raise ValueError(f"unknown integrator '{name}'; "
+                         f"choose one of {sorted(INTEGRATORS)}") from None

@@ -31,7 +31,8 @@ def convergence_time(t: np.ndarray, error_norm: np.ndarray, threshold: float) ->
     return result
 
 
-def _per_trajectory(err: np.ndarray, x_true: np.ndarray, x_hat: np.ndarray) -> Dict[str, np.ndarray]:
+def _per_trajectory(err: np.ndarray, x_true: np.ndarray,
+                    x_hat: np.ndarray) -> Dict[str, np.ndarray]:
     """Per trajectory and component (B, n) errors, and per trajectory overall (B,)."""
     abs_err = np.abs(err)
     sq = err ** 2
@@ -84,20 +85,23 @@ def estimation_metrics(t: np.ndarray, x_true: np.ndarray, x_hat: np.ndarray,
     for wname, mask in windows.items():
         if not mask.any():
             continue
-        per = _per_trajectory(err[finite][:, mask], x_true[finite][:, mask], x_hat[finite][:, mask])
+        per = _per_trajectory(err[finite][:, mask], x_true[finite][:, mask],
+                              x_hat[finite][:, mask])
         table = {}
         for metric in ("mae", "rmse", "mse", "smape"):
             comp = per[f"{metric}_component"]
             table[metric] = {
                 "overall": {"mean": float(np.mean(per[metric])) if per[metric].size else np.nan,
                             "std": float(np.std(per[metric])) if per[metric].size else np.nan},
-                "per_component": {name: {"mean": float(np.mean(comp[:, i])) if comp.size else np.nan,
-                                         "std": float(np.std(comp[:, i])) if comp.size else np.nan}
-                                  for i, name in enumerate(state_names)},
+                "per_component": {
+                    name: {"mean": float(np.mean(comp[:, i])) if comp.size else np.nan,
+                           "std": float(np.std(comp[:, i])) if comp.size else np.nan}
+                    for i, name in enumerate(state_names)},
             }
         result["windows"][wname] = table
     # A non-finite error counts as never settled.
-    err_norm = np.linalg.norm(np.nan_to_num(err, nan=np.inf, posinf=np.inf, neginf=np.inf), axis=-1)
+    err_norm = np.linalg.norm(np.nan_to_num(err, nan=np.inf, posinf=np.inf, neginf=np.inf),
+                              axis=-1)
     settle = convergence_time(t, err_norm, threshold)
     settled = np.isfinite(settle)
     result["convergence_time"] = {

@@ -122,7 +122,8 @@ def save_model(gain_network: GainNetwork, metadata: Mapping[str, Any], path: os.
     """Script ``gain_network`` and write it with ``metadata`` to ``path``, atomically."""
     scripted = _script(gain_network.eval())
     text = json.dumps(metadata, indent=2, sort_keys=True)
-    return _write_atomically(Path(path), lambda tmp: _jit_save(scripted, tmp, {METADATA_FILE: text}))
+    return _write_atomically(Path(path),
+                             lambda tmp: _jit_save(scripted, tmp, {METADATA_FILE: text}))
 
 
 def copy_model(source: os.PathLike, path: os.PathLike) -> Path:
@@ -269,7 +270,8 @@ def _field(path: Path, metadata: Mapping[str, Any], key: str,
            kind: Union[type, Tuple[type, ...]], label: str = "") -> Any:
     """``metadata[key]``, refused unless of ``kind`` (a bool is no number)."""
     value = metadata.get(key)
-    ok = (isinstance(value, kind) and not (kind in (int, float, (int, float)) and isinstance(value, bool)))
+    ok = (isinstance(value, kind)
+          and not (kind in (int, float, (int, float)) and isinstance(value, bool)))
     if not ok:
         want = {int: "an integer", float: "a number", (int, float): "a number", str: "a string",
                 list: "a list", dict: "an object"}[kind]
@@ -303,7 +305,8 @@ def _metadata(path: Path, top: str, members: Mapping[str, bytes]) -> Dict[str, A
     spec = _field(path, metadata, "gain_network", dict)
     features = _field(path, spec, "features", list, "gain_network.features")
     if not all(isinstance(f, str) for f in features):
-        raise _refuse(path, "has invalid metadata: 'gain_network.features' must be a list of strings")
+        raise _refuse(path, "has invalid metadata: 'gain_network.features' must be a list of "
+                      "strings")
     for key, kind in (("hidden_width", int), ("hidden_layers", int), ("output_activation", str),
                       ("output_scale", (int, float))):
         _field(path, spec, key, kind, f"gain_network.{key}")
@@ -455,7 +458,8 @@ def _reference(architecture: str) -> _Reference:
     _jit_save(_script(_fresh_gain_network(metadata).eval()), buffer, {})
     _, members = _members(Path("<fresh export>"), buffer.getvalue())
     classes = _classes(Path("<fresh export>"), members)
-    ops = _pickle_ops(Path("<fresh export>"), "data.pkl", members["data.pkl"], _DATA_GLOBALS, classes)
+    ops = _pickle_ops(Path("<fresh export>"), "data.pkl", members["data.pkl"], _DATA_GLOBALS,
+                      classes)
     return _Reference(_canonical_code(members, classes, _data_roots(ops)),
                       {k: v for k, v in members.items()
                        if not k.startswith(("code/", "data/", "extra/"))})
@@ -488,7 +492,8 @@ def _check_archive(path: Path, members: Mapping[str, bytes], metadata: Mapping[s
         raise _refuse(path, f"has metadata describing no valid gain network: {err}") from None
     others = {k for k in members if not k.startswith(("code/", "data/", "extra/"))}
     unexpected = sorted(others - set(reference.members)
-                        | {k for k in members if k.startswith("extra/") and k != f"extra/{METADATA_FILE}"}
+                        | {k for k in members
+                           if k.startswith("extra/") and k != f"extra/{METADATA_FILE}"}
                         | {k for k in members if k.startswith("data/")
                            and not re.fullmatch(r"data/\d+", k)})
     if unexpected:
@@ -567,7 +572,8 @@ def load_model_file(path: os.PathLike, expected_sha256: str = "") -> LoadedModel
     return LoadedModel(module, metadata, actual)
 
 
-def load_model(path: os.PathLike, expected_sha256: str = "") -> Tuple[torch.jit.ScriptModule, Dict[str, Any]]:
+def load_model(path: os.PathLike,
+               expected_sha256: str = "") -> Tuple[torch.jit.ScriptModule, Dict[str, Any]]:
     """Load a model file; returns ``(scripted gain network, metadata)``.
 
     See :func:`load_model_file` (which also returns the SHA-256 of what it loaded).
@@ -606,7 +612,8 @@ def model_mismatches(metadata: Mapping[str, Any], plant: Plant, dt: Optional[flo
     if dt is not None and not _close(metadata.get("dt", math.nan), dt):
         diffs.append(f"dt: model {metadata.get('dt')} s, configured {dt} s")
     if integrator is not None and metadata.get("integrator") != integrator:
-        diffs.append(f"integrator: model '{metadata.get('integrator')}', configured '{integrator}'")
+        diffs.append(f"integrator: model '{metadata.get('integrator')}', "
+                     f"configured '{integrator}'")
     return diffs
 
 
@@ -615,7 +622,8 @@ def check_model(metadata: Mapping[str, Any], plant: Plant, dt: Optional[float] =
     """Raise :class:`ModelMismatchError` listing every difference, if there is any."""
     diffs = model_mismatches(metadata, plant, dt, integrator)
     if diffs:
-        raise ModelMismatchError(f"{source} does not fit the configured plant: " + "; ".join(diffs))
+        raise ModelMismatchError(f"{source} does not fit the configured plant: "
+                                 + "; ".join(diffs))
 
 
 def gain_network_from_model(module: torch.nn.Module, metadata: Mapping[str, Any]) -> GainNetwork:

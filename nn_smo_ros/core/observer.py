@@ -9,15 +9,17 @@ This module is the one place where the paper's equation lives:
     s_k = y_k - \hat y_k, \qquad \bar K_k = K_0 + \alpha \lVert s_k \rVert^2,
     \qquad \nu_k = \bar K_k\, G_k \tanh(s_k / \phi), \qquad G_k = H(\hat x_k)^\top,
 
-with :math:`L_k = N([t_k, u_k, y_k]; \theta)` from :class:`~nn_smo_ros.core.gain_network.GainNetwork`
-and :math:`H = \partial h / \partial x`. Two deliberate departures from the paper's text,
-explained in ``docs/method.md``: the SMC term is injected along :math:`H^\top` (the
-paper's :math:`\tanh(s)\in\mathbb{R}^m` cannot be added to an n-vector; its proof uses
-:math:`H^\top`) and with a plus sign (the paper's minus sign pushes :math:`\hat x` away
-from :math:`x`). :math:`\phi = 1` reproduces the paper's ``tanh(s)``. The corrections are
-rates: in a step of length ``dt`` they move :math:`\hat x` by ``dt`` times their value.
+with :math:`L_k = N([t_k, u_k, y_k]; \theta)` from
+:class:`~nn_smo_ros.core.gain_network.GainNetwork` and :math:`H = \partial h / \partial x`.
+Two deliberate departures from the paper's text, explained in ``docs/method.md``: the SMC
+term is injected along :math:`H^\top` (the paper's :math:`\tanh(s)\in\mathbb{R}^m` cannot
+be added to an n-vector; its proof uses :math:`H^\top`) and with a plus sign (the paper's
+minus sign pushes :math:`\hat x` away from :math:`x`). :math:`\phi = 1` reproduces the
+paper's ``tanh(s)``. The corrections are rates: in a step of length ``dt`` they move
+:math:`\hat x` by ``dt`` times their value.
 
-Measurements are held over a step: :math:`\hat x_{k+1}` is computed from :math:`y_k`, :math:`u_k`:
+Measurements are held over a step: :math:`\hat x_{k+1}` is computed from :math:`y_k`,
+:math:`u_k`:
 
 .. math::
 
@@ -95,7 +97,8 @@ class ObserverSettings:
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
-            raise ObserverError(f"unknown observer mode '{self.mode}'; choose one of {sorted(MODES)}")
+            raise ObserverError(f"unknown observer mode '{self.mode}'; "
+                                f"choose one of {sorted(MODES)}")
         get_integrator(self.integrator)
         if not self.dt > 0:
             raise ObserverError(f"observer dt must be > 0 s, got {self.dt}")
@@ -133,7 +136,8 @@ class Observer:
             if len(settings.constant_gain) != plant.n * plant.m:
                 raise ObserverError(
                     f"observer mode '{settings.mode}' needs constant_gain with n*m = "
-                    f"{plant.n * plant.m} entries (row-major n x m), got {len(settings.constant_gain)}")
+                    f"{plant.n * plant.m} entries (row-major n x m), "
+                    f"got {len(settings.constant_gain)}")
             self.constant_gain = torch.tensor(settings.constant_gain, dtype=torch.float64
                                               ).reshape(plant.n, plant.m)
         self._integrate = get_integrator(settings.integrator)
@@ -148,7 +152,7 @@ class Observer:
         return y - self.plant.output(xhat)
 
     def smc_term(self, s: torch.Tensor, xhat: torch.Tensor) -> torch.Tensor:
-        """Adaptive sliding-mode correction ``nu = (K0 + alpha||s||^2) H(xhat)^T tanh(s/phi)``, ``(B, n)``."""
+        """Adaptive SMC term ``nu = (K0 + alpha||s||^2) H(xhat)^T tanh(s/phi)``, ``(B, n)``."""
         st = self.settings
         k_bar = st.k0 + st.alpha * (s * s).sum(-1, keepdim=True)
         direction = torch.tanh(s / st.boundary_layer)
@@ -174,7 +178,7 @@ class Observer:
 
     def gain(self, t: torch.Tensor, u: torch.Tensor, y: torch.Tensor, xhat: torch.Tensor,
              yhat: Optional[torch.Tensor] = None) -> Optional[torch.Tensor]:
-        """Observer gain ``L`` ``(B, n, m)`` at time ``t`` ``(B, 1)``; None in the SMC-only mode."""
+        """Observer gain ``L`` ``(B, n, m)`` at ``t`` ``(B, 1)``; None in the SMC-only mode."""
         if self.gain_network is not None:
             return self.gain_network(t, u, y, self.plant.output(xhat) if yhat is None else yhat,
                                      xhat)
@@ -242,7 +246,8 @@ class Observer:
 
     def diverged(self, xhat: torch.Tensor) -> torch.Tensor:
         """Per-row flag ``(B,)``: not finite or beyond the divergence bound."""
-        return ~torch.isfinite(xhat).all(-1) | (xhat.abs() > self.settings.divergence_bound).any(-1)
+        return (~torch.isfinite(xhat).all(-1)
+                | (xhat.abs() > self.settings.divergence_bound).any(-1))
 
     # ---- batched rollout (training, evaluation) ------------------------------------
     def rollout(self, t: torch.Tensor, u: torch.Tensor, y: torch.Tensor, xhat0: torch.Tensor,

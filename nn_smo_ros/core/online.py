@@ -288,7 +288,8 @@ class OnlineObserver:
         self.dt = observer.settings.dt
         self.xhat0 = np.array(xhat0, dtype=np.float64).reshape(1, -1)
         if self.xhat0.shape[1] != self.plant.n:
-            raise ValueError(f"xhat0 has {self.xhat0.shape[1]} entries; the plant has n = {self.plant.n}")
+            raise ValueError(f"xhat0 has {self.xhat0.shape[1]} entries; "
+                             f"the plant has n = {self.plant.n}")
         self.max_gap = float(max_gap)
         self.gap_policy = gap_policy
         self.backward_reset = float(backward_reset)
@@ -326,7 +327,8 @@ class OnlineObserver:
     def check_measurement(self, t: float, y: np.ndarray) -> None:
         """Raise :class:`Rejected` if ``y`` (m,) at ``t`` cannot be used; no state changes."""
         if y.shape != (self.plant.m,):
-            raise Rejected("wrong_length", f"measurement has {y.size} values, expected m = {self.plant.m}")
+            raise Rejected("wrong_length",
+                           f"measurement has {y.size} values, expected m = {self.plant.m}")
         if not (np.isfinite(y).all() and math.isfinite(t)):
             raise Rejected("non_finite", f"measurement {y.tolist()} at t = {t} is not finite")
         if self.t_last is not None:
@@ -334,7 +336,8 @@ class OnlineObserver:
             if gap == 0:
                 raise Rejected("stamp_repeated", f"stamp {t:.6f} s repeats the previous one")
             if -self.backward_reset < gap < 0:
-                raise Rejected("stamp_backwards", f"stamp {t:.6f} s is {-gap:.6f} s before the previous one")
+                raise Rejected("stamp_backwards",
+                               f"stamp {t:.6f} s is {-gap:.6f} s before the previous one")
             if 0 < gap < 0.5 * self.dt:
                 raise Rejected("stamp_too_close", f"stamp {t:.6f} s is only {gap:.2e} s after the "
                                                   f"previous one (model dt {self.dt} s)")

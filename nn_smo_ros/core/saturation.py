@@ -89,4 +89,3 @@ def estimate_bounds(settings, n: int, state_names: Sequence[str] = ()) -> Estima
     """The :class:`EstimateBounds` of an observer's or filter's settings (their fields
     ``estimate_lower``, ``estimate_upper``)."""
     return EstimateBounds(settings.estimate_lower, settings.estimate_upper, n, state_names)
-

@@ -50,7 +50,8 @@ class InputSignal:
                 raise SignalError(f"input signal '{name}' has {len(v)} entries; expected 1 "
                                   f"(broadcast) or p = {self.p}")
         if self.frequency < 0 or not math.isfinite(self.frequency):
-            raise SignalError(f"input signal frequency must be finite and >= 0, got {self.frequency}")
+            raise SignalError("input signal frequency must be finite and >= 0, "
+                              f"got {self.frequency}")
 
     def _vec(self, name: str) -> np.ndarray:
         v = np.asarray(getattr(self, name), dtype=np.float64)

@@ -84,7 +84,7 @@ class PlantSimulator:
         return y
 
     def step(self, u: Optional[torch.Tensor]) -> torch.Tensor:
-        """Advance by ``dt`` under input ``u`` (``(p,)``, held over the step); returns the new state."""
+        """Advance by ``dt`` under ``u`` (``(p,)``, held over the step); returns the new state."""
         x, h = self.x, self.dt / self.substeps
         for _ in range(self.substeps):
             x = self.step_fn(lambda z: self.plant.vector_field(z, u), x, h)
@@ -98,7 +98,7 @@ class PlantSimulator:
 def simulate(plant: Plant, x0: torch.Tensor, signal: InputSignal, dt: float, steps: int,
              integrator: str = "euler", process_noise_std: float = 0.0,
              measurement_noise_std: float = 0.0, seed: int = 0, substeps: int = 1) -> Trajectories:
-    """Simulate ``steps`` steps from each row of ``x0`` ``(batch, n)``; returns ``steps + 1`` samples."""
+    """Simulate ``steps`` steps from each row of ``x0`` ``(batch, n)``: ``steps + 1`` samples."""
     sim = PlantSimulator(plant, x0, dt, integrator, process_noise_std, measurement_noise_std, seed,
                          substeps)
     t = torch.arange(steps + 1, dtype=x0.dtype) * dt

@@ -241,7 +241,8 @@ class Plant:
         try:
             dx, y = self.drift(probe), self.output(probe)
         except NotImplementedError as err:
-            raise PlantError(f"plant '{self.name}' is missing drift(x) or output(x): {err}") from err
+            raise PlantError(
+                f"plant '{self.name}' is missing drift(x) or output(x): {err}") from err
         if tuple(dx.shape) != (1, n):
             raise PlantError(f"plant '{self.name}': drift(x) returned shape {tuple(dx.shape)}, "
                              f"expected (batch, {n})")
@@ -477,4 +478,3 @@ def make_plant(name: str, output: str = "", params: Optional[Mapping[str, float]
 def available_plants() -> Dict[str, str]:
     """Registry names and one-line descriptions."""
     return {k: v.description for k, v in sorted(PLANTS.items())}
-

@@ -26,7 +26,8 @@ a floor :math:`\varepsilon` (beyond the paper, issue 6),
 
 .. math::
 
-    \mathrm{MSE}_{log} = \log_{10}\!\left(1 + \lVert y_k - \hat y_k \rVert^2 / \varepsilon^2\right),
+    \mathrm{MSE}_{log} = \log_{10}\!\left(1 + \lVert y_k - \hat y_k \rVert^2
+    / \varepsilon^2\right),
 
 which keeps rewarding a faster decay once the output error is far below its initial size
 (where :math:`\mathrm{MSE}_y` no longer sees it, so the error after the transient is left
@@ -77,7 +78,8 @@ class TrainingData:
             self.u.dim() == 3 and self.u.shape[:2] == (b, n_steps))
         if self.t.shape != (n_steps,) or not u_ok or self.xhat0.shape[0] != b:
             raise ValueError(
-                f"training data shapes disagree: t {tuple(self.t.shape)}, u {tuple(self.u.shape)}, "
+                f"training data shapes disagree: t {tuple(self.t.shape)}, "
+                f"u {tuple(self.u.shape)}, "
                 f"y {tuple(self.y.shape)}, xhat0 {tuple(self.xhat0.shape)}; expected t (N,), "
                 "u (N, p) or (B, N, p), y (B, N, m), xhat0 (B, n)")
         if n_steps < 2:

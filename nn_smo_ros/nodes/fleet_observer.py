@@ -43,8 +43,8 @@ _NAMESPACE = re.compile(r"^(/[A-Za-z][A-Za-z0-9_]*)+$")
 
 def fleet_namespaces(cfg: Config) -> List[str]:
     """The plants' namespaces from ``fleet.*``; ConfigError if there are none or they are bad."""
-    names = list(cfg["fleet.namespaces"]) or [f"/{cfg['fleet.prefix']}{i}"
-                                             for i in range(cfg["fleet.count"])]
+    names = list(cfg["fleet.namespaces"]) or [
+        f"/{cfg['fleet.prefix']}{i}" for i in range(cfg["fleet.count"])]
     names = ["/" + n.strip("/") for n in names]
     if not names:
         raise ConfigError("the fleet has no plants: set fleet.namespaces (e.g. ['/plant0', "
@@ -130,7 +130,8 @@ class FleetObserverNode(Node):
         try:
             t, y = from_joint_state(msg, self.plant.output_names)
             self.fleet.plants[index].check_far_future(
-                t, self.get_clock().now().nanoseconds * 1e-9, self.cfg["observer.future_tolerance"])
+                t, self.get_clock().now().nanoseconds * 1e-9,
+                self.cfg["observer.future_tolerance"])
         except Rejected as r:
             self._reject(r.reason, r.detail, f"{self.namespaces[index]}/{MEASURED_OUTPUT}")
             return

@@ -115,7 +115,8 @@ class BagPlayerNode(Node):
                               f"({self.reader.describe_topics()})")
         self.rate = cfg["player.rate"]
         self.loop = cfg["player.loop"]
-        self.clock_pub = self.create_publisher(Clock, "/clock", 10) if cfg["player.clock"] else None
+        self.clock_pub = (self.create_publisher(Clock, "/clock", 10) if cfg["player.clock"]
+                          else None)
         self.clock_period_ns = int(1e9 / cfg["player.clock"]) if cfg["player.clock"] else 0
         self.published = 0
         self.loops = 0
@@ -138,7 +139,8 @@ class BagPlayerNode(Node):
         """Subscribers each played topic needs before playing, by bag topic name:
         ``player.wait_for_subscribers``, overridden per topic by ``player.wait_for_topics``
         entries 'TOPIC=N' (TOPIC as in the bag or as remapped)."""
-        wanted = {name: self.cfg["player.wait_for_subscribers"] for name in self.publishers_by_topic}
+        wanted = {name: self.cfg["player.wait_for_subscribers"]
+                  for name in self.publishers_by_topic}
         published = {pub.topic_name: name for name, pub in self.publishers_by_topic.items()}
         for entry in self.cfg["player.wait_for_topics"]:
             topic, sep, count = entry.rpartition("=")

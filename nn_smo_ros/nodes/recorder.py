@@ -37,7 +37,8 @@ from .runner import cli_overrides, run_node
 
 #: The plant's and the observer's topics: name -> (type, QoS kind). Recorded by default.
 OWN_TOPICS = {
-    **{t: ("sensor_msgs/msg/JointState", "measurement") for t in (MEASURED_OUTPUT, INPUT, TRUE_STATE)},
+    **{t: ("sensor_msgs/msg/JointState", "measurement")
+       for t in (MEASURED_OUTPUT, INPUT, TRUE_STATE)},
     **{t: ("sensor_msgs/msg/JointState", "estimate")
        for t in (ESTIMATED_STATE, ESTIMATED_OUTPUT, OUTPUT_ERROR)},
     "/diagnostics": ("diagnostic_msgs/msg/DiagnosticArray", "estimate"),
@@ -104,7 +105,8 @@ class BagRecorderNode(Node):
         self._discover()
         self.get_logger().info(
             f"recording to {self.writer.path}: "
-            + ("every topic" if self.all_topics and not explicit else ", ".join(sorted(self.wanted))))
+            + ("every topic" if self.all_topics and not explicit
+               else ", ".join(sorted(self.wanted))))
 
     def _subscribe_known_topics(self) -> None:
         """Subscribe now to the wanted topics of the plant and the observer."""
@@ -160,8 +162,10 @@ class BagRecorderNode(Node):
             latched = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
             qos = QoSProfile(
                 history=HistoryPolicy.KEEP_LAST, depth=1000,
-                reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+                reliability=(ReliabilityPolicy.RELIABLE if reliable
+                             else ReliabilityPolicy.BEST_EFFORT),
+                durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                            else DurabilityPolicy.VOLATILE))
             self._subscribe(name, type_name, qos, [offered_qos(p) for p in profiles],
                             str(publishers[0].topic_type_hash))
 
@@ -184,9 +188,10 @@ class BagRecorderNode(Node):
         if self.writer is not None and not self.writer.closed:
             self.writer.close()
             # Plain stderr: after SIGINT the context (and so /rosout) is already gone.
-            print(f"[bag_recorder] bag {self.writer.path} closed: {self.writer.message_count} messages in "
-                f"{len(self.writer.files)} file(s); " + ", ".join(
-                    f"{t} {n}" for t, n in sorted(self.counts.items())), file=sys.stderr)
+            print(f"[bag_recorder] bag {self.writer.path} closed: "
+                  f"{self.writer.message_count} messages in "
+                  f"{len(self.writer.files)} file(s); " + ", ".join(
+                      f"{t} {n}" for t, n in sorted(self.counts.items())), file=sys.stderr)
         super().destroy_node()
 
 
