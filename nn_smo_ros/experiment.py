@@ -14,10 +14,11 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 import torch
 
-from .config import Config, ConfigError
+from .config import Config, ConfigError, resolve_share_file
 from .core.gain_network import GainNetwork
 from .core.metrics import estimation_metrics
-from .core.model_file import build_metadata, check_model, save_model
+from .core.model_file import (ModelFileError, build_metadata, check_model, load_model_file,
+                              save_model)
 from .core.observer import Observer
 from .core.recorded import (RecordedRun, RecordingError, Resampling, UniformPiece, segments,
                             to_uniform_grid)
@@ -25,6 +26,28 @@ from .core.simulation import Trajectories, sample_box, simulate
 from .core.training import TrainingData, TrainingResult, train_gain_network
 
 DTYPE = torch.float64
+
+
+def load_configured_model(cfg: Config, settings) -> Tuple[torch.nn.Module, Path, str]:
+    """The gain network named by ``observer.model``, from that path only (or the package's
+    ``share/nn_smo_ros/models``), its SHA-256 checked against ``observer.model_sha256`` when
+    set and its metadata against the configured plant, before anything is used. Returns
+    ``(module, path, sha256 of the bytes loaded)``; ``settings`` are the observer's.
+
+    Raises ModelFileError naming the file and what is wrong.
+    """
+    name = cfg["observer.model"]
+    if not name:
+        raise ModelFileError(f"observer mode '{settings.mode}' needs observer.model "
+                             "(a model file path or a name under share/nn_smo_ros/models)")
+    try:
+        path = resolve_share_file(name, "models")
+    except ConfigError as err:
+        raise ModelFileError(f"model file not found: {err}") from None
+    loaded = load_model_file(path, cfg["observer.model_sha256"])
+    check_model(loaded.metadata, cfg.plant, settings.dt, settings.integrator,
+                source=f"model file '{path}'")
+    return loaded.module, path, loaded.sha256
 
 
 def initial_conditions(cfg: Config, count: int, seed: int, include_default: bool

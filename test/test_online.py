@@ -261,3 +261,18 @@ def test_far_future_stamps_are_refused_against_the_clock(t, now, tolerance, refu
         online.check_far_future(t, now, tolerance)
     np.testing.assert_array_equal(online.xhat, before)
     assert online.t_last == 999.0
+
+
+def test_publisher_policy_warns_or_refuses_a_second_publisher():
+    from nn_smo_ros.core.online import PublisherPolicy
+    names = {"/y": "/sensor, /stray"}.get
+    lenient, strict = PublisherPolicy(False, names), PublisherPolicy(True, names)
+    for policy in (lenient, strict):
+        assert policy.matched("/y", 1) is None and policy.refusal("/y") is None
+    assert "using every message" in lenient.matched("/y", 2)
+    assert lenient.refusal("/y") is None
+    assert "2 publishers on /y (/sensor, /stray): refusing" in strict.matched("/y", 2)
+    assert strict.refusal("/y") == ("2 publishers on /y and observer.publisher_policy is "
+                                    "'exclusive'")
+    strict.matched("/y", 1)  # one left: taken again
+    assert strict.refusal("/y") is None and strict.refusal("/u") is None

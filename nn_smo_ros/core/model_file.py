@@ -142,6 +142,53 @@ def sha256_of(path: os.PathLike) -> str:
     return h.hexdigest()
 
 
+class ModelFileWatch:
+    """Watches a loaded model file for changes on disk (it is never reloaded: a node keeps
+    the model it validated at start-up, and says so).
+
+    Cheap to poll: the size and mtime first, the SHA-256 only when they moved.
+    ``state`` is ``'unchanged'``, ``'changed on disk (sha256 ...)'`` or ``'missing on
+    disk'``; :meth:`check` returns a warning once per new content, else None.
+    """
+
+    def __init__(self, path: os.PathLike, loaded_sha256: str) -> None:
+        self.path = Path(path)
+        self.loaded_sha256 = loaded_sha256
+        self.state = "unchanged"
+        self._seen = self._signature()
+        self._warned: set = set()
+
+    def _signature(self):
+        try:
+            st = os.stat(self.path)
+            return (st.st_size, st.st_mtime_ns)
+        except OSError:
+            return None
+
+    def check(self) -> Optional[str]:
+        """Poll the file; the warning to log if its content changed to something new."""
+        seen = self._signature()
+        if seen == self._seen:
+            return None
+        self._seen = seen
+        try:
+            now = sha256_of(self.path) if seen is not None else None
+        except OSError:
+            now = None
+        if now == self.loaded_sha256:
+            self.state = "unchanged"  # touched, or put back: same content
+            return None
+        self.state = f"changed on disk (sha256 {now})" if now else "missing on disk"
+        if now in self._warned:
+            return None
+        self._warned.add(now)
+        what = (f"changed on disk since it was loaded (loaded sha256 {self.loaded_sha256}, "
+                f"now {now})" if now else
+                f"is gone since it was loaded (loaded sha256 {self.loaded_sha256})")
+        return (f"model file {self.path} {what}; still using the loaded model; restart to "
+                "use the new one")
+
+
 # ---- the archive as a trust boundary ----------------------------------------------------
 # A gain-network file is about 50 KB (the largest member, a 64 x 64 float64 weight, 32 KB).
 # The cap only keeps a hostile file from exhausting memory (a zip bomb, /dev/zero).

@@ -14,7 +14,7 @@ import bisect
 import math
 from collections import deque
 from dataclasses import dataclass
-from typing import Any, Callable, List, Optional, Tuple
+from typing import Any, Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 import torch
@@ -204,6 +204,39 @@ class StampGate:
             self.pending = []
             return confirmed, outliers
         return [], outliers
+
+
+class PublisherPolicy:
+    """Several publishers on an input topic (``observer.publisher_policy``): with
+    ``exclusive`` their messages are refused until one is left, else they are used and
+    warned about (a second sensor or a stray node mixes into the estimate).
+
+    ``matched`` takes the DDS matched-publisher counts; ``names(topic)`` says who they are.
+    """
+
+    def __init__(self, exclusive: bool, names: Callable[[str], str]) -> None:
+        self.exclusive = exclusive
+        self.names = names
+        self.count: Dict[str, int] = {}  # resolved topic -> matched publishers
+
+    def matched(self, topic: str, count: int) -> Optional[str]:
+        """The publishers on ``topic`` are now ``count``; the warning to log, if any."""
+        self.count[topic] = count
+        if count <= 1:
+            return None
+        return (f"{count} publishers on {topic} ({self.names(topic)}): " + (
+            "refusing its messages until one is left (observer.publisher_policy "
+            "'exclusive')" if self.exclusive else
+            "using every message; a second sensor or a stray node mixes into the "
+            "estimate (observer.publisher_policy 'exclusive' refuses them)"))
+
+    def refusal(self, topic: str) -> Optional[str]:
+        """Why a message on ``topic`` is refused (``multiple_publishers``), or None."""
+        count = self.count.get(topic, 0)
+        if count > 1 and self.exclusive:
+            return (f"{count} publishers on {topic} and observer.publisher_policy is "
+                    "'exclusive'")
+        return None
 
 
 class MeasurementQueue:

@@ -19,21 +19,23 @@ from __future__ import annotations
 import re
 import sys
 import time
-from collections import Counter, deque
+from collections import deque
 from typing import List, Optional
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from ..config import Config, ConfigError
+from ..core.diagnostics import EstimatorStatistics, RejectLog, fleet_report
 from ..core.fleet import FleetObserver
 from ..core.observer import MODES, Observer
-from ..core.online import REJECT_REASONS, Rejected
+from ..core.online import Rejected
+from ..experiment import load_configured_model
 from .messages import (ESTIMATED_OUTPUT, ESTIMATED_STATE, INPUT, MEASURED_OUTPUT, OUTPUT_ERROR,
-                       estimate_qos, from_joint_state, measurement_qos, to_joint_state)
-from .observer import load_configured_model
+                       diagnostic_array, estimate_qos, from_joint_state, measurement_qos,
+                       to_joint_state)
 from .parameters import declare_config
 from .qos_events import publisher_callbacks, subscription_callbacks
 from .runner import run_node
@@ -79,7 +81,9 @@ class FleetObserverNode(Node):
         in_qos = measurement_qos(cfg["qos.reliability"], cfg["qos.depth"])
         out_qos = estimate_qos(cfg["qos.depth"])
         self.publishers_by_plant = []
-        self.qos_incompatible = Counter()  # per topic, warned as observer_node does
+        self.stats = EstimatorStatistics()  # shared with observer_node, as its diagnostics
+        self.reject_log = RejectLog()
+        self.qos_incompatible = self.stats.qos_incompatible  # per topic, warned and counted
         for i, ns in enumerate(self.namespaces):
             topic = f"{ns}/{MEASURED_OUTPUT}"
             self.create_subscription(JointState, topic,
@@ -99,11 +103,7 @@ class FleetObserverNode(Node):
                 for topic in (ESTIMATED_STATE, ESTIMATED_OUTPUT, OUTPUT_ERROR)))
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.pending: list = []   # (plant index, stamp s, values, incoming header)
-        self.rejected = Counter({r: 0 for r in REJECT_REASONS})
-        self.events = Counter()
-        self.accepted = 0
         self.last_arrival = np.full(len(self.namespaces), np.nan)  # monotonic s
-        self.tick_us = deque(maxlen=2000)
         self.batch_sizes = deque(maxlen=2000)
         period = cfg["fleet.tick_period"] or settings.dt
         self.create_timer(period, self._tick)
@@ -115,9 +115,10 @@ class FleetObserverNode(Node):
             f"{self.fleet.backend} step every {period} s")
 
     def _reject(self, reason: str, detail: str, topic: str) -> None:
-        self.rejected[reason] += 1
-        self.get_logger().warn(f"skipped a message on {topic} ({reason}): {detail}",
-                               throttle_duration_sec=1.0)
+        self.stats.rejected[reason] += 1
+        message = self.reject_log.message(topic, reason, detail)
+        if message:
+            self.get_logger().warn(message)
 
     def _on_input(self, index: int, msg: JointState) -> None:
         try:
@@ -157,40 +158,19 @@ class FleetObserverNode(Node):
                 out = to_joint_state(0.0, n, values, header.frame_id)
                 out.header.stamp = header.stamp
                 pub.publish(out)
-            self.accepted += 1
+            self.stats.accepted += 1
             if result.event not in ("ok", "first"):
-                self.events[result.event] += 1
+                self.stats.events[result.event] += 1
         self.batch_sizes.append(len(batch))
-        self.tick_us.append((time.perf_counter() - start) * 1e6)
+        self.stats.tick(start)
 
     def _publish_diagnostics(self) -> None:
-        now = time.monotonic()
-        stale = [ns for ns, t in zip(self.namespaces, self.last_arrival)
-                 if not np.isfinite(t) or now - t > self.cfg["observer.stale_after"]]
-        ticks = np.asarray(self.tick_us) if self.tick_us else np.asarray([np.nan])
-        status = DiagnosticStatus(name=f"{self.get_name()}: fleet state observer",
-                                  hardware_id=str(self.model_path or "none"))
-        status.level = DiagnosticStatus.WARN if stale else DiagnosticStatus.OK
-        status.message = (f"stale: {len(stale)} of {len(self.namespaces)} plants without "
-                          "measurements" if stale else f"estimating {len(self.namespaces)} plants")
-        values = {
-            "plants": str(len(self.namespaces)),
-            "stale_plants": str(len(stale)),
-            "stale_examples": ", ".join(stale[:10]),
-            "accepted": str(self.accepted),
-            "rejected_total": str(sum(self.rejected.values())),
-            **{f"rejected.{k}": str(v) for k, v in sorted(self.rejected.items())},
-            **{f"event.{k}": str(v) for k, v in sorted(self.events.items())},
-            "batch_size_mean": f"{np.mean(self.batch_sizes) if self.batch_sizes else 0:.1f}",
-            "tick_compute_us_median": f"{np.median(ticks):.1f}",
-            "tick_compute_us_p99": f"{np.percentile(ticks, 99):.1f}",
-            "step_backend": self.fleet.backend,
-            **{f"qos_incompatible.{k}": str(v) for k, v in sorted(self.qos_incompatible.items())},
-        }
-        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self.pub_diag.publish(array)
+        report = fleet_report(self.stats, self.namespaces, self.last_arrival,
+                              self.cfg["observer.stale_after"], self.batch_sizes,
+                              self.fleet.backend)
+        self.pub_diag.publish(diagnostic_array(
+            report, f"{self.get_name()}: fleet state observer", str(self.model_path or "none"),
+            self.get_clock().now().to_msg()))
 
 
 def main(args: Optional[List[str]] = None) -> int:

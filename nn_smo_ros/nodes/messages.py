@@ -12,9 +12,11 @@ from typing import Sequence, Tuple
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.qos import (HistoryPolicy, QoSProfile, ReliabilityPolicy, DurabilityPolicy)
 from sensor_msgs.msg import JointState
 
+from ..core.diagnostics import StatusReport
 from ..core.online import Rejected
 
 # Relative topic names (so that __ns:= and remapping work).
@@ -86,3 +88,14 @@ def from_joint_state(msg: JointState, names: Sequence[str]) -> Tuple[float, np.n
     if msg.name and list(msg.name) != list(names):
         raise Rejected("wrong_names", f"names {list(msg.name)}, expected {list(names)}")
     return stamp_to_seconds(msg.header.stamp), values
+
+
+def diagnostic_array(report: StatusReport, name: str, hardware_id: str,
+                     stamp: Time) -> DiagnosticArray:
+    """A :class:`~nn_smo_ros.core.diagnostics.StatusReport` as ``/diagnostics`` carries it."""
+    status = DiagnosticStatus(name=name, hardware_id=hardware_id, level=bytes([report.level]),
+                              message=report.message)
+    status.values = [KeyValue(key=k, value=v) for k, v in report.values.items()]
+    array = DiagnosticArray(status=[status])
+    array.header.stamp = stamp
+    return array
