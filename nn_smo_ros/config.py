@@ -379,6 +379,27 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
 SPECS: Dict[str, ParamSpec] = {s.name: s for s in PARAMETERS}
 PLANT_PARAM_PREFIX = "plant.params."
 
+#: What each node declares: groups ('observer': every observer.* parameter) or single
+#: names. A parameter file shared by several nodes (``/**:``) may hold the others: a
+#: node ignores them (the offline tools read everything).
+NODE_PARAMETERS: Dict[str, Tuple[str, ...]] = {
+    "observer_node": ("plant", "simulation.dt", "observer", "qos"),
+    "fleet_observer_node": ("plant", "simulation.dt", "observer", "qos", "fleet"),
+    "plant_simulator_node": ("plant", "simulation", "simulator", "input", "qos"),
+    "bag_recorder": ("recorder", "qos"),
+    "bag_player": ("player",),
+}
+
+
+def selected_specs(selection: Sequence[str]) -> List[ParamSpec]:
+    """The specs a selection of groups and names (:data:`NODE_PARAMETERS`) covers."""
+    unknown = [k for k in selection if k not in SPECS and not any(
+        s.name.startswith(k + ".") for s in PARAMETERS)]
+    if unknown:
+        raise ValueError(f"no parameter or group {unknown}")
+    return [s for s in PARAMETERS
+            if s.name in selection or s.name.split(".")[0] in selection]
+
 
 def flatten(tree: Mapping[str, Any], prefix: str = "") -> Dict[str, Any]:
     """Nested dict -> dotted keys, as ROS reads a parameter file."""
@@ -437,11 +458,16 @@ class Config:
     values : dotted name -> value; missing ones take their declared default
     extra_specs : further declared parameters (a node's own)
     source : where the values came from, for messages
+    declared : the parameters a node declared (None: all); reading another is a
+        programming error (ConfigError), so that a node cannot silently run on a
+        default its parameter file meant to set
     """
 
     def __init__(self, values: Mapping[str, Any], extra_specs: Sequence[ParamSpec] = (),
-                 source: str = "configuration") -> None:
+                 source: str = "configuration",
+                 declared: Optional[Sequence[str]] = None) -> None:
         self.source = source
+        self.declared = None if declared is None else frozenset(declared)
         self.specs = {**SPECS, **{s.name: s for s in extra_specs}}
         self.values: Dict[str, Any] = {k: s.default for k, s in self.specs.items()}
         plant_params: Dict[str, float] = {}
@@ -464,7 +490,20 @@ class Config:
                     f"{source}: plant parameter '{key}' = {value!r}: expected a number")
         self.plant_params = {k: float(v) for k, v in plant_params.items()}
         self._plant: Optional[Plant] = None
+        self._cross_check()
+
+    def declares(self, name: str) -> bool:
+        """True if parameter ``name`` is part of this configuration (see ``declared``)."""
+        return self.declared is None or name in self.declared or name not in SPECS
+
+    def _cross_check(self) -> None:
+        """The checks that span parameters, for those this configuration declares."""
+        source = self.source
+        if not self.declares("plant.name"):
+            return
         self.plant  # build (and so validate) the plant now
+        if not self.declares("observer.xhat0"):
+            return
         try:
             bounds = EstimateBounds(*self.estimate_box(), self.plant.n, self.plant.state_names)
         except ValueError as err:
@@ -475,17 +514,22 @@ class Config:
             raise ConfigError(f"{source}: the initial estimate observer.xhat0 lies outside the "
                               f"estimate's saturation box ({', '.join(outside)}; box "
                               f"{list(bounds.lower)} to {list(bounds.upper)})")
-        if self["training.late_output_weight"] > 0 and \
+        if self.declares("training.horizon") and self["training.late_output_weight"] > 0 and \
                 self["training.late_start"] >= self["training.horizon"]:
             raise ConfigError(f"{source}: training.late_start = {self['training.late_start']} s "
                               f"must be below training.horizon = {self['training.horizon']} s "
                               "(MSE_late would have no sample)")
-        if self["gain_network.structure"] == "high_gain" and self.plant.m != 1:
+        if self.declares("gain_network.structure") and \
+                self["gain_network.structure"] == "high_gain" and self.plant.m != 1:
             raise ConfigError(f"{source}: gain_network.structure 'high_gain' needs a plant with "
                               f"one output; '{self.plant.name}' has m = {self.plant.m} "
                               f"{self.plant.output_names}")
 
     def __getitem__(self, name: str) -> Any:
+        if not self.declares(name):
+            raise ConfigError(f"{self.source}: '{name}' is not a parameter of this node (it "
+                              "declares nn_smo_ros.config.NODE_PARAMETERS): a bug, please "
+                              "report it")
         return self.values[name]
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> "Config":
@@ -494,7 +538,7 @@ class Config:
                   **{PLANT_PARAM_PREFIX + k: v for k, v in self.plant_params.items()},
                   **overrides}
         extra = [s for k, s in self.specs.items() if k not in SPECS]
-        return Config(merged, extra, self.source)
+        return Config(merged, extra, self.source, self.declared)
 
     # ---- builders --------------------------------------------------------------------
     @property

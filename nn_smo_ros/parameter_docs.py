@@ -11,22 +11,21 @@ import sys
 from pathlib import Path
 from typing import Dict, List, Optional
 
-from .config import PARAMETERS, ParamSpec
+from .config import NODE_PARAMETERS, PARAMETERS, ParamSpec
 
-#: What each group configures, and who reads it.
+#: What each group configures (the nodes that declare it come from NODE_PARAMETERS).
 GROUPS: Dict[str, str] = {
-    "plant": "The plant: which system, and which output is measured (every executable).",
-    "simulation": "The simulated plant (plant_simulator_node and the offline tools).",
+    "plant": "The plant: which system, and which output is measured.",
+    "simulation": "The simulated plant: sample time, integrator, initial state, noise.",
     "simulator": "plant_simulator_node's pacing and start-up.",
-    "input": "The plant's input signal u(t) (simulator and offline tools).",
-    "observer": "The observer: mode, SMC gains, model file, and its on-line policies "
-                "(observer_node, fleet_observer_node, the tools).",
+    "input": "The plant's input signal u(t).",
+    "observer": "The observer: mode, SMC gains, model file, and its on-line policies.",
     "gain_network": "The gain network's architecture (training).",
     "training": "Offline training of the gain network (nn_smo_train).",
     "evaluation": "Offline evaluation (nn_smo_train, nn_smo_evaluate, the research bench).",
     "qos": "The nodes' DDS quality of service.",
     "fleet": "fleet_observer_node: the plants it observes and its tick.",
-    "bag": "Which topics a bag holds, and their names (recorder, player, trainer).",
+    "bag": "Which topics a bag holds, and their names (training from bags).",
     "recorder": "bag_recorder.",
     "player": "bag_player.",
 }
@@ -59,6 +58,20 @@ def _allowed(spec: ParamSpec) -> str:
     return ""
 
 
+def _declared_by(group: str) -> str:
+    """Which nodes declare ``group``: all of it, or the names they pick."""
+    nodes = []
+    for node, selection in NODE_PARAMETERS.items():
+        if group in selection:
+            nodes.append(f"`{node}`")
+        else:
+            picked = [n for n in selection if n.startswith(group + ".")]
+            if picked:
+                nodes.append(f"`{node}` ({', '.join(f'`{n}`' for n in picked)})")
+    return ("Declared by " + ", ".join(nodes) if nodes else "Declared by no node") + \
+        "; the offline tools read every group."
+
+
 def parameters_markdown() -> str:
     """The whole reference as markdown (one ``##`` section per parameter group)."""
     groups: Dict[str, List[ParamSpec]] = {}
@@ -71,11 +84,15 @@ def parameters_markdown() -> str:
              "config/<system>.yaml`, `-p name:=value`) and the offline tools read the same "
              "YAML (`--config`, `--set name=value`). Values are checked at start-up: a wrong "
              "type, a value out of range or an unknown name (a typo) stops the node with "
-             "an error naming it. Plant parameters (`plant.params.<name>`, floats) are "
-             "declared from the plant's own defaults; see [plants](plants.md).", ""]
+             "an error naming it. Each node declares only the parameters it uses, so a "
+             "parameter file can be shared by all of them and by the tools; the others "
+             "are left undeclared, and ROS ignores them. Plant parameters "
+             "(`plant.params.<name>`, floats) are declared from the plant's own defaults; "
+             "see [plants](plants.md).", ""]
     lines += [f"- [`{g}.*`](#{g}): {GROUPS.get(g, '')}" for g in groups]
     for group, specs in groups.items():
-        lines += ["", f"## {group}", "", GROUPS.get(group, ""), "",
+        lines += ["", f"## {group}", "", GROUPS.get(group, ""), "", _declared_by(group),
+                  "",
                   "| parameter | type | default | allowed | description |",
                   "|---|---|---|---|---|"]
         lines += [f"| `{s.name}` | {s.kind} | {_cell(_default(s))} | {_cell(_allowed(s))} | "

@@ -126,3 +126,25 @@ def test_the_parameter_reference_is_generated_from_the_schema():
     documented = (Path(__file__).resolve().parent.parent / "docs" / "parameters.md").read_text()
     assert documented == text, ("docs/parameters.md is out of date: run python -m "
                                 "nn_smo_ros.parameter_docs --output docs/parameters.md")
+
+
+def test_each_node_declares_only_what_it_uses_and_cannot_read_the_rest():
+    from nn_smo_ros.config import NODE_PARAMETERS, Config, selected_specs
+    for executable, selection in NODE_PARAMETERS.items():
+        assert selected_specs(selection), executable  # every group and name exists
+    names = [s.name for s in selected_specs(NODE_PARAMETERS["observer_node"])]
+    assert "simulation.dt" in names and "observer.k0" in names and "qos.depth" in names
+    assert not any(n.startswith(("training.", "gain_network.", "simulator.")) for n in names)
+    cfg = Config({"observer.k0": 2.0}, declared=names)
+    assert cfg["observer.k0"] == 2.0 and cfg.observer_settings().k0 == 2.0
+    with pytest.raises(ConfigError, match="'training.horizon' is not a parameter of this node"):
+        cfg["training.horizon"]
+    assert cfg.with_overrides({"observer.k0": 3.0}).declared == cfg.declared
+    # A node without the plant builds none (nothing to validate against it).
+    recorder = Config({"recorder.flush_period": 0.5}, declared=[
+        s.name for s in selected_specs(NODE_PARAMETERS["bag_recorder"])])
+    assert recorder["recorder.flush_period"] == 0.5 and recorder._plant is None
+    with pytest.raises(ConfigError, match="'observer.k0' is not a parameter"):
+        recorder["observer.k0"]
+    with pytest.raises(ValueError, match="no parameter or group"):
+        selected_specs(["observers"])

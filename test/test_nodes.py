@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.srv import DescribeParameters, GetParameters
+from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -96,14 +96,19 @@ def test_parameters_load_from_yaml_and_are_declared(ros, tmp_path):
     ros.start("observer_node", "--params-file", str(config))
     get = ros.node.create_client(GetParameters, "/observer/get_parameters")
     describe = ros.node.create_client(DescribeParameters, "/observer/describe_parameters")
-    names = ["observer.k0", "observer.stale_after", "plant.name", "gain_network.features",
-             "simulation.dt"]
+    names = ["observer.k0", "observer.stale_after", "plant.name", "simulation.dt"]
     values = ros.call(get, GetParameters.Request(names=names), 30, "get_parameters").values
     assert values[0].double_value == 2.5  # node section overrides /**
     assert values[1].double_value == 0.25
     assert values[2].string_value == "sin_cos_oscillator"
-    assert list(values[3].string_array_value) == ["u", "y", "s", "xhat"]
-    assert values[4].double_value == 0.01
+    assert values[3].double_value == 0.01
+    # Only what the observer uses is declared: the file's training.* and gain_network.*
+    # (for the tools) are left alone, and so is the rest of simulation.*.
+    lister = ros.node.create_client(ListParameters, "/observer/list_parameters")
+    declared = set(ros.call(lister, ListParameters.Request(), 30, "list_parameters").result.names)
+    groups = {name.split(".")[0] for name in declared if "." in name}
+    assert groups == {"plant", "simulation", "observer", "qos"}, groups
+    assert "simulation.dt" in declared and "simulation.integrator" not in declared
     d = ros.call(describe, DescribeParameters.Request(names=["observer.k0"]), 30,
                  "describe_parameters").descriptors[0]
     assert "K0" in d.description and d.floating_point_range[0].from_value == 0.0

@@ -66,7 +66,7 @@ class FleetObserverNode(Node):
 
     def __init__(self, node_name: str = "fleet_observer", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
-        self.cfg: Config = declare_config(self)
+        self.cfg: Config = declare_config(self, "fleet_observer_node")
         cfg = self.cfg
         self.plant = cfg.plant
         settings = cfg.observer_settings()

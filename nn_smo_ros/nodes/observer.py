@@ -50,7 +50,7 @@ class ObserverNode(Node):
 
     def __init__(self, node_name: str = "observer", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
-        self.cfg: Config = declare_config(self)
+        self.cfg: Config = declare_config(self, "observer_node")
         cfg = self.cfg
         self.plant = cfg.plant
         settings = cfg.observer_settings()

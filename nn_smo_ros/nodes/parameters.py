@@ -9,7 +9,8 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ..config import PARAMETERS, PLANT_PARAM_PREFIX, Config, ConfigError, ParamSpec
+from ..config import (NODE_PARAMETERS, PARAMETERS, PLANT_PARAM_PREFIX, Config, ConfigError,
+                      ParamSpec, selected_specs)
 
 _TYPES = {
     "bool": (ParameterType.PARAMETER_BOOL, Parameter.Type.BOOL),
@@ -41,12 +42,17 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     return d
 
 
-def declare_config(node: Node) -> Config:
-    """Declare every parameter of the schema (and the plant's) on ``node``; return the Config.
+def declare_config(node: Node, executable: str) -> Config:
+    """Declare the parameters ``executable`` uses (:data:`NODE_PARAMETERS`, and the
+    plant's own if it uses the plant) on ``node``; return the Config.
 
     Unknown parameters in the node's overrides (a typo in the YAML) and values of the wrong
-    type or out of range raise :class:`ConfigError` naming the parameter.
+    type or out of range raise :class:`ConfigError` naming the parameter. Parameters of
+    the schema that this executable does not use (``training.*`` in a file shared with the
+    tools) are left undeclared: ROS ignores them.
     """
+    selection = NODE_PARAMETERS[executable]
+    specs = selected_specs(selection)
     # rclpy keeps the --params-file / -p values here until they are declared.
     overrides: Dict[str, Parameter] = dict(getattr(node, "_parameter_overrides", {}))
     known = {s.name for s in PARAMETERS}
@@ -55,7 +61,7 @@ def declare_config(node: Node) -> Config:
     if unknown:
         Config({k: overrides[k].value for k in unknown})  # raises with suggestions
     values: Dict[str, Any] = {}
-    for spec in PARAMETERS:
+    for spec in specs:
         _, py_type = _TYPES[spec.kind]
         default = (spec.default if spec.kind not in ("float[]", "str[]") or spec.default
                    else py_type)
@@ -70,9 +76,10 @@ def declare_config(node: Node) -> Config:
         values[spec.name] = spec.default if value is None else (
             list(value) if spec.kind.endswith("[]") else value)
     for name, param in overrides.items():
-        if name.startswith(PLANT_PARAM_PREFIX):
+        if name.startswith(PLANT_PARAM_PREFIX) and "plant" in selection:
             node.declare_parameter(name, param.value, ParameterDescriptor(
                 name=name, type=ParameterType.PARAMETER_DOUBLE,
                 description="Plant parameter (see the plant's default_params)"))
             values[name] = param.value
-    return Config(values, source=f"parameters of node '{node.get_name()}'")
+    return Config(values, source=f"parameters of node '{node.get_name()}'",
+                  declared=[spec.name for spec in specs])

@@ -55,7 +55,7 @@ class PlantSimulatorNode(Node):
 
     def __init__(self, node_name: str = "plant_simulator", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
-        self.cfg: Config = declare_config(self)
+        self.cfg: Config = declare_config(self, "plant_simulator_node")
         cfg = self.cfg
         self.plant = cfg.plant
         self.signal = cfg.input_signal()

@@ -77,7 +77,7 @@ class BagPlayerNode(Node):
 
     def __init__(self, node_name: str = "bag_player", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
-        cfg = declare_config(self)
+        cfg = declare_config(self, "bag_player")
         self.cfg = cfg
         if not cfg["player.bag"]:
             raise ConfigError("no bag to play: give one (bag_player BAG, or player.bag)")

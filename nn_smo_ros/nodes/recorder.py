@@ -84,7 +84,7 @@ class BagRecorderNode(Node):
     def __init__(self, node_name: str = "bag_recorder", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         self.writer: Optional[BagWriter] = None
-        cfg = declare_config(self)
+        cfg = declare_config(self, "bag_recorder")
         self.cfg = cfg
         output = cfg["recorder.output"] or time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
         explicit = cfg["recorder.topics"]
