@@ -11,24 +11,10 @@ import sys
 from pathlib import Path
 from typing import Dict, List, Optional
 
-from .config import NODE_PARAMETERS, PARAMETERS, ParamSpec
+from .config import GROUP_DESCRIPTIONS, NODE_PARAMETERS, PARAMETERS, ParamSpec
 
-#: What each group configures (the nodes that declare it come from NODE_PARAMETERS).
-GROUPS: Dict[str, str] = {
-    "plant": "The plant: which system, and which output is measured.",
-    "simulation": "The simulated plant: sample time, integrator, initial state, noise.",
-    "simulator": "plant_simulator_node's pacing and start-up.",
-    "input": "The plant's input signal u(t).",
-    "observer": "The observer: mode, SMC gains, model file, and its on-line policies.",
-    "gain_network": "The gain network's architecture (training).",
-    "training": "Offline training of the gain network (nn_smo_train).",
-    "evaluation": "Offline evaluation (nn_smo_train, nn_smo_evaluate, the research bench).",
-    "qos": "The nodes' DDS quality of service.",
-    "fleet": "fleet_observer_node: the plants it observes and its tick.",
-    "bag": "Which topics a bag holds, and their names (training from bags).",
-    "recorder": "bag_recorder.",
-    "player": "bag_player.",
-}
+#: What each group configures (the first line of its module in nn_smo_ros.config.groups).
+GROUPS: Dict[str, str] = GROUP_DESCRIPTIONS
 
 
 def _cell(text: str) -> str:

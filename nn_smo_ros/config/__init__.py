@@ -1,0 +1,34 @@
+"""Configuration: one parameter schema for the ROS nodes and the command-line tools.
+
+Configuration files are ROS 2 parameter files (``config/*.yaml``)::
+
+    /**:
+      ros__parameters:
+        plant:
+          name: sin_cos_oscillator
+          output: x1
+        observer:
+          k0: 5.0
+
+Nested keys become dotted parameter names (``plant.name``), exactly as ``--ros-args
+--params-file`` reads them, so the nodes and ``nn_smo_train`` read the same file. Every
+parameter is declared in :data:`PARAMETERS` with its type, default, description and
+range; unknown keys and out-of-range values are refused with a message that names them.
+Plant parameters (``plant.params.<name>``) are checked against the chosen plant.
+
+The package: :mod:`.schema` (:class:`ParamSpec`, :class:`ConfigError`), :mod:`.groups`
+(one module of parameters per group, and which nodes declare which), :mod:`.settings`
+(:class:`Config`: validated values and the builders of the core's settings), :mod:`.files`
+(parameter files, the installed share/ directory).
+"""
+from .files import (PACKAGE, flatten, load_config, parse_override, read_parameter_file,
+                    resolve_share_file, share_directories)
+from .groups import (GROUP_DESCRIPTIONS, NODE_PARAMETERS, PARAMETERS, PLANT_PARAM_PREFIX, SPECS,
+                     selected_specs)
+from .schema import ConfigError, ParamSpec, parameter
+from .settings import Config
+
+__all__ = ["Config", "ConfigError", "GROUP_DESCRIPTIONS", "NODE_PARAMETERS", "PACKAGE",
+           "PARAMETERS", "PLANT_PARAM_PREFIX", "ParamSpec", "SPECS", "flatten", "load_config",
+           "parameter", "parse_override", "read_parameter_file", "resolve_share_file",
+           "selected_specs", "share_directories"]

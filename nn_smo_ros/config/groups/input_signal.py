@@ -1,0 +1,18 @@
+"""``input.*``: The plant's input signal u(t)."""
+from __future__ import annotations
+
+from typing import Tuple
+
+from ...core.signals import InputSignal
+from ..schema import ParamSpec
+from ..schema import parameter as _p
+
+PARAMETERS: Tuple[ParamSpec, ...] = (
+    _p("input.kind", "str", "zero", "Input signal u(t)", choices=InputSignal.KINDS),
+    _p("input.value", "float[]", [0.0], "Constant input (1 value broadcast, or p values)"),
+    _p("input.u_max", "float[]", [1.0], "Square wave: u where sin(5 pi f t) > 0"),
+    _p("input.u_min", "float[]", [0.0], "Square wave: u elsewhere"),
+    _p("input.frequency", "float", 1.0, "Square wave f / sine frequency (Hz)", low=0.0),
+    _p("input.amplitude", "float[]", [1.0], "Sine amplitude"),
+    _p("input.offset", "float[]", [0.0], "Sine offset"),
+)

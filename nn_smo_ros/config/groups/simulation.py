@@ -1,0 +1,27 @@
+"""``simulation.*``: The simulated plant: sample time, integrator, initial state, noise."""
+from __future__ import annotations
+
+from typing import Tuple
+
+from ...core.integrators import INTEGRATORS
+from ..schema import ParamSpec
+from ..schema import parameter as _p
+
+PARAMETERS: Tuple[ParamSpec, ...] = (
+    _p("simulation.dt", "float", 0.01, "Sampling and integration step (s)", low=1e-6),
+    _p("simulation.integrator", "str", "euler", "Plant integrator", choices=tuple(INTEGRATORS)),
+    _p("simulation.substeps", "int", 1,
+       "Plant integration steps per sample; > 1 makes the truth finer than the observer's "
+       "one-step model (no 'inverse crime' in noise-free comparisons)", low=1, high=1000),
+    # Only plant_simulator_node reads it (the tools use training.horizon and
+    # evaluation.horizon): a simulator started by hand runs until it is stopped.
+    _p("simulation.horizon", "float", 0.0,
+       "plant_simulator_node stops and exits after this much simulated time (s); 0 = runs "
+       "until stopped (SIGINT/SIGTERM)", low=0.0),
+    _p("simulation.process_noise_std", "float", 0.0,
+       "Process-noise intensity sigma_w: x += sigma_w sqrt(dt) N(0, I) each step", low=0.0),
+    _p("simulation.measurement_noise_std", "float", 0.0,
+       "Measurement-noise std sigma_v: y = h(x) + sigma_v N(0, I)", low=0.0),
+    _p("simulation.seed", "int", 0, "Seed of the noise realisation", low=0),
+    _p("simulation.x0", "float[]", [], "Initial plant state (n values); [] = the plant's default"),
+)

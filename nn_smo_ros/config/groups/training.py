@@ -1,0 +1,56 @@
+"""``training.*``: Offline training of the gain network (nn_smo_train)."""
+from __future__ import annotations
+
+from typing import Tuple
+
+from ..schema import ParamSpec
+from ..schema import parameter as _p
+
+PARAMETERS: Tuple[ParamSpec, ...] = (
+    _p("training.trajectories", "int", 32, "Training initial conditions (x0, xhat0 pairs)", low=1),
+    _p("training.validation_trajectories", "int", 8, "Validation initial conditions", low=0),
+    _p("training.horizon", "float", 10.0, "Training horizon (s)", low=0.0),
+    _p("training.sampling", "str", "lhs", "How initial conditions are drawn",
+       choices=("lhs", "uniform")),
+    _p("training.include_default_ic", "bool", True,
+       "Also train on the plant's default (paper) initial conditions"),
+    _p("training.x0_low", "float[]", [], "Lower corner of the plant IC box; [] = plant default"),
+    _p("training.x0_high", "float[]", [], "Upper corner of the plant IC box; [] = plant default"),
+    _p("training.xhat0_low", "float[]", [], "Lower corner of the observer IC box"),
+    _p("training.xhat0_high", "float[]", [], "Upper corner of the observer IC box"),
+    _p("training.seed", "int", 0, "Seed of IC sampling, network init and noise", low=0),
+    _p("training.adam_steps", "int", 300, "Adam iterations", low=0),
+    _p("training.adam_lr", "float", 3e-3, "Adam learning rate", low=0.0),
+    _p("training.lbfgs_steps", "int", 20, "L-BFGS iterations after Adam", low=0),
+    _p("training.weight_penalty", "float", 1e-3, "lambda of the weight penalty", low=0.0),
+    _p("training.penalty_layers", "str", "all", "Layers whose weights are penalised",
+       choices=("all", "hidden", "output")),
+    _p("training.mse_d_weight", "float", 1.0, "Weight of MSE_d (correction size)", low=0.0),
+    _p("training.mse_y_weight", "float", 1.0, "Weight of MSE_y (output error)", low=0.0),
+    _p("training.correction_scale", "str", "step", "MSE_d on the per-step correction or its rate",
+       choices=("step", "rate")),
+    _p("training.ahead_horizon", "float", 0.5,
+       "Add the output error of open-loop predictions this far ahead (s) of each estimate "
+       "to the loss (MSE_a: it sees the unmeasured states; about a tenth of the plant's "
+       "transient; at most the training horizon); 0 = off (the paper)", low=0.0),
+    _p("training.ahead_weight", "float", 1.0, "Weight of MSE_a", low=0.0),
+    _p("training.log_output_weight", "float", 0.0,
+       "Weight of MSE_log, the output error in decades above log_output_floor (rewards a "
+       "fast decay after the transient); 0 = off (the paper)", low=0.0),
+    _p("training.log_output_floor", "float", 1e-8,
+       "Output error (output units) below which MSE_log stops counting decades", low=1e-300),
+    _p("training.late_output_weight", "float", 0.0,
+       "Weight of MSE_late, the mean squared innovation y_k - yhat_k from late_start on "
+       "(what a Kalman gain minimises at steady state, with noisy outputs); 0 = off (the paper)",
+       low=0.0),
+    _p("training.late_start", "float", 0.0,
+       "Time (s) from the start of each training trajectory at which MSE_late starts",
+       low=0.0),
+    _p("training.truncate_every", "int", 0, "Truncated BPTT window (steps); 0 = full horizon",
+       low=0),
+    _p("training.grad_clip", "float", 0.0, "Gradient-norm clip; 0 = none", low=0.0),
+    _p("training.output", "str", "",
+       "Where nn_smo_train writes the model (overwriting a file there); '' = "
+       "./<observer.model file name> in the working directory, never over an existing "
+       "file (nn_smo_train --force to allow it)"),
+)

@@ -1,0 +1,233 @@
+"""Validated parameter values, and the builders of the core's settings from them."""
+from __future__ import annotations
+
+import difflib
+from pathlib import Path
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+
+from ..core.baselines import high_gain_chain
+from ..core.observer import ObserverSettings
+from ..core.saturation import EstimateBounds
+from ..core.signals import InputSignal
+from ..core.systems import Plant, make_plant
+from ..core.training import TrainingSettings
+from .groups import PLANT_PARAM_PREFIX, SPECS
+from .schema import ConfigError, ParamSpec
+
+
+def _suggest(name: str, known: Iterable[str]) -> str:
+    close = difflib.get_close_matches(name, list(known), n=3)
+    return f" (did you mean {', '.join(close)}?)" if close else ""
+
+
+class Config:
+    """Validated parameter values, with builders for the core's settings objects.
+
+    Parameters
+    ----------
+    values : dotted name -> value; missing ones take their declared default
+    extra_specs : further declared parameters (a node's own)
+    source : where the values came from, for messages
+    declared : the parameters a node declared (None: all); reading another is a
+        programming error (ConfigError), so that a node cannot silently run on a
+        default its parameter file meant to set
+    """
+
+    def __init__(self, values: Mapping[str, Any], extra_specs: Sequence[ParamSpec] = (),
+                 source: str = "configuration",
+                 declared: Optional[Sequence[str]] = None) -> None:
+        self.source = source
+        self.declared = None if declared is None else frozenset(declared)
+        self.specs = {**SPECS, **{s.name: s for s in extra_specs}}
+        self.values: Dict[str, Any] = {k: s.default for k, s in self.specs.items()}
+        plant_params: Dict[str, float] = {}
+        unknown = []
+        for key, value in values.items():
+            if key.startswith(PLANT_PARAM_PREFIX):
+                plant_params[key[len(PLANT_PARAM_PREFIX):]] = value
+            elif key in self.specs:
+                self.values[key] = self.specs[key].check(value)
+            elif key in ("use_sim_time",) or key.startswith("qos_overrides."):
+                continue  # ROS's own parameters
+            else:
+                unknown.append(key)
+        if unknown:
+            raise ConfigError(f"{source}: unknown parameter(s) " + "; ".join(
+                f"'{k}'{_suggest(k, self.specs)}" for k in unknown))
+        for key, value in plant_params.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ConfigError(
+                    f"{source}: plant parameter '{key}' = {value!r}: expected a number")
+        self.plant_params = {k: float(v) for k, v in plant_params.items()}
+        self._plant: Optional[Plant] = None
+        self._cross_check()
+
+    def declares(self, name: str) -> bool:
+        """True if parameter ``name`` is part of this configuration (see ``declared``)."""
+        return self.declared is None or name in self.declared or name not in SPECS
+
+    def _cross_check(self) -> None:
+        """The checks that span parameters, for those this configuration declares."""
+        source = self.source
+        if not self.declares("plant.name"):
+            return
+        self.plant  # build (and so validate) the plant now
+        if not self.declares("observer.xhat0"):
+            return
+        try:
+            bounds = EstimateBounds(*self.estimate_box(), self.plant.n, self.plant.state_names)
+        except ValueError as err:
+            raise ConfigError(f"{source}: {err}") from None
+        outside = [f"{name} = {v}" for name, v, lo, hi in zip(
+            self.plant.state_names, self.xhat0, bounds.lower, bounds.upper) if not lo <= v <= hi]
+        if outside:
+            raise ConfigError(f"{source}: the initial estimate observer.xhat0 lies outside the "
+                              f"estimate's saturation box ({', '.join(outside)}; box "
+                              f"{list(bounds.lower)} to {list(bounds.upper)})")
+        if self.declares("training.horizon") and self["training.late_output_weight"] > 0 and \
+                self["training.late_start"] >= self["training.horizon"]:
+            raise ConfigError(f"{source}: training.late_start = {self['training.late_start']} s "
+                              f"must be below training.horizon = {self['training.horizon']} s "
+                              "(MSE_late would have no sample)")
+        if self.declares("gain_network.structure") and \
+                self["gain_network.structure"] == "high_gain" and self.plant.m != 1:
+            raise ConfigError(f"{source}: gain_network.structure 'high_gain' needs a plant with "
+                              f"one output; '{self.plant.name}' has m = {self.plant.m} "
+                              f"{self.plant.output_names}")
+
+    def __getitem__(self, name: str) -> Any:
+        if not self.declares(name):
+            raise ConfigError(f"{self.source}: '{name}' is not a parameter of this node (it "
+                              "declares nn_smo_ros.config.NODE_PARAMETERS): a bug, please "
+                              "report it")
+        return self.values[name]
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> "Config":
+        """A copy with some values replaced (validated again)."""
+        merged = {**self.values,
+                  **{PLANT_PARAM_PREFIX + k: v for k, v in self.plant_params.items()},
+                  **overrides}
+        extra = [s for k, s in self.specs.items() if k not in SPECS]
+        return Config(merged, extra, self.source, self.declared)
+
+    # ---- builders --------------------------------------------------------------------
+    @property
+    def plant(self) -> Plant:
+        """The configured plant (built once)."""
+        if self._plant is None:
+            try:
+                self._plant = make_plant(self["plant.name"], self["plant.output"],
+                                         self.plant_params)
+            except ValueError as err:
+                raise ConfigError(f"{self.source}: {err}") from err
+        return self._plant
+
+    def _vector(self, key: str, default: Sequence[float]) -> List[float]:
+        value = list(self[key]) or list(default)
+        n = self.plant.n
+        if len(value) != n:
+            raise ConfigError(f"{self.source}: parameter '{key}' has {len(value)} entries; "
+                              f"plant '{self.plant.name}' has n = {n} states "
+                              f"{self.plant.state_names}")
+        return value
+
+    @property
+    def x0(self) -> List[float]:
+        """Initial plant state."""
+        return self._vector("simulation.x0", self.plant.x0)
+
+    @property
+    def xhat0(self) -> List[float]:
+        """Initial observer state."""
+        return self._vector("observer.xhat0", self.plant.xhat0)
+
+    def named_condition(self) -> Tuple[List[float], List[float]]:
+        """``(x0, xhat0)`` of the named test condition (the paper's, where it gives one)."""
+        return (self._vector("evaluation.named_x0", self.x0),
+                self._vector("evaluation.named_xhat0", self.xhat0))
+
+    def ic_box(self, which: str) -> Tuple[List[float], List[float]]:
+        """Training IC box for 'x0' or 'xhat0': (low, high)."""
+        default = self.plant.x0_range if which == "x0" else self.plant.xhat0_range
+        lo = self._vector(f"training.{which}_low", default[0])
+        hi = self._vector(f"training.{which}_high", default[1])
+        if any(a > b for a, b in zip(lo, hi)):
+            raise ConfigError(f"{self.source}: training.{which}_low must be "
+                              f"<= training.{which}_high")
+        return lo, hi
+
+    def input_signal(self) -> InputSignal:
+        """The configured input signal for the plant's p inputs."""
+        try:
+            return InputSignal(kind=self["input.kind"], p=self.plant.p, value=self["input.value"],
+                               u_max=self["input.u_max"], u_min=self["input.u_min"],
+                               frequency=self["input.frequency"],
+                               amplitude=self["input.amplitude"], offset=self["input.offset"])
+        except ValueError as err:
+            raise ConfigError(f"{self.source}: {err}") from err
+
+    def estimate_box(self) -> Tuple[List[float], List[float]]:
+        """The saturation box of the estimate, ``(lower, upper)`` (n values each, state
+        units; both [] = no box): ``observer.estimate_lower/upper`` when set, else the
+        plant's ``state_range``, unless ``observer.estimate_saturation`` is false."""
+        lower, upper = list(self["observer.estimate_lower"]), list(self["observer.estimate_upper"])
+        if not self["observer.estimate_saturation"]:
+            if lower or upper:
+                raise ConfigError(f"{self.source}: observer.estimate_saturation is false but "
+                                  "observer.estimate_lower/upper are set: set one or the other")
+            return [], []
+        if not lower and not upper and self.plant.state_range is not None:
+            return list(self.plant.state_range[0]), list(self.plant.state_range[1])
+        return lower, upper
+
+    def observer_settings(self, dt: Optional[float] = None) -> ObserverSettings:
+        """Observer settings; ``dt`` defaults to ``simulation.dt``."""
+        try:
+            return ObserverSettings(
+                dt=float(dt if dt is not None else self["simulation.dt"]),
+                k0=self["observer.k0"], alpha=self["observer.alpha"],
+                boundary_layer=self["observer.boundary_layer"],
+                integrator=self["observer.integrator"], mode=self["observer.mode"],
+                constant_gain=list(self["observer.constant_gain"]),
+                divergence_bound=self["observer.divergence_bound"],
+                estimate_lower=self.estimate_box()[0], estimate_upper=self.estimate_box()[1])
+        except ValueError as err:
+            raise ConfigError(f"{self.source}: {err}") from err
+
+    def training_settings(self) -> TrainingSettings:
+        """Optimiser and loss settings."""
+        keys = ("adam_steps", "adam_lr", "lbfgs_steps", "weight_penalty", "penalty_layers",
+                "mse_d_weight", "mse_y_weight", "correction_scale", "truncate_every",
+                "ahead_weight", "log_output_weight", "log_output_floor", "late_output_weight",
+                "late_start", "grad_clip", "seed")
+        return TrainingSettings(
+            **{k: self[f"training.{k}"] for k in keys},
+            ahead_steps=int(round(self["training.ahead_horizon"] / self["simulation.dt"])))
+
+    def gain_network_spec(self) -> Dict[str, Any]:
+        """Keyword arguments of :class:`GainNetwork` (beyond n, m, p)."""
+        return {"features": list(self["gain_network.features"]),
+                "hidden_width": self["gain_network.hidden_width"],
+                "hidden_layers": self["gain_network.hidden_layers"],
+                "output_activation": self["gain_network.output_activation"],
+                "output_scale": self["gain_network.output_scale"],
+                "output_init": self["gain_network.output_init"],
+                "structure": self["gain_network.structure"],
+                "theta_init": self["gain_network.theta_init"],
+                "chain": (high_gain_chain(self.plant)
+                          if self["gain_network.structure"] == "high_gain" else [])}
+
+    def model_output_path(self) -> Path:
+        """Where the trainer writes its model: ``training.output``, else the file name of
+        ``observer.model`` (or ``<plant>_<output>.pt``) in the working directory.
+
+        Never under ``models/``: a trainer run in a checkout replaced a shipped model. The
+        shipped ones are written only where the user names them (``--output models/...``).
+        """
+        if self["training.output"]:
+            return Path(self["training.output"])
+        if self["observer.model"]:  # the file name the observer of this configuration loads
+            return Path(Path(self["observer.model"]).name)
+        plant = self.plant
+        default = f"{plant.name}{'_' + plant.output_variant if plant.output_variant else ''}.pt"
+        return Path(default.replace("+", "_plus_"))
