@@ -289,7 +289,11 @@ def test_record_retrain_replay_converges(ros, tmp_path):
     ros.start("bag_player", "-p", f"player.bag:={_q([str(bag_b)])}", "-p", "player.rate:=0.25",
               "-p", f"player.topics:={_q(['/measured_output', '/true_state'])}",
               "-p", f"player.wait_for_topics:={_q(['/measured_output=2'])}", tag="player")
-    assert ros.wait_exit("player", 60) == 0, ros.logs()
+    # The player keeps the recording's log-time pacing: 4 s of wall time for 20 s at 5x on
+    # an idle machine, 17 s when CI's cores were busy (68 s to play at 0.25x).
+    log_times = [m.log_time for m in BagReader([bag_b]).messages(["/measured_output"])]
+    playing = (log_times[-1] - log_times[0]) * 1e-9 / 0.25
+    assert ros.wait_exit("player", 60 + playing) == 0, ros.logs()
     played = BagReader([bag_b]).topics["/measured_output"].count
     ros.spin_until(lambda: int(diag.latest().get("accepted", 0)) >= played, 20,
                    f"the observer to accept all {played} measurements")

@@ -22,12 +22,15 @@ from ros_harness import REPO, RosHarness
 
 pytestmark = pytest.mark.ros
 TOPICS = ["true_state", "estimated_state", "estimated_output", "output_error"]
-RELIABLE = ["-p", "qos.reliability:=reliable", "-p", "qos.depth:=200"]
+# Reliable, and every history (writers, readers, the collector's) holds 6 s of a topic at
+# 5x real time: a best-effort collector with 0.4 s of history lost 10 % of the samples
+# of a run when CI's two cores were busy, and a test of convergence must see them all.
+RELIABLE = ["-p", "qos.reliability:=reliable", "-p", "qos.depth:=3000"]
 
 
 @pytest.fixture()
 def ros(tmp_path):
-    harness = RosHarness(tmp_path, TOPICS)
+    harness = RosHarness(tmp_path, TOPICS, reliable=True, depth=3000)
     yield harness
     harness.close()
 
@@ -252,10 +255,11 @@ def test_simulator_started_without_parameters_runs_until_stopped(ros):
     the tools' 20 s (here at 20x real time: 25 s of simulated time in about 1.3 s), and
     ends cleanly on SIGINT."""
     from nn_smo_ros.nodes.collector import stop_node
-    proc = ros.start("plant_simulator_node", "-p", "simulator.rate_factor:=20.0")
+    proc = ros.start("plant_simulator_node", *RELIABLE, "-p", "simulator.rate_factor:=20.0")
 
     def simulated() -> float:
-        """The latest true-state stamp (s): simulated time from 0 when faster than real time."""
+        """The latest true-state stamp (s): simulated time from 1 s when faster than real
+        time."""
         return max((t for t, _ in ros.node.samples.get("true_state", [])), default=-1.0)
     ros.spin_until(lambda: simulated() > 25.0 or proc.poll() is not None, 120,
                    "25 s of simulated time")
