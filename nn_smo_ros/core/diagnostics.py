@@ -215,7 +215,6 @@ def fleet_report(stats: EstimatorStatistics, namespaces: List[str], last_arrival
                  stale_after: float, batch_sizes, backend: str) -> StatusReport:
     """The status of a fleet (``fleet_observer_node``): WARN while any plant is stale (no
     measurement for ``stale_after`` s by ``last_arrival``, clock s per plant, NaN: never)."""
-    stats.since_last_report()  # keeps "since the last report" figures of the shared class
     now = stats.clock()
     stale = [ns for ns, t in zip(namespaces, last_arrival)
              if not np.isfinite(t) or now - t > stale_after]

@@ -83,23 +83,23 @@ class FleetObserverNode(Node):
         self.publishers_by_plant = []
         self.stats = EstimatorStatistics()  # shared with observer_node, as its diagnostics
         self.reject_log = RejectLog()
-        self.qos_incompatible = self.stats.qos_incompatible  # per topic, warned and counted
+        qos_incompatible = self.stats.qos_incompatible  # per topic, warned and counted
         for i, ns in enumerate(self.namespaces):
             topic = f"{ns}/{MEASURED_OUTPUT}"
             self.create_subscription(JointState, topic,
                                      lambda msg, i=i: self._on_measurement(i, msg), in_qos,
                                      event_callbacks=subscription_callbacks(
-                                         self, topic, in_qos, self.qos_incompatible))
+                                         self, topic, in_qos, qos_incompatible))
             if self.plant.p:
                 topic = f"{ns}/{INPUT}"
                 self.create_subscription(JointState, topic,
                                          lambda msg, i=i: self._on_input(i, msg), in_qos,
                                          event_callbacks=subscription_callbacks(
-                                             self, topic, in_qos, self.qos_incompatible))
+                                             self, topic, in_qos, qos_incompatible))
             self.publishers_by_plant.append(tuple(
                 self.create_publisher(JointState, f"{ns}/{topic}", out_qos,
                                       event_callbacks=publisher_callbacks(
-                                          self, f"{ns}/{topic}", out_qos, self.qos_incompatible))
+                                          self, f"{ns}/{topic}", out_qos, qos_incompatible))
                 for topic in (ESTIMATED_STATE, ESTIMATED_OUTPUT, OUTPUT_ERROR)))
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.pending: list = []   # (plant index, stamp s, values, incoming header)
