@@ -148,3 +148,30 @@ def test_each_node_declares_only_what_it_uses_and_cannot_read_the_rest():
         recorder["observer.k0"]
     with pytest.raises(ValueError, match="no parameter or group"):
         selected_specs(["observers"])
+
+
+def test_the_bag_tools_and_the_schema_load_no_torch():
+    """Check that validating a parameter file and starting the bag tools import no torch.
+
+    Torch takes seconds to import on a small machine: a recorder that spent them before
+    subscribing lost the start of what it was started to record.
+    """
+    import subprocess
+    import sys
+    code = (
+        "import sys\n"
+        "import nn_smo_ros.nodes.recorder, nn_smo_ros.nodes.player\n"
+        "from nn_smo_ros.config import NODE_PARAMETERS, Config, read_parameter_file, "
+        "selected_specs\n"
+        "from nn_smo_ros.core.choices import INTEGRATOR_NAMES, MODES\n"
+        "names = [s.name for s in selected_specs(NODE_PARAMETERS['bag_recorder'])]\n"
+        "values = read_parameter_file(sys.argv[1], 'bag_recorder')\n"
+        "Config({k: v for k, v in values.items() if k in names}, declared=names)\n"
+        "assert 'torch' not in sys.modules, 'torch was imported'\n"
+        "from nn_smo_ros.core.integrators import INTEGRATORS\n"
+        "from nn_smo_ros.core.observer import MODES as OBSERVER_MODES\n"
+        "assert tuple(INTEGRATORS) == INTEGRATOR_NAMES and OBSERVER_MODES is MODES\n")
+    config = Path(__file__).resolve().parent.parent / "config" / "sin_cos_oscillator.yaml"
+    done = subprocess.run([sys.executable, "-c", code, str(config)], capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 0, done.stderr

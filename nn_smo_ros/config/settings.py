@@ -3,16 +3,16 @@ from __future__ import annotations
 
 import difflib
 from pathlib import Path
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
-from ..core.baselines import high_gain_chain
-from ..core.observer import ObserverSettings
-from ..core.saturation import EstimateBounds
-from ..core.signals import InputSignal
-from ..core.systems import Plant, make_plant
-from ..core.training import TrainingSettings
 from .groups import PLANT_PARAM_PREFIX, SPECS
 from .schema import ConfigError, ParamSpec
+
+if TYPE_CHECKING:  # the core (and torch) load only when a builder below runs
+    from ..core.observer import ObserverSettings
+    from ..core.signals import InputSignal
+    from ..core.systems import Plant
+    from ..core.training import TrainingSettings
 
 
 def _suggest(name: str, known: Iterable[str]) -> str:
@@ -71,6 +71,7 @@ class Config:
         source = self.source
         if not self.declares("plant.name"):
             return
+        from ..core.saturation import EstimateBounds
         self.plant  # build (and so validate) the plant now
         if not self.declares("observer.xhat0"):
             return
@@ -114,6 +115,7 @@ class Config:
     @property
     def plant(self) -> Plant:
         """The configured plant (built once)."""
+        from ..core.systems import make_plant
         if self._plant is None:
             try:
                 self._plant = make_plant(self["plant.name"], self["plant.output"],
@@ -158,6 +160,7 @@ class Config:
 
     def input_signal(self) -> InputSignal:
         """The configured input signal for the plant's p inputs."""
+        from ..core.signals import InputSignal
         try:
             return InputSignal(kind=self["input.kind"], p=self.plant.p, value=self["input.value"],
                                u_max=self["input.u_max"], u_min=self["input.u_min"],
@@ -182,6 +185,7 @@ class Config:
 
     def observer_settings(self, dt: Optional[float] = None) -> ObserverSettings:
         """Observer settings; ``dt`` defaults to ``simulation.dt``."""
+        from ..core.observer import ObserverSettings
         try:
             return ObserverSettings(
                 dt=float(dt if dt is not None else self["simulation.dt"]),
@@ -196,6 +200,7 @@ class Config:
 
     def training_settings(self) -> TrainingSettings:
         """Optimiser and loss settings."""
+        from ..core.training import TrainingSettings
         keys = ("adam_steps", "adam_lr", "lbfgs_steps", "weight_penalty", "penalty_layers",
                 "mse_d_weight", "mse_y_weight", "correction_scale", "truncate_every",
                 "ahead_weight", "log_output_weight", "log_output_floor", "late_output_weight",
@@ -206,6 +211,7 @@ class Config:
 
     def gain_network_spec(self) -> Dict[str, Any]:
         """Keyword arguments of :class:`GainNetwork` (beyond n, m, p)."""
+        from ..core.baselines import high_gain_chain
         return {"features": list(self["gain_network.features"]),
                 "hidden_width": self["gain_network.hidden_width"],
                 "hidden_layers": self["gain_network.hidden_layers"],

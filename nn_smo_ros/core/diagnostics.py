@@ -14,7 +14,7 @@ from typing import Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from .online import REJECT_REASONS
+from .errors import REJECT_REASONS
 
 #: Status levels, as ``diagnostic_msgs/DiagnosticStatus`` numbers them.
 OK, WARN, ERROR = 0, 1, 2

@@ -22,10 +22,7 @@ from typing import List, Sequence
 import torch
 from torch import nn
 
-FEATURES = ("t", "u", "y", "yhat", "s", "xhat")
-OUTPUT_ACTIVATIONS = ("linear", "tanh")
-OUTPUT_INITS = ("xavier", "zero")
-STRUCTURES = ("free", "high_gain")
+from .choices import FEATURES, OUTPUT_ACTIVATIONS, OUTPUT_INITS, STRUCTURES
 
 
 class GainNetwork(nn.Module):

@@ -33,19 +33,12 @@ from typing import Any, Dict, List, Mapping, NamedTuple, NoReturn, Optional, Tup
 
 import torch
 
+from .errors import ModelFileError, ModelMismatchError
 from .gain_network import GainNetwork
 from .systems import Plant
 
 FORMAT = "nn_smo_ros.gain_network/1"
 METADATA_FILE = "metadata.json"
-
-
-class ModelFileError(ValueError):
-    """A model file that is missing, unreadable, or not a gain-network model."""
-
-
-class ModelMismatchError(ModelFileError):
-    """A model file trained for another plant, output, dt or integrator."""
 
 
 def _script(module: torch.nn.Module) -> torch.jit.ScriptModule:

@@ -35,19 +35,10 @@ from typing import List, Optional
 
 import torch
 
+from .choices import MODES
 from .integrators import get_integrator
 from .saturation import estimate_bounds
 from .systems import Plant
-
-#: Observer variants (for the paper's method and its ablations):
-#: name -> (uses the gain network, uses a constant gain, uses the SMC term).
-MODES = {
-    "nn_smc": (True, False, True),         # the paper: learned gain + adaptive SMC
-    "nn": (True, False, False),            # learned gain only
-    "constant_smc": (False, True, True),   # constant gain + adaptive SMC
-    "constant": (False, True, False),      # constant-gain (Luenberger-type) observer
-    "smc": (False, False, True),           # sliding-mode term only
-}
 
 
 def gain_depends_on_estimate(gain_network: torch.nn.Module) -> bool:

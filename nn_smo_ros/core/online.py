@@ -19,22 +19,9 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 import numpy as np
 import torch
 
+from .errors import Rejected
 from .fast_path import FastPathUnavailable, NumpyObserver, NumpyPlant, fast_observer
 from .observer import Observer
-
-#: Why a measurement or input was refused (counted by the node, shown in diagnostics).
-REJECT_REASONS = ("non_finite", "wrong_length", "wrong_names", "stamp_invalid",
-                  "stamp_repeated", "stamp_backwards", "stamp_too_close", "stamp_far_future",
-                  "stamp_outlier", "multiple_publishers")
-
-
-class Rejected(ValueError):
-    """A measurement that was not used; ``reason`` is one of :data:`REJECT_REASONS`."""
-
-    def __init__(self, reason: str, detail: str) -> None:
-        super().__init__(f"{reason}: {detail}")
-        self.reason = reason
-        self.detail = detail
 
 
 @dataclass

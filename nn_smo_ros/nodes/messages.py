@@ -17,7 +17,7 @@ from rclpy.qos import (HistoryPolicy, QoSProfile, ReliabilityPolicy, DurabilityP
 from sensor_msgs.msg import JointState
 
 from ..core.diagnostics import StatusReport
-from ..core.online import Rejected
+from ..core.errors import Rejected
 
 # Relative topic names (so that __ns:= and remapping work).
 MEASURED_OUTPUT = "measured_output"

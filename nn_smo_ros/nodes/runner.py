@@ -10,14 +10,13 @@ import sys
 from typing import Callable, Dict, List, Optional
 
 import rclpy
-import torch
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from ..config import ConfigError
-from ..core.model_file import ModelFileError
+from ..core.errors import ModelFileError
 
 
 def run_node(make_node: Callable[[], Node], tag: str, args: Optional[List[str]] = None) -> int:
@@ -36,8 +35,10 @@ def run_node(make_node: Callable[[], Node], tag: str, args: Optional[List[str]] 
     interpreter's own teardown of torch takes about 0.5 s, which alone would put a
     SIGTERM'd node near a second on a loaded machine.
     """
-    # Two intra-op threads ruin the tail latency on small machines; the tick is tiny.
-    torch.set_num_threads(1)
+    # Two intra-op threads ruin the tail latency on small machines; the tick is tiny. (A
+    # node that needs no torch, bag_recorder, has not loaded it, and should not.)
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(1)
     stop = {"signal": None}
 
     def on_signal(signum, _frame) -> None:

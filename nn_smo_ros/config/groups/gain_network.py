@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from typing import Tuple
 
-from ...core.gain_network import FEATURES, OUTPUT_ACTIVATIONS, OUTPUT_INITS, STRUCTURES
+from ...core.choices import FEATURES, OUTPUT_ACTIVATIONS, OUTPUT_INITS, STRUCTURES
 from ..schema import ParamSpec
 from ..schema import parameter as _p
 

@@ -3,8 +3,7 @@ from __future__ import annotations
 
 from typing import Tuple
 
-from ...core.integrators import INTEGRATORS
-from ...core.observer import MODES
+from ...core.choices import INTEGRATOR_NAMES, MODES
 from ..schema import ParamSpec
 from ..schema import parameter as _p
 
@@ -22,7 +21,7 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        high=1e6),
     _p("observer.integrator", "str", "rk4",
        "Integrator of the observer's model over a step (the correction is injected once per "
-       "sample either way); 'euler' is the paper's", choices=tuple(INTEGRATORS)),
+       "sample either way); 'euler' is the paper's", choices=INTEGRATOR_NAMES),
     _p("observer.constant_gain", "float[]", [],
        "n*m gain entries (row-major) for the constant* modes"),
     _p("observer.xhat0", "float[]", [], "Initial estimate (n values); [] = the plant's default"),

@@ -3,13 +3,13 @@ from __future__ import annotations
 
 from typing import Tuple
 
-from ...core.integrators import INTEGRATORS
+from ...core.choices import INTEGRATOR_NAMES
 from ..schema import ParamSpec
 from ..schema import parameter as _p
 
 PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("simulation.dt", "float", 0.01, "Sampling and integration step (s)", low=1e-6),
-    _p("simulation.integrator", "str", "euler", "Plant integrator", choices=tuple(INTEGRATORS)),
+    _p("simulation.integrator", "str", "euler", "Plant integrator", choices=INTEGRATOR_NAMES),
     _p("simulation.substeps", "int", 1,
        "Plant integration steps per sample; > 1 makes the truth finer than the observer's "
        "one-step model (no 'inverse crime' in noise-free comparisons)", low=1, high=1000),

@@ -1,0 +1,27 @@
+"""
+The names a configuration chooses among: observer modes, integrators, network options.
+
+They live apart from the modules that implement them, and import no torch, so that
+validating a parameter file (a launch file's YAML, ``bag_recorder``'s start-up) does not
+load torch.
+"""
+
+#: Observer variants (for the paper's method and its ablations):
+#: name -> (uses the gain network, uses a constant gain, uses the SMC term).
+MODES = {
+    "nn_smc": (True, False, True),         # the paper: learned gain + adaptive SMC
+    "nn": (True, False, False),            # learned gain only
+    "constant_smc": (False, True, True),   # constant gain + adaptive SMC
+    "constant": (False, True, False),      # constant-gain (Luenberger-type) observer
+    "smc": (False, False, True),           # sliding-mode term only
+}
+
+#: Fixed-step integrators (:data:`nn_smo_ros.core.integrators.INTEGRATORS` implements them).
+INTEGRATOR_NAMES = ("euler", "rk4")
+
+#: Gain-network inputs, output activations, output-layer initialisations and structures
+#: (:class:`nn_smo_ros.core.gain_network.GainNetwork`).
+FEATURES = ("t", "u", "y", "yhat", "s", "xhat")
+OUTPUT_ACTIVATIONS = ("linear", "tanh")
+OUTPUT_INITS = ("xavier", "zero")
+STRUCTURES = ("free", "high_gain")
