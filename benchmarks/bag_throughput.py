@@ -69,7 +69,9 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=5.0)
     parser.add_argument("--start-rate", type=float, default=500.0)
     parser.add_argument("--max-rate", type=float, default=32000.0)
-    parser.add_argument("--out", type=Path, default=Path("docs/benchmarks"))
+    parser.add_argument(
+        "--out", type=Path, default=Path("benchmark_output"),
+        help="where the JSON and the figures go (docs/benchmarks: the committed ones)")
     args = parser.parse_args()
     rclpy.init()
     node = rclpy.create_node("bag_throughput_bench")

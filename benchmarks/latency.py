@@ -69,7 +69,9 @@ def main() -> int:
     parser.add_argument("--rate", type=float, default=1000.0, help="publication rate, Hz")
     parser.add_argument("--depth", type=int, default=1000, help="QoS history depth on every hop")
     parser.add_argument("--config", type=Path, default=rb.DEFAULT_CONFIG)
-    parser.add_argument("--out", type=Path, default=Path("docs/benchmarks"))
+    parser.add_argument(
+        "--out", type=Path, default=Path("benchmark_output"),
+        help="where the JSON and the figures go (docs/benchmarks: the committed ones)")
     parser.add_argument("--logs", type=Path, default=None, help="keep the nodes' logs here")
     args = parser.parse_args()
     if args.duration <= 0 or args.block <= 0 or args.rate <= 0:

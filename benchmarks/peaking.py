@@ -87,7 +87,9 @@ def main(argv=None) -> int:
     ap.add_argument("--systems", nargs="*", default=None,
                     help="variant keys (default: every one whose configuration sets a box)")
     ap.add_argument("--trajectories", type=int, default=50, help="test conditions per set")
-    ap.add_argument("--out", type=Path, default=REPO / "docs/benchmarks")
+    ap.add_argument(
+        "--out", type=Path, default=Path("benchmark_output"),
+        help="where the JSON and the figures go (docs/benchmarks: the committed ones)")
     args = ap.parse_args(argv)
     chosen = [v for v in VARIANTS
               if (args.systems is None or v.key in args.systems)

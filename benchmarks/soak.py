@@ -92,7 +92,9 @@ def main() -> int:
     parser.add_argument("--sample-period", type=float, default=2.0,
                         help="VmRSS sampling period, s")
     parser.add_argument("--config", type=Path, default=rb.DEFAULT_CONFIG)
-    parser.add_argument("--out", type=Path, default=Path("docs/benchmarks"))
+    parser.add_argument(
+        "--out", type=Path, default=Path("benchmark_output"),
+        help="where the JSON and the figures go (docs/benchmarks: the committed ones)")
     parser.add_argument("--logs", type=Path, default=None, help="keep the nodes' logs here")
     args = parser.parse_args()
     if (not 0 < args.window <= args.duration

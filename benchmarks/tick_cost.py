@@ -100,7 +100,9 @@ def bench_config(config: Path, ticks: int) -> dict:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ticks", type=int, default=10000)
-    parser.add_argument("--out", type=Path, default=Path("docs/benchmarks"))
+    parser.add_argument(
+        "--out", type=Path, default=Path("benchmark_output"),
+        help="where the JSON and the figures go (docs/benchmarks: the committed ones)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     from nn_smo_ros.config import load_config

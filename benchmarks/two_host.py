@@ -913,7 +913,9 @@ def main() -> int:
                         help="extra -p for the simulator only, e.g. simulation.substeps:=10 "
                              "(a truth finer than the observer's model); repeatable")
     parser.add_argument("--impairment", choices=("auto", "netem", "emulated"), default="auto")
-    parser.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks")
+    parser.add_argument(
+        "--out", type=Path, default=Path("benchmark_output"),
+        help="where the JSON and the figures go (docs/benchmarks: the committed ones)")
     parser.add_argument("--keep-logs", type=Path, help="copy the processes' logs and the "
                                                        "collectors' files here")
     parser.add_argument("--no-figure", action="store_true")
