@@ -17,8 +17,9 @@ import torch
 from .config import Config, ConfigError, resolve_share_file
 from .core.gain_network import GainNetwork
 from .core.metrics import estimation_metrics
-from .core.model_file import (ModelFileError, build_metadata, check_model, load_model_file,
-                              save_model)
+from .core.choices import MODES
+from .core.model_file import (ModelFileError, ModelFileWatch, build_metadata, check_model,
+                              load_model_file, save_model)
 from .core.observer import Observer
 from .core.recorded import (RecordedRun, RecordingError, Resampling, UniformPiece, segments,
                             to_uniform_grid)
@@ -28,14 +29,20 @@ from .core.training import TrainingData, TrainingResult, train_gain_network
 DTYPE = torch.float64
 
 
-def load_configured_model(cfg: Config, settings) -> Tuple[torch.nn.Module, Path, str]:
-    """The gain network named by ``observer.model``, from that path only (or the package's
+def load_configured_model(cfg: Config, settings
+                          ) -> Tuple[Optional[torch.nn.Module], Optional[ModelFileWatch], str]:
+    """The gain network the observer's mode needs, a watch on its file, and its id.
+
+    The file is ``observer.model``, from that path only (or the package's
     ``share/nn_smo_ros/models``), its SHA-256 checked against ``observer.model_sha256`` when
-    set and its metadata against the configured plant, before anything is used. Returns
-    ``(module, path, sha256 of the bytes loaded)``; ``settings`` are the observer's.
+    set and its metadata against the configured plant, before anything is used; ``settings``
+    are the observer's. Returns ``(module, ModelFileWatch, 'name sha256:<12 hex>')``, or
+    ``(None, None, 'none')`` for a mode without a gain network.
 
     Raises ModelFileError naming the file and what is wrong.
     """
+    if not MODES[settings.mode][0]:
+        return None, None, "none"
     name = cfg["observer.model"]
     if not name:
         raise ModelFileError(f"observer mode '{settings.mode}' needs observer.model "
@@ -47,7 +54,8 @@ def load_configured_model(cfg: Config, settings) -> Tuple[torch.nn.Module, Path,
     loaded = load_model_file(path, cfg["observer.model_sha256"])
     check_model(loaded.metadata, cfg.plant, settings.dt, settings.integrator,
                 source=f"model file '{path}'")
-    return loaded.module, path, loaded.sha256
+    return (loaded.module, ModelFileWatch(path, loaded.sha256),
+            f"{path.name} sha256:{loaded.sha256[:12]}")
 
 
 def initial_conditions(cfg: Config, count: int, seed: int, include_default: bool

@@ -10,7 +10,7 @@ from nn_smo_ros.core.diagnostics import (ERROR, OK, WARN, EstimatorStatistics, O
                                          RejectLog, StatusReport, fleet_report)
 from nn_smo_ros.core.dropout import DropoutPrediction
 from nn_smo_ros.core.model_file import ModelFileWatch, sha256_of
-from nn_smo_ros.core.online import MeasurementQueue, OnlineObserver, StampGate
+from nn_smo_ros.core.online import MeasurementQueue, OnlineObserver, PublisherPolicy, StampGate
 
 DT = 0.01
 
@@ -119,39 +119,42 @@ def test_observer_status_stale_publishers_resets_and_values():
     dropout = DropoutPrediction(online, 0.05)
     queue = MeasurementQueue(online, StampGate(0.25, 1.0, 5), 0.0, lambda *a: None,
                              lambda *a: None)
+    names = {"/measured_output": "/a, /b"}.get
+    publishers = PublisherPolicy(False, names)
     status = ObserverStatus(stats, dropout, queue, ["measured_output"], stale_after=1.0,
-                            exclusive=False, clock=clock)
+                            publishers=publishers, clock=clock)
     info = {"model": "none"}
-    report = status.report({}, lambda topic: "", {}, None, info)
+    report = status.report({}, None, info)
     assert report.level == WARN and report.message == "stale: no measurements"
     update = online.update(0.0, [0.1])
     status.measured(update, at_bound=True)
     stats.accepted += 1
     clock.t += 0.5
-    report = status.report({"/measured_output": 1}, lambda topic: "", {"subscribers.x": "1"},
-                           "unchanged", info)
+    publishers.matched("/measured_output", 1)
+    report = status.report({"subscribers.x": "1"}, "unchanged", info)
     assert report.level == OK and report.message == "estimating"
     assert report.values["saturated_estimates"] == "1" and report.values["subscribers.x"] == "1"
     assert report.values["last_output_error_norm"] == f"{abs(0.1 - 0.5):.6g}"
     assert report.values["update_rate_hz"] == "2.00" and report.values["ready"] == "true"
     # Two publishers: a WARN, or an ERROR when they are refused; a diverged reset: ERROR.
-    names = {"/measured_output": "/a, /b"}.get
-    report = status.report({"/measured_output": 2}, names, {}, None, info)
+    publishers.matched("/measured_output", 2)
+    report = status.report({}, None, info)
     assert report.level == WARN and "2 publishers on /measured_output (/a, /b)" in report.message
-    status.exclusive = True
-    report = status.report({"/measured_output": 2}, names, {}, None, info)
+    publishers.exclusive = True
+    report = status.report({}, None, info)
     assert report.level == ERROR and report.message.endswith("its messages refused")
-    status.exclusive = False
+    publishers.exclusive = False
+    publishers.matched("/measured_output", 1)
     stats.events["diverged_reset"] += 1
     stats.events["time_jump_reset"] += 1
-    report = status.report({}, names, {}, "missing on disk", info)
+    report = status.report({}, "missing on disk", info)
     assert report.level == ERROR
     assert report.message.startswith("1 diverged estimate(s) reset in the last")
     assert "re-initialised in the last period: time_jump_reset 1" in report.message
     assert "model file missing on disk" in report.message
-    assert status.report({}, names, {}, None, info).level == OK  # those were the last period's
+    assert status.report({}, None, info).level == OK  # those were the last period's
     clock.t += 2.0
-    assert status.report({}, names, {}, None, info).message.startswith(
+    assert status.report({}, None, info).message.startswith(
         "stale: no measurement for 2.50 s")
 
 

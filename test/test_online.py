@@ -141,7 +141,7 @@ def test_input_in_force_at_the_stamp_is_used_not_the_last_received():
     used = []
     queue = MeasurementQueue(queue_obs, StampGate(0.5, 1.0, confirm=1), input_wait=0.01,
                              use=lambda t, y, item: used.append(queue_obs.update(t, y)),
-                             outlier=lambda t, item: None)
+                             outlier=lambda t, item, detail: None)
     for k in range(6):
         u = [1e-4 if k >= 3 else 0.0, 0.0]
         y = [0.3 - 0.001 * k]

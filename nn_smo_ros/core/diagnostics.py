@@ -121,14 +121,15 @@ class ObserverStatus:
     queue : its :class:`~.online.MeasurementQueue`
     topics : the input topics, for rejections per topic
     stale_after : s without a measurement before the status says stale
-    exclusive : several publishers on an input topic are an ERROR (else a WARN)
+    publishers : its :class:`~.online.PublisherPolicy` (several publishers on an input
+        topic are an ERROR where it is exclusive, else a WARN)
     """
 
     def __init__(self, stats: EstimatorStatistics, dropout, queue, topics: List[str],
-                 stale_after: float, exclusive: bool,
+                 stale_after: float, publishers,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.stats, self.dropout, self.queue = stats, dropout, queue
-        self.stale_after, self.exclusive, self.clock = stale_after, exclusive, clock
+        self.stale_after, self.publishers, self.clock = stale_after, publishers, clock
         self.rejected_on = Counter({t: 0 for t in topics})
         self.gap_predicted_steps = 0   # open-loop steps that bridged gaps inside update()
         self.missed_samples = 0        # sensor periods with no accepted measurement (stamps)
@@ -146,11 +147,9 @@ class ObserverStatus:
         self.last_error_norm = float(np.linalg.norm(update.s))
         self.last_measurement = self.clock()
 
-    def report(self, publishers_on: Dict[str, int], publisher_names: Callable[[str], str],
-               endpoints: Dict[str, str], model_state: Optional[str],
+    def report(self, endpoints: Dict[str, str], model_state: Optional[str],
                info: Dict[str, str]) -> StatusReport:
-        """The status now. ``publishers_on``: matched publishers per input topic;
-        ``publisher_names(topic)``: who they are; ``endpoints``: ``subscribers.<topic>`` /
+        """The status now. ``endpoints``: ``subscribers.<topic>`` /
         ``publishers.<topic>`` counts as the node sees them; ``model_state``: the model
         file's (None without one); ``info``: model, plant, mode and backend lines."""
         period, rate, recent = self.stats.since_last_report()
@@ -168,11 +167,12 @@ class ObserverStatus:
         if self.stats.qos_incompatible:
             warnings.append("incompatible QoS on "
                             + ", ".join(sorted(self.stats.qos_incompatible)))
-        for topic, count in sorted(publishers_on.items()):
+        exclusive = self.publishers.exclusive
+        for topic, count in sorted(self.publishers.count.items()):
             if count > 1:
-                (errors if self.exclusive else warnings).append(
-                    f"{count} publishers on {topic} ({publisher_names(topic)})"
-                    + (": its messages refused" if self.exclusive else ""))
+                (errors if exclusive else warnings).append(
+                    f"{count} publishers on {topic} ({self.publishers.names(topic)})"
+                    + (": its messages refused" if exclusive else ""))
         # Resets and divergences since the last report: an estimate that was thrown away.
         if recent["diverged_reset"]:
             errors.append(f"{recent['diverged_reset']} diverged estimate(s) reset in the last "

@@ -43,6 +43,11 @@ class Update:
     predicted_steps: int = 0
     missed_samples: int = 0
 
+    def describe(self) -> str:
+        """The event for a log line, e.g. 'gap_predicted at t = 3.200 s (40 predicted steps)'."""
+        steps = f" ({self.predicted_steps} predicted steps)" if self.predicted_steps else ""
+        return f"{self.event} at t = {self.t:.3f} s{steps}"
+
 
 @dataclass
 class Preview:
@@ -233,8 +238,9 @@ class MeasurementQueue:
     known (:meth:`InputHold.covers`), at most ``input_wait`` s after it arrived; then it
     is used with the input held at its stamp and counted in ``input_wait_expired``.
     Measurements leave in arrival order, through a :class:`StampGate`. ``use(t, y, item)``
-    is called for each measurement to use, ``outlier(t, item)`` for each the gate refused;
-    ``now`` is a monotonic time (s) of the caller's.
+    is called for each measurement to use, ``outlier(t, item, detail)`` for each the gate
+    refused (``detail`` says why, for a log); ``now`` is a monotonic time (s) of the
+    caller's.
 
     ``inputs_late`` counts inputs that came after a measurement of a later stamp had been
     used already (it was used with the input held before them).
@@ -242,7 +248,7 @@ class MeasurementQueue:
 
     def __init__(self, online: "OnlineObserver", gate: StampGate, input_wait: float,
                  use: Callable[[float, np.ndarray, Any], None],
-                 outlier: Callable[[float, Any], None]) -> None:
+                 outlier: Callable[[float, Any, str], None]) -> None:
         self.online = online
         self.gate = gate
         self.input_wait = float(input_wait) if online.plant.p else 0.0
@@ -266,6 +272,11 @@ class MeasurementQueue:
             self.inputs_late += 1
         self.poll(now)
 
+    def reset(self) -> None:
+        """Re-initialise the estimate; held stamps belonged to the old one and are dropped."""
+        self.online.reset()
+        self.gate.pending.clear()
+
     def poll(self, now: float) -> None:
         """Release every measurement whose input is known or whose wait has run out."""
         while self.waiting:
@@ -277,7 +288,11 @@ class MeasurementQueue:
             self.waiting.popleft()
             to_use, outliers = self.gate.offer(t, (t, y, item), self.online.t_last)
             for t_bad, _, bad in outliers:
-                self.outlier(t_bad, bad)
+                base = self.online.t_last
+                self.outlier(t_bad, bad, (
+                    f"stamp {t_bad:.6f} s is {'?' if base is None else f'{t_bad - base:+.3f}'}"
+                    " s from the time base and the measurements after it did not confirm it "
+                    "(observer.time_jump, observer.time_jump_confirm)"))
             for t_use, y_use, good in to_use:
                 self.use(t_use, y_use, good)
 

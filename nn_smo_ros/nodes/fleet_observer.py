@@ -30,14 +30,13 @@ from sensor_msgs.msg import JointState
 from ..config import Config, ConfigError
 from ..core.diagnostics import EstimatorStatistics, RejectLog, fleet_report
 from ..core.fleet import FleetObserver
-from ..core.observer import MODES, Observer
+from ..core.observer import Observer
 from ..core.online import Rejected
 from ..experiment import load_configured_model
-from .messages import (ESTIMATED_OUTPUT, ESTIMATED_STATE, INPUT, MEASURED_OUTPUT, OUTPUT_ERROR,
-                       diagnostic_array, estimate_qos, from_joint_state, measurement_qos,
-                       to_joint_state)
+from .endpoints import EstimatePublishers
+from .messages import INPUT, MEASURED_OUTPUT, diagnostic_array, from_joint_state, measurement_qos
 from .parameters import declare_config
-from .qos_events import publisher_callbacks, subscription_callbacks
+from .qos_events import subscription_callbacks
 from .runner import run_node
 
 _NAMESPACE = re.compile(r"^(/[A-Za-z][A-Za-z0-9_]*)+$")
@@ -70,8 +69,7 @@ class FleetObserverNode(Node):
         cfg = self.cfg
         self.plant = cfg.plant
         settings = cfg.observer_settings()
-        gain_network, self.model_path, _ = (load_configured_model(cfg, settings)
-                                            if MODES[settings.mode][0] else (None, None, None))
+        gain_network, watch, self.model_id = load_configured_model(cfg, settings)
         self.namespaces = fleet_namespaces(cfg)
         self.fleet = FleetObserver(Observer(self.plant, settings, gain_network), cfg.xhat0,
                                    len(self.namespaces), max_gap=cfg["observer.max_gap"],
@@ -79,7 +77,6 @@ class FleetObserverNode(Node):
                                    backward_reset=cfg["observer.backward_reset"],
                                    fast_path=cfg["observer.fast_path"])
         in_qos = measurement_qos(cfg["qos.reliability"], cfg["qos.depth"])
-        out_qos = estimate_qos(cfg["qos.depth"])
         self.publishers_by_plant = []
         self.stats = EstimatorStatistics()  # shared with observer_node, as its diagnostics
         self.reject_log = RejectLog()
@@ -96,11 +93,8 @@ class FleetObserverNode(Node):
                                          lambda msg, i=i: self._on_input(i, msg), in_qos,
                                          event_callbacks=subscription_callbacks(
                                              self, topic, in_qos, qos_incompatible))
-            self.publishers_by_plant.append(tuple(
-                self.create_publisher(JointState, f"{ns}/{topic}", out_qos,
-                                      event_callbacks=publisher_callbacks(
-                                          self, f"{ns}/{topic}", out_qos, qos_incompatible))
-                for topic in (ESTIMATED_STATE, ESTIMATED_OUTPUT, OUTPUT_ERROR)))
+            self.publishers_by_plant.append(EstimatePublishers(
+                self, self.plant, cfg["qos.depth"], qos_incompatible, prefix=ns))
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.pending: list = []   # (plant index, stamp s, values, incoming header)
         self.last_arrival = np.full(len(self.namespaces), np.nan)  # monotonic s
@@ -111,7 +105,7 @@ class FleetObserverNode(Node):
         self.get_logger().info(
             f"observing {len(self.namespaces)} plants {self.namespaces[:3]}"
             f"{' ...' if len(self.namespaces) > 3 else ''} of {self.plant!r}, mode "
-            f"'{settings.mode}', model {self.model_path or 'none'}, batched "
+            f"'{settings.mode}', model {watch.path if watch else 'none'}, batched "
             f"{self.fleet.backend} step every {period} s")
 
     def _reject(self, reason: str, detail: str, topic: str) -> None:
@@ -145,19 +139,12 @@ class FleetObserverNode(Node):
         start = time.perf_counter()
         batch, self.pending = self.pending, []
         results = self.fleet.update([(i, t, y) for i, t, y, _ in batch])
-        names = (self.plant.state_names, self.plant.output_names, self.plant.output_names)
         for (index, _, _, header), result in zip(batch, results):
             if isinstance(result, Rejected):
                 self._reject(result.reason, result.detail,
                              f"{self.namespaces[index]}/{MEASURED_OUTPUT}")
                 continue
-            for pub, n, values in zip(self.publishers_by_plant[index], names,
-                                      (result.xhat, result.yhat, result.s)):
-                if pub.get_subscription_count() == 0:  # as observer_node: no work for nobody
-                    continue
-                out = to_joint_state(0.0, n, values, header.frame_id)
-                out.header.stamp = header.stamp
-                pub.publish(out)
+            self.publishers_by_plant[index].publish(header, (result.xhat, result.yhat, result.s))
             self.stats.accepted += 1
             if result.event not in ("ok", "first"):
                 self.stats.events[result.event] += 1
@@ -169,7 +156,7 @@ class FleetObserverNode(Node):
                               self.cfg["observer.stale_after"], self.batch_sizes,
                               self.fleet.backend)
         self.pub_diag.publish(diagnostic_array(
-            report, f"{self.get_name()}: fleet state observer", str(self.model_path or "none"),
+            report, f"{self.get_name()}: fleet state observer", self.model_id,
             self.get_clock().now().to_msg()))
 
 

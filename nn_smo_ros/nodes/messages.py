@@ -8,12 +8,14 @@ PlotJuggler, Foxglove, ros2 bag) plot and record. ``header.stamp`` is the sample
 """
 from __future__ import annotations
 
+import copy
 from typing import Sequence, Tuple
 
 import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.qos import (HistoryPolicy, QoSProfile, ReliabilityPolicy, DurabilityPolicy)
+from rclpy.qos import (HistoryPolicy, QoSProfile, ReliabilityPolicy, DurabilityPolicy,
+                       qos_profile_services_default)
 from sensor_msgs.msg import JointState
 
 from ..core.diagnostics import StatusReport
@@ -42,10 +44,31 @@ def estimate_qos(depth: int = 10) -> QoSProfile:
                       durability=DurabilityPolicy.VOLATILE, reliability=ReliabilityPolicy.RELIABLE)
 
 
+def service_qos(depth: int = 1000) -> QoSProfile:
+    """Services' default QoS with a deep request queue.
+
+    The default depth (10) dropped 79-90 of 100 back-to-back ``~/reset`` calls.
+    """
+    qos = copy.copy(qos_profile_services_default)
+    qos.depth = depth
+    return qos
+
+
 def seconds_to_stamp(t: float) -> Time:
     """Seconds -> builtin_interfaces/Time (nanosecond resolution)."""
     ns = int(round(t * 1e9))
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def stamp_after(stamp: Time, steps: int, dt: float) -> Time:
+    """
+    ``stamp`` plus ``steps`` whole model steps of ``dt`` (s), in integer nanoseconds.
+
+    A float of epoch seconds resolves only about 0.2 µs, so the sum is kept in ns.
+    """
+    ns = stamp.sec * 1_000_000_000 + stamp.nanosec + steps * int(round(dt * 1e9))
+    sec, nanosec = divmod(ns, 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def stamp_to_seconds(stamp: Time) -> float:

@@ -1,7 +1,7 @@
 """Declare the package's parameter schema on a node and read it back as a validated Config."""
 from __future__ import annotations
 
-from typing import Any, Dict
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType)
@@ -83,3 +83,29 @@ def declare_config(node: Node, executable: str) -> Config:
             values[name] = param.value
     return Config(values, source=f"parameters of node '{node.get_name()}'",
                   declared=[spec.name for spec in specs])
+
+
+def runtime_update(cfg: Config, params: List[Parameter], runtime: Sequence[str],
+                   check: Callable[[Config], Any] = lambda cfg: None
+                   ) -> Tuple[Optional[Config], str]:
+    """
+    Validate a set-parameters request against ``cfg``: ``(new Config, '')`` or ``(None, why)``.
+
+    Only names in ``runtime`` may change while the node runs; ROS's own parameters
+    (``use_sim_time``: rclpy's time source acts on it) pass untouched. ``check(new)`` may
+    refuse the result by raising :class:`ConfigError`.
+    """
+    changes = {}
+    for p in params:
+        if p.name in ROS_OWN_PARAMETERS:
+            continue
+        if p.name not in runtime:
+            return None, (f"'{p.name}' cannot change at run time (restart the node); these "
+                          f"can: {list(runtime)}")
+        changes[p.name] = p.value
+    try:
+        new = cfg.with_overrides(changes)
+        check(new)
+        return new, ""
+    except ConfigError as err:
+        return None, str(err)
