@@ -15,8 +15,10 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml", "LICENSE"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
-        (f"share/{PACKAGE}/models", sorted(glob("models/*.pt"))),
-        (f"share/{PACKAGE}/models/paper", sorted(glob("models/paper/*.pt"))),
+        # Each model with its documented held-out evaluation (<model>_eval.json).
+        (f"share/{PACKAGE}/models", sorted(glob("models/*.pt") + glob("models/*_eval.json"))),
+        (f"share/{PACKAGE}/models/paper",
+         sorted(glob("models/paper/*.pt") + glob("models/paper/*_eval.json"))),
         (f"share/{PACKAGE}/launch", sorted(glob("launch/*.py"))),
     ],
     python_requires=">=3.10",

@@ -67,7 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="conditions per validation set (in and out of the box)")
     parser.add_argument("--ship", action="store_true",
                         help="copy each system's kept rung to models/ and document its accuracy "
-                             "in docs/<model>_eval.json (its configuration file must carry "
+                             "beside it, models/<model>_eval.json (its configuration file must carry "
                              "the rung's settings)")
     parser.add_argument("--report-only", action="store_true",
                         help="run nothing: write ablation.md from the scored rungs")
@@ -111,7 +111,7 @@ def main_body(argv: Optional[List[str]] = None) -> int:
         if records:
             outcomes.append(outcome(variant, records, comparison, args.output))
             if args.ship:
-                target = ship(variant, outcomes[-1].chosen, Path("models"), Path("docs"))
+                target = ship(variant, outcomes[-1].chosen, Path("models"))
                 say(f"{variant.key}: shipped rung '{outcomes[-1].chosen['rung']}' as {target}")
     command = command_line("python -m experiments.ablate", argv)
     # The goal check with the saturation box, where benchmarks/peaking.py has measured it.

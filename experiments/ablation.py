@@ -406,9 +406,9 @@ def verdict(ours: Dict[str, Dict[str, float]], baselines: Dict[str, Dict[str, Di
                          and o["settling_s"] < b["settling_s"])}
 
 
-def ship(variant: Variant, record: Dict[str, Any], models_dir: Path, evaluations: Path) -> Path:
+def ship(variant: Variant, record: Dict[str, Any], models_dir: Path) -> Path:
     """Ship a kept rung: copy its model to ``models_dir`` and write its documented accuracy
-    under the shipped configuration (``evaluations/<model>_eval.json``).
+    under the shipped configuration beside it (``models_dir/<model>_eval.json``).
 
     The variant's configuration file must already carry the rung's settings (features,
     observer mode, training boxes...): a mismatch is refused, naming the parameter,
@@ -431,7 +431,7 @@ def ship(variant: Variant, record: Dict[str, Any], models_dir: Path, evaluations
                               f"'{record['rung']}' was trained with {value!r}")
     module, metadata = load_model(Path(record["model"]))
     target = copy_model(record["model"], models_dir / Path(cfg["observer.model"]).name)
-    document_evaluation(evaluate(cfg, module, metadata), evaluations, target)
+    document_evaluation(evaluate(cfg, module, metadata), target)
     return target
 
 

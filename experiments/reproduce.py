@@ -31,7 +31,7 @@ from nn_smo_ros.cli.common import command_line, run_main
 from nn_smo_ros.config import ConfigError
 from nn_smo_ros.evaluation import BUDGET
 
-from experiments.reproduction import (PAPER_EVALUATIONS, PAPER_MODELS, PRESETS, VARIANTS,
+from experiments.reproduction import (PAPER_MODELS, PRESETS, VARIANTS,
                                       load_variant_result, run_variant, variant_by_key,
                                       write_summary)
 
@@ -91,7 +91,7 @@ def main_body(argv: Optional[List[str]] = None) -> int:
         print(f"== {variant.key}: {variant.title}", file=sys.stderr, flush=True)
         fresh[variant.key] = run_variant(
             variant, models, output / "results", args.preset, args.quick,
-            args.retrain, None if args.quick else output / PAPER_EVALUATIONS.name,
+            args.retrain, not args.quick,
             args.trajectories,
             args.validation, args.budget,
             progress=lambda line: print(f"  {line}", file=sys.stderr, flush=True),

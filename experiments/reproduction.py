@@ -108,8 +108,6 @@ PRESETS: Dict[str, Dict[str, Any]] = {
 #: shipped, relative to the repository root; ``--retrain --models models/paper`` writes
 #: them there (without ``--models``, into ``<output>/models``).
 PAPER_MODELS = Path("models") / "paper"
-#: Their documented evaluations (``<model>_eval.json``, held by ``test_shipped_models``).
-PAPER_EVALUATIONS = Path("docs") / "paper"
 
 #: Tiny budgets of ``--quick``: the whole pipeline runs, the numbers mean nothing.
 QUICK = {"training.adam_steps": 2, "training.lbfgs_steps": 0, "training.trajectories": 2,
@@ -157,14 +155,13 @@ class VariantResult:
 
 
 def obtain_model(cfg: Config, models_dir: Path, retrain: bool,
-                 progress: Callable[[str], None], evaluation_dir: Optional[Path] = None,
+                 progress: Callable[[str], None], document: bool = False,
                  train_dir: Optional[Path] = None) -> tuple:
     """The variant's gain network: loaded from ``models_dir``, or trained when ``retrain``
     is set or the file is missing, and saved into ``train_dir`` (default ``models_dir``:
     a folder of shipped models is written only when the caller names it so). A model
-    trained here is also evaluated into ``evaluation_dir/<model>_eval.json`` (the
-    documented accuracy that ``test/test_shipped_models.py`` holds it to), when that
-    folder is given.
+    trained here is also evaluated, with ``document``, into ``<model>_eval.json`` beside it
+    (the documented accuracy that ``test/test_shipped_models.py`` holds it to).
 
     Returns (module, file name, training seconds or None when loaded, metadata)."""
     name = Path(cfg["observer.model"]).name
@@ -180,14 +177,14 @@ def obtain_model(cfg: Config, models_dir: Path, retrain: bool,
     module, metadata = load_model(path)
     check_model(metadata, cfg.plant, cfg["simulation.dt"], cfg["observer.integrator"],
                 source=f"model file '{path}'")
-    if trained_s is not None and evaluation_dir is not None:
-        document_evaluation(evaluate(cfg, module, metadata), evaluation_dir, path)
+    if trained_s is not None and document:
+        document_evaluation(evaluate(cfg, module, metadata), path)
     return module, name, trained_s, metadata
 
 
 def run_variant(variant: Variant, models_dir: Path, output: Path,
                 preset: str = "paper", quick: bool = False, retrain: bool = False,
-                evaluation_dir: Optional[Path] = None,
+                document: bool = False,
                 trajectories: int = 50, validation: int = 20, budget: int = BUDGET,
                 methods: Sequence[str] = METHODS,
                 progress: Callable[[str], None] = lambda line: None,
@@ -197,7 +194,7 @@ def run_variant(variant: Variant, models_dir: Path, output: Path,
     start = time.perf_counter()
     cfg = variant_config(variant, preset, quick)
     module, name, trained_s, metadata = obtain_model(cfg, models_dir, retrain or quick, progress,
-                                                     None if quick else evaluation_dir,
+                                                     document and not quick,
                                                      train_dir)
     if quick:
         trajectories, validation, budget = 3, 2, 2

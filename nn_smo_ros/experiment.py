@@ -255,17 +255,19 @@ def evaluate(cfg: Config, gain_network: Optional[torch.nn.Module], metadata: Opt
     return Evaluation(traj, xhat, metrics, wall)
 
 
-def document_evaluation(ev: Evaluation, folder: Path, model: Path) -> Path:
-    """Write ``folder/<model stem>_eval.json`` (:func:`summary`): a shipped model's
-    documented accuracy, which ``test/test_shipped_models.py`` holds it to."""
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"{Path(model).stem}_eval.json"
+def document_evaluation(ev: Evaluation, model: Path) -> Path:
+    """Write ``<model stem>_eval.json`` (:func:`summary`) beside the model file ``model``.
+
+    It is a shipped model's documented accuracy, which ``test/test_shipped_models.py``
+    holds it to, and travels with the model (``models/``, installed to share/).
+    """
+    path = Path(model).with_name(f"{Path(model).stem}_eval.json")
     path.write_text(json.dumps(summary(ev), indent=2, default=float))
     return path
 
 
 def summary(ev: Evaluation) -> Dict[str, Any]:
-    """Headline numbers plus the full metrics (what ``docs/<model>_eval.json`` holds)."""
+    """Headline numbers plus the full metrics (what ``models/<model>_eval.json`` holds)."""
     return {"headline": headline(ev.metrics), "metrics": ev.metrics}
 
 

@@ -2,26 +2,26 @@
 from pathlib import Path
 from typing import List, Tuple
 
-from experiments.reproduction import PAPER_EVALUATIONS, PAPER_MODELS, PRESETS
+from experiments.reproduction import PAPER_MODELS, PRESETS
 from nn_smo_ros.config import Config, load_config
 
 REPO = Path(__file__).resolve().parent.parent
-#: (models folder, documented evaluations folder, overrides on the configuration files):
-#: the best configuration found (the files as they are) and the paper's set-up.
-SHIPPED = ((Path("models"), Path("docs"), {}),
-           (PAPER_MODELS, PAPER_EVALUATIONS, PRESETS["paper"]))
+#: (models folder, overrides on the configuration files): the best configuration found (the
+#: files as they are) and the paper's set-up. Each model's documented evaluation lies beside
+#: it (``<model>_eval.json``).
+SHIPPED = ((Path("models"), {}), (PAPER_MODELS, PRESETS["paper"]))
 
 
 def shipped_models() -> List[Tuple[Path, Config, Path]]:
     """(model file, its configuration, its documented evaluation) per shipped model."""
     found = []
-    for models, docs, overrides in SHIPPED:
+    for models, overrides in SHIPPED:
         for config in sorted((REPO / "config").glob("*.yaml")):
             cfg = load_config(config, overrides=overrides)
             name = cfg["observer.model"]
             if name and (REPO / models / name).is_file():
                 found.append((REPO / models / name, cfg,
-                              REPO / docs / f"{Path(name).stem}_eval.json"))
+                              REPO / models / f"{Path(name).stem}_eval.json"))
     return found
 
 

@@ -158,21 +158,18 @@ def test_rungs_are_trained_scored_resumed_reported_and_shipped(tmp_path):
                         % (mode, observer, json.dumps(features), ahead))
         return Variant("rd", str(path), "rd")
     with pytest.raises(ConfigError, match="gain_network.features"):
-        ship(config(["t", "y"], "nn"), records[2], tmp_path / "shipped", tmp_path / "docs")
+        ship(config(["t", "y"], "nn"), records[2], tmp_path / "shipped")
     with pytest.raises(ConfigError, match="observer.mode"):
-        ship(config(["u", "y", "s", "xhat"], "nn_smc"), records[2], tmp_path / "shipped",
-             tmp_path / "docs")
+        ship(config(["u", "y", "s", "xhat"], "nn_smc"), records[2], tmp_path / "shipped")
     with pytest.raises(ConfigError, match="observer.integrator"):  # RK4 by default
         ship(config(["u", "y", "s", "xhat"], "nn", integrator=None), records[2],
-             tmp_path / "shipped", tmp_path / "docs")
+             tmp_path / "shipped")
     with pytest.raises(ConfigError, match="training.ahead_horizon"):
-        ship(config(["u", "y", "s", "xhat"], "nn", 0.0), records[2], tmp_path / "shipped",
-             tmp_path / "docs")
-    assert not (tmp_path / "shipped").exists() and not (tmp_path / "docs").exists()
-    target = ship(config(["u", "y", "s", "xhat"], "nn"), records[2], tmp_path / "shipped",
-                  tmp_path / "docs")
+        ship(config(["u", "y", "s", "xhat"], "nn", 0.0), records[2], tmp_path / "shipped")
+    assert not (tmp_path / "shipped").exists()
+    target = ship(config(["u", "y", "s", "xhat"], "nn"), records[2], tmp_path / "shipped")
     assert target.read_bytes() == trained.read_bytes()
-    doc = json.loads((tmp_path / "docs" / "reverse_duffing_x1_eval.json").read_text())
+    doc = json.loads((tmp_path / "shipped" / "reverse_duffing_x1_eval.json").read_text())
     assert doc["metrics"]["trajectories"] == 50 and "rmse_after_transient" in doc["headline"]
 
 

@@ -3,7 +3,7 @@
 Shipped models are ``models/*.pt`` (the best configuration found, run with the
 configuration files as they are) and ``models/paper/*.pt`` (the paper's set-up, run with
 the files plus the ``paper`` preset's overrides). Each one's documented evaluation
-(``docs/<model>_eval.json`` and ``docs/paper/<model>_eval.json``, written when it was
+(``models/<model>_eval.json`` and ``models/paper/<model>_eval.json``, written when it was
 trained) is computed again on the same held-out conditions and must give the same figures
 (up to floating-point differences between torch builds).
 """
