@@ -9,8 +9,11 @@ from pathlib import Path
 
 
 def machine() -> dict:
-    """Machine and versions, for the JSON reports (no rclpy import: the training
-    benchmark also runs where there is no ROS)."""
+    """
+    Return the machine and versions, for the JSON reports.
+
+    No rclpy import: the training benchmark also runs where there is no ROS.
+    """
     import numpy
     import torch
     rclpy_version = "unknown"  # no metadata on a colcon / apt install

@@ -1,4 +1,5 @@
-"""A small rclpy collector for ``benchmarks/two_host.py``: one per network namespace.
+"""
+A small rclpy collector for ``benchmarks/two_host.py``: one per network namespace.
 
 Subscribes to JointState topics (and optionally ``/diagnostics``) and appends one JSON
 line per message to ``--out``::
@@ -43,7 +44,7 @@ def _qos(reliability: str, depth: int = 1000) -> QoSProfile:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--out", required=True, help="JSON-lines file to append to")
     parser.add_argument("--name", default="two_host_collector", help="node name")
     parser.add_argument("--topic", action="append", default=[], help="NAME:QOS (repeatable)")

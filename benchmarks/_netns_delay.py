@@ -1,4 +1,5 @@
-"""A fixed-delay line for one interface's egress, for kernels without ``sch_netem``.
+"""
+A fixed-delay line for one interface's egress, for kernels without ``sch_netem``.
 
 Used by ``benchmarks/two_host.py`` when ``tc qdisc ... netem`` is not available (this
 project's VM kernel is built without ``CONFIG_NET_SCH_NETEM``). It must run inside the
@@ -48,7 +49,7 @@ def open_tap(name: str) -> int:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--dev", required=True, help="interface whose egress is delayed")
     parser.add_argument("--tap", required=True, help="name of the TAP device to create")
     parser.add_argument("--delay-ms", type=float, required=True, help="one-way delay (ms)")

@@ -1,4 +1,5 @@
-"""Shared machinery of the end-to-end benchmarks (``latency.py``, ``soak.py``, ``test_soak.py``).
+"""
+Shared machinery of the end-to-end benchmarks (``latency.py``, ``soak.py``, ``test_soak.py``).
 
 Process layout (three kinds of process, so that no Python GIL is shared by the sending
 and the receiving side):
@@ -49,7 +50,8 @@ CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 
 def bench_environment(domain_id: Optional[int] = None) -> Dict[str, str]:
-    """Loopback-only DDS in a domain of this process's own; returns the env for children.
+    """
+    Loopback-only DDS in a domain of this process's own; returns the env for children.
 
     Sets ``os.environ`` (call it before ``rclpy.init``); ``domain_id`` defaults to the one
     already set (the benchmark scripts set ``1 + pid % 100`` before any import).
@@ -60,7 +62,8 @@ def bench_environment(domain_id: Optional[int] = None) -> Dict[str, str]:
 
 # ---- the measurement signal -----------------------------------------------------------------
 def plant_outputs(config: Path, count: int) -> np.ndarray:
-    """The configured plant's measured output for ``count`` samples from ``simulation.x0``.
+    """
+    Return the configured plant's measured output for ``count`` samples from ``simulation.x0``.
 
     Shape ``(count, m)``; simulated with the configured dt and integrator (system 3: about
     20 µs a sample), so that the observer sees the signal it was trained for.
@@ -104,7 +107,8 @@ class Target:
 
 
 def node_ros_args(config: Path, ns: str, depth: int) -> List[str]:
-    """``--ros-args`` part shared by the observer and the relay.
+    """
+    ``--ros-args`` part shared by the observer and the relay.
 
     The config, the namespace and reliable QoS.
     """
@@ -113,7 +117,8 @@ def node_ros_args(config: Path, ns: str, depth: int) -> List[str]:
 
 
 def observer_overrides(run_s: float) -> List[str]:
-    """Parameters the benchmark's time base needs on ``observer_node`` (beyond the QoS).
+    """
+    Parameters the benchmark's time base needs on ``observer_node`` (beyond the QoS).
 
     The dropout predictor (``observer.predict_after``, where the node has it) publishes
     open-loop estimates stamped ``last stamp + wall time elapsed`` once no measurement
@@ -129,8 +134,11 @@ def observer_overrides(run_s: float) -> List[str]:
 
 def start_target(target: Target, config: Path, depth: int, env: Dict[str, str],
                  log_dir: Path, run_s: float = 3600.0) -> None:
-    """Start the observer (the installed ``observer_node``) or the relay for ``target``;
-    ``run_s`` bounds the run's wall length (s), see :func:`observer_overrides`."""
+    """
+    Start the observer (the installed ``observer_node``) or the relay for ``target``.
+
+    ``run_s`` bounds the run's wall length (s), see :func:`observer_overrides`.
+    """
     from nn_smo_ros.nodes.collector import start_node
 
     target.log = log_dir / f"{target.label}.log"
@@ -147,7 +155,7 @@ def start_target(target: Target, config: Path, depth: int, env: Dict[str, str],
 
 
 def read_proc(pid: int) -> Optional[Dict[str, float]]:
-    """VmRSS (MB) and user+system CPU time (s) of a process; None once it has gone."""
+    """Return VmRSS (MB) and user+system CPU time (s) of a process; None once it has gone."""
     try:
         status = Path(f"/proc/{pid}/status").read_text()
         stat = Path(f"/proc/{pid}/stat").read_text()
@@ -271,7 +279,8 @@ class Received:
 
 
 def make_executor(context):
-    """The receiver's executor: rclpy's EventsExecutor (C++ event queue) where available.
+    """
+    Return the receiver's executor: rclpy's EventsExecutor (C++ event queue) where available.
 
     It costs this process about 0.1 of a core at 1 kHz against 0.25 for a
     SingleThreadedExecutor (measured here), CPU the nodes under test need on a 2-core
@@ -404,7 +413,8 @@ def run(config: Path, labels: Sequence[str], blocks: Sequence[dict], *, rate_hz:
         drain_s: float = 3.0, log_dir: Optional[Path] = None,
         progress: Optional[Callable[[float, "Receiver", Dict[str, List[dict]]], None]] = None,
         progress_period_s: float = 0.0) -> Run:
-    """Start the nodes for ``labels``, publish ``blocks``, receive, sample, stop everything.
+    """
+    Start the nodes for ``labels``, publish ``blocks``, receive, sample, stop everything.
 
     ``blocks``: ``{"target": index into labels, "n": messages, "kind": "warmup"|"measure"}``
     in order; each target's stamps continue from block to block (k = 0, 1, ...), so the
@@ -551,8 +561,12 @@ def latency_stats(latency_ns: np.ndarray) -> Dict[str, float]:
 
 def target_figures(r: Run, index: int, kinds: Sequence[str] = ("measure",),
                    t_range_ns: Optional[tuple] = None) -> dict:
-    """Published, received, lost and latency of one target over its blocks of ``kinds``
-    (optionally only messages published in ``[t_range_ns)`` of the monotonic clock)."""
+    """
+    Return the published, received, lost and latency figures of one target.
+
+    Over its blocks of ``kinds`` (optionally only messages published in ``[t_range_ns)`` of
+    the monotonic clock).
+    """
     label = r.targets[index].label
     mask = np.zeros(r.pub_ns.shape[1], dtype=bool)
     for b in r.blocks:
@@ -569,7 +583,8 @@ def target_figures(r: Run, index: int, kinds: Sequence[str] = ("measure",),
 
 
 def diagnostics_series(r: Run, t0_ns: int) -> List[dict]:
-    """The observer's /diagnostics over time.
+    """
+    Return the observer's /diagnostics over time.
 
     t (s from ``t0_ns``), tick cost (µs), rate, events.
     """
@@ -593,7 +608,7 @@ def diagnostics_series(r: Run, t0_ns: int) -> List[dict]:
 
 
 def startup_line(log: str) -> str:
-    """The node's 'observing ...' / 'relaying ...' log line (mode, model, step backend)."""
+    """Return the node's 'observing ...' / 'relaying ...' log line (mode, model, step backend)."""
     return next((line for line in log.splitlines()
                  if "observing " in line or "relaying " in line), "")
 
@@ -615,7 +630,8 @@ def soak(config: Path = DEFAULT_CONFIG, duration_s: float = 600.0, window_s: flo
          warmup_s: float = 10.0, rate_hz: float = 1000.0, depth: int = 1000,
          sample_period_s: float = 2.0, env: Optional[Dict[str, str]] = None,
          log_dir: Optional[Path] = None, verbose: bool = True) -> dict:
-    """Feed ``observer_node`` at ``rate_hz`` for ``duration_s``; per-window figures and drift.
+    """
+    Feed ``observer_node`` at ``rate_hz`` for ``duration_s``; per-window figures and drift.
 
     Windows of ``window_s`` (by publication time from the first message): published,
     received, lost, end-to-end latency, the observer's /diagnostics tick cost (medians of

@@ -1,4 +1,5 @@
-"""Recording throughput: the highest message rate ``bag_recorder`` keeps without loss.
+"""
+Recording throughput: the highest message rate ``bag_recorder`` keeps without loss.
 
 A publisher in this process sends ``sensor_msgs/JointState`` messages (reliable, keep
 last 1000, like the observer's estimates) at a fixed rate for a few seconds to a
@@ -65,7 +66,7 @@ def run_rate(node, rate: float, seconds: float, folder: Path, log: Path) -> dict
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0)
     parser.add_argument("--start-rate", type=float, default=500.0)
     parser.add_argument("--max-rate", type=float, default=32000.0)

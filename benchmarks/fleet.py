@@ -1,4 +1,5 @@
-"""Fleet scale: one batched observer for N plants against N single-plant observers (issue 7).
+"""
+Fleet scale: one batched observer for N plants against N single-plant observers (issue 7).
 
 For N = 1, 10, 100, 1000 plants of system 3 (the shipped model), measured side by side in
 one run on one thread, over ``--ticks`` ticks each (every plant has one new measurement
@@ -107,7 +108,7 @@ def bench(n_plants: int, ticks: int) -> dict:
 
 
 def resident_memory_mb(tmp: Path) -> dict:
-    """VmRSS of a running observer_node and of a fleet_observer_node for 1000 plants."""
+    """Measure the VmRSS of a running observer_node and a fleet_observer_node for 1000 plants."""
     config = str(REPO / "config" / "sin_cos_oscillator.yaml")
     result = {}
     for name, args in (("observer_node", []),
@@ -144,7 +145,7 @@ def plot(rows: list, path: Path) -> None:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--ticks", type=int, default=200)
     parser.add_argument(
         "--out", type=Path, default=Path("benchmark_output"),

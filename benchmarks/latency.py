@@ -1,4 +1,5 @@
-"""End-to-end latency through ``observer_node``, side by side with a no-op relay (issue 7).
+"""
+End-to-end latency through ``observer_node``, side by side with a no-op relay (issue 7).
 
 A measurement's publication -> the estimate's arrival at a subscriber, at 1 kHz, for the
 observer (the installed ``observer_node`` with the shipped config) and for the relay
@@ -59,7 +60,7 @@ def schedule(duration_s: float, block_s: float, warmup_s: float, rate_hz: float)
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0,
                         help="measured seconds per node (default 60)")
     parser.add_argument("--block", type=float, default=10.0,

@@ -1,4 +1,5 @@
-r"""High-gain peaking and the saturation of the estimate (``observer.estimate_lower/upper``).
+r"""
+High-gain peaking and the saturation of the estimate (``observer.estimate_lower/upper``).
 
 For every system whose configuration file sets a saturation box, the shipped model (the
 kept rung of ``docs/ablation``) and the tuned baselines with the same RK4 model (their
@@ -83,7 +84,7 @@ def main(argv=None) -> int:
     from experiments.reproduction import VARIANTS
     from nn_smo_ros.config import load_config, resolve_share_file
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--systems", nargs="*", default=None,
                     help="variant keys (default: every one whose configuration sets a box)")
     ap.add_argument("--trajectories", type=int, default=50, help="test conditions per set")

@@ -1,4 +1,5 @@
-r"""A no-op relay: the observer node's message path without the observer (latency floor).
+r"""
+A no-op relay: the observer node's message path without the observer (latency floor).
 
 Subscribes ``measured_output`` (sensor_msgs/JointState) with exactly the QoS of
 ``observer_node``'s subscription (``qos.reliability``, keep last ``qos.depth``, volatile)

@@ -1,4 +1,5 @@
-"""Soak: ``observer_node`` fed at 1 kHz for 10 minutes: loss, tick-cost drift, memory (issue 7).
+"""
+Soak: ``observer_node`` fed at 1 kHz for 10 minutes: loss, tick-cost drift, memory (issue 7).
 
 The publisher sends ``sensor_msgs/JointState`` measurements of the configured plant
 (simulated from ``simulation.x0``, stamped ``k * dt``: 10x faster than real time at
@@ -81,7 +82,7 @@ def figure(report: dict, path: Path) -> None:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--duration", type=float, default=600.0, help="seconds (default 600)")
     parser.add_argument("--window", type=float, default=60.0,
                         help="seconds per window (default 60)")

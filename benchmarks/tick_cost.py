@@ -1,4 +1,5 @@
-"""Per-tick cost of the observer, for each shipped model, on one CPU thread (issue 7).
+"""
+Per-tick cost of the observer, for each shipped model, on one CPU thread (issue 7).
 
 Measured side by side in one run, over ``--ticks`` ticks each (after a warm-up):
 
@@ -98,7 +99,7 @@ def bench_config(config: Path, ticks: int) -> dict:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--ticks", type=int, default=10000)
     parser.add_argument(
         "--out", type=Path, default=Path("benchmark_output"),

@@ -1,4 +1,5 @@
-r"""Training cost: wall time per shipped model, and batched-rollout throughput (issue 7).
+r"""
+Training cost: wall time per shipped model, and batched-rollout throughput (issue 7).
 
 Two parts, in one run:
 
@@ -35,7 +36,7 @@ BATCHES = (1, 4, 16, 64, 256, 1024)
 
 
 def shipped_models(retrain) -> list:
-    """Recorded (and, for names in ``retrain``, re-measured) training wall times."""
+    """Return the recorded (and, for names in ``retrain``, re-measured) training wall times."""
     from nn_smo_ros.config import load_config
     from nn_smo_ros.core.model_file import load_model
     from nn_smo_ros.experiment import train
@@ -138,7 +139,7 @@ def plot(rows: list, path: Path) -> None:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--device", default="cpu", help="cpu (default) or cuda")
     parser.add_argument("--steps", type=int, default=500, help="rollout length (steps)")
     parser.add_argument("--repeats", type=int, default=3, help="timed repeats; the best is kept")

@@ -1,4 +1,5 @@
-"""Two hosts: the plant (sensor side) and the observer in two network namespaces.
+"""
+Two hosts: the plant (sensor side) and the observer in two network namespaces.
 
 Sensors and estimator usually sit on different machines. This benchmark runs
 ``plant_simulator_node`` in network namespace A and ``observer_node`` in namespace B, joined
@@ -115,7 +116,11 @@ def list_namespaces() -> List[str]:
 
 
 def executable(name: str) -> List[str]:
-    """The console script beside this interpreter, else ``python -m`` (as the package does)."""
+    """
+    Return the command of a node: its console script beside this interpreter, else ``python -m``.
+
+    The package falls back the same way.
+    """
     script = Path(sys.executable).parent / name
     if script.exists():
         return [str(script)]
@@ -143,7 +148,8 @@ def preflight() -> Optional[str]:
 
 
 def cleanup_stale() -> List[str]:
-    """Remove namespaces of this benchmark whose creating process no longer exists.
+    """
+    Remove namespaces of this benchmark whose creating process no longer exists.
 
     Their processes (an earlier run killed hard) are ended first, by id, so that the
     namespace really goes away. Returns the names removed.
@@ -192,7 +198,8 @@ def version(dist: str) -> str:
 
 # ---- the two namespaces ----------------------------------------------------------------
 class TwoHost:
-    """Two namespaces joined by a veth pair, the processes in them, the impairments.
+    """
+    Two namespaces joined by a veth pair, the processes in them, the impairments.
 
     ``teardown()`` is idempotent and is called from ``finally``, from the signal handlers'
     unwinding and from ``atexit``.
@@ -315,7 +322,7 @@ class TwoHost:
 
     # ---- processes -------------------------------------------------------------------------
     def env(self, side: str) -> Dict[str, str]:
-        """The DDS environment of a process in namespace ``side`` ('a' or 'b')."""
+        """Return the DDS environment of a process in namespace ``side`` ('a' or 'b')."""
         env = dict(os.environ)
         for var in ("ROS_LOCALHOST_ONLY", "ROS_DISCOVERY_SERVER", "FASTRTPS_DEFAULT_PROFILES_FILE",
                     "FASTDDS_DEFAULT_PROFILES_FILE", "RMW_FASTRTPS_USE_QOS_FROM_XML"):
@@ -449,7 +456,8 @@ def wait_for_topic(path: Path, topic: str, timeout: float, host: TwoHost,
 
 # ---- analysis -----------------------------------------------------------------------------
 class Nearest:
-    """Look up by header stamp (ns): exact, else the nearest within ``tol_ns``.
+    """
+    Look up by header stamp (ns): exact, else the nearest within ``tol_ns``.
 
     Open-loop predictions are stamped ``last stamp + k dt`` in integer ns while the
     simulator's stamps come from float epoch seconds (~0.2 us resolution), so the same
@@ -475,7 +483,8 @@ class Nearest:
 
 def analyse(rows_a: List[dict], rows_b: List[dict], phases: List[dict], t_start_ns: int,
             tolerance: float, margin_s: float, rate_factor: float) -> dict:
-    """Per-phase latency, loss and accuracy, the outage behaviour and the series to plot.
+    """
+    Per-phase latency, loss and accuracy, the outage behaviour and the series to plot.
 
     A measurement's publication time is its DDS source timestamp (``src``, ns); arrivals in
     B are DDS reception timestamps (``recv``). An estimate is *measurement-driven* when the
@@ -884,7 +893,7 @@ def run_benchmark(args, host: TwoHost, workdir: Path) -> dict:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--config", default="config/sin_cos_oscillator.yaml")
     parser.add_argument("--phase-seconds", type=float, default=15.0,
                         help="length of the baseline, delay, loss and recovery phases (s)")

@@ -1,5 +1,8 @@
-"""The research bench: the reproduction of the paper, the comparison against tuned classical
-observers and the ablation ladder.
+"""
+The research bench.
+
+It holds the reproduction of the paper, the comparison against tuned classical observers
+and the ablation ladder.
 
 Run from a checkout (``python -m experiments.reproduce``, ``python -m experiments.compare``,
 ``python -m experiments.ablate``); it is not installed with the package. It builds on the

@@ -1,4 +1,5 @@
-r"""``python -m experiments.ablate``: the ablation ladder against the tuned baselines (issue 6).
+r"""
+``python -m experiments.ablate``: the ablation ladder against the tuned baselines (issue 6).
 
 For every variant (or those named with ``--systems``) and every rung of
 :data:`experiments.ablation.LADDER` (or those named with ``--rungs``): train the rung's gain
@@ -47,7 +48,7 @@ DEFAULT_SYSTEMS = [v.key for v in VARIANTS if v.key != "rossler_paper_dt"]
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m experiments.ablate",
-                                     description=__doc__.splitlines()[0])
+                                     description=__doc__.strip().splitlines()[0])
     parser.add_argument("--systems", nargs="+", default=DEFAULT_SYSTEMS, metavar="KEY",
                         help="variants (default: " + ", ".join(DEFAULT_SYSTEMS) + ")")
     parser.add_argument("--rungs", nargs="+", default=[r.key for r in LADDER], metavar="RUNG",
@@ -67,8 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="conditions per validation set (in and out of the box)")
     parser.add_argument("--ship", action="store_true",
                         help="copy each system's kept rung to models/ and document its accuracy "
-                             "beside it, models/<model>_eval.json (its configuration file must carry "
-                             "the rung's settings)")
+                             "beside it, models/<model>_eval.json (its configuration file "
+                             "must carry the rung's settings)")
     parser.add_argument("--report-only", action="store_true",
                         help="run nothing: write ablation.md from the scored rungs")
     parser.add_argument("--rescore", action="store_true",

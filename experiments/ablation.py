@@ -1,4 +1,5 @@
-"""Beyond the paper (issue 6): a ladder of changes to the learned observer, each measured.
+"""
+Beyond the paper (issue 6): a ladder of changes to the learned observer, each measured.
 
 Every rung of :data:`LADDER` adds one change to the rung below it (so each row of the
 ablation table is one change's effect) and trains a gain network with it, still from
@@ -148,7 +149,7 @@ def rung_by_key(key: str) -> Rung:
 
 
 def rung_overrides(key: str) -> Dict[str, Any]:
-    """The rung's overrides with every parent's below them."""
+    """Return the rung's overrides with every parent's below them."""
     rung = rung_by_key(key)
     below = rung_overrides(rung.parent) if rung.parent else {}
     return {**below, **rung.overrides}
@@ -161,7 +162,8 @@ def _doubled(box) -> List[List[float]]:
 
 
 def rung_settings(base: Config, key: str) -> Dict[str, Any]:
-    """The parameter values a rung sets on a system's (test) configuration.
+    """
+    Return the parameter values a rung sets on a system's (test) configuration.
 
     Three entries are not parameters: ``training.wide_boxes`` widens the training boxes to
     the out-of-domain test range of :func:`nn_smo_ros.evaluation.make_test_sets`,
@@ -187,13 +189,17 @@ def rung_settings(base: Config, key: str) -> Dict[str, Any]:
 
 
 def rung_config(base: Config, key: str) -> Config:
-    """The training/observer configuration of a rung on a system's (test) configuration."""
+    """Return the training/observer configuration of a rung on a system's (test) configuration."""
     return base.with_overrides(rung_settings(base, key))
 
 
 def ablation_sets(base: Config, trajectories: int, validation: int) -> Dict[str, TestSet]:
-    """The comparison's test sets plus ``validation`` in the box and ``validation_out``
-    outside it (another seed), all simulated with the base configuration."""
+    """
+    Return the comparison's test sets plus two validation sets.
+
+    ``validation`` in the box and ``validation_out`` outside it (another seed), all simulated
+    with the base configuration.
+    """
     seed = base["evaluation.seed"]
     sets = make_test_sets(base, trajectories, seed, base["evaluation.horizon"],
                           validation_count=validation)
@@ -206,8 +212,12 @@ def ablation_sets(base: Config, trajectories: int, validation: int) -> Dict[str,
 
 
 def headline_of(metrics: Dict[str, Any]) -> Dict[str, float]:
-    """RMSE/MSE after the transient (mean over the non-diverged runs), median settling,
-    settled fraction and diverged count of one set's metrics."""
+    """
+    Return the headline figures of one set's metrics.
+
+    RMSE/MSE after the transient (mean over the non-diverged runs), median settling,
+    settled fraction and diverged count.
+    """
     after = metrics["windows"].get("after_transient", metrics["windows"]["whole"])
     conv = metrics["convergence_time"]
     return {"rmse_after": after["rmse"]["overall"]["mean"],
@@ -218,8 +228,12 @@ def headline_of(metrics: Dict[str, Any]) -> Dict[str, float]:
 
 
 def selection_score(sets: Mapping[str, Mapping[str, float]]) -> float:
-    """Validation score of a rung: mean of the in-box and out-of-box validation RMSE after
-    the transient; infinite if any validation run diverged."""
+    """
+    Return the validation score of a rung.
+
+    The mean of the in-box and out-of-box validation RMSE after the transient; infinite if
+    any validation run diverged.
+    """
     val = [sets[k] for k in ("validation", "validation_out")]
     if any(v["diverged"] for v in val):
         return math.inf
@@ -231,7 +245,8 @@ def run_rung(variant: Variant, key: str, sets: Dict[str, TestSet], base: Config,
              models_root: Path, paper_models: Path, output: Path,
              progress: Callable[[str], None] = lambda line: None,
              rescore: bool = False) -> Dict[str, Any]:
-    """Train (unless ``paper``) and score one rung; writes ``output/<variant>/<rung>.json``.
+    """
+    Train (unless ``paper``) and score one rung; writes ``output/<variant>/<rung>.json``.
 
     A saved record with the rung's present settings is returned as it is; with
     ``rescore`` its saved model is scored again on ``sets`` (changed test sets) without
@@ -294,8 +309,11 @@ def _is_current(record: Dict[str, Any]) -> bool:
 
 
 def load_records(output: Path, variant: Variant) -> List[Dict[str, Any]]:
-    """The variant's scored rungs under ``output``, in ladder order; a record scored with
-    other settings than its rung's current ones is left out."""
+    """
+    Return the variant's scored rungs under ``output``, in ladder order.
+
+    A record scored with other settings than its rung's current ones is left out.
+    """
     records = []
     for rung in LADDER:
         path = output / variant.key / f"{rung.key}.json"
@@ -325,9 +343,11 @@ def tune_model_baselines(variant: Variant, base: Config, sets: Dict[str, TestSet
                          integrator: str, output: Path,
                          progress: Callable[[str], None] = lambda line: None,
                          again: bool = False) -> Path:
-    """Tune every baseline with the observer's model integrated by ``integrator`` (as
-    :func:`experiments.comparison.compare` does for the reproduction: the same candidates
-    and validation set) and save their headlines; kept if already saved.
+    """
+    Tune every baseline with the observer's model integrated by ``integrator``.
+
+    As :func:`experiments.comparison.compare` does for the reproduction: the same candidates
+    and validation set. Save their headlines; kept if already saved.
 
     A rung that changes the observer's model must face baselines that get the same model,
     or its win would only be the better integrator's. ``again`` tunes them anew (changed
@@ -349,16 +369,23 @@ def tune_model_baselines(variant: Variant, base: Config, sets: Dict[str, TestSet
 
 
 def model_integrators(records: Sequence[Dict[str, Any]]) -> List[str]:
-    """The observer-model integrators other than Euler that scored rungs use (records
-    older than the field are Euler), each needing baselines tuned with it."""
+    """
+    Return the observer-model integrators other than Euler that scored rungs use.
+
+    Records older than the field are Euler. Each integrator needs baselines tuned with it.
+    """
     return sorted({r.get("integrator", "euler") for r in records} - {"euler"})
 
 
 def all_baselines(comparison_json: Path, output: Path, variant: Variant,
                   records: Sequence[Dict[str, Any]]) -> Dict[str, Dict[str, Dict[str, float]]]:
-    """The reproduction's baselines (Euler model) plus, for every other observer model a
-    scored rung uses, the baselines tuned with that model (named ``<method>, <integrator>
-    model``). Raises ConfigError when those have not been tuned."""
+    """
+    Return the reproduction's baselines (Euler model) plus those of the other observer models.
+
+    For every other observer model a scored rung uses, the baselines tuned with that model
+    (named ``<method>, <integrator> model``). Raises ConfigError when those have not been
+    tuned.
+    """
     result = baseline_results(comparison_json)
     for integrator in model_integrators(records):
         path = model_baselines_path(output, variant, integrator)
@@ -371,8 +398,12 @@ def all_baselines(comparison_json: Path, output: Path, variant: Variant,
 
 
 def _validation_key(record: Dict[str, Any]) -> tuple:
-    """Fewest diverged validation runs first, then the lowest mean validation RMSE after
-    the transient (over the runs that did not diverge)."""
+    """
+    Return the sort key of a record on validation.
+
+    Fewest diverged validation runs first, then the lowest mean validation RMSE after the
+    transient (over the runs that did not diverge).
+    """
     val = [record["sets"][k] for k in ("validation", "validation_out")]
     rmse = [v["rmse_after"] for v in val]
     return (sum(v["diverged"] for v in val),
@@ -380,18 +411,25 @@ def _validation_key(record: Dict[str, Any]) -> tuple:
 
 
 def chosen_rung(records: Sequence[Dict[str, Any]]) -> Dict[str, Any]:
-    """The rung with the lowest validation score; where every rung diverged on some
-    validation run, the one with the fewest such runs (then the lowest RMSE); the first
-    on ties."""
+    """
+    Return the rung with the lowest validation score.
+
+    Where every rung diverged on some validation run, the one with the fewest such runs
+    (then the lowest RMSE); the first on ties.
+    """
     return min(records, key=_validation_key)
 
 
 def verdict(ours: Dict[str, Dict[str, float]], baselines: Dict[str, Dict[str, Dict[str, float]]],
             set_name: str) -> Dict[str, Any]:
-    """Ours against the best baseline on one set: the one with the fewest diverged runs,
-    then the lowest RMSE after the transient (over its runs that did not diverge), as the
-    kept rung is chosen; a baseline that diverged where another did not is not the best,
-    however low its error on the runs it survived."""
+    """
+    Judge ours against the best baseline on one set.
+
+    The best baseline is the one with the fewest diverged runs, then the lowest RMSE after
+    the transient (over its runs that did not diverge), as the kept rung is chosen; a
+    baseline that diverged where another did not is not the best, however low its error on
+    the runs it survived.
+    """
     finite = {m: b[set_name] for m, b in baselines.items()
               if set_name in b and np.isfinite(b[set_name]["rmse_after"])}
     best = min(finite, key=lambda m: (finite[m]["diverged"], finite[m]["rmse_after"])) \
@@ -407,8 +445,11 @@ def verdict(ours: Dict[str, Dict[str, float]], baselines: Dict[str, Dict[str, Di
 
 
 def ship(variant: Variant, record: Dict[str, Any], models_dir: Path) -> Path:
-    """Ship a kept rung: copy its model to ``models_dir`` and write its documented accuracy
-    under the shipped configuration beside it (``models_dir/<model>_eval.json``).
+    """
+    Ship a kept rung.
+
+    Copy its model to ``models_dir`` and write its documented accuracy under the shipped
+    configuration beside it (``models_dir/<model>_eval.json``).
 
     The variant's configuration file must already carry the rung's settings (features,
     observer mode, training boxes...): a mismatch is refused, naming the parameter,
@@ -499,8 +540,12 @@ class SystemOutcome:
 
 def outcome(variant: Variant, records: List[Dict[str, Any]], comparison_json: Path,
             output: Path) -> SystemOutcome:
-    """Choose the rung (on validation) and judge it against the baselines (on test): the
-    best of them with the Euler model and with every other model a rung uses."""
+    """
+    Choose the rung (on validation) and judge it against the baselines (on test).
+
+    The baselines are the best of them with the Euler model and with every other model a
+    rung uses.
+    """
     chosen = chosen_rung(records)
     base = all_baselines(comparison_json, output, variant, records)
     verdicts = {s: verdict(chosen["sets"], base, s) for s in ("in_domain", "out_of_domain")}
@@ -508,9 +553,12 @@ def outcome(variant: Variant, records: List[Dict[str, Any]], comparison_json: Pa
 
 
 def saturated_goal_lines(peaking: Mapping[str, Any]) -> List[str]:
-    """The goal check again with every method's estimate saturated to the shipped box,
-    from ``benchmarks/peaking.py``'s JSON (ours against the RK4-model high-gain observer,
-    EKF and UKF, the bar of every system it covers), as Markdown lines."""
+    """
+    Return the goal check again with every method's estimate saturated to the shipped box.
+
+    From ``benchmarks/peaking.py``'s JSON (ours against the RK4-model high-gain observer,
+    EKF and UKF, the bar of every system it covers), as Markdown lines.
+    """
     lines = ["#### With the estimate saturated to the shipped box", "",
              "The shipped configurations of the systems below hold every method's estimate in "
              "a box (`observer.estimate_lower/upper`, against high-gain peaking); the ladder "
@@ -537,10 +585,14 @@ def saturated_goal_lines(peaking: Mapping[str, Any]) -> List[str]:
 
 def section(outcomes: Sequence[SystemOutcome], comparison_dir: str, command: str,
             peaking: Optional[Mapping[str, Any]] = None) -> List[str]:
-    """The results-document section of issue 6: goal check, then per system the ablation
-    table and the comparison against every baseline. ``comparison_dir`` is the baselines'
-    folder relative to ``docs/`` (the section goes into ``docs/results.md``); ``peaking``,
-    ``benchmarks/peaking.py``'s JSON, adds the goal check with the saturation box."""
+    """
+    Return the results-document section of issue 6.
+
+    Goal check, then per system the ablation table and the comparison against every
+    baseline. ``comparison_dir`` is the baselines' folder relative to ``docs/`` (the section
+    goes into ``docs/results.md``); ``peaking``, ``benchmarks/peaking.py``'s JSON, adds the
+    goal check with the saturation box.
+    """
     lines = ["## Beyond the paper: the learned observer against the best tuned baseline", "",
              f"Regenerated by `{command}`. Truth integrated finely (preset `fine_truth`: RK4, "
              "10 sub-steps per sample), so that no observer is rewarded for sharing the "

@@ -1,4 +1,5 @@
-"""``python -m experiments.compare``: the learned observer against tuned classical observers.
+"""
+``python -m experiments.compare``: the learned observer against tuned classical observers.
 
 On one system: builds the shared test sets (in domain, out of domain, the named condition),
 tunes every baseline on a separate validation set, scores all methods on the same data and
@@ -26,7 +27,7 @@ from experiments.comparison import results_table, write_comparison
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m experiments.compare",
-                                     description=__doc__.splitlines()[0])
+                                     description=__doc__.strip().splitlines()[0])
     add_config_arguments(parser)
     parser.add_argument("--model", default=None,
                         help="gain-network model (default: observer.model of the configuration)")

@@ -1,4 +1,5 @@
-"""The comparison report: every method tuned and scored on the same test sets (issue 5).
+"""
+The comparison report: every method tuned and scored on the same test sets (issue 5).
 
 The protocol (test sets, tuning, score) is :mod:`nn_smo_ros.evaluation`'s; this module runs
 it for one system and writes the report, its JSON and its figures.
@@ -124,8 +125,11 @@ def write_comparison(cfg: Config, gain_network: Optional[torch.nn.Module], model
                      budget: int = BUDGET, horizon: Optional[float] = None,
                      methods: Sequence[str] = METHODS, quick: bool = False,
                      progress: Optional[Callable[[str], None]] = None) -> ComparisonReport:
-    """Run the whole protocol on one system and write ``<stem>.md``, ``<stem>.json`` and
-    the figures (error norm over time per set; true vs estimated on the named condition)."""
+    """
+    Run the whole protocol on one system and write ``<stem>.md``, ``<stem>.json`` and the figures.
+
+    The figures: error norm over time per set; true vs estimated on the named condition.
+    """
     from nn_smo_ros.plotting import plot_estimates, plot_method_errors
     horizon = horizon or cfg["evaluation.horizon"]
     start = time.perf_counter()

@@ -1,4 +1,5 @@
-"""``python -m experiments.reproduce``: regenerate the whole reproduction of the paper (issue 5).
+"""
+``python -m experiments.reproduce``: regenerate the whole reproduction of the paper (issue 5).
 
 For every variant of :data:`experiments.reproduction.VARIANTS` (or those named with
 ``--systems``): train its gain network if it is not shipped (or with ``--retrain``), run
@@ -41,7 +42,7 @@ DEFAULT_OUTPUT = "nn_smo_reproduce_output"
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m experiments.reproduce",
-                                     description=__doc__.splitlines()[0])
+                                     description=__doc__.strip().splitlines()[0])
     parser.add_argument("--systems", nargs="+", default=[v.key for v in VARIANTS],
                         metavar="KEY", help="variants to run (default: all): "
                         + ", ".join(v.key for v in VARIANTS))

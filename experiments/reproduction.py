@@ -1,4 +1,5 @@
-"""Reproduction of the paper's seven examples against the classical observers (issue 5).
+"""
+Reproduction of the paper's seven examples against the classical observers (issue 5).
 
 One list, :data:`VARIANTS`, names every benchmark system and variant of the paper with
 its configuration file and the figures the paper reports for it. :func:`run_variant`
@@ -40,7 +41,8 @@ from experiments.comparison import MethodResult, write_comparison
 
 @dataclass(frozen=True)
 class Variant:
-    """One benchmark system/variant: its report name, configuration and the paper's figures.
+    """
+    One benchmark system/variant: its report name, configuration and the paper's figures.
 
     ``paper`` keys: 'mse', 'rmse', 'mae' (after the transient, as its reverse-Duffing
     table), 'settling_time_s', 'training_loss'.
@@ -123,8 +125,11 @@ def variant_by_key(key: str) -> Variant:
 
 
 def variant_config(variant: Variant, preset: str = "paper", quick: bool = False) -> Config:
-    """The variant's configuration (found like ``--config``) with the preset's (and quick
-    mode's) overrides."""
+    """
+    Return the variant's configuration (found like ``--config``) with the preset's overrides.
+
+    With ``quick``, quick mode's overrides as well.
+    """
     if preset not in PRESETS:
         raise ValueError(f"unknown preset '{preset}'; choose from {sorted(PRESETS)}")
     path = resolve_share_file(variant.config, "config")
@@ -157,13 +162,23 @@ class VariantResult:
 def obtain_model(cfg: Config, models_dir: Path, retrain: bool,
                  progress: Callable[[str], None], document: bool = False,
                  train_dir: Optional[Path] = None) -> tuple:
-    """The variant's gain network: loaded from ``models_dir``, or trained when ``retrain``
-    is set or the file is missing, and saved into ``train_dir`` (default ``models_dir``:
-    a folder of shipped models is written only when the caller names it so). A model
-    trained here is also evaluated, with ``document``, into ``<model>_eval.json`` beside it
-    (the documented accuracy that ``test/test_shipped_models.py`` holds it to).
+    """
+    Return the variant's gain network, loaded from ``models_dir`` or trained.
 
-    Returns (module, file name, training seconds or None when loaded, metadata)."""
+    It is trained when ``retrain`` is set or the file is missing, and saved into
+    ``train_dir`` (default ``models_dir``: a folder of shipped models is written only when
+    the caller names it so). A model trained here is also evaluated, with ``document``,
+    into ``<model>_eval.json`` beside it (the documented accuracy that
+    ``test/test_shipped_models.py`` holds it to).
+
+    Trained when ``retrain`` is set or the file is missing, and saved into ``train_dir``
+    (default ``models_dir``: a folder of shipped models is written only when the caller
+    names it so). A model trained here is also evaluated into
+    ``evaluation_dir/<model>_eval.json`` (the documented accuracy that
+    ``test/test_shipped_models.py`` holds it to), when that folder is given.
+
+    Returns (module, file name, training seconds or None when loaded, metadata).
+    """
     name = Path(cfg["observer.model"]).name
     path = models_dir / name
     trained_s = None
@@ -189,8 +204,11 @@ def run_variant(variant: Variant, models_dir: Path, output: Path,
                 methods: Sequence[str] = METHODS,
                 progress: Callable[[str], None] = lambda line: None,
                 train_dir: Optional[Path] = None) -> VariantResult:
-    """Train (if needed, into ``train_dir``, default ``models_dir``), compare and report
-    one variant (see the module docstring)."""
+    """
+    Train, compare and report one variant (see the module docstring).
+
+    Training only if needed, into ``train_dir`` (default ``models_dir``).
+    """
     start = time.perf_counter()
     cfg = variant_config(variant, preset, quick)
     module, name, trained_s, metadata = obtain_model(cfg, models_dir, retrain or quick, progress,
@@ -213,9 +231,12 @@ def _run_record_path(report: Path, key: str) -> Path:
 
 
 def save_run_record(result: VariantResult) -> Path:
-    """Write ``<key>_run.json`` beside the variant's report: what the summary needs beyond
-    the comparison's own ``<key>.json`` (so a later summary can include this variant
-    without running it again)."""
+    """
+    Write ``<key>_run.json`` beside the variant's report.
+
+    It holds what the summary needs beyond the comparison's own ``<key>.json`` (so a later
+    summary can include this variant without running it again).
+    """
     path = _run_record_path(result.report, result.variant.key)
     path.write_text(json.dumps({"model": result.model, "model_trained_s": result.model_trained_s,
                                 "wall_time_s": result.wall_time_s, "readings": result.readings,
@@ -226,7 +247,8 @@ def save_run_record(result: VariantResult) -> Path:
 def load_variant_result(variant: Variant, results_dir: Path, preset: str = "paper",
                         models_dir: Optional[Path] = None,
                         trajectories: int = 50) -> Optional[VariantResult]:
-    """A variant's saved result from ``results_dir`` (None if it was never run there).
+    """
+    Return a variant's saved result from ``results_dir`` (None if it was never run there).
 
     Saved comparisons from before run records existed get their paper readings
     measured now (seconds: the paper's method only), when ``models_dir`` is given.
@@ -257,7 +279,8 @@ def load_variant_result(variant: Variant, results_dir: Path, preset: str = "pape
 
 
 def paper_readings(cfg: Config, gain_network: torch.nn.Module, count: int) -> List[Dict[str, Any]]:
-    """The paper's method under the readings its text leaves open.
+    """
+    Measure the paper's method under the readings its text leaves open.
 
     For the truth integrated as the observer's own model (Euler at dt: what a paper's
     simulation of both usually does) and finely (RK4 in 10 sub-steps), and for the

@@ -1,4 +1,5 @@
-"""Start the observer (and, by default, the plant simulator) with a YAML configuration.
+"""
+Start the observer (and, by default, the plant simulator) with a YAML configuration.
 
     ros2 launch nn_smo_ros nn_smo_ros.launch.py config:=three_tank_exp2.yaml simulator:=false
 """

@@ -1,4 +1,5 @@
-"""The test sets and the method registry every estimator is scored with (issue 5).
+"""
+The test sets and the method registry every estimator is scored with (issue 5).
 
 The research bench (``experiments/``: the comparison, the reproduction, the ablation ladder) and
 the tests score estimators with these, so that every method meets exactly the same data.
@@ -72,8 +73,12 @@ def outside_box_sample(low, high, count: int, seed: int) -> torch.Tensor:
 
 
 def plant_escaped(cfg: Config, traj: Trajectories) -> torch.Tensor:
-    """Per run ``(B,)``: the simulated plant state is not finite or leaves
-    ``observer.divergence_bound`` somewhere on the horizon."""
+    """
+    Return per run ``(B,)`` whether the simulated plant escapes.
+
+    It escapes when its state is not finite or leaves ``observer.divergence_bound``
+    somewhere on the horizon.
+    """
     x = traj.x
     return ~torch.isfinite(x).all(-1).all(-1) | \
         (x.abs().nan_to_num(nan=math.inf) > cfg["observer.divergence_bound"]).any(-1).any(-1)
@@ -84,7 +89,7 @@ MAX_REDRAWS = 20
 
 
 def _constrained(cfg: Config, x0: torch.Tensor, xhat0: torch.Tensor):
-    """Initial conditions with the plant's hard constraints applied (tank levels >= 0)."""
+    """Apply the plant's hard constraints to initial conditions (tank levels >= 0)."""
     if cfg.plant.state_lower is not None:
         x0, xhat0 = cfg.plant.constrain(x0), cfg.plant.constrain(xhat0)
     return x0, xhat0
@@ -93,8 +98,10 @@ def _constrained(cfg: Config, x0: torch.Tensor, xhat0: torch.Tensor):
 def plant_bounded_set(cfg: Config, name: str,
                       draw: Callable[[int, int], Tuple[torch.Tensor, torch.Tensor]],
                       count: int, seed: int, horizon: float, noise_seed: int) -> TestSet:
-    """A test set of ``count`` conditions ``draw(count, seed) -> (x0, xhat0)`` on which
-    the plant stays bounded over ``horizon``.
+    """
+    Build a test set of ``count`` conditions on which the plant stays bounded over ``horizon``.
+
+    The conditions are drawn by ``draw(count, seed) -> (x0, xhat0)``.
 
     Conditions from which the plant escapes are replaced by new draws from the same
     region (seeds ``seed + 1000 j``) and the set is simulated again; a set whose first draw
@@ -120,7 +127,7 @@ def plant_bounded_set(cfg: Config, name: str,
 
 def make_test_sets(cfg: Config, count: int, seed: int, horizon: float,
                    validation_count: int = 0) -> Dict[str, TestSet]:
-    """The shared sets (see the module docstring); ``validation`` too if asked for."""
+    """Make the shared sets (see the module docstring); ``validation`` too if asked for."""
     method = cfg["training.sampling"]
     box_x, box_xhat = cfg.ic_box("x0"), cfg.ic_box("xhat0")
     plans: Dict[str, Tuple[Callable, int, int]] = {  # name -> (draw, count, seed)
@@ -152,7 +159,7 @@ def _log_uniform(gen: np.random.Generator, low: float, high: float) -> float:
 
 
 def candidates(cfg: Config, method: str, budget: int = BUDGET, seed: int = 0) -> List[Dict]:
-    """The parameter candidates tried when tuning ``method`` (empty: nothing to tune)."""
+    """Return the parameter candidates tried when tuning ``method`` (empty: nothing to tune)."""
     gen = np.random.default_rng(seed)
     n = cfg.plant.n
     if method in ("nn_smc", "nn"):
@@ -181,7 +188,7 @@ def candidates(cfg: Config, method: str, budget: int = BUDGET, seed: int = 0) ->
 
 def make_estimator(cfg: Config, method: str, params: Dict[str, Any],
                    gain_network: Optional[torch.nn.Module] = None):
-    """An object with ``rollout(t, u, y, xhat0)`` for ``method`` with ``params``."""
+    """Make an object with ``rollout(t, u, y, xhat0)`` for ``method`` with ``params``."""
     plant, dt, integrator = cfg.plant, cfg["simulation.dt"], cfg["observer.integrator"]
     if method in ("nn_smc", "nn"):
         if gain_network is None:

@@ -1,4 +1,5 @@
-"""From a configuration to data, a trained model and its evaluation (no ROS involved).
+"""
+From a configuration to data, a trained model and its evaluation (no ROS involved).
 
 The command-line tools, the demo and the tests go through these functions, so that a
 simulated experiment is set up the same way everywhere.
@@ -31,7 +32,8 @@ DTYPE = torch.float64
 
 def load_configured_model(cfg: Config, settings
                           ) -> Tuple[Optional[torch.nn.Module], Optional[ModelFileWatch], str]:
-    """The gain network the observer's mode needs, a watch on its file, and its id.
+    """
+    Load the gain network the observer's mode needs, with a watch on its file and its id.
 
     The file is ``observer.model``, from that path only (or the package's
     ``share/nn_smo_ros/models``), its SHA-256 checked against ``observer.model_sha256`` when
@@ -60,7 +62,8 @@ def load_configured_model(cfg: Config, settings
 
 def initial_conditions(cfg: Config, count: int, seed: int, include_default: bool
                        ) -> Tuple[torch.Tensor, torch.Tensor]:
-    """Plant and observer initial states ``(count, n)`` each, from the configured boxes.
+    """
+    Plant and observer initial states ``(count, n)`` each, from the configured boxes.
 
     With ``include_default`` the first pair is the configured ``simulation.x0`` /
     ``observer.xhat0`` (the paper's training condition by default).
@@ -73,8 +76,11 @@ def initial_conditions(cfg: Config, count: int, seed: int, include_default: bool
 
 def observer_initial_states(cfg: Config, count: int, seed: int, include_default: bool
                             ) -> torch.Tensor:
-    """Observer initial states ``(count, n)`` from the ``xhat0`` box (the first one the
-    configured ``observer.xhat0`` with ``include_default``)."""
+    """
+    Draw observer initial states ``(count, n)`` from the ``xhat0`` box.
+
+    With ``include_default`` the first one is the configured ``observer.xhat0``.
+    """
     xhat0 = sample_box(*cfg.ic_box("xhat0"), count, cfg["training.sampling"], seed + 7919, DTYPE)
     if include_default and count > 0:
         xhat0[0] = torch.tensor(cfg.xhat0, dtype=DTYPE)
@@ -135,7 +141,8 @@ def _stack(segs: List[UniformPiece], xhat0: torch.Tensor, dt: float) -> Training
 
 
 def recorded_training_data(cfg: Config, runs: Sequence[RecordedRun]) -> RecordedData:
-    """Training and validation segments from recorded runs (bags, logs), true state unused.
+    """
+    Training and validation segments from recorded runs (bags, logs), true state unused.
 
     Each run's samples go on the ``simulation.dt`` grid on their own (see
     :func:`core.recorded.to_uniform_grid`) and are cut into segments of
@@ -169,7 +176,7 @@ def recorded_training_data(cfg: Config, runs: Sequence[RecordedRun]) -> Recorded
 
 
 def new_gain_network(cfg: Config, data: TrainingData) -> GainNetwork:
-    """A freshly initialised gain network with its normalisation fitted on ``data``."""
+    """Build a freshly initialised gain network with its normalisation fitted on ``data``."""
     plant = cfg.plant
     torch.manual_seed(cfg["training.seed"])
     net = GainNetwork(plant.n, plant.m, plant.p, **cfg.gain_network_spec()).to(DTYPE)
@@ -232,7 +239,8 @@ def evaluate(cfg: Config, gain_network: Optional[torch.nn.Module], metadata: Opt
              count: Optional[int] = None, horizon: Optional[float] = None,
              seed: Optional[int] = None, x0: Optional[torch.Tensor] = None,
              xhat0: Optional[torch.Tensor] = None) -> Evaluation:
-    """Run the observer on held-out initial conditions and compute the metrics.
+    """
+    Run the observer on held-out initial conditions and compute the metrics.
 
     ICs are drawn from the training boxes with ``evaluation.seed`` (so they differ from
     the training ones), the first pair being the configured default condition, unless
@@ -256,7 +264,8 @@ def evaluate(cfg: Config, gain_network: Optional[torch.nn.Module], metadata: Opt
 
 
 def document_evaluation(ev: Evaluation, model: Path) -> Path:
-    """Write ``<model stem>_eval.json`` (:func:`summary`) beside the model file ``model``.
+    """
+    Write ``<model stem>_eval.json`` (:func:`summary`) beside the model file ``model``.
 
     It is a shipped model's documented accuracy, which ``test/test_shipped_models.py``
     holds it to, and travels with the model (``models/``, installed to share/).
@@ -272,7 +281,7 @@ def summary(ev: Evaluation) -> Dict[str, Any]:
 
 
 def headline(metrics: Dict[str, Any]) -> Dict[str, float]:
-    """The few numbers worth printing: RMSE whole/after transient, MSE after, settling."""
+    """Return the few numbers worth printing: RMSE whole/after transient, MSE after, settling."""
     after = metrics["windows"].get("after_transient", metrics["windows"]["whole"])
     whole = metrics["windows"]["whole"]
     return {"rmse_whole": whole["rmse"]["overall"]["mean"],

@@ -22,7 +22,8 @@ class NodeSpec:
 
 def node_specs(config: str = DEFAULT_CONFIG, with_simulator: bool = True,
                rate_factor: float = 1.0) -> List[NodeSpec]:
-    """Nodes to start for ``config`` (a path or a name under share/nn_smo_ros/config).
+    """
+    Nodes to start for ``config`` (a path or a name under share/nn_smo_ros/config).
 
     The file is validated here, so a bad configuration fails the launch before any node
     starts.

@@ -1,4 +1,5 @@
-"""The parameter reference, generated from the schema (:data:`nn_smo_ros.config.PARAMETERS`).
+"""
+The parameter reference, generated from the schema (:data:`nn_smo_ros.config.PARAMETERS`).
 
 ``python -m nn_smo_ros.parameter_docs`` prints it; ``--output docs/parameters.md`` writes
 the documented copy, which a test keeps equal to the schema. One table per group, in the
@@ -59,7 +60,7 @@ def _declared_by(group: str) -> str:
 
 
 def parameters_markdown() -> str:
-    """The whole reference as markdown (one ``##`` section per parameter group)."""
+    """Return the whole reference as markdown (one ``##`` section per parameter group)."""
     groups: Dict[str, List[ParamSpec]] = {}
     for spec in PARAMETERS:
         groups.setdefault(spec.name.split(".")[0], []).append(spec)
@@ -88,7 +89,7 @@ def parameters_markdown() -> str:
 
 def main(argv: Optional[List[str]] = None) -> int:
     """``python -m nn_smo_ros.parameter_docs [--output FILE]``."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--output", type=Path, default=None,
                         help="file to write (default: print to stdout)")
     args = parser.parse_args(argv)

@@ -1,4 +1,5 @@
-"""Figures that users look at rather than read: trajectories, errors over time, loss curves.
+"""
+Figures that users look at rather than read: trajectories, errors over time, loss curves.
 
 Uses matplotlib's non-interactive Agg backend, so it works on machines with no display.
 """
@@ -18,14 +19,18 @@ def _pyplot():
 
 
 def _drawable(values: np.ndarray, limit: float = 1e12) -> np.ndarray:
-    """Values with the non-finite and the absurd (a diverged estimate) as NaN, which
-    matplotlib leaves out, so that one blown-up run cannot break a figure's axes."""
+    """
+    Return the values with the non-finite and the absurd (a diverged estimate) as NaN.
+
+    Matplotlib leaves NaN out, so that one blown-up run cannot break a figure's axes.
+    """
     values = np.asarray(values, dtype=np.float64)
     return np.where(np.isfinite(values) & (np.abs(values) < limit), values, np.nan)
 
 
 def write_png(fig, path: Path, dpi: int = 110) -> Path:
-    """Save ``fig`` as a 256-colour palette PNG at ``path`` (folders created).
+    """
+    Save ``fig`` as a 256-colour palette PNG at ``path`` (folders created).
 
     Line plots use a few dozen colours: the palette keeps them exactly and anti-aliased
     edges nearly so, at about a quarter of the size of matplotlib's RGBA PNG, and the
@@ -45,7 +50,7 @@ def write_png(fig, path: Path, dpi: int = 110) -> Path:
 
 
 def compress_png_image(image):
-    """A PIL image (RGBA as matplotlib writes it) -> its 256-colour palette version."""
+    """Convert a PIL image (RGBA as matplotlib writes it) to its 256-colour palette version."""
     from PIL import Image
     return image.convert("RGBA").quantize(colors=256, method=Image.Quantize.FASTOCTREE)
 
@@ -59,7 +64,8 @@ def _save(plt, fig, path: Path) -> Path:
 
 def plot_estimates(t: np.ndarray, x_true: np.ndarray, x_hat, state_names: Sequence[str],
                    path: Path, title: str = "", measured: Sequence[str] = ()) -> Path:
-    """True vs estimated states (left) and the absolute error over time (right, log scale).
+    """
+    Plot true vs estimated states (left) and the absolute error over time (right, log scale).
 
     ``t`` (N,), ``x_true`` (N, n) for one trajectory; ``x_hat`` (N, n), or a dict
     label -> (N, n) to draw several observers' estimates of the same run.
@@ -94,7 +100,8 @@ def plot_estimates(t: np.ndarray, x_true: np.ndarray, x_hat, state_names: Sequen
 
 def plot_error_band(t: np.ndarray, x_true: np.ndarray, x_hat: np.ndarray, path: Path,
                     title: str = "") -> Path:
-    """Error norm over time across many trajectories: median and 10-90 % band (log scale).
+    """
+    Error norm over time across many trajectories: median and 10-90 % band (log scale).
 
     ``x_true``, ``x_hat``: (B, N, n).
     """
@@ -115,7 +122,8 @@ def plot_error_band(t: np.ndarray, x_true: np.ndarray, x_hat: np.ndarray, path: 
 
 def plot_method_errors(t: np.ndarray, errors: Dict[str, np.ndarray], path: Path,
                        title: str = "") -> Path:
-    """Median error norm over time of several methods on the same conditions (log scale).
+    """
+    Median error norm over time of several methods on the same conditions (log scale).
 
     ``errors``: method -> (B, N) error norms (NaN rows: diverged runs, left out).
     """
@@ -158,7 +166,7 @@ def plot_loss_curve(history: List[Dict[str, float]], path: Path, title: str = ""
 
 
 def save_history_csv(history: List[Dict[str, float]], path: Path) -> Path:
-    """The loss history as CSV (one row per logged iteration)."""
+    """Save the loss history as CSV (one row per logged iteration)."""
     keys: List[str] = []
     for h in history:
         keys += [k for k in h if k not in keys]

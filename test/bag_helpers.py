@@ -1,4 +1,5 @@
-"""Bags for the tests, written by an independent writer (rosbags) or by ours.
+"""
+Bags for the tests, written by an independent writer (rosbags) or by ours.
 
 Messages are serialized with rosbags' CDR serializer, so a test of our reader never
 relies on our own encoding.
@@ -15,7 +16,7 @@ JOINT_STATE = "sensor_msgs/msg/JointState"
 
 
 def joint_state_cdr(t: float, names: Sequence[str], values: Sequence[float]) -> bytes:
-    """A sensor_msgs/JointState stamped ``t`` (s), serialized to CDR by rosbags."""
+    """Return a sensor_msgs/JointState stamped ``t`` (s), serialized to CDR by rosbags."""
     T = TYPESTORE.types
     ns = int(round(t * 1e9))
     msg = T[JOINT_STATE](
@@ -28,12 +29,13 @@ def joint_state_cdr(t: float, names: Sequence[str], values: Sequence[float]) -> 
 
 
 def decode(data: bytes, type_name: str = JOINT_STATE):
-    """rosbags' decoding of CDR bytes."""
+    """Decode CDR bytes with rosbags."""
     return TYPESTORE.deserialize_cdr(data, type_name)
 
 
 def write_rosbags_bag(path: Path, topics: Dict[str, Dict], t0: float = 100.0) -> Path:
-    """A rosbag2 (v9, MCAP) bag by rosbags' writer.
+    """
+    Write a rosbag2 (v9, MCAP) bag with rosbags' writer.
 
     ``topics``: name -> {"t": (K,), "names": [...], "values": (K, d)} (JointState), or
     name -> {"type": "std_msgs/msg/String", "count": K}. Log time = t0 + stamp. A JointState
@@ -62,7 +64,7 @@ def write_rosbags_bag(path: Path, topics: Dict[str, Dict], t0: float = 100.0) ->
 def simulated_topics(cfg, x0: Sequence[float], horizon: float, seed: int = 0,
                      jitter: float = 0.0,
                      nan_at: Optional[Sequence[int]] = None) -> Dict[str, Dict]:
-    """The simulator's three topics for one run of ``cfg``'s plant, as arrays."""
+    """Return the simulator's three topics for one run of ``cfg``'s plant, as arrays."""
     import torch
     from nn_smo_ros.experiment import simulate_measurements
 

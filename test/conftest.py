@@ -1,4 +1,5 @@
-"""Test-wide setup: DDS stays on loopback, each test process has its own ROS domain.
+"""
+Test-wide setup: DDS stays on loopback, each test process has its own ROS domain.
 
 This runs before any test module imports rclpy.
 """
@@ -29,8 +30,12 @@ _GROUP_OF = {name: group for group, names in GROUPS.items() for name in names}
 
 
 def pytest_collection_modifyitems(config, items):
-    """Mark each test with its group, so that ``pytest -m unit`` runs the fast in-process
-    ones and ``-m "integration or interop"`` the ones with real processes and bags."""
+    """
+    Mark each test with its group.
+
+    Then ``pytest -m unit`` runs the fast in-process ones and ``-m "integration or interop"``
+    the ones with real processes and bags.
+    """
     import pytest
     for item in items:
         group = _GROUP_OF.get(item.path.name, "unit")

@@ -70,8 +70,11 @@ class NotAPlant:
 
 
 class DrivenPendulum(Plant):
-    """A damped pendulum driven by a torque: ``theta' = omega, omega' = -sin theta - 0.2
-    omega + u``, ``y = theta``."""
+    """
+    A damped pendulum driven by a torque.
+
+    ``theta' = omega, omega' = -sin theta - 0.2 omega + u``, ``y = theta``.
+    """
 
     name = "driven_pendulum"
     state_names = ("theta", "omega")

@@ -1,5 +1,9 @@
-"""Integration-test harness: real node executables as subprocesses, a test node in its own
-rclpy context, and waiting on topics with timeouts (never fixed sleeps)."""
+"""
+Integration-test harness.
+
+Real node executables as subprocesses, a test node in its own rclpy context, and waiting
+on topics with timeouts (never fixed sleeps).
+"""
 import time
 from pathlib import Path
 from typing import Callable, List
@@ -44,10 +48,13 @@ class RosHarness:
 
     def start_observer(self, *ros_args: str, tag: str = "observer", node: str = "observer",
                        estimates_matched: bool = True, timeout: float = 60.0):
-        """Start ``observer_node`` (``node`` its name) with /diagnostics every 0.2 s and wait
-        until they say it is ready and, if ``estimates_matched``, that it has matched this
+        """
+        Start ``observer_node`` (``node`` its name) with /diagnostics every 0.2 s.
+
+        Wait until they say it is ready and, if ``estimates_matched``, that it has matched this
         harness's reader of ``estimated_state`` on its own side (seeing its publisher from
-        here is not enough). Returns ``(process, Diagnostics)``."""
+        here is not enough). Returns ``(process, Diagnostics)``.
+        """
         diag = Diagnostics(self, node)
         proc = self.start("observer_node", *ros_args, "-p", "observer.diagnostics_period:=0.2",
                           *(["-r", f"__node:={node}"] if node != "observer" else []), tag=tag)
@@ -76,7 +83,8 @@ class RosHarness:
             self.executor.spin_once(timeout_sec=0.02)
 
     def call(self, client, request, timeout: float = 20.0, what: str = "a service"):
-        """Call a service, re-sending if no answer comes within 2 s.
+        """
+        Call a service, re-sending if no answer comes within 2 s.
 
         A client can see the server before the server's reply path is matched (a known
         DDS discovery race), and then the first request's reply never arrives.

@@ -26,5 +26,5 @@ def shipped_models() -> List[Tuple[Path, Config, Path]]:
 
 
 def model_id(path: Path) -> str:
-    """A test id: 'paper/x' or 'x'."""
+    """Return a test id: 'paper/x' or 'x'."""
     return str(path.relative_to(REPO / "models").with_suffix(""))

@@ -174,8 +174,11 @@ def test_rungs_are_trained_scored_resumed_reported_and_shipped(tmp_path):
 
 
 def test_the_goal_check_with_the_saturation_box_reads_the_peaking_benchmark():
-    """benchmarks/peaking.py's JSON gives the goal check again with every method boxed:
-    the best baseline by the same rule (fewest diverged, then lowest RMSE)."""
+    """
+    Check that benchmarks/peaking.py's JSON gives the goal check again with every method boxed.
+
+    The best baseline is found by the same rule (fewest diverged, then lowest RMSE).
+    """
     def row(method, saturated, rmse, settling, diverged):
         h = {"rmse_after": rmse, "settling_s": settling, "diverged": diverged,
              "max_abs_estimate": 1.0}

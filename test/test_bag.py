@@ -1,5 +1,9 @@
-"""rosbag2 MCAP bags without ROS: our writer read back by independent readers, bags of
-another writer read by ours, damaged files, and the bag trainer's checks."""
+"""
+rosbag2 MCAP bags without ROS.
+
+Our writer read back by independent readers, bags of another writer read by ours,
+damaged files, and the bag trainer's checks.
+"""
 import shutil
 import subprocess
 import sys
@@ -284,9 +288,13 @@ def test_not_a_bag(tmp_path):
 
 
 def test_reader_takes_both_forms_of_type_names_and_flags_other_serialization(tmp_path):
-    """'sensor_msgs/JointState' (the older form, in a bag's schema and metadata) is read as
+    """
+    Check that both forms of type names are read and other serializations are flagged.
+
+    'sensor_msgs/JointState' (the older form, in a bag's schema and metadata) is read as
     sensor_msgs/msg/JointState, so the bag trainer takes it; a topic serialized otherwise
-    than CDR is named by :meth:`BagReader.require_serialization`."""
+    than CDR is named by :meth:`BagReader.require_serialization`.
+    """
     bag = tmp_path / "old_names"
     with BagWriter(bag) as writer:
         writer.add_topic("/measured_output", "sensor_msgs/JointState", [qos_profile_dict()])

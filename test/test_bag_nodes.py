@@ -1,5 +1,8 @@
-"""bag_recorder and bag_player as real processes on loopback DDS, and the whole
-record -> retrain -> replay loop."""
+"""
+bag_recorder and bag_player as real processes on loopback DDS.
+
+Also the whole record -> retrain -> replay loop.
+"""
 import json
 import re
 import signal
@@ -63,9 +66,12 @@ def _publish_vectors(ros, topic: str, count: int):
 
 
 def _wait_bag_has(ros, bag: Path, topics, stamp: float, timeout: float = 30.0) -> None:
-    """Wait until the bag being written holds a message stamped ``stamp`` (s) or later on
-    each of ``topics``: a recorder stopped while it lags loses what it has not taken yet
-    (it syncs its open chunk every recorder.flush_period, 1 s). Read every 0.5 s."""
+    """
+    Wait until the bag holds a message stamped ``stamp`` (s) or later on each of ``topics``.
+
+    The bag is the one being written: a recorder stopped while it lags loses what it has not
+    taken yet (it syncs its open chunk every recorder.flush_period, 1 s). Read every 0.5 s.
+    """
     ns, state = int(round(stamp * 1e9)), {"next": 0.0}
 
     def done():
@@ -198,8 +204,11 @@ def test_player_loops_and_plays_a_bare_mcap(ros, tmp_path):
 
 
 def test_replay_into_an_observer_loses_none_of_its_start(ros, tmp_path):
-    """A bag replayed into observer_node: the observer gets every measurement from the
-    first one (issue 21: it once missed the first 1.6 s, the transient).
+    """
+    Check that a bag replayed into observer_node loses none of its start.
+
+    The observer gets every measurement from the first one (issue 21: it once missed the
+    first 1.6 s, the transient).
 
     This test's node listens to /measured_output too, as a recorder would: a player that
     counted subscribers over all topics, or one per topic, could start before the observer
@@ -342,8 +351,12 @@ def test_bad_bag_or_taken_output_exits_2_with_the_reason(tmp_path):
     ({"/measured_output": "wrong_format", "/true_state": "cdr"}, ["/true_state"]),
 ], ids=["every_topic", "an_unselected_topic"])
 def test_player_refuses_a_bag_not_serialized_as_cdr(ros, tmp_path, formats, selected):
-    """As ``ros2 bag play`` ("Could not find converter for format wrong_format"): bytes of
-    another serialization format are not republished as if they were CDR."""
+    """
+    Check that the player refuses a bag not serialized as CDR.
+
+    As ``ros2 bag play`` does ("Could not find converter for format wrong_format"): bytes of
+    another serialization format are not republished as if they were CDR.
+    """
     topics = simulated_topics(load_config(CONFIG), [0.3, 0.4], horizon=0.2)
     for name, fmt in formats.items():
         topics[name]["format"] = fmt
@@ -360,8 +373,11 @@ def test_player_refuses_a_bag_not_serialized_as_cdr(ros, tmp_path, formats, sele
 
 
 def test_player_plays_type_names_written_without_msg(ros, tmp_path):
-    """A bag whose type reads 'sensor_msgs/JointState' (the older form, which ros2 bag
-    play plays) is played as sensor_msgs/msg/JointState."""
+    """
+    Check that a type written 'sensor_msgs/JointState' is played as sensor_msgs/msg/JointState.
+
+    That is the older form of the type name, which ros2 bag play plays.
+    """
     from bag_helpers import joint_state_cdr
     from nn_smo_ros.bag.rosbag2 import BagWriter, qos_profile_dict
     bag = tmp_path / "old_type_name"

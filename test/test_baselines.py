@@ -1,5 +1,9 @@
-"""The classical baselines: EKF and UKF against the exact Kalman filter on a linear plant,
-the high-gain structure's eigenvalues, and convergence on a benchmark plant."""
+"""
+The classical baselines.
+
+EKF and UKF against the exact Kalman filter on a linear plant, the high-gain
+structure's eigenvalues, and convergence on a benchmark plant.
+"""
 import numpy as np
 import pytest
 import torch
@@ -105,8 +109,12 @@ def test_a_diverging_filter_is_flagged_not_nan():
 
 
 def test_one_blown_up_ukf_run_does_not_stop_the_batch():
-    """The reproduction's Rössler run: one condition's covariance blew up and the batched
-    factorisation failed for all. Now that row is flagged and the others go on."""
+    """
+    Check that one blown-up UKF run does not stop the batch.
+
+    The reproduction's Rössler run: one condition's covariance blew up and the batched
+    factorisation failed for all. Now that row is flagged and the others go on.
+    """
     plant = make_plant("reverse_duffing")
     x0 = torch.tensor([[0.9, -0.9], [0.5, 0.5]], dtype=torch.float64)
     traj = simulate(plant, x0, InputSignal(kind="zero", p=0), 0.05, 200, "euler", 0.0, 0.0, seed=0)

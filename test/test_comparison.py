@@ -69,9 +69,13 @@ def test_quick_report_has_every_method(tmp_path):
 
 
 def test_conditions_from_which_the_plant_escapes_are_drawn_again(monkeypatch):
-    """The Rössler plant escapes to infinity from some initial states with x3 < 0: such a
+    """
+    Check that conditions from which the plant escapes are drawn again.
+
+    The Rössler plant escapes to infinity from some initial states with x3 < 0: such a
     condition tests no observer, so a set replaces it by a new draw from the same region;
-    a set without one is its first draw exactly."""
+    a set without one is its first draw exactly.
+    """
     from nn_smo_ros.evaluation import plant_bounded_set, plant_escaped
     cfg = variant_config(variant_by_key("rossler"), "fine_truth")
     escaping = torch.tensor([[5.52, -7.87, -0.15]], dtype=torch.float64)

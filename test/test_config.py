@@ -95,7 +95,11 @@ def test_overrides_and_share_files():
 @pytest.mark.ros
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
 def test_rcl_parses_every_config(path):
-    """rcl's own YAML parser is stricter than PyYAML (an unquoted y is a bool there)."""
+    """
+    Check every config with rcl's own YAML parser, which is stricter than PyYAML.
+
+    An unquoted y is a bool there.
+    """
     import rclpy
     from rclpy.context import Context
     ctx = Context()
@@ -117,8 +121,11 @@ def test_high_gain_structure_is_checked_at_start_up():
 
 
 def test_the_parameter_reference_is_generated_from_the_schema():
-    """docs/parameters.md is what the schema says (regenerate it with
-    ``python -m nn_smo_ros.parameter_docs --output docs/parameters.md``)."""
+    """
+    Check that docs/parameters.md is what the schema says.
+
+    Regenerate it with ``python -m nn_smo_ros.parameter_docs --output docs/parameters.md``.
+    """
     from nn_smo_ros.parameter_docs import GROUPS, parameters_markdown
     text = parameters_markdown()
     assert {p.name.split(".")[0] for p in PARAMETERS} <= set(GROUPS)  # every group described
@@ -151,7 +158,8 @@ def test_each_node_declares_only_what_it_uses_and_cannot_read_the_rest():
 
 
 def test_the_bag_tools_and_the_schema_load_no_torch():
-    """Check that validating a parameter file and starting the bag tools import no torch.
+    """
+    Check that validating a parameter file and starting the bag tools import no torch.
 
     Torch takes seconds to import on a small machine: a recorder that spent them before
     subscribing lost the start of what it was started to record.

@@ -1,5 +1,9 @@
-"""What the observers report about themselves, without ROS: statistics, the status
-report, the reject throttle, the model-file watch and the dropout prediction."""
+"""
+What the observers report about themselves, without ROS.
+
+Statistics, the status report, the reject throttle, the model-file watch and the
+dropout prediction.
+"""
 import os
 
 import numpy as np

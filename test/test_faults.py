@@ -1,6 +1,9 @@
-"""Fault injection on the real nodes (subprocesses, DDS on loopback): bad input, stamps,
-a burst, a sensor dropout, a restarted simulator, incompatible QoS, SIGTERM and a model
-file replaced on disk. What each case does and shows is written up in ``docs/faults.md``.
+"""
+Fault injection on the real nodes (subprocesses, DDS on loopback).
+
+Bad input, stamps, a burst, a sensor dropout, a restarted simulator, incompatible QoS,
+SIGTERM and a model file replaced on disk. What each case does and shows is written up
+in ``docs/faults.md``.
 
 Two scenarios, each with one set of processes and one ``bag_recorder`` recording
 throughout, faults injected one after another:
@@ -56,7 +59,7 @@ def ros(tmp_path):
 
 
 def _key(stamp_sec, stamp_nanosec, names, values):
-    """A message's identity for comparing with the bag (NaN equal to NaN, via repr)."""
+    """Return a message's identity for comparing with the bag (NaN equal to NaN, via repr)."""
     return (stamp_sec * 10**9 + stamp_nanosec, tuple(names), repr([float(v) for v in values]))
 
 
@@ -75,9 +78,12 @@ def _start_recorder(ros, bag, *extra, tag="recorder"):
 
 
 def _wait_recorded(ros, bag, topic, count, timeout=60.0):
-    """Wait until the bag being written holds ``count`` messages on ``topic``: a recorder
-    stopped while behind drops what it has not taken yet. Read every 0.5 s (it syncs its
-    open chunk every recorder.flush_period = 0.2 s)."""
+    """
+    Wait until the bag being written holds ``count`` messages on ``topic``.
+
+    A recorder stopped while behind drops what it has not taken yet. Read every 0.5 s (it
+    syncs its open chunk every recorder.flush_period = 0.2 s).
+    """
     state = {"next": 0.0, "count": 0}
 
     def done():
@@ -101,7 +107,8 @@ def _sigterm(ros, tag, timeout=5.0):
 
 
 def test_sensor_faults_dropout_burst_qos_and_model_change(ros, tmp_path):
-    """System 3 (y = x1), this test as the sensor at 100 Hz, wall-clock stamps.
+    """
+    System 3 (y = x1), this test as the sensor at 100 Hz, wall-clock stamps.
 
     k = 0..299 good samples with every kind of bad one mixed in; k = 300..499 a 2 s
     dropout (the observer must predict open loop, say stale, and converge afterwards);
@@ -400,7 +407,10 @@ def test_sensor_faults_dropout_burst_qos_and_model_change(ros, tmp_path):
 
 
 def test_restarted_simulator_bad_inputs_and_sigterm(ros, tmp_path):
-    """The three tanks (with inputs), the real plant_simulator_node publishing /clock time
+    """
+    Check the observer through a restarted simulator, bad inputs and SIGTERM.
+
+    The three tanks (with inputs), the real plant_simulator_node publishing /clock time
     (stamps from SIM_TIME_ORIGIN), SIGTERM'd mid-run and started again: the observer
     re-initialises on the jump back (time_jump_reset), predicts while the simulator is down,
     and skips the bad inputs this test injects. The simulator warns about an incompatible

@@ -1,6 +1,8 @@
-"""The observer node on a real robot's messy topics (issue 18, defects 1-4), as real
-processes on loopback DDS: inputs matched by stamp, one bad stamp, a second publisher,
-and the safe defaults. What each shows is written up in ``docs/faults.md``.
+"""
+The observer node on a real robot's messy topics (issue 18, defects 1-4).
+
+As real processes on loopback DDS: inputs matched by stamp, one bad stamp, a second
+publisher, and the safe defaults. What each shows is written up in ``docs/faults.md``.
 """
 import math
 import os
@@ -43,8 +45,11 @@ def _reliable(depth=20000):
 
 
 def _start_observer(ros, *args, tag="observer", node="observer"):
-    """An observer, ready by its own /diagnostics (its estimates may be remapped away from
-    this test's reader)."""
+    """
+    Start an observer, ready by its own /diagnostics.
+
+    Its estimates may be remapped away from this test's reader.
+    """
     return ros.start_observer(*args, tag=tag, node=node, estimates_matched=False)
 
 
@@ -60,9 +65,13 @@ def _accepted(diag):
 
 
 def test_inputs_are_matched_to_measurements_by_stamp(ros):
-    """Defect 1: a driven pendulum with a square-wave torque, each measurement sent before
+    """
+    Check that inputs are matched to measurements by stamp.
+
+    Defect 1: a driven pendulum with a square-wave torque, each measurement sent before
     the input of its stamp. The estimates must equal an offline run fed in order (the old
-    node held "the last input received" and put dt * du into the estimate at each switch)."""
+    node held "the last input received" and put dt * du into the estimate at each switch).
+    """
     ros.env["PYTHONPATH"] = os.pathsep.join([str(REPO / "test"), ros.env.get("PYTHONPATH", "")])
     overrides = {"plant.name": "helper_plants:DrivenPendulum", "observer.mode": "constant",
                  "observer.constant_gain": [8.0, 15.0]}
@@ -114,7 +123,7 @@ def test_inputs_are_matched_to_measurements_by_stamp(ros):
 
 
 def _bad_stamp(t, kind):
-    """A measurement at ``t`` whose stamp is then spoilt as ``kind`` says."""
+    """Return a measurement at ``t`` whose stamp is then spoilt as ``kind`` says."""
     msg = to_joint_state(t + (0.5 if kind == "ahead" else 0.0), ["x1"], [0.5])
     stamp = msg.header.stamp
     if kind == "zero":
@@ -129,9 +138,13 @@ def _bad_stamp(t, kind):
 
 
 def test_one_bad_stamp_never_resets_the_estimate(ros):
-    """Defect 2: zero, negative, unnormalised, wrapped and +0.5 s stamps, one each among
+    """
+    Check that one bad stamp never resets the estimate.
+
+    Defect 2: zero, negative, unnormalised, wrapped and +0.5 s stamps, one each among
     good samples; then a real new time base (a restarted sensor), which must re-initialise
-    after observer.time_jump_confirm samples."""
+    after observer.time_jump_confirm samples.
+    """
     _, diag = _start_observer(ros, *SYSTEM3, *RELIABLE, *NO_PREDICTION)
     sensor = ros.node.create_publisher(JointState, "measured_output", _reliable())
     _wait_matched(ros, diag, sensor)
@@ -163,9 +176,12 @@ def test_one_bad_stamp_never_resets_the_estimate(ros):
 
 
 def test_a_second_publisher_is_reported_and_refused_when_exclusive(ros):
-    """Defect 3: a rogue publisher on measured_output. The default observer warns, naming
-    both; one with observer.publisher_policy 'exclusive' refuses the topic until one is
-    left (ERROR meanwhile), then estimates again."""
+    """
+    Defect 3: a rogue publisher on measured_output.
+
+    The default observer warns, naming both; one with observer.publisher_policy 'exclusive' refuses
+    the topic until one is left (ERROR meanwhile), then estimates again.
+    """
     _, warn = _start_observer(ros, *SYSTEM3, *RELIABLE, *NO_PREDICTION)
     _, exclusive = _start_observer(ros, *SYSTEM3, *RELIABLE, *NO_PREDICTION, "-p",
                                    "observer.publisher_policy:=exclusive", "-r",
@@ -212,9 +228,13 @@ def test_a_second_publisher_is_reported_and_refused_when_exclusive(ros):
 
 
 def test_safe_defaults_box_ranges_status_and_reset(ros, tmp_path):
-    """Defect 4: an insane K0 is refused at start-up; with no parameters at all a burst of
+    """
+    Check the safe defaults: the start-up check, the box, the status and the reset.
+
+    Defect 4: an insane K0 is refused at start-up; with no parameters at all a burst of
     10 000 measurements keeps the estimate in the plant's declared range; a divergence is
-    an ERROR; 100 back-to-back ~/reset calls are all answered."""
+    an ERROR; 100 back-to-back ~/reset calls are all answered.
+    """
     r = subprocess.run([str(Path(sys.executable).parent / "observer_node"), "--ros-args",
                         "-p", "observer.k0:=1e300"], env=ros_environment(),
                        capture_output=True, text=True, timeout=60)
@@ -263,9 +283,13 @@ def test_safe_defaults_box_ranges_status_and_reset(ros, tmp_path):
 
 
 def test_parameters_set_at_run_time_tune_the_smc_and_leave_ros_own_alone(ros):
-    """``ros2 param set``: the SMC gains change while the observer runs, a parameter that
+    """
+    Check that parameters set at run time tune the SMC and leave ROS's own alone.
+
+    ``ros2 param set``: the SMC gains change while the observer runs, a parameter that
     needs a restart is refused with a reason, and ROS's own ``use_sim_time`` is accepted
-    (rclpy's time source acts on it; the node used to refuse it)."""
+    (rclpy's time source acts on it; the node used to refuse it).
+    """
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import GetParameters, SetParameters
 

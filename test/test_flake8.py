@@ -1,5 +1,9 @@
-"""The ament flake8 check, as ROS 2 packages carry it (ament_python's template), over the
-whole package: nn_smo_ros/, experiments/, benchmarks/, test/, launch/ and setup.py."""
+"""
+The ament flake8 check, as ROS 2 packages carry it (ament_python's template).
+
+It runs over the whole package: nn_smo_ros/, experiments/, benchmarks/, test/, launch/
+and setup.py.
+"""
 from pathlib import Path
 
 import pytest

@@ -77,8 +77,12 @@ def test_fleet_of_one_plant_and_refusals():
 
 @pytest.mark.ros
 def test_fleet_node_observes_three_namespaced_simulators(tmp_path):
-    """One fleet_observer_node, three plant_simulator_node processes in their namespaces
-    with different initial states: every plant's estimate converges to its own state."""
+    """
+    Check that one fleet_observer_node observes three namespaced simulators.
+
+    Three plant_simulator_node processes in their namespaces with different initial
+    states: every plant's estimate converges to its own state.
+    """
     import time
     from ros_harness import RosHarness
     plants = ["/plant_a", "/plant_b", "/plant_c"]

@@ -1,4 +1,5 @@
-"""Model files: export -> load round trip, metadata validation, refusal of bad files.
+"""
+Model files: export -> load round trip, metadata validation, refusal of bad files.
 
 The hostile files (a looping ``__setstate__``, a foreign ``forward``) are loaded in a
 subprocess with a timeout: a loader that ran their code would hang or print there, not here.
@@ -79,8 +80,11 @@ def test_mismatched_model_is_refused_with_what_differs(trained):
 
 def _archive(source: bytes, change: Callable[[str, bytes], Optional[bytes]] = lambda n, b: b,
              add: Tuple[Tuple[str, bytes], ...] = ()) -> bytes:
-    """``source`` (a zip archive) rewritten: each member through ``change`` (None drops it),
-    then the ``add`` members."""
+    """
+    Return ``source`` (a zip archive) rewritten.
+
+    Each member goes through ``change`` (None drops it), then the ``add`` members are added.
+    """
     out = io.BytesIO()
     with zipfile.ZipFile(io.BytesIO(source)) as zin, zipfile.ZipFile(out, "w") as zout:
         for info in zin.infolist():
@@ -173,8 +177,12 @@ def test_every_shipped_model_passes_the_code_check():
 
 
 def test_export_from_another_process_state_loads(trained, tmp_path):
-    """Code is compared up to what torch varies between processes: mangled class names
-    (other architectures scripted first) and the order of Final constants (hash seed)."""
+    """
+    Check that an export from another process state loads.
+
+    Code is compared up to what torch varies between processes: mangled class names
+    (other architectures scripted first) and the order of Final constants (hash seed).
+    """
     plant, _, meta, _ = trained
     for width in (3, 5):  # a GainNetwork of a new architecture is now mangled in this process
         save_model(GainNetwork(3, 1, 2, hidden_width=width).double(), meta, tmp_path / "other.pt")
@@ -266,7 +274,7 @@ def _load_in_subprocess(path: Path, timeout: float = 90.0) -> subprocess.Complet
 
 
 def _hostile(module: torch.nn.Module, path: Path) -> Path:
-    """``module`` scripted and saved with a shipped model's metadata, as a forger would."""
+    """Script ``module`` and save it with a shipped model's metadata, as a forger would."""
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", category=DeprecationWarning)
         torch.jit.save(torch.jit.script(module), str(path),
@@ -322,10 +330,14 @@ def test_sha256_is_checked(trained):
 
 
 def test_the_bytes_hashed_are_the_bytes_loaded(tmp_path):
-    """The model file is a FIFO: its first reader gets the model whose SHA-256 is
+    """
+    Check that the bytes hashed are the bytes loaded.
+
+    The model file is a FIFO: its first reader gets the model whose SHA-256 is
     configured; a second open (a loader that hashes, then reads again to load) would get
     another model after 20 s, as if the file were swapped between the check and the use.
-    The loader must open it once and load what it hashed."""
+    The loader must open it once and load what it hashed.
+    """
     from nn_smo_ros.core.model_file import load_model_file
     good = SHIPPED.read_bytes()
     swapped = (REPO / "models/paper/harmonic_oscillator_x1.pt").read_bytes()

@@ -1,4 +1,5 @@
-"""Integration: the real node executables on loopback DDS (each test in its own domain).
+"""
+Integration: the real node executables on loopback DDS (each test in its own domain).
 
 The processes are the installed console scripts; the test node runs in its own rclpy
 context and waits on topics with timeouts.
@@ -65,8 +66,12 @@ def test_converges_on_system3(ros):
 
 @pytest.mark.slow
 def test_runs_with_no_parameters_on_the_default_plant_and_its_shipped_model(ros):
-    """``ros2 run nn_smo_ros observer_node`` with nothing set: the default plant (system 3)
-    and its shipped gain network, in the mode it was trained for."""
+    """
+    Check ``ros2 run nn_smo_ros observer_node`` with nothing set.
+
+    It runs the default plant (system 3) and its shipped gain network, in the mode it was
+    trained for.
+    """
     ros.start_observed_plant([*RELIABLE, "-p", "simulation.horizon:=10.0"],
                              simulator_args=["-p", "simulator.rate_factor:=5.0"])
     assert ros.wait_exit("plant_simulator_node", 70) == 0
@@ -145,8 +150,12 @@ def test_mismatched_or_corrupt_model_is_refused(ros, tmp_path):
 
 @pytest.mark.slow
 def test_bad_messages_are_counted_and_skipped_reset_and_diagnostics(ros):
-    """The test node plays the sensor: good measurements of a simulated plant, with every
-    kind of bad message mixed in. Each good one must produce an estimate; bad ones none."""
+    """
+    Check that bad messages are counted and skipped, and the reset and diagnostics.
+
+    The test node plays the sensor: good measurements of a simulated plant, with every
+    kind of bad message mixed in. Each good one must produce an estimate; bad ones none.
+    """
     cfg = load_config(REPO / "config/sin_cos_oscillator.yaml")
     plant = cfg.plant
     traj = simulate(plant, torch.tensor([cfg.x0], dtype=torch.float64), InputSignal(), 0.01, 1000)
@@ -251,15 +260,22 @@ def test_sim_time_with_clock(ros):
 
 
 def test_simulator_started_without_parameters_runs_until_stopped(ros):
-    """``plant_simulator_node`` as a user starts it, with no horizon set: it goes on past
+    """
+    Check that the simulator started without parameters runs until stopped.
+
+    ``plant_simulator_node`` as a user starts it, with no horizon set: it goes on past
     the tools' 20 s (here at 20x real time: 25 s of simulated time in about 1.3 s), and
-    ends cleanly on SIGINT."""
+    ends cleanly on SIGINT.
+    """
     from nn_smo_ros.nodes.collector import stop_node
     proc = ros.start("plant_simulator_node", *RELIABLE, "-p", "simulator.rate_factor:=20.0")
 
     def simulated() -> float:
-        """The latest true-state stamp (s): simulated time from 1 s when faster than real
-        time."""
+        """
+        Return the latest true-state stamp (s).
+
+        Simulated time from 1 s when faster than real time.
+        """
         return max((t for t, _ in ros.node.samples.get("true_state", [])), default=-1.0)
     ros.spin_until(lambda: simulated() > 25.0 or proc.poll() is not None, 120,
                    "25 s of simulated time")

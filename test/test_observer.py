@@ -93,8 +93,12 @@ def test_divergence_flag():
 
 
 def test_rk4_model_injects_the_correction_once_per_sample():
-    """x̂_{k+1} = Φ_rk4(x̂_k) + dt (L s_k + ν_k): the correction is not integrated through
-    the RK4 stages, where the held y_k would be compared with ŷ at later times."""
+    """
+    Check that the RK4 model injects the correction once per sample.
+
+    x̂_{k+1} = Φ_rk4(x̂_k) + dt (L s_k + ν_k): the correction is not integrated through
+    the RK4 stages, where the held y_k would be compared with ŷ at later times.
+    """
     plant = make_plant("sin_cos_oscillator")
     obs = Observer(plant, ObserverSettings(dt=DT, mode="constant_smc", integrator="rk4",
                                            constant_gain=[5.0, 4.0], k0=2.0))
@@ -106,9 +110,13 @@ def test_rk4_model_injects_the_correction_once_per_sample():
 
 
 def test_rk4_model_removes_the_euler_floor_under_a_fine_truth():
-    """System 3 integrated finely (RK4, 10 sub-steps): with the Euler model every
+    """
+    Check that the RK4 model removes the Euler floor under a fine truth.
+
+    System 3 integrated finely (RK4, 10 sub-steps): with the Euler model every
     constant-gain observer keeps an error of ~1e−2 after the transient (x̂2 follows the
-    forward difference of x1); with the RK4 model the same gain goes far below it."""
+    forward difference of x1); with the RK4 model the same gain goes far below it.
+    """
     plant = make_plant("sin_cos_oscillator")
     x0 = torch.tensor([[1.0, 0.5], [-0.8, 0.3], [0.2, -1.0]], dtype=torch.float64)
     traj = simulate(plant, x0, InputSignal(), DT, 1000, integrator="rk4", substeps=10)

@@ -76,7 +76,8 @@ def test_colcon_build_layout(tmp_path):
 
 @pytest.mark.slow
 def test_pip_install_layout(tmp_path):
-    """What `pip install .` installs: the wheel's console scripts and share/ data files.
+    """
+    What `pip install .` installs: the wheel's console scripts and share/ data files.
 
     (A wheel rather than a real install, which would replace this environment's own copy.)
     """
@@ -124,8 +125,12 @@ def test_launch_file_and_its_logic():
 
 
 def test_readme_opens_with_title_paragraph_and_the_two_quick_start_commands():
-    """The README: its title, one paragraph, then '## Quick start' with the set-up-and-run
-    command and the test command, which are exactly what .ci/run runs."""
+    """
+    Check that the README opens with its title, a paragraph and the two quick-start commands.
+
+    The README: its title, one paragraph, then '## Quick start' with the set-up-and-run
+    command and the test command, which are exactly what .ci/run runs.
+    """
     text = (REPO / "README.md").read_text()
     blocks = text.split("\n\n")
     assert blocks[0] == "# nn_smo_ros" and not blocks[1].startswith(("#", "```"))

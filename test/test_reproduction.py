@@ -1,4 +1,5 @@
-"""The reproduction pipeline end to end, on tiny budgets.
+"""
+The reproduction pipeline end to end, on tiny budgets.
 
 As ``python -m experiments.reproduce --quick`` runs it.
 """
@@ -94,8 +95,12 @@ def test_presets_restore_the_paper_set_up_whatever_the_configuration_files_say()
 
 
 def test_paper_readings_cover_truth_noise_and_windows():
-    """On the shipped reverse-Duffing model: finer truth never makes the late window worse
-    than the transient, and the rows span every reading."""
+    """
+    Check that the paper readings cover truth, noise and windows.
+
+    On the shipped reverse-Duffing model: finer truth never makes the late window worse
+    than the transient, and the rows span every reading.
+    """
     from nn_smo_ros.core.model_file import load_model
     cfg = variant_config(variant_by_key("reverse_duffing_noisy"))
     module, _ = load_model(REPO / "models" / "paper" / cfg["observer.model"])

@@ -114,11 +114,15 @@ def test_every_compared_method_gets_the_configured_bounds():
 
 
 def test_the_shipped_default_model_peaks_without_saturation_and_not_with_it():
-    """The node's default (system 3, gain with the high-gain structure): from estimates
+    """
+    Check that the shipped default model peaks without saturation and not with it.
+
+    The node's default (system 3, gain with the high-gain structure): from estimates
     far out of its training box the unsaturated estimate peaks past 20; the shipped
     configuration's box holds it at 6 (and so does the plant's declared range, the
     default of a configuration that sets no box), and the NumPy fast path (what the node steps)
-    agrees with torch through the clip."""
+    agrees with torch through the clip.
+    """
     cfg = load_config(REPO / "config/sin_cos_oscillator.yaml")
     module, _ = load_model(REPO / "models/sin_cos_oscillator_x1.pt")
     plant, traj, xhat0 = _far_start()

@@ -1,4 +1,5 @@
-"""Every shipped model reproduces its documented held-out accuracy.
+"""
+Every shipped model reproduces its documented held-out accuracy.
 
 Shipped models are ``models/*.pt`` (the best configuration found, run with the
 configuration files as they are) and ``models/paper/*.pt`` (the paper's set-up, run with

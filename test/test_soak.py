@@ -1,5 +1,8 @@
-"""Soak, CI-sized: ``observer_node`` fed at 250 Hz for 20 s (``benchmarks/soak.py`` runs 600 s
-at 1 kHz: whether a machine sustains 1 kHz is a benchmark figure, not a test).
+"""
+Soak, CI-sized: ``observer_node`` fed at 250 Hz for 20 s.
+
+``benchmarks/soak.py`` runs 600 s at 1 kHz: whether a machine sustains 1 kHz is a
+benchmark figure, not a test.
 
 The real console script with the shipped config (system 3, dt = 0.01 s, stamps k * dt,
 so the sensor's time runs 10x faster than real time), reliable QoS with depth 1000 on

@@ -1,5 +1,8 @@
-"""The command-line tools never write into ``models/`` or ``docs/`` unless told to (issue 18,
-part 6), and ``nn_smo_evaluate`` takes the configuration's model when none is named.
+"""
+The command-line tools never write into ``models/`` or ``docs/`` unless told to.
+
+That is issue 18, part 6; and ``nn_smo_evaluate`` takes the configuration's model when
+none is named.
 
 Each tool runs as the installed console script (the research bench's as ``python -m``) in
 a scratch working directory laid out like a checkout (``models/`` and ``docs/`` holding
@@ -27,8 +30,12 @@ TINY_TRAINING = ["--quiet", "--set", "training.adam_steps=1", "--set", "training
 
 
 def _run(*args, cwd: Path) -> subprocess.CompletedProcess:
-    """An installed tool (``nn_smo_train``) or a bench module (``python -m experiments.compare``,
-    found from any working directory through PYTHONPATH, as a checkout's user would)."""
+    """
+    Run an installed tool (``nn_smo_train``) or a bench module.
+
+    A bench module runs as ``python -m experiments.compare``, found from any working
+    directory through PYTHONPATH, as a checkout's user would.
+    """
     env = None
     if args[0].startswith("python -m "):
         command = [sys.executable, "-m", args[0].split()[-1]]
@@ -40,8 +47,12 @@ def _run(*args, cwd: Path) -> subprocess.CompletedProcess:
 
 
 def _checkout_like(root: Path) -> dict:
-    """``models/<MODEL>``, ``models/paper/<MODEL>`` and ``docs/results/<report>`` as in a
-    checkout; returns their hashes (path -> sha256) to compare with afterwards."""
+    """
+    Lay out shipped models and reports in ``root`` as in a checkout.
+
+    ``models/<MODEL>``, ``models/paper/<MODEL>`` and ``docs/results/<report>``; returns their
+    hashes (path -> sha256) to compare with afterwards.
+    """
     (root / "models/paper").mkdir(parents=True)
     shutil.copy2(REPO / "models" / MODEL, root / "models" / MODEL)
     shutil.copy2(REPO / "models/paper" / MODEL, root / "models/paper" / MODEL)
@@ -116,8 +127,12 @@ def test_compare_from_a_checkout_writes_its_own_folder_not_docs(tmp_path):
 
 
 def test_reproduce_from_a_checkout_writes_docs_only_when_named(tmp_path):
-    """``--summary-only`` over a saved run (the committed one of system 3): by default it
-    looks in, and would write, its own folder; ``--output docs`` regenerates docs/."""
+    """
+    Check that reproduce from a checkout writes docs only when named.
+
+    ``--summary-only`` over a saved run (the committed one of system 3): by default it
+    looks in, and would write, its own folder; ``--output docs`` regenerates docs/.
+    """
     _checkout_like(tmp_path)
     for name in ("sin_cos_oscillator.json", "sin_cos_oscillator_run.json"):
         shutil.copy2(REPO / "docs/results" / name, tmp_path / "docs/results" / name)
@@ -138,7 +153,8 @@ def test_reproduce_from_a_checkout_writes_docs_only_when_named(tmp_path):
 
 
 def test_a_retrained_paper_model_goes_to_the_training_folder_not_the_shipped_one(tmp_path):
-    """What ``python -m experiments.reproduce --retrain`` without ``--models`` does per variant.
+    """
+    What ``python -m experiments.reproduce --retrain`` without ``--models`` does per variant.
 
     With a tiny budget here: it reads ``models/paper`` but writes the new model elsewhere.
     """

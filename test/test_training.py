@@ -33,8 +33,12 @@ def test_system3_small_budget_reaches_the_bound(tmp_path):
 
 
 def test_training_sees_no_true_state():
-    """The loss is a function of (t, u, y, xhat0) only: TrainingData has no state field,
-    and two plants with equal outputs but different hidden states give the same loss."""
+    """
+    Check that training sees no true state.
+
+    The loss is a function of (t, u, y, xhat0) only: TrainingData has no state field,
+    and two plants with equal outputs but different hidden states give the same loss.
+    """
     assert {f.name for f in dataclasses.fields(TrainingData)} == {"t", "u", "y", "xhat0"}
     cfg = load_config("config/sin_cos_oscillator.yaml",
                       overrides={**SMALL, "training.adam_steps": 3, "training.lbfgs_steps": 0,
@@ -93,8 +97,12 @@ def test_truncated_backpropagation_keeps_the_forward_pass():
 
 
 def test_prediction_error_sees_the_unmeasured_state_that_the_output_error_does_not():
-    """MSE_a is zero on the true states and grows with an error in the unmeasured x2,
-    which leaves the current output error at zero."""
+    """
+    Check that the prediction error sees the unmeasured state that the output error does not.
+
+    MSE_a is zero on the true states and grows with an error in the unmeasured x2,
+    which leaves the current output error at zero.
+    """
     from nn_smo_ros.core import Observer, ObserverSettings, make_plant, simulate
     from nn_smo_ros.core.signals import InputSignal
     from nn_smo_ros.core.training import TrainingData, prediction_error
@@ -124,8 +132,12 @@ def test_ahead_horizon_is_read_in_seconds():
 
 
 def test_log_output_error_counts_decades_above_its_floor():
-    """MSE_log: log10(1 + |y − ŷ|² / ε²), averaged; a hundred times smaller output error
-    takes four decades off each sample far above the floor, and it is off by default."""
+    """
+    Check that the log output error counts decades above its floor.
+
+    MSE_log: log10(1 + |y − ŷ|² / ε²), averaged; a hundred times smaller output error
+    takes four decades off each sample far above the floor, and it is off by default.
+    """
     from nn_smo_ros.core import Observer, ObserverSettings, make_plant, simulate
     from nn_smo_ros.core.signals import InputSignal
     from nn_smo_ros.core.training import TrainingData, TrainingSettings, observer_loss
@@ -154,8 +166,12 @@ def test_log_output_error_counts_decades_above_its_floor():
 
 
 def test_late_output_error_is_the_mean_squared_innovation_after_its_start():
-    """MSE_late: the mean of |y_k − ŷ_k|² over t_k ≥ late_start, where ŷ_k comes from the
-    estimate that has seen y up to k − 1; off by default; a start past the horizon is refused."""
+    """
+    Check that the late output error is the mean squared innovation after its start.
+
+    MSE_late: the mean of |y_k − ŷ_k|² over t_k ≥ late_start, where ŷ_k comes from the
+    estimate that has seen y up to k − 1; off by default; a start past the horizon is refused.
+    """
     from nn_smo_ros.core import Observer, ObserverSettings, make_plant, simulate
     from nn_smo_ros.core.signals import InputSignal
     from nn_smo_ros.core.training import TrainingData, TrainingSettings, observer_loss

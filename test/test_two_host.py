@@ -1,4 +1,5 @@
-"""The two-host benchmark (``benchmarks/two_host.py``), shortened to 4 s phases.
+"""
+The two-host benchmark (``benchmarks/two_host.py``), shortened to 4 s phases.
 
 Plant and observer in two network namespaces joined by a veth: it needs root and a
 usable ``ip netns``, and is skipped otherwise. About 40 s on two cores. Checks that the

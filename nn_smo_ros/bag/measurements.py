@@ -1,4 +1,5 @@
-"""Measurements out of bags: the named-vector topics of the plant as arrays.
+"""
+Measurements out of bags: the named-vector topics of the plant as arrays.
 
 The bag's own ``ros2msg`` schemas decode the messages (``mcap_ros2``), so a bag from any
 writer is read without rclpy. Each topic is checked before anything is extracted: it must
@@ -75,7 +76,8 @@ def check_topic(reader: BagReader, topic: str, role: str) -> None:
 
 def read_named_vectors(reader: BagReader, topic: str, names: Sequence[str],
                        decoder: Optional[Decoder] = None) -> TopicSamples:
-    """Stamps and values of a JointState topic whose ``position`` holds ``names``.
+    """
+    Stamps and values of a JointState topic whose ``position`` holds ``names``.
 
     The sample time is ``header.stamp`` (the log time if no message of the topic has a
     stamp: a driver that never stamps). Messages
@@ -137,7 +139,8 @@ class Recording:
 def read_recording(reader: BagReader, output_names: Sequence[str], input_names: Sequence[str],
                    state_names: Sequence[str], output_topic: str, input_topic: str,
                    state_topic: str = "") -> Recording:
-    """The plant's topics out of a bag, checked first (see :func:`check_topic`).
+    """
+    Read the plant's topics out of a bag, checked first (see :func:`check_topic`).
 
     ``input_topic`` is required when the plant has inputs; ``state_topic`` is optional
     (used when present). Raises :class:`BagError` when the output has no usable sample.

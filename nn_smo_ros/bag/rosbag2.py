@@ -1,4 +1,5 @@
-"""rosbag2 bags in MCAP: writing, reading, message definitions (no rclpy).
+"""
+rosbag2 bags in MCAP: writing, reading, message definitions (no rclpy).
 
 What :class:`BagWriter` produces is what ``ros2 bag record -s mcap`` produces: a bag
 directory with ``metadata.yaml`` (rosbag2 version 9) and ``<bag>_<i>.mcap`` files with
@@ -60,7 +61,8 @@ def interface_directories() -> List[Path]:
 
 
 def _normalise_type(name: str, package: str) -> str:
-    """Normalise a message type name to the full 'std_msgs/msg/Header' form.
+    """
+    Normalise a message type name to the full 'std_msgs/msg/Header' form.
 
     'Header' in pkg 'std_msgs', 'std_msgs/Header' and 'std_msgs/msg/Header' all give
     'std_msgs/msg/Header'.
@@ -74,13 +76,17 @@ def _normalise_type(name: str, package: str) -> str:
 
 
 def normalise_type_name(name: str) -> str:
-    """A bag's type name in the ``pkg/msg/Type`` form: ``pkg/Type`` (the older form, which
-    ``ros2 bag play`` also plays) gains its ``/msg/``; any other name is returned as is."""
+    """
+    Return a bag's type name in the ``pkg/msg/Type`` form.
+
+    ``pkg/Type`` (the older form, which ``ros2 bag play`` also plays) gains its ``/msg/``;
+    any other name is returned as is.
+    """
     return _normalise_type(name, "") if name.count("/") == 1 else name
 
 
 def _field_types(text: str, package: str) -> List[str]:
-    """The non-primitive field types of a .msg text, in order of appearance."""
+    """Return the non-primitive field types of a .msg text, in order of appearance."""
     out = []
     for line in text.splitlines():
         line = line.split("#", 1)[0].strip()
@@ -97,7 +103,8 @@ def _field_types(text: str, package: str) -> List[str]:
 
 
 def message_definition(type_name: str, search: Optional[Sequence[Path]] = None) -> str:
-    """The complete ``ros2msg`` definition of a type, dependencies appended.
+    """
+    Return the complete ``ros2msg`` definition of a type, dependencies appended.
 
     ``type_name`` is ``pkg/msg/Type``. The ``.msg`` files are read from the installed
     interface packages (``share/<pkg>/msg``). Raises :class:`BagError` naming the type and
@@ -176,7 +183,8 @@ def _write_yaml_atomic(path: Path, doc: Dict[str, Any]) -> None:
 
 
 class BagWriter:
-    """Write a rosbag2 MCAP bag directory.
+    """
+    Write a rosbag2 MCAP bag directory.
 
     Parameters
     ----------
@@ -185,6 +193,7 @@ class BagWriter:
     max_duration_s : start a new file after this much log time (s) per file (0: never)
     chunk_bytes : MCAP chunk size; a killed recording loses at most the open chunk
     definitions : type name -> complete message definition (else read from share/)
+
     """
 
     def __init__(self, path: os.PathLike, max_bytes: int = 0, max_duration_s: float = 0.0,
@@ -283,7 +292,8 @@ class BagWriter:
         return sum(f.count for f in self.files)
 
     def flush(self) -> None:
-        """Close the open chunk and sync it to disk, then update ``metadata.yaml``.
+        """
+        Close the open chunk and sync it to disk, then update ``metadata.yaml``.
 
         What was flushed survives a SIGKILL of the recorder.
         """
@@ -308,7 +318,7 @@ class BagWriter:
         self.close()
 
     def metadata(self) -> Dict[str, Any]:
-        """The ``rosbag2_bagfile_information`` document for the current state."""
+        """Return the ``rosbag2_bagfile_information`` document for the current state."""
         starts = [f.start for f in self.files if f.start is not None]
         ends = [f.end for f in self.files if f.end is not None]
         start = min(starts) if starts else 0
@@ -386,7 +396,11 @@ class ReadProblem:
 
 
 def bag_files(path: os.PathLike) -> List[Path]:
-    """The ``.mcap`` files of a bag directory (metadata order, then any others), or the file."""
+    """
+    Return the ``.mcap`` files of a bag directory, or the file.
+
+    A directory's files in metadata order, then any others.
+    """
     path = Path(path)
     if path.is_file():
         if path.suffix != ".mcap":
@@ -467,7 +481,8 @@ def _scan(path: Path) -> Tuple[List[Tuple[int, int, int, bytes]], Dict[int, Sche
 
 
 class BagReader:
-    """Read one or more bags (directories or bare ``.mcap`` files).
+    """
+    Read one or more bags (directories or bare ``.mcap`` files).
 
     ``topics`` maps topic name -> :class:`TopicInfo` (counts from the messages actually
     read); ``problems`` lists damaged files with how far they could be read; iterate
@@ -510,7 +525,7 @@ class BagReader:
         return sum(len(m) for m in self._per_file)
 
     def messages(self, topics: Optional[Iterable[str]] = None) -> Iterator[RawMessage]:
-        """Stored messages in log-time order (all topics, or the ones named)."""
+        """Yield the stored messages in log-time order (all topics, or the ones named)."""
         wanted = set(topics) if topics is not None else None
         merged = heapq.merge(*self._per_file, key=lambda m: m.log_time)
         return (m for m in merged if wanted is None or m.topic in wanted)
@@ -520,8 +535,10 @@ class BagReader:
         return min(firsts) if firsts else None
 
     def require_serialization(self, supported: Sequence[str] = (SERIALIZATION_FORMAT,)) -> None:
-        """Raise :class:`BagError` naming every topic whose serialization format (the MCAP
-        channel's message encoding) is not one of ``supported``.
+        """
+        Raise :class:`BagError` naming each topic whose format is not one of ``supported``.
+
+        A topic's serialization format is its MCAP channel's message encoding.
 
         The stored bytes are republished or decoded as CDR; read as CDR, bytes of another
         format are garbage. ``ros2 bag play`` refuses such a bag as a whole ("Could not

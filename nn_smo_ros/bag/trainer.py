@@ -1,4 +1,5 @@
-"""Train the gain network from recorded bags (the logic behind ``nn_smo_train --bag``).
+"""
+Train the gain network from recorded bags (the logic behind ``nn_smo_train --bag``).
 
 Only the measured output and the input reach training, exactly as with simulated data
 (:func:`nn_smo_ros.experiment.train`). Everything that could make the run pointless is
@@ -37,7 +38,8 @@ class BagEvaluation:
 def load_bag_data(cfg: Config, paths: Sequence[Path], output_topic: str, input_topic: str,
                   state_topic: str = "", accept_damaged: bool = False
                   ) -> Tuple[List[Recording], RecordedData]:
-    """Read and check the bags, and cut them into training segments (no training yet).
+    """
+    Read and check the bags, and cut them into training segments (no training yet).
 
     Each bag is a recording of its own (runs are never interleaved). Raises
     :class:`BagError` for a bag that is not what training needs, including a damaged file
@@ -69,7 +71,8 @@ def load_bag_data(cfg: Config, paths: Sequence[Path], output_topic: str, input_t
 
 def evaluate_on_recording(cfg: Config, gain_network: torch.nn.Module, data: RecordedData
                           ) -> Optional[BagEvaluation]:
-    """Run the observer over the longest stretch that has the true state; None if none has.
+    """
+    Run the observer over the longest stretch that has the true state; None if none has.
 
     The observer starts at ``observer.xhat0`` at the stretch's first sample, as the node
     would; the metrics cover the samples that have a recorded true state.

@@ -1,4 +1,5 @@
-"""``nn_smo_demo``: the main job on the embedded default, with no hardware and no services.
+"""
+``nn_smo_demo``: the main job on the embedded default, with no hardware and no services.
 
 By default: the ROS demo. ``plant_simulator_node`` and ``observer_node`` (with the shipped
 gain network for system 3 of the paper, y = x1) run as separate processes talking over
@@ -23,7 +24,8 @@ from .common import (add_config_arguments, config_from_args, format_headline, ru
 
 
 def main_body(argv: Optional[List[str]] = None) -> int:
-    parser = argparse.ArgumentParser(prog="nn_smo_demo", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="nn_smo_demo",
+                                     description=__doc__.strip().splitlines()[0])
     add_config_arguments(parser)
     parser.add_argument("--output-dir", type=Path, default=Path("nn_smo_demo_output"),
                         help="where the model, metrics and figures go")
@@ -62,7 +64,7 @@ def main_body(argv: Optional[List[str]] = None) -> int:
 
 
 def ros_main(cfg, args) -> int:
-    """The ROS demo (see the module docstring)."""
+    """Run the ROS demo (see the module docstring)."""
     from .ros_demo import run_ros_demo  # imports rclpy only when the demo needs it
     config_path = resolve_share_file(args.config, "config")
     print(f"running plant_simulator_node and observer_node for {args.horizon} s of simulated "

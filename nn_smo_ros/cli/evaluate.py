@@ -1,4 +1,5 @@
-"""``nn_smo_evaluate``: evaluate a model file on held-out initial conditions.
+"""
+``nn_smo_evaluate``: evaluate a model file on held-out initial conditions.
 
 Prints the metrics, writes them as JSON and draws the trajectory and error figures. The
 model is ``--model``, else the configuration's ``observer.model``, found as
@@ -19,7 +20,8 @@ from .common import (add_config_arguments, config_from_args, format_headline, ru
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="nn_smo_evaluate", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="nn_smo_evaluate",
+                                     description=__doc__.strip().splitlines()[0])
     add_config_arguments(parser)
     parser.add_argument("--model", default=None,
                         help="model file (a path, or a name under share/nn_smo_ros/models); "

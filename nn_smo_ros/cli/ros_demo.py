@@ -1,4 +1,5 @@
-"""The ROS demo: plant simulator and observer as separate processes on loopback.
+"""
+The ROS demo: plant simulator and observer as separate processes on loopback.
 
 Starts ``plant_simulator_node`` and ``observer_node`` (with the shipped gain network) for a
 fixed simulated horizon, gathers the true and estimated states from their topics, prints

@@ -1,4 +1,5 @@
-"""``nn_smo_train``: train the gain network for a configured plant and save the model file.
+"""
+``nn_smo_train``: train the gain network for a configured plant and save the model file.
 
 Without ``--bag`` the training data are simulated from the configuration; with ``--bag``
 they are the measured output and input recorded in one or more rosbag2 MCAP bags. Either
@@ -24,7 +25,8 @@ from .common import add_config_arguments, config_from_args, format_headline, run
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="nn_smo_train", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="nn_smo_train",
+                                     description=__doc__.strip().splitlines()[0])
     add_config_arguments(parser)
     parser.add_argument("--output", type=Path, default=None,
                         help="model file to write, replacing one there (default: "

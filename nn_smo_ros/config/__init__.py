@@ -1,4 +1,5 @@
-"""Configuration: one parameter schema for the ROS nodes and the command-line tools.
+"""
+Configuration: one parameter schema for the ROS nodes and the command-line tools.
 
 Configuration files are ROS 2 parameter files (``config/*.yaml``)::
 

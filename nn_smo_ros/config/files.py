@@ -27,7 +27,8 @@ def flatten(tree: Mapping[str, Any], prefix: str = "") -> Dict[str, Any]:
 
 
 def read_parameter_file(path: os.PathLike, node_name: str = "") -> Dict[str, Any]:
-    """Dotted parameters from a ROS 2 parameter file.
+    """
+    Dotted parameters from a ROS 2 parameter file.
 
     Sections ``/**`` (all nodes) are merged first, then the section of ``node_name``
     (with or without a leading slash), as ``--params-file`` does.
@@ -90,7 +91,11 @@ def share_directories() -> List[Path]:
 
 
 def resolve_share_file(name: str, subdir: str) -> Path:
-    """A path as given if it exists, else ``<share>/<subdir>/<name>``; ConfigError if neither."""
+    """
+    Resolve ``name``: the path as given if it exists, else ``<share>/<subdir>/<name>``.
+
+    ConfigError if neither exists.
+    """
     candidate = Path(name).expanduser()
     if candidate.is_file():
         return candidate

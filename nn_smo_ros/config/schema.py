@@ -12,7 +12,8 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One declared parameter.
+    """
+    One declared parameter.
 
     ``kind`` is one of 'bool', 'int', 'float', 'str', 'float[]', 'str[]' (ROS parameter
     types); ``choices`` restricts strings; ``low``/``high`` bound numbers (inclusive).
@@ -79,5 +80,5 @@ class ParamSpec:
 
 
 def parameter(name, kind, default, description, **kw) -> ParamSpec:
-    """A :class:`ParamSpec` (the group modules list theirs with it)."""
+    """Build a :class:`ParamSpec` (the group modules list theirs with it)."""
     return ParamSpec(name, kind, default, description, **kw)

@@ -21,7 +21,8 @@ def _suggest(name: str, known: Iterable[str]) -> str:
 
 
 class Config:
-    """Validated parameter values, with builders for the core's settings objects.
+    """
+    Validated parameter values, with builders for the core's settings objects.
 
     Parameters
     ----------
@@ -31,6 +32,7 @@ class Config:
     declared : the parameters a node declared (None: all); reading another is a
         programming error (ConfigError), so that a node cannot silently run on a
         default its parameter file meant to set
+
     """
 
     def __init__(self, values: Mapping[str, Any], extra_specs: Sequence[ParamSpec] = (),
@@ -63,11 +65,11 @@ class Config:
         self._cross_check()
 
     def declares(self, name: str) -> bool:
-        """True if parameter ``name`` is part of this configuration (see ``declared``)."""
+        """Return True if parameter ``name`` is part of this configuration (see ``declared``)."""
         return self.declared is None or name in self.declared or name not in SPECS
 
     def _cross_check(self) -> None:
-        """The checks that span parameters, for those this configuration declares."""
+        """Run the checks that span parameters, for those this configuration declares."""
         source = self.source
         if not self.declares("plant.name"):
             return
@@ -104,7 +106,7 @@ class Config:
         return self.values[name]
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> "Config":
-        """A copy with some values replaced (validated again)."""
+        """Return a copy with some values replaced (validated again)."""
         merged = {**self.values,
                   **{PLANT_PARAM_PREFIX + k: v for k, v in self.plant_params.items()},
                   **overrides}
@@ -114,7 +116,7 @@ class Config:
     # ---- builders --------------------------------------------------------------------
     @property
     def plant(self) -> Plant:
-        """The configured plant (built once)."""
+        """Return the configured plant, built once."""
         from ..core.systems import make_plant
         if self._plant is None:
             try:
@@ -135,12 +137,12 @@ class Config:
 
     @property
     def x0(self) -> List[float]:
-        """Initial plant state."""
+        """Return the initial plant state."""
         return self._vector("simulation.x0", self.plant.x0)
 
     @property
     def xhat0(self) -> List[float]:
-        """Initial observer state."""
+        """Return the initial observer state."""
         return self._vector("observer.xhat0", self.plant.xhat0)
 
     def named_condition(self) -> Tuple[List[float], List[float]]:
@@ -159,7 +161,7 @@ class Config:
         return lo, hi
 
     def input_signal(self) -> InputSignal:
-        """The configured input signal for the plant's p inputs."""
+        """Return the configured input signal for the plant's p inputs."""
         from ..core.signals import InputSignal
         try:
             return InputSignal(kind=self["input.kind"], p=self.plant.p, value=self["input.value"],
@@ -170,9 +172,12 @@ class Config:
             raise ConfigError(f"{self.source}: {err}") from err
 
     def estimate_box(self) -> Tuple[List[float], List[float]]:
-        """The saturation box of the estimate, ``(lower, upper)`` (n values each, state
-        units; both [] = no box): ``observer.estimate_lower/upper`` when set, else the
-        plant's ``state_range``, unless ``observer.estimate_saturation`` is false."""
+        """
+        Return the saturation box of the estimate, ``(lower, upper)``.
+
+        n values each (state units; both [] = no box): ``observer.estimate_lower/upper`` when
+        set, else the plant's ``state_range``, unless ``observer.estimate_saturation`` is false.
+        """
         lower, upper = list(self["observer.estimate_lower"]), list(self["observer.estimate_upper"])
         if not self["observer.estimate_saturation"]:
             if lower or upper:
@@ -224,8 +229,11 @@ class Config:
                           if self["gain_network.structure"] == "high_gain" else [])}
 
     def model_output_path(self) -> Path:
-        """Where the trainer writes its model: ``training.output``, else the file name of
-        ``observer.model`` (or ``<plant>_<output>.pt``) in the working directory.
+        """
+        Return the path the trainer writes its model to.
+
+        ``training.output``, else the file name of ``observer.model`` (or ``<plant>_<output>.pt``)
+        in the working directory.
 
         Never under ``models/``: a trainer run in a checkout replaced a shipped model. The
         shipped ones are written only where the user names them (``--output models/...``).

@@ -1,4 +1,5 @@
-"""Classical observers to compare the learned one with: EKF, UKF, high-gain.
+"""
+Classical observers to compare the learned one with: EKF, UKF, high-gain.
 
 Each works on the same plant definition as the learned observer (:class:`~.systems.Plant`)
 and has the same batched ``rollout(t, u, y, xhat0)`` as :meth:`.observer.Observer.rollout`,
@@ -31,7 +32,8 @@ from .systems import Plant
 
 @dataclass
 class FilterSettings:
-    """Tuning of the Kalman-type baselines.
+    """
+    Tuning of the Kalman-type baselines.
 
     Attributes
     ----------
@@ -44,6 +46,7 @@ class FilterSettings:
     divergence_bound : an estimate beyond it (or non-finite) counts as diverged
     estimate_lower, estimate_upper : saturation of the mean after every update and
         prediction (n floats each, or [] for none), as the observers'
+
     """
 
     dt: float
@@ -80,16 +83,25 @@ class _KalmanBase:
 
     def rollout(self, t: torch.Tensor, u: torch.Tensor, y: torch.Tensor, xhat0: torch.Tensor
                 ) -> Rollout:
-        """Filter recorded measurements.
+        """
+        Filter recorded measurements.
 
         Parameters
         ----------
-        t : (N,) s; u : (N, p) or (B, N, p); y : (B, N, m); xhat0 : (B, n)
+        t : (N,) s
+            Sample times.
+        u : (N, p) or (B, N, p)
+            Inputs.
+        y : (B, N, m)
+            Measurements.
+        xhat0 : (B, n)
+            Initial estimates.
 
         Returns
         -------
         Rollout with ``xhat`` (B, N, n), the one-step predictions (``xhat[:, 0] = xhat0``),
         and ``correction`` (B, N-1, n), the measurement updates.
+
         """
         b, n_steps = y.shape[0], y.shape[1]
         n = self.plant.n
@@ -222,7 +234,8 @@ class UnscentedKalmanFilter(_KalmanBase):
 
 
 def high_gain_vector(n: int, theta: float) -> List[float]:
-    """Gain ``[θ c1, θ² c2, ..., θⁿ cn]`` with ``cᵢ`` the coefficients of ``(s + 1)ⁿ``.
+    """
+    Gain ``[θ c1, θ² c2, ..., θⁿ cn]`` with ``cᵢ`` the coefficients of ``(s + 1)ⁿ``.
 
     For a chain of integrators measured at its first state this places every eigenvalue
     of ``A - L C`` at ``-θ``: the classical high-gain observer, one tuning knob ``θ``.
@@ -231,7 +244,8 @@ def high_gain_vector(n: int, theta: float) -> List[float]:
 
 
 def derivative_chain(plant: Plant, measured_index: int, samples: int = 64) -> List[int]:
-    """States in the order the measurement's derivatives reach them (``y -> y' -> ...``).
+    """
+    States in the order the measurement's derivatives reach them (``y -> y' -> ...``).
 
     From the measured state, the next one is the not yet chosen state on which its
     derivative depends most (mean ``|∂f_i/∂x_j|`` over points of the plant's IC box), as
@@ -250,7 +264,8 @@ def derivative_chain(plant: Plant, measured_index: int, samples: int = 64) -> Li
 
 
 def high_gain_chain(plant: Plant, measured_index: Optional[int] = None) -> List[int]:
-    """The :func:`derivative_chain` from the measured state of a single-output plant.
+    """
+    Return the :func:`derivative_chain` from the measured state of a single-output plant.
 
     ``measured_index`` defaults to the state the linear output reads most (the first
     state for a nonlinear output). The high-gain baseline and the gain network's
@@ -268,7 +283,8 @@ def high_gain_settings(plant: Plant, theta: float, dt: float, integrator: str = 
                        measured_index: Optional[int] = None,
                        estimate_lower: Sequence[float] = (),
                        estimate_upper: Sequence[float] = ()) -> ObserverSettings:
-    """A constant-gain observer with the high-gain structure, for a single-output plant.
+    """
+    Return a constant-gain observer with the high-gain structure, for a single-output plant.
 
     The gain ``θᵢ cᵢ`` (see :func:`high_gain_vector`) goes to the i-th state of the
     :func:`high_gain_chain`; the estimate is saturated to ``[estimate_lower,

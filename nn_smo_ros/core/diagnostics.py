@@ -1,4 +1,5 @@
-"""What an observer reports about itself: counters, timings and a status (ROS-free).
+"""
+What an observer reports about itself: counters, timings and a status (ROS-free).
 
 ``observer_node`` and ``fleet_observer_node`` keep their statistics in
 :class:`EstimatorStatistics` and build a :class:`StatusReport`, which the nodes turn into
@@ -31,15 +32,20 @@ class StatusReport:
     @classmethod
     def of(cls, errors: List[str], warnings: List[str], ok_message: str,
            values: Dict[str, str]) -> "StatusReport":
-        """ERROR if there are errors, WARN if warnings, else OK with ``ok_message``; the
-        message lists the errors, then the warnings."""
+        """
+        Build a report from errors and warnings.
+
+        ERROR if there are errors, WARN if warnings, else OK with ``ok_message``; the message
+        lists the errors, then the warnings.
+        """
         problems = errors + warnings
         level = ERROR if errors else WARN if warnings else OK
         return cls(level, "; ".join(problems) if problems else ok_message, values)
 
 
 class EstimatorStatistics:
-    """Counters and per-tick compute times of an observer (one plant or a fleet).
+    """
+    Counters and per-tick compute times of an observer (one plant or a fleet).
 
     ``clock`` gives seconds (monotonic); rates and "since the last report" figures are
     taken between two calls of :meth:`since_last_report`.
@@ -71,8 +77,12 @@ class EstimatorStatistics:
         return period, rate, recent
 
     def values(self) -> Dict[str, str]:
-        """The shared details: compute time per tick (median, p99, max in us), accepted,
-        rejected per reason, events per kind, incompatible QoS per topic."""
+        """
+        Return the shared details.
+
+        Compute time per tick (median, p99, max in us), accepted, rejected per reason, events
+        per kind, incompatible QoS per topic.
+        """
         ticks = np.asarray(self.tick_us) if self.tick_us else np.asarray([np.nan])
         return {
             "tick_compute_us_median": f"{np.median(ticks):.1f}",
@@ -89,9 +99,12 @@ class EstimatorStatistics:
 
 
 class RejectLog:
-    """Throttles the warnings about skipped messages per (topic, reason), counting the
-    ones not logged (a per-call-site throttle would let one NaN a second hide every other
-    reason)."""
+    """
+    Throttles the warnings about skipped messages per (topic, reason).
+
+    Counts the ones not logged (a per-call-site throttle would let one NaN a second hide
+    every other reason).
+    """
 
     def __init__(self, period: float = 1.0, clock: Callable[[], float] = time.monotonic):
         self.period = period
@@ -99,7 +112,7 @@ class RejectLog:
         self._logged: Dict[Tuple[str, str], Tuple[float, int]] = {}
 
     def message(self, topic: str, reason: str, detail: str) -> Optional[str]:
-        """The warning to log for this skipped message, or None while throttled."""
+        """Return the warning to log for this skipped message, or None while throttled."""
         now = self.clock()
         last, quiet = self._logged.get((topic, reason), (-1e9, 0))
         if now - last < self.period:
@@ -111,8 +124,11 @@ class RejectLog:
 
 
 class ObserverStatus:
-    """The figures of one observed plant beyond :class:`EstimatorStatistics`, and its
-    status report (what ``observer_node`` publishes on ``/diagnostics``).
+    """
+    The figures and status report of one observed plant.
+
+    Its figures beyond :class:`EstimatorStatistics`, and its status report (what
+    ``observer_node`` publishes on ``/diagnostics``).
 
     Parameters
     ----------
@@ -123,6 +139,7 @@ class ObserverStatus:
     stale_after : s without a measurement before the status says stale
     publishers : its :class:`~.online.PublisherPolicy` (several publishers on an input
         topic are an ERROR where it is exclusive, else a WARN)
+
     """
 
     def __init__(self, stats: EstimatorStatistics, dropout, queue, topics: List[str],
@@ -139,8 +156,11 @@ class ObserverStatus:
         self._expired_at_report = 0
 
     def measured(self, update, at_bound: bool) -> None:
-        """An accepted measurement's :class:`~.online.Update`; ``at_bound``: the estimate
-        is held on a saturation bound."""
+        """
+        Count an accepted measurement's :class:`~.online.Update`.
+
+        ``at_bound``: the estimate is held on a saturation bound.
+        """
         self.missed_samples += update.missed_samples  # accepted + missed spans the record
         self.gap_predicted_steps += update.predicted_steps
         self.saturated_estimates += bool(at_bound)
@@ -149,9 +169,14 @@ class ObserverStatus:
 
     def report(self, endpoints: Dict[str, str], model_state: Optional[str],
                info: Dict[str, str]) -> StatusReport:
-        """The status now. ``endpoints``: ``subscribers.<topic>`` /
-        ``publishers.<topic>`` counts as the node sees them; ``model_state``: the model
-        file's (None without one); ``info``: model, plant, mode and backend lines."""
+        """
+        Report the status now.
+
+        ``endpoints``: ``subscribers.<topic>`` / ``publishers.<topic>`` counts as the node
+        sees them; ``model_state``: the model file's (None without one); ``info``: model,
+        plant, mode and backend lines. The publishers on each input topic, and who they are,
+        come from the :class:`~.online.PublisherPolicy`.
+        """
         period, rate, recent = self.stats.since_last_report()
         age = None if self.last_measurement is None else self.clock() - self.last_measurement
         dropout = self.dropout
@@ -213,8 +238,12 @@ class ObserverStatus:
 
 def fleet_report(stats: EstimatorStatistics, namespaces: List[str], last_arrival: np.ndarray,
                  stale_after: float, batch_sizes, backend: str) -> StatusReport:
-    """The status of a fleet (``fleet_observer_node``): WARN while any plant is stale (no
-    measurement for ``stale_after`` s by ``last_arrival``, clock s per plant, NaN: never)."""
+    """
+    Return the status of a fleet (``fleet_observer_node``).
+
+    WARN while any plant is stale (no measurement for ``stale_after`` s by
+    ``last_arrival``, clock s per plant, NaN: never).
+    """
     now = stats.clock()
     stale = [ns for ns, t in zip(namespaces, last_arrival)
              if not np.isfinite(t) or now - t > stale_after]

@@ -1,4 +1,5 @@
-"""Sensor dropouts: open-loop estimates while no measurement arrives.
+"""
+Sensor dropouts: open-loop estimates while no measurement arrives.
 
 After ``predict_after`` s without a measurement (on the caller's clock), the estimate at
 the last whole model step is predicted open loop from the last one
@@ -13,12 +14,14 @@ from .online import OnlineObserver, Preview
 
 
 class DropoutPrediction:
-    """The dropout state of one observed plant.
+    """
+    The dropout state of one observed plant.
 
     Parameters
     ----------
     online : the plant's on-line observer (its time base and ``preview``)
     predict_after : s without a measurement before predicting (> 0)
+
     """
 
     def __init__(self, online: OnlineObserver, predict_after: float) -> None:
@@ -32,11 +35,15 @@ class DropoutPrediction:
 
     @property
     def active(self) -> bool:
-        """True while predicted estimates are being published."""
+        """Return True while predicted estimates are being published."""
         return self.predicting and not self.stopped
 
     def measured(self, now_ns: int) -> Optional[str]:
-        """A measurement was used at ``now_ns``; the message to log if it ended a dropout."""
+        """
+        Note a measurement used at ``now_ns``.
+
+        Returns the message to log if it ended a dropout.
+        """
         message = None
         if self.predicting:
             gap = (now_ns - self.last_measurement_ns) * 1e-9
@@ -48,8 +55,12 @@ class DropoutPrediction:
         return message
 
     def due(self, now_ns: int) -> Tuple[Optional[Preview], Optional[str]]:
-        """At ``now_ns``: the prediction to publish (a new whole step, else None) and a
-        warning to log when a dropout starts or its prediction stops."""
+        """
+        Return what is due at ``now_ns``.
+
+        The prediction to publish (a new whole step, else None) and a warning to log when a
+        dropout starts or its prediction stops.
+        """
         if self.last_measurement_ns is None or self.online.t_last is None:
             return None, None
         elapsed = (now_ns - self.last_measurement_ns) * 1e-9
@@ -76,6 +87,10 @@ class DropoutPrediction:
         return preview, warning
 
     def reset(self) -> None:
-        """The estimate was re-initialised: no time base, no prediction until a measurement."""
+        """
+        Note that the estimate was re-initialised.
+
+        No time base, no prediction until a measurement.
+        """
         self.last_measurement_ns = None
         self.predicting = self.stopped = False

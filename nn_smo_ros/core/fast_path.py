@@ -1,4 +1,5 @@
-"""The observer's per-tick fast path: the same step as :class:`~.observer.Observer`, in NumPy.
+"""
+The observer's per-tick fast path: the same step as :class:`~.observer.Observer`, in NumPy.
 
 At one sample per tick, PyTorch spends most of the observer step on dispatching a few
 dozen tiny operations (a TorchScript forward alone costs ~20 µs here). This module runs
@@ -84,7 +85,7 @@ class NumpyPlant:
         return self.plant.output_jacobian(torch.from_numpy(x)).detach().numpy()
 
     def constrain(self, x: np.ndarray) -> np.ndarray:
-        """The plant's hard state constraints."""
+        """Apply the plant's hard state constraints."""
         if self.lower is None and self.upper is None:
             return x
         return np.clip(x, self.lower, self.upper)
@@ -131,7 +132,8 @@ class NumpyGain:
 
     def __call__(self, t: np.ndarray, u: np.ndarray, y: np.ndarray, yhat: np.ndarray,
                  xhat: np.ndarray) -> np.ndarray:
-        """Gain ``(B, n, m)``.
+        """
+        Gain ``(B, n, m)``.
 
         From ``t`` (B, 1) s, ``u`` (B, p), ``y``/``yhat`` (B, m), ``xhat`` (B, n).
         """
@@ -155,7 +157,8 @@ class NumpyGain:
 
 
 class NumpyObserver:
-    """:class:`Observer`'s ``step``/``predict``/``diverged`` on ``(B, n)`` float64 arrays.
+    """
+    :class:`Observer`'s ``step``/``predict``/``diverged`` on ``(B, n)`` float64 arrays.
 
     Built from an :class:`Observer`; reads its settings at every step, so run-time changes
     of ``k0``, ``alpha`` and ``boundary_layer`` apply to both paths.
@@ -192,9 +195,12 @@ class NumpyObserver:
 
     def step(self, xhat: np.ndarray, t, u: Optional[np.ndarray], y: np.ndarray,
              yhat: Optional[np.ndarray] = None) -> np.ndarray:
-        """One step from ``t`` (s; a float, or (B,) one per row) to ``t + dt``: ``xhat``
-        (B, n), ``u`` (B, p)/(p,)/None, ``y`` (B, m) -> ``(B, n)`` (constraints and
-        saturation applied)."""
+        """
+        Take one step from ``t`` to ``t + dt``.
+
+        ``t`` (s; a float, or (B,) one per row), ``xhat`` (B, n), ``u`` (B, p)/(p,)/None, ``y``
+        (B, m) -> ``(B, n)`` (constraints and saturation applied).
+        """
         b = xhat.shape[0]
         if yhat is None:
             yhat = self.plant.output(xhat)
@@ -215,12 +221,15 @@ class NumpyObserver:
         return self.limit(free if corr is None else free + self.settings.dt * corr)
 
     def limit(self, xhat: np.ndarray) -> np.ndarray:
-        """The plant's hard constraints, then the estimate's saturation (as the torch
-        observer's ``limit``)."""
+        """
+        Apply the plant's hard constraints, then the estimate's saturation.
+
+        As the torch observer's ``limit``.
+        """
         return self.bounds.apply_numpy(self.plant.constrain(xhat))
 
     def _flow(self, xhat: np.ndarray, u_field: Optional[np.ndarray]) -> np.ndarray:
-        """The model's open-loop step ``Phi_dt(xhat, u)`` by the integrator, ``(B, n)``."""
+        """Return the model's open-loop step ``Phi_dt(xhat, u)`` by the integrator, ``(B, n)``."""
         return self._integrate(lambda z: self.plant.vector_field(z, u_field), xhat,
                                self.settings.dt)
 
@@ -243,9 +252,13 @@ class NumpyObserver:
 
     # ---- agreement with the torch observer -----------------------------------------
     def verify(self, samples: int = 64, seed: int = 0) -> float:
-        """Largest difference between this path's step (and prediction) and the torch
-        observer's, relative to ``max(1, |reference|)``, over ``samples`` random
-        ``(xhat, t, u, y)`` drawn in the plant's sampling box."""
+        """
+        Return the largest relative difference between this path and the torch observer.
+
+        The difference between this path's step (and prediction) and the torch observer's,
+        relative to ``max(1, |reference|)``, over ``samples`` random ``(xhat, t, u, y)`` drawn
+        in the plant's sampling box.
+        """
         plant = self.observer.plant
         rng = np.random.default_rng(seed)
         lo, hi = (np.asarray(v, dtype=np.float64) for v in plant.xhat0_range)
@@ -264,7 +277,8 @@ class NumpyObserver:
 
 
 def fast_observer(observer: Observer, tolerance: float = AGREEMENT_TOLERANCE) -> NumpyObserver:
-    """A :class:`NumpyObserver` for ``observer``, checked against it to ``tolerance``.
+    """
+    Build a :class:`NumpyObserver` for ``observer``, checked against it to ``tolerance``.
 
     Raises :class:`FastPathUnavailable` (naming the difference) when the two disagree or
     the network has a structure the fast path does not know.

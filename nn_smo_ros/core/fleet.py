@@ -1,4 +1,5 @@
-"""Many plants of one system observed together: one batched observer step per tick.
+"""
+Many plants of one system observed together: one batched observer step per tick.
 
 A fleet holds one :class:`~.online.OnlineObserver` per plant for the per-plant decisions
 (checks, time base, gaps, time jumps, resets: the same code as a single observer), and
@@ -22,7 +23,8 @@ Measurement = Tuple[int, float, np.ndarray]
 
 
 class FleetObserver:
-    """``count`` plants of the same system, each with its own estimate and time base.
+    """
+    ``count`` plants of the same system, each with its own estimate and time base.
 
     Parameters
     ----------
@@ -30,6 +32,7 @@ class FleetObserver:
     xhat0 : (n,) initial estimate of every plant
     count : number of plants
     **online : the options of :class:`OnlineObserver` (max_gap, gap_policy, ...)
+
     """
 
     def __init__(self, observer: Observer, xhat0, count: int, **online) -> None:
@@ -57,7 +60,8 @@ class FleetObserver:
         self.plants[index].reset()
 
     def update(self, measurements: Sequence[Measurement]) -> List[Union[Update, Rejected]]:
-        """Use a batch of measurements; one result per measurement, in order.
+        """
+        Use a batch of measurements; one result per measurement, in order.
 
         A plant may appear more than once (several samples since the last tick): its
         samples are taken in order, one batched step per round.

@@ -1,4 +1,5 @@
-"""The gain network ``L_k = N(z_k; theta)`` of the observer.
+"""
+The gain network ``L_k = N(z_k; theta)`` of the observer.
 
 An MLP (tanh hidden layers, Xavier-initialised, as in the paper) from a feature vector
 ``z_k`` to the ``n x m`` observer gain. The paper's features are ``z_k = [t_k, u_k, y_k]``;
@@ -26,7 +27,8 @@ from .choices import FEATURES, OUTPUT_ACTIVATIONS, OUTPUT_INITS, STRUCTURES
 
 
 class GainNetwork(nn.Module):
-    """MLP gain ``L = N(z)``.
+    """
+    MLP gain ``L = N(z)``.
 
     Parameters
     ----------
@@ -53,6 +55,7 @@ class GainNetwork(nn.Module):
         ``θ0`` (1/s), the high-gain ``θ`` when the network outputs 0 ('high_gain' only).
     chain : sequence of int
         The states in derivative-chain order, measured state first ('high_gain' only).
+
     """
 
     def __init__(self, n: int, m: int, p: int, features: Sequence[str] = ("t", "u", "y"),
@@ -133,19 +136,26 @@ class GainNetwork(nn.Module):
 
     def forward(self, t: torch.Tensor, u: torch.Tensor, y: torch.Tensor,
                 yhat: torch.Tensor, xhat: torch.Tensor) -> torch.Tensor:
-        """Gain for a batch.
+        """
+        Gain for a batch.
 
         Parameters
         ----------
-        t : (B, 1) time, s
-        u : (B, p) input (ignored when not a feature; may be (B, 0))
-        y : (B, m) measured output
-        yhat : (B, m) estimated output h(xhat)
-        xhat : (B, n) state estimate
+        t : (B, 1)
+            Time, s.
+        u : (B, p)
+            Input (ignored when not a feature; may be (B, 0)).
+        y : (B, m)
+            Measured output.
+        yhat : (B, m)
+            Estimated output h(xhat).
+        xhat : (B, n)
+            State estimate.
 
         Returns
         -------
         (B, n, m) gain matrix L.
+
         """
         parts: List[torch.Tensor] = []
         if self.use_t:
@@ -172,7 +182,8 @@ class GainNetwork(nn.Module):
         return out.reshape(-1, self.n, self.m)
 
     def weight_penalty(self, layers: str = "all") -> torch.Tensor:
-        """``sum ||W_i||^2`` over the Linear weights (not biases).
+        """
+        ``sum ||W_i||^2`` over the Linear weights (not biases).
 
         ``layers``: 'all' (the paper), 'hidden' (all but the output layer) or 'output'.
         """
@@ -188,7 +199,8 @@ class GainNetwork(nn.Module):
     @torch.jit.unused
     def fit_normalisation(self, t: torch.Tensor, u: torch.Tensor, y: torch.Tensor,
                           xhat_low: Sequence[float], xhat_high: Sequence[float]) -> None:
-        """Fit the feature normalisation on training data (no true state is used).
+        """
+        Fit the feature normalisation on training data (no true state is used).
 
         ``t`` (N,), ``u`` (N, p) or (B, N, p), ``y`` (B, N, m). ``yhat`` shares the
         statistics of ``y``; ``s`` is taken as zero-mean with the spread of ``y``; ``xhat``
@@ -221,7 +233,7 @@ class GainNetwork(nn.Module):
 
     @torch.jit.unused
     def spec(self) -> dict:
-        """The architecture, for the model file's metadata."""
+        """Return the architecture, for the model file's metadata."""
         linears = [layer for layer in self.mlp if isinstance(layer, nn.Linear)]
         return {"features": list(self.features), "hidden_width": linears[0].out_features,
                 "hidden_layers": len(linears) - 1,

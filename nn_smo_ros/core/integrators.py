@@ -1,4 +1,5 @@
-"""Fixed-step integrators (one batched step), chosen by name.
+"""
+Fixed-step integrators (one batched step), chosen by name.
 
 The paper integrates both the plant and the observer with explicit Euler; RK4 is offered
 for accuracy checks. A vector field is a callable ``rhs(x) -> dx/dt`` of shape

@@ -1,4 +1,5 @@
-"""Estimation metrics: MAE, RMSE, MSE, SMAPE and convergence (settling) time.
+"""
+Estimation metrics: MAE, RMSE, MSE, SMAPE and convergence (settling) time.
 
 All functions take numpy arrays ``x_true``, ``x_hat`` of shape ``(B, N, n)`` (trajectories,
 time samples, state components) and times ``t`` of shape ``(N,)`` in seconds. Errors are
@@ -17,7 +18,8 @@ SMAPE_FLOOR = 1e-8
 
 
 def convergence_time(t: np.ndarray, error_norm: np.ndarray, threshold: float) -> np.ndarray:
-    """First time after which ``error_norm`` stays below ``threshold`` to the end.
+    """
+    First time after which ``error_norm`` stays below ``threshold`` to the end.
 
     ``error_norm`` ``(B, N)``; returns ``(B,)`` seconds, ``inf`` where the error does not
     settle (it ends above the threshold), ``t[0]`` where it is below it throughout.
@@ -51,15 +53,21 @@ def _per_trajectory(err: np.ndarray, x_true: np.ndarray,
 def estimation_metrics(t: np.ndarray, x_true: np.ndarray, x_hat: np.ndarray,
                        state_names: Sequence[str], transient: float = 0.0,
                        threshold: float = 0.05) -> Dict[str, object]:
-    """Metrics of an estimate against the truth.
+    """
+    Metrics of an estimate against the truth.
 
     Parameters
     ----------
     t : (N,) s
+        Sample times.
     x_true, x_hat : (B, N, n)
+        True and estimated states.
     state_names : n names
-    transient : s; the 'after_transient' window is ``t >= t[0] + transient``
-    threshold : error-norm bound for the convergence time (state units)
+        For the per-component metrics.
+    transient : s
+        The 'after_transient' window is ``t >= t[0] + transient``.
+    threshold : float
+        Error-norm bound for the convergence time (state units).
 
     Returns
     -------
@@ -67,6 +75,7 @@ def estimation_metrics(t: np.ndarray, x_true: np.ndarray, x_hat: np.ndarray,
     {'mean', 'std'}, 'per_component': {name: {'mean', 'std'}}}, plus
     ``convergence_time`` {'mean', 'std', 'median', 'settled_fraction', 'values'},
     ``diverged`` (count of non-finite estimates), and the settings used.
+
     """
     x_true = np.asarray(x_true, dtype=np.float64)
     x_hat = np.asarray(x_hat, dtype=np.float64)

@@ -1,4 +1,5 @@
-"""Gain-network model files: TorchScript with the metadata embedded.
+"""
+Gain-network model files: TorchScript with the metadata embedded.
 
 A model file is a ``torch.jit.script``-ed :class:`GainNetwork` saved with a JSON document
 ``metadata.json`` in its extra files. The metadata says which plant (name, output, parameters),
@@ -63,7 +64,7 @@ def _jit_save(module: torch.jit.ScriptModule, path: Union[str, io.BytesIO],
 
 
 def package_version() -> str:
-    """The installed nn_smo_ros version (or 'source' when run from a checkout)."""
+    """Return the installed nn_smo_ros version (or 'source' when run from a checkout)."""
     try:
         from importlib.metadata import version
         return version("nn_smo_ros")
@@ -94,8 +95,11 @@ def build_metadata(plant: Plant, gain_network: GainNetwork, dt: float, integrato
 
 
 def _write_atomically(path: Path, write) -> Path:
-    """Call ``write(tmp)`` on a file next to ``path``, then rename it over ``path``: a
-    failure never leaves a half-written file or destroys an existing model."""
+    """
+    Call ``write(tmp)`` on a file next to ``path``, then rename it over ``path``.
+
+    A failure never leaves a half-written file or destroys an existing model.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=str(path.parent))
     os.close(fd)
@@ -126,8 +130,11 @@ def copy_model(source: os.PathLike, path: os.PathLike) -> Path:
 
 
 def sha256_of(path: os.PathLike) -> str:
-    """Hex SHA-256 of a file (for callers that watch a file; :func:`load_model` hashes the
-    bytes it loads instead)."""
+    """
+    Return the hex SHA-256 of a file.
+
+    For callers that watch a file; :func:`load_model` hashes the bytes it loads instead.
+    """
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
@@ -136,8 +143,10 @@ def sha256_of(path: os.PathLike) -> str:
 
 
 class ModelFileWatch:
-    """Watches a loaded model file for changes on disk (it is never reloaded: a node keeps
-    the model it validated at start-up, and says so).
+    """
+    Watches a loaded model file for changes on disk.
+
+    It is never reloaded: a node keeps the model it validated at start-up, and says so.
 
     Cheap to poll: the size and mtime first, the SHA-256 only when they moved.
     ``state`` is ``'unchanged'``, ``'changed on disk (sha256 ...)'`` or ``'missing on
@@ -228,7 +237,7 @@ def _refuse(path: Path, what: str) -> ModelFileError:
 
 
 def _read_once(path: Path) -> bytes:
-    """The file's bytes, read once: what is hashed is what is loaded."""
+    """Read the file's bytes once: what is hashed is what is loaded."""
     chunks: List[bytes] = []
     size = 0
     try:
@@ -257,7 +266,8 @@ def _not_torchscript(path: Path, why: str) -> ModelFileError:
 
 
 def _members(path: Path, data: bytes) -> Tuple[str, Dict[str, bytes]]:
-    """``(top folder, {name under it: bytes})`` of the zip archive ``data``.
+    """
+    ``(top folder, {name under it: bytes})`` of the zip archive ``data``.
 
     Refuses what would let torch's zip reader (miniz) see other members than Python's
     zipfile does: data before the archive or after its directory, duplicate names, names
@@ -321,7 +331,7 @@ def _field(path: Path, metadata: Mapping[str, Any], key: str,
 
 
 def _metadata(path: Path, top: str, members: Mapping[str, bytes]) -> Dict[str, Any]:
-    """The metadata document, with the fields the loader and :func:`check_model` use."""
+    """Return the metadata document, with the fields the loader and :func:`check_model` use."""
     text = members.get(f"extra/{METADATA_FILE}")
     if text is None:
         raise _refuse(path, f"carries no nn_smo_ros gain-network metadata (expected "
@@ -373,7 +383,7 @@ def _metadata(path: Path, top: str, members: Mapping[str, bytes]) -> Dict[str, A
 
 
 def _architecture(metadata: Mapping[str, Any]) -> str:
-    """The metadata fields that decide the exported code, as a cache key."""
+    """Return the metadata fields that decide the exported code, as a cache key."""
     spec = metadata["gain_network"]
     keys = ("features", "hidden_width", "hidden_layers", "output_activation", "output_scale",
             "output_init", "structure", "theta_init", "chain")
@@ -382,7 +392,7 @@ def _architecture(metadata: Mapping[str, Any]) -> str:
 
 
 def _fresh_gain_network(metadata: Mapping[str, Any]) -> GainNetwork:
-    """A new float64 :class:`GainNetwork` of the architecture ``metadata`` describes."""
+    """Build a new float64 :class:`GainNetwork` of the architecture ``metadata`` describes."""
     spec = metadata["gain_network"]
     return GainNetwork(metadata["n"], metadata["m"], metadata["p"], features=spec["features"],
                        hidden_width=spec["hidden_width"], hidden_layers=spec["hidden_layers"],
@@ -396,8 +406,11 @@ def _fresh_gain_network(metadata: Mapping[str, Any]) -> GainNetwork:
 
 def _pickle_ops(path: Path, name: str, blob: bytes, allowed: "re.Pattern[str]",
                 classes: Mapping[str, str]) -> List[Tuple[str, Any]]:
-    """The opcodes of the pickle ``name`` (parsed, never run), refusing any import but
-    ``allowed`` names and the archive's own scripted ``classes``."""
+    """
+    Return the opcodes of the pickle ``name`` (parsed, never run).
+
+    Refuses any import but ``allowed`` names and the archive's own scripted ``classes``.
+    """
     try:
         ops = [(op.name, arg) for op, arg, _ in pickletools.genops(blob)]
     except Exception as err:  # noqa: BLE001 - pickletools raises ValueError and others
@@ -436,9 +449,12 @@ def _classes(path: Path, members: Mapping[str, bytes]) -> Dict[str, str]:
 
 def _canonical_code(members: Mapping[str, bytes], classes: Mapping[str, str],
                     roots: List[str]) -> List[Tuple[Tuple[str, ...], str]]:
-    """The code members with every scripted class renamed by the order in which a walk from
-    ``roots`` (data.pkl's classes, in its order) through the code meets it: two archives
-    give the same list iff their code is the same up to torch's mangle numbers.
+    """
+    Return the code members with every scripted class renamed in walk order.
+
+    A class is renamed by the order in which a walk from ``roots`` (data.pkl's classes, in
+    its order) through the code meets it: two archives give the same list iff their code is
+    the same up to torch's mangle numbers.
 
     Returns sorted ``(labels of the classes a member defines, its renamed text)``; a class
     the walk never meets keeps a '?'-marked name, so that unreachable code differs too.
@@ -485,6 +501,7 @@ def _data_roots(ops: List[Tuple[str, Any]]) -> List[str]:
 
 class _Reference(NamedTuple):
     """What the exporter writes for one architecture, less the weights."""
+
     code: List[Tuple[Tuple[str, ...], str]]
     members: Dict[str, bytes]  # the members besides code/, data/ and extra/
 
@@ -512,8 +529,12 @@ def _code_digest(code: List[Tuple[Tuple[str, ...], str]]) -> Optional[str]:
 
 
 def _check_archive(path: Path, members: Mapping[str, bytes], metadata: Mapping[str, Any]) -> None:
-    """Refuse an archive whose code is not what this package's exporter writes for the
-    architecture in ``metadata`` (see the module docstring); nothing of it runs here."""
+    """
+    Refuse an archive whose code is not what this package's exporter writes.
+
+    That is, what it writes for the architecture in ``metadata`` (see the module
+    docstring); nothing of the archive runs here.
+    """
     classes = _classes(path, members)
     for name in sorted(set(classes.values())):
         if "__setstate__" in members[name].decode("utf-8"):
@@ -576,13 +597,15 @@ def _refuse_code(path: Path, metadata: Mapping[str, Any], code: List[Tuple[Tuple
 
 class LoadedModel(NamedTuple):
     """A model file as :func:`load_model_file` loaded it."""
+
     module: torch.jit.ScriptModule  # the scripted gain network, in eval mode
     metadata: Dict[str, Any]
     sha256: str  # hex SHA-256 of the bytes that were checked and loaded
 
 
 def load_model_file(path: os.PathLike, expected_sha256: str = "") -> LoadedModel:
-    """Load a model file, refusing one whose code is not this package's exporter's.
+    """
+    Load a model file, refusing one whose code is not this package's exporter's.
 
     The file is read once; its SHA-256 (checked against ``expected_sha256`` when given) is
     of those bytes, and those bytes are what is validated and then loaded from memory.
@@ -593,6 +616,7 @@ def load_model_file(path: os.PathLike, expected_sha256: str = "") -> LoadedModel
         The file is missing or unreadable, its SHA-256 differs from ``expected_sha256``,
         it is not a TorchScript archive, it carries no valid gain-network metadata, or its
         code is not what :func:`save_model` writes for that architecture.
+
     """
     path = Path(path)
     data = _read_once(path)
@@ -614,7 +638,8 @@ def load_model_file(path: os.PathLike, expected_sha256: str = "") -> LoadedModel
 
 def load_model(path: os.PathLike,
                expected_sha256: str = "") -> Tuple[torch.jit.ScriptModule, Dict[str, Any]]:
-    """Load a model file; returns ``(scripted gain network, metadata)``.
+    """
+    Load a model file; returns ``(scripted gain network, metadata)``.
 
     See :func:`load_model_file` (which also returns the SHA-256 of what it loaded).
 
@@ -624,6 +649,7 @@ def load_model(path: os.PathLike,
         The file is missing, its SHA-256 differs from ``expected_sha256`` (when given), it
         is not a TorchScript archive, it carries no valid gain-network metadata, or its code
         is not what this package's exporter writes.
+
     """
     loaded = load_model_file(path, expected_sha256)
     return loaded.module, loaded.metadata
@@ -635,7 +661,7 @@ def _close(a: float, b: float) -> bool:
 
 def model_mismatches(metadata: Mapping[str, Any], plant: Plant, dt: Optional[float] = None,
                      integrator: Optional[str] = None) -> List[str]:
-    """What differs between a model's metadata and the configured plant (empty if it fits)."""
+    """List what differs between a model's metadata and the configured plant (empty if it fits)."""
     diffs: List[str] = []
     mp = metadata.get("plant", {})
     if mp.get("name") != plant.name:

@@ -1,4 +1,5 @@
-r"""The observer of Farkane et al.: a learned gain plus an adaptive sliding-mode term.
+r"""
+The observer of Farkane et al.: a learned gain plus an adaptive sliding-mode term.
 
 This module is the one place where the paper's equation lives:
 
@@ -53,7 +54,8 @@ class ObserverError(ValueError):
 
 @dataclass
 class ObserverSettings:
-    """Settings of the observer.
+    """
+    Settings of the observer.
 
     Attributes
     ----------
@@ -73,6 +75,7 @@ class ObserverSettings:
     estimate_lower, estimate_upper : n floats each (state units), or [] for no bound
         Saturation of the estimate after every step (:mod:`.saturation`: the remedy for
         high-gain peaking); ``±inf`` leaves a side open.
+
     """
 
     dt: float = 0.01
@@ -104,7 +107,8 @@ class ObserverSettings:
 
 
 class Observer:
-    """The observer for one plant: single steps (the node) and batched rollouts (training).
+    """
+    The observer for one plant: single steps (the node) and batched rollouts (training).
 
     Parameters
     ----------
@@ -112,6 +116,7 @@ class Observer:
     settings : ObserverSettings
     gain_network : GainNetwork or TorchScript module with the same forward, or None
         Required by the 'nn*' modes.
+
     """
 
     def __init__(self, plant: Plant, settings: ObserverSettings,
@@ -152,7 +157,8 @@ class Observer:
 
     def correction(self, xhat: torch.Tensor, y: torch.Tensor, gain: Optional[torch.Tensor],
                    yhat: Optional[torch.Tensor] = None) -> Optional[torch.Tensor]:
-        """The observer's correction rate ``L s + nu`` ``(B, n)``, or None when it has none.
+        """
+        Return the observer's correction rate ``L s + nu`` ``(B, n)``, or None when it has none.
 
         ``yhat = h(xhat)`` may be passed when the caller has it already.
         """
@@ -179,20 +185,27 @@ class Observer:
 
     def step(self, xhat: torch.Tensor, t: float, u: Optional[torch.Tensor],
              y: torch.Tensor, yhat: Optional[torch.Tensor] = None) -> torch.Tensor:
-        """One observer step from ``t`` to ``t + dt``.
+        """
+        One observer step from ``t`` to ``t + dt``.
 
         Parameters
         ----------
-        xhat : (B, n) estimate at ``t``
+        xhat : (B, n)
+            Estimate at ``t``.
         t : float, s
-        u : (B, p) or (p,) input held over the step, or None for an autonomous plant
-        y : (B, m) measurement at ``t``
-        yhat : (B, m) ``h(xhat)``, if the caller has computed it already
+            Time at the start of the step.
+        u : (B, p) or (p,), or None
+            Input held over the step, or None for an autonomous plant.
+        y : (B, m)
+            Measurement at ``t``.
+        yhat : (B, m), optional
+            ``h(xhat)``, if the caller has computed it already.
 
         Returns
         -------
         (B, n) estimate at ``t + dt``, with the plant's constraints and the estimate's
         saturation applied.
+
         """
         b = xhat.shape[0]
         u_b = self._batched_input(u, b, xhat)
@@ -202,9 +215,12 @@ class Observer:
         return self._advance(xhat, u_b, y, gain, yhat=yhat)
 
     def _advance(self, xhat, u_b, y, gain, with_open_loop: bool = False, yhat=None):
-        """One step: the model's flow over ``dt`` by the integrator, plus the correction
-        injected once per sample (``dt`` times its rate at ``(x̂_k, y_k)``); optionally
-        also return the open-loop step ``f_d(xhat) + B u``, which it shares.
+        """
+        Take one step: the model's flow over ``dt``, plus the correction injected once per sample.
+
+        The flow is integrated by the integrator; the correction is ``dt`` times its rate at
+        ``(x̂_k, y_k)``. Optionally also return the open-loop step ``f_d(xhat) + B u``, which it
+        shares.
 
         Why not integrate the correction through the integrator's stages: ``y_k`` is held
         over the step, so the later stages would compare it with ``ŷ`` at later times, a
@@ -219,7 +235,7 @@ class Observer:
         return (nxt, free) if with_open_loop else nxt
 
     def limit(self, xhat: torch.Tensor) -> torch.Tensor:
-        """The plant's hard constraints, then the estimate's saturation, ``(B, n)``."""
+        """Apply the plant's hard constraints, then the estimate's saturation, ``(B, n)``."""
         return self.bounds.apply(self.plant.constrain(xhat))
 
     def _open_loop(self, xhat: torch.Tensor, u_arg: Optional[torch.Tensor]) -> torch.Tensor:
@@ -243,15 +259,19 @@ class Observer:
     # ---- batched rollout (training, evaluation) ------------------------------------
     def rollout(self, t: torch.Tensor, u: torch.Tensor, y: torch.Tensor, xhat0: torch.Tensor,
                 truncate_every: int = 0) -> "Rollout":
-        """Run the observer over recorded measurements.
+        """
+        Run the observer over recorded measurements.
 
         Parameters
         ----------
-        t : (N,) times, s (uniform step ``settings.dt``)
-        u : (N, p) inputs shared by the batch, or (B, N, p) one input record per
-            trajectory (``p`` may be 0)
-        y : (B, N, m) measurements
-        xhat0 : (B, n) initial estimates
+        t : (N,)
+            Times, s (uniform step ``settings.dt``).
+        u : (N, p) or (B, N, p)
+            Inputs shared by the batch, or one input record per trajectory (``p`` may be 0).
+        y : (B, N, m)
+            Measurements.
+        xhat0 : (B, n)
+            Initial estimates.
         truncate_every : int
             Detach the estimate every so many steps (truncated back-propagation through
             time); 0 keeps the whole graph.
@@ -260,6 +280,7 @@ class Observer:
         -------
         Rollout with ``xhat`` (B, N, n) (``xhat[:, 0] = xhat0``) and ``correction``
         (B, N-1, n), the part of each step not explained by the open-loop model.
+
         """
         b, n_steps = y.shape[0], y.shape[1]
         u_b = u.to(xhat0)

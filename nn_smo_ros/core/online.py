@@ -1,4 +1,5 @@
-"""The observer run online, one measurement at a time (what the observer node wraps).
+"""
+The observer run online, one measurement at a time (what the observer node wraps).
 
 :class:`OnlineObserver` keeps the estimate, the held input and the time base, and decides
 what each new measurement means: a normal step, a gap to bridge by prediction, a jump back
@@ -26,7 +27,8 @@ from .observer import Observer
 
 @dataclass
 class Update:
-    """What one accepted measurement produced.
+    """
+    What one accepted measurement produced.
 
     ``xhat`` (n,) is the estimate at the measurement's time ``t`` (s), ``yhat`` (m,) its
     output and ``s`` (m,) the output error ``y - yhat``; ``event`` is 'ok', 'first',
@@ -44,14 +46,15 @@ class Update:
     missed_samples: int = 0
 
     def describe(self) -> str:
-        """The event for a log line, e.g. 'gap_predicted at t = 3.200 s (40 predicted steps)'."""
+        """Describe the event for a log: 'gap_predicted at t = 3.200 s (40 predicted steps)'."""
         steps = f" ({self.predicted_steps} predicted steps)" if self.predicted_steps else ""
         return f"{self.event} at t = {self.t:.3f} s{steps}"
 
 
 @dataclass
 class Preview:
-    """An open-loop estimate while no measurement arrives (:meth:`OnlineObserver.preview`).
+    """
+    An open-loop estimate while no measurement arrives (:meth:`OnlineObserver.preview`).
 
     ``xhat`` (n,) and ``yhat`` (m,) are at ``t`` (s, the sensor's time base) =
     ``t_last + steps * dt``, ``steps`` whole model steps after the last measurement.
@@ -65,8 +68,12 @@ class Preview:
 
 @dataclass
 class _PreviewState:
-    """The preview copy: ``x`` (1, n) at ``t_last + k dt``, grown from the filter's
-    ``xhat`` (at ``t_last + dt``); dropped whenever the filter moves on."""
+    """
+    The preview copy: ``x`` (1, n) at ``t_last + k dt``.
+
+    Grown from the filter's ``xhat`` (at ``t_last + dt``); dropped whenever the filter moves
+    on.
+    """
 
     k: int
     x: np.ndarray
@@ -74,8 +81,11 @@ class _PreviewState:
 
 
 class InputHold:
-    """The plant input by stamp: the input in force at time ``t`` is the last one stamped
-    at or before ``t`` (zero-order hold by stamp, as the simulator applies it).
+    """
+    The plant input by stamp.
+
+    The input in force at time ``t`` is the last one stamped at or before ``t`` (zero-order
+    hold by stamp, as the simulator applies it).
 
     A measurement and the input of the same stamp travel on separate topics and may arrive
     in either order; holding "the last input received" instead put a spike of ``dt * B du``
@@ -89,6 +99,7 @@ class InputHold:
     backward_reset : s; an input stamped this far behind the newest one starts a new time
         base (a restarted simulator, a looped bag): the older inputs are forgotten
     keep : inputs kept (the oldest are dropped; a few seconds at usual rates)
+
     """
 
     def __init__(self, p: int, backward_reset: float = 1.0, keep: int = 512) -> None:
@@ -109,8 +120,12 @@ class InputHold:
         return u.copy()
 
     def add(self, u, t: Optional[float] = None) -> None:
-        """Hold input ``u`` (p,) from stamp ``t`` (s) on; ``t`` None: from now on, for every
-        later measurement whatever its stamp (an unstamped input replaces all others)."""
+        """
+        Hold input ``u`` (p,) from stamp ``t`` (s) on.
+
+        ``t`` None: from now on, for every later measurement whatever its stamp (an unstamped
+        input replaces all others).
+        """
         u = self.check(u)
         if t is None or not math.isfinite(t):
             self.stamps, self.values = [-math.inf], [u]
@@ -132,13 +147,20 @@ class InputHold:
         return self.stamps[-1] if self.stamps else None
 
     def covers(self, t: float) -> bool:
-        """Whether the input in force at ``t`` (s) is known: one stamped at or after ``t``
-        has arrived (or inputs are unstamped)."""
+        """
+        Return whether the input in force at ``t`` (s) is known.
+
+        It is once one stamped at or after ``t`` has arrived (or inputs are unstamped).
+        """
         return bool(self.stamps) and self.stamps[-1] >= t
 
     def at(self, t: float) -> np.ndarray:
-        """The input (p,) in force at ``t`` (s): the last stamped at or before ``t``; before
-        the first one the earliest known (zeros before any input)."""
+        """
+        Return the input (p,) in force at ``t`` (s).
+
+        The last stamped at or before ``t``; before the first one the earliest known (zeros
+        before any input).
+        """
         if not self.stamps:
             return self.zero
         i = bisect.bisect_right(self.stamps, t) - 1
@@ -146,7 +168,8 @@ class InputHold:
 
 
 class StampGate:
-    """Keeps one outlier stamp from moving the time base.
+    """
+    Keeps one outlier stamp from moving the time base.
 
     A measurement stamped far from the time base (``jump`` s or more ahead of the last
     accepted stamp, or ``backward_reset`` s or more behind it) is held, not used: it may
@@ -164,6 +187,7 @@ class StampGate:
     backward_reset : s; backward steps from this on need confirming (smaller ones are
         refused by :class:`OnlineObserver` as ``stamp_backwards``)
     confirm : consecutive measurements that confirm a jump (1 = none: act at once)
+
     """
 
     def __init__(self, jump: float, backward_reset: float, confirm: int = 5) -> None:
@@ -179,9 +203,12 @@ class StampGate:
         return gap >= self.jump or gap <= -self.backward_reset
 
     def offer(self, t: float, item: Any, base: Optional[float]) -> Tuple[List[Any], List[Any]]:
-        """Measurement ``item`` stamped ``t`` (s), the time base being ``base`` (the last
-        accepted stamp, s, or None). Returns ``(to_use, outliers)``: items to use now, in
-        stamp order, and held items found to be outliers."""
+        """
+        Offer measurement ``item`` stamped ``t`` (s), the time base being ``base``.
+
+        ``base`` is the last accepted stamp (s), or None. Returns ``(to_use, outliers)``: items
+        to use now, in stamp order, and held items found to be outliers.
+        """
         if base is None or not self._is_jump(base, t):
             outliers = [i for _, i in self.pending]
             self.pending = []
@@ -199,8 +226,10 @@ class StampGate:
 
 
 class PublisherPolicy:
-    """Several publishers on an input topic (``observer.publisher_policy``): with
-    ``exclusive`` their messages are refused until one is left, else they are used and
+    """
+    What to do with several publishers on an input topic (``observer.publisher_policy``).
+
+    With ``exclusive`` their messages are refused until one is left, else they are used and
     warned about (a second sensor or a stray node mixes into the estimate).
 
     ``matched`` takes the DDS matched-publisher counts; ``names(topic)`` says who they are.
@@ -212,7 +241,11 @@ class PublisherPolicy:
         self.count: Dict[str, int] = {}  # resolved topic -> matched publishers
 
     def matched(self, topic: str, count: int) -> Optional[str]:
-        """The publishers on ``topic`` are now ``count``; the warning to log, if any."""
+        """
+        Note that the publishers on ``topic`` are now ``count``.
+
+        Returns the warning to log, if any.
+        """
         self.count[topic] = count
         if count <= 1:
             return None
@@ -232,7 +265,8 @@ class PublisherPolicy:
 
 
 class MeasurementQueue:
-    """The order in which measurements reach an :class:`OnlineObserver`.
+    """
+    The order in which measurements reach an :class:`OnlineObserver`.
 
     A measurement of a plant with inputs waits until the input in force at its stamp is
     known (:meth:`InputHold.covers`), at most ``input_wait`` s after it arrived; then it
@@ -259,13 +293,16 @@ class MeasurementQueue:
         self.inputs_late = 0
 
     def measurement(self, t: float, y: np.ndarray, item: Any, now: float) -> None:
-        """A measurement ``y`` (m,) stamped ``t`` (s) arrived at ``now``."""
+        """Take a measurement ``y`` (m,) stamped ``t`` (s) that arrived at ``now``."""
         self.waiting.append((t, y, item, now))
         self.poll(now)
 
     def input(self, u, t: float, now: float) -> None:
-        """An input ``u`` (p,) stamped ``t`` (s) arrived at ``now``; :class:`Rejected` if
-        it cannot be used."""
+        """
+        Take an input ``u`` (p,) stamped ``t`` (s) that arrived at ``now``.
+
+        :class:`Rejected` if it cannot be used.
+        """
         last = self.online.t_last
         self.online.set_input(u, t)
         if last is not None and last - self.online.backward_reset < t < last:
@@ -298,7 +335,8 @@ class MeasurementQueue:
 
 
 class OnlineObserver:
-    """Step an :class:`Observer` once per measurement.
+    """
+    Step an :class:`Observer` once per measurement.
 
     Parameters
     ----------
@@ -311,6 +349,7 @@ class OnlineObserver:
         (a bag played in a loop, a restarted simulator); a smaller step back is refused
     fast_path : try the NumPy fast path (:mod:`.fast_path`); it is used only if it agrees
         with ``observer`` (``fast_path_problem`` says why not, when it is not)
+
     """
 
     def __init__(self, observer: Observer, xhat0, max_gap: float = 5.0,
@@ -341,8 +380,11 @@ class OnlineObserver:
         self.reset()
 
     def warm_up(self, steps: int = 3) -> None:
-        """Run a few throw-away steps so that the first real tick is not the slow one
-        (TorchScript optimises a module on its first calls)."""
+        """
+        Run a few throw-away steps so that the first real tick is not the slow one.
+
+        TorchScript optimises a module on its first calls.
+        """
         y = self.stepper.plant.output(self.xhat0)
         for k in range(steps):
             self.stepper.step(self.xhat0, k * self.dt, self.u, y)
@@ -355,8 +397,11 @@ class OnlineObserver:
         self._preview = None
 
     def set_input(self, u, t: Optional[float] = None) -> None:
-        """Input ``u`` (p,) in force from stamp ``t`` (s) on (:class:`InputHold`); ``t`` None:
-        for every later measurement. :class:`Rejected` if it cannot be used."""
+        """
+        Set input ``u`` (p,) in force from stamp ``t`` (s) on (:class:`InputHold`).
+
+        ``t`` None: for every later measurement. :class:`Rejected` if it cannot be used.
+        """
         self.inputs.add(u, t)
 
     def check_measurement(self, t: float, y: np.ndarray) -> None:
@@ -378,9 +423,11 @@ class OnlineObserver:
                                                   f"previous one (model dt {self.dt} s)")
 
     def check_far_future(self, t: float, now: float, tolerance: float) -> None:
-        """Raise :class:`Rejected` ('stamp_far_future') if stamp ``t`` (s) is more than
-        ``tolerance`` (s) ahead of ``now`` (the receiving node's clock, s, same epoch); no
-        state changes.
+        """
+        Raise :class:`Rejected` ('stamp_far_future') if stamp ``t`` is too far ahead of ``now``.
+
+        Too far is more than ``tolerance`` (s) ahead of ``now`` (the receiving node's clock, s,
+        same epoch), ``t`` being in s; no state changes.
 
         Accepted, such a stamp would become the time base: every good measurement after
         it would look backwards (refused, or a reset). ``tolerance <= 0`` disables the
@@ -401,8 +448,10 @@ class OnlineObserver:
     _preview: Optional[_PreviewState] = None
 
     def preview(self, t: float) -> Optional[Preview]:
-        """Open-loop estimate at sensor time ``t`` (s) while no measurement arrives,
-        without touching the filter's state.
+        """
+        Return the open-loop estimate at sensor time ``t`` (s) while no measurement arrives.
+
+        The filter's state is not touched.
 
         After a measurement at ``t_last`` the filter holds ``xhat`` at ``t_last + dt``; the
         preview is that state predicted open loop (the plant model with the held input)
@@ -444,8 +493,11 @@ class OnlineObserver:
         return self.commit(t, y, yhat, nxt, event, predicted, missed=missed)
 
     def prepare(self, t: float, y: np.ndarray) -> Tuple[str, int, int]:
-        """First half of :meth:`update`: check ``y`` (m,) at ``t`` (s), classify it, bridge a
-        gap by prediction or re-initialise; ``xhat`` is then the estimate at ``t``.
+        """
+        Run the first half of :meth:`update`.
+
+        Check ``y`` (m,) at ``t`` (s), classify it, bridge a gap by prediction or
+        re-initialise; ``xhat`` is then the estimate at ``t``.
 
         Returns ``(event, predicted_steps, missed_samples)``. Raises :class:`Rejected` with
         nothing changed.
@@ -486,9 +538,13 @@ class OnlineObserver:
 
     def commit(self, t: float, y: np.ndarray, yhat: np.ndarray, nxt: np.ndarray, event: str,
                predicted: int, diverged: Optional[bool] = None, missed: int = 0) -> Update:
-        """Second half of :meth:`update`: take the stepped estimate ``nxt`` (1, n) for
-        ``t + dt`` (reset to ``xhat0`` if it diverged; ``diverged`` may be given when the
-        caller checked a whole batch) and report the estimate at ``t`` with ``yhat`` (1, m)."""
+        """
+        Run the second half of :meth:`update`.
+
+        Take the stepped estimate ``nxt`` (1, n) for ``t + dt`` (reset to ``xhat0`` if it
+        diverged; ``diverged`` may be given when the caller checked a whole batch) and report
+        the estimate at ``t`` with ``yhat`` (1, m).
+        """
         if diverged is None:
             diverged = bool(self.stepper.diverged(nxt)[0])
         if diverged:
@@ -503,8 +559,11 @@ class OnlineObserver:
 
 
 class _TorchStepper:
-    """The torch :class:`Observer` behind the NumPy interface of :class:`NumpyObserver`
-    (used when the fast path is off or refused)."""
+    """
+    The torch :class:`Observer` behind the NumPy interface of :class:`NumpyObserver`.
+
+    Used when the fast path is off or refused.
+    """
 
     def __init__(self, observer: Observer) -> None:
         self.observer = observer

@@ -1,4 +1,5 @@
-"""Recorded measurements -> uniform training segments (no ROS, no MCAP).
+"""
+Recorded measurements -> uniform training segments (no ROS, no MCAP).
 
 A recording (a bag, a CSV, a data logger) gives stamped output samples ``(t_y, y)``,
 stamped input samples ``(t_u, u)`` and, sometimes, the true state. The observer and its
@@ -21,7 +22,8 @@ class RecordingError(ValueError):
 
 @dataclass
 class RecordedRun:
-    """One recording's raw samples (any order, any stamps; see :func:`to_uniform_grid`).
+    """
+    One recording's raw samples (any order, any stamps; see :func:`to_uniform_grid`).
 
     ``t_y`` (K,) s and ``y`` (K, m); ``t_u`` (L,) s and ``u`` (L, p) (L and p may be 0);
     optionally the true state ``t_x`` (J,) s and ``x`` (J, n), for evaluation only.
@@ -37,7 +39,8 @@ class RecordedRun:
 
 @dataclass
 class UniformPiece:
-    """A stretch of the recording on a uniform grid.
+    """
+    A stretch of the recording on a uniform grid.
 
     Attributes
     ----------
@@ -45,6 +48,7 @@ class UniformPiece:
     y : (N, m) outputs
     u : (N, p) inputs held from their last sample
     x : (N, n) true states (NaN where the recording has none), or None
+
     """
 
     t: np.ndarray
@@ -92,7 +96,8 @@ def _sorted_unique(t: np.ndarray, v: np.ndarray) -> Tuple[np.ndarray, np.ndarray
 
 
 def hold(t_u: np.ndarray, u: np.ndarray, t: np.ndarray) -> Tuple[np.ndarray, int]:
-    """Zero-order hold of inputs ``u`` (L, p) stamped ``t_u`` (L,) at times ``t`` (N,).
+    """
+    Zero-order hold of inputs ``u`` (L, p) stamped ``t_u`` (L,) at times ``t`` (N,).
 
     Returns ``(u_t (N, p), count)`` where ``count`` samples came before the first input
     and take its value. With no input samples at all ``u_t`` is zeros.
@@ -109,13 +114,14 @@ def to_uniform_grid(t_y: np.ndarray, y: np.ndarray, t_u: np.ndarray, u: np.ndarr
                     t_x: Optional[np.ndarray] = None, x: Optional[np.ndarray] = None,
                     max_gap_steps: float = 5.0, tolerance: float = 0.01
                     ) -> Tuple[List[UniformPiece], Resampling]:
-    """Put recorded samples on a uniform ``dt`` grid, cutting at gaps.
+    """
+    Put recorded samples on a uniform ``dt`` grid, cutting at gaps.
 
     Parameters
     ----------
-    t_y : (K,) s, y : (K, m)
+    t_y, y : (K,) s, (K, m)
         Output samples (any order; repeated stamps keep the first).
-    t_u : (L,) s, u : (L, p)
+    t_u, u : (L,) s, (L, p)
         Input samples, zero-order held (p may be 0, L may be 0).
     dt : float, s
         The model's step.
@@ -130,6 +136,7 @@ def to_uniform_grid(t_y: np.ndarray, y: np.ndarray, t_u: np.ndarray, u: np.ndarr
     Returns
     -------
     (pieces, report)
+
     """
     if dt <= 0:
         raise RecordingError(f"dt must be positive, got {dt}")
@@ -182,7 +189,8 @@ def to_uniform_grid(t_y: np.ndarray, y: np.ndarray, t_u: np.ndarray, u: np.ndarr
 
 
 def segments(pieces: List[UniformPiece], steps: int) -> List[UniformPiece]:
-    """Consecutive, non-overlapping segments of ``steps`` samples from each piece.
+    """
+    Consecutive, non-overlapping segments of ``steps`` samples from each piece.
 
     A piece shorter than ``steps`` gives no segment. Each segment keeps its absolute
     stamps; callers re-origin time as the observer does (``t - t[0]``).

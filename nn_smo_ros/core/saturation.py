@@ -1,4 +1,5 @@
-"""Saturation of the estimate: ``x̂`` held in a box ``[lower, upper]`` after every step.
+"""
+Saturation of the estimate: ``x̂`` held in a box ``[lower, upper]`` after every step.
 
 Why: a high-gain observer *peaks*. While it re-converges from a large output error its
 unmeasured states overshoot by about θ times that error (Khalil & Praly, "High-gain
@@ -22,13 +23,15 @@ import torch
 
 
 class EstimateBounds:
-    """Per-state bounds of the estimate; ``±inf`` leaves a side open.
+    """
+    Per-state bounds of the estimate; ``±inf`` leaves a side open.
 
     Parameters
     ----------
     lower, upper : n floats each (state units), or both empty for no saturation
     n : state dimension of the plant
     state_names : for messages
+
     """
 
     def __init__(self, lower: Sequence[float], upper: Sequence[float], n: int,
@@ -58,7 +61,8 @@ class EstimateBounds:
         return f"EstimateBounds(lower={list(self.lower)}, upper={list(self.upper)})"
 
     def apply(self, xhat: torch.Tensor) -> torch.Tensor:
-        """``xhat`` ``(B, n)`` clipped to the box (the identity when no bound is set).
+        """
+        ``xhat`` ``(B, n)`` clipped to the box (the identity when no bound is set).
 
         The clip passes gradients inside the box and none outside, so training through
         it stays well defined.
@@ -86,6 +90,9 @@ class EstimateBounds:
 
 
 def estimate_bounds(settings, n: int, state_names: Sequence[str] = ()) -> EstimateBounds:
-    """The :class:`EstimateBounds` of an observer's or filter's settings (their fields
-    ``estimate_lower``, ``estimate_upper``)."""
+    """
+    Return the :class:`EstimateBounds` of an observer's or filter's settings.
+
+    From their fields ``estimate_lower``, ``estimate_upper``.
+    """
     return EstimateBounds(settings.estimate_lower, settings.estimate_upper, n, state_names)

@@ -1,4 +1,5 @@
-"""Input signals ``u(t)``: zero, constant, the paper's square wave, sine, and recorded.
+"""
+Input signals ``u(t)``: zero, constant, the paper's square wave, sine, and recorded.
 
 A signal maps a time ``t`` (s) to an input vector of shape ``(p,)``. Every trajectory of
 a batch shares it, as in the paper's experiments.
@@ -18,7 +19,8 @@ class SignalError(ValueError):
 
 @dataclass(frozen=True)
 class InputSignal:
-    """``u(t)`` for a plant with ``p`` inputs.
+    """
+    ``u(t)`` for a plant with ``p`` inputs.
 
     Parameters
     ----------
@@ -28,6 +30,7 @@ class InputSignal:
         ``u = offset + amplitude sin(2 pi f t)``.
     p : int
         Number of inputs; scalars in the parameters are broadcast to all inputs.
+
     """
 
     kind: str = "zero"
@@ -62,7 +65,7 @@ class InputSignal:
         return self.sample(np.asarray([t], dtype=np.float64))[0]
 
     def sample(self, t: np.ndarray) -> np.ndarray:
-        """Inputs at times ``t`` of shape ``(N,)``, shape ``(N, p)``."""
+        """Return the inputs at times ``t`` of shape ``(N,)``, shape ``(N, p)``."""
         t = np.asarray(t, dtype=np.float64)[:, None]
         if self.p == 0:
             return np.zeros((t.shape[0], 0))

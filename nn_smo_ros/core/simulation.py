@@ -1,4 +1,5 @@
-"""Plant simulation: fixed-step integration with seeded process and measurement noise.
+"""
+Plant simulation: fixed-step integration with seeded process and measurement noise.
 
 Noise model (the paper adds ``N(0, 1) * d`` "to the system" without saying where; both
 readings are supported):
@@ -25,7 +26,8 @@ from .systems import Plant
 
 @dataclass
 class Trajectories:
-    """A batch of simulated trajectories on a common time grid.
+    """
+    A batch of simulated trajectories on a common time grid.
 
     Attributes
     ----------
@@ -33,6 +35,7 @@ class Trajectories:
     u : (N, p) tensor, inputs applied over ``[t_k, t_k+1)``
     x : (batch, N, n) tensor, true states
     y : (batch, N, m) tensor, measured (noisy) outputs
+
     """
 
     t: torch.Tensor
@@ -42,7 +45,8 @@ class Trajectories:
 
 
 class PlantSimulator:
-    """Integrates a batch of plants one step at a time (the simulator node and :func:`simulate`).
+    """
+    Integrates a batch of plants one step at a time (the simulator node and :func:`simulate`).
 
     Parameters
     ----------
@@ -56,6 +60,7 @@ class PlantSimulator:
         Integration steps per sample (``dt / substeps`` each). More than one makes the
         truth finer than an observer's one-step model, so that a noise-free comparison
         does not reward an observer merely for sharing the simulator's discretisation.
+
     """
 
     def __init__(self, plant: Plant, x0: torch.Tensor, dt: float, integrator: str = "euler",
@@ -112,7 +117,8 @@ def simulate(plant: Plant, x0: torch.Tensor, signal: InputSignal, dt: float, ste
 
 def sample_box(low, high, count: int, method: str = "uniform", seed: int = 0,
                dtype: torch.dtype = torch.float64) -> torch.Tensor:
-    """``count`` points in the box ``[low, high]`` (length-n each), shape ``(count, n)``.
+    """
+    ``count`` points in the box ``[low, high]`` (length-n each), shape ``(count, n)``.
 
     ``method``: 'uniform' (i.i.d.) or 'lhs' (Latin hypercube: one point per stratum
     of each coordinate, which covers the box evenly with few points).

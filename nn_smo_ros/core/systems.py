@@ -1,4 +1,5 @@
-"""Plant definitions: the paper's seven benchmark systems, a registry, plugin loading.
+"""
+Plant definitions: the paper's seven benchmark systems, a registry, plugin loading.
 
 A plant is the model ``x' = f(x) + B u``, ``y = h(x)`` that the simulator integrates,
 the observer copies, the trainer differentiates through and the baselines linearise.
@@ -25,7 +26,8 @@ import torch
 
 
 class ArrayOps:
-    """The few array operations the plant equations use, for one array library.
+    """
+    The few array operations the plant equations use, for one array library.
 
     ``unbind(x)`` splits ``(batch, n)`` into ``n`` columns ``(batch,)``; ``stack(cols)`` joins
     them back; the rest are elementwise.
@@ -57,7 +59,8 @@ class PlantError(ValueError):
 
 
 def _signed_sqrt(d, ops: ArrayOps = TORCH_OPS):
-    """``sign(d) sqrt(|d|)`` with a finite (zero) gradient at ``d = 0``.
+    """
+    ``sign(d) sqrt(|d|)`` with a finite (zero) gradient at ``d = 0``.
 
     The exact derivative is infinite at 0; autograd would turn it into NaN when
     two tank levels meet, so the magnitude is clamped away from zero first.
@@ -66,7 +69,8 @@ def _signed_sqrt(d, ops: ArrayOps = TORCH_OPS):
 
 
 class Plant:
-    """Base class of a plant ``x' = f(x) + B u``, ``y = h(x)``.
+    """
+    Base class of a plant ``x' = f(x) + B u``, ``y = h(x)``.
 
     Subclasses set the class attributes and implement :meth:`drift` and, unless
     :attr:`output_matrix` makes the output linear, :meth:`output`.
@@ -90,6 +94,7 @@ class Plant:
         (its orbits, transients included): the observer's default saturation box
         (``observer.estimate_saturation``). None where no such box is known (Rössler
         passes x3 = 111 on its way to the attractor).
+
     """
 
     name: ClassVar[str] = ""
@@ -136,7 +141,7 @@ class Plant:
     # ---- sizes -----------------------------------------------------------------
     @property
     def measured_states(self) -> Tuple[str, ...]:
-        """The states the output reads directly (named like an output), for figures."""
+        """Return the states the output reads directly (named like an output), for figures."""
         return tuple(n for n in self.state_names if n in self.output_names)
 
     @property
@@ -156,12 +161,17 @@ class Plant:
 
     @property
     def identity(self) -> Dict[str, object]:
-        """What identifies this plant in a model file: name, output variant and parameters."""
+        """
+        Return what identifies this plant in a model file.
+
+        Its name, output variant and parameters.
+        """
         return {"name": self.name, "output": self.output_variant, "params": dict(self.params)}
 
     # ---- model -----------------------------------------------------------------
     def drift(self, x: torch.Tensor, ops: ArrayOps = TORCH_OPS) -> torch.Tensor:
-        """The autonomous part ``f(x)``, shape ``(batch, n)`` -> ``(batch, n)``.
+        """
+        Return the autonomous part ``f(x)``, shape ``(batch, n)`` -> ``(batch, n)``.
 
         Written with ``ops`` (see :class:`ArrayOps`), the same code also runs on NumPy.
         """
@@ -195,7 +205,8 @@ class Plant:
         return self._output_matrix.to(dtype=like.dtype, device=like.device)
 
     def output_jacobian(self, x: torch.Tensor) -> torch.Tensor:
-        """``H(x) = dh/dx``, shape ``(batch, n)`` -> ``(batch, m, n)``.
+        """
+        ``H(x) = dh/dx``, shape ``(batch, n)`` -> ``(batch, m, n)``.
 
         Analytic for a linear output; otherwise by ``torch.func`` (differentiable).
         """
@@ -339,7 +350,8 @@ class Sanfelice(Plant):
 
 
 class SanfeliceModified(Sanfelice):
-    """System 5: ``x1' = x2 sqrt(1+x2^2), x2' = -x1 x2^2 / sqrt(1+x2^2)``, ``y = x1``.
+    """
+    System 5: ``x1' = x2 sqrt(1+x2^2), x2' = -x1 x2^2 / sqrt(1+x2^2)``, ``y = x1``.
 
     System 4 with the nonlinearity moved to x2; same initial conditions and ranges.
     """
@@ -358,7 +370,8 @@ class SanfeliceModified(Sanfelice):
 
 
 class ThreeTank(Plant):
-    """System 6: three tanks in series, pumps into T1 and T3, outflow from T3, ``y = x2``.
+    """
+    System 6: three tanks in series, pumps into T1 and T3, outflow from T3, ``y = x2``.
 
     ``x1' = u1/S_T - Q12``, ``x2' = Q12 - Q23``, ``x3' = u2/S_T + Q23 - beta3 sqrt(x3)``
     with ``Q_ij = beta_i sign(x_i - x_j) sqrt(|x_i - x_j|)`` and

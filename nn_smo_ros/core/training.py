@@ -1,4 +1,5 @@
-r"""Training the gain network without ground-truth states (the paper's Section IV).
+r"""
+Training the gain network without ground-truth states (the paper's Section IV).
 
 Loss, averaged over steps and trajectories:
 
@@ -57,7 +58,8 @@ from .observer import Observer
 
 @dataclass
 class TrainingData:
-    """Measurements for training: no true state.
+    """
+    Measurements for training: no true state.
 
     Attributes
     ----------
@@ -65,6 +67,7 @@ class TrainingData:
     u : (N, p) shared by all trajectories, or (B, N, p) (recorded segments)
     y : (B, N, m)
     xhat0 : (B, n) observer initial states
+
     """
 
     t: torch.Tensor
@@ -172,7 +175,8 @@ def observer_loss(observer: Observer, data: TrainingData, settings: TrainingSett
 
 def prediction_error(observer: Observer, xhat: torch.Tensor, data: TrainingData,
                      steps: int) -> torch.Tensor:
-    """``MSE_a``: mean squared output error of open-loop predictions ``1..steps`` ahead.
+    """
+    ``MSE_a``: mean squared output error of open-loop predictions ``1..steps`` ahead.
 
     ``xhat`` (B, N, n) are the observer's estimates; from every ``xhat[:, k]`` with
     ``k + steps < N`` the model is stepped ``steps`` times with the recorded inputs, all
@@ -226,21 +230,28 @@ def train_gain_network(observer: Observer, data: TrainingData, settings: Trainin
                        validation: Optional[TrainingData] = None, progress: bool = True,
                        callback: Optional[Callable[[Dict[str, float]], None]] = None
                        ) -> TrainingResult:
-    """Train ``observer.gain_network`` in place, then load the best parameters into it.
+    """
+    Train ``observer.gain_network`` in place, then load the best parameters into it.
 
     Parameters
     ----------
-    observer : Observer whose mode uses the gain network
-    data : TrainingData (no true states)
+    observer : Observer
+        An observer whose mode uses the gain network.
+    data : TrainingData
+        Training measurements (no true states).
     settings : TrainingSettings
+        The training settings.
     validation : optional TrainingData; when given, the kept model is the one with the
         lowest validation loss
-    progress : show a progress bar on stderr
-    callback : called with each history entry
+    progress : bool
+        Show a progress bar on stderr.
+    callback : optional callable
+        Called with each history entry.
 
     Returns
     -------
     TrainingResult with the best network (the same object as ``observer.gain_network``).
+
     """
     net = observer.gain_network
     if not isinstance(net, GainNetwork):

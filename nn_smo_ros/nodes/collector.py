@@ -1,4 +1,5 @@
-"""A node that records named-vector topics in memory, and helpers to run the executables.
+"""
+A node that records named-vector topics in memory, and helpers to run the executables.
 
 Used by the ROS demo (and the integration tests) to gather the true and estimated states
 and line them up by stamp.
@@ -21,7 +22,8 @@ from .messages import ESTIMATED_STATE, MEASURED_OUTPUT, measurement_qos, stamp_t
 
 
 class TopicCollector(Node):
-    """Subscribes to JointState topics and keeps ``(stamp, values)`` per topic.
+    """
+    Subscribes to JointState topics and keeps ``(stamp, values)`` per topic.
 
     Subscriptions are best effort, which matches both best-effort and reliable publishers,
     unless ``reliable`` (then nothing a reliable publisher sends is dropped on the way).
@@ -57,7 +59,8 @@ class TopicCollector(Node):
                              observer_args: Sequence[str] = (),
                              simulator_args: Sequence[str] = (), timeout: float = 30.0
                              ) -> Tuple[subprocess.Popen, subprocess.Popen]:
-        """Start ``observer_node``, then ``plant_simulator_node``, so that no sample is missed.
+        """
+        Start ``observer_node``, then ``plant_simulator_node``, so that no sample is missed.
 
         The simulator waits for two subscribers of ``measured_output``: the observer and
         this collector, which subscribes only once it has discovered the observer's
@@ -96,7 +99,8 @@ class TopicCollector(Node):
 
 
 def ros_environment(domain_id: Optional[int] = None) -> Dict[str, str]:
-    """Confine DDS to loopback, in this process and its children; returns the child env.
+    """
+    Confine DDS to loopback, in this process and its children; returns the child env.
 
     Discovery is limited to localhost and, unless a domain id is given or already set, the
     domain is derived from this process's id, so that separate runs never hear each other.
@@ -113,7 +117,8 @@ def ros_environment(domain_id: Optional[int] = None) -> Dict[str, str]:
 
 
 def executable(name: str) -> List[str]:
-    """Command line that starts one of this package's executables.
+    """
+    Command line that starts one of this package's executables.
 
     The console script next to this interpreter when installed, else ``python -m``.
     """

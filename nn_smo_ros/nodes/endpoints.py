@@ -26,11 +26,12 @@ if TYPE_CHECKING:
 
 class EstimatePublishers:
     """
-    Publishers of x̂, ŷ and s = y − ŷ (sensor_msgs/JointState, named as the plant's states
-    and outputs) under ``prefix`` (a plant's namespace, or '' for the node's own).
+    Publishers of x̂, ŷ and s = y − ŷ of one plant.
 
-    QoS: :func:`~.messages.estimate_qos` of ``depth``; incompatible requests are warned and
-    counted per topic in ``qos_incompatible``.
+    sensor_msgs/JointState, named as the plant's states and outputs, under ``prefix`` (a
+    plant's namespace, or '' for the node's own). QoS: :func:`~.messages.estimate_qos` of
+    ``depth``; incompatible requests are warned and counted per topic in
+    ``qos_incompatible``.
     """
 
     def __init__(self, node: Node, plant: Plant, depth: int, qos_incompatible: Counter,
@@ -92,7 +93,7 @@ class MeasurementSubscriptions:
             self.warn(warning)
 
     def publisher_names(self, topic: str) -> str:
-        """The nodes publishing on ``topic``, for logs and diagnostics."""
+        """Return the nodes publishing on ``topic``, for logs and diagnostics."""
         return ", ".join(endpoint_nodes(self.node.get_publishers_info_by_topic(topic))) or \
             "not discovered yet"
 

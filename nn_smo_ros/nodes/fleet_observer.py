@@ -1,4 +1,5 @@
-"""``fleet_observer_node``: one process observing many plants of the same system.
+"""
+``fleet_observer_node``: one process observing many plants of the same system.
 
 For each plant namespace ``<ns>`` (``fleet.namespaces``, or ``fleet.count`` plants named
 ``/<fleet.prefix><i>``) it subscribes to ``<ns>/measured_output`` and ``<ns>/input`` and
@@ -43,7 +44,11 @@ _NAMESPACE = re.compile(r"^(/[A-Za-z][A-Za-z0-9_]*)+$")
 
 
 def fleet_namespaces(cfg: Config) -> List[str]:
-    """The plants' namespaces from ``fleet.*``; ConfigError if there are none or they are bad."""
+    """
+    Return the plants' namespaces from ``fleet.*``.
+
+    ConfigError if there are none or they are bad.
+    """
     names = list(cfg["fleet.namespaces"]) or [
         f"/{cfg['fleet.prefix']}{i}" for i in range(cfg["fleet.count"])]
     names = ["/" + n.strip("/") for n in names]

@@ -5,7 +5,11 @@ import importlib
 
 
 def import_message_type(type_name: str):
-    """The Python class of ``pkg/msg/Type``; ImportError naming the type if not installed."""
+    """
+    Import the Python class of ``pkg/msg/Type``.
+
+    ImportError naming the type if it is not installed.
+    """
     parts = type_name.split("/")
     if len(parts) != 3 or parts[1] != "msg":
         raise ImportError(f"'{type_name}' is not a message type name (expected pkg/msg/Type)")

@@ -1,4 +1,5 @@
-"""Messages <-> arrays, and QoS profiles.
+"""
+Messages <-> arrays, and QoS profiles.
 
 Every vector (measured output, input, true state, estimates) travels as a
 ``sensor_msgs/msg/JointState``: a stamped, named vector that stock tools (rqt_plot,
@@ -45,7 +46,8 @@ def estimate_qos(depth: int = 10) -> QoSProfile:
 
 
 def service_qos(depth: int = 1000) -> QoSProfile:
-    """Services' default QoS with a deep request queue.
+    """
+    Return the services' default QoS with a deep request queue.
 
     The default depth (10) dropped 79-90 of 100 back-to-back ``~/reset`` calls.
     """
@@ -78,7 +80,7 @@ def stamp_to_seconds(stamp: Time) -> float:
 
 def to_joint_state(t: float, names: Sequence[str], values: np.ndarray,
                    frame_id: str = "") -> JointState:
-    """A named vector stamped at ``t`` (s)."""
+    """Build a JointState: a named vector stamped at ``t`` (s)."""
     msg = JointState()
     ns = int(round(t * 1e9))
     stamp = msg.header.stamp  # filled in place: a new Time costs as much as the rest
@@ -91,7 +93,8 @@ def to_joint_state(t: float, names: Sequence[str], values: np.ndarray,
 
 
 def from_joint_state(msg: JointState, names: Sequence[str]) -> Tuple[float, np.ndarray]:
-    """``(t, values)`` of a named vector; :class:`Rejected` if it is not the expected one.
+    """
+    ``(t, values)`` of a named vector; :class:`Rejected` if it is not the expected one.
 
     ``names`` are the expected component names; a message with no names is accepted when
     its length is right (some drivers leave ``name`` empty). A stamp that is zero (ROS's
@@ -115,7 +118,11 @@ def from_joint_state(msg: JointState, names: Sequence[str]) -> Tuple[float, np.n
 
 def diagnostic_array(report: StatusReport, name: str, hardware_id: str,
                      stamp: Time) -> DiagnosticArray:
-    """A :class:`~nn_smo_ros.core.diagnostics.StatusReport` as ``/diagnostics`` carries it."""
+    """
+    Return a status report as ``/diagnostics`` carries it.
+
+    The report is a :class:`~nn_smo_ros.core.diagnostics.StatusReport`.
+    """
     status = DiagnosticStatus(name=name, hardware_id=hardware_id, level=bytes([report.level]),
                               message=report.message)
     status.values = [KeyValue(key=k, value=v) for k, v in report.values.items()]

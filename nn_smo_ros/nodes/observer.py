@@ -1,4 +1,5 @@
-"""``observer_node``: the learned sliding-mode observer, one step per measurement.
+"""
+``observer_node``: the learned sliding-mode observer, one step per measurement.
 
 Subscribes to ``measured_output`` and ``input`` (sensor_msgs/JointState, named as in the
 plant definition); for each accepted measurement publishes ``estimated_state`` (x̂),
@@ -131,8 +132,11 @@ class ObserverNode(Node):
         self.queue.measurement(t, y, (msg, now), time.monotonic())
 
     def _use_measurement(self, t: float, y: np.ndarray, item) -> None:
-        """One measurement ``y`` (m,) at ``t`` (s) that MeasurementQueue released; ``item``
-        is ``(message, node clock at its arrival in ns)``."""
+        """
+        Use one measurement ``y`` (m,) at ``t`` (s) that MeasurementQueue released.
+
+        ``item`` is ``(message, node clock at its arrival in ns)``.
+        """
         msg, arrived_ns = item
         start = time.perf_counter()
         try:

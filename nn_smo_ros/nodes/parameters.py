@@ -43,8 +43,10 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
 
 
 def declare_config(node: Node, executable: str) -> Config:
-    """Declare the parameters ``executable`` uses (:data:`NODE_PARAMETERS`, and the
-    plant's own if it uses the plant) on ``node``; return the Config.
+    """
+    Declare the parameters ``executable`` uses on ``node``; return the Config.
+
+    The parameters are :data:`NODE_PARAMETERS`, and the plant's own if it uses the plant.
 
     Unknown parameters in the node's overrides (a typo in the YAML) and values of the wrong
     type or out of range raise :class:`ConfigError` naming the parameter. Parameters of

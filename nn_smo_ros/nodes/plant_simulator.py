@@ -1,4 +1,5 @@
-"""``plant_simulator_node``: integrates a plant and publishes its measured output and input.
+"""
+``plant_simulator_node``: integrates a plant and publishes its measured output and input.
 
 Publishes at every tick (``simulation.dt`` of simulated time):
 
@@ -45,12 +46,14 @@ SIM_TIME_ORIGIN = 1.0
 
 
 class PlantSimulatorNode(Node):
-    """Simulated plant publishing y, u and x (see the module docstring).
+    """
+    Simulated plant publishing y, u and x (see the module docstring).
 
     Parameters
     ----------
     node_name : str
     cli_args : optional ROS arguments, for tests that build the node in-process
+
     """
 
     def __init__(self, node_name: str = "plant_simulator", **kwargs) -> None:

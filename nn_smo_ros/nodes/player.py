@@ -1,4 +1,5 @@
-"""``bag_player``: publish a bag's messages with their recorded timing (``ros2 bag play``).
+"""
+``bag_player``: publish a bag's messages with their recorded timing (``ros2 bag play``).
 
 Plays bag directories or bare ``.mcap`` files (any rosbag2 writer), in log-time order,
 republishing the stored serialized messages unchanged with the QoS they were offered
@@ -50,7 +51,7 @@ from .runner import cli_overrides, run_node
 
 
 def playback_qos(offered: List[Dict]) -> QoSProfile:
-    """The QoS to republish with: the recorded publishers' reliability and durability."""
+    """Return the QoS to republish with: the recorded publishers' reliability and durability."""
     first = offered[0] if offered else {}
     reliable = str(first.get("reliability", "reliable")).lower() in ("reliable", "1")
     latched = str(first.get("durability", "volatile")).lower() in ("transient_local", "1")
@@ -136,9 +137,12 @@ class BagPlayerNode(Node):
             + (", looping" if self.loop else ""))
 
     def _wanted_subscribers(self) -> Dict[str, int]:
-        """Subscribers each played topic needs before playing, by bag topic name:
+        """
+        Return the subscribers each played topic needs before playing, by bag topic name.
+
         ``player.wait_for_subscribers``, overridden per topic by ``player.wait_for_topics``
-        entries 'TOPIC=N' (TOPIC as in the bag or as remapped)."""
+        entries 'TOPIC=N' (TOPIC as in the bag or as remapped).
+        """
         wanted = {name: self.cfg["player.wait_for_subscribers"]
                   for name in self.publishers_by_topic}
         published = {pub.topic_name: name for name, pub in self.publishers_by_topic.items()}
@@ -160,8 +164,12 @@ class BagPlayerNode(Node):
         return f"{pub.get_subscription_count()}" + (f" ({', '.join(nodes)})" if nodes else "")
 
     def _ready(self) -> bool:
-        """Every played topic has its subscribers (or the wait was given up on), then
-        ``player.delay`` more."""
+        """
+        Return whether playing may start.
+
+        True once every played topic has its subscribers (or the wait was given up on), then
+        ``player.delay`` more.
+        """
         now = time.monotonic()
         if self._subscribed_at is None:
             short = {name: (pub.get_subscription_count(), self.wanted[name])
@@ -220,9 +228,12 @@ class BagPlayerNode(Node):
                 self.get_logger().info(f"played {self.published} messages")
 
     def _wait_for_delivery(self, timeout_s: float = 5.0) -> None:
-        """Before exiting, let reliable subscribers acknowledge what was published: the node
-        is destroyed right after ``finished``, and samples still in flight then are lost
-        (a CI run under load saw the last few of 201 never arrive)."""
+        """
+        Before exiting, let reliable subscribers acknowledge what was published.
+
+        The node is destroyed right after ``finished``, and samples still in flight then are
+        lost (a CI run under load saw the last few of 201 never arrive).
+        """
         for topic, pub in self.publishers_by_topic.items():
             if not pub.wait_for_all_acked(Duration(seconds=timeout_s)):
                 self.get_logger().warn(f"{topic}: not every subscriber acknowledged the last "
@@ -230,7 +241,8 @@ class BagPlayerNode(Node):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="bag_player", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="bag_player",
+                                     description=__doc__.strip().splitlines()[0])
     parser.add_argument("bag", nargs="*", help="bag directories or .mcap files (player.bag)")
     parser.add_argument("-r", "--rate", type=float, help="rate factor (player.rate)")
     parser.add_argument("-l", "--loop", action="store_true", help="loop (player.loop)")

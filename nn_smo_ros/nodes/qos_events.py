@@ -1,4 +1,5 @@
-"""Incompatible-QoS warnings for the nodes' publishers and subscriptions.
+"""
+Incompatible-QoS warnings for the nodes' publishers and subscriptions.
 
 DDS silently refuses to connect a publisher and a subscription whose QoS do not match
 (a best-effort publisher and a reliable subscription, a transient-local subscription and
@@ -42,8 +43,12 @@ def _warn(node: Node, counts: Counter, topic: str, qos: QoSProfile, side: str, e
 
 
 def endpoint_nodes(infos) -> list:
-    """Sorted '/namespace/node' names of the endpoints in ``infos`` (rclpy's
-    ``get_publishers_info_by_topic`` / ``get_subscriptions_info_by_topic``), for logs."""
+    """
+    Return the sorted '/namespace/node' names of the endpoints in ``infos``, for logs.
+
+    ``infos`` as rclpy's ``get_publishers_info_by_topic`` /
+    ``get_subscriptions_info_by_topic`` return them.
+    """
     return sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
 
 
@@ -60,9 +65,13 @@ def subscription_callbacks(node: Node, topic: str, qos: QoSProfile,
                            counts: Optional[Counter] = None,
                            matched: Optional[Callable[[str, int], None]] = None
                            ) -> SubscriptionEventCallbacks:
-    """Event callbacks for a subscription to ``topic`` with ``qos``: warn and count in
-    ``counts``; ``matched(topic, publishers)`` whenever the number of matched publishers
-    changes (the DDS matched event: at once, not on a graph poll)."""
+    """
+    Return event callbacks for a subscription to ``topic`` with ``qos``.
+
+    They warn and count in ``counts``, and call ``matched(topic, publishers)`` whenever the
+    number of matched publishers changes (the DDS matched event: at once, not on a graph
+    poll).
+    """
     counts = Counter() if counts is None else counts
     name = node.resolve_topic_name(topic)  # as the graph sees it (namespace, remapping)
     return SubscriptionEventCallbacks(

@@ -1,4 +1,5 @@
-"""``bag_recorder``: record topics into a rosbag2 MCAP bag (what ``ros2 bag record -s mcap`` does).
+"""
+``bag_recorder``: record topics into a rosbag2 MCAP bag (what ``ros2 bag record -s mcap`` does).
 
 By default it records the plant's and the observer's topics in its namespace
 (``measured_output``, ``input``, ``true_state``, ``estimated_state``, ``estimated_output``,
@@ -53,7 +54,7 @@ def _duration(d) -> Dict[str, int]:
 
 
 def offered_qos(profile: QoSProfile) -> Dict:
-    """A publisher's QoS as rosbag2 stores it in ``offered_qos_profiles``."""
+    """Return a publisher's QoS as rosbag2 stores it in ``offered_qos_profiles``."""
     def name(policy) -> str:
         return policy.name.lower()
 
@@ -66,7 +67,8 @@ def offered_qos(profile: QoSProfile) -> Dict:
 
 
 def header_stamp_ns(data: bytes) -> Optional[int]:
-    """``header.stamp`` of a CDR message whose first field is a std_msgs/Header, in ns.
+    """
+    ``header.stamp`` of a CDR message whose first field is a std_msgs/Header, in ns.
 
     The stamp is the first thing after the 4-byte encapsulation header (int32 sec,
     uint32 nanosec), so it is read without deserializing the message.
@@ -196,7 +198,8 @@ class BagRecorderNode(Node):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="bag_recorder", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="bag_recorder",
+                                     description=__doc__.strip().splitlines()[0])
     parser.add_argument("-o", "--output", help="bag directory to create (recorder.output)")
     parser.add_argument("--topics", nargs="+", help="topics to record (recorder.topics)")
     parser.add_argument("-a", "--all", action="store_true",

@@ -20,7 +20,8 @@ from ..core.errors import ModelFileError
 
 
 def run_node(make_node: Callable[[], Node], tag: str, args: Optional[List[str]] = None) -> int:
-    """Init rclpy, build the node, spin until SIGINT/SIGTERM (or ``node.finished``), clean up.
+    """
+    Init rclpy, build the node, spin until SIGINT/SIGTERM (or ``node.finished``), clean up.
 
     Returns the exit status: 0, or 2 when the node cannot start (bad parameters, a model
     it refuses, a parameter file rcl cannot parse), with the reason on stderr.
@@ -90,7 +91,7 @@ def run_node(make_node: Callable[[], Node], tag: str, args: Optional[List[str]] 
 
 
 def _ros_value(value) -> str:
-    """A Python value as a ``-p name:=value`` literal of the right ROS type."""
+    """Format a Python value as a ``-p name:=value`` literal of the right ROS type."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
@@ -104,7 +105,8 @@ def _ros_value(value) -> str:
 
 def cli_overrides(parser: argparse.ArgumentParser, argv: List[str],
                   mapping: Dict[str, str]) -> List[str]:
-    """Turn an executable's own flags into parameter overrides for ``rclpy.init``.
+    """
+    Turn an executable's own flags into parameter overrides for ``rclpy.init``.
 
     ``argv`` is what follows the program name; flags before ``--ros-args`` are parsed by
     ``parser`` and each given one (``mapping``: argparse dest -> parameter name) becomes

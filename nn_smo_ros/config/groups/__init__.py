@@ -13,7 +13,8 @@ _MODULES = (plant, simulation, input_signal, observer, fleet, qos, simulator, ga
 PARAMETERS: Tuple[ParamSpec, ...] = tuple(spec for m in _MODULES for spec in m.PARAMETERS)
 #: What each group configures: the first line of its module's docstring.
 GROUP_DESCRIPTIONS: Dict[str, str] = {
-    m.PARAMETERS[0].name.split(".")[0]: m.__doc__.splitlines()[0].split(": ", 1)[1].rstrip('"')
+    m.PARAMETERS[0].name.split(".")[0]:
+        m.__doc__.strip().splitlines()[0].split(": ", 1)[1].rstrip('"')
     for m in _MODULES}
 SPECS: Dict[str, ParamSpec] = {s.name: s for s in PARAMETERS}
 PLANT_PARAM_PREFIX = "plant.params."
@@ -31,7 +32,7 @@ NODE_PARAMETERS: Dict[str, Tuple[str, ...]] = {
 
 
 def selected_specs(selection: Sequence[str]) -> List[ParamSpec]:
-    """The specs a selection of groups and names (:data:`NODE_PARAMETERS`) covers."""
+    """Return the specs a selection of groups and names (:data:`NODE_PARAMETERS`) covers."""
     unknown = [k for k in selection if k not in SPECS and not any(
         s.name.startswith(k + ".") for s in PARAMETERS)]
     if unknown:
