@@ -25,7 +25,9 @@
   <!-- torch==2.13.0, mcap, mcap-ros2-support and matplotlib come from PyPI (setup.py install_requires). -->
   <exec_depend>python3-matplotlib</exec_depend>
 
+  <test_depend>ament_copyright</test_depend>
   <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>
