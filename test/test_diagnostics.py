@@ -145,8 +145,7 @@ def test_observer_status_stale_publishers_resets_and_values():
     report = status.report({}, None, info)
     assert report.level == WARN and report.message == "stale: no measurements"
     update = online.update(0.0, [0.1])
-    status.measured(update, at_bound=True)
-    stats.accepted += 1
+    assert status.measured(update, at_bound=True) is None and stats.accepted == 1
     clock.t += 0.5
     publishers.matched("/measured_output", 1)
     report = status.report({"subscribers.x": "1"}, "unchanged", info)

@@ -202,6 +202,27 @@ class Config:
             return list(self.plant.state_range[0]), list(self.plant.state_range[1])
         return lower, upper
 
+    def online_policies(self) -> Dict[str, Any]:
+        """
+        Return the keyword arguments of the on-line observers' gap and reset policies.
+
+        For :class:`~nn_smo_ros.core.online.OnlineObserver` and
+        :class:`~nn_smo_ros.core.fleet.FleetObserver`: ``max_gap``, ``gap_policy``,
+        ``backward_reset`` and ``fast_path``.
+        """
+        return {key: self[f"observer.{key}"]
+                for key in ("max_gap", "gap_policy", "backward_reset", "fast_path")}
+
+    def stamp_gate(self, dt: float):
+        """
+        Return the :class:`~nn_smo_ros.core.online.StampGate` of ``observer.time_jump*``.
+
+        A jump shorter than five model steps ``dt`` (s) is never an outlier.
+        """
+        from ..core.online import StampGate
+        return StampGate(max(self["observer.time_jump"], 5 * dt), self["observer.backward_reset"],
+                         self["observer.time_jump_confirm"])
+
     def observer_settings(self, dt: Optional[float] = None) -> ObserverSettings:
         """Observer settings; ``dt`` defaults to ``simulation.dt``."""
         from ..core.observer import ObserverSettings

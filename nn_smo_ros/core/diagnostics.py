@@ -168,18 +168,36 @@ class ObserverStatus:
         self.last_error_norm = float("nan")
         self.last_measurement: Optional[float] = None  # clock s
         self._expired_at_report = 0
+        self.reject_log = RejectLog(clock=clock)
 
-    def measured(self, update, at_bound: bool) -> None:
+    def rejected(self, reason: str, detail: str, topic: str) -> Optional[str]:
+        """
+        Count a message on ``topic`` refused for ``reason``.
+
+        Returns the warning to log, throttled per (topic, reason) by :class:`RejectLog`, or
+        None.
+        """
+        self.stats.rejected[reason] += 1
+        self.rejected_on[topic] += 1
+        return self.reject_log.message(topic, reason, detail)
+
+    def measured(self, update, at_bound: bool) -> Optional[str]:
         """
         Count an accepted measurement's :class:`~.online.Update`.
 
-        ``at_bound``: the estimate is held on a saturation bound.
+        ``at_bound``: the estimate is held on a saturation bound. Returns the warning to log
+        for an event other than 'ok' and 'first' (a gap, a reset), or None.
         """
+        self.stats.accepted += 1
         self.missed_samples += update.missed_samples  # accepted + missed spans the record
         self.gap_predicted_steps += update.predicted_steps
         self.saturated_estimates += bool(at_bound)
         self.last_error_norm = float(np.linalg.norm(update.s))
         self.last_measurement = self.clock()
+        if update.event in ("ok", "first"):
+            return None
+        self.stats.events[update.event] += 1
+        return update.describe()
 
     def report(self, endpoints: Dict[str, str], model_state: Optional[str],
                info: Dict[str, str]) -> StatusReport:

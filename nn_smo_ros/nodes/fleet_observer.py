@@ -91,10 +91,7 @@ class FleetObserverNode(Node):
         gain_network, watch, self.model_id = load_configured_model(cfg, settings)
         self.namespaces = fleet_namespaces(cfg)
         self.fleet = FleetObserver(Observer(self.plant, settings, gain_network), cfg.xhat0,
-                                   len(self.namespaces), max_gap=cfg["observer.max_gap"],
-                                   gap_policy=cfg["observer.gap_policy"],
-                                   backward_reset=cfg["observer.backward_reset"],
-                                   fast_path=cfg["observer.fast_path"])
+                                   len(self.namespaces), **cfg.online_policies())
         in_qos = measurement_qos(cfg["qos.reliability"], cfg["qos.depth"])
         self.publishers_by_plant = []
         self.stats = EstimatorStatistics()  # shared with observer_node, as its diagnostics

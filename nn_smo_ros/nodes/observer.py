@@ -15,15 +15,13 @@
 """
 ``observer_node``: the learned sliding-mode observer, one step per measurement.
 
-Subscribes to ``measured_output`` and ``input`` (sensor_msgs/JointState, named as in the
-plant definition); for each accepted measurement publishes ``estimated_state`` (x̂),
-``estimated_output`` (ŷ = h(x̂)) and ``output_error`` (s = y − ŷ), stamped as the
-measurement, then steps the observer (:mod:`nn_smo_ros.core.observer`). The decisions are
-the core's (:mod:`~nn_smo_ros.core.online`: inputs by stamp, bad messages and stamps,
-gaps and time jumps; :mod:`~nn_smo_ros.core.dropout`: open-loop prediction while the
-sensor is silent); ``docs/observer_policies.md`` says what each does. ``~/reset``
-(std_srvs/Trigger) re-initialises the estimate; ``/diagnostics`` reports rates, compute
-time, rejections, the model, and ``ready`` with the endpoints the node has matched.
+Subscribes to ``measured_output`` and ``input`` (sensor_msgs/JointState); for each accepted
+measurement publishes ``estimated_state`` (x̂), ``estimated_output`` (ŷ = h(x̂)) and
+``output_error`` (s = y − ŷ), stamped as the measurement, then steps the observer
+(:mod:`nn_smo_ros.core.observer`). Every decision is the core's (:mod:`~.core.online`,
+:mod:`~.core.dropout`, :mod:`~.core.diagnostics`; ``docs/observer_policies.md``).
+``~/reset`` (std_srvs/Trigger) re-initialises the estimate; ``/diagnostics`` reports
+rates, compute time, rejections, the model, and ``ready`` with the matched endpoints.
 """
 from __future__ import annotations
 
@@ -40,10 +38,10 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from ..config import Config
-from ..core.diagnostics import EstimatorStatistics, ObserverStatus, RejectLog
+from ..core.diagnostics import EstimatorStatistics, ObserverStatus
 from ..core.dropout import DropoutPrediction
 from ..core.observer import Observer
-from ..core.online import MeasurementQueue, OnlineObserver, Rejected, StampGate
+from ..core.online import MeasurementQueue, OnlineObserver, Rejected
 from ..experiment import load_configured_model
 from .endpoints import EstimatePublishers, MeasurementSubscriptions
 from .messages import (INPUT, MEASURED_OUTPUT, diagnostic_array, from_joint_state, service_qos,
@@ -66,21 +64,17 @@ class ObserverNode(Node):
         settings = cfg.observer_settings()
         gain_network, self.model_watch, self.model_id = load_configured_model(cfg, settings)
         self.observer = Observer(self.plant, settings, gain_network)
-        self.online = OnlineObserver(self.observer, cfg.xhat0, cfg["observer.max_gap"],
-                                     cfg["observer.gap_policy"], cfg["observer.backward_reset"],
-                                     fast_path=cfg["observer.fast_path"])
+        self.online = OnlineObserver(self.observer, cfg.xhat0, **cfg.online_policies())
         if cfg["observer.fast_path"] and self.online.backend != "numpy":
             self.get_logger().warn(f"NumPy fast path not used, stepping through torch: "
                                    f"{self.online.fast_path_problem}")
         self.online.warm_up()
-        gate = StampGate(max(cfg["observer.time_jump"], 5 * settings.dt),
-                         cfg["observer.backward_reset"], cfg["observer.time_jump_confirm"])
-        self.queue = MeasurementQueue(self.online, gate, cfg["observer.input_wait"],
+        self.queue = MeasurementQueue(self.online, cfg.stamp_gate(settings.dt),
+                                      cfg["observer.input_wait"],
                                       self._use_measurement, lambda t, item, detail: (
                                           self._reject("stamp_outlier", detail, MEASURED_OUTPUT)))
         self.dropout = DropoutPrediction(self.online, cfg["observer.predict_after"])
         self.stats = EstimatorStatistics()
-        self.reject_log = RejectLog()
         # Subscribed before anything is advertised: whoever sees estimated_state can rely
         # on the observer listening already (and on /diagnostics saying 'ready').
         self.inputs = MeasurementSubscriptions(
@@ -111,20 +105,12 @@ class ObserverNode(Node):
                if bounds.active else ""))
 
     def _reject(self, reason: str, detail: str, topic: str) -> None:
-        self.stats.rejected[reason] += 1
-        self.status.rejected_on[topic] += 1
-        if message := self.reject_log.message(topic, reason, detail):
+        if message := self.status.rejected(reason, detail, topic):
             self.get_logger().warn(message)
 
-    def _refused_for_publishers(self, topic: str) -> bool:
-        refusal = self.inputs.refusal(topic)
-        if refusal:
-            self._reject("multiple_publishers", refusal, topic)
-        return refusal is not None
-
     def _on_input(self, msg: JointState) -> None:
-        if self._refused_for_publishers(INPUT):
-            return
+        if refusal := self.inputs.refusal(INPUT):
+            return self._reject("multiple_publishers", refusal, INPUT)
         try:
             t, u = from_joint_state(msg, self.plant.input_names)
             self.queue.input(u, t, time.monotonic())
@@ -132,8 +118,8 @@ class ObserverNode(Node):
             self._reject(r.reason, r.detail, INPUT)
 
     def _on_measurement(self, msg: JointState) -> None:
-        if self._refused_for_publishers(MEASURED_OUTPUT):
-            return
+        if refusal := self.inputs.refusal(MEASURED_OUTPUT):
+            return self._reject("multiple_publishers", refusal, MEASURED_OUTPUT)
         now = self.get_clock().now().nanoseconds
         try:
             t, y = from_joint_state(msg, self.plant.output_names)
@@ -146,11 +132,7 @@ class ObserverNode(Node):
         self.queue.measurement(t, y, (msg, now), time.monotonic())
 
     def _use_measurement(self, t: float, y: np.ndarray, item) -> None:
-        """
-        Use one measurement ``y`` (m,) at ``t`` (s) that MeasurementQueue released.
-
-        ``item`` is ``(message, node clock at its arrival in ns)``.
-        """
+        """Use ``y`` (m,) at ``t`` (s), released by the queue; ``item``: (message, arrival ns)."""
         msg, arrived_ns = item
         start = time.perf_counter()
         try:
@@ -162,11 +144,8 @@ class ObserverNode(Node):
             self.get_logger().info(resumed)
         self.last_header = msg.header  # stamp and frame of open-loop predictions
         self.estimates.publish(msg.header, (update.xhat, update.yhat, update.s))
-        self.stats.accepted += 1
-        self.status.measured(update, self.observer.bounds.at_bound(update.xhat))
-        if update.event not in ("ok", "first"):
-            self.stats.events[update.event] += 1
-            self.get_logger().warn(update.describe(), throttle_duration_sec=1.0)
+        if event := self.status.measured(update, self.observer.bounds.at_bound(update.xhat)):
+            self.get_logger().warn(event, throttle_duration_sec=1.0)
         self.stats.tick(start)
 
     def _predict_tick(self) -> None:
