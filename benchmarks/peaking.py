@@ -77,7 +77,8 @@ def run_system(variant, trajectories: int):
                 start = time.perf_counter()
                 xhat, metrics = run_method(run_cfg, est, sets[name])
                 h = headline_of(metrics)
-                row[name] = {"rmse_after": h["rmse_after"], "settling_s": h["settling_s"],
+                row[name] = {"rmse_after_transient": h["rmse_after_transient"],
+                             "convergence_time_s": h["convergence_time_s"],
                              "diverged": h["diverged"],
                              "max_abs_estimate": float(np.nanmax(np.abs(xhat))),
                              "seconds": round(time.perf_counter() - start, 2)}
@@ -87,7 +88,8 @@ def run_system(variant, trajectories: int):
                                             np.nanmax(err, axis=0))
             rows.append(row)
             print(f"{variant.key:20s} {row['method']:20s} {'box' if saturated else 'free':4s} " +
-                  "  ".join(f"{n}: {row[n]['rmse_after']:.3e} / {row[n]['settling_s']:.2f} s / "
+                  "  ".join(f"{n}: {row[n]['rmse_after_transient']:.3e} / "
+                            f"{row[n]['convergence_time_s']:.2f} s / "
                             f"{row[n]['diverged']} div / max|x̂| {row[n]['max_abs_estimate']:.3g}"
                             for n in SETS), flush=True)
     return {"system": variant.key, "title": variant.title, "rung": rung, **box,

@@ -41,6 +41,7 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
 import numpy as np
 
 from nn_smo_ros.config import Config, ConfigError, load_config, resolve_share_file
+from nn_smo_ros.core.metrics import Headline
 from nn_smo_ros.core.model_file import copy_model, load_model
 from nn_smo_ros.evaluation import (TestSet, make_estimator, make_test_sets, outside_box_sample,
                                    plant_bounded_set, run_method)
@@ -52,9 +53,9 @@ from experiments.reproduction import PAPER_SETUP, Variant, variant_config
 #: The classical observers a user would pick instead (the goal's "best tuned baseline").
 BASELINES = ("luenberger", "high_gain", "ekf", "ukf", "smc")
 #: Issue 6's targets beyond the comparison: variant -> (headline key, bound, what it is).
-TARGETS = {"reverse_duffing": ("mse_after", 2.226e-6, "MSE after the transient below the "
-                               "paper's 2.226e−6"),
-           "sin_cos_oscillator": ("settling_s", 1.5, "settled in under 1.5 s")}
+TARGETS = {"reverse_duffing": ("mse_after_transient", 2.226e-6, "MSE after the transient "
+                               "below the paper's 2.226e−6"),
+           "sin_cos_oscillator": ("convergence_time_s", 1.5, "settled in under 1.5 s")}
 #: With noise, the error after the transient must be within this factor of the best baseline's.
 NOISE_FACTOR = 1.5
 
@@ -232,13 +233,9 @@ def headline_of(metrics: Dict[str, Any]) -> Dict[str, float]:
     RMSE/MSE after the transient (mean over the non-diverged runs), median settling,
     settled fraction and diverged count.
     """
-    after = metrics["windows"].get("after_transient", metrics["windows"]["whole"])
-    conv = metrics["convergence_time"]
-    return {"rmse_after": after["rmse"]["overall"]["mean"],
-            "rmse_after_std": after["rmse"]["overall"]["std"],
-            "mse_after": after["mse"]["overall"]["mean"],
-            "settling_s": conv["median"], "settled_fraction": conv["settled_fraction"],
-            "diverged": int(metrics["diverged"]), "trajectories": int(metrics["trajectories"])}
+    return Headline.of(metrics).as_dict(
+        "rmse_after_transient", "rmse_after_transient_std", "mse_after_transient",
+        "convergence_time_s", "settled_fraction", "diverged", "trajectories")
 
 
 def selection_score(sets: Mapping[str, Mapping[str, float]]) -> float:
@@ -251,7 +248,7 @@ def selection_score(sets: Mapping[str, Mapping[str, float]]) -> float:
     val = [sets[k] for k in ("validation", "validation_out")]
     if any(v["diverged"] for v in val):
         return math.inf
-    values = [v["rmse_after"] for v in val]
+    values = [v["rmse_after_transient"] for v in val]
     return float(np.mean(values)) if all(np.isfinite(values)) else math.inf
 
 
@@ -313,7 +310,7 @@ def _score_rung(variant: Variant, key: str, sets: Dict[str, TestSet], base: Conf
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(record, indent=2, default=float))
     progress(f"{variant.key}/{key}: validation score {record['validation_score']:.3e}, "
-             f"in-domain RMSE after transient {scored['in_domain']['rmse_after']:.3e}")
+             f"in-domain RMSE after transient {scored['in_domain']['rmse_after_transient']:.3e}")
     return record
 
 
@@ -419,7 +416,7 @@ def _validation_key(record: Dict[str, Any]) -> tuple:
     transient (over the runs that did not diverge).
     """
     val = [record["sets"][k] for k in ("validation", "validation_out")]
-    rmse = [v["rmse_after"] for v in val]
+    rmse = [v["rmse_after_transient"] for v in val]
     return (sum(v["diverged"] for v in val),
             float(np.mean(rmse)) if all(np.isfinite(rmse)) else math.inf)
 
@@ -445,17 +442,19 @@ def verdict(ours: Dict[str, Dict[str, float]], baselines: Dict[str, Dict[str, Di
     the runs it survived.
     """
     finite = {m: b[set_name] for m, b in baselines.items()
-              if set_name in b and np.isfinite(b[set_name]["rmse_after"])}
-    best = min(finite, key=lambda m: (finite[m]["diverged"], finite[m]["rmse_after"])) \
+              if set_name in b and np.isfinite(b[set_name]["rmse_after_transient"])}
+    best = min(finite, key=lambda m: (finite[m]["diverged"], finite[m]["rmse_after_transient"])) \
         if finite else None
     o = ours[set_name]
     if best is None:
         return {"best": None, "wins": bool(o["diverged"] == 0), "ratio": math.nan}
     b = finite[best]
     return {"best": best,
-            "ratio": o["rmse_after"] / b["rmse_after"] if b["rmse_after"] else math.inf,
-            "wins": bool(o["diverged"] == 0 and o["rmse_after"] < b["rmse_after"]
-                         and o["settling_s"] < b["settling_s"])}
+            "ratio": (o["rmse_after_transient"] / b["rmse_after_transient"]
+                      if b["rmse_after_transient"] else math.inf),
+            "wins": bool(o["diverged"] == 0
+                         and o["rmse_after_transient"] < b["rmse_after_transient"]
+                         and o["convergence_time_s"] < b["convergence_time_s"])}
 
 
 def ship(variant: Variant, record: Dict[str, Any], models_dir: Path) -> Path:
@@ -498,7 +497,7 @@ def _f(v: Optional[float], unit: str = "") -> str:
 
 
 def _cell(h: Dict[str, float]) -> str:
-    return (f"{_f(h['rmse_after'])} / {_f(h['settling_s'], ' s')} / "
+    return (f"{_f(h['rmse_after_transient'])} / {_f(h['convergence_time_s'], ' s')} / "
             f"{h['diverged']}")
 
 
@@ -520,7 +519,8 @@ def ablation_table(records: Sequence[Dict[str, Any]], chosen: str) -> List[str]:
         parent = f" (on `{rung.parent}`)" if rung.parent else ""
         lines.append(f"| `{r['rung']}`{mark} | {rung.change}{parent} | "
                      f"{_f(r['validation_score'])} | {_cell(s['in_domain'])} | "
-                     f"{_cell(s['out_of_domain'])} | {_f(s['named']['rmse_after'])} | {trained} |")
+                     f"{_cell(s['out_of_domain'])} | {_f(s['named']['rmse_after_transient'])} | "
+                     f"{trained} |")
     return lines
 
 
@@ -533,7 +533,8 @@ def comparison_table(ours: Dict[str, Any], baselines: Dict[str, Dict[str, Dict[s
     for name, sets in rows:
         named = sets["named"]
         lines.append(f"| {name} | {_cell(sets['in_domain'])} | {_cell(sets['out_of_domain'])} | "
-                     f"{_f(named['rmse_after'])} / {_f(named['settling_s'], ' s')} |")
+                     f"{_f(named['rmse_after_transient'])} / "
+                     f"{_f(named['convergence_time_s'], ' s')} |")
     return lines
 
 

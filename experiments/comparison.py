@@ -31,6 +31,7 @@ import numpy as np
 import torch
 
 from nn_smo_ros.config import Config
+from nn_smo_ros.core.metrics import Headline
 from nn_smo_ros.evaluation import (BUDGET, METHODS, TestSet, candidates, make_estimator,
                                    make_test_sets, run_method, score)
 
@@ -87,8 +88,7 @@ def compare(cfg: Config, gain_network: Optional[torch.nn.Module], sets: Dict[str
 
 
 # ---- reporting ------------------------------------------------------------------------
-def _pm(block: Dict[str, float]) -> str:
-    mean, std = block["mean"], block["std"]
+def _pm(mean: float, std: float) -> str:
     if not np.isfinite(mean):
         return "—"
     return f"{mean:.3e} ± {std:.1e}"
@@ -102,15 +102,14 @@ def results_table(results: Dict[str, MethodResult], set_name: str) -> str:
         m = r.metrics.get(set_name)
         if m is None:
             continue
-        whole = m["windows"]["whole"]
-        after = m["windows"].get("after_transient", whole)
-        conv = m["convergence_time"]
-        median = conv["median"]
+        h = Headline.of(m)
+        median = h.convergence_time_s
         lines.append(
-            f"| {method} | {_pm(whole['rmse']['overall'])} | {_pm(after['rmse']['overall'])} | "
-            f"{_pm(after['mse']['overall'])} | "
+            f"| {method} | {_pm(h.rmse_whole, h.rmse_whole_std)} | "
+            f"{_pm(h.rmse_after_transient, h.rmse_after_transient_std)} | "
+            f"{_pm(h.mse_after_transient, h.mse_after_transient_std)} | "
             f"{'never' if not np.isfinite(median) else f'{median:.2f} s'} | "
-            f"{conv['settled_fraction'] * 100:.0f} % | {m['diverged']} / {m['trajectories']} |")
+            f"{h.settled_fraction * 100:.0f} % | {h.diverged} / {h.trajectories} |")
     return "\n".join(lines)
 
 

@@ -43,7 +43,7 @@ import numpy as np
 import torch
 
 from nn_smo_ros.config import Config, load_config, resolve_share_file
-from nn_smo_ros.core.metrics import estimation_metrics
+from nn_smo_ros.core.metrics import Headline, estimation_metrics
 from nn_smo_ros.core.model_file import check_model, load_model
 from nn_smo_ros.core.observer import Observer
 from nn_smo_ros.evaluation import BUDGET, METHODS
@@ -322,14 +322,13 @@ def paper_readings(cfg: Config, gain_network: torch.nn.Module, count: int) -> Li
             for w in windows:
                 m = estimation_metrics(traj.t.numpy(), traj.x.numpy(), xhat, c.plant.state_names,
                                        w, c["evaluation.threshold"])
-                block = m["windows"].get("after_transient", m["windows"]["whole"])
+                h = Headline.of(m)
                 rows.append({"truth": truth, "noise_std": level, "window_from_s": w,
-                             "mse": block["mse"]["overall"]["mean"],
-                             "rmse": block["rmse"]["overall"]["mean"],
-                             "mae": block["mae"]["overall"]["mean"],
+                             "mse": h.mse_after_transient, "rmse": h.rmse_after_transient,
+                             "mae": h.mae_after_transient,
                              "named_mse": float(np.mean((traj.x.numpy()[0] - xhat[0])[
                                  traj.t.numpy() >= w] ** 2)),
-                             "settling_time_s": m["convergence_time"]["median"]})
+                             "settling_time_s": h.convergence_time_s})
     return rows
 
 
@@ -341,9 +340,7 @@ def _fmt(v: Optional[float], unit: str = "") -> str:
 
 
 def _after(result: MethodResult, set_name: str, metric: str = "rmse") -> float:
-    m = result.metrics[set_name]
-    block = m["windows"].get("after_transient", m["windows"]["whole"])
-    return block[metric]["overall"]["mean"]
+    return getattr(Headline.of(result.metrics[set_name]), f"{metric}_after_transient")
 
 
 def _best_baseline(results: Dict[str, MethodResult], set_name: str) -> Optional[str]:

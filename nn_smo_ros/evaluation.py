@@ -51,7 +51,7 @@ import torch
 from .config import Config
 from .core.baselines import (ExtendedKalmanFilter, FilterSettings, UnscentedKalmanFilter,
                              high_gain_settings)
-from .core.metrics import estimation_metrics
+from .core.metrics import Headline, estimation_metrics
 from .core.observer import Observer
 from .core.simulation import Trajectories, sample_box
 from .experiment import DTYPE, initial_conditions, simulate_measurements
@@ -253,8 +253,4 @@ def run_method(cfg: Config, estimator, test_set: TestSet) -> Tuple[np.ndarray, D
 
 def score(metrics: Dict[str, Any]) -> float:
     """Tuning objective: mean RMSE after the transient, inf if any run diverged."""
-    if metrics["diverged"]:
-        return float("inf")
-    value = metrics["windows"].get("after_transient", metrics["windows"]["whole"])
-    value = value["rmse"]["overall"]["mean"]
-    return float(value) if np.isfinite(value) else float("inf")
+    return Headline.of(metrics).score()

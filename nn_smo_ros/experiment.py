@@ -31,7 +31,7 @@ import torch
 
 from .config import Config, ConfigError, resolve_share_file
 from .core.gain_network import GainNetwork
-from .core.metrics import estimation_metrics
+from .core.metrics import Headline, estimation_metrics
 from .core.choices import MODES
 from .core.model_file import (ModelFileError, ModelFileWatch, build_metadata, check_model,
                               load_model_file, save_model)
@@ -296,12 +296,6 @@ def summary(ev: Evaluation) -> Dict[str, Any]:
 
 def headline(metrics: Dict[str, Any]) -> Dict[str, float]:
     """Return the few numbers worth printing: RMSE whole/after transient, MSE after, settling."""
-    after = metrics["windows"].get("after_transient", metrics["windows"]["whole"])
-    whole = metrics["windows"]["whole"]
-    return {"rmse_whole": whole["rmse"]["overall"]["mean"],
-            "rmse_after_transient": after["rmse"]["overall"]["mean"],
-            "mse_after_transient": after["mse"]["overall"]["mean"],
-            "mae_after_transient": after["mae"]["overall"]["mean"],
-            "convergence_time_s": metrics["convergence_time"]["median"],
-            "settled_fraction": metrics["convergence_time"]["settled_fraction"],
-            "diverged": metrics["diverged"]}
+    return Headline.of(metrics).as_dict(
+        "rmse_whole", "rmse_after_transient", "mse_after_transient", "mae_after_transient",
+        "convergence_time_s", "settled_fraction", "diverged")

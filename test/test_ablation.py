@@ -62,9 +62,9 @@ def test_the_prediction_horizon_scales_with_the_systems_transient():
 
 
 def _h(rmse, settling=1.0, diverged=0):
-    return {"rmse_after": rmse, "rmse_after_std": 0.0, "mse_after": rmse ** 2,
-            "settling_s": settling, "settled_fraction": 1.0, "diverged": diverged,
-            "trajectories": 50}
+    return {"rmse_after_transient": rmse, "rmse_after_transient_std": 0.0,
+            "mse_after_transient": rmse ** 2, "convergence_time_s": settling,
+            "settled_fraction": 1.0, "diverged": diverged, "trajectories": 50}
 
 
 def test_selection_is_on_validation_and_a_diverged_validation_run_disqualifies():
@@ -194,7 +194,7 @@ def test_the_goal_check_with_the_saturation_box_reads_the_peaking_benchmark():
     The best baseline is found by the same rule (fewest diverged, then lowest RMSE).
     """
     def row(method, saturated, rmse, settling, diverged):
-        h = {"rmse_after": rmse, "settling_s": settling, "diverged": diverged,
+        h = {"rmse_after_transient": rmse, "convergence_time_s": settling, "diverged": diverged,
              "max_abs_estimate": 1.0}
         return {"method": method, "saturated": saturated, "in_domain": h, "out_of_domain": h}
 

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from nn_smo_ros.core import convergence_time, estimation_metrics
+from nn_smo_ros.core.metrics import Headline
 
 
 def test_metrics_by_hand():
@@ -61,3 +62,25 @@ def test_diverged_trajectories_are_counted_not_averaged():
 def test_shape_errors():
     with pytest.raises(ValueError, match="shape \\(B, N, n\\)"):
         estimation_metrics(np.arange(3.0), np.zeros((1, 3, 1)), np.zeros((1, 4, 1)), ["a"])
+
+
+def test_headline_reads_the_windows_and_scores_a_divergence_as_infinite():
+    t = np.arange(5) * 1.0
+    x = np.ones((2, 5, 1))
+    xhat = x.copy()
+    xhat[0, :, 0] += [0.4, 0.2, 0.1, 0.1, 0.1]
+    xhat[1, :, 0] += [0.2, 0.0, 0.3, 0.3, 0.3]
+    h = Headline.of(estimation_metrics(t, x, xhat, ["a"], transient=2.0, threshold=0.05))
+    assert h.rmse_after_transient == pytest.approx((0.1 + 0.3) / 2)
+    assert h.rmse_after_transient_std == pytest.approx(0.1)
+    assert h.mse_after_transient == pytest.approx((0.01 + 0.09) / 2)
+    assert h.rmse_whole == pytest.approx((np.sqrt(0.23 / 5) + np.sqrt(0.31 / 5)) / 2)
+    assert h.settled_fraction == 0.0 and h.convergence_time_s == np.inf
+    assert h.trajectories == 2 and h.diverged == 0 and h.score() == h.rmse_after_transient
+    assert h.as_dict("diverged", "trajectories") == {"diverged": 0, "trajectories": 2}
+    xhat[1, 3, 0] = np.nan
+    diverged = Headline.of(estimation_metrics(t, x, xhat, ["a"], transient=2.0))
+    assert diverged.diverged == 1 and diverged.score() == np.inf
+    # A transient longer than the run: the whole run is the window "after" it.
+    short = Headline.of(estimation_metrics(t, x[:1], xhat[:1], ["a"], transient=10.0))
+    assert short.rmse_after_transient == short.rmse_whole

@@ -22,7 +22,9 @@ the mean and standard deviation over trajectories.
 """
 from __future__ import annotations
 
-from typing import Dict, Sequence
+import math
+from dataclasses import asdict, dataclass
+from typing import Any, Dict, Mapping, Sequence
 
 import numpy as np
 
@@ -135,3 +137,57 @@ def estimation_metrics(t: np.ndarray, x_true: np.ndarray, x_hat: np.ndarray,
         "median": float(np.median(settle)),
     }
     return result
+
+
+@dataclass(frozen=True)
+class Headline:
+    """
+    The figures worth reporting of one test set's :func:`estimation_metrics`.
+
+    RMSE, MSE and MAE are means over the non-diverged runs of each run's error over all
+    states (state units; MSE in their squares), with the standard deviation over runs;
+    "after the transient" is the window ``t >= t0 + transient`` (the whole run where that
+    window is empty). ``convergence_time_s`` is the median settling time (s; inf when most
+    runs never settle), ``settled_fraction`` the share of runs that settled, ``diverged`` the
+    runs with a non-finite estimate, of ``trajectories``. Every report of the package and of
+    the bench reads these, under these names.
+    """
+
+    rmse_whole: float
+    rmse_whole_std: float
+    rmse_after_transient: float
+    rmse_after_transient_std: float
+    mse_after_transient: float
+    mse_after_transient_std: float
+    mae_after_transient: float
+    convergence_time_s: float
+    settled_fraction: float
+    diverged: int
+    trajectories: int
+
+    @classmethod
+    def of(cls, metrics: Mapping[str, Any]) -> "Headline":
+        """Read the headline of an :func:`estimation_metrics` result."""
+        whole = metrics["windows"]["whole"]
+        after = metrics["windows"].get("after_transient", whole)
+        conv = metrics["convergence_time"]
+        return cls(
+            rmse_whole=whole["rmse"]["overall"]["mean"],
+            rmse_whole_std=whole["rmse"]["overall"]["std"],
+            rmse_after_transient=after["rmse"]["overall"]["mean"],
+            rmse_after_transient_std=after["rmse"]["overall"]["std"],
+            mse_after_transient=after["mse"]["overall"]["mean"],
+            mse_after_transient_std=after["mse"]["overall"]["std"],
+            mae_after_transient=after["mae"]["overall"]["mean"],
+            convergence_time_s=conv["median"], settled_fraction=conv["settled_fraction"],
+            diverged=int(metrics["diverged"]), trajectories=int(metrics["trajectories"]))
+
+    def score(self) -> float:
+        """Return the tuning objective: RMSE after the transient, inf if any run diverged."""
+        value = self.rmse_after_transient
+        return float(value) if not self.diverged and math.isfinite(value) else math.inf
+
+    def as_dict(self, *keys: str) -> Dict[str, Any]:
+        """Return the fields named by ``keys`` (all of them by default) as a dict."""
+        values = asdict(self)
+        return {k: values[k] for k in keys} if keys else values
