@@ -103,12 +103,16 @@ def observer_initial_states(cfg: Config, count: int, seed: int, include_default:
 
 def simulate_measurements(cfg: Config, x0: torch.Tensor, horizon: float,
                           seed: int) -> Trajectories:
-    """Simulate the configured plant, input and noise from each row of ``x0``."""
+    """
+    Simulate the configured plant, input and noise from each row of ``x0``.
+
+    The plant is :attr:`Config.truth_plant`: the model's, with ``simulation.plant_params``.
+    """
     dt = cfg["simulation.dt"]
     steps = max(1, int(round(horizon / dt)))
-    return simulate(cfg.plant, x0, cfg.input_signal(), dt, steps, cfg["simulation.integrator"],
-                    cfg["simulation.process_noise_std"], cfg["simulation.measurement_noise_std"],
-                    seed, cfg["simulation.substeps"])
+    return simulate(cfg.truth_plant, x0, cfg.input_signal(), dt, steps,
+                    cfg["simulation.integrator"], cfg["simulation.process_noise_std"],
+                    cfg["simulation.measurement_noise_std"], seed, cfg["simulation.substeps"])
 
 
 def simulated_training_data(cfg: Config) -> Tuple[TrainingData, Optional[TrainingData]]:

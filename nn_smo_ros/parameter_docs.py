@@ -88,8 +88,10 @@ def parameters_markdown() -> str:
              "an error naming it. Each node declares only the parameters it uses, so a "
              "parameter file can be shared by all of them and by the tools; the others "
              "are left undeclared, and ROS ignores them. Plant parameters "
-             "(`plant.params.<name>`, floats) are declared from the plant's own defaults; "
-             "see [plants](plants.md).", ""]
+             "(`plant.params.<name>`, floats) are declared from the plant's own defaults: "
+             "the coefficients of the observer's model. `simulation.plant_params.<name>` "
+             "sets the simulated plant's own (the truth, where it differs from the model: "
+             "a model mismatch); see [plants](plants.md).", ""]
     lines += [f"- [`{g}.*`](#{g}): {GROUPS.get(g, '')}" for g in groups]
     for group, specs in groups.items():
         lines += ["", f"## {group}", "", GROUPS.get(group, ""), "", _declared_by(group),

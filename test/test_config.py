@@ -13,11 +13,12 @@
 # limitations under the License.
 
 """Configuration: the shipped YAML files load, bad values are refused with a clear message."""
+import math
 from pathlib import Path
 
 import pytest
 
-from nn_smo_ros.config import (PARAMETERS, ConfigError, load_config, parse_override,
+from nn_smo_ros.config import (PARAMETERS, Config, ConfigError, load_config, parse_override,
                                read_parameter_file, resolve_share_file)
 
 CONFIGS = sorted(Path("config").glob("*.yaml"))
@@ -66,7 +67,7 @@ def test_unknown_key_is_refused_with_a_suggestion(tmp_path):
     ("training.adam_steps", 1.5, r"expected an integer"),
     ("gain_network.features", ["t", "v"], r"entries from .* \(not \['v'\]\)"),
     ("plant.name", "nope", r"unknown plant 'nope'"),
-    ("plant.params.a", 1.0, r"plant 'sin_cos_oscillator' has no parameter\(s\) \['a'\]"),
+    ("plant.params.d", 1.0, r"plant 'sin_cos_oscillator' has no parameter\(s\) \['d'\]"),
 ])
 def test_bad_values_are_refused(key, value, message):
     with pytest.raises(ConfigError, match=message):
@@ -197,3 +198,33 @@ def test_the_bag_tools_and_the_schema_load_no_torch():
     done = subprocess.run([sys.executable, "-c", code, str(config)], capture_output=True,
                           text=True, timeout=120)
     assert done.returncode == 0, done.stderr
+
+
+def test_the_simulated_plant_takes_its_own_coefficients_and_the_model_keeps_its():
+    """Check ``simulation.plant_params``: a model mismatch is configuration, not code."""
+    cfg = Config({"plant.name": "sin_cos_oscillator", "plant.params.c": 0.9,
+                  "simulation.plant_params.a": 1.1, "simulation.plant_params.b": 1.1})
+    assert cfg.plant.params == {"a": 1.0, "b": 1.0, "c": 0.9}         # the observer's model
+    assert cfg.truth_plant.params == {"a": 1.1, "b": 1.1, "c": 0.9}   # the real plant
+    assert cfg.with_overrides({"observer.k0": 1.0}).truth_plant.params == cfg.truth_plant.params
+    nominal = Config({"plant.name": "sin_cos_oscillator"})
+    assert nominal.truth_plant is nominal.plant
+    with pytest.raises(ConfigError, match=r"simulation.plant_params: .*\['d'\]"):
+        Config({"plant.name": "sin_cos_oscillator", "simulation.plant_params.d": 1.0})
+    with pytest.raises(ConfigError, match="'simulation.plant_params.a' = 'x': expected a number"):
+        Config({"plant.name": "sin_cos_oscillator", "simulation.plant_params.a": "x"})
+
+
+def test_simulated_measurements_come_from_the_simulated_plant():
+    import torch
+
+    from nn_smo_ros.experiment import simulate_measurements
+    x0 = torch.tensor([[1.0, 1.0]], dtype=torch.float64)
+    nominal = Config({"plant.name": "sin_cos_oscillator"})
+    real = nominal.with_overrides({"simulation.plant_params.a": 1.1})
+    a, b = (simulate_measurements(c, x0, 1.0, seed=0) for c in (nominal, real))
+    assert torch.equal(a.x[:, 0], b.x[:, 0]) and not torch.allclose(a.x[:, -1], b.x[:, -1])
+    # One Euler step of the perturbed plant, by hand.
+    dt = nominal["simulation.dt"]
+    expected = 1.0 + dt * (1.0 + 1.1 * math.sin(1.0))
+    assert b.x[0, 1, 0].item() == pytest.approx(expected, rel=1e-12)

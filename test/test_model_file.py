@@ -92,6 +92,17 @@ def test_mismatched_model_is_refused_with_what_differs(trained):
         check_model(meta, make_plant("three_tank", params={"S_T": 0.02}), 0.1, "euler")
 
 
+def test_a_model_written_before_its_plant_named_coefficients_fits_their_defaults():
+    """Check that metadata without a coefficient means its default (the paper's equation)."""
+    plant = make_plant("sin_cos_oscillator")
+    metadata = build_metadata(plant, GainNetwork(2, 1, 0), 0.01, "rk4", {}, {})
+    old = {**metadata, "plant": {"name": "sin_cos_oscillator", "output": "x1", "params": {}}}
+    check_model(old, plant, 0.01, "rk4")
+    with pytest.raises(ModelMismatchError, match="plant parameter a: model 1.0, configured 1.1"):
+        check_model(old, make_plant("sin_cos_oscillator", params={"a": 1.1}), 0.01, "rk4")
+    assert metadata["plant"]["params"] == {"a": 1.0, "b": 1.0, "c": 1.0}
+
+
 def _archive(source: bytes, change: Callable[[str, bytes], Optional[bytes]] = lambda n, b: b,
              add: Tuple[Tuple[str, bytes], ...] = ()) -> bytes:
     """

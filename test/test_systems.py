@@ -98,6 +98,30 @@ def test_unknown_plant_lists_registered():
         assert name in str(err.value)
 
 
+@pytest.mark.parametrize("name,params,x,expected", [
+    ("harmonic_oscillator", {"k": 2.0}, [2.0, -1.0, 3.0], [-1.0, -12.0, 0.0]),
+    ("sin_cos_oscillator", {"a": 2.0, "b": 0.5, "c": 3.0}, [1.0, 1.0],
+     [1.0 + 2.0 * math.sin(1.0), -0.5 + 3.0 * math.cos(1.0)]),
+    ("sanfelice", {"a": 2.0, "b": 3.0}, [1.0, 2.0], [4.0 * S2, -3.0 * 4.0 / S2]),
+    ("sanfelice_modified", {"a": 0.5, "b": 2.0}, [1.0, 1.0], [0.5 * S2, -2.0 / S2]),
+    ("reverse_duffing", {"a": 1.1, "b": 0.9}, [0.5, 2.0], [8.8, -0.45]),
+])
+def test_every_benchmark_names_its_coefficients_and_they_act(name, params, x, expected):
+    """Check each coefficient scales its term, and that the defaults are the paper's terms."""
+    plant = make_plant(name, params=params)
+    assert set(params) == set(plant.default_params) and all(
+        v == 1.0 for v in plant.default_params.values())
+    f = plant.drift(torch.tensor([x], dtype=torch.float64))[0]
+    assert f.tolist() == pytest.approx(expected, rel=1e-12)
+    assert plant.identity["params"] == params
+
+
+def test_every_registered_benchmark_has_coefficients():
+    assert all(PLANTS[name].default_params for name in (
+        "rossler", "harmonic_oscillator", "sin_cos_oscillator", "sanfelice",
+        "sanfelice_modified", "three_tank", "reverse_duffing"))
+
+
 def test_unknown_parameter_lists_known():
     with pytest.raises(PlantError, match=r"no parameter\(s\) \['d'\].*\['a', 'b', 'c'\]"):
         make_plant("rossler", params={"d": 1.0})

@@ -39,11 +39,11 @@ The package: :mod:`.schema` (:class:`ParamSpec`, :class:`ConfigError`), :mod:`.g
 from .files import (PACKAGE, flatten, load_config, parse_override, read_parameter_file,
                     resolve_share_file, share_directories)
 from .groups import (GROUP_DESCRIPTIONS, NODE_PARAMETERS, PARAMETERS, PLANT_PARAM_PREFIX, SPECS,
-                     selected_specs)
+                     TRUTH_PARAM_PREFIX, selected_specs)
 from .schema import ConfigError, ParamSpec, parameter
 from .settings import Config
 
 __all__ = ["Config", "ConfigError", "GROUP_DESCRIPTIONS", "NODE_PARAMETERS", "PACKAGE",
-           "PARAMETERS", "PLANT_PARAM_PREFIX", "ParamSpec", "SPECS", "flatten", "load_config",
-           "parameter", "parse_override", "read_parameter_file", "resolve_share_file",
-           "selected_specs", "share_directories"]
+           "PARAMETERS", "PLANT_PARAM_PREFIX", "ParamSpec", "SPECS", "TRUTH_PARAM_PREFIX",
+           "flatten", "load_config", "parameter", "parse_override", "read_parameter_file",
+           "resolve_share_file", "selected_specs", "share_directories"]

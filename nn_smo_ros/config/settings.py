@@ -19,7 +19,7 @@ import difflib
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
-from .groups import PLANT_PARAM_PREFIX, SPECS
+from .groups import PLANT_PARAM_PREFIX, SPECS, TRUTH_PARAM_PREFIX
 from .schema import ConfigError, ParamSpec
 
 if TYPE_CHECKING:  # the core (and torch) load only when a builder below runs
@@ -57,10 +57,13 @@ class Config:
         self.specs = {**SPECS, **{s.name: s for s in extra_specs}}
         self.values: Dict[str, Any] = {k: s.default for k, s in self.specs.items()}
         plant_params: Dict[str, float] = {}
+        truth_params: Dict[str, float] = {}
         unknown = []
         for key, value in values.items():
             if key.startswith(PLANT_PARAM_PREFIX):
                 plant_params[key[len(PLANT_PARAM_PREFIX):]] = value
+            elif key.startswith(TRUTH_PARAM_PREFIX):
+                truth_params[key[len(TRUTH_PARAM_PREFIX):]] = value
             elif key in self.specs:
                 self.values[key] = self.specs[key].check(value)
             elif key in ("use_sim_time",) or key.startswith("qos_overrides."):
@@ -70,12 +73,18 @@ class Config:
         if unknown:
             raise ConfigError(f"{source}: unknown parameter(s) " + "; ".join(
                 f"'{k}'{_suggest(k, self.specs)}" for k in unknown))
-        for key, value in plant_params.items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(
-                    f"{source}: plant parameter '{key}' = {value!r}: expected a number")
+        for prefix, given in ((PLANT_PARAM_PREFIX, plant_params),
+                              (TRUTH_PARAM_PREFIX, truth_params)):
+            for key, value in given.items():
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise ConfigError(f"{source}: plant parameter '{prefix}{key}' = {value!r}: "
+                                      "expected a number")
         self.plant_params = {k: float(v) for k, v in plant_params.items()}
+        #: The simulated plant's coefficients where they differ from the model's
+        #: (``simulation.plant_params.<name>``): a model mismatch is a configuration.
+        self.truth_params = {k: float(v) for k, v in truth_params.items()}
         self._plant: Optional[Plant] = None
+        self._truth_plant: Optional[Plant] = None
         self._cross_check()
 
     def declares(self, name: str) -> bool:
@@ -89,6 +98,8 @@ class Config:
             return
         from ..core.saturation import EstimateBounds
         self.plant  # build (and so validate) the plant now
+        if self.truth_params:
+            self.truth_plant
         if not self.declares("observer.xhat0"):
             return
         try:
@@ -123,6 +134,7 @@ class Config:
         """Return a copy with some values replaced (validated again)."""
         merged = {**self.values,
                   **{PLANT_PARAM_PREFIX + k: v for k, v in self.plant_params.items()},
+                  **{TRUTH_PARAM_PREFIX + k: v for k, v in self.truth_params.items()},
                   **overrides}
         extra = [s for k, s in self.specs.items() if k not in SPECS]
         return Config(merged, extra, self.source, self.declared)
@@ -139,6 +151,26 @@ class Config:
             except ValueError as err:
                 raise ConfigError(f"{self.source}: {err}") from err
         return self._plant
+
+    @property
+    def truth_plant(self) -> Plant:
+        """
+        Return the simulated plant: the model's, with ``simulation.plant_params`` applied.
+
+        It is :attr:`plant` itself where no coefficient differs. The simulator node and every
+        tool that simulates measurements integrate this one; observers, baselines and
+        training keep :attr:`plant` (the model), so a model mismatch is configured, not coded.
+        """
+        from ..core.systems import make_plant
+        if not self.truth_params:
+            return self.plant
+        if self._truth_plant is None:
+            try:
+                self._truth_plant = make_plant(self["plant.name"], self["plant.output"],
+                                               {**self.plant_params, **self.truth_params})
+            except ValueError as err:
+                raise ConfigError(f"{self.source}: simulation.plant_params: {err}") from err
+        return self._truth_plant
 
     def _vector(self, key: str, default: Sequence[float]) -> List[float]:
         value = list(self[key]) or list(default)

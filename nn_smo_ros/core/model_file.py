@@ -682,8 +682,11 @@ def model_mismatches(metadata: Mapping[str, Any], plant: Plant, dt: Optional[flo
         diffs.append(f"plant: model '{mp.get('name')}', configured '{plant.name}'")
     if mp.get("output") != plant.output_variant:
         diffs.append(f"output: model '{mp.get('output')}', configured '{plant.output_variant}'")
-    for key in sorted(set(mp.get("params", {})) | set(plant.params)):
-        a, b = mp.get("params", {}).get(key), plant.params.get(key)
+    # A model written before its plant declared a coefficient was trained with the default
+    # (the equation as the paper writes it, without the coefficient).
+    trained = {**plant.default_params, **mp.get("params", {})}
+    for key in sorted(set(trained) | set(plant.params)):
+        a, b = trained.get(key), plant.params.get(key)
         if a is None or b is None or not _close(a, b):
             diffs.append(f"plant parameter {key}: model {a}, configured {b}")
     for key, value in (("n", plant.n), ("m", plant.m), ("p", plant.p)):

@@ -305,7 +305,12 @@ class Rossler(Plant):
 
 
 class HarmonicOscillator(Plant):
-    """System 2: harmonic oscillator of unknown frequency ``x1'=x2, x2'=-x3 x1, x3'=0``."""
+    """
+    System 2: harmonic oscillator of unknown frequency ``x1'=x2, x2'=-k x3 x1, x3'=0``.
+
+    ``k`` (1, the paper's) scales the restoring term: a real oscillator whose frequency
+    state ``x3`` is read through a miscalibrated stiffness.
+    """
 
     name = "harmonic_oscillator"
     description = "2: harmonic oscillator with unknown (constant, unmeasured) frequency x3, y = x1"
@@ -317,14 +322,19 @@ class HarmonicOscillator(Plant):
     xhat0 = (1.0, 1.0, 2.0)
     x0_range = ((-2.0, -2.0, 1.0), (2.0, 2.0, 4.0))
     xhat0_range = ((-2.0, -2.0, 1.0), (2.0, 2.0, 4.0))
+    default_params = {"k": 1.0}
 
     def drift(self, x, ops: ArrayOps = TORCH_OPS):
         x1, x2, x3 = ops.unbind(x)
-        return ops.stack((x2, -x3 * x1, ops.zeros_like(x3)))
+        return ops.stack((x2, -self.params["k"] * x3 * x1, ops.zeros_like(x3)))
 
 
 class SinCosOscillator(Plant):
-    """System 3: ``x1' = x2 + sin x1, x2' = -x1 + cos x2`` with ``y = x1`` or ``y = x1 + x2``."""
+    """
+    System 3: ``x1' = x2 + a sin x1, x2' = -b x1 + c cos x2``, ``y = x1`` or ``y = x1 + x2``.
+
+    The paper's coefficients are ``a = b = c = 1``.
+    """
 
     name = "sin_cos_oscillator"
     description = "3: x1'=x2+sin x1, x2'=-x1+cos x2 (Miao & Gatsis 2023), y = x1 or y = x1+x2"
@@ -337,14 +347,20 @@ class SinCosOscillator(Plant):
     x0_range = ((-1.0, -1.0), (1.0, 1.0))
     xhat0_range = ((-2.0, -2.0), (2.0, 2.0))
     state_range = ((-6.0, -6.0), (6.0, 6.0))  # the box of benchmarks/peaking.py
+    default_params = {"a": 1.0, "b": 1.0, "c": 1.0}
 
     def drift(self, x, ops: ArrayOps = TORCH_OPS):
+        a, b, c = self.params["a"], self.params["b"], self.params["c"]
         x1, x2 = ops.unbind(x)
-        return ops.stack((x2 + ops.sin(x1), -x1 + ops.cos(x2)))
+        return ops.stack((x2 + a * ops.sin(x1), -b * x1 + c * ops.cos(x2)))
 
 
 class Sanfelice(Plant):
-    """System 4: ``x1' = x2 sqrt(1+x1^2), x2' = -x1 x2^2 / sqrt(1+x1^2)`` (Sanfelice & Praly)."""
+    """
+    System 4: ``x1' = a x2 sqrt(1+x1^2), x2' = -b x1 x2^2 / sqrt(1+x1^2)`` (Sanfelice & Praly).
+
+    The paper's coefficients are ``a = b = 1``.
+    """
 
     name = "sanfelice"
     description = "4: Sanfelice-Praly academic system, weakly observable, y = x1+x2 or y = x1"
@@ -356,18 +372,21 @@ class Sanfelice(Plant):
     xhat0 = (0.0, 0.0)
     x0_range = ((-1.0, -1.0), (1.0, 1.0))
     xhat0_range = ((-2.0, -2.0), (2.0, 2.0))
+    default_params = {"a": 1.0, "b": 1.0}
 
     def drift(self, x, ops: ArrayOps = TORCH_OPS):
+        a, b = self.params["a"], self.params["b"]
         x1, x2 = ops.unbind(x)
         r = ops.sqrt(1.0 + x1 * x1)
-        return ops.stack((x2 * r, -x1 * x2 * x2 / r))
+        return ops.stack((a * x2 * r, -b * x1 * x2 * x2 / r))
 
 
 class SanfeliceModified(Sanfelice):
     """
-    System 5: ``x1' = x2 sqrt(1+x2^2), x2' = -x1 x2^2 / sqrt(1+x2^2)``, ``y = x1``.
+    System 5: ``x1' = a x2 sqrt(1+x2^2), x2' = -b x1 x2^2 / sqrt(1+x2^2)``, ``y = x1``.
 
-    System 4 with the nonlinearity moved to x2; same initial conditions and ranges.
+    System 4 with the nonlinearity moved to x2; same initial conditions, ranges and
+    coefficients (the paper's: ``a = b = 1``).
     """
 
     name = "sanfelice_modified"
@@ -378,9 +397,10 @@ class SanfeliceModified(Sanfelice):
     state_range = ((-6.0, -4.0), (6.0, 4.0))  # the box of benchmarks/peaking.py
 
     def drift(self, x, ops: ArrayOps = TORCH_OPS):
+        a, b = self.params["a"], self.params["b"]
         x1, x2 = ops.unbind(x)
         r = ops.sqrt(1.0 + x2 * x2)
-        return ops.stack((x2 * r, -x1 * x2 * x2 / r))
+        return ops.stack((a * x2 * r, -b * x1 * x2 * x2 / r))
 
 
 class ThreeTank(Plant):
@@ -436,7 +456,11 @@ class ThreeTank(Plant):
 
 
 class ReverseDuffing(Plant):
-    """System 7: reverse Duffing oscillator ``x1' = x2^3, x2' = -x1``, ``y = x1``."""
+    """
+    System 7: reverse Duffing oscillator ``x1' = a x2^3, x2' = -b x1``, ``y = x1``.
+
+    The paper's coefficients are ``a = b = 1``.
+    """
 
     name = "reverse_duffing"
     description = "7: reverse Duffing oscillator (weak differential observability), y = x1"
@@ -449,10 +473,12 @@ class ReverseDuffing(Plant):
     x0_range = ((-1.0, -1.0), (1.0, 1.0))
     xhat0_range = ((-2.0, -2.0), (2.0, 2.0))
     state_range = ((-5.0, -4.0), (5.0, 4.0))  # the box of benchmarks/peaking.py
+    default_params = {"a": 1.0, "b": 1.0}
 
     def drift(self, x, ops: ArrayOps = TORCH_OPS):
+        a, b = self.params["a"], self.params["b"]
         x1, x2 = ops.unbind(x)
-        return ops.stack((x2 ** 3, -x1))
+        return ops.stack((a * x2 ** 3, -b * x1))
 
 
 # ---------------------------------------------------------------------------------

@@ -23,8 +23,8 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ..config import (NODE_PARAMETERS, PARAMETERS, PLANT_PARAM_PREFIX, Config, ConfigError,
-                      ParamSpec, selected_specs)
+from ..config import (NODE_PARAMETERS, PARAMETERS, PLANT_PARAM_PREFIX, TRUTH_PARAM_PREFIX, Config,
+                      ConfigError, ParamSpec, selected_specs)
 
 _TYPES = {
     "bool": (ParameterType.PARAMETER_BOOL, Parameter.Type.BOOL),
@@ -72,7 +72,8 @@ def declare_config(node: Node, executable: str) -> Config:
     # rclpy keeps the --params-file / -p values here until they are declared.
     overrides: Dict[str, Parameter] = dict(getattr(node, "_parameter_overrides", {}))
     known = {s.name for s in PARAMETERS}
-    unknown = [k for k in overrides if k not in known and not k.startswith(PLANT_PARAM_PREFIX)
+    unknown = [k for k in overrides if k not in known
+               and not k.startswith((PLANT_PARAM_PREFIX, TRUTH_PARAM_PREFIX))
                and k not in ROS_OWN_PARAMETERS and not k.startswith("qos_overrides.")]
     if unknown:
         Config({k: overrides[k].value for k in unknown})  # raises with suggestions
@@ -92,10 +93,13 @@ def declare_config(node: Node, executable: str) -> Config:
         values[spec.name] = spec.default if value is None else (
             list(value) if spec.kind.endswith("[]") else value)
     for name, param in overrides.items():
-        if name.startswith(PLANT_PARAM_PREFIX) and "plant" in selection:
+        if (name.startswith(PLANT_PARAM_PREFIX) and "plant" in selection
+                or name.startswith(TRUTH_PARAM_PREFIX) and "simulation" in selection):
             node.declare_parameter(name, param.value, ParameterDescriptor(
                 name=name, type=ParameterType.PARAMETER_DOUBLE,
-                description="Plant parameter (see the plant's default_params)"))
+                description="Plant parameter (see the plant's default_params)"
+                if name.startswith(PLANT_PARAM_PREFIX) else
+                "The simulated plant's own coefficient (the truth; default: plant.params)"))
             values[name] = param.value
     return Config(values, source=f"parameters of node '{node.get_name()}'",
                   declared=[spec.name for spec in specs])

@@ -74,7 +74,7 @@ class PlantSimulatorNode(Node):
         super().__init__(node_name, **kwargs)
         self.cfg: Config = declare_config(self, "plant_simulator_node")
         cfg = self.cfg
-        self.plant = cfg.plant
+        self.plant = cfg.truth_plant  # the model's, with simulation.plant_params
         self.signal = cfg.input_signal()
         self.dt = cfg["simulation.dt"]
         self.horizon = cfg["simulation.horizon"]

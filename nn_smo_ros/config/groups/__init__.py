@@ -32,6 +32,8 @@ GROUP_DESCRIPTIONS: Dict[str, str] = {
     for m in _MODULES}
 SPECS: Dict[str, ParamSpec] = {s.name: s for s in PARAMETERS}
 PLANT_PARAM_PREFIX = "plant.params."
+#: The simulated plant's own coefficients (the truth), where they differ from the model's.
+TRUTH_PARAM_PREFIX = "simulation.plant_params."
 
 #: What each node declares: groups ('observer': every observer.* parameter) or single
 #: names. A parameter file shared by several nodes (``/**:``) may hold the others: a
