@@ -46,8 +46,9 @@ setup(
         "mcap-ros2-support",
         "matplotlib",
     ],
-    # rosbags: an independent rosbag2 reader/writer for the interoperability tests.
-    extras_require={"test": ["pytest", "rosbags"]},
+    # rosbags: an independent rosbag2 reader/writer for the interoperability tests;
+    # filterpy: an independent EKF/UKF the baselines are checked against step by step.
+    extras_require={"test": ["pytest", "rosbags", "filterpy"]},
     zip_safe=True,
     maintainer="nn_smo_ros maintainers",
     maintainer_email="maintainers@nn-smo-ros.dev",

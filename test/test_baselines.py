@@ -143,3 +143,74 @@ def test_one_blown_up_ukf_run_does_not_stop_the_batch():
                                torch.stack([torch.full((2, 2), float("nan"), dtype=torch.float64),
                                             torch.eye(2, dtype=torch.float64)]))
     assert torch.isfinite(points).all()
+
+
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
+def test_ekf_and_ukf_agree_with_filterpy_step_by_step(integrator):
+    """
+    Check both filters against filterpy, an independent implementation, to 1e-9 per step.
+
+    On the reverse Duffing oscillator (system 7, y = x1: nonlinear in the state, so the
+    Jacobians and the sigma points matter), from a wrong initial estimate, for 300 noisy
+    samples. filterpy's EKF predicts its mean by ``predict_x`` (given the same
+    integrator) and its covariance with ``F = I + dt ∂f/∂x`` at the posterior, as ours;
+    its UKF draws its sigma points again from the prior after each prediction, as ours.
+    """
+    kalman = pytest.importorskip("filterpy.kalman", reason="filterpy is a test dependency "
+                                 "(scripts/setup.sh installs it)")
+    plant = make_plant("reverse_duffing")
+    dt, steps = 0.01, 300
+    traj = simulate(plant, torch.tensor([[0.5, 0.5]], dtype=torch.float64), InputSignal(p=0),
+                    dt, steps, "rk4", 0.0, 0.05, 7)
+    xhat0 = torch.tensor([[-1.0, 1.0]], dtype=torch.float64)
+    settings = FilterSettings(dt=dt, q=0.02, r=0.05 ** 2, p0=0.5, integrator=integrator)
+    u = torch.zeros(steps + 1, 0, dtype=torch.float64)
+
+    def f(x):  # one step of the mean, as the filters' model (numpy (n,) -> (n,))
+        step = ExtendedKalmanFilter(plant, settings)._predict_mean
+        return step(torch.from_numpy(np.asarray(x, dtype=np.float64))[None], None)[0].numpy()
+
+    def jac_f(x):
+        j = plant.state_jacobian(torch.from_numpy(np.asarray(x, dtype=np.float64))[None])[0]
+        return np.eye(2) + dt * j.numpy()
+
+    def h(x):
+        return plant.output(torch.from_numpy(np.asarray(x, dtype=np.float64))[None])[0].numpy()
+
+    def jac_h(x):
+        return plant.output_jacobian(torch.from_numpy(np.asarray(x, dtype=np.float64))[None])[
+            0].numpy()
+
+    class EKF(kalman.ExtendedKalmanFilter):
+        def predict_x(self, u=0):
+            self.x = f(self.x[:, 0])[:, None]
+
+    ekf = EKF(dim_x=2, dim_z=1)
+    ukf = kalman.UnscentedKalmanFilter(
+        dim_x=2, dim_z=1, dt=dt, hx=h, fx=lambda x, _dt: f(x),
+        points=kalman.MerweScaledSigmaPoints(2, alpha=settings.alpha, beta=settings.beta,
+                                             kappa=settings.kappa))
+    for flt in (ekf, ukf):
+        flt.P = settings.p0 * np.eye(2)
+        flt.Q = settings.q * dt * np.eye(2)
+        flt.R = settings.r * np.eye(1)
+    ekf.x = xhat0.numpy().T.copy()
+    ukf.x = xhat0.numpy()[0].copy()
+    ukf.sigmas_f = ukf.points_fn.sigma_points(ukf.x, ukf.P)
+    ours = {name: cls(plant, settings).rollout(traj.t, u, traj.y, xhat0).xhat[0].numpy()
+            for name, cls in (("ekf", ExtendedKalmanFilter), ("ukf", UnscentedKalmanFilter))}
+    theirs = {"ekf": [ekf.x[:, 0].copy()], "ukf": [ukf.x.copy()]}
+    for k in range(steps):
+        z = traj.y[0, k].numpy()
+        ekf.update(z[:, None], jac_h, lambda x: h(x[:, 0])[:, None])
+        ekf.F = jac_f(ekf.x[:, 0])
+        ekf.predict()
+        theirs["ekf"].append(ekf.x[:, 0].copy())
+        ukf.update(z)
+        ukf.predict()
+        theirs["ukf"].append(ukf.x.copy())
+    for name in ("ekf", "ukf"):
+        np.testing.assert_allclose(ours[name], np.array(theirs[name]), rtol=0, atol=1e-9,
+                                   err_msg=name)
+    # The estimate converged: the comparison covers the transient and the settled filter.
+    assert np.abs(ours["ekf"][-1] - traj.x[0, -1].numpy()).max() < 0.2
