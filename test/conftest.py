@@ -25,6 +25,12 @@ from pathlib import Path
 # that parallel test runs never hear each other (valid ids: 0-101 on Linux).
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
+_WORKER = os.environ.get("PYTEST_XDIST_WORKER", "")  # 'gw0', 'gw1' under pytest -n N
+if _WORKER:
+    # Workers of one run must never share a domain (PIDs 100 apart would): a block of four
+    # ids per run, from its run id, one per worker.
+    _RUN = int(os.environ.get("PYTEST_XDIST_TESTRUNUID", "0")[:8] or "0", 16)
+    os.environ["ROS_DOMAIN_ID"] = str(1 + 4 * (_RUN % 25) + int(_WORKER[2:]) % 4)
 os.environ.pop("ROS_STATIC_PEERS", None)
 
 REPO = Path(__file__).resolve().parent.parent
@@ -54,3 +60,9 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         group = _GROUP_OF.get(item.path.name, "unit")
         item.add_marker(getattr(pytest.mark, group))
+        if item.get_closest_marker("ros"):
+            # Under pytest -n 2 --dist loadgroup (README): the tests that run real-time nodes
+            # run one after another on one worker, never beside each other (two sets of
+            # nodes on two cores starve each other's timers); in-process tests fill the
+            # other worker.
+            item.add_marker(pytest.mark.xdist_group("realtime"))

@@ -68,8 +68,11 @@ def test_tuning_keeps_the_best_validation_candidate_and_scores_on_the_same_data(
 
 def test_quick_report_has_every_method(tmp_path):
     r = subprocess.run([sys.executable, "-m", "experiments.compare", "--config",
-                        str(REPO / "config/sin_cos_oscillator.yaml"), "--quick", "--output",
-                        str(tmp_path)], cwd=REPO, capture_output=True, text=True, timeout=600)
+                        str(REPO / "config/sin_cos_oscillator.yaml"), "--quick",
+                        # 8 s runs: the transient (5 s) and a window after it, a quarter of
+                        # the compute of the configured 20 s
+                        "--horizon", "8", "--output", str(tmp_path)],
+                       cwd=REPO, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     report = (tmp_path / "sin_cos_oscillator.md").read_text()
     for method in METHODS:
