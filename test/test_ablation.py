@@ -142,7 +142,8 @@ def test_rungs_are_trained_scored_resumed_reported_and_shipped(tmp_path):
 
     # The report, against baseline results in the comparison's JSON format.
     metrics = {"windows": {"whole": {"rmse": {"overall": {"mean": 1.0, "std": 0.0}},
-                                     "mse": {"overall": {"mean": 1.0, "std": 0.0}}}},
+                                     "mse": {"overall": {"mean": 1.0, "std": 0.0}},
+                                     "mae": {"overall": {"mean": 1.0, "std": 0.0}}}},
                "convergence_time": {"median": 9.0, "settled_fraction": 0.5},
                "diverged": 0, "trajectories": 3}
     comparison = tmp_path / "reverse_duffing.json"
