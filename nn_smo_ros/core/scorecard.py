@@ -48,7 +48,8 @@ def output_prediction_errors(plant: Plant, u: torch.Tensor, y: torch.Tensor,
 
     Parameters
     ----------
-    plant : the observer's model
+    plant : Plant
+        The observer's model.
     u : (N, p) or (B, N, p)
         Inputs, held over each sample (``p`` may be 0).
     y : (B, N, m)
