@@ -25,8 +25,8 @@ from nn_smo_ros.core import TrainingData, load_model
 from nn_smo_ros.experiment import evaluate, headline, save_trained, simulated_training_data, train
 
 REPO = Path(__file__).resolve().parent.parent
-SMALL = {"training.trajectories": 8, "training.validation_trajectories": 4,
-         "training.adam_steps": 60, "training.lbfgs_steps": 4, "training.horizon": 8.0,
+SMALL = {"training.trajectories": 16, "training.validation_trajectories": 4,
+         "training.adam_steps": 60, "training.lbfgs_steps": 4, "training.horizon": 4.0,
          "evaluation.trajectories": 20, "evaluation.horizon": 20.0, "evaluation.transient": 10.0}
 
 
