@@ -214,3 +214,22 @@ def test_ekf_and_ukf_agree_with_filterpy_step_by_step(integrator):
                                    err_msg=name)
     # The estimate converged: the comparison covers the transient and the settled filter.
     assert np.abs(ours["ekf"][-1] - traj.x[0, -1].numpy()).max() < 0.2
+
+
+@pytest.mark.parametrize("cls", [ExtendedKalmanFilter, UnscentedKalmanFilter])
+def test_a_batch_of_tunings_runs_as_each_tuning_alone(cls):
+    """Check per-run q, r, p0 ((B,) tensors): every candidate of a tuning in one rollout."""
+    plant = make_plant("sin_cos_oscillator")
+    traj = simulate(plant, torch.tensor([[1.0, 1.0]], dtype=torch.float64), InputSignal(p=0),
+                    0.01, 200, "rk4", 0.0, 0.02, 5)
+    u = torch.zeros(201, 0, dtype=torch.float64)
+    grid = [(1e-4, 1e-3, 1.0), (1e-1, 1e-4, 0.1), (10.0, 1e-2, 3.0)]
+    q, r, p0 = (torch.tensor(v, dtype=torch.float64) for v in zip(*grid))
+    xhat0 = torch.zeros(3, 2, dtype=torch.float64)
+    batched = cls(plant, FilterSettings(dt=0.01, q=q, r=r, p0=p0)).rollout(
+        traj.t, u, traj.y.expand(3, -1, -1), xhat0).xhat
+    for i, (qi, ri, pi) in enumerate(grid):
+        alone = cls(plant, FilterSettings(dt=0.01, q=qi, r=ri, p0=pi)).rollout(
+            traj.t, u, traj.y, xhat0[:1]).xhat[0]
+        assert torch.allclose(batched[i], alone, rtol=0, atol=1e-12), (cls.__name__, i)
+    assert not torch.allclose(batched[0], batched[2])

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import List, Optional, Sequence
+from typing import List, Optional, Sequence, Union
 
 import torch
 
@@ -55,6 +55,8 @@ class FilterSettings:
     q : process-noise intensity (Q_d = q dt I), per state
     r : measurement-noise variance (R = r I)
     p0 : initial covariance P0 = p0 I
+        Each of q, r and p0 is a float, or a (B,) tensor giving every run of a batch its
+        own (all the candidates of a tuning in one batched rollout).
     integrator : 'euler' or 'rk4' for the mean's prediction
     alpha, beta, kappa : UKF sigma-point spread, prior knowledge, secondary scaling
     divergence_bound : an estimate beyond it (or non-finite) counts as diverged
@@ -64,9 +66,9 @@ class FilterSettings:
     """
 
     dt: float
-    q: float = 1e-3
-    r: float = 1e-2
-    p0: float = 1.0
+    q: Union[float, torch.Tensor] = 1e-3
+    r: Union[float, torch.Tensor] = 1e-2
+    p0: Union[float, torch.Tensor] = 1.0
     integrator: str = "euler"
     alpha: float = 1.0
     beta: float = 2.0
@@ -95,6 +97,13 @@ class _KalmanBase:
     def _eye(self, n: int, like: torch.Tensor) -> torch.Tensor:
         return torch.eye(n, dtype=like.dtype, device=like.device)
 
+    def _scaled_eye(self, value, n: int, like: torch.Tensor) -> torch.Tensor:
+        """``value · I``: (n, n) for a float, (B, n, n) for a (B,) tensor (one per run)."""
+        eye = self._eye(n, like)
+        if isinstance(value, torch.Tensor):
+            return value.to(like)[:, None, None] * eye
+        return value * eye
+
     def rollout(self, t: torch.Tensor, u: torch.Tensor, y: torch.Tensor, xhat0: torch.Tensor
                 ) -> Rollout:
         """
@@ -122,7 +131,7 @@ class _KalmanBase:
         u_b = u.to(xhat0)
         u_b = u_b.unsqueeze(0).expand(b, -1, -1) if u_b.dim() == 2 else u_b
         x = xhat0.clone()
-        cov = self.settings.p0 * self._eye(n, x).expand(b, n, n).clone()
+        cov = self._scaled_eye(self.settings.p0, n, x).expand(b, n, n).clone()
         xs: List[torch.Tensor] = [x]
         corrections: List[torch.Tensor] = []
         dead = torch.zeros(b, dtype=torch.bool, device=x.device)
@@ -158,7 +167,7 @@ class ExtendedKalmanFilter(_KalmanBase):
     def update(self, x: torch.Tensor, cov: torch.Tensor, y: torch.Tensor):
         """Measurement update: ``(x⁺, P⁺)`` from ``(x⁻, P⁻)`` and ``y`` (B, m)."""
         h = self.plant.output_jacobian(x)  # (B, m, n)
-        r = self.settings.r * self._eye(self.plant.m, x)
+        r = self._scaled_eye(self.settings.r, self.plant.m, x)
         s = h @ cov @ h.transpose(-1, -2) + r
         gain = torch.linalg.solve(s, h @ cov).transpose(-1, -2)  # P Hᵀ S⁻¹ (S symmetric)
         innovation = y - self.plant.output(x)
@@ -172,7 +181,7 @@ class ExtendedKalmanFilter(_KalmanBase):
         """Time update over one ``dt``."""
         dt = self.settings.dt
         f_d = self._eye(self.plant.n, x) + dt * self.plant.state_jacobian(x)
-        q = self.settings.q * dt * self._eye(self.plant.n, x)
+        q = self._scaled_eye(self.settings.q, self.plant.n, x) * dt
         return self._predict_mean(x, u), _symmetrise(f_d @ cov @ f_d.transpose(-1, -2) + q)
 
 
@@ -229,7 +238,7 @@ class UnscentedKalmanFilter(_KalmanBase):
         y_mean, y_dev, wc = self._moments(ys)
         x_dev = pts - (self.wm.to(pts)[None, :, None] * pts).sum(1)[:, None]
         s = torch.einsum("k,bki,bkj->bij", wc, y_dev, y_dev) + \
-            self.settings.r * self._eye(self.plant.m, x)
+            self._scaled_eye(self.settings.r, self.plant.m, x)
         pxy = torch.einsum("k,bki,bkj->bij", wc, x_dev, y_dev)
         gain = torch.linalg.solve(s, pxy.transpose(-1, -2)).transpose(-1, -2)
         x_post = self.plant.constrain(x + (gain @ (y - y_mean)[..., None])[..., 0])
@@ -243,7 +252,7 @@ class UnscentedKalmanFilter(_KalmanBase):
         u_rep = u.repeat_interleave(2 * n + 1, dim=0) if self.plant.p else None
         moved = self._predict_mean(pts.reshape(-1, n), u_rep).reshape(b, 2 * n + 1, n)
         mean, dev, wc = self._moments(moved)
-        q = self.settings.q * self.settings.dt * self._eye(n, x)
+        q = self._scaled_eye(self.settings.q, n, x) * self.settings.dt
         return mean, _symmetrise(torch.einsum("k,bki,bkj->bij", wc, dev, dev) + q)
 
 
