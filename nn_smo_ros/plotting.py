@@ -157,6 +157,31 @@ def plot_method_errors(t: np.ndarray, errors: Dict[str, np.ndarray], path: Path,
     return _save(plt, fig, path)
 
 
+def plot_scorecard(t: np.ndarray, innovations: Dict[str, np.ndarray],
+                   predictions: Dict[str, np.ndarray], steps: int, path: Path,
+                   title: str = "") -> Path:
+    """
+    Draw the state-free scorecard of several estimators on one recording.
+
+    ``innovations``: name -> (N, m) one-step output prediction errors; ``predictions``:
+    name -> (N - steps, m) ``steps``-ahead ones (the first output of each is drawn).
+    """
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    for name, e in innovations.items():
+        axes[0].plot(t[:len(e)], _drawable(e[:, 0]), lw=0.8, label=name)
+    for name, e in predictions.items():
+        axes[1].plot(t[:len(e)], _drawable(e[:, 0]), lw=0.8, label=name)
+    axes[0].set_ylabel("innovation y - ŷ")
+    axes[1].set_ylabel(f"{steps}-step prediction error")
+    axes[1].set_xlabel("t (s)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0].set_title(title)
+    return _save(plt, fig, path)
+
+
 def plot_loss_curve(history: List[Dict[str, float]], path: Path, title: str = "") -> Path:
     """Training loss and its terms against the iteration (log scale)."""
     plt = _pyplot()

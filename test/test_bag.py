@@ -328,3 +328,41 @@ def test_reader_takes_both_forms_of_type_names_and_flags_other_serialization(tmp
     with pytest.raises(BagError, match=r"^topic '/true_state' is serialized as 'wrong_format'; "
                                        r"only 'cdr' is supported"):
         foreign.require_serialization()
+
+
+def test_the_bag_scorecard_ranks_observers_as_their_true_errors_do(tmp_path):
+    """
+    Check ``nn_smo_evaluate --bag``: scores from the measurements alone, checked on the truth.
+
+    A noisy recording (σ = 0.05 on y) of system 3 with its true state: the shipped model
+    (trained without noise) and an EKF tuned from the bag's measurements alone. The
+    scorecard's prediction error must order them as their true state errors do, and a
+    bag without the true state is scored all the same.
+    """
+    import json
+    noisy = SYSTEM3.with_overrides({"simulation.measurement_noise_std": 0.05})
+    topics = simulated_topics(noisy, [0.8, -0.5], horizon=15.0, seed=4)
+    bag = write_rosbags_bag(tmp_path / "noisy", topics)
+    card_path = tmp_path / "card.json"
+    r = subprocess.run([str(BIN / "nn_smo_evaluate"), "--config",
+                        str(REPO / "config/sin_cos_oscillator.yaml"), "--bag", str(bag),
+                        "--figures", str(tmp_path / "fig"), "--json", str(card_path)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "| observer (nn) |" in r.stdout and "| EKF, tuned from the bag alone |" in r.stdout
+    cards = json.loads(card_path.read_text())
+    assert [c["name"] for c in cards] == ["observer (nn)", "EKF, tuned from the bag alone"]
+    for c in cards:
+        assert c["prediction_steps"] == 20 and 0.04 < c["innovation_rms"] < 1.0, c
+        assert abs(c["innovation_mean"][0]) < 0.02 and c["true_rmse"] is not None, c
+    by_prediction = sorted(cards, key=lambda c: c["prediction_rmse"])
+    by_truth = sorted(cards, key=lambda c: c["true_rmse"])
+    assert [c["name"] for c in by_prediction] == [c["name"] for c in by_truth], cards
+    assert (tmp_path / "fig" / "sin_cos_oscillator_x1_scorecard.png").stat().st_size > 5000
+    del topics["/true_state"]
+    bare = write_rosbags_bag(tmp_path / "bare", topics)
+    r = subprocess.run([str(BIN / "nn_smo_evaluate"), "--config",
+                        str(REPO / "config/sin_cos_oscillator.yaml"), "--bag", str(bare),
+                        "--figures", str(tmp_path / "fig2")], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0 and "| EKF, tuned from the bag alone |" in r.stdout, r.stderr

@@ -13,11 +13,17 @@
 # limitations under the License.
 
 """
-``nn_smo_evaluate``: evaluate a model file on held-out initial conditions.
+``nn_smo_evaluate``: evaluate a model file on held-out conditions, or on a bag.
 
 Prints the metrics, writes them as JSON and draws the trajectory and error figures. The
 model is ``--model``, else the configuration's ``observer.model``, found as
 ``observer_node`` finds it (a path, or a file name under ``share/nn_smo_ros/models``).
+
+With ``--bag`` it scores the observer on a recording from the measurements alone, as a
+user of a real robot must (:mod:`nn_smo_ros.core.scorecard`): the innovations' mean, RMS
+and whiteness, the ``--ahead`` output prediction error, and the same for an EKF tuned on
+that bag from its measurements alone, side by side, with a figure. A true-state topic in
+the bag, where there is one, adds the state RMSE of each as a check of the scorecard.
 """
 from __future__ import annotations
 
@@ -27,7 +33,7 @@ from pathlib import Path
 from typing import List, Optional
 
 from ..config import ConfigError, resolve_share_file
-from ..core.model_file import load_model
+from ..core.model_file import check_model, load_model
 from ..experiment import evaluate, headline, summary
 from .common import (add_config_arguments, config_from_args, format_headline, run_main,
                      write_evaluation_figures, write_json)
@@ -45,7 +51,79 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--figures", type=Path, default=Path("figures"),
                         help="folder for the figures; default ./figures")
     parser.add_argument("--json", type=Path, default=None, help="write the metrics here")
+    parser.add_argument("--bag", type=Path, default=None, metavar="BAG",
+                        help="score on this rosbag2 bag from its measurements alone")
+    parser.add_argument("--ahead", type=float, default=0.2,
+                        help="with --bag: the output prediction horizon, s (default 0.2)")
+    parser.add_argument("--output-topic", default=None,
+                        help="measured-output topic in the bag (default bag.output_topic)")
+    parser.add_argument("--input-topic", default=None,
+                        help="input topic in the bag (default bag.input_topic)")
+    parser.add_argument("--state-topic", default=None,
+                        help="true-state topic, for the check column (default bag.state_topic)")
     return parser
+
+
+def bag_scorecard(cfg, module, args, stem: str) -> int:
+    """Score the observer and a state-free-tuned EKF on ``args.bag``; print and draw them."""
+    import torch
+
+    from ..bag.trainer import load_bag_data
+    from ..core.baselines import ExtendedKalmanFilter
+    from ..core.observer import Observer
+    from ..core.scorecard import card, output_prediction_errors, tune_kalman_state_free
+    from ..plotting import plot_scorecard
+    topics = (args.output_topic or cfg["bag.output_topic"],
+              args.input_topic or cfg["bag.input_topic"],
+              cfg["bag.state_topic"] if args.state_topic is None else args.state_topic)
+    _, data = load_bag_data(cfg, [args.bag], *topics)
+    piece = max(data.pieces, key=lambda p: p.t.shape[0])
+    dt, integrator = cfg["simulation.dt"], cfg["observer.integrator"]
+    steps = max(1, int(round(args.ahead / dt)))
+    start = min(int(round(cfg["evaluation.transient"] / dt)), piece.t.shape[0] - steps - 2)
+    if start < 0:
+        raise ConfigError(f"bag '{args.bag}': {piece.t.shape[0]} samples are too few for a "
+                          f"{args.ahead} s prediction")
+    f64 = torch.float64
+    t = torch.as_tensor(piece.t - piece.t[0], dtype=f64)
+    u, y = torch.as_tensor(piece.u, dtype=f64), torch.as_tensor(piece.y, dtype=f64)[None]
+    x = None if piece.x is None else torch.as_tensor(piece.x, dtype=f64)[None]
+    xhat0 = torch.tensor([cfg.xhat0], dtype=f64)
+    with torch.no_grad():
+        ours = Observer(cfg.plant, cfg.observer_settings(), module).rollout(t, u, y, xhat0).xhat
+    params, ekf, scores = tune_kalman_state_free(cfg.plant, ExtendedKalmanFilter, u, y, xhat0,
+                                                 dt, integrator, steps, start)
+    mode = cfg["observer.mode"]
+    cards = [card(f"observer ({mode})", {}, cfg.plant, u, y, ours, steps, dt, integrator,
+                  start, x),
+             card("EKF, tuned from the bag alone", params, cfg.plant, u, y, ekf, steps, dt,
+                  integrator, start, x)]
+    print(f"{cfg.plant!r} on {args.bag}: {t.numel()} samples at dt = {dt} s, scored from "
+          f"t = {start * dt:.1f} s, {steps}-step ({steps * dt:.2f} s) output prediction")
+    print("| estimator | innovation mean | innovation RMS | |rho| max (lags 1-20) | lags "
+          "outside 95 % | prediction RMSE | true-state RMSE (check) |")
+    print("|---|---|---|---|---|---|---|")
+    for c in cards:
+        w = c.whiteness
+        true = "—" if c.true_rmse is None else f"{c.true_rmse:.3e}"
+        print(f"| {c.name} | {', '.join(f'{v:+.2e}' for v in c.innovation_mean)} | "
+              f"{c.innovation_rms:.3e} | {w.get('max_abs_rho', float('nan')):.2f} | "
+              f"{100 * w.get('outside_fraction', float('nan')):.0f} % | "
+              f"{c.prediction_rmse:.3e} | {true} |")
+    print(f"  EKF tuned from the bag ({len(scores)} candidates): q = {params['q']:.0e}, "
+          f"r = {params['r']:.0e}, P0 = {params['p0']:g} I")
+    names = [c.name for c in cards]
+    figure = plot_scorecard(
+        t.numpy(), {n: output_prediction_errors(cfg.plant, u, y, e, 0, dt, integrator)[0].numpy()
+                    for n, e in zip(names, (ours, ekf))},
+        {n: output_prediction_errors(cfg.plant, u, y, e, steps, dt, integrator)[0].numpy()
+         for n, e in zip(names, (ours, ekf))}, steps, args.figures / f"{stem}_scorecard.png",
+        title=f"{cfg.plant.name}: scored from the measurements alone")
+    print(f"  figure {figure}")
+    if args.json:
+        import dataclasses
+        print(f"  scorecard {write_json([dataclasses.asdict(c) for c in cards], args.json)}")
+    return 0
 
 
 def main_body(argv: Optional[List[str]] = None) -> int:
@@ -57,6 +135,10 @@ def main_body(argv: Optional[List[str]] = None) -> int:
                           f"{cfg.source}")
     path = resolve_share_file(name, "models")
     module, metadata = load_model(path, cfg["observer.model_sha256"])
+    if args.bag is not None:
+        check_model(metadata, cfg.plant, cfg["simulation.dt"], cfg["observer.integrator"],
+                    source=f"model file '{path}'")
+        return bag_scorecard(cfg, module, args, Path(path).stem)
     ev = evaluate(cfg, module, metadata, count=args.trajectories)
     print(f"{cfg.plant!r}, model {path}, {ev.metrics['trajectories']} held-out conditions, "
           f"{cfg['evaluation.horizon']} s, "

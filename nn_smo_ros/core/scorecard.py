@@ -31,7 +31,8 @@ These are the objectives of the state-free tuning of the baselines, and the scor
 from __future__ import annotations
 
 import math
-from typing import Dict, Optional
+from dataclasses import dataclass
+from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 import torch
@@ -141,3 +142,81 @@ def state_free_score(plant: Plant, u: torch.Tensor, y: torch.Tensor, xhat: torch
     per_run = prediction_rmse(output_prediction_errors(plant, u, y, xhat, steps, dt,
                                                        integrator), start)
     return float(per_run.mean()) if np.isfinite(per_run).all() else math.inf
+
+
+#: The state-free Kalman filters' grid, a decade apart: process-noise intensities,
+#: measurement-noise variances and initial covariances (13 x 10 x 3 = 390 candidates).
+STATE_FREE_Q = tuple(10.0 ** k for k in range(-10, 3))
+STATE_FREE_R = tuple(10.0 ** k for k in range(-8, 2))
+STATE_FREE_P0 = (0.1, 1.0, 10.0)
+
+
+@dataclass
+class Card:
+    """
+    The state-free scores of one estimator on one recording.
+
+    ``innovation_mean`` (m,) and ``innovation_rms`` (output units) of ``y_k - h(x̂_k)``;
+    ``whiteness`` (:func:`whiteness`); ``prediction_rmse``: the ``prediction_steps``-ahead
+    output prediction RMSE; ``true_rmse``: the state RMSE where the recording has the true
+    state (a check of the scorecard, never an input of it). All from sample ``start`` on.
+    """
+
+    name: str
+    params: Dict[str, float]
+    innovation_mean: List[float]
+    innovation_rms: float
+    whiteness: Dict[str, float]
+    prediction_steps: int
+    prediction_rmse: float
+    true_rmse: Optional[float] = None
+
+
+def card(name: str, params: Dict[str, float], plant: Plant, u: torch.Tensor, y: torch.Tensor,
+         xhat: torch.Tensor, steps: int, dt: float, integrator: str, start: int,
+         x_true: Optional[torch.Tensor] = None) -> Card:
+    """Score one estimate ``xhat`` (1, N, n) of a recording ``u``, ``y`` (1, N, m)."""
+    innovations = output_prediction_errors(plant, u, y, xhat, 0, dt, integrator)[:, start:]
+    finite = bool(torch.isfinite(innovations).all())
+    true_rmse = None
+    if x_true is not None:
+        known = torch.isfinite(x_true[0, start:]).all(-1)
+        diff = (xhat[0, start:] - x_true[0, start:])[known]
+        true_rmse = float(diff.pow(2).sum(-1).mean().sqrt()) if diff.numel() else None
+    return Card(
+        name, params,
+        innovation_mean=innovations.mean(dim=(0, 1)).tolist() if finite else [math.inf],
+        innovation_rms=float(innovations.pow(2).mean().sqrt()) if finite else math.inf,
+        whiteness=whiteness(innovations) if finite else {"max_abs_rho": math.inf},
+        prediction_steps=steps,
+        prediction_rmse=float(prediction_rmse(output_prediction_errors(
+            plant, u, y, xhat, steps, dt, integrator), start)[0]),
+        true_rmse=true_rmse)
+
+
+def tune_kalman_state_free(plant: Plant, filter_class, u: torch.Tensor, y: torch.Tensor,
+                           xhat0: torch.Tensor, dt: float, integrator: str, steps: int,
+                           start: int, q_values: Sequence[float] = STATE_FREE_Q,
+                           r_values: Sequence[float] = STATE_FREE_R,
+                           p0_values: Sequence[float] = STATE_FREE_P0):
+    """
+    Tune a Kalman filter on a recording from the measurements alone.
+
+    Every (q, r, p0) of the grid filters ``y`` (1, N, m) from ``xhat0`` (1, n) in one
+    batched rollout; the one with the lowest ``steps``-ahead output prediction RMSE from
+    ``start`` is kept. Returns ``(params, its xhat (1, N, n), scores (candidates,))``.
+    """
+    from .baselines import FilterSettings
+    grid = [(q, r, p0) for q in q_values for r in r_values for p0 in p0_values]
+    q, r, p0 = (torch.tensor(values, dtype=torch.float64) for values in zip(*grid))
+    count = len(grid)
+    settings = FilterSettings(dt=dt, q=q, r=r, p0=p0, integrator=integrator)
+    with torch.no_grad():
+        xhat = filter_class(plant, settings).rollout(
+            torch.arange(y.shape[1], dtype=torch.float64) * dt, u, y.expand(count, -1, -1),
+            xhat0.expand(count, -1)).xhat
+    scores = prediction_rmse(output_prediction_errors(plant, u, y.expand(count, -1, -1),
+                                                      xhat, steps, dt, integrator), start)
+    best = int(np.argmin(scores))
+    params = dict(zip(("q", "r", "p0"), grid[best]))
+    return params, xhat[best:best + 1], scores
