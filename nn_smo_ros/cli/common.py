@@ -20,7 +20,7 @@ import json
 import shlex
 import sys
 from pathlib import Path
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Optional, Tuple
 
 from ..bag.rosbag2 import BagError
 from ..config import Config, ConfigError, load_config, parse_override, resolve_share_file
@@ -63,6 +63,23 @@ def run_main(fn, argv: Optional[List[str]] = None) -> int:
 def command_line(prog: str, argv: Optional[List[str]]) -> str:
     """How this tool was invoked (for the documents it writes), shell-quoted."""
     return " ".join([prog, *(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))])
+
+
+def add_bag_topic_arguments(parser: argparse.ArgumentParser, state_use: str) -> None:
+    """``--output-topic``, ``--input-topic`` and ``--state-topic`` (``state_use``: what for)."""
+    parser.add_argument("--output-topic", default=None,
+                        help="measured-output topic in the bag (default bag.output_topic)")
+    parser.add_argument("--input-topic", default=None,
+                        help="input topic in the bag (default bag.input_topic)")
+    parser.add_argument("--state-topic", default=None,
+                        help=f"true-state topic, {state_use} (default bag.state_topic)")
+
+
+def bag_topics(cfg: Config, args: argparse.Namespace) -> Tuple[str, str, str]:
+    """Return the (output, input, true-state) topics: the flags, else ``bag.*``."""
+    return (args.output_topic or cfg["bag.output_topic"],
+            args.input_topic or cfg["bag.input_topic"],
+            cfg["bag.state_topic"] if args.state_topic is None else args.state_topic)
 
 
 def format_headline(h: Dict[str, float]) -> str:

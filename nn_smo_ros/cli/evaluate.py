@@ -35,8 +35,9 @@ from typing import List, Optional
 from ..config import ConfigError, resolve_share_file
 from ..core.model_file import check_model, load_model
 from ..experiment import evaluate, headline, summary
-from .common import (add_config_arguments, config_from_args, format_headline, run_main,
-                     write_evaluation_figures, write_json)
+from .common import (add_bag_topic_arguments, add_config_arguments, bag_topics,
+                     config_from_args, format_headline, run_main, write_evaluation_figures,
+                     write_json)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -55,12 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="score on this rosbag2 bag from its measurements alone")
     parser.add_argument("--ahead", type=float, default=0.2,
                         help="with --bag: the output prediction horizon, s (default 0.2)")
-    parser.add_argument("--output-topic", default=None,
-                        help="measured-output topic in the bag (default bag.output_topic)")
-    parser.add_argument("--input-topic", default=None,
-                        help="input topic in the bag (default bag.input_topic)")
-    parser.add_argument("--state-topic", default=None,
-                        help="true-state topic, for the check column (default bag.state_topic)")
+    add_bag_topic_arguments(parser, "for the check column")
     return parser
 
 
@@ -73,10 +69,7 @@ def bag_scorecard(cfg, module, args, stem: str) -> int:
     from ..core.observer import Observer
     from ..core.scorecard import card, output_prediction_errors, tune_kalman_state_free
     from ..plotting import plot_scorecard
-    topics = (args.output_topic or cfg["bag.output_topic"],
-              args.input_topic or cfg["bag.input_topic"],
-              cfg["bag.state_topic"] if args.state_topic is None else args.state_topic)
-    _, data = load_bag_data(cfg, [args.bag], *topics)
+    _, data = load_bag_data(cfg, [args.bag], *bag_topics(cfg, args))
     piece = max(data.pieces, key=lambda p: p.t.shape[0])
     dt, integrator = cfg["simulation.dt"], cfg["observer.integrator"]
     steps = max(1, int(round(args.ahead / dt)))

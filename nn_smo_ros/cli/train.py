@@ -35,7 +35,8 @@ from typing import List, Optional
 from ..config import ConfigError
 from ..experiment import headline, save_trained, train
 from ..plotting import plot_estimates, plot_loss_curve, save_history_csv
-from .common import add_config_arguments, config_from_args, format_headline, run_main
+from .common import (add_bag_topic_arguments, add_config_arguments, bag_topics, config_from_args,
+                     format_headline, run_main)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -52,13 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="folder for the loss curve (PNG and CSV); default ./figures")
     parser.add_argument("--bag", type=Path, nargs="+", default=None, metavar="BAG",
                         help="train from these bags (directories or .mcap files)")
-    parser.add_argument("--output-topic", default=None,
-                        help="measured-output topic in the bag (default bag.output_topic)")
-    parser.add_argument("--input-topic", default=None,
-                        help="input topic in the bag (default bag.input_topic)")
-    parser.add_argument("--state-topic", default=None,
-                        help="true-state topic for the evaluation report "
-                             "(default bag.state_topic)")
+    add_bag_topic_arguments(parser, "for the evaluation report")
     parser.add_argument("--accept-damaged", action="store_true",
                         help="train on the readable part of a cut-off or corrupt bag file")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -78,9 +73,7 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     evaluation = None
     if args.bag:
         from ..bag.trainer import bag_data_source, evaluate_on_recording, load_bag_data
-        topics = (args.output_topic or cfg["bag.output_topic"],
-                  args.input_topic or cfg["bag.input_topic"],
-                  cfg["bag.state_topic"] if args.state_topic is None else args.state_topic)
+        topics = bag_topics(cfg, args)
         recordings, data = load_bag_data(cfg, args.bag, *topics,
                                          accept_damaged=args.accept_damaged)
         print(f"training the gain network for {cfg.plant!r} from {len(args.bag)} bag(s), "
