@@ -60,23 +60,9 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         group = _GROUP_OF.get(item.path.name, "unit")
         item.add_marker(getattr(pytest.mark, group))
-        # Under pytest -n 2 --dist loadgroup (README): two groups, one per worker. The tests
-        # that run real-time nodes run one after another on one worker, never beside each
-        # other (two sets of nodes on two cores starve each other's timers); everything
-        # else runs on the other worker, at a lower CPU priority (pytest_runtest_setup), so
-        # that training and tuning there do not slow the real-time nodes down.
-        item.add_marker(pytest.mark.xdist_group(
-            REALTIME_GROUP if item.get_closest_marker("ros") else "cpu"))
-
-
-REALTIME_GROUP = "realtime"
-_reniced = False
-
-
-def pytest_runtest_setup(item):
-    """Lower this worker's CPU priority once it runs the in-process group (see above)."""
-    global _reniced
-    group = item.get_closest_marker("xdist_group")
-    if _WORKER and not _reniced and group is not None and group.args[0] != REALTIME_GROUP:
-        os.nice(10)  # inherited by the tools these tests start (training, tuning)
-        _reniced = True
+        if item.get_closest_marker("ros"):
+            # Under pytest -n 2 --dist loadgroup (README): the tests that run real-time nodes
+            # run one after another on one worker, never beside each other (two sets of
+            # nodes on two cores starve each other's timers); in-process tests fill the
+            # other worker.
+            item.add_marker(pytest.mark.xdist_group("realtime"))
