@@ -67,7 +67,7 @@ def bag_scorecard(cfg, module, args, stem: str) -> int:
     from ..bag.trainer import load_bag_data
     from ..core.baselines import ExtendedKalmanFilter
     from ..core.observer import Observer
-    from ..core.scorecard import card, output_prediction_errors, tune_kalman_state_free
+    from ..core.scorecard import card, tune_kalman_state_free
     from ..plotting import plot_scorecard
     _, data = load_bag_data(cfg, [args.bag], *bag_topics(cfg, args))
     piece = max(data.pieces, key=lambda p: p.t.shape[0])
@@ -87,10 +87,11 @@ def bag_scorecard(cfg, module, args, stem: str) -> int:
     params, ekf, scores = tune_kalman_state_free(cfg.plant, ExtendedKalmanFilter, u, y, xhat0,
                                                  dt, integrator, steps, start)
     mode = cfg["observer.mode"]
-    cards = [card(f"observer ({mode})", {}, cfg.plant, u, y, ours, steps, dt, integrator,
-                  start, x),
-             card("EKF, tuned from the bag alone", params, cfg.plant, u, y, ekf, steps, dt,
-                  integrator, start, x)]
+    scored = [card(f"observer ({mode})", {}, cfg.plant, u, y, ours, steps, dt, integrator,
+                   start, x),
+              card("EKF, tuned from the bag alone", params, cfg.plant, u, y, ekf, steps, dt,
+                   integrator, start, x)]
+    cards = [c for c, _, _ in scored]
     print(f"{cfg.plant!r} on {args.bag}: {t.numel()} samples at dt = {dt} s, scored from "
           f"t = {start * dt:.1f} s, {steps}-step ({steps * dt:.2f} s) output prediction")
     print("| estimator | innovation mean | innovation RMS | |rho| max (lags 1-20) | lags "
@@ -105,12 +106,10 @@ def bag_scorecard(cfg, module, args, stem: str) -> int:
               f"{c.prediction_rmse:.3e} | {true} |")
     print(f"  EKF tuned from the bag ({len(scores)} candidates): q = {params['q']:.0e}, "
           f"r = {params['r']:.0e}, P0 = {params['p0']:g} I")
-    names = [c.name for c in cards]
     figure = plot_scorecard(
-        t.numpy(), {n: output_prediction_errors(cfg.plant, u, y, e, 0, dt, integrator)[0].numpy()
-                    for n, e in zip(names, (ours, ekf))},
-        {n: output_prediction_errors(cfg.plant, u, y, e, steps, dt, integrator)[0].numpy()
-         for n, e in zip(names, (ours, ekf))}, steps, args.figures / f"{stem}_scorecard.png",
+        t.numpy(), {c.name: e[0].numpy() for c, e, _ in scored},
+        {c.name: p[0].numpy() for c, _, p in scored}, steps,
+        args.figures / f"{stem}_scorecard.png",
         title=f"{cfg.plant.name}: scored from the measurements alone")
     print(f"  figure {figure}")
     if args.json:

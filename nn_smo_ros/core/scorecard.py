@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 import torch
@@ -174,9 +174,16 @@ class Card:
 
 def card(name: str, params: Dict[str, float], plant: Plant, u: torch.Tensor, y: torch.Tensor,
          xhat: torch.Tensor, steps: int, dt: float, integrator: str, start: int,
-         x_true: Optional[torch.Tensor] = None) -> Card:
-    """Score one estimate ``xhat`` (1, N, n) of a recording ``u``, ``y`` (1, N, m)."""
-    innovations = output_prediction_errors(plant, u, y, xhat, 0, dt, integrator)[:, start:]
+         x_true: Optional[torch.Tensor] = None) -> Tuple[Card, torch.Tensor, torch.Tensor]:
+    """
+    Score one estimate ``xhat`` (1, N, n) of a recording ``u``, ``y`` (1, N, m).
+
+    Returns the :class:`Card` and the errors it was computed from, for figures: the
+    innovations (1, N, m) and the ``steps``-ahead prediction errors (1, N - steps, m).
+    """
+    all_innovations = output_prediction_errors(plant, u, y, xhat, 0, dt, integrator)
+    predictions = output_prediction_errors(plant, u, y, xhat, steps, dt, integrator)
+    innovations = all_innovations[:, start:]
     finite = bool(torch.isfinite(innovations).all())
     true_rmse = None
     if x_true is not None:
@@ -189,9 +196,8 @@ def card(name: str, params: Dict[str, float], plant: Plant, u: torch.Tensor, y: 
         innovation_rms=float(innovations.pow(2).mean().sqrt()) if finite else math.inf,
         whiteness=whiteness(innovations) if finite else {"max_abs_rho": math.inf},
         prediction_steps=steps,
-        prediction_rmse=float(prediction_rmse(output_prediction_errors(
-            plant, u, y, xhat, steps, dt, integrator), start)[0]),
-        true_rmse=true_rmse)
+        prediction_rmse=float(prediction_rmse(predictions, start)[0]),
+        true_rmse=true_rmse), all_innovations, predictions
 
 
 def tune_kalman_state_free(plant: Plant, filter_class, u: torch.Tensor, y: torch.Tensor,

@@ -100,6 +100,7 @@ class MeasurementSubscriptions:
             for topic, callback in wanted]
         self.topics = [topic for topic, _ in wanted]
         self.resolved = [sub.topic_name for sub in self.subscriptions]  # resolved once
+        self._resolved_of = dict(zip(self.topics, self.resolved))  # looked up per message
 
     def _matched(self, topic: str, count: int) -> None:
         warning = self.policy.matched(topic, count)
@@ -113,7 +114,7 @@ class MeasurementSubscriptions:
 
     def refusal(self, topic: str) -> Optional[str]:
         """Why a message on ``topic`` (MEASURED_OUTPUT or INPUT) is refused, or None."""
-        return self.policy.refusal(self.resolved[self.topics.index(topic)])
+        return self.policy.refusal(self._resolved_of[topic])
 
     def publisher_counts(self) -> Dict[str, str]:
         """``publishers.<topic>``: matched writers of each input topic, for diagnostics."""
