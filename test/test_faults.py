@@ -271,7 +271,10 @@ def test_sensor_faults_dropout_burst_qos_and_model_change(ros, tmp_path):
         st = diag.latest_status()
         if st is not None and st.message.startswith("stale: no measurement for"):
             stale_seen.append((st.level, st.message, {kv.key: kv.value for kv in st.values}))
-    ros.spin_until(lambda: note_stale() or time.monotonic() >= t_start + 500 * DT, 30,
+    # The dropout lasts until the sensor's schedule resumes (sample 500), and 2 s at least:
+    # on a loaded machine the paced samples before it may have run late.
+    dropout_end = max(t_start + 500 * DT, dropout_start + 2.0)
+    ros.spin_until(lambda: note_stale() or time.monotonic() >= dropout_end, 30,
                    "the dropout's end")
     dropout_wall = time.monotonic() - dropout_start
     paced(range(500, 1000))
