@@ -24,7 +24,7 @@ import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 import torch
@@ -44,7 +44,8 @@ from .core.training import TrainingData, TrainingResult, train_gain_network
 DTYPE = torch.float64
 
 
-def load_configured_model(cfg: Config, settings
+def load_configured_model(cfg: Config, settings,
+                          warn: Optional[Callable[[str], None]] = None
                           ) -> Tuple[Optional[torch.nn.Module], Optional[ModelFileWatch], str]:
     """
     Load the gain network the observer's mode needs, with a watch on its file and its id.
@@ -53,7 +54,9 @@ def load_configured_model(cfg: Config, settings
     ``share/nn_smo_ros/models``), its SHA-256 checked against ``observer.model_sha256`` when
     set and its metadata against the configured plant, before anything is used; ``settings``
     are the observer's. Returns ``(module, ModelFileWatch, 'name sha256:<12 hex>')``, or
-    ``(None, None, 'none')`` for a mode without a gain network.
+    ``(None, None, 'none')`` for a mode without a gain network. A model trained for other
+    plant coefficients is refused unless ``observer.accept_model_params``; then ``warn``
+    is told which differ.
 
     Raises ModelFileError naming the file and what is wrong.
     """
@@ -68,8 +71,12 @@ def load_configured_model(cfg: Config, settings
     except ConfigError as err:
         raise ModelFileError(f"model file not found: {err}") from None
     loaded = load_model_file(path, cfg["observer.model_sha256"])
-    check_model(loaded.metadata, cfg.plant, settings.dt, settings.integrator,
-                source=f"model file '{path}'")
+    accepted = check_model(loaded.metadata, cfg.plant, settings.dt, settings.integrator,
+                           source=f"model file '{path}'",
+                           accept_params=cfg["observer.accept_model_params"])
+    if accepted and warn is not None:
+        warn(f"model file '{path}' was trained for other plant coefficients, used anyway "
+             f"(observer.accept_model_params): {'; '.join(accepted)}")
     return (loaded.module, ModelFileWatch(path, loaded.sha256),
             f"{path.name} sha256:{loaded.sha256[:12]}")
 
@@ -265,7 +272,8 @@ def evaluate(cfg: Config, gain_network: Optional[torch.nn.Module], metadata: Opt
     ``x0``/``xhat0`` are given. A model's metadata is checked against the plant first.
     """
     if metadata is not None:
-        check_model(metadata, cfg.plant, cfg["simulation.dt"], cfg["observer.integrator"])
+        check_model(metadata, cfg.plant, cfg["simulation.dt"], cfg["observer.integrator"],
+                    accept_params=cfg["observer.accept_model_params"])
     count = count or cfg["evaluation.trajectories"]
     seed = cfg["evaluation.seed"] if seed is None else seed
     if x0 is None or xhat0 is None:

@@ -92,6 +92,36 @@ def test_mismatched_model_is_refused_with_what_differs(trained):
         check_model(meta, make_plant("three_tank", params={"S_T": 0.02}), 0.1, "euler")
 
 
+def test_other_coefficients_are_accepted_only_when_told_and_named(trained):
+    _, _, meta, _ = trained
+    other = make_plant("three_tank", params={"S_T": 0.02})
+    with pytest.raises(ModelMismatchError, match=r"S_T: model 0.0154, configured 0.02 "
+                                                 r"\(observer.accept_model_params: true"):
+        check_model(meta, other, 0.1, "euler")
+    assert check_model(meta, other, 0.1, "euler", accept_params=True) == [
+        "plant parameter S_T: model 0.0154, configured 0.02"]
+    # Told to accept other coefficients, a model of another dt is still refused.
+    with pytest.raises(ModelMismatchError, match="dt: model 0.1 s, configured 0.01 s"):
+        check_model(meta, other, 0.01, "euler", accept_params=True)
+
+
+def test_the_observer_s_model_loader_warns_of_accepted_coefficients():
+    from nn_smo_ros.config import load_config
+    from nn_smo_ros.experiment import load_configured_model
+    base = load_config(REPO / "config" / "reverse_duffing.yaml")
+    other = base.with_overrides({"plant.params.a": 1.1})
+    with pytest.raises(ModelMismatchError, match="plant parameter a: model 1.0, configured 1.1"):
+        load_configured_model(other, other.observer_settings())
+    warned = []
+    module, _, model_id = load_configured_model(
+        other.with_overrides({"observer.accept_model_params": True}),
+        other.observer_settings(), warned.append)
+    assert module is not None and model_id.startswith("reverse_duffing_x1.pt")
+    assert len(warned) == 1 and "plant parameter a: model 1.0, configured 1.1" in warned[0]
+    load_configured_model(base, base.observer_settings(), warned.append)
+    assert len(warned) == 1  # the model's own coefficients: nothing to say
+
+
 def test_a_model_written_before_its_plant_named_coefficients_fits_their_defaults():
     """Check that metadata without a coefficient means its default (the paper's equation)."""
     plant = make_plant("sin_cos_oscillator")

@@ -128,8 +128,10 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     path = resolve_share_file(name, "models")
     module, metadata = load_model(path, cfg["observer.model_sha256"])
     if args.bag is not None:
-        check_model(metadata, cfg.plant, cfg["simulation.dt"], cfg["observer.integrator"],
-                    source=f"model file '{path}'")
+        for difference in check_model(metadata, cfg.plant, cfg["simulation.dt"],
+                                      cfg["observer.integrator"], source=f"model file '{path}'",
+                                      accept_params=cfg["observer.accept_model_params"]):
+            print(f"warning: model trained for another plant: {difference}", file=sys.stderr)
         return bag_scorecard(cfg, module, args, Path(path).stem)
     ev = evaluate(cfg, module, metadata, count=args.trajectories)
     print(f"{cfg.plant!r}, model {path}, {ev.metrics['trajectories']} held-out conditions, "

@@ -700,13 +700,28 @@ def model_mismatches(metadata: Mapping[str, Any], plant: Plant, dt: Optional[flo
     return diffs
 
 
+#: How :func:`model_mismatches` begins a difference of a plant coefficient.
+PARAMETER_DIFFERENCE = "plant parameter "
+
+
 def check_model(metadata: Mapping[str, Any], plant: Plant, dt: Optional[float] = None,
-                integrator: Optional[str] = None, source: str = "model") -> None:
-    """Raise :class:`ModelMismatchError` listing every difference, if there is any."""
+                integrator: Optional[str] = None, source: str = "model",
+                accept_params: bool = False) -> List[str]:
+    """
+    Raise :class:`ModelMismatchError` listing every difference, if there is any.
+
+    With ``accept_params``, differences of the plant's coefficients alone are accepted:
+    they are returned (for a warning) instead of raised; any other difference still raises.
+    """
     diffs = model_mismatches(metadata, plant, dt, integrator)
-    if diffs:
-        raise ModelMismatchError(f"{source} does not fit the configured plant: "
-                                 + "; ".join(diffs))
+    accepted = [d for d in diffs if d.startswith(PARAMETER_DIFFERENCE)] if accept_params else []
+    refused = [d for d in diffs if d not in accepted]
+    if refused:
+        only_params = all(d.startswith(PARAMETER_DIFFERENCE) for d in refused)
+        raise ModelMismatchError(
+            f"{source} does not fit the configured plant: " + "; ".join(refused)
+            + (" (observer.accept_model_params: true uses it anyway)" if only_params else ""))
+    return accepted
 
 
 def gain_network_from_model(module: torch.nn.Module, metadata: Mapping[str, Any]) -> GainNetwork:

@@ -88,7 +88,8 @@ class FleetObserverNode(Node):
         cfg = self.cfg
         self.plant = cfg.plant
         settings = cfg.observer_settings()
-        gain_network, watch, self.model_id = load_configured_model(cfg, settings)
+        gain_network, watch, self.model_id = load_configured_model(
+            cfg, settings, self.get_logger().warn)
         self.namespaces = fleet_namespaces(cfg)
         self.fleet = FleetObserver(Observer(self.plant, settings, gain_network), cfg.xhat0,
                                    len(self.namespaces), **cfg.online_policies())

@@ -62,7 +62,8 @@ class ObserverNode(Node):
         cfg = self.cfg
         self.plant = cfg.plant
         settings = cfg.observer_settings()
-        gain_network, self.model_watch, self.model_id = load_configured_model(cfg, settings)
+        gain_network, self.model_watch, self.model_id = load_configured_model(
+            cfg, settings, self.get_logger().warn)
         self.observer = Observer(self.plant, settings, gain_network)
         self.online = OnlineObserver(self.observer, cfg.xhat0, **cfg.online_policies())
         if cfg["observer.fast_path"] and self.online.backend != "numpy":

@@ -57,6 +57,10 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        "Gain-network model file: a path, or a file name under share/nn_smo_ros/models "
        "(the default: the default plant's shipped model)"),
     _p("observer.model_sha256", "str", "", "If set, the model file's SHA-256 must match"),
+    _p("observer.accept_model_params", "bool", False,
+       "Accept a model trained for other plant coefficients (plant.params.*) than the "
+       "configured ones, warning which differ (a gain tried on a plant it was not trained "
+       "for); its plant, output, dt and integrator must still match"),
     _p("observer.fast_path", "bool", True,
        "Step on the NumPy fast path (weights read from the model file; used only if it "
        "agrees with the TorchScript module to 1e-6), else through torch"),
