@@ -242,11 +242,23 @@ def run_method(cfg: Config, estimator, test_set: TestSet) -> Tuple[np.ndarray, D
             xhat = estimator.rollout(traj.t, traj.u, traj.y, test_set.xhat0).xhat.numpy().copy()
     except (RuntimeError, ValueError):  # a numerical failure of the method: every run diverged
         xhat = np.full_like(x, np.nan)
+    return score_estimate(cfg, traj.t.numpy(), x, xhat)
+
+
+def score_estimate(cfg: Config, t: np.ndarray, x: np.ndarray, xhat: np.ndarray
+                   ) -> Tuple[np.ndarray, Dict[str, Any]]:
+    """
+    Score estimates ``xhat`` ``(B, N, n)`` of true states ``x`` at times ``t`` ``(N,)``.
+
+    A run whose estimate is not finite or leaves ``100 × max(1, max |x|)`` is diverged: it
+    is set to NaN (changed in place) and left out of the error means. Returns ``xhat`` and
+    the core's metrics with the configured transient and threshold.
+    """
     scale = 100.0 * np.maximum(1.0, np.abs(x).max(axis=(1, 2)))
     bad = ~np.isfinite(xhat).all(axis=(1, 2)) | (np.nan_to_num(np.abs(xhat), nan=np.inf)
                                                  .max(axis=(1, 2)) > scale)
     xhat[bad] = np.nan
-    metrics = estimation_metrics(traj.t.numpy(), x, xhat, cfg.plant.state_names,
+    metrics = estimation_metrics(t, x, xhat, cfg.plant.state_names,
                                  cfg["evaluation.transient"], cfg["evaluation.threshold"])
     return xhat, metrics
 

@@ -22,7 +22,7 @@ import torch
 from helper_plants import DampedOscillator
 from nn_smo_ros.core import make_plant, simulate
 from nn_smo_ros.core.baselines import ExtendedKalmanFilter, FilterSettings
-from nn_smo_ros.core.scorecard import (output_prediction_errors, prediction_rmse,
+from nn_smo_ros.core.scorecard import (nis, output_prediction_errors, prediction_rmse,
                                        state_free_score, whiteness)
 from nn_smo_ros.core.signals import InputSignal
 
@@ -103,3 +103,22 @@ def test_the_state_free_score_ranks_filters_as_their_true_error_does():
         scores.append(state_free_score(plant, u, traj.y, xhat, 20, DT, "rk4", start))
         errors.append(float((xhat - traj.x)[:, start:].pow(2).mean().sqrt()))
     assert np.argsort(scores).tolist() == np.argsort(errors).tolist(), (scores, errors)
+
+
+def test_the_nis_of_a_kalman_filter_tells_a_fitting_r_from_a_wrong_one(run):
+    """A consistent EKF's NIS averages m = 1; an R 100 times too small puts it far above."""
+    plant, traj = run
+    gen = torch.Generator().manual_seed(5)
+    sigma = 0.02
+    y = traj.y + sigma * torch.randn(traj.y.shape, generator=gen, dtype=torch.float64)
+    u = torch.zeros(traj.t.numel(), 0, dtype=torch.float64)
+    means = {}
+    for r in (sigma ** 2, sigma ** 2 / 100):
+        settings = FilterSettings(dt=DT, q=1e-12, r=r, p0=1.0, integrator="euler")
+        rollout = ExtendedKalmanFilter(plant, settings).rollout(traj.t, u, y, traj.x[:, 0])
+        assert rollout.innovation_cov.shape == (2, traj.t.numel() - 1, 1, 1)
+        e = output_prediction_errors(plant, u, y, rollout.xhat, 0, DT, "euler")
+        means[r] = nis(e, rollout.innovation_cov, start=100)
+    fitting, small = means[sigma ** 2], means[sigma ** 2 / 100]
+    assert fitting["band_low"] < fitting["mean"] < fitting["band_high"], fitting
+    assert small["mean"] > 20 * small["band_high"], small

@@ -84,25 +84,27 @@ def bag_scorecard(cfg, module, args, stem: str) -> int:
     xhat0 = torch.tensor([cfg.xhat0], dtype=f64)
     with torch.no_grad():
         ours = Observer(cfg.plant, cfg.observer_settings(), module).rollout(t, u, y, xhat0).xhat
-    params, ekf, scores = tune_kalman_state_free(cfg.plant, ExtendedKalmanFilter, u, y, xhat0,
-                                                 dt, integrator, steps, start)
+    params, ekf, scores, ekf_cov = tune_kalman_state_free(
+        cfg.plant, ExtendedKalmanFilter, u, y, xhat0, dt, integrator, steps, start)
     mode = cfg["observer.mode"]
     scored = [card(f"observer ({mode})", {}, cfg.plant, u, y, ours, steps, dt, integrator,
                    start, x),
               card("EKF, tuned from the bag alone", params, cfg.plant, u, y, ekf, steps, dt,
-                   integrator, start, x)]
+                   integrator, start, x, ekf_cov)]
     cards = [c for c, _, _ in scored]
     print(f"{cfg.plant!r} on {args.bag}: {t.numel()} samples at dt = {dt} s, scored from "
           f"t = {start * dt:.1f} s, {steps}-step ({steps * dt:.2f} s) output prediction")
     print("| estimator | innovation mean | innovation RMS | |rho| max (lags 1-20) | lags "
-          "outside 95 % | prediction RMSE | true-state RMSE (check) |")
-    print("|---|---|---|---|---|---|---|")
+          "outside 95 % | NIS (95 % band) | prediction RMSE | true-state RMSE (check) |")
+    print("|---|---|---|---|---|---|---|---|")
     for c in cards:
         w = c.whiteness
         true = "—" if c.true_rmse is None else f"{c.true_rmse:.3e}"
+        nis = ("— (no covariance)" if c.nis is None else
+               f"{c.nis['mean']:.2f} ({c.nis['band_low']:.2f}–{c.nis['band_high']:.2f})")
         print(f"| {c.name} | {', '.join(f'{v:+.2e}' for v in c.innovation_mean)} | "
               f"{c.innovation_rms:.3e} | {w.get('max_abs_rho', float('nan')):.2f} | "
-              f"{100 * w.get('outside_fraction', float('nan')):.0f} % | "
+              f"{100 * w.get('outside_fraction', float('nan')):.0f} % | {nis} | "
               f"{c.prediction_rmse:.3e} | {true} |")
     print(f"  EKF tuned from the bag ({len(scores)} candidates): q = {params['q']:.0e}, "
           f"r = {params['r']:.0e}, P0 = {params['p0']:g} I")

@@ -123,7 +123,8 @@ class _KalmanBase:
         Returns
         -------
         Rollout with ``xhat`` (B, N, n), the one-step predictions (``xhat[:, 0] = xhat0``),
-        and ``correction`` (B, N-1, n), the measurement updates.
+        ``correction`` (B, N-1, n), the measurement updates, and ``innovation_cov``
+        (B, N-1, m, m), each update's innovation covariance ``S_k``.
 
         """
         b, n_steps = y.shape[0], y.shape[1]
@@ -134,9 +135,11 @@ class _KalmanBase:
         cov = self._scaled_eye(self.settings.p0, n, x).expand(b, n, n).clone()
         xs: List[torch.Tensor] = [x]
         corrections: List[torch.Tensor] = []
+        innovation_covs: List[torch.Tensor] = []
         dead = torch.zeros(b, dtype=torch.bool, device=x.device)
         for k in range(n_steps - 1):
-            x_post, cov = self.update(x, cov, y[:, k])
+            x_post, cov, s = self.update(x, cov, y[:, k])
+            innovation_covs.append(s)
             x_post = self.bounds.apply(x_post)  # the sigma points stay unclipped
             corrections.append(x_post - x)
             x, cov = self.predict(x_post, cov, u_b[:, k])
@@ -148,7 +151,10 @@ class _KalmanBase:
                 x = torch.where(dead[:, None], torch.full_like(x, float("inf")), x)
                 cov = torch.where(dead[:, None, None], self._eye(n, x).expand(b, n, n), cov)
             xs.append(x)
-        return Rollout(xhat=torch.stack(xs, dim=1), correction=torch.stack(corrections, dim=1))
+        m = self.plant.m
+        return Rollout(xhat=torch.stack(xs, dim=1), correction=torch.stack(corrections, dim=1),
+                       innovation_cov=torch.stack(innovation_covs, dim=1) if innovation_covs
+                       else x.new_zeros((b, 0, m, m)))
 
     def update(self, x, cov, y):  # pragma: no cover - abstract
         raise NotImplementedError
@@ -165,7 +171,7 @@ class ExtendedKalmanFilter(_KalmanBase):
     """Discrete EKF on the plant: Jacobians ``∂f/∂x`` and ``∂h/∂x`` from the plant definition."""
 
     def update(self, x: torch.Tensor, cov: torch.Tensor, y: torch.Tensor):
-        """Measurement update: ``(x⁺, P⁺)`` from ``(x⁻, P⁻)`` and ``y`` (B, m)."""
+        """Measurement update: ``(x⁺, P⁺, S)`` from ``(x⁻, P⁻)`` and ``y`` (B, m)."""
         h = self.plant.output_jacobian(x)  # (B, m, n)
         r = self._scaled_eye(self.settings.r, self.plant.m, x)
         s = h @ cov @ h.transpose(-1, -2) + r
@@ -175,7 +181,7 @@ class ExtendedKalmanFilter(_KalmanBase):
         ikh = self._eye(self.plant.n, x) - gain @ h
         # Joseph form: stays symmetric positive definite in floating point.
         cov_post = ikh @ cov @ ikh.transpose(-1, -2) + gain @ r @ gain.transpose(-1, -2)
-        return x_post, _symmetrise(cov_post)
+        return x_post, _symmetrise(cov_post), s
 
     def predict(self, x: torch.Tensor, cov: torch.Tensor, u: torch.Tensor):
         """Time update over one ``dt``."""
@@ -231,7 +237,7 @@ class UnscentedKalmanFilter(_KalmanBase):
         return mean, dev, wc
 
     def update(self, x: torch.Tensor, cov: torch.Tensor, y: torch.Tensor):
-        """Measurement update through the sigma points."""
+        """Measurement update through the sigma points: ``(x⁺, P⁺, S)``."""
         b, n = x.shape
         pts = self._sigma_points(x, cov)
         ys = self.plant.output(pts.reshape(-1, n)).reshape(b, 2 * n + 1, -1)
@@ -243,7 +249,7 @@ class UnscentedKalmanFilter(_KalmanBase):
         gain = torch.linalg.solve(s, pxy.transpose(-1, -2)).transpose(-1, -2)
         x_post = self.plant.constrain(x + (gain @ (y - y_mean)[..., None])[..., 0])
         cov_post = cov - gain @ s @ gain.transpose(-1, -2)
-        return x_post, _symmetrise(cov_post)
+        return x_post, _symmetrise(cov_post), s
 
     def predict(self, x: torch.Tensor, cov: torch.Tensor, u: torch.Tensor):
         """Time update: propagate the sigma points through one step of the model."""

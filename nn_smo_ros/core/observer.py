@@ -189,12 +189,18 @@ class Observer:
 
     def gain(self, t: torch.Tensor, u: torch.Tensor, y: torch.Tensor, xhat: torch.Tensor,
              yhat: Optional[torch.Tensor] = None) -> Optional[torch.Tensor]:
-        """Observer gain ``L`` ``(B, n, m)`` at ``t`` ``(B, 1)``; None in the SMC-only mode."""
+        """
+        Return the gain ``L`` ``(B, n, m)`` at ``t`` ``(B, 1)``; None in the SMC-only mode.
+
+        A ``constant_gain`` of shape ``(B, n, m)`` (set after construction) gives every run
+        of the batch its own gain: all the candidates of a tuning in one rollout.
+        """
         if self.gain_network is not None:
             return self.gain_network(t, u, y, self.plant.output(xhat) if yhat is None else yhat,
                                      xhat)
         if self.constant_gain is not None:
-            return self.constant_gain.to(xhat).expand(xhat.shape[0], -1, -1)
+            gain = self.constant_gain.to(xhat)
+            return gain if gain.dim() == 3 else gain.expand(xhat.shape[0], -1, -1)
         return None
 
     def step(self, xhat: torch.Tensor, t: float, u: Optional[torch.Tensor],
@@ -331,7 +337,13 @@ class Observer:
 
 @dataclass
 class Rollout:
-    """Result of :meth:`Observer.rollout`: ``xhat`` (B, N, n), ``correction`` (B, N-1, n)."""
+    """
+    Result of a rollout: ``xhat`` (B, N, n), ``correction`` (B, N-1, n).
+
+    The Kalman filters add ``innovation_cov`` (B, N-1, m, m), the covariance ``S_k`` each
+    update predicted for its innovation (for the NIS); observers have none.
+    """
 
     xhat: torch.Tensor
     correction: torch.Tensor
+    innovation_cov: Optional[torch.Tensor] = None

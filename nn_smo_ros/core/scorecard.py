@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 import torch
@@ -43,7 +43,7 @@ from .systems import Plant
 
 def output_prediction_errors(plant: Plant, u: torch.Tensor, y: torch.Tensor,
                              xhat: torch.Tensor, steps: int, dt: float,
-                             integrator: str = "euler") -> torch.Tensor:
+                             integrator: str = "euler", every: int = 1) -> torch.Tensor:
     """
     Return the ``steps``-ahead output prediction errors of an estimate, ``(B, N - steps, m)``.
 
@@ -63,11 +63,15 @@ def output_prediction_errors(plant: Plant, u: torch.Tensor, y: torch.Tensor,
         Sampling period.
     integrator : str
         The model's integrator ('euler' or 'rk4'), as the observer's.
+    every : int
+        Predict from every ``every``-th sample only (``j = 0, every, ...``): long horizons
+        over large batches cost ``every`` times less.
 
     Returns
     -------
-    ``e[:, j] = y[:, j + k] - h(Φ_k(x̂_j))`` with ``Φ_k`` the model's flow over ``k`` samples
-    under the recorded inputs, for ``j = 0 .. N - k - 1``.
+    ``e[:, i] = y[:, j + k] - h(Φ_k(x̂_j))`` with ``Φ_k`` the model's flow over ``k`` samples
+    under the recorded inputs, for ``j = i · every`` in ``0 .. N - k - 1``
+    (``(B, ceil((N - k) / every), m)``).
 
     """
     if steps < 0:
@@ -75,17 +79,20 @@ def output_prediction_errors(plant: Plant, u: torch.Tensor, y: torch.Tensor,
     b, n_samples, n = xhat.shape
     if n_samples <= steps:
         raise ValueError(f"{n_samples} samples cannot give a {steps}-step prediction")
-    count = n_samples - steps
+    if every < 1:
+        raise ValueError(f"predictions from every {every}-th sample: expected every >= 1")
+    origins = torch.arange(0, n_samples - steps, every, device=xhat.device)
+    count = len(origins)
     u_b = u.to(xhat)
     u_b = u_b.unsqueeze(0).expand(b, -1, -1) if u_b.dim() == 2 else u_b
     step = get_integrator(integrator)
-    x = xhat[:, :count].reshape(b * count, n)
+    x = xhat[:, origins].reshape(b * count, n)
     with torch.no_grad():
         for i in range(steps):
-            u_i = u_b[:, i:i + count].reshape(b * count, -1) if plant.p else None
+            u_i = u_b[:, origins + i].reshape(b * count, -1) if plant.p else None
             x = plant.constrain(step(lambda z: plant.vector_field(z, u_i), x, dt))
         predicted = plant.output(x).reshape(b, count, -1)
-    return y[:, steps:].to(xhat) - predicted
+    return y[:, origins + steps].to(xhat) - predicted
 
 
 def prediction_rmse(errors: torch.Tensor, start: int = 0) -> np.ndarray:
@@ -128,6 +135,28 @@ def whiteness(innovations: torch.Tensor, max_lag: int = 20, start: int = 0) -> D
             "outside_fraction": float((rho.abs() > band).double().mean()), "band": band}
 
 
+def nis(innovations: torch.Tensor, innovation_cov: torch.Tensor, start: int = 0
+        ) -> Dict[str, float]:
+    """
+    Return the normalised innovation squared of a Kalman filter, from index ``start`` on.
+
+    ``NIS_k = e_kᵀ S_k⁻¹ e_k`` with the innovations ``e`` (B, N, m) and the covariances
+    ``S`` (B, N-1, m, m) the filter predicted for them. A filter whose ``Q`` and ``R`` fit
+    the data has ``NIS_k ~ χ²(m)``: its time average lies within ``m ± 1.96 sqrt(2m / K)``
+    over ``K`` samples (``band``) about 95 % of the time; above it the filter trusts its
+    model too much, below it too little. Returns ``mean``, ``band_low``, ``band_high``.
+    """
+    count = innovation_cov.shape[1]
+    e = innovations[:, start:count].to(torch.float64)
+    cov = innovation_cov[:, start:count].to(torch.float64)
+    if e.shape[1] == 0:
+        raise ValueError(f"no innovation with a covariance from index {start} on ({count})")
+    values = (e[..., None, :] @ torch.linalg.solve(cov, e[..., None]))[..., 0, 0]
+    m, samples = e.shape[-1], e.shape[1]
+    half = 1.96 * math.sqrt(2.0 * m / samples)
+    return {"mean": float(values.mean()), "band_low": m - half, "band_high": m + half}
+
+
 def state_free_score(plant: Plant, u: torch.Tensor, y: torch.Tensor, xhat: torch.Tensor,
                      steps: int, dt: float, integrator: str = "euler",
                      start: int = 0, bad: Optional[np.ndarray] = None) -> float:
@@ -159,7 +188,9 @@ class Card:
     ``innovation_mean`` (m,) and ``innovation_rms`` (output units) of ``y_k - h(x̂_k)``;
     ``whiteness`` (:func:`whiteness`); ``prediction_rmse``: the ``prediction_steps``-ahead
     output prediction RMSE; ``true_rmse``: the state RMSE where the recording has the true
-    state (a check of the scorecard, never an input of it). All from sample ``start`` on.
+    state (a check of the scorecard, never an input of it); ``nis``: a Kalman filter's
+    :func:`nis` (None for an observer, which has no covariance). All from sample ``start``
+    on.
     """
 
     name: str
@@ -170,13 +201,17 @@ class Card:
     prediction_steps: int
     prediction_rmse: float
     true_rmse: Optional[float] = None
+    nis: Optional[Dict[str, float]] = None
 
 
 def card(name: str, params: Dict[str, float], plant: Plant, u: torch.Tensor, y: torch.Tensor,
          xhat: torch.Tensor, steps: int, dt: float, integrator: str, start: int,
-         x_true: Optional[torch.Tensor] = None) -> Tuple[Card, torch.Tensor, torch.Tensor]:
+         x_true: Optional[torch.Tensor] = None, innovation_cov: Optional[torch.Tensor] = None
+         ) -> Tuple[Card, torch.Tensor, torch.Tensor]:
     """
     Score one estimate ``xhat`` (1, N, n) of a recording ``u``, ``y`` (1, N, m).
+
+    A Kalman filter's ``innovation_cov`` (1, N-1, m, m) adds its :func:`nis`.
 
     Returns the :class:`Card` and the errors it was computed from, for figures: the
     innovations (1, N, m) and the ``steps``-ahead prediction errors (1, N - steps, m).
@@ -197,20 +232,22 @@ def card(name: str, params: Dict[str, float], plant: Plant, u: torch.Tensor, y: 
         whiteness=whiteness(innovations) if finite else {"max_abs_rho": math.inf},
         prediction_steps=steps,
         prediction_rmse=float(prediction_rmse(predictions, start)[0]),
-        true_rmse=true_rmse), all_innovations, predictions
+        true_rmse=true_rmse,
+        nis=nis(all_innovations, innovation_cov, start)
+        if innovation_cov is not None and finite else None), all_innovations, predictions
 
 
 def tune_kalman_state_free(plant: Plant, filter_class, u: torch.Tensor, y: torch.Tensor,
                            xhat0: torch.Tensor, dt: float, integrator: str, steps: int,
                            start: int, q_values: Sequence[float] = STATE_FREE_Q,
                            r_values: Sequence[float] = STATE_FREE_R,
-                           p0_values: Sequence[float] = STATE_FREE_P0):
+                           p0_values: Sequence[float] = STATE_FREE_P0) -> "StateFreeTuning":
     """
     Tune a Kalman filter on a recording from the measurements alone.
 
     Every (q, r, p0) of the grid filters ``y`` (1, N, m) from ``xhat0`` (1, n) in one
     batched rollout; the one with the lowest ``steps``-ahead output prediction RMSE from
-    ``start`` is kept. Returns ``(params, its xhat (1, N, n), scores (candidates,))``.
+    ``start`` is kept. Returns a :class:`StateFreeTuning`.
     """
     from .baselines import FilterSettings
     grid = [(q, r, p0) for q in q_values for r in r_values for p0 in p0_values]
@@ -218,11 +255,28 @@ def tune_kalman_state_free(plant: Plant, filter_class, u: torch.Tensor, y: torch
     count = len(grid)
     settings = FilterSettings(dt=dt, q=q, r=r, p0=p0, integrator=integrator)
     with torch.no_grad():
-        xhat = filter_class(plant, settings).rollout(
+        rollout = filter_class(plant, settings).rollout(
             torch.arange(y.shape[1], dtype=torch.float64) * dt, u, y.expand(count, -1, -1),
-            xhat0.expand(count, -1)).xhat
+            xhat0.expand(count, -1))
+    xhat = rollout.xhat
     scores = prediction_rmse(output_prediction_errors(plant, u, y.expand(count, -1, -1),
                                                       xhat, steps, dt, integrator), start)
     best = int(np.argmin(scores))
     params = dict(zip(("q", "r", "p0"), grid[best]))
-    return params, xhat[best:best + 1], scores
+    return StateFreeTuning(params, xhat[best:best + 1], scores,
+                           rollout.innovation_cov[best:best + 1])
+
+
+class StateFreeTuning(NamedTuple):
+    """
+    What :func:`tune_kalman_state_free` found.
+
+    ``params`` (q, r, p0) of the kept candidate, its estimate ``xhat`` (1, N, n), every
+    candidate's objective ``scores`` (candidates,), and the kept filter's innovation
+    covariances ``innovation_cov`` (1, N-1, m, m).
+    """
+
+    params: Dict[str, float]
+    xhat: torch.Tensor
+    scores: np.ndarray
+    innovation_cov: torch.Tensor
