@@ -479,6 +479,10 @@ def write_summary(done: Sequence[VariantResult], path: Path, preset: str, quick:
               f"one torch thread; wall time {wall_time_s:.0f} s in all, summed over the "
               "variants' runs "
               f"({', '.join(f'{d.variant.key} {d.wall_time_s:.0f} s' for d in done)})."]
+    from experiments.results_v2 import existing_headline, splice_headline
+    block = existing_headline(path)  # the v2 headline opens the file and stays (issue 16)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n")
+    if block:
+        splice_headline(path, block)
     return path

@@ -70,7 +70,8 @@ def compress_png_image(image):
 
 
 def _save(plt, fig, path: Path) -> Path:
-    fig.tight_layout()
+    if fig.get_layout_engine() is None:  # a figure with its own layout keeps it
+        fig.tight_layout()
     path = write_png(fig, path)
     plt.close(fig)
     return path
@@ -216,3 +217,34 @@ def save_history_csv(history: List[Dict[str, float]], path: Path) -> Path:
         for h in history:
             f.write(",".join(str(h.get(k, "")) for k in keys) + "\n")
     return path
+
+
+def plot_ratio_grid(ratios: Dict[str, np.ndarray], rows: Sequence[str], columns: Sequence[str],
+                    path: Path, title: str = "") -> Path:
+    """
+    Draw tables of ratios as colour grids, one panel per table (log colour scale).
+
+    ``ratios``: panel title -> (len(rows), len(columns)) ratios, e.g. an observer's RMSE
+    over the best baseline's: below 1 (blue) it is better, above (red) worse; NaN is grey.
+    Each cell is labelled with its ratio.
+    """
+    plt = _pyplot()
+    from matplotlib.colors import LogNorm
+    fig, axes = plt.subplots(1, len(ratios), figsize=(4.2 * len(ratios) + 1.5,
+                                                      0.42 * len(rows) + 2.2), squeeze=False,
+                             layout="constrained")
+    norm = LogNorm(vmin=1e-2, vmax=1e2)
+    for ax, (name, grid) in zip(axes[0], ratios.items()):
+        shown = np.clip(np.where(np.isfinite(grid), grid, np.nan), 1e-2, 1e2)
+        image = ax.imshow(np.ma.masked_invalid(shown), cmap="coolwarm", norm=norm,
+                          aspect="auto")
+        for (i, j), value in np.ndenumerate(grid):
+            ax.text(j, i, "—" if not np.isfinite(value) else f"{value:.2g}", ha="center",
+                    va="center", fontsize=6)
+        ax.set_xticks(range(len(columns)), columns, rotation=45, ha="right", fontsize=7)
+        ax.set_yticks(range(len(rows)), rows if ax is axes[0][0] else [""] * len(rows),
+                      fontsize=7)
+        ax.set_title(name, fontsize=9)
+    fig.colorbar(image, ax=axes[0].tolist(), shrink=0.8, label="ratio (log scale)")
+    fig.suptitle(title, fontsize=10)
+    return _save(plt, fig, path)

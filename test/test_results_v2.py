@@ -1,0 +1,195 @@
+# Copyright 2026 nn_smo_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The v2 conditions, the expert-tuned baselines and the v2 report (issue 16)."""
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from experiments import bar_v2, conditions_v2, results_v2
+from experiments.conditions_v2 import (QUICK, VARIANT_BY_NAME, Sizes, make_conditions,
+                                       output_spread, read_manifest)
+from nn_smo_ros.config import load_config
+from nn_smo_ros.core.metrics import Headline
+from nn_smo_ros.evaluation import make_estimator, run_method
+
+pytestmark = pytest.mark.unit
+
+
+def test_conditions_regenerate_to_the_pinned_hashes():
+    """One seeded command wrote the manifest; the sets regenerate to its hashes."""
+    manifest = read_manifest()
+    assert set(manifest["configs"]) == set(conditions_v2.CONFIGS)
+    name = "reverse_duffing"
+    cfg = load_config(conditions_v2.config_path(name))
+    nominal = make_conditions(name, VARIANT_BY_NAME["nominal"], cfg=cfg)
+    spread = output_spread(nominal.sets["in_domain"])
+    pinned = manifest["configs"][name]
+    assert nominal.hashes() == pinned["nominal"]["hashes"]
+    noisy = make_conditions(name, VARIANT_BY_NAME["noise_10pct"], spread=spread, cfg=cfg)
+    assert noisy.hashes() == pinned["noise_10pct"]["hashes"]
+    # 10 % of the output's spread, and the noise is what separates it from the nominal data.
+    assert noisy.noise_std == pytest.approx([0.1 * s for s in spread], rel=1e-12)
+    residual = noisy.sets["in_domain"].trajectories.y - nominal.sets["in_domain"].trajectories.y
+    assert float(residual.std()) == pytest.approx(noisy.noise_std[0], rel=0.02)
+    assert torch.equal(noisy.sets["in_domain"].trajectories.x,
+                       nominal.sets["in_domain"].trajectories.x)
+    # A variant never changes another's sets (they share the noise-free simulation).
+    assert nominal.hashes() == pinned["nominal"]["hashes"]
+    again = make_conditions(name, VARIANT_BY_NAME["noise_10pct"], spread=spread, cfg=cfg)
+    assert again.hashes() == noisy.hashes()
+    mismatch = make_conditions(name, VARIANT_BY_NAME["mismatch_minus10"], spread=spread, cfg=cfg)
+    assert mismatch.hashes() == pinned["mismatch_minus10"]["hashes"]
+    assert mismatch.perturbed == pytest.approx({k: 0.9 * v for k, v in cfg.plant.params.items()})
+    assert pinned["mismatch_minus10"]["perturbed"] == pytest.approx(mismatch.perturbed)
+    # Same initial conditions, another plant: the truth differs.
+    assert torch.equal(mismatch.sets["in_domain"].x0, nominal.sets["in_domain"].x0)
+    assert not torch.allclose(mismatch.sets["in_domain"].trajectories.x,
+                              nominal.sets["in_domain"].trajectories.x)
+    # The training set is the learned observer's own first training conditions.
+    from nn_smo_ros.experiment import initial_conditions
+    x0, _ = initial_conditions(cfg, cfg["training.trajectories"], cfg["training.seed"],
+                               cfg["training.include_default_ic"])
+    assert torch.equal(nominal.sets["training"].x0, x0[:conditions_v2.TUNING_COUNT])
+
+
+def test_the_three_tanks_mismatch_leaves_gravity_alone():
+    cfg = load_config(conditions_v2.config_path("three_tank_exp1"))
+    truth = conditions_v2.truth_config(cfg, VARIANT_BY_NAME["mismatch_plus10"])
+    assert "g" not in truth.truth_params
+    assert truth.truth_params["gamma3"] == pytest.approx(1.1 * cfg.plant.params["gamma3"])
+    assert truth.truth_plant.params["g"] == cfg.plant.params["g"]
+
+
+@pytest.fixture(scope="module")
+def quick_duffing():
+    name = "reverse_duffing"
+    cfg = load_config(conditions_v2.config_path(name))
+    return cfg, make_conditions(name, VARIANT_BY_NAME["noise_1pct"], QUICK, cfg=cfg)
+
+
+@pytest.mark.parametrize("method", ["ekf", "high_gain", "constant_gain"])
+def test_a_batched_tuning_scores_each_candidate_as_alone(quick_duffing, method):
+    """All candidates in one rollout give each the objective it gets run by itself."""
+    cfg, conditions = quick_duffing
+    base = bar_v2.scoring_config(bar_v2.baseline_config(cfg), conditions)
+    params = bar_v2.candidates(base, method)[::7][:4]
+    batched = bar_v2.tuning_objectives(base, method, params, conditions, "oracle")
+    alone = []
+    for p in params:
+        estimator = make_estimator(base, "luenberger" if method == "constant_gain" else method,
+                                   p)
+        score = Headline.of(run_method(base, estimator, conditions.sets["tuning"])[1]).score()
+        alone.append(score)
+    assert np.allclose(batched, alone, rtol=1e-9, equal_nan=False), (batched, alone)
+    assert np.isfinite(batched).any()
+
+
+def test_the_state_free_tuning_never_reads_the_true_state(quick_duffing):
+    cfg, conditions = quick_duffing
+    base = bar_v2.scoring_config(bar_v2.baseline_config(cfg), conditions)
+    params = bar_v2.candidates(base, "high_gain")[::10]
+    before = bar_v2.tuning_objectives(base, "high_gain", params, conditions, "state_free")
+    training = conditions.sets["training"]
+    blind = dataclasses.replace(training, trajectories=dataclasses.replace(
+        training.trajectories, x=torch.full_like(training.trajectories.x, math.nan)))
+    after = bar_v2.tuning_objectives(base, "high_gain", params, dataclasses.replace(
+        conditions, sets={**conditions.sets, "training": blind}), "state_free")
+    assert np.array_equal(before, after) and np.isfinite(before).any()
+
+
+def _record(ours, baselines):
+    def sets(rmse, settle, diverged=0):
+        h = {k: 0.0 for k in Headline.__dataclass_fields__}
+        h.update(rmse_after_transient=rmse, convergence_time_s=settle, diverged=diverged,
+                 trajectories=50)
+        return {s: dict(h) for s in conditions_v2.TEST_SETS}
+    return {"ours": {"sets": sets(*ours)},
+            "methods": {m: {t: {"sets": sets(*v)} for t in bar_v2.TUNINGS}
+                        for m, v in baselines.items()}}
+
+
+def test_the_verdict_needs_both_metrics_against_each_metrics_best():
+    # Lower RMSE than the best-RMSE baseline, but slower than the fastest one: lost.
+    record = _record((1e-3, 2.0), {"ekf": (2e-3, 3.0), "high_gain": (5e-2, 1.0)})
+    assert bar_v2.verdict(record, "oracle", 0.01)[0] == "lost"
+    assert bar_v2.verdict(_record((1e-3, 0.5), {"ekf": (2e-3, 3.0), "high_gain": (5e-2, 1.0)}),
+                          "oracle", 0.01)[0] == "won"
+    # Both on the discretisation floor, and level in time: a tie, not a win.
+    assert bar_v2.verdict(_record((3e-10, 1.0), {"ekf": (4e-9, 1.005)}), "oracle", 0.01)[0] \
+        == "tied"
+    # A diverged run loses whatever the means say.
+    assert bar_v2.verdict(_record((1e-4, 0.1, 1), {"ekf": (2e-3, 3.0)}), "oracle", 0.01)[0] \
+        == "lost"
+    # A baseline that diverged is no bar where a sound one exists.
+    bar = bar_v2.best_baseline(_record((1.0, 1.0), {"ekf": (1e-6, 0.1, 2), "ukf": (1e-3, 1.0)}),
+                               "oracle", "in_domain")
+    assert (bar.rmse_method, bar.rmse) == ("ukf", 1e-3)
+
+
+def test_the_kalman_grids_and_high_gain_meet_the_expert_budget():
+    cfg = load_config(conditions_v2.config_path("rossler"))
+    assert len(bar_v2.candidates(cfg, "ekf")) >= 150
+    assert len(bar_v2.candidates(cfg, "ukf")) >= 150
+    assert len(bar_v2.candidates(cfg, "high_gain")) >= 30
+
+
+def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path, capsys):
+    older = "# Results: the paper's seven examples\n\nthe older tables\n"
+    (tmp_path / "results.md").write_text(older)
+    argv = ["--quick", "--configs", "reverse_duffing", "three_tank_exp2", "--variants",
+            "nominal", "mismatch_plus10_noise_1pct", "--output", str(tmp_path)]
+    assert results_v2.main(argv) == 0
+    first = capsys.readouterr().out
+    assert first.count("conditions in") == 4
+    records = sorted((tmp_path / "v2" / "records").glob("*.json"))
+    assert [r.stem for r in records] == [
+        "reverse_duffing__mismatch_plus10_noise_1pct", "reverse_duffing__nominal",
+        "three_tank_exp2__mismatch_plus10_noise_1pct", "three_tank_exp2__nominal"]
+    record = json.loads(records[0].read_text())
+    assert record["noise_std"][0] > 0 and record["perturbed"]
+    for method in bar_v2.BASELINES:
+        for tuning in bar_v2.TUNINGS:
+            entry = record["methods"][method][tuning]
+            every = bar_v2.candidates(load_config(conditions_v2.config_path("reverse_duffing")),
+                                      method)
+            assert entry["candidates"] == len(every[::QUICK.candidate_stride])
+            assert set(entry["sets"]) == set(conditions_v2.TEST_SETS)
+    assert math.isfinite(record["ours"]["sets"]["in_domain"]["rmse_after_transient"])
+    text = (tmp_path / "results.md").read_text()
+    assert text.startswith(results_v2.BEGIN) and text.endswith(older)
+    assert "| reverse_duffing | mismatch_plus10_noise_1pct |" in text
+    assert (tmp_path / "v2" / "results_v2.md").is_file()
+    # Started again: nothing is run again, the block is replaced, the older tables stay.
+    assert results_v2.main(argv) == 0
+    assert "conditions in" not in capsys.readouterr().out
+    again = (tmp_path / "results.md").read_text()
+    assert again.count(results_v2.BEGIN) == 1 and again.endswith(older)
+
+
+def test_a_cuda_device_is_refused_clearly_where_there_is_none(capsys):
+    if torch.cuda.is_available():
+        pytest.skip("this machine has a CUDA device")
+    with pytest.raises(SystemExit) as stop:
+        results_v2.main(["--quick", "--device", "cuda", "--output", "unused"])
+    assert stop.value.code == 2
+    assert "expected cpu, or cuda on a machine with a CUDA GPU" in capsys.readouterr().err
+
+
+def test_sizes_are_the_issue_s():
+    assert Sizes().test == 50 and Sizes().tuning == 10 and conditions_v2.TRUTH_SUBSTEPS == 10
