@@ -55,12 +55,12 @@ BEGIN, END = "<!-- v2 headline: begin -->", "<!-- v2 headline: end -->"
 MANIFEST_NAME = f"experiments/{MANIFEST.name}"
 
 
-def record_path(output: Path, config: str, variant: str) -> Path:
-    """Return where one configuration × variant's record is saved."""
-    return output / "v2" / "records" / f"{config}__{variant}.json"
+def record_path(records: Path, config: str, variant: str) -> Path:
+    """Return where one configuration × variant's record is saved, in folder ``records``."""
+    return records / f"{config}__{variant}.json"
 
 
-def saved_records(configs: List[str], variants: List[str], sizes: Sizes, output: Path
+def saved_records(configs: List[str], variants: List[str], sizes: Sizes, records_dir: Path
                   ) -> Tuple[Dict[str, Dict[str, Dict[str, Any]]], List[str]]:
     """
     Read the saved records of every configuration whose variants are all there.
@@ -71,7 +71,7 @@ def saved_records(configs: List[str], variants: List[str], sizes: Sizes, output:
     for name in configs:
         found = {}
         for variant in variants:
-            path = record_path(output, name, variant)
+            path = record_path(records_dir, name, variant)
             record = json.loads(path.read_text()) if path.is_file() else None
             if record is None or record.get("sizes") != sizes.__dict__:
                 missing.append(f"{name} / {variant}")
@@ -82,7 +82,7 @@ def saved_records(configs: List[str], variants: List[str], sizes: Sizes, output:
     return records, missing
 
 
-def run_all(configs: List[str], variants: List[str], sizes: Sizes, output: Path,
+def run_all(configs: List[str], variants: List[str], sizes: Sizes, records_dir: Path,
             fresh: bool, device: str, shard: Tuple[int, int] = (0, 1)
             ) -> Dict[str, Dict[str, Dict[str, Any]]]:
     """
@@ -95,7 +95,7 @@ def run_all(configs: List[str], variants: List[str], sizes: Sizes, output: Path,
     index = 0
     for name in configs:
         cfg = load_config(config_path(name))
-        paths = {v: record_path(output, name, v) for v in variants}
+        paths = {v: record_path(records_dir, name, v) for v in variants}
         mine = {v for k, v in enumerate(variants, start=index) if k % shard[1] == shard[0]}
         index += len(variants)
         todo = [v for v, p in paths.items() if v in mine and (
@@ -357,6 +357,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--quick", action="store_true",
                         help="tiny sets and short runs: checks the pipeline, not the method")
     parser.add_argument("--fresh", action="store_true", help="redo the saved records too")
+    parser.add_argument("--records", type=Path, default=None,
+                        help="folder of the per-record JSON files (default <output>/v2/records;"
+                             " they are the run's state, not a document: docs/v2/records is "
+                             "ignored by git)")
     parser.add_argument("--report-only", action="store_true",
                         help="run nothing: write the report from the saved records of the "
                              "configurations that have them all, naming the rest")
@@ -390,13 +394,13 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     sizes = QUICK if args.quick else Sizes()
     started = time.perf_counter()
     missing: List[str] = []
+    saved = args.records or args.output / "v2" / "records"
     if args.report_only:
-        records, missing = saved_records(args.configs, args.variants, sizes, args.output)
+        records, missing = saved_records(args.configs, args.variants, sizes, saved)
         if not records:
-            parser.error(f"--report-only: no configuration has all its records under "
-                         f"{args.output / 'v2' / 'records'}")
+            parser.error(f"--report-only: no configuration has all its records under {saved}")
     else:
-        records = run_all(args.configs, args.variants, sizes, args.output, args.fresh,
+        records = run_all(args.configs, args.variants, sizes, saved, args.fresh,
                           args.device, shard)
     wall = time.perf_counter() - started
     if shard[1] > 1:
