@@ -357,8 +357,11 @@ def test_the_bag_scorecard_ranks_observers_as_their_true_errors_do(tmp_path):
         assert abs(c["innovation_mean"][0]) < 0.02 and c["true_rmse"] is not None, c
     observer, ekf = cards
     assert observer["nis"] is None  # an observer has no covariance to normalise by
-    # The EKF tuned from the bag alone: its NIS is a mean of chi-square(1) values.
-    assert 0.2 < ekf["nis"]["mean"] < 5.0 and ekf["nis"]["band_low"] < 1 < ekf["nis"]["band_high"]
+    # The EKF tuned from the bag alone: NIS_k = e_k² / S_k with S_k >= r, so its mean is at
+    # most the innovations' mean square over r; the band lies about m = 1.
+    nis = ekf["nis"]
+    assert 0 < nis["mean"] <= 1.01 * ekf["innovation_rms"] ** 2 / ekf["params"]["r"], ekf
+    assert nis["band_low"] < 1 < nis["band_high"]
     assert "NIS (95 % band)" in r.stdout
     by_prediction = sorted(cards, key=lambda c: c["prediction_rmse"])
     by_truth = sorted(cards, key=lambda c: c["true_rmse"])
