@@ -279,6 +279,12 @@ def test_sensor_faults_dropout_burst_qos_and_model_change(ros, tmp_path):
     dropout_wall = time.monotonic() - dropout_start
     paced(range(500, 1000))
     ros.spin_until(lambda: diag.latest().get("accepted") == "800", 20, "800 accepted")
+    # Accepted by the observer is not yet received here: after a late schedule the last
+    # samples go out in a burst, and their estimates may still be on the way.
+    last = round(stamp(999), 6)
+    ros.spin_until(lambda: any(round(t, 6) == last
+                               for t, _ in ros.node.samples["estimated_state"][-100:]),
+                   20, "the estimate of the last sample")
 
     assert stale_seen, "no stale diagnostics during the dropout"
     level, message, stale_values = stale_seen[-1]
