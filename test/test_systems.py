@@ -74,6 +74,30 @@ def test_batched_and_jacobians(name):
     assert plant.state_jacobian(x).shape == (5, plant.n, plant.n)
 
 
+@pytest.mark.parametrize("name", sorted(PLANTS))
+def test_closed_form_jacobian_equals_autograd(name):
+    # Perturbed coefficients, so a coefficient left out of the closed form shows; the
+    # doubled IC box, and for the tanks levels that meet (the clamp's zero slope).
+    cls = PLANTS[name]
+    plant = make_plant(name, params={k: v * 1.3 for k, v in cls.default_params.items()})
+    lo, hi = (torch.tensor(v, dtype=torch.float64) for v in plant.x0_range)
+    x = lo - (hi - lo) / 2 + 2 * (hi - lo) * torch.rand(
+        64, plant.n, dtype=torch.float64, generator=torch.Generator().manual_seed(1))
+    if name == "three_tank":
+        meet = torch.tensor([[0.3, 0.3, 0.3], [0.2, 0.2, 0.0]], dtype=torch.float64)
+        x = torch.cat([x.abs(), meet])
+    closed = plant.drift_jacobian(x)
+    if closed is None:
+        pytest.skip(f"'{name}' has no closed-form Jacobian")
+    auto = torch.func.vmap(torch.func.jacrev(lambda xi: plant.drift(xi[None])[0]))(x)
+    assert closed.shape == auto.shape == (len(x), plant.n, plant.n)
+    assert torch.allclose(closed, auto, rtol=1e-12, atol=1e-12)
+    # differentiable, as the learned Riccati gain needs it to be
+    xr = x.clone().requires_grad_(True)
+    plant.state_jacobian(xr).sum().backward()
+    assert torch.isfinite(xr.grad).all()
+
+
 def test_output_variants():
     assert make_plant("sin_cos_oscillator", "x1+x2").output(
         torch.tensor([[1.0, 2.0]])).item() == 3.0

@@ -72,6 +72,18 @@ class PlantError(ValueError):
     """A plant name, plugin path or plant definition that cannot be used."""
 
 
+def _rows(rows) -> torch.Tensor:
+    """Stack a closed-form Jacobian given as rows of (B,) tensors into ``(B, n, n)``."""
+    return torch.stack([torch.stack(row, dim=-1) for row in rows], dim=-2)
+
+
+def _sqrt_slope(d: torch.Tensor) -> torch.Tensor:
+    """``d/dd sqrt(max(|d|, 1e-12))`` up to the sign: ``1/(2 sqrt|d|)``, 0 inside the clamp."""
+    mag = d.abs()
+    return torch.where(mag > 1e-12, 0.5 / torch.sqrt(mag.clamp_min(1e-12)),
+                       torch.zeros_like(d))
+
+
 def _signed_sqrt(d, ops: ArrayOps = TORCH_OPS):
     """
     ``sign(d) sqrt(|d|)`` with a finite (zero) gradient at ``d = 0``.
@@ -231,8 +243,26 @@ class Plant:
         return jac(x)
 
     def state_jacobian(self, x: torch.Tensor) -> torch.Tensor:
-        """``F(x) = df/dx``, shape ``(batch, n)`` -> ``(batch, n, n)`` (for EKF-type baselines)."""
+        """
+        ``F(x) = df/dx``, shape ``(batch, n)`` -> ``(batch, n, n)`` (EKF-type filters).
+
+        A plant's own :meth:`drift_jacobian` when it has one (a tenth of the cost on
+        small batches, where ``torch.func``'s per-call overhead dominates), else by
+        ``torch.func``; either way differentiable.
+        """
+        jac = self.drift_jacobian(x)
+        if jac is not None:
+            return jac
         return torch.func.vmap(torch.func.jacrev(lambda xi: self.drift(xi[None])[0]))(x)
+
+    def drift_jacobian(self, x: torch.Tensor) -> Optional[torch.Tensor]:
+        """
+        Return ``df/dx`` ``(batch, n, n)`` in closed form, or None to have it by autograd.
+
+        Optional: a plug-in plant need not define it. Where defined, it must equal the
+        autograd Jacobian of :meth:`drift` (``test_systems`` checks every registered one).
+        """
+        return None
 
     def constrain(self, x: torch.Tensor) -> torch.Tensor:
         """Apply the hard state constraints (identity when there are none)."""
@@ -303,6 +333,12 @@ class Rossler(Plant):
         x1, x2, x3 = ops.unbind(x)
         return ops.stack((-x2 - x3, x1 + a * x2, b + x3 * (x1 - c)))
 
+    def drift_jacobian(self, x):
+        a, c = self.params["a"], self.params["c"]
+        x1, x2, x3 = x.unbind(-1)
+        one, zero = torch.ones_like(x1), torch.zeros_like(x1)
+        return _rows(((zero, -one, -one), (one, a * one, zero), (x3, zero, x1 - c)))
+
 
 class HarmonicOscillator(Plant):
     """
@@ -327,6 +363,12 @@ class HarmonicOscillator(Plant):
     def drift(self, x, ops: ArrayOps = TORCH_OPS):
         x1, x2, x3 = ops.unbind(x)
         return ops.stack((x2, -self.params["k"] * x3 * x1, ops.zeros_like(x3)))
+
+    def drift_jacobian(self, x):
+        k = self.params["k"]
+        x1, x2, x3 = x.unbind(-1)
+        one, zero = torch.ones_like(x1), torch.zeros_like(x1)
+        return _rows(((zero, one, zero), (-k * x3, zero, -k * x1), (zero, zero, zero)))
 
 
 class SinCosOscillator(Plant):
@@ -354,6 +396,12 @@ class SinCosOscillator(Plant):
         x1, x2 = ops.unbind(x)
         return ops.stack((x2 + a * ops.sin(x1), -b * x1 + c * ops.cos(x2)))
 
+    def drift_jacobian(self, x):
+        a, b, c = self.params["a"], self.params["b"], self.params["c"]
+        x1, x2 = x.unbind(-1)
+        one = torch.ones_like(x1)
+        return _rows(((a * torch.cos(x1), one), (-b * one, -c * torch.sin(x2))))
+
 
 class Sanfelice(Plant):
     """
@@ -380,6 +428,13 @@ class Sanfelice(Plant):
         r = ops.sqrt(1.0 + x1 * x1)
         return ops.stack((a * x2 * r, -b * x1 * x2 * x2 / r))
 
+    def drift_jacobian(self, x):
+        a, b = self.params["a"], self.params["b"]
+        x1, x2 = x.unbind(-1)
+        r = torch.sqrt(1.0 + x1 * x1)
+        return _rows(((a * x2 * x1 / r, a * r),
+                      (-b * x2 * x2 / r ** 3, -2.0 * b * x1 * x2 / r)))
+
 
 class SanfeliceModified(Sanfelice):
     """
@@ -401,6 +456,14 @@ class SanfeliceModified(Sanfelice):
         x1, x2 = ops.unbind(x)
         r = ops.sqrt(1.0 + x2 * x2)
         return ops.stack((a * x2 * r, -b * x1 * x2 * x2 / r))
+
+    def drift_jacobian(self, x):
+        a, b = self.params["a"], self.params["b"]
+        x1, x2 = x.unbind(-1)
+        r2 = 1.0 + x2 * x2
+        r = torch.sqrt(r2)
+        return _rows(((torch.zeros_like(x1), a * (r + x2 * x2 / r)),
+                      (-b * x2 * x2 / r, -b * x1 * (2.0 * x2 * r2 - x2 ** 3) / r ** 3)))
 
 
 class ThreeTank(Plant):
@@ -454,6 +517,18 @@ class ThreeTank(Plant):
         q30 = b3 * ops.sqrt(ops.clamp_min(x3, 1e-12))
         return ops.stack((-q12, q12 - q23, q23 - q30))
 
+    def drift_jacobian(self, x):
+        b1, b2, b3 = self.betas()
+        x1, x2, x3 = x.unbind(-1)
+        # d/dd of sign(d) sqrt(max(|d|, eps)): 1 / (2 sqrt|d|), and 0 where the clamp
+        # holds, as autograd gives through _signed_sqrt.
+        d12, d23 = _sqrt_slope(x1 - x2), _sqrt_slope(x2 - x3)
+        d30 = torch.where(x3 > 1e-12, _sqrt_slope(x3), torch.zeros_like(x3))  # max(x3, eps)
+        zero = torch.zeros_like(x1)
+        return _rows(((-b1 * d12, b1 * d12, zero),
+                      (b1 * d12, -b1 * d12 - b2 * d23, b2 * d23),
+                      (zero, b2 * d23, -b2 * d23 - b3 * d30)))
+
 
 class ReverseDuffing(Plant):
     """
@@ -479,6 +554,12 @@ class ReverseDuffing(Plant):
         a, b = self.params["a"], self.params["b"]
         x1, x2 = ops.unbind(x)
         return ops.stack((a * x2 ** 3, -b * x1))
+
+    def drift_jacobian(self, x):
+        a, b = self.params["a"], self.params["b"]
+        x1, x2 = x.unbind(-1)
+        return _rows(((torch.zeros_like(x1), 3.0 * a * x2 * x2),
+                      (-b * torch.ones_like(x1), torch.zeros_like(x1))))
 
 
 # ---------------------------------------------------------------------------------
