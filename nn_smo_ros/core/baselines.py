@@ -104,8 +104,8 @@ class _KalmanBase:
             return value.to(like)[:, None, None] * eye
         return value * eye
 
-    def rollout(self, t: torch.Tensor, u: torch.Tensor, y: torch.Tensor, xhat0: torch.Tensor
-                ) -> Rollout:
+    def rollout(self, t: torch.Tensor, u: torch.Tensor, y: torch.Tensor, xhat0: torch.Tensor,
+                truncate_every: int = 0) -> Rollout:
         """
         Filter recorded measurements.
 
@@ -119,12 +119,16 @@ class _KalmanBase:
             Measurements.
         xhat0 : (B, n)
             Initial estimates.
+        truncate_every : int
+            Detach the mean and the covariance every so many steps (truncated
+            back-propagation through time, for learned filters); 0 keeps the whole graph.
 
         Returns
         -------
         Rollout with ``xhat`` (B, N, n), the one-step predictions (``xhat[:, 0] = xhat0``),
-        ``correction`` (B, N-1, n), the measurement updates, and ``innovation_cov``
-        (B, N-1, m, m), each update's innovation covariance ``S_k``.
+        ``correction`` (B, N-1, n), the measurement updates, ``innovation_cov``
+        (B, N-1, m, m), each update's innovation covariance ``S_k``, and ``filtered``
+        (B, N-1, n), the updated estimates ``x̂(k | k)``.
 
         """
         b, n_steps = y.shape[0], y.shape[1]
@@ -132,16 +136,20 @@ class _KalmanBase:
         u_b = u.to(xhat0)
         u_b = u_b.unsqueeze(0).expand(b, -1, -1) if u_b.dim() == 2 else u_b
         x = xhat0.clone()
-        cov = self._scaled_eye(self.settings.p0, n, x).expand(b, n, n).clone()
+        cov = self.initial_covariance(x)
         xs: List[torch.Tensor] = [x]
         corrections: List[torch.Tensor] = []
         innovation_covs: List[torch.Tensor] = []
+        filtered: List[torch.Tensor] = []
         dead = torch.zeros(b, dtype=torch.bool, device=x.device)
         for k in range(n_steps - 1):
+            if truncate_every and k and k % truncate_every == 0:
+                x, cov = x.detach(), cov.detach()
             x_post, cov, s = self.update(x, cov, y[:, k])
             innovation_covs.append(s)
             x_post = self.bounds.apply(x_post)  # the sigma points stay unclipped
             corrections.append(x_post - x)
+            filtered.append(x_post)
             x, cov = self.predict(x_post, cov, u_b[:, k])
             x = self.bounds.apply(x)
             # A filter that blew up stays blown up (reported as diverged), not NaN-poisoned.
@@ -152,9 +160,32 @@ class _KalmanBase:
                 cov = torch.where(dead[:, None, None], self._eye(n, x).expand(b, n, n), cov)
             xs.append(x)
         m = self.plant.m
-        return Rollout(xhat=torch.stack(xs, dim=1), correction=torch.stack(corrections, dim=1),
+        empty = x.new_zeros((b, 0, n))
+        return Rollout(xhat=torch.stack(xs, dim=1),
+                       correction=torch.stack(corrections, dim=1) if corrections else empty,
                        innovation_cov=torch.stack(innovation_covs, dim=1) if innovation_covs
-                       else x.new_zeros((b, 0, m, m)))
+                       else x.new_zeros((b, 0, m, m)),
+                       filtered=torch.stack(filtered, dim=1) if filtered else empty)
+
+    def open_loop(self, x: torch.Tensor, u: Optional[torch.Tensor]) -> torch.Tensor:
+        """One step of the model's mean without a measurement, saturated, ``(B, n)``."""
+        u_b = None
+        if self.plant.p:
+            u_b = u.to(x).expand(x.shape[0], self.plant.p) if u.ndim == 1 else u.to(x)
+        return self.bounds.apply(self._predict_mean(x, u_b))
+
+    def initial_covariance(self, x: torch.Tensor) -> torch.Tensor:
+        """``P0`` for every run, ``(B, n, n)``."""
+        b, n = x.shape
+        return self._scaled_eye(self.settings.p0, n, x).expand(b, n, n).clone()
+
+    def process_noise(self, x: torch.Tensor) -> torch.Tensor:
+        """``Q_d = q dt I``, ``(n, n)`` or ``(B, n, n)``."""
+        return self._scaled_eye(self.settings.q, self.plant.n, x) * self.settings.dt
+
+    def measurement_noise(self, x: torch.Tensor) -> torch.Tensor:
+        """``R = r I``, ``(m, m)`` or ``(B, m, m)``."""
+        return self._scaled_eye(self.settings.r, self.plant.m, x)
 
     def update(self, x, cov, y):  # pragma: no cover - abstract
         raise NotImplementedError
@@ -173,22 +204,29 @@ class ExtendedKalmanFilter(_KalmanBase):
     def update(self, x: torch.Tensor, cov: torch.Tensor, y: torch.Tensor):
         """Measurement update: ``(x⁺, P⁺, S)`` from ``(x⁻, P⁻)`` and ``y`` (B, m)."""
         h = self.plant.output_jacobian(x)  # (B, m, n)
-        r = self._scaled_eye(self.settings.r, self.plant.m, x)
+        r = self.measurement_noise(x)
         s = h @ cov @ h.transpose(-1, -2) + r
         gain = torch.linalg.solve(s, h @ cov).transpose(-1, -2)  # P Hᵀ S⁻¹ (S symmetric)
         innovation = y - self.plant.output(x)
-        x_post = self.plant.constrain(x + (gain @ innovation[..., None])[..., 0])
+        step = (gain @ innovation[..., None])[..., 0]
+        extra = self.extra_correction(innovation, h)
+        x_post = self.plant.constrain(x + step if extra is None else x + step + extra)
         ikh = self._eye(self.plant.n, x) - gain @ h
         # Joseph form: stays symmetric positive definite in floating point.
         cov_post = ikh @ cov @ ikh.transpose(-1, -2) + gain @ r @ gain.transpose(-1, -2)
         return x_post, _symmetrise(cov_post), s
 
+    def extra_correction(self, innovation: torch.Tensor, h: torch.Tensor
+                         ) -> Optional[torch.Tensor]:
+        """Return a correction added to the Kalman update's ``(B, n)``; none in the EKF."""
+        return None
+
     def predict(self, x: torch.Tensor, cov: torch.Tensor, u: torch.Tensor):
         """Time update over one ``dt``."""
         dt = self.settings.dt
         f_d = self._eye(self.plant.n, x) + dt * self.plant.state_jacobian(x)
-        q = self._scaled_eye(self.settings.q, self.plant.n, x) * dt
-        return self._predict_mean(x, u), _symmetrise(f_d @ cov @ f_d.transpose(-1, -2) + q)
+        return self._predict_mean(x, u), _symmetrise(f_d @ cov @ f_d.transpose(-1, -2)
+                                                     + self.process_noise(x))
 
 
 class UnscentedKalmanFilter(_KalmanBase):
@@ -243,8 +281,7 @@ class UnscentedKalmanFilter(_KalmanBase):
         ys = self.plant.output(pts.reshape(-1, n)).reshape(b, 2 * n + 1, -1)
         y_mean, y_dev, wc = self._moments(ys)
         x_dev = pts - (self.wm.to(pts)[None, :, None] * pts).sum(1)[:, None]
-        s = torch.einsum("k,bki,bkj->bij", wc, y_dev, y_dev) + \
-            self._scaled_eye(self.settings.r, self.plant.m, x)
+        s = torch.einsum("k,bki,bkj->bij", wc, y_dev, y_dev) + self.measurement_noise(x)
         pxy = torch.einsum("k,bki,bkj->bij", wc, x_dev, y_dev)
         gain = torch.linalg.solve(s, pxy.transpose(-1, -2)).transpose(-1, -2)
         x_post = self.plant.constrain(x + (gain @ (y - y_mean)[..., None])[..., 0])
@@ -258,8 +295,8 @@ class UnscentedKalmanFilter(_KalmanBase):
         u_rep = u.repeat_interleave(2 * n + 1, dim=0) if self.plant.p else None
         moved = self._predict_mean(pts.reshape(-1, n), u_rep).reshape(b, 2 * n + 1, n)
         mean, dev, wc = self._moments(moved)
-        q = self._scaled_eye(self.settings.q, n, x) * self.settings.dt
-        return mean, _symmetrise(torch.einsum("k,bki,bkj->bij", wc, dev, dev) + q)
+        return mean, _symmetrise(torch.einsum("k,bki,bkj->bij", wc, dev, dev)
+                                 + self.process_noise(x))
 
 
 def high_gain_vector(n: int, theta: float) -> List[float]:

@@ -62,6 +62,30 @@ def gain_depends_on_estimate(gain_network: torch.nn.Module) -> bool:
     return features is None or any(f in ("yhat", "s", "xhat") for f in features)
 
 
+def adaptive_smc_term(s: torch.Tensor, output_jacobian: torch.Tensor, k0, alpha,
+                      boundary_layer) -> torch.Tensor:
+    """
+    Return the adaptive sliding-mode term ``nu = (k0 + alpha ||s||^2) H^T tanh(s / phi)``.
+
+    Parameters
+    ----------
+    s : (B, m)
+        Sliding surface (output error), output units.
+    output_jacobian : (B, m, n)
+        ``H = dh/dx`` at the estimate.
+    k0, alpha, boundary_layer : floats or 0-d tensors (learned scales)
+        ``k0`` in 1/s, ``alpha`` in 1/(s · output²), ``phi`` in output units.
+
+    Returns
+    -------
+    (B, n), a rate (state units per second).
+
+    """
+    k_bar = k0 + alpha * (s * s).sum(-1, keepdim=True)
+    direction = torch.tanh(s / boundary_layer)
+    return k_bar * (direction.unsqueeze(-2) @ output_jacobian).squeeze(-2)
+
+
 class ObserverError(ValueError):
     """Observer settings that cannot be used."""
 
@@ -164,10 +188,8 @@ class Observer:
     def smc_term(self, s: torch.Tensor, xhat: torch.Tensor) -> torch.Tensor:
         """Adaptive SMC term ``nu = (K0 + alpha||s||^2) H(xhat)^T tanh(s/phi)``, ``(B, n)``."""
         st = self.settings
-        k_bar = st.k0 + st.alpha * (s * s).sum(-1, keepdim=True)
-        direction = torch.tanh(s / st.boundary_layer)
-        g = self.plant.output_jacobian(xhat)                   # (B, m, n)
-        return k_bar * (direction.unsqueeze(-2) @ g).squeeze(-2)
+        return adaptive_smc_term(s, self.plant.output_jacobian(xhat), st.k0, st.alpha,
+                                 st.boundary_layer)
 
     def correction(self, xhat: torch.Tensor, y: torch.Tensor, gain: Optional[torch.Tensor],
                    yhat: Optional[torch.Tensor] = None) -> Optional[torch.Tensor]:
@@ -266,6 +288,8 @@ class Observer:
         u_b = self._batched_input(u, xhat.shape[0], xhat)
         return self.limit(self._open_loop(xhat, u_b if self.plant.p else None))
 
+    open_loop = predict  # the name the filters share (training's k-step predictions)
+
     def _batched_input(self, u, b, like):
         if self.plant.p == 0 or u is None:
             return like.new_zeros((b, self.plant.p))
@@ -340,10 +364,13 @@ class Rollout:
     """
     Result of a rollout: ``xhat`` (B, N, n), ``correction`` (B, N-1, n).
 
-    The Kalman filters add ``innovation_cov`` (B, N-1, m, m), the covariance ``S_k`` each
-    update predicted for its innovation (for the NIS); observers have none.
+    The Kalman filters (and the learned Riccati observer) add ``innovation_cov``
+    (B, N-1, m, m), the covariance ``S_k`` each update predicted for its innovation (for
+    the NIS), and ``filtered`` (B, N-1, n), the updated estimates ``x̂(k | k)`` that have
+    used ``y_k``; the paper's observer has neither (its correction enters the next step).
     """
 
     xhat: torch.Tensor
     correction: torch.Tensor
     innovation_cov: Optional[torch.Tensor] = None
+    filtered: Optional[torch.Tensor] = None

@@ -127,6 +127,15 @@ class TrainingSettings:
     #: w_s of MSE_late (the innovation's mean square from ``late_start`` s on); 0 = off.
     late_output_weight: float = 0.0
     late_start: float = 0.0
+    #: Weight of MSE_a counted only from predictions started at ``late_start`` s or later
+    #: (the accuracy after the transient); 0 = off. Needs ``ahead_steps``.
+    ahead_late_weight: float = 0.0
+    #: Start MSE_a's predictions at every so many samples (its cost, not its meaning).
+    ahead_every: int = 1
+    #: Add the terms' logarithms, ``sum w log(term)``, instead of the terms: each decade
+    #: of any term counts the same, so a transient's large errors do not drown the
+    #: accuracy after it.
+    log_terms: bool = False
     grad_clip: float = 0.0
     seed: int = 0
     log_every: int = 10
@@ -161,14 +170,17 @@ def observer_loss(observer: Observer, data: TrainingData, settings: TrainingSett
     yhat = observer.plant.output(rollout.xhat.reshape(-1, observer.plant.n))
     output_sq = ((data.y.reshape(yhat.shape) - yhat) ** 2).sum(-1)
     mse_y = output_sq.mean()
-    penalty = observer.gain_network.weight_penalty(settings.penalty_layers) \
-        if observer.gain_network is not None else torch.zeros(())
-    loss = (settings.mse_d_weight * mse_d + settings.mse_y_weight * mse_y
-            + settings.weight_penalty * penalty)
+    net = observer.gain_network
+    penalty = net.weight_penalty(settings.penalty_layers) \
+        if hasattr(net, "weight_penalty") else torch.zeros(())
+    combine = _log_combine if settings.log_terms else _linear_combine
+    loss = combine([(settings.mse_d_weight, mse_d), (settings.mse_y_weight, mse_y)]) \
+        + settings.weight_penalty * penalty
     terms = {"loss": loss, "mse_d": mse_d, "mse_y": mse_y, "penalty": penalty}
     if settings.log_output_weight > 0:
         terms["mse_log"] = torch.log10(1.0 + output_sq / settings.log_output_floor ** 2).mean()
-        terms["loss"] = terms["loss"] + settings.log_output_weight * terms["mse_log"]
+        terms["loss"] = terms["loss"] + combine([(settings.log_output_weight,
+                                                  terms["mse_log"])])
     if settings.late_output_weight > 0:
         # ŷ_k comes from x̂_k, which has seen y up to k-1: output_sq is the squared
         # innovation, whose steady-state mean a Kalman gain minimises (prediction-error
@@ -179,12 +191,36 @@ def observer_loss(observer: Observer, data: TrainingData, settings: TrainingSett
                              f"of the {float(data.t[-1] - data.t[0]):g} s training horizon")
         per_step = output_sq.reshape(-1, data.t.shape[0])
         terms["mse_late"] = per_step[:, late].mean()
-        terms["loss"] = terms["loss"] + settings.late_output_weight * terms["mse_late"]
+        terms["loss"] = terms["loss"] + combine([(settings.late_output_weight,
+                                                  terms["mse_late"])])
     if settings.ahead_steps > 0:
-        terms["mse_ahead"] = prediction_error(observer, rollout.xhat, data,
-                                              settings.ahead_steps)
-        terms["loss"] = terms["loss"] + settings.ahead_weight * terms["mse_ahead"]
+        starts, errors = prediction_errors(observer, rollout.xhat, data, settings.ahead_steps,
+                                           settings.ahead_every)
+        terms["mse_ahead"] = errors.mean()
+        parts = [(settings.ahead_weight, terms["mse_ahead"])]
+        if settings.ahead_late_weight > 0:
+            late = data.t[starts] >= data.t[0] + settings.late_start
+            if not bool(late.any()):
+                raise ValueError(f"training.late_start = {settings.late_start} s leaves no "
+                                 f"prediction of {settings.ahead_steps} steps in the "
+                                 f"{float(data.t[-1] - data.t[0]):g} s training horizon")
+            terms["mse_ahead_late"] = errors[:, late.to(errors.device)].mean()
+            parts.append((settings.ahead_late_weight, terms["mse_ahead_late"]))
+        terms["loss"] = terms["loss"] + combine(parts)
+    elif settings.ahead_late_weight > 0:
+        raise ValueError("training.ahead_late_weight needs training.ahead_steps > 0")
     return terms
+
+
+def _linear_combine(parts) -> torch.Tensor:
+    return sum(w * term for w, term in parts if w > 0) if any(w > 0 for w, _ in parts) \
+        else torch.zeros(())
+
+
+def _log_combine(parts) -> torch.Tensor:
+    # The floor keeps an exactly zero term (a noise-free record's exact fit) finite.
+    return sum(w * torch.log(term + 1e-30) for w, term in parts if w > 0) \
+        if any(w > 0 for w, _ in parts) else torch.zeros(())
 
 
 def prediction_error(observer: Observer, xhat: torch.Tensor, data: TrainingData,
@@ -198,21 +234,33 @@ def prediction_error(observer: Observer, xhat: torch.Tensor, data: TrainingData,
     ``steps`` is at most ``N - 1`` (a training horizon shorter than the prediction
     horizon predicts as far as the data go).
     """
+    return prediction_errors(observer, xhat, data, steps)[1].mean()
+
+
+def prediction_errors(observer, xhat: torch.Tensor, data: TrainingData, steps: int,
+                      every: int = 1):
+    """
+    Return the start indices ``(K,)`` and each start's ``MSE_a`` ``(B, K)``.
+
+    As :func:`prediction_error`, from every ``every``-th estimate; ``observer`` is
+    anything with ``plant`` and ``open_loop(x, u)`` (an observer or a filter).
+    """
     b, n_steps, n = xhat.shape
     steps = min(steps, n_steps - 1)
-    count = n_steps - steps
+    starts = torch.arange(0, n_steps - steps, max(1, int(every)))
+    count = len(starts)
     plant = observer.plant
     u = data.u.to(xhat)
     u = u.unsqueeze(0).expand(b, -1, -1) if u.dim() == 2 else u
     y = data.y.to(xhat)
-    x = xhat[:, :count].reshape(b * count, n)
-    total = xhat.new_zeros(())
+    x = xhat[:, starts].reshape(b * count, n)
+    total = xhat.new_zeros((b, count))
     for j in range(1, steps + 1):
-        u_j = u[:, j - 1:j - 1 + count].reshape(b * count, -1) if plant.p else None
-        x = observer.predict(x, u_j)
-        err = y[:, j:j + count].reshape(b * count, -1) - plant.output(x)
-        total = total + (err ** 2).sum(-1).mean()
-    return total / steps
+        u_j = u[:, starts + j - 1].reshape(b * count, -1) if plant.p else None
+        x = observer.open_loop(x, u_j)
+        err = y[:, starts + j].reshape(b * count, -1) - plant.output(x)
+        total = total + (err ** 2).sum(-1).reshape(b, count)
+    return starts, total / steps
 
 
 class _Progress:
@@ -268,8 +316,10 @@ def train_gain_network(observer: Observer, data: TrainingData, settings: Trainin
 
     """
     net = observer.gain_network
-    if not isinstance(net, GainNetwork):
-        raise ValueError(f"observer mode '{observer.settings.mode}' has no trainable gain network")
+    if not isinstance(net, torch.nn.Module) or not any(
+            p.requires_grad for p in net.parameters()):
+        raise ValueError(f"observer mode '{getattr(observer.settings, 'mode', '?')}' has no "
+                         "trainable gain network")
     torch.manual_seed(settings.seed)
     params = [p for p in net.parameters() if p.requires_grad]
     history: List[Dict[str, float]] = []
