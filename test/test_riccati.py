@@ -1,0 +1,163 @@
+# Copyright 2026 nn_smo_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The learned Riccati gain (issue 17, design 2): a gain with memory, trained without states.
+
+It is the EKF when its constants are isotropic and its SMC term off; its filtered
+estimate has used the measurement at its stamp; its SMC term is the paper's; and the
+trainer lowers its state-free objective from a poor start.
+"""
+import math
+
+import pytest
+import torch
+
+from nn_smo_ros.core import make_plant, simulate
+from nn_smo_ros.core.baselines import ExtendedKalmanFilter, FilterSettings
+from nn_smo_ros.core.observer import adaptive_smc_term
+from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
+from nn_smo_ros.core.signals import InputSignal
+from nn_smo_ros.core.training import (TrainingData, TrainingSettings, observer_loss,
+                                      prediction_errors, train_gain_network)
+
+pytestmark = pytest.mark.unit
+DT = 0.01
+
+
+def _noisy_duffing(steps=300, std=0.01, seed=0):
+    plant = make_plant("reverse_duffing")
+    x0 = torch.tensor([[0.5, 0.5], [-0.8, 0.3], [0.2, -0.9]], dtype=torch.float64)
+    traj = simulate(plant, x0, InputSignal(), DT, steps, "rk4", measurement_noise_std=std,
+                    seed=seed)
+    xhat0 = torch.tensor([[-1.0, 1.0], [0.5, -0.5], [1.0, 1.0]], dtype=torch.float64)
+    return plant, traj, xhat0
+
+
+def _settings():
+    return FilterSettings(dt=DT, integrator="rk4", estimate_lower=[-5.0, -5.0],
+                          estimate_upper=[5.0, 5.0])
+
+
+def test_isotropic_constants_without_smc_are_the_ekf():
+    plant, traj, xhat0 = _noisy_duffing()
+    settings = _settings()
+    settings.q, settings.r, settings.p0 = 1e-3, 1e-4, 3.0
+    ekf = ExtendedKalmanFilter(plant, settings).rollout(traj.t, traj.u, traj.y, xhat0)
+    with torch.no_grad():
+        ours = RiccatiObserver(plant, settings, RiccatiGain(plant.n, plant.m, q=1e-3, r=1e-4,
+                                                            p0=3.0)
+                               ).rollout(traj.t, traj.u, traj.y, xhat0)
+    for a, b in ((ekf.xhat, ours.xhat), (ekf.filtered, ours.filtered),
+                 (ekf.innovation_cov, ours.innovation_cov)):
+        assert a.shape == b.shape
+        assert torch.allclose(a, b, rtol=0, atol=1e-12)
+    assert ours.filtered.shape == (3, traj.t.shape[0] - 1, plant.n)
+
+
+def test_the_filtered_estimate_has_used_the_measurement_at_its_stamp():
+    plant, traj, xhat0 = _noisy_duffing(std=0.0)
+    with torch.no_grad():
+        out = RiccatiObserver(plant, _settings(), RiccatiGain(plant.n, plant.m, q=1e-2,
+                                                              r=1e-8, p0=1.0)
+                              ).rollout(traj.t, traj.u, traj.y, xhat0)
+    y = traj.y[:, :-1]
+    before = (y - plant.output(out.xhat[:, :-1].reshape(-1, plant.n)).reshape(y.shape)).abs()
+    after = (y - plant.output(out.filtered.reshape(-1, plant.n)).reshape(y.shape)).abs()
+    # With R tiny the update nearly interpolates y_k: the filtered output is y_k itself.
+    assert float(after.max()) < 1e-4 * float(before.max())
+    assert torch.allclose(out.correction, out.filtered - out.xhat[:, :-1], atol=1e-15)
+
+
+def test_the_smc_term_is_the_paper_s_added_to_the_kalman_update():
+    plant, traj, xhat0 = _noisy_duffing(steps=5)
+    gain = RiccatiGain(plant.n, plant.m, q=1e-3, r=1e-3, p0=1.0, k0=5.0, boundary_layer=0.2,
+                       alpha=0.01)
+    ours = RiccatiObserver(plant, _settings(), gain)
+    plain = ExtendedKalmanFilter(plant, FilterSettings(dt=DT, q=1e-3, r=1e-3, p0=1.0,
+                                                       integrator="rk4"))
+    cov = plain.initial_covariance(xhat0)
+    y = traj.y[:, 0]
+    with torch.no_grad():
+        x_smc, p_smc, s_smc = ours.update(xhat0, cov, y)
+    x_ekf, p_ekf, s_ekf = plain.update(xhat0, cov, y)
+    nu = adaptive_smc_term(y - plant.output(xhat0), plant.output_jacobian(xhat0), 5.0, 0.01, 0.2)
+    assert torch.allclose(x_smc - x_ekf, DT * nu, atol=1e-14)
+    assert float((DT * nu).abs().max()) > 1e-3  # the term is not negligible here
+    # P is the Kalman one (the learned constants pass through exp(log), hence not equal)
+    assert torch.allclose(p_smc, p_ekf, rtol=1e-14) and torch.allclose(s_smc, s_ekf, rtol=1e-14)
+    off = RiccatiGain(plant.n, plant.m)
+    assert off.k0() is None and "k0" not in off.values()
+
+
+def test_constants_are_refused_clearly():
+    with pytest.raises(ValueError, match="q must be a positive finite number, got -1"):
+        RiccatiGain(2, 1, q=-1.0)
+    with pytest.raises(ValueError, match=r"gain is for n=3, m=1; plant 'reverse_duffing' has "
+                                         r"n=2, m=1"):
+        RiccatiObserver(make_plant("reverse_duffing"), _settings(), RiccatiGain(3, 1))
+
+
+def _objective(late_start):
+    return TrainingSettings(adam_steps=6, adam_lr=0.3, lbfgs_steps=0, weight_penalty=0.0,
+                            mse_d_weight=0.0, mse_y_weight=0.0, ahead_steps=20,
+                            ahead_late_weight=1.0, late_start=late_start, ahead_every=5,
+                            log_terms=True, log_every=1)
+
+
+def test_training_from_measurements_lowers_the_objective_and_the_state_error():
+    plant, traj, xhat0 = _noisy_duffing(steps=400, std=0.01)
+    data = TrainingData(traj.t, traj.u, traj.y, xhat0)
+    # A poor start: the model trusted blindly, the first estimate too.
+    observer = RiccatiObserver(plant, _settings(), RiccatiGain(plant.n, plant.m, q=1e-6,
+                                                               r=0.1, p0=1e-2, k0=0.5))
+    settings = _objective(late_start=2.0)
+    settings.adam_steps, settings.adam_lr = 8, 0.5
+
+    def state_rmse():
+        with torch.no_grad():
+            xhat = observer.rollout(traj.t, traj.u, traj.y, xhat0).xhat
+        return float((xhat[:, 200:] - traj.x[:, 200:]).pow(2).mean().sqrt())
+
+    with torch.no_grad():
+        start = float(observer_loss(observer, data, settings)["loss"])
+    rmse_start = state_rmse()
+    result = train_gain_network(observer, data, settings, progress=False)
+    assert result.best_loss < start - 5.0  # e^5 on the product of the two windows' errors
+    assert state_rmse() < 0.2 * rmse_start  # 0.33 -> 0.02 when written
+    assert all(math.isfinite(v) for v in observer.gain_network.values()["q"])
+
+
+def test_log_terms_add_the_logarithms_of_the_prediction_windows():
+    plant, traj, xhat0 = _noisy_duffing(steps=200)
+    data = TrainingData(traj.t, traj.u, traj.y, xhat0)
+    observer = RiccatiObserver(plant, _settings(), RiccatiGain(plant.n, plant.m))
+    settings = _objective(late_start=1.0)
+    with torch.no_grad():
+        terms = observer_loss(observer, data, settings)
+        starts, errors = prediction_errors(observer, observer.rollout(
+            traj.t, traj.u, traj.y, xhat0).xhat, data, 20, every=5)
+    assert torch.equal(starts, torch.arange(0, 201 - 20, 5))
+    late = traj.t[starts] >= 1.0
+    assert float(terms["mse_ahead"]) == pytest.approx(float(errors.mean()), rel=1e-12)
+    assert float(terms["mse_ahead_late"]) == pytest.approx(float(errors[:, late].mean()),
+                                                           rel=1e-12)
+    assert float(terms["loss"]) == pytest.approx(
+        math.log(float(errors.mean())) + math.log(float(errors[:, late].mean())), rel=1e-9)
+    # every=1 holds every=5's starts among its own
+    all_starts, all_errors = prediction_errors(observer, observer.rollout(
+        traj.t, traj.u, traj.y, xhat0).xhat.detach(), data, 20)
+    assert torch.allclose(all_errors[:, ::5], errors, rtol=1e-12)
+    with pytest.raises(ValueError, match="ahead_late_weight needs training.ahead_steps > 0"):
+        observer_loss(observer, data, TrainingSettings(ahead_late_weight=1.0))
