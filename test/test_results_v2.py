@@ -180,6 +180,24 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     assert "conditions in" not in capsys.readouterr().out
     again = (tmp_path / "results.md").read_text()
     assert again.count(results_v2.BEGIN) == 1 and again.endswith(older)
+    # The learned Riccati gain on the same records: trained, scored both ways, judged.
+    from experiments import riccati_v2
+    out = tmp_path / "riccati"
+    assert riccati_v2.main(["--quick", "--records", str(tmp_path / "v2" / "records"),
+                            "--output", str(out), "--configs", "reverse_duffing",
+                            "--variants", "mismatch_plus10_noise_1pct", "--seeds", "1"]) == 0
+    result = json.loads((out / "reverse_duffing__mismatch_plus10_noise_1pct.json").read_text())
+    assert set(result["designs"]) == {"riccati_smc", "riccati"}
+    assert result["start"] == record["methods"]["ekf"]["state_free"]["params"]
+    smc = result["designs"]["riccati_smc"]
+    assert smc["values"]["smc"] and not result["designs"]["riccati"]["values"]["smc"]
+    for design in result["designs"].values():
+        for form in ("predicted", "filtered"):
+            assert math.isfinite(design[form]["sets"]["in_domain"]["rmse_after_transient"])
+            assert {design[form]["oracle"], design[form]["state_free"]} <= {"won", "tied",
+                                                                            "lost"}
+    assert smc["filtered"]["sets"] != smc["predicted"]["sets"]
+    assert "| riccati_smc, filt |" in (out / "riccati_v2.md").read_text()
 
 
 def test_a_cuda_device_is_refused_clearly_where_there_is_none(capsys):

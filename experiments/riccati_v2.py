@@ -1,0 +1,250 @@
+# Copyright 2026 nn_smo_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The learned Riccati gain on the v2 bar (issue 17, design 2).
+
+For each configuration and variant: the v2 conditions (their hashes checked against the
+bar's record), the learned Riccati observer (:mod:`nn_smo_ros.core.riccati`) trained from
+the ``training`` set's measurements alone (the state-free baselines' data), with and
+without the SMC term, from several seeds, the kept one the best on the ``tuning`` set's
+measurements (its state is never read); then scored on the test sets in both forms
+(prediction ``x̂(k|k-1)``, the bar's information set, and filtered ``x̂(k|k)``) and
+judged against the bar's record (:func:`experiments.bar_v2.verdict`).
+
+Training starts from the state-free-tuned EKF of the record (isotropic q, r, p0) and
+learns diagonal Q, R, P0 and the SMC's k0 and boundary layer on the same objective
+family: the output predicted :func:`~experiments.bar_v2.ahead_steps` ahead, over the
+whole record and after the transient, each counted in decades (``log_terms``).
+
+Run: ``python -m experiments.riccati_v2 --records DIR --output DIR [--configs ...]
+[--variants ...] [--shard I/N]``; ``--report-only`` writes the report from saved results.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any, Dict, List, Optional
+
+import torch
+
+from nn_smo_ros.cli.common import run_main
+from nn_smo_ros.config import Config, load_config
+from nn_smo_ros.core.baselines import FilterSettings
+from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
+from nn_smo_ros.core.training import (TrainingData, TrainingSettings, observer_loss,
+                                      train_gain_network)
+
+from experiments.bar_v2 import (ahead_steps, baseline_config, best_baseline, score_sets,
+                                scoring_config, verdict)
+from experiments.conditions_v2 import (CONFIGS, QUICK, VARIANT_BY_NAME, VARIANTS, Conditions,
+                                       Sizes, config_path, make_conditions, output_spread)
+from experiments.results_v2 import record_path
+
+#: Seeds of the kept design (with SMC); the ablation without SMC gets one.
+SEEDS = 2
+ADAM_STEPS = 12
+ADAM_LR = 0.2
+LBFGS_STEPS = 4
+#: The paper's seven systems, one configuration each.
+SYSTEMS = ("rossler", "harmonic_oscillator", "sin_cos_oscillator", "sanfelice",
+           "sanfelice_modified", "three_tank_exp1", "reverse_duffing")
+#: Initial seeds > 0 scale each learned constant by exp(N(0, JITTER²)).
+JITTER = 1.0
+
+
+def training_data(test_set) -> TrainingData:
+    """Return a set's measurements and initial estimates (never its states)."""
+    traj = test_set.trajectories
+    return TrainingData(t=traj.t, u=traj.u, y=traj.y, xhat0=test_set.xhat0)
+
+
+def training_settings(cfg: Config, conditions: Conditions, seed: int,
+                      adam_steps: int = ADAM_STEPS) -> TrainingSettings:
+    """Return the state-free objective: k-ahead prediction, whole record and late, in logs."""
+    dt = cfg["simulation.dt"]
+    span = float(conditions.sets["training"].trajectories.t[-1])
+    return TrainingSettings(
+        adam_steps=adam_steps, adam_lr=ADAM_LR, lbfgs_steps=LBFGS_STEPS, weight_penalty=0.0,
+        mse_d_weight=0.0, mse_y_weight=0.0, ahead_steps=ahead_steps(dt, conditions.transient),
+        ahead_weight=1.0, ahead_late_weight=1.0, late_start=min(conditions.transient, span / 2),
+        ahead_every=10, log_terms=True, seed=seed, log_every=5)
+
+
+def make_observer(cfg: Config, gain: RiccatiGain) -> RiccatiObserver:
+    """Return the Riccati observer with the baselines' RK4 model and saturation box."""
+    lower, upper = cfg.estimate_box()
+    settings = FilterSettings(dt=cfg["simulation.dt"], integrator="rk4",
+                              estimate_lower=lower, estimate_upper=upper)
+    return RiccatiObserver(cfg.plant, settings, gain)
+
+
+def initial_gain(cfg: Config, start: Dict[str, float], smc: bool, seed: int) -> RiccatiGain:
+    """Return the seed's starting constants: the state-free EKF's, jittered for seeds > 0."""
+    plant = cfg.plant
+    gain = RiccatiGain(plant.n, plant.m, q=start["q"], r=start["r"], p0=start["p0"],
+                       k0=cfg["observer.k0"] if smc else 0.0,
+                       boundary_layer=cfg["observer.boundary_layer"],
+                       alpha=cfg["observer.alpha"])
+    if seed:
+        gen = torch.Generator().manual_seed(seed)
+        with torch.no_grad():
+            for p in gain.parameters():
+                p.add_(JITTER * torch.randn(p.shape, generator=gen, dtype=p.dtype))
+    return gain
+
+
+class _Filtered:
+    """The same observer, reporting ``x̂(k|k)`` at index ``k`` (the last as predicted)."""
+
+    def __init__(self, observer: RiccatiObserver) -> None:
+        self.observer = observer
+
+    def rollout(self, t, u, y, xhat0):
+        out = self.observer.rollout(t, u, y, xhat0)
+        out.xhat = torch.cat([out.filtered, out.xhat[:, -1:]], dim=1)
+        return out
+
+
+def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
+            sizes: Sizes = Sizes(), adam_steps: int = ADAM_STEPS,
+            progress=print) -> Dict[str, Any]:
+    """Train, select and score the learned Riccati observer on one configuration × variant."""
+    started = time.perf_counter()
+    path = record_path(records, name, variant)
+    if not path.is_file():
+        raise SystemExit(f"{name} / {variant}: no bar record at {path}; run "
+                         "experiments.results_v2 first (with the same sizes)")
+    record = json.loads(path.read_text())
+    cfg = load_config(config_path(name))
+    nominal = make_conditions(name, VARIANTS[0], sizes, cfg=cfg)
+    conditions = nominal if variant == VARIANTS[0].name else make_conditions(
+        name, VARIANT_BY_NAME[variant], sizes, output_spread(nominal.sets["in_domain"]), cfg)
+    if conditions.hashes() != record["hashes"]:
+        raise SystemExit(f"{name} / {variant}: the conditions' hashes differ from the "
+                         "record's; rerun experiments.results_v2 first")
+    base_cfg = scoring_config(baseline_config(cfg), conditions)
+    start = record["methods"]["ekf"]["state_free"]["params"]
+    data = training_data(conditions.sets["training"])
+    validation = training_data(conditions.sets["tuning"])
+    out: Dict[str, Any] = {"config": name, "variant": variant, "start": start, "designs": {}}
+    dt = cfg["simulation.dt"]
+    for smc in (True, False):
+        label = "riccati_smc" if smc else "riccati"
+        tries = []
+        for seed in range(seeds if smc else 1):
+            settings = training_settings(base_cfg, conditions, seed, adam_steps)
+            observer = make_observer(base_cfg, initial_gain(base_cfg, start, smc, seed))
+            result = train_gain_network(observer, data, settings, progress=False)
+            with torch.no_grad():
+                val = float(observer_loss(observer, validation, settings)["loss"])
+            tries.append({"seed": seed, "train_loss": result.best_loss, "val_loss": val,
+                          "seconds": result.wall_time_s,
+                          "values": observer.gain_network.values(),
+                          "state": {k: v.clone() for k, v in
+                                    observer.gain_network.state_dict().items()}})
+            progress(f"  {name} / {variant} {label} seed {seed}: train {result.best_loss:.3f}"
+                     f" val {val:.3f} in {result.wall_time_s:.0f} s")
+        finite = [t for t in tries if math.isfinite(t["val_loss"])] or tries
+        best = min(finite, key=lambda t: t["val_loss"])
+        gain = initial_gain(base_cfg, start, smc, 0)
+        gain.load_state_dict(best["state"])
+        observer = make_observer(base_cfg, gain)
+        design = {"seed": best["seed"], "values": best["values"],
+                  "tries": [{k: v for k, v in t.items() if k != "state"} for t in tries]}
+        for form, estimator in (("predicted", observer), ("filtered", _Filtered(observer))):
+            sets = score_sets(base_cfg, estimator, conditions.sets)[0]
+            judged = dict(record, ours={"sets": sets})
+            design[form] = {"sets": sets, **{
+                tuning: verdict(judged, tuning, dt)[0] for tuning in ("oracle", "state_free")}}
+        out["designs"][label] = design
+    out["seconds"] = time.perf_counter() - started
+    return out
+
+
+def _fmt(h: Dict[str, Any]) -> str:
+    settle = h["convergence_time_s"]
+    return (f"{h['rmse_after_transient']:.2e} · "
+            f"{'never' if not math.isfinite(settle) else f'{settle:.2f} s'} · {h['diverged']}")
+
+
+def report(results: List[Dict[str, Any]], records: Path) -> str:
+    """Return the markdown report: per cell ours (both forms) against both bars."""
+    lines = ["# The learned Riccati gain on the v2 bar (issue 17)", "",
+             "Generated by `python -m experiments.riccati_v2`. Each cell: RMSE after the "
+             "transient · median settling · diverged runs (of 50). *pred* is the estimate "
+             "x̂(k|k−1), the bar's information set; *filt* is x̂(k|k). Verdicts against the "
+             "best oracle-tuned and the best state-free-tuned baseline per metric.", ""]
+    for r in results:
+        record = json.loads(record_path(records, r["config"], r["variant"]).read_text())
+        lines += [f"## {r['config']} / {r['variant']}", "",
+                  "| | in domain | out of domain | vs oracle | vs state-free |",
+                  "|---|---|---|---|---|"]
+        for tuning in ("oracle", "state_free"):
+            cells = []
+            for set_name in ("in_domain", "out_of_domain"):
+                bar = best_baseline(record, tuning, set_name)
+                settle = "never" if not math.isfinite(bar.settling) else f"{bar.settling:.2f} s"
+                cells.append(f"{bar.rmse:.2e} ({bar.rmse_method}) · {settle} "
+                             f"({bar.settling_method}) · {bar.diverged}")
+            lines.append(f"| bar, {tuning} | {cells[0]} | {cells[1]} | | |")
+        for label, design in r["designs"].items():
+            for form in ("predicted", "filtered"):
+                d = design[form]
+                lines.append(f"| {label}, {form[:4]} | {_fmt(d['sets']['in_domain'])} | "
+                             f"{_fmt(d['sets']['out_of_domain'])} | {d['oracle']} | "
+                             f"{d['state_free']} |")
+        lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Run the learned Riccati gain on the v2 bar."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    parser.add_argument("--records", type=Path, required=True,
+                        help="the bar's records (experiments.results_v2 --output DIR/v2/records)")
+    parser.add_argument("--output", type=Path, required=True, help="folder for results")
+    parser.add_argument("--configs", nargs="+", default=list(SYSTEMS), choices=CONFIGS)
+    parser.add_argument("--variants", nargs="+", default=[v.name for v in VARIANTS],
+                        choices=[v.name for v in VARIANTS])
+    parser.add_argument("--seeds", type=int, default=SEEDS)
+    parser.add_argument("--shard", default="0/1", help="I/N: run every N-th task from I")
+    parser.add_argument("--report-only", action="store_true")
+    parser.add_argument("--quick", action="store_true",
+                        help="the quick sizes and two Adam steps (a smoke run, not a result)")
+    args = parser.parse_args(argv)
+    index, count = (int(v) for v in args.shard.split("/"))
+    args.output.mkdir(parents=True, exist_ok=True)
+    tasks = [(c, v) for c in args.configs for v in args.variants]
+    if not args.report_only:
+        for k, (name, variant) in enumerate(tasks):
+            path = args.output / f"{name}__{variant}.json"
+            if k % count != index or path.is_file():
+                continue
+            result = run_one(name, variant, args.records, args.seeds,
+                             QUICK if args.quick else Sizes(), 2 if args.quick else ADAM_STEPS)
+            path.write_text(json.dumps(result, default=float) + "\n")
+            print(f"{name} / {variant}: {result['seconds']:.0f} s", flush=True)
+    results = [json.loads((args.output / f"{c}__{v}.json").read_text()) for c, v in tasks
+               if (args.output / f"{c}__{v}.json").is_file()]
+    (args.output / "riccati_v2.md").write_text(report(results, args.records))
+    print(f"wrote {args.output / 'riccati_v2.md'} ({len(results)} of {len(tasks)} cells)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(run_main(main))
