@@ -49,10 +49,11 @@ from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
 from nn_smo_ros.core.training import (TrainingData, TrainingSettings, observer_loss,
                                       train_gain_network)
 
-from experiments.bar_v2 import (ahead_steps, baseline_config, best_baseline, score_sets,
-                                scoring_config, verdict)
-from experiments.conditions_v2 import (CONFIGS, QUICK, VARIANT_BY_NAME, VARIANTS, Conditions,
-                                       Sizes, config_path, make_conditions, output_spread)
+from experiments.bar_v2 import (ahead_steps, baseline_config, best_baseline, run_variant,
+                                score_sets, scoring_config, verdict)
+from experiments.conditions_v2 import (CONFIGS, PHYSICAL_CONSTANTS, QUICK, VARIANT_BY_NAME,
+                                       VARIANTS, Conditions, Sizes, config_path,
+                                       make_conditions, output_spread)
 from experiments.results_v2 import record_path
 
 #: Seeds of the kept design (with SMC); the ablation without SMC gets one.
@@ -93,18 +94,32 @@ def make_observer(cfg: Config, gain: RiccatiGain) -> RiccatiObserver:
     return RiccatiObserver(cfg.plant, settings, gain)
 
 
-def initial_gain(cfg: Config, start: Dict[str, float], smc: bool, seed: int) -> RiccatiGain:
+#: The designs: name -> (SMC term on, model calibrated); the first is the kept one, the
+#: others its ablations (one seed each).
+DESIGNS = {"riccati_smc_cal": (True, True), "riccati_cal": (False, True),
+           "riccati_smc": (True, False)}
+
+
+def calibrated_coefficients(cfg: Config) -> Dict[str, float]:
+    """Return the coefficients a calibrated design learns: all but the constants of nature."""
+    return {k: v for k, v in cfg.plant.params.items() if k not in PHYSICAL_CONSTANTS}
+
+
+def initial_gain(cfg: Config, start: Dict[str, float], smc: bool, seed: int,
+                 calibrate: bool = False) -> RiccatiGain:
     """Return the seed's starting constants: the state-free EKF's, jittered for seeds > 0."""
     plant = cfg.plant
     gain = RiccatiGain(plant.n, plant.m, q=start["q"], r=start["r"], p0=start["p0"],
                        k0=cfg["observer.k0"] if smc else 0.0,
                        boundary_layer=cfg["observer.boundary_layer"],
-                       alpha=cfg["observer.alpha"])
+                       alpha=cfg["observer.alpha"],
+                       coefficients=calibrated_coefficients(cfg) if calibrate else None)
     if seed:
         gen = torch.Generator().manual_seed(seed)
-        with torch.no_grad():
-            for p in gain.parameters():
-                p.add_(JITTER * torch.randn(p.shape, generator=gen, dtype=p.dtype))
+        with torch.no_grad():  # the coefficients start at the datasheet's
+            for name, p in gain.named_parameters():
+                if name != "log_coefficient_scale":
+                    p.add_(JITTER * torch.randn(p.shape, generator=gen, dtype=p.dtype))
     return gain
 
 
@@ -143,12 +158,13 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     validation = training_data(conditions.sets["tuning"])
     out: Dict[str, Any] = {"config": name, "variant": variant, "start": start, "designs": {}}
     dt = cfg["simulation.dt"]
-    for smc in (True, False):
-        label = "riccati_smc" if smc else "riccati"
+    kept = next(iter(DESIGNS))
+    for label, (smc, calibrate) in DESIGNS.items():
         tries = []
-        for seed in range(seeds if smc else 1):
+        for seed in range(seeds if label == kept else 1):
             settings = training_settings(base_cfg, conditions, seed, adam_steps)
-            observer = make_observer(base_cfg, initial_gain(base_cfg, start, smc, seed))
+            observer = make_observer(base_cfg, initial_gain(base_cfg, start, smc, seed,
+                                                            calibrate))
             result = train_gain_network(observer, data, settings, progress=False)
             with torch.no_grad():
                 val = float(observer_loss(observer, validation, settings)["loss"])
@@ -161,17 +177,29 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
                      f" val {val:.3f} in {result.wall_time_s:.0f} s")
         finite = [t for t in tries if math.isfinite(t["val_loss"])] or tries
         best = min(finite, key=lambda t: t["val_loss"])
-        gain = initial_gain(base_cfg, start, smc, 0)
+        gain = initial_gain(base_cfg, start, smc, 0, calibrate)
         gain.load_state_dict(best["state"])
         observer = make_observer(base_cfg, gain)
         design = {"seed": best["seed"], "values": best["values"],
                   "tries": [{k: v for k, v in t.items() if k != "state"} for t in tries]}
         for form, estimator in (("predicted", observer), ("filtered", _Filtered(observer))):
-            sets = score_sets(base_cfg, estimator, conditions.sets)[0]
-            judged = dict(record, ours={"sets": sets})
-            design[form] = {"sets": sets, **{
-                tuning: verdict(judged, tuning, dt)[0] for tuning in ("oracle", "state_free")}}
+            design[form] = {"sets": score_sets(base_cfg, estimator, conditions.sets)[0]}
         out["designs"][label] = design
+    # The hardest honest bar for a calibrated design: every baseline tuned again, both
+    # ways, on the kept design's calibrated model (what the calibration alone is worth).
+    coefficients = out["designs"][kept]["values"].get("coefficients", {})
+    calibrated = run_variant(cfg.with_overrides({f"plant.params.{k}": v
+                                                 for k, v in coefficients.items()}),
+                             conditions, None, device="cpu")
+    out["calibrated_bar"] = {"coefficients": coefficients, "methods": calibrated["methods"]}
+    for design in out["designs"].values():
+        for form in ("predicted", "filtered"):
+            judged = dict(record, ours={"sets": design[form]["sets"]})
+            for tuning in ("oracle", "state_free"):
+                design[form][tuning] = verdict(judged, tuning, dt)[0]
+                design[form][f"{tuning}_calibrated"] = verdict(
+                    dict(judged, methods=calibrated["methods"]), tuning, dt)[0]
+    out["truth_coefficients"] = {**cfg.plant.params, **conditions.perturbed}
     out["seconds"] = time.perf_counter() - started
     return out
 
@@ -182,32 +210,46 @@ def _fmt(h: Dict[str, Any]) -> str:
             f"{'never' if not math.isfinite(settle) else f'{settle:.2f} s'} · {h['diverged']}")
 
 
+def _bar_cells(record: Dict[str, Any], tuning: str) -> List[str]:
+    cells = []
+    for set_name in ("in_domain", "out_of_domain"):
+        bar = best_baseline(record, tuning, set_name)
+        settle = "never" if not math.isfinite(bar.settling) else f"{bar.settling:.2f} s"
+        cells.append(f"{bar.rmse:.2e} ({bar.rmse_method}) · {settle} "
+                     f"({bar.settling_method}) · {bar.diverged}")
+    return cells
+
+
 def report(results: List[Dict[str, Any]], records: Path) -> str:
-    """Return the markdown report: per cell ours (both forms) against both bars."""
+    """Return the markdown report: per cell ours (both forms) against the bars."""
     lines = ["# The learned Riccati gain on the v2 bar (issue 17)", "",
              "Generated by `python -m experiments.riccati_v2`. Each cell: RMSE after the "
              "transient · median settling · diverged runs (of 50). *pred* is the estimate "
              "x̂(k|k−1), the bar's information set; *filt* is x̂(k|k). Verdicts against the "
-             "best oracle-tuned and the best state-free-tuned baseline per metric.", ""]
+             "best oracle-tuned (O) and state-free-tuned (S) baseline per metric, on the "
+             "nominal model (the v2 bar) and on the kept design's calibrated model (O cal, "
+             "S cal: every baseline tuned again on it).", ""]
     for r in results:
         record = json.loads(record_path(records, r["config"], r["variant"]).read_text())
+        calibrated = dict(record, methods=r["calibrated_bar"]["methods"])
+        truth = r["truth_coefficients"]
+        learned = r["calibrated_bar"]["coefficients"]
         lines += [f"## {r['config']} / {r['variant']}", "",
-                  "| | in domain | out of domain | vs oracle | vs state-free |",
-                  "|---|---|---|---|---|"]
-        for tuning in ("oracle", "state_free"):
-            cells = []
-            for set_name in ("in_domain", "out_of_domain"):
-                bar = best_baseline(record, tuning, set_name)
-                settle = "never" if not math.isfinite(bar.settling) else f"{bar.settling:.2f} s"
-                cells.append(f"{bar.rmse:.2e} ({bar.rmse_method}) · {settle} "
-                             f"({bar.settling_method}) · {bar.diverged}")
-            lines.append(f"| bar, {tuning} | {cells[0]} | {cells[1]} | | |")
+                  "Calibrated coefficients (truth): " + ", ".join(
+                      f"{k} {v:.4g} ({truth[k]:.4g})" for k, v in learned.items()), "",
+                  "| | in domain | out of domain | O | S | O cal | S cal |",
+                  "|---|---|---|---|---|---|---|"]
+        for label, rec in (("bar", record), ("bar, calibrated model", calibrated)):
+            for tuning in ("oracle", "state_free"):
+                cells = _bar_cells(rec, tuning)
+                lines.append(f"| {label}, {tuning} | {cells[0]} | {cells[1]} | | | | |")
         for label, design in r["designs"].items():
             for form in ("predicted", "filtered"):
                 d = design[form]
                 lines.append(f"| {label}, {form[:4]} | {_fmt(d['sets']['in_domain'])} | "
                              f"{_fmt(d['sets']['out_of_domain'])} | {d['oracle']} | "
-                             f"{d['state_free']} |")
+                             f"{d['state_free']} | {d['oracle_calibrated']} | "
+                             f"{d['state_free_calibrated']} |")
         lines.append("")
     return "\n".join(lines) + "\n"
 

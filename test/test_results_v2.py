@@ -187,17 +187,25 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
                             "--output", str(out), "--configs", "reverse_duffing",
                             "--variants", "mismatch_plus10_noise_1pct", "--seeds", "1"]) == 0
     result = json.loads((out / "reverse_duffing__mismatch_plus10_noise_1pct.json").read_text())
-    assert set(result["designs"]) == {"riccati_smc", "riccati"}
+    assert set(result["designs"]) == set(riccati_v2.DESIGNS)
     assert result["start"] == record["methods"]["ekf"]["state_free"]["params"]
-    smc = result["designs"]["riccati_smc"]
-    assert smc["values"]["smc"] and not result["designs"]["riccati"]["values"]["smc"]
+    smc = result["designs"]["riccati_smc_cal"]
+    assert smc["values"]["smc"] and not result["designs"]["riccati_cal"]["values"]["smc"]
+    # The calibrated designs learn the coefficients, the bar is tuned again on them.
+    assert set(smc["values"]["coefficients"]) == {"a", "b"}
+    assert "coefficients" not in result["designs"]["riccati_smc"]["values"]
+    assert result["calibrated_bar"]["coefficients"] == smc["values"]["coefficients"]
+    assert set(result["calibrated_bar"]["methods"]) == set(bar_v2.BASELINES)
+    assert result["truth_coefficients"] == pytest.approx({"a": 1.1, "b": 1.1})
     for design in result["designs"].values():
         for form in ("predicted", "filtered"):
             assert math.isfinite(design[form]["sets"]["in_domain"]["rmse_after_transient"])
-            assert {design[form]["oracle"], design[form]["state_free"]} <= {"won", "tied",
-                                                                            "lost"}
+            verdicts = {design[form][k] for k in ("oracle", "state_free", "oracle_calibrated",
+                                                  "state_free_calibrated")}
+            assert verdicts <= {"won", "tied", "lost"}
     assert smc["filtered"]["sets"] != smc["predicted"]["sets"]
-    assert "| riccati_smc, filt |" in (out / "riccati_v2.md").read_text()
+    text = (out / "riccati_v2.md").read_text()
+    assert "| riccati_smc_cal, filt |" in text and "| bar, calibrated model, oracle |" in text
 
 
 def test_a_cuda_device_is_refused_clearly_where_there_is_none(capsys):

@@ -161,3 +161,38 @@ def test_log_terms_add_the_logarithms_of_the_prediction_windows():
     assert torch.allclose(all_errors[:, ::5], errors, rtol=1e-12)
     with pytest.raises(ValueError, match="ahead_late_weight needs training.ahead_steps > 0"):
         observer_loss(observer, data, TrainingSettings(ahead_late_weight=1.0))
+
+
+def test_calibration_learns_the_coefficients_of_the_plant_that_made_the_logs():
+    """A +10 % plant's measurements pull the model's coefficients towards the truth."""
+    truth = make_plant("reverse_duffing", params={"a": 1.1, "b": 1.1})
+    x0 = torch.tensor([[0.5, 0.5], [-0.8, 0.3], [0.2, -0.9]], dtype=torch.float64)
+    traj = simulate(truth, x0, InputSignal(), DT, 400, "rk4", measurement_noise_std=0.002)
+    plant = make_plant("reverse_duffing")
+    gain = RiccatiGain(plant.n, plant.m, q=1e-4, r=1e-4, p0=1.0,
+                       coefficients={"a": 1.0, "b": 1.0})
+    assert gain.values()["coefficients"] == {"a": 1.0, "b": 1.0}
+    observer = RiccatiObserver(plant, _settings(), gain)
+    settings = _objective(late_start=2.0)
+    settings.adam_steps, settings.adam_lr = 10, 0.05
+    train_gain_network(observer, TrainingData(traj.t, traj.u, traj.y, x0 * 0.5), settings,
+                       progress=False)
+    learned = gain.values()["coefficients"]
+    assert abs(learned["a"] - 1.1) < 0.5 * 0.1 and abs(learned["b"] - 1.1) < 0.5 * 0.1
+    assert plant.params == {"a": 1.0, "b": 1.0}  # the nominal plant is left alone
+    assert observer.plant.params["a"] is not plant.params["a"]
+
+
+def test_a_plant_copy_takes_differentiable_coefficients():
+    tanks = make_plant("three_tank")
+    s_t = torch.tensor(0.02, dtype=torch.float64, requires_grad=True)
+    twin = tanks.with_coefficients({"S_T": s_t})
+    x = torch.tensor([[0.4, 0.3, 0.2]], dtype=torch.float64)
+    u = torch.tensor([[1e-4, 5e-5]], dtype=torch.float64)
+    twin.vector_field(x, u).sum().backward()
+    assert s_t.grad is not None and torch.isfinite(s_t.grad)
+    assert float(twin.input_matrix(x)[0, 0]) == pytest.approx(1 / 0.02)
+    assert tanks.params["S_T"] == 0.0154 and float(tanks.input_matrix(x)[0, 0]) == \
+        pytest.approx(1 / 0.0154)
+    with pytest.raises(Exception, match=r"has no parameter\(s\) \['k'\]"):
+        tanks.with_coefficients({"k": 1.0})

@@ -37,14 +37,16 @@ measurement's stamp, :math:`\hat x(k|k)`, has used that measurement:
 with :math:`H = \partial h / \partial x` at :math:`\hat x_k^-` and :math:`\nu_k` the
 paper's SMC term (:func:`.observer.adaptive_smc_term`). The learned parts,
 :class:`RiccatiGain`, are constants: diagonal :math:`Q`, :math:`R` and :math:`P_0`, and
-the SMC's :math:`k_0` and boundary layer :math:`\phi`. They are trained like the gain
-network, from measurements alone (:mod:`.training`), so nothing of the plant's state
-enters. With :math:`k_0 = 0` and isotropic constants this is the EKF baseline exactly.
+the SMC's :math:`k_0` and boundary layer :math:`\phi`, and optionally factors on the
+plant's coefficients (the model calibrated from the plant's own logs). They are trained
+like the gain network, from measurements alone (:mod:`.training`), so nothing of the
+plant's state enters. With :math:`k_0 = 0`, isotropic constants and the datasheet's
+coefficients this is the EKF baseline exactly.
 """
 from __future__ import annotations
 
 import math
-from typing import Dict, Optional
+from typing import Dict, Mapping, Optional
 
 import torch
 
@@ -79,12 +81,22 @@ class RiccatiGain(torch.nn.Module):
         Initial ``phi`` of ``tanh(s / phi)``, output units.
     alpha : float
         The adaptive part of the SMC gain, ``k0 + alpha ||s||²`` (kept fixed).
+    coefficients : mapping name -> nominal value, optional
+        Plant coefficients to calibrate from the measurements (each learned as a factor on
+        its nominal value, starting at 1): the model is then the plant's logs', not its
+        datasheet's. Leave out the constants of nature.
 
     """
 
     def __init__(self, n: int, m: int, q: float = 1e-3, r: float = 1e-2, p0: float = 1.0,
-                 k0: float = 0.0, boundary_layer: float = 1.0, alpha: float = 0.0) -> None:
+                 k0: float = 0.0, boundary_layer: float = 1.0, alpha: float = 0.0,
+                 coefficients: Optional[Mapping[str, float]] = None) -> None:
         super().__init__()
+        self.coefficient_names = tuple(sorted(coefficients or {}))
+        nominal = [float((coefficients or {})[k]) for k in self.coefficient_names]
+        self.register_buffer("nominal_coefficients", torch.tensor(nominal, dtype=torch.float64))
+        self.log_coefficient_scale = torch.nn.Parameter(
+            torch.zeros(len(nominal), dtype=torch.float64))
         self.n, self.m = n, m
         self.log_q = _log_vector(q, n, "q")
         self.log_r = _log_vector(r, m, "r")
@@ -115,6 +127,11 @@ class RiccatiGain(torch.nn.Module):
         """Return the SMC boundary layer (0-d), or None when the SMC term is off."""
         return self.log_boundary_layer.exp()[0] if self.smc else None
 
+    def coefficients(self) -> Dict[str, torch.Tensor]:
+        """Return the calibrated plant coefficients, name -> 0-d tensor (empty if none)."""
+        values = self.nominal_coefficients * self.log_coefficient_scale.exp()
+        return dict(zip(self.coefficient_names, values.unbind(0)))
+
     def values(self) -> Dict[str, object]:
         """Return the learned constants as plain floats (for records and metadata)."""
         with torch.no_grad():
@@ -123,6 +140,8 @@ class RiccatiGain(torch.nn.Module):
             if self.smc:
                 out.update(k0=float(self.k0()), boundary_layer=float(self.boundary_layer()),
                            alpha=self.alpha)
+            if self.coefficient_names:
+                out["coefficients"] = {k: float(v) for k, v in self.coefficients().items()}
         return out
 
 
@@ -151,6 +170,24 @@ class RiccatiObserver(ExtendedKalmanFilter):
             raise ValueError(f"Riccati gain is for n={gain_network.n}, m={gain_network.m}; "
                              f"plant '{plant.name}' has n={plant.n}, m={plant.m}")
         self.gain_network = gain_network
+        self.nominal_plant = plant
+        self._calibrate()
+
+    def _calibrate(self) -> None:
+        """Point the model at the gain's current coefficients (after every training step)."""
+        coefficients = self.gain_network.coefficients()
+        if coefficients:
+            self.plant = self.nominal_plant.with_coefficients(coefficients)
+
+    def rollout(self, t, u, y, xhat0, truncate_every: int = 0):
+        """Filter recorded measurements, as :meth:`.ExtendedKalmanFilter.rollout`."""
+        self._calibrate()
+        return super().rollout(t, u, y, xhat0, truncate_every)
+
+    def open_loop(self, x: torch.Tensor, u: Optional[torch.Tensor]) -> torch.Tensor:
+        """One step of the (calibrated) model without a measurement, ``(B, n)``."""
+        self._calibrate()
+        return super().open_loop(x, u)
 
     def initial_covariance(self, x: torch.Tensor) -> torch.Tensor:
         """``P0 = diag(p0)`` for every run, ``(B, n, n)``."""

@@ -31,6 +31,7 @@ fast path then calls it through torch.
 """
 from __future__ import annotations
 
+import copy
 import importlib
 import math
 from typing import ClassVar, Dict, Mapping, Optional, Sequence, Tuple, Type
@@ -193,6 +194,26 @@ class Plant:
         Its name, output variant and parameters.
         """
         return {"name": self.name, "output": self.output_variant, "params": dict(self.params)}
+
+    def with_coefficients(self, params: Mapping[str, object]) -> "Plant":
+        """
+        Return a copy whose coefficients are ``params`` (the others kept).
+
+        Values may be floats or 0-d tensors that require grad: a model calibrated by
+        training (:mod:`.riccati`) differentiates through them. No check is run (the
+        copy is not meant for a model file).
+        """
+        unknown = sorted(set(params) - set(self.params))
+        if unknown:
+            raise PlantError(f"plant '{self.name}' has no parameter(s) {unknown}; "
+                             f"its parameters are {sorted(self.params) or 'none'}")
+        twin = copy.copy(self)
+        twin.params = {**self.params, **params}
+        if self.p:
+            rows = twin.input_matrix_values()
+            twin._input_matrix = torch.stack([torch.stack([
+                torch.as_tensor(v, dtype=torch.float64) for v in row]) for row in rows])
+        return twin
 
     # ---- model -----------------------------------------------------------------
     def drift(self, x: torch.Tensor, ops: ArrayOps = TORCH_OPS) -> torch.Tensor:
