@@ -47,7 +47,7 @@ from nn_smo_ros.core.baselines import (ExtendedKalmanFilter, FilterSettings,
 from nn_smo_ros.core.metrics import Headline
 from nn_smo_ros.core.observer import Observer
 from nn_smo_ros.core.scorecard import output_prediction_errors
-from nn_smo_ros.evaluation import TestSet, make_estimator, score_estimate
+from nn_smo_ros.evaluation import TestSet, diverged_runs, make_estimator, score_estimate
 
 from experiments.conditions_v2 import TEST_SETS, Conditions
 
@@ -116,12 +116,6 @@ def _batched_estimator(cfg: Config, method: str, params: Sequence[Dict[str, Any]
     return observer
 
 
-def diverged_runs(x_scale: torch.Tensor, xhat: torch.Tensor) -> torch.Tensor:
-    """Return per run whether the estimate ``(B, N, n)`` is not finite or beyond 100 × scale."""
-    return ~torch.isfinite(xhat).all(-1).all(-1) | (
-        xhat.abs().nan_to_num(nan=math.inf).amax(dim=(1, 2)) > 100.0 * x_scale)
-
-
 def tuning_objectives(cfg: Config, method: str, params: Sequence[Dict[str, Any]],
                       conditions: Conditions, tuning: str, device: str = "cpu") -> np.ndarray:
     """
@@ -143,8 +137,7 @@ def tuning_objectives(cfg: Config, method: str, params: Sequence[Dict[str, Any]]
         except (RuntimeError, ValueError):  # a numerical failure: every candidate lost
             return np.full(len(params), math.inf)
     x = traj.x.to(device).repeat(len(params), 1, 1)
-    scale = torch.clamp(x.abs().amax(dim=(1, 2)), min=1.0)
-    bad = diverged_runs(scale, xhat)
+    bad = diverged_runs(x, xhat)
     dt = cfg["simulation.dt"]
     start = min(int(math.ceil(conditions.transient / dt - 1e-9)), traj.t.shape[0] - 1)
     if tuning == "oracle":

@@ -341,10 +341,8 @@ def ratio_figure(records, variants: List[str], path: Path) -> Path:
 def splice_headline(results_md: Path, block: str) -> None:
     """Put ``block`` at the top of ``results_md``, replacing an older block, keeping the rest."""
     old = results_md.read_text() if results_md.is_file() else ""
-    if BEGIN in old and END in old:
-        rest = old[old.index(END) + len(END):].lstrip("\n")
-    else:
-        rest = old
+    previous = existing_headline(results_md)
+    rest = old[old.index(previous) + len(previous):].lstrip("\n") if previous else old
     results_md.write_text(block + "\n\n" + rest)
 
 

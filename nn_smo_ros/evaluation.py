@@ -245,6 +245,18 @@ def run_method(cfg: Config, estimator, test_set: TestSet) -> Tuple[np.ndarray, D
     return score_estimate(cfg, traj.t.numpy(), x, xhat)
 
 
+def diverged_runs(x: torch.Tensor, xhat: torch.Tensor) -> torch.Tensor:
+    """
+    Return per run ``(B,)`` whether the estimate is diverged.
+
+    ``x``, ``xhat`` ``(B, N, n)``: diverged when the estimate is not finite or leaves
+    ``100 × max(1, max |x|)`` (the run's own scale), the rule of every score and tuning.
+    """
+    scale = 100.0 * torch.clamp(x.abs().amax(dim=(1, 2)), min=1.0)
+    return ~torch.isfinite(xhat).all(-1).all(-1) | (
+        xhat.abs().nan_to_num(nan=math.inf).amax(dim=(1, 2)) > scale)
+
+
 def score_estimate(cfg: Config, t: np.ndarray, x: np.ndarray, xhat: np.ndarray
                    ) -> Tuple[np.ndarray, Dict[str, Any]]:
     """
@@ -254,9 +266,7 @@ def score_estimate(cfg: Config, t: np.ndarray, x: np.ndarray, xhat: np.ndarray
     is set to NaN (changed in place) and left out of the error means. Returns ``xhat`` and
     the core's metrics with the configured transient and threshold.
     """
-    scale = 100.0 * np.maximum(1.0, np.abs(x).max(axis=(1, 2)))
-    bad = ~np.isfinite(xhat).all(axis=(1, 2)) | (np.nan_to_num(np.abs(xhat), nan=np.inf)
-                                                 .max(axis=(1, 2)) > scale)
+    bad = diverged_runs(torch.from_numpy(x), torch.from_numpy(xhat)).numpy()
     xhat[bad] = np.nan
     metrics = estimation_metrics(t, x, xhat, cfg.plant.state_names,
                                  cfg["evaluation.transient"], cfg["evaluation.threshold"])
