@@ -200,6 +200,7 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
                 design[form][f"{tuning}_calibrated"] = verdict(
                     dict(judged, methods=calibrated["methods"]), tuning, dt)[0]
     out["truth_coefficients"] = {**cfg.plant.params, **conditions.perturbed}
+    out["dt"] = dt
     out["seconds"] = time.perf_counter() - started
     return out
 
@@ -208,6 +209,19 @@ def _fmt(h: Dict[str, Any]) -> str:
     settle = h["convergence_time_s"]
     return (f"{h['rmse_after_transient']:.2e} · "
             f"{'never' if not math.isfinite(settle) else f'{settle:.2f} s'} · {h['diverged']}")
+
+
+def calibrated_pick(result: Dict[str, Any]):
+    """
+    Return the method, and its scores, that a user without states would keep.
+
+    Of the baselines tuned state-free on the calibrated model, the one with the lowest
+    state-free objective (the same objective for all): calibration, tuning and choice all
+    from measurements.
+    """
+    methods = result["calibrated_bar"]["methods"]
+    method = min(methods, key=lambda m: methods[m]["state_free"]["objective"])
+    return method, methods[method]["state_free"]["sets"]
 
 
 def _bar_cells(record: Dict[str, Any], tuning: str) -> List[str]:
@@ -250,6 +264,12 @@ def report(results: List[Dict[str, Any]], records: Path) -> str:
                              f"{_fmt(d['sets']['out_of_domain'])} | {d['oracle']} | "
                              f"{d['state_free']} | {d['oracle_calibrated']} | "
                              f"{d['state_free_calibrated']} |")
+        method, pick = calibrated_pick(r)
+        verdicts = [verdict(dict(rec, ours={"sets": pick}), tuning, r["dt"])[0]
+                    for rec in (record, calibrated) for tuning in ("oracle", "state_free")]
+        lines.append(f"| calibrated model + {method} (state-free pick), pred | "
+                     f"{_fmt(pick['in_domain'])} | {_fmt(pick['out_of_domain'])} | "
+                     + " | ".join(verdicts) + " |")
         lines.append("")
     return "\n".join(lines) + "\n"
 

@@ -206,6 +206,11 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     assert smc["filtered"]["sets"] != smc["predicted"]["sets"]
     text = (out / "riccati_v2.md").read_text()
     assert "| riccati_smc_cal, filt |" in text and "| bar, calibrated model, oracle |" in text
+    method, pick = riccati_v2.calibrated_pick(result)
+    methods = result["calibrated_bar"]["methods"]
+    assert all(methods[method]["state_free"]["objective"] <= m["state_free"]["objective"]
+               for m in methods.values())
+    assert f"| calibrated model + {method} (state-free pick), pred |" in text
 
 
 def test_a_cuda_device_is_refused_clearly_where_there_is_none(capsys):
