@@ -171,7 +171,7 @@ def tune(cfg: Config, method: str, conditions: Conditions, tuning: str,
          device: str = "cpu") -> Tuned:
     """Tune ``method`` on the v2 conditions, ``oracle`` or ``state_free``, on ``device``."""
     start = time.perf_counter()
-    params = candidates(cfg, method)[::conditions.candidate_stride]
+    params = candidates(cfg, method)[::conditions.sizes.candidate_stride]
     objectives = tuning_objectives(cfg, method, params, conditions, tuning, device)
     best = int(np.argmin(objectives))  # the first of equal ones: the grid's order
     return Tuned(method, tuning, params[best], float(objectives[best]), len(params),

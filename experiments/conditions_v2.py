@@ -41,7 +41,7 @@ import argparse
 import hashlib
 import json
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
@@ -119,7 +119,7 @@ class Conditions:
     sets: Dict[str, TestSet]
     horizon: float
     transient: float
-    candidate_stride: int = 1
+    sizes: Sizes = field(default_factory=Sizes)
 
     def hashes(self) -> Dict[str, str]:
         return {name: set_hash(s) for name, s in self.sets.items()}
@@ -288,8 +288,7 @@ def make_conditions(name: str, variant: Variant, sizes: Sizes = Sizes(),
                               _noisy(sets[set_name].trajectories, std, SEED + 100 * k))
             for k, set_name in enumerate(SET_NAMES)}
     perturbed = {k: v for k, v in truth_config(cfg, variant).truth_params.items()}
-    return Conditions(name, variant, std, perturbed, sets, horizon, transient,
-                      sizes.candidate_stride)
+    return Conditions(name, variant, std, perturbed, sets, horizon, transient, sizes)
 
 
 def all_conditions(name: str, variants: Sequence[Variant] = VARIANTS, sizes: Sizes = Sizes()
