@@ -49,10 +49,10 @@ import numpy as np
 import torch
 
 from nn_smo_ros.config import Config, load_config
-from nn_smo_ros.evaluation import (MAX_REDRAWS, TestSet, _constrained, outside_box_sample,
+from nn_smo_ros.evaluation import (MAX_REDRAWS, TestSet, _constrained, draw_plans,
                                    plant_escaped)
-from nn_smo_ros.experiment import DTYPE, initial_conditions, simulate_measurements
-from nn_smo_ros.core.simulation import Trajectories, sample_box
+from nn_smo_ros.experiment import initial_conditions, simulate_measurements
+from nn_smo_ros.core.simulation import Trajectories
 
 REPO = Path(__file__).resolve().parent.parent
 #: The hashes of every set, written by ``python -m experiments.conditions_v2 --write``.
@@ -165,22 +165,13 @@ def _noisy(traj: Trajectories, std: Sequence[float], seed: int) -> Trajectories:
 
 def _draws(cfg: Config, sizes: Sizes) -> Dict[str, Tuple[Callable, int, int]]:
     """Per set: ``draw(count, seed) -> (x0, xhat0)``, the count and the seed."""
-    box_x, box_xhat = cfg.ic_box("x0"), cfg.ic_box("xhat0")
-    method = cfg["training.sampling"]
-    named = tuple(torch.tensor([v], dtype=DTYPE) for v in cfg.named_condition())
+    plans = draw_plans(cfg, sizes.test, SEED, sizes.tuning)
     train_x0, train_xhat0 = initial_conditions(cfg, cfg["training.trajectories"],
                                                cfg["training.seed"],
                                                cfg["training.include_default_ic"])
     return {
-        "in_domain": (lambda c, sd: initial_conditions(cfg, c, sd, include_default=False),
-                      sizes.test, SEED),
-        "out_of_domain": (lambda c, sd: (outside_box_sample(*box_x, c, sd + 1),
-                                         outside_box_sample(*box_xhat, c, sd + 2)),
-                          sizes.test, SEED),
-        "named": (lambda c, sd: named, 1, SEED),
-        "tuning": (lambda c, sd: (sample_box(*box_x, c, method, sd + 500, DTYPE),
-                                  sample_box(*box_xhat, c, method, sd + 501, DTYPE)),
-                   sizes.tuning, SEED),
+        "in_domain": plans["in_domain"], "out_of_domain": plans["out_of_domain"],
+        "named": plans["named"], "tuning": plans["validation"],
         # The learned observer's own training draw first; redraws come from its box.
         "training": (lambda c, sd: (train_x0[:c], train_xhat0[:c]) if sd == SEED else
                      initial_conditions(cfg, c, sd, include_default=False),

@@ -139,23 +139,36 @@ def plant_bounded_set(cfg: Config, name: str,
                      f"{MAX_REDRAWS} redraws; narrow the boxes (training.x0_low/high)")
 
 
-def make_test_sets(cfg: Config, count: int, seed: int, horizon: float,
-                   validation_count: int = 0) -> Dict[str, TestSet]:
-    """Make the shared sets (see the module docstring); ``validation`` too if asked for."""
+def draw_plans(cfg: Config, count: int, seed: int, validation_count: int = 0
+               ) -> Dict[str, Tuple[Callable, int, int]]:
+    """
+    Return per set ``(draw, count, seed)``, with ``draw(count, seed) -> (x0, xhat0)``.
+
+    The sets ``in_domain`` and ``out_of_domain`` (``count`` each), ``named`` (the paper's
+    one condition) and, if ``validation_count``, ``validation``: the draws every
+    comparison and the v2 conditions share.
+    """
     method = cfg["training.sampling"]
     box_x, box_xhat = cfg.ic_box("x0"), cfg.ic_box("xhat0")
-    plans: Dict[str, Tuple[Callable, int, int]] = {  # name -> (draw, count, seed)
+    named = tuple(torch.tensor([v], dtype=DTYPE) for v in cfg.named_condition())
+    plans: Dict[str, Tuple[Callable, int, int]] = {
         "in_domain": (lambda c, sd: initial_conditions(cfg, c, sd, include_default=False),
                       count, seed),
         "out_of_domain": (lambda c, sd: (outside_box_sample(*box_x, c, sd + 1),
                                          outside_box_sample(*box_xhat, c, sd + 2)), count, seed),
-        "named": (lambda c, sd: tuple(torch.tensor([v], dtype=DTYPE)
-                                      for v in cfg.named_condition()), 1, seed),
+        "named": (lambda c, sd: named, 1, seed),
     }
     if validation_count:
         plans["validation"] = (lambda c, sd: (sample_box(*box_x, c, method, sd + 500, DTYPE),
                                               sample_box(*box_xhat, c, method, sd + 501, DTYPE)),
                                validation_count, seed)
+    return plans
+
+
+def make_test_sets(cfg: Config, count: int, seed: int, horizon: float,
+                   validation_count: int = 0) -> Dict[str, TestSet]:
+    """Make the shared sets (see the module docstring); ``validation`` too if asked for."""
+    plans = draw_plans(cfg, count, seed, validation_count)
     sets = {}
     for k, (name, (draw, n, sd)) in enumerate(plans.items()):
         if name == "named":  # the paper's one condition, as it is
