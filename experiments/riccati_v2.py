@@ -17,16 +17,20 @@ The learned Riccati gain on the v2 bar (issue 17, design 2).
 
 For each configuration and variant: the v2 conditions (their hashes checked against the
 bar's record), the learned Riccati observer (:mod:`nn_smo_ros.core.riccati`) trained from
-the ``training`` set's measurements alone (the state-free baselines' data), with and
-without the SMC term, from several seeds, the kept one the best on the ``tuning`` set's
-measurements (its state is never read); then scored on the test sets in both forms
-(prediction ``x̂(k|k-1)``, the bar's information set, and filtered ``x̂(k|k)``) and
-judged against the bar's record (:func:`experiments.bar_v2.verdict`).
+the ``training`` set's measurements alone (the state-free baselines' data) in the
+:data:`DESIGNS` (the kept one with the SMC term and a calibrated model, from several
+seeds; its ablations without the SMC term and without calibration), each design's seed
+the best on the ``tuning`` set's measurements (its state is never read); then scored on
+the test sets in both forms (prediction ``x̂(k|k-1)``, the bar's information set, and
+filtered ``x̂(k|k)``) and judged against the bar's record
+(:func:`experiments.bar_v2.verdict`) and against the whole bar tuned again on the kept
+design's calibrated model (what the calibration alone is worth).
 
-Training starts from the state-free-tuned EKF of the record (isotropic q, r, p0) and
-learns diagonal Q, R, P0 and the SMC's k0 and boundary layer on the same objective
-family: the output predicted :func:`~experiments.bar_v2.ahead_steps` ahead, over the
-whole record and after the transient, each counted in decades (``log_terms``).
+Training starts from the state-free-tuned EKF of the record (isotropic q, r, p0, the
+datasheet's coefficients) and learns diagonal Q, R, P0, the SMC's k0 and boundary layer
+and the coefficient factors on the same objective family: the output predicted
+:func:`~experiments.bar_v2.ahead_steps` ahead, over the whole record and after the
+transient, each counted in decades (``log_terms``).
 
 Run: ``python -m experiments.riccati_v2 --records DIR --output DIR [--configs ...]
 [--variants ...] [--shard I/N]``; ``--report-only`` writes the report from saved results.
