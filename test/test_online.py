@@ -168,8 +168,17 @@ def test_input_in_force_at_the_stamp_is_used_not_the_last_received():
     queue.measurement(0.6, np.array([0.29]), 6, now=10.0)  # no input comes: released
     queue.poll(now=10.005)
     assert len(used) == 6
-    queue.poll(now=10.011)                                 # after input_wait
+    queue.poll(now=10.011)                                 # after input_wait: marked due
+    assert len(used) == 6
+    queue.poll(now=10.012)                                 # one poll later: given up on
     assert len(used) == 7 and queue.input_wait_expired == 1
+    # A starved node: the next callback is a later measurement, long after the wait, and
+    # the input the first one waits for is handled right after it: it is still used.
+    queue.measurement(0.7, np.array([0.288]), 7, now=20.0)
+    queue.measurement(0.8, np.array([0.287]), 8, now=20.5)   # 0.5 s later: first one due
+    assert len(used) == 7 and queue.input_wait_expired == 1
+    queue.input([1e-4, 0.0], 0.7, now=20.5)                   # its input, queued behind
+    assert len(used) == 8 and queue.input_wait_expired == 1
     queue.input([0.0, 0.0], 0.55, now=10.02)  # older than a measurement used already
     assert queue.inputs_late == 1
 

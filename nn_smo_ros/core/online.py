@@ -283,8 +283,13 @@ class MeasurementQueue:
     The order in which measurements reach an :class:`OnlineObserver`.
 
     A measurement of a plant with inputs waits until the input in force at its stamp is
-    known (:meth:`InputHold.covers`), at most ``input_wait`` s after it arrived; then it
-    is used with the input held at its stamp and counted in ``input_wait_expired``.
+    known (:meth:`InputHold.covers`), ``input_wait`` s after it arrived and one more poll;
+    then it is used with the input held at its stamp and counted in
+    ``input_wait_expired``. The one more poll is for a starved process: when a node has
+    been off the CPU for longer than the wait, the next callback may be a later
+    measurement while the input it waits for sits, already received, next in the
+    executor's queue; the first poll past the deadline marks the measurement due, and
+    only a later one gives up on it.
     Measurements leave in arrival order, through a :class:`StampGate`. ``use(t, y, item)``
     is called for each measurement to use, ``outlier(t, item, detail)`` for each the gate
     refused (``detail`` says why, for a log); ``now`` is a monotonic time (s) of the
@@ -303,6 +308,7 @@ class MeasurementQueue:
         self.use = use
         self.outlier = outlier
         self.waiting: deque = deque()  # (t, y, item, arrived)
+        self._due: Optional[Tuple[float, float]] = None  # (stamp, arrived) of a late head
         self.input_wait_expired = 0
         self.inputs_late = 0
 
@@ -327,6 +333,7 @@ class MeasurementQueue:
         """Re-initialise the estimate; held stamps belonged to the old one and are dropped."""
         self.online.reset()
         self.gate.pending.clear()
+        self._due = None
 
     def poll(self, now: float) -> None:
         """Release every measurement whose input is known or whose wait has run out."""
@@ -335,7 +342,11 @@ class MeasurementQueue:
             if self.input_wait > 0 and not self.online.inputs.covers(t):
                 if now - arrived < self.input_wait:
                     return
+                if self._due != (t, arrived):  # past its wait: give the input one more poll
+                    self._due = (t, arrived)
+                    return
                 self.input_wait_expired += 1
+            self._due = None
             self.waiting.popleft()
             to_use, outliers = self.gate.offer(t, (t, y, item), self.online.t_last)
             for t_bad, _, bad in outliers:

@@ -82,8 +82,9 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        "A measurement stamped more than this (s) ahead of the node's clock (use_sim_time: "
        "/clock) is refused (stamp_far_future); 0 = no check", low=0.0),
     _p("observer.input_wait", "float", 0.01,
-       "A measurement waits up to this long (s) for the input stamped at or after it, then "
-       "is used with the input held at its stamp (counted: input_wait_expired); 0 = use the "
+       "A measurement waits this long (s), and one poll more, for the input stamped at or "
+       "after it, then is used with the input held at its stamp (counted: "
+       "input_wait_expired); 0 = use the "
        "input held at its stamp at once (for inputs slower than the sensor, or sent on change)",
        low=0.0, high=10.0),
     _p("observer.time_jump", "float", 0.25,
