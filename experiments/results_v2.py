@@ -126,14 +126,16 @@ def run_all(configs: List[str], variants: List[str], sizes: Sizes, records_dir: 
 
 
 # ---- the report -----------------------------------------------------------------------
-def _cell(h: Dict[str, Any]) -> str:
+def cell(h: Dict[str, Any]) -> str:
+    """Return a Headline dict as "RMSE · median settling · diverged"."""
     settle = h["convergence_time_s"]
     return (f"{h['rmse_after_transient']:.2e} · "
             f"{'never' if not math.isfinite(settle) else f'{settle:.2f} s'} · "
             f"{h['diverged']}")
 
 
-def _bar_cell(record: Dict[str, Any], tuning: str, set_name: str) -> str:
+def bar_cell(record: Dict[str, Any], tuning: str, set_name: str) -> str:
+    """Return one bar as "RMSE (whose) · settling (whose) · diverged"."""
     bar = best_baseline(record, tuning, set_name)
     settle = 'never' if not math.isfinite(bar.settling) else f"{bar.settling:.2f} s"
     return (f"{bar.rmse:.2e} ({bar.rmse_method}) · {settle} ({bar.settling_method}) · "
@@ -210,9 +212,9 @@ def headline_block(records, variants: List[str], sizes: Sizes, quick: bool,
         for variant in variants:
             record = by_variant[variant]
             verdicts = " / ".join(verdict(record, t, _dt(record))[0] for t in TUNINGS)
-            lines.append(f"| {name} | {variant} | {_cell(record['ours']['sets']['in_domain'])}"
-                         f" | {_bar_cell(record, 'oracle', 'in_domain')} | "
-                         f"{_bar_cell(record, 'state_free', 'in_domain')} | {verdicts} |")
+            lines.append(f"| {name} | {variant} | {cell(record['ours']['sets']['in_domain'])}"
+                         f" | {bar_cell(record, 'oracle', 'in_domain')} | "
+                         f"{bar_cell(record, 'state_free', 'in_domain')} | {verdicts} |")
     lines += ["", END]
     return "\n".join(lines)
 

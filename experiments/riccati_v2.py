@@ -53,12 +53,12 @@ from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
 from nn_smo_ros.core.training import (TrainingData, TrainingSettings, observer_loss,
                                       train_gain_network)
 
-from experiments.bar_v2 import (ahead_steps, baseline_config, best_baseline, run_variant,
-                                score_sets, scoring_config, verdict)
+from experiments.bar_v2 import (ahead_steps, baseline_config, run_variant, score_sets,
+                                scoring_config, verdict)
 from experiments.conditions_v2 import (CONFIGS, PHYSICAL_CONSTANTS, QUICK, VARIANT_BY_NAME,
                                        VARIANTS, Conditions, Sizes, config_path,
                                        make_conditions, output_spread)
-from experiments.results_v2 import record_path
+from experiments.results_v2 import bar_cell, cell, record_path
 
 #: Seeds of the kept design (with SMC); the ablation without SMC gets one.
 SEEDS = 2
@@ -209,12 +209,6 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     return out
 
 
-def _fmt(h: Dict[str, Any]) -> str:
-    settle = h["convergence_time_s"]
-    return (f"{h['rmse_after_transient']:.2e} · "
-            f"{'never' if not math.isfinite(settle) else f'{settle:.2f} s'} · {h['diverged']}")
-
-
 def calibrated_pick(result: Dict[str, Any]):
     """
     Return the method, and its scores, that a user without states would keep.
@@ -226,16 +220,6 @@ def calibrated_pick(result: Dict[str, Any]):
     methods = result["calibrated_bar"]["methods"]
     method = min(methods, key=lambda m: methods[m]["state_free"]["objective"])
     return method, methods[method]["state_free"]["sets"]
-
-
-def _bar_cells(record: Dict[str, Any], tuning: str) -> List[str]:
-    cells = []
-    for set_name in ("in_domain", "out_of_domain"):
-        bar = best_baseline(record, tuning, set_name)
-        settle = "never" if not math.isfinite(bar.settling) else f"{bar.settling:.2f} s"
-        cells.append(f"{bar.rmse:.2e} ({bar.rmse_method}) · {settle} "
-                     f"({bar.settling_method}) · {bar.diverged}")
-    return cells
 
 
 def report(results: List[Dict[str, Any]], records: Path) -> str:
@@ -259,20 +243,20 @@ def report(results: List[Dict[str, Any]], records: Path) -> str:
                   "|---|---|---|---|---|---|---|"]
         for label, rec in (("bar", record), ("bar, calibrated model", calibrated)):
             for tuning in ("oracle", "state_free"):
-                cells = _bar_cells(rec, tuning)
-                lines.append(f"| {label}, {tuning} | {cells[0]} | {cells[1]} | | | | |")
+                lines.append(f"| {label}, {tuning} | {bar_cell(rec, tuning, 'in_domain')} | "
+                             f"{bar_cell(rec, tuning, 'out_of_domain')} | | | | |")
         for label, design in r["designs"].items():
             for form in ("predicted", "filtered"):
                 d = design[form]
-                lines.append(f"| {label}, {form[:4]} | {_fmt(d['sets']['in_domain'])} | "
-                             f"{_fmt(d['sets']['out_of_domain'])} | {d['oracle']} | "
+                lines.append(f"| {label}, {form[:4]} | {cell(d['sets']['in_domain'])} | "
+                             f"{cell(d['sets']['out_of_domain'])} | {d['oracle']} | "
                              f"{d['state_free']} | {d['oracle_calibrated']} | "
                              f"{d['state_free_calibrated']} |")
         method, pick = calibrated_pick(r)
         verdicts = [verdict(dict(rec, ours={"sets": pick}), tuning, r["dt"])[0]
                     for rec in (record, calibrated) for tuning in ("oracle", "state_free")]
         lines.append(f"| calibrated model + {method} (state-free pick), pred | "
-                     f"{_fmt(pick['in_domain'])} | {_fmt(pick['out_of_domain'])} | "
+                     f"{cell(pick['in_domain'])} | {cell(pick['out_of_domain'])} | "
                      + " | ".join(verdicts) + " |")
         lines.append("")
     return "\n".join(lines) + "\n"
