@@ -180,14 +180,15 @@ class RiccatiObserver(ExtendedKalmanFilter):
             self.plant = self.nominal_plant.with_coefficients(coefficients)
 
     def rollout(self, t, u, y, xhat0, truncate_every: int = 0):
-        """Filter recorded measurements, as :meth:`.ExtendedKalmanFilter.rollout`."""
+        """
+        Filter recorded measurements, as :meth:`.ExtendedKalmanFilter.rollout`.
+
+        The model is pointed at the gain's coefficients here, once per rollout: the
+        k-ahead predictions of the same loss (``open_loop``) then share that model and
+        its graph, instead of rebuilding it at every predicted step.
+        """
         self._calibrate()
         return super().rollout(t, u, y, xhat0, truncate_every)
-
-    def open_loop(self, x: torch.Tensor, u: Optional[torch.Tensor]) -> torch.Tensor:
-        """One step of the (calibrated) model without a measurement, ``(B, n)``."""
-        self._calibrate()
-        return super().open_loop(x, u)
 
     def initial_covariance(self, x: torch.Tensor) -> torch.Tensor:
         """``P0 = diag(p0)`` for every run, ``(B, n, n)``."""
