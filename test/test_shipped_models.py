@@ -51,9 +51,16 @@ def test_shipped_model_reproduces_its_documented_accuracy(cfg, model, report):
     assert got["diverged"] == want["diverged"]  # documented, even when not 0
     # A model at the floor of its RK4 model (system 5: RMSE 3e-14) is at round-off, which
     # differs between torch builds and thread counts: below 1e-12 (state units) figures
-    # count as equal.
-    for key, floor in (("rmse_after_transient", 1e-12), ("mse_after_transient", 1e-24),
-                       ("rmse_whole", 1e-12)):
+    # count as equal. A documented error beyond the divergence bound (100 x the plant's
+    # scale, evaluation.diverged_runs' rule) records runs that blew up but stayed finite:
+    # their size is round-off grown exponentially (1e24 on one CPU, 1e73 on another), so
+    # only the blow-up itself is reproducible.
+    bound = 100.0 * max(1.0, float(ev.trajectories.x.abs().max()))
+    for key, floor, power in (("rmse_after_transient", 1e-12, 1),
+                              ("mse_after_transient", 1e-24, 2), ("rmse_whole", 1e-12, 1)):
+        if want[key] > bound ** power:
+            assert got[key] > bound ** power, f"{key}: documented blow-up, got {got[key]}"
+            continue
         # NaN: all diverged
         assert got[key] == pytest.approx(want[key], rel=1e-3, abs=floor, nan_ok=True), key
     assert got["convergence_time_s"] == pytest.approx(want["convergence_time_s"], abs=0.05)
