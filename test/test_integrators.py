@@ -12,13 +12,17 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Euler and RK4 orders of accuracy on a linear system with an exact solution."""
+"""Euler and RK4: orders of accuracy, and the one-node step training differentiates."""
+import copy
 import math
 
 import pytest
 import torch
 
-from nn_smo_ros.core import InputSignal, get_integrator, make_plant, simulate
+from nn_smo_ros.core import (GainNetwork, InputSignal, Observer, ObserverSettings,
+                             get_integrator, make_plant, simulate)
+from nn_smo_ros.core.integrators import model_step
+from nn_smo_ros.core.systems import PLANTS, Plant
 
 A = torch.tensor([[0.0, 1.0], [-4.0, -0.4]], dtype=torch.float64)
 X0 = torch.tensor([[1.0, -0.5]], dtype=torch.float64)
@@ -81,3 +85,64 @@ def test_substeps_make_the_simulated_truth_finer():
         assert traj.t.shape == (201,)
         errs.append(abs(float(traj.x[0, -1, 0]) - math.cos(2.0)))
     assert 8.0 < errs[0] / errs[1] < 12.0, errs
+
+
+def _without_closed_form(plant):
+    """Return the same plant with its Jacobian by autograd: the plain, many-node step."""
+    twin = copy.copy(plant)
+    twin.__class__ = type(f"Plain{type(plant).__name__}", (type(plant),),
+                          {"drift_jacobian": Plant.drift_jacobian})
+    assert not twin.has_drift_jacobian
+    return twin
+
+
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
+@pytest.mark.parametrize("name", sorted(n for n, c in PLANTS.items()
+                                        if c.drift_jacobian is not Plant.drift_jacobian))
+def test_step_as_one_node_has_the_plain_steps_value_and_gradient(name, integrator):
+    """The single-node step is the plain step bit for bit, and its gradient is autograd's."""
+    plant = make_plant(name)
+    gen = torch.Generator().manual_seed(2)
+    lo, hi = (torch.tensor(v, dtype=torch.float64) for v in plant.x0_range)
+    x = (lo + (hi - lo) * torch.rand(8, plant.n, dtype=torch.float64, generator=gen))
+    u = torch.rand(8, plant.p, dtype=torch.float64, generator=gen) if plant.p else None
+    cotangent = torch.randn(8, plant.n, dtype=torch.float64, generator=gen)
+    grads = []
+    for model in (plant, _without_closed_form(plant)):
+        xr = x.clone().requires_grad_(True)
+        out = model_step(model, integrator, xr, u, 0.05)
+        assert (out.grad_fn is not None and "StepWithJacobian" in type(out.grad_fn).__name__) \
+            == model.has_drift_jacobian
+        grads.append((out.detach(), torch.autograd.grad(out, xr, cotangent)[0]))
+    (fused, g_fused), (plain, g_plain) = grads
+    assert torch.equal(fused, plain)
+    assert torch.allclose(g_fused, g_plain, rtol=1e-11, atol=1e-13)
+
+
+def test_a_rollouts_gradient_is_the_same_through_the_one_node_steps():
+    """Training's gradient: the loss of an RK4 rollout, by gain-network parameter."""
+    plant = make_plant("reverse_duffing")
+    settings = ObserverSettings(dt=0.01, integrator="rk4", mode="nn_smc")
+    torch.manual_seed(0)
+    net = GainNetwork(plant.n, plant.m, plant.p, features=("y", "yhat", "xhat"), hidden_width=8,
+                      output_init="xavier").double()
+    t = torch.arange(200, dtype=torch.float64) * 0.01
+    y = torch.sin(t).reshape(1, -1, 1).expand(3, -1, -1)
+    xhat0 = torch.tensor([[0.5, -0.5], [1.0, 0.0], [-1.0, 0.3]], dtype=torch.float64)
+    grads = []
+    for model in (plant, _without_closed_form(plant)):
+        net.zero_grad()
+        xhat = Observer(model, settings, net).rollout(t, torch.zeros(200, 0), y, xhat0).xhat
+        ((model.output(xhat.reshape(-1, plant.n)).reshape(3, -1, 1) - y) ** 2).mean().backward()
+        grads.append(torch.cat([p.grad.flatten() for p in net.parameters()]))
+    assert grads[0].abs().max() > 0
+    assert torch.allclose(grads[0], grads[1], rtol=1e-9, atol=1e-12)
+
+
+def test_a_coefficient_being_calibrated_still_gets_its_gradient():
+    """With a coefficient that requires grad, the step is autograd's own, through it."""
+    a = torch.tensor(1.0, dtype=torch.float64, requires_grad=True)
+    plant = make_plant("sin_cos_oscillator").with_coefficients({"a": a})
+    x = torch.tensor([[0.4, -0.2]], dtype=torch.float64, requires_grad=True)
+    model_step(plant, "rk4", x, None, 0.1).sum().backward()
+    assert a.grad is not None and float(a.grad) != 0.0 and x.grad is not None

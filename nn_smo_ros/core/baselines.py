@@ -38,7 +38,7 @@ from typing import List, Optional, Sequence, Union
 
 import torch
 
-from .integrators import get_integrator
+from .integrators import get_integrator, model_step
 from .observer import ObserverSettings, Rollout
 from .saturation import estimate_bounds
 from .systems import Plant
@@ -86,13 +86,13 @@ class _KalmanBase:
             raise ValueError("a filter needs at least one output")
         self.plant = plant
         self.settings = settings
-        self._integrate = get_integrator(settings.integrator)
+        get_integrator(settings.integrator)  # an unknown name fails here, not at a step
         self.bounds = estimate_bounds(settings, plant.n, plant.state_names)
 
     def _predict_mean(self, x: torch.Tensor, u: Optional[torch.Tensor]) -> torch.Tensor:
         u_arg = u if self.plant.p else None
         return self.plant.constrain(
-            self._integrate(lambda z: self.plant.vector_field(z, u_arg), x, self.settings.dt))
+            model_step(self.plant, self.settings.integrator, x, u_arg, self.settings.dt))
 
     def _eye(self, n: int, like: torch.Tensor) -> torch.Tensor:
         return torch.eye(n, dtype=like.dtype, device=like.device)

@@ -51,7 +51,7 @@ from typing import List, Optional
 import torch
 
 from .choices import MODES
-from .integrators import get_integrator
+from .integrators import get_integrator, model_step
 from .saturation import estimate_bounds
 from .systems import Plant
 
@@ -174,7 +174,6 @@ class Observer:
                     f"got {len(settings.constant_gain)}")
             self.constant_gain = torch.tensor(settings.constant_gain, dtype=torch.float64
                                               ).reshape(plant.n, plant.m)
-        self._integrate = get_integrator(settings.integrator)
         try:
             self.bounds = estimate_bounds(settings, plant.n, plant.state_names)
         except ValueError as err:
@@ -281,7 +280,7 @@ class Observer:
         return self.bounds.apply(self.plant.constrain(xhat))
 
     def _open_loop(self, xhat: torch.Tensor, u_arg: Optional[torch.Tensor]) -> torch.Tensor:
-        return self._integrate(lambda z: self.plant.vector_field(z, u_arg), xhat, self.settings.dt)
+        return model_step(self.plant, self.settings.integrator, xhat, u_arg, self.settings.dt)
 
     def predict(self, xhat: torch.Tensor, u: Optional[torch.Tensor]) -> torch.Tensor:
         """Open-loop step ``f_d(xhat) + B u`` (no measurement: prediction only), ``(B, n)``."""

@@ -285,6 +285,15 @@ class Plant:
         """
         return None
 
+    @property
+    def has_drift_jacobian(self) -> bool:
+        """Whether the plant defines :meth:`drift_jacobian` in closed form."""
+        return type(self).drift_jacobian is not Plant.drift_jacobian
+
+    def coefficients_require_grad(self) -> bool:
+        """Whether any coefficient is a tensor that requires grad (a model being calibrated)."""
+        return any(isinstance(v, torch.Tensor) and v.requires_grad for v in self.params.values())
+
     def constrain(self, x: torch.Tensor) -> torch.Tensor:
         """Apply the hard state constraints (identity when there are none)."""
         if self.state_lower is None and self.state_upper is None:
