@@ -32,6 +32,13 @@ if _WORKER:
     _RUN = int(os.environ.get("PYTEST_XDIST_TESTRUNUID", "0")[:8] or "0", 16)
     os.environ["ROS_DOMAIN_ID"] = str(1 + 4 * (_RUN % 25) + int(_WORKER[2:]) % 4)
 os.environ.pop("ROS_STATIC_PEERS", None)
+# One intra-op thread per process, for this one and every process it starts (the env is
+# inherited; torch reads it at import, which has not happened yet). Under ``-n 2`` two
+# workers with two OpenMP threads each on two cores made a small training 15x slower
+# (92 s against 6 s), spinning threads fighting for the cores; the tensors are too small
+# for a second thread to help a process alone.
+os.environ["OMP_NUM_THREADS"] = "1"
+os.environ["MKL_NUM_THREADS"] = "1"
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "test"))  # helper plants for plugin tests
