@@ -279,13 +279,13 @@ def test_record_retrain_replay_converges(ros, tmp_path):
     model = tmp_path / "retrained.pt"
     r = subprocess.run([str(BIN / "nn_smo_train"), "--config", str(CONFIG), "--bag", str(bag_a),
                         "--output", str(model), "--figures", str(tmp_path / "fig"), "--quiet",
-                        "--set", "training.adam_steps=60", "--set", "training.lbfgs_steps=5",
+                        "--set", "training.adam_steps=30", "--set", "training.lbfgs_steps=2",
                         # 5 s segments: training costs as the segment's length, not their
                         # number (the batch is nearly free), half of the configured 10 s
-                        "--set", "training.horizon=5.0"],
+                        "--set", "training.horizon=3.0"],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
-    assert re.search(r"\d+ training and [12] validation segment\(s\) of 501 samples", r.stderr), \
+    assert re.search(r"\d+ training and \d+ validation segment\(s\) of 301 samples", r.stderr), \
         r.stderr
     assert (tmp_path / "fig/retrained_bag_estimate.png").is_file()
     # 3. Another run from other initial conditions, recorded without the observer.

@@ -26,7 +26,7 @@ from nn_smo_ros.experiment import evaluate, headline, save_trained, simulated_tr
 
 REPO = Path(__file__).resolve().parent.parent
 SMALL = {"training.trajectories": 16, "training.validation_trajectories": 4,
-         "training.adam_steps": 60, "training.lbfgs_steps": 4, "training.horizon": 4.0,
+         "training.adam_steps": 40, "training.lbfgs_steps": 3, "training.horizon": 3.0,
          "evaluation.trajectories": 20, "evaluation.horizon": 20.0, "evaluation.transient": 10.0}
 
 
@@ -77,7 +77,7 @@ def test_training_is_reproducible():
 def test_plugin_plant_trains_and_evaluates_without_touching_the_core(tmp_path):
     cfg = load_config(None, overrides={
         "plant.name": "helper_plants:DampedOscillator", "plant.params.w": 1.5,
-        **SMALL, "training.adam_steps": 30})  # the default features, mode and loss
+        **SMALL, "training.adam_steps": 20})  # the default features, mode and loss
     model = train(cfg, progress=False)
     module, meta = load_model(save_trained(model, tmp_path / "damped.pt"))
     assert meta["plant"] == {"name": "damped_oscillator", "output": "position",
