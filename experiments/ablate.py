@@ -46,7 +46,6 @@ import time
 from pathlib import Path
 from typing import List, Optional
 
-import torch
 
 from nn_smo_ros.cli.common import command_line, run_main
 from nn_smo_ros.config import ConfigError
@@ -98,7 +97,6 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     args = build_parser().parse_args(argv)
     variants = [variant_by_key(k) for k in args.systems]
     rungs = [rung_by_key(k).key for k in args.rungs]
-    torch.set_num_threads(1)
     start = time.perf_counter()
     say = lambda line: print(f"  {line}", file=sys.stderr, flush=True)  # noqa: E731
     outcomes = []

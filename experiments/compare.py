@@ -29,7 +29,6 @@ import sys
 from pathlib import Path
 from typing import List, Optional
 
-import torch
 
 from nn_smo_ros.cli.common import add_config_arguments, config_from_args, run_main
 from nn_smo_ros.config import resolve_share_file
@@ -74,7 +73,6 @@ def main_body(argv: Optional[List[str]] = None) -> int:
         path = resolve_share_file(model_name, "models")
         gain_network, metadata = load_model(path, cfg["observer.model_sha256"])
         check_model(metadata, cfg.plant, cfg["simulation.dt"], cfg["observer.integrator"])
-    torch.set_num_threads(1)
     stem = (Path(cfg.source).stem if cfg.source.endswith(".yaml") else cfg.plant.name) + (
         f"_{args.tag}" if args.tag else "")
     done = write_comparison(cfg, gain_network, model_name, args.output, stem,

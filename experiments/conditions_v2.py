@@ -53,6 +53,7 @@ from nn_smo_ros.evaluation import (MAX_REDRAWS, TestSet, _constrained, draw_plan
                                    plant_escaped)
 from nn_smo_ros.experiment import initial_conditions, simulate_measurements
 from nn_smo_ros.core.simulation import Trajectories
+from nn_smo_ros.core.threads import use_one_intra_op_thread
 
 REPO = Path(__file__).resolve().parent.parent
 #: The hashes of every set, written by ``python -m experiments.conditions_v2 --write``.
@@ -311,7 +312,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument("--write", type=Path, default=None, metavar="MANIFEST",
                         help=f"write the hashes to this file (the tests read {MANIFEST.name})")
     args = parser.parse_args(argv)
-    torch.set_num_threads(1)
+    use_one_intra_op_thread()
     configs = {}
     for name in args.configs:
         configs[name] = manifest_entry(all_conditions(name))

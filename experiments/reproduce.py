@@ -40,7 +40,6 @@ import time
 from pathlib import Path
 from typing import List, Optional
 
-import torch
 
 from nn_smo_ros.cli.common import command_line, run_main
 from nn_smo_ros.config import ConfigError
@@ -99,7 +98,6 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     output = args.output or Path(DEFAULT_OUTPUT)
     models = output / "models" if args.quick else (args.models or PAPER_MODELS)
     train_dir = None if args.quick or args.models else output / "models"
-    torch.set_num_threads(1)
     start = time.perf_counter()
     fresh = {}
     for variant in ([] if args.summary_only else variants):

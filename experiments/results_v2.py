@@ -390,7 +390,6 @@ def main_body(argv: Optional[List[str]] = None) -> int:
             raise ValueError
     except ValueError:
         parser.error(f"--shard {args.shard}: expected I/N with 0 <= I < N, e.g. 0/2")
-    torch.set_num_threads(1)
     sizes = QUICK if args.quick else Sizes()
     started = time.perf_counter()
     missing: List[str] = []

@@ -14,6 +14,7 @@
 
 """The installed console scripts: train, evaluate, errors as one clear line."""
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -63,3 +64,21 @@ def test_errors_are_one_clear_line(tmp_path, args, message):
     r = _run(*args, cwd=tmp_path)
     assert r.returncode == 2
     assert message in r.stderr and "Traceback" not in r.stderr
+
+
+def test_entry_points_give_torch_one_thread_unless_the_user_asks(monkeypatch):
+    """Two processes with two OpenMP threads each on two cores ran 15x slower."""
+    import torch
+
+    from nn_smo_ros.cli.common import run_main
+    before = torch.get_num_threads()
+    try:
+        monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+        torch.set_num_threads(2)
+        assert run_main(lambda argv: torch.get_num_threads()) == 1
+        assert os.environ["OMP_NUM_THREADS"] == "1"  # for the processes it starts too
+        monkeypatch.setenv("OMP_NUM_THREADS", "2")  # the user's choice stands
+        torch.set_num_threads(2)
+        assert run_main(lambda argv: torch.get_num_threads()) == 2
+    finally:
+        torch.set_num_threads(before)

@@ -25,6 +25,7 @@ from typing import Any, Dict, List, Optional, Tuple
 from ..bag.rosbag2 import BagError
 from ..config import Config, ConfigError, load_config, parse_override, resolve_share_file
 from ..core.model_file import ModelFileError
+from ..core.threads import use_one_intra_op_thread
 from ..experiment import Evaluation
 from ..plotting import plot_error_band, plot_estimates
 
@@ -49,7 +50,13 @@ def config_from_args(args: argparse.Namespace) -> Config:
 
 
 def run_main(fn, argv: Optional[List[str]] = None) -> int:
-    """Run a CLI body; configuration and model errors become one clear line and exit 2."""
+    """
+    Run a CLI body; configuration and model errors become one clear line and exit 2.
+
+    Torch gets one intra-op thread unless ``OMP_NUM_THREADS`` says otherwise
+    (:mod:`nn_smo_ros.core.threads`).
+    """
+    use_one_intra_op_thread()
     try:
         return fn(argv)
     except (ConfigError, ModelFileError, BagError) as err:

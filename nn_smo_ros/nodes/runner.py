@@ -31,6 +31,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from ..config import ConfigError
 from ..core.errors import ModelFileError
+from ..core.threads import use_one_intra_op_thread
 
 
 def run_node(make_node: Callable[[], Node], tag: str, args: Optional[List[str]] = None) -> int:
@@ -50,10 +51,8 @@ def run_node(make_node: Callable[[], Node], tag: str, args: Optional[List[str]] 
     interpreter's own teardown of torch takes about 0.5 s, which alone would put a
     SIGTERM'd node near a second on a loaded machine.
     """
-    # Two intra-op threads ruin the tail latency on small machines; the tick is tiny. (A
-    # node that needs no torch, bag_recorder, has not loaded it, and should not.)
-    if "torch" in sys.modules:
-        sys.modules["torch"].set_num_threads(1)
+    # Two intra-op threads ruin the tail latency on small machines; the tick is tiny.
+    use_one_intra_op_thread()
     stop = {"signal": None}
 
     def on_signal(signum, _frame) -> None:
