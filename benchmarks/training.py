@@ -25,8 +25,11 @@ Two parts, in one run:
 * **Rollout throughput.** Trajectory-steps per second of :meth:`Observer.rollout` for
   batch sizes 1 ... 1024 over ``--steps`` steps of system 3, forward only and forward +
   backward of the training loss, for a gain network whose gains depend only on
-  ``(t, y)`` (the paper's features: one batched network call per rollout) and one that
-  reads the estimate (``y, s, xhat``: one network call per step).
+  ``(t, y)`` (the paper's features: one batched network call per rollout), one that
+  reads the estimate (``y, s, xhat``: one network call per step), and the learned
+  Riccati gain (:mod:`nn_smo_ros.core.riccati`: a covariance carried through every step)
+  with the prediction objective ``experiments.riccati_v2`` trains it on. All with RK4,
+  the shipped configurations' integrator.
 
     .venv/bin/python benchmarks/training.py [--device cpu|cuda] [--retrain all] \
         [--out docs/benchmarks]
@@ -82,20 +85,33 @@ def shipped_models(retrain) -> list:
     return rows
 
 
-def rollout_throughput(device: str, steps: int, repeats: int) -> list:
+def rollout_throughput(device: str, steps: int, repeats: int, batches=BATCHES) -> list:
     """Trajectory-steps/s of the batched rollout, per batch size and network kind."""
-    from nn_smo_ros.core import GainNetwork, Observer, ObserverSettings, make_plant
+    from nn_smo_ros.core import (GainNetwork, Observer, ObserverSettings, RiccatiGain,
+                                 RiccatiObserver, make_plant)
+    from nn_smo_ros.core.baselines import FilterSettings
     from nn_smo_ros.core.training import TrainingData, TrainingSettings, observer_loss
 
     plant = make_plant("sin_cos_oscillator")
     dev = torch.device(device)
-    settings = TrainingSettings()
-    rows = []
+    # The Riccati gain's objective: k-step output predictions, as riccati_v2 trains it.
+    prediction = TrainingSettings(mse_d_weight=0.0, mse_y_weight=0.0, weight_penalty=0.0,
+                                  ahead_steps=min(50, steps // 5), ahead_weight=1.0,
+                                  ahead_late_weight=1.0, late_start=0.5 * steps * 0.01,
+                                  ahead_every=10, log_terms=True)
+    designs = []
     for kind, features in (("gain(t, y)", ("t", "y")), ("gain(y, s, xhat)", ("y", "s", "xhat"))):
         torch.manual_seed(0)
         net = GainNetwork(plant.n, plant.m, plant.p, features=features).double().to(dev)
-        observer = Observer(plant, ObserverSettings(dt=0.01), net)
-        for batch in BATCHES:
+        designs.append((kind, Observer(plant, ObserverSettings(dt=0.01, integrator="rk4"), net),
+                        TrainingSettings()))
+    gain = RiccatiGain(plant.n, plant.m, k0=0.5).to(dev)
+    designs.append(("riccati(q, r, p0)", RiccatiObserver(
+        plant, FilterSettings(dt=0.01, integrator="rk4"), gain), prediction))
+    rows = []
+    for kind, observer, settings in designs:
+        net = observer.gain_network
+        for batch in batches:
             gen = torch.Generator().manual_seed(batch)
             t = torch.arange(steps, dtype=torch.float64) * 0.01
             data = TrainingData(
@@ -157,6 +173,8 @@ def main() -> int:
     parser.add_argument("--device", default="cpu", help="cpu (default) or cuda")
     parser.add_argument("--steps", type=int, default=500, help="rollout length (steps)")
     parser.add_argument("--repeats", type=int, default=3, help="timed repeats; the best is kept")
+    parser.add_argument("--batches", type=int, nargs="+", default=list(BATCHES),
+                        help=f"batch sizes (default {' '.join(map(str, BATCHES))})")
     parser.add_argument("--retrain", nargs="*", default=[],
                         help="model names (or 'all') to train again and time")
     parser.add_argument("--threads", type=int, default=torch.get_num_threads(),
@@ -175,7 +193,8 @@ def main() -> int:
               "device": args.device}
     if args.device == "cpu":
         report["shipped_models"] = shipped_models(set(args.retrain))
-    report["rollout_throughput"] = rollout_throughput(args.device, args.steps, args.repeats)
+    report["rollout_throughput"] = rollout_throughput(
+        args.device, args.steps, args.repeats, args.batches)
     report["wall_time_s"] = round(time.perf_counter() - start, 1)
     args.out.mkdir(parents=True, exist_ok=True)
     name = ("training.json" if args.device == "cpu"
