@@ -337,3 +337,38 @@ def test_parameters_set_at_run_time_tune_the_smc_and_leave_ros_own_alone(ros):
     bad = call(setter, SetParameters.Request(parameters=[
         value("observer.k0", ParameterType.PARAMETER_DOUBLE, -1.0)])).results[0]
     assert not bad.successful
+
+
+def test_a_node_takes_the_inputs_received_but_not_yet_delivered(ros):
+    """
+    What a starved observer does before it gives a waiting measurement up.
+
+    Inputs published on loopback reach the subscription's reader; taken from it directly
+    (``MeasurementSubscriptions.take_pending``), they come in order and are then not
+    delivered to the callback again.
+    """
+    from helper_plants import DrivenPendulum
+
+    from nn_smo_ros.nodes.endpoints import MeasurementSubscriptions
+    plant = DrivenPendulum()
+    node = Node("pending_taker", context=ros.context)  # in no executor: nothing delivers
+    delivered, taken = [], []
+    try:
+        subs = MeasurementSubscriptions(node, plant, "reliable", 100, False, {},
+                                        lambda msg: None, delivered.append, lambda text: None)
+        pub = ros.node.create_publisher(JointState, "input", _reliable(100))
+        ros.spin_until(lambda: pub.get_subscription_count() >= 1, 30, "the input subscription")
+        stamps = [100.0 + 0.01 * k for k in range(5)]
+        for t in stamps:
+            pub.publish(to_joint_state(t, plant.input_names, [t]))
+        ros.spin_until(lambda: taken.extend(subs.take_pending("input")) or
+                       len(taken) >= len(stamps), 30, "the inputs in the reader")
+        got = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in taken]
+        assert got == pytest.approx(stamps, abs=1e-6)
+        ros.executor.add_node(node)
+        for _ in range(20):  # the executor finds nothing left to deliver
+            ros.executor.spin_once(timeout_sec=0.01)
+        assert delivered == []
+        ros.executor.remove_node(node)
+    finally:
+        node.destroy_node()

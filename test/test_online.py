@@ -182,6 +182,28 @@ def test_input_in_force_at_the_stamp_is_used_not_the_last_received():
     queue.input([0.0, 0.0], 0.55, now=10.02)  # older than a measurement used already
     assert queue.inputs_late == 1
 
+    # Starved longer: the wait timer and two later measurements run before the input's
+    # callback. The node hands over what its input subscription holds (received, not yet
+    # delivered) before a measurement is given up on: nothing expires, nothing is wrong.
+    pending = []
+
+    def take_pending():
+        while pending:
+            queue.hold_input(*pending.pop(0))
+    queue.take_pending_inputs = take_pending
+    assert len(queue.waiting) == 1  # 0.8 s still waits for its input (none came)
+    queue.measurement(0.9, np.array([0.286]), 9, now=30.0)
+    pending.append(([2e-4, 0.0], 0.9))       # received by DDS, its callback not run yet
+    for now in (30.5, 30.6):
+        queue.poll(now)                        # the wait timer, long after the wait
+    # 0.8 s with the input held at its stamp (0.7 s's), 0.9 s with its own, none expired
+    assert len(used) == 10 and queue.input_wait_expired == 1 and not pending
+    np.testing.assert_array_equal(queue_obs.u, [2e-4, 0.0])  # used with its own input
+    queue.measurement(1.0, np.array([0.285]), 10, now=31.0)  # none pending: the old rule
+    queue.poll(now=31.02)
+    queue.poll(now=31.03)
+    assert len(used) == 11 and queue.input_wait_expired == 2
+
 
 def test_one_outlier_stamp_never_moves_the_time_base():
     gate = StampGate(jump=0.25, backward_reset=1.0, confirm=3)

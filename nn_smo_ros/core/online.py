@@ -289,7 +289,11 @@ class MeasurementQueue:
     been off the CPU for longer than the wait, the next callback may be a later
     measurement while the input it waits for sits, already received, next in the
     executor's queue; the first poll past the deadline marks the measurement due, and
-    only a later one gives up on it.
+    only a later one gives up on it. Before it gives up, ``take_pending_inputs`` (when
+    given) is called: the caller hands over, through :meth:`hold_input`, every input
+    that has arrived but not reached it yet (a node takes them from its subscription),
+    so that a measurement is never used with the wrong input while the right one sits in
+    a queue.
     Measurements leave in arrival order, through a :class:`StampGate`. ``use(t, y, item)``
     is called for each measurement to use, ``outlier(t, item, detail)`` for each the gate
     refused (``detail`` says why, for a log); ``now`` is a monotonic time (s) of the
@@ -301,12 +305,14 @@ class MeasurementQueue:
 
     def __init__(self, online: "OnlineObserver", gate: StampGate, input_wait: float,
                  use: Callable[[float, np.ndarray, Any], None],
-                 outlier: Callable[[float, Any, str], None]) -> None:
+                 outlier: Callable[[float, Any, str], None],
+                 take_pending_inputs: Optional[Callable[[], None]] = None) -> None:
         self.online = online
         self.gate = gate
         self.input_wait = float(input_wait) if online.plant.p else 0.0
         self.use = use
         self.outlier = outlier
+        self.take_pending_inputs = take_pending_inputs
         self.waiting: deque = deque()  # (t, y, item, arrived)
         self._due: Optional[Tuple[float, float]] = None  # (stamp, arrived) of a late head
         self.input_wait_expired = 0
@@ -323,11 +329,15 @@ class MeasurementQueue:
 
         :class:`Rejected` if it cannot be used.
         """
+        self.hold_input(u, t)
+        self.poll(now)
+
+    def hold_input(self, u, t: float) -> None:
+        """Hold input ``u`` (p,) stamped ``t`` (s) without releasing anything (:meth:`input`)."""
         last = self.online.t_last
         self.online.set_input(u, t)
         if last is not None and last - self.online.backward_reset < t < last:
             self.inputs_late += 1
-        self.poll(now)
 
     def reset(self) -> None:
         """Re-initialise the estimate; held stamps belonged to the old one and are dropped."""
@@ -342,6 +352,10 @@ class MeasurementQueue:
             if self.input_wait > 0 and not self.online.inputs.covers(t):
                 if now - arrived < self.input_wait:
                     return
+                if self.take_pending_inputs is not None:
+                    self.take_pending_inputs()  # the input may be received, not delivered
+                    if self.online.inputs.covers(t):
+                        continue
                 if self._due != (t, arrived):  # past its wait: give the input one more poll
                     self._due = (t, arrived)
                     return

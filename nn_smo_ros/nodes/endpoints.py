@@ -23,7 +23,7 @@ inputs, under the publisher policy) serves ``observer_node``; :class:`EstimatePu
 from __future__ import annotations
 
 from collections import Counter
-from typing import TYPE_CHECKING, Callable, Dict, Optional, Sequence
+from typing import TYPE_CHECKING, Callable, Dict, Iterator, Optional, Sequence
 
 import numpy as np
 from rclpy.node import Node
@@ -111,6 +111,21 @@ class MeasurementSubscriptions:
         """Return the nodes publishing on ``topic``, for logs and diagnostics."""
         return ", ".join(endpoint_nodes(self.node.get_publishers_info_by_topic(topic))) or \
             "not discovered yet"
+
+    def take_pending(self, topic: str) -> Iterator[JointState]:
+        """
+        Take the messages on ``topic`` that DDS has received and no callback has had yet.
+
+        Taken here, they are not delivered again (the executor then finds none to take),
+        as rclpy's own executor takes them (``handle.take_message``).
+        """
+        sub = self.subscriptions[self.topics.index(topic)]
+        while True:
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            if taken is None:
+                return
+            yield taken[0]
 
     def refusal(self, topic: str) -> Optional[str]:
         """Why a message on ``topic`` (MEASURED_OUTPUT or INPUT) is refused, or None."""

@@ -73,7 +73,8 @@ class ObserverNode(Node):
         self.queue = MeasurementQueue(self.online, cfg.stamp_gate(settings.dt),
                                       cfg["observer.input_wait"],
                                       self._use_measurement, lambda t, item, detail: (
-                                          self._reject("stamp_outlier", detail, MEASURED_OUTPUT)))
+                                          self._reject("stamp_outlier", detail, MEASURED_OUTPUT)),
+                                      self._take_pending_inputs)
         self.dropout = DropoutPrediction(self.online, cfg["observer.predict_after"])
         self.stats = EstimatorStatistics()
         # Subscribed before anything is advertised: whoever sees estimated_state can rely
@@ -109,14 +110,23 @@ class ObserverNode(Node):
         if message := self.status.rejected(reason, detail, topic):
             self.get_logger().warn(message)
 
-    def _on_input(self, msg: JointState) -> None:
+    def _on_input(self, msg: JointState, release: bool = True) -> None:
         if refusal := self.inputs.refusal(INPUT):
             return self._reject("multiple_publishers", refusal, INPUT)
         try:
             t, u = from_joint_state(msg, self.plant.input_names)
-            self.queue.input(u, t, time.monotonic())
+            if release:
+                self.queue.input(u, t, time.monotonic())
+            else:
+                self.queue.hold_input(u, t)
         except Rejected as r:
             self._reject(r.reason, r.detail, INPUT)
+
+    def _take_pending_inputs(self) -> None:
+        # A starved node may run a later measurement's callback (or the wait timer) while
+        # the input a waiting measurement needs sits received, next in the executor's queue.
+        for msg in self.inputs.take_pending(INPUT):
+            self._on_input(msg, release=False)
 
     def _on_measurement(self, msg: JointState) -> None:
         if refusal := self.inputs.refusal(MEASURED_OUTPUT):

@@ -83,7 +83,8 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        "/clock) is refused (stamp_far_future); 0 = no check", low=0.0),
     _p("observer.input_wait", "float", 0.01,
        "A measurement waits this long (s), and one poll more, for the input stamped at or "
-       "after it, then is used with the input held at its stamp (counted: "
+       "after it (taking the inputs received but not yet delivered before giving up), "
+       "then is used with the input held at its stamp (counted: "
        "input_wait_expired); 0 = use the "
        "input held at its stamp at once (for inputs slower than the sensor, or sent on change)",
        low=0.0, high=10.0),
