@@ -26,7 +26,9 @@ Two parts, in one run:
   batch sizes 1 ... 1024 over ``--steps`` steps of system 3, forward only and forward +
   backward of the training loss, for a gain network whose gains depend only on
   ``(t, y)`` (the paper's features: one batched network call per rollout), one that
-  reads the estimate (``y, s, xhat``: one network call per step), and the learned
+  reads the estimate (``y, s, xhat``: one network call per step), the same with every
+  operation of the model step recorded by autograd (the step before the one-node step of
+  :func:`~nn_smo_ros.core.integrators.model_step`, side by side), and the learned
   Riccati gain (:mod:`nn_smo_ros.core.riccati`: a covariance carried through every step)
   with the prediction objective ``experiments.riccati_v2`` trains it on. All with RK4,
   the shipped configurations' integrator.
@@ -90,6 +92,7 @@ def rollout_throughput(device: str, steps: int, repeats: int, batches=BATCHES) -
     from nn_smo_ros.core import (GainNetwork, Observer, ObserverSettings, RiccatiGain,
                                  RiccatiObserver, make_plant)
     from nn_smo_ros.core.baselines import FilterSettings
+    from nn_smo_ros.core.systems import Plant
     from nn_smo_ros.core.training import TrainingData, TrainingSettings, observer_loss
 
     plant = make_plant("sin_cos_oscillator")
@@ -99,11 +102,19 @@ def rollout_throughput(device: str, steps: int, repeats: int, batches=BATCHES) -
                                   ahead_steps=min(50, steps // 5), ahead_weight=1.0,
                                   ahead_late_weight=1.0, late_start=0.5 * steps * 0.01,
                                   ahead_every=10, log_terms=True)
+
+    class AutogradSinCos(type(plant)):
+        """System 3 without its closed-form Jacobian: autograd records every operation."""
+
+        drift_jacobian = Plant.drift_jacobian
+
     designs = []
-    for kind, features in (("gain(t, y)", ("t", "y")), ("gain(y, s, xhat)", ("y", "s", "xhat"))):
+    for kind, features, model in (
+            ("gain(t, y)", ("t", "y"), plant), ("gain(y, s, xhat)", ("y", "s", "xhat"), plant),
+            ("gain(y, s, xhat), autograd step", ("y", "s", "xhat"), AutogradSinCos())):
         torch.manual_seed(0)
         net = GainNetwork(plant.n, plant.m, plant.p, features=features).double().to(dev)
-        designs.append((kind, Observer(plant, ObserverSettings(dt=0.01, integrator="rk4"), net),
+        designs.append((kind, Observer(model, ObserverSettings(dt=0.01, integrator="rk4"), net),
                         TrainingSettings()))
     gain = RiccatiGain(plant.n, plant.m, k0=0.5).to(dev)
     designs.append(("riccati(q, r, p0)", RiccatiObserver(
@@ -139,7 +150,7 @@ def rollout_throughput(device: str, steps: int, repeats: int, batches=BATCHES) -
                    "forward_traj_steps_per_s": batch * steps / timings["forward"],
                    "train_traj_steps_per_s": batch * steps / timings["forward_backward"]}
             rows.append(row)
-            print(f"{kind:18s} batch {batch:5d}: forward {row['forward_traj_steps_per_s']:12.0f} "
+            print(f"{kind:32s} batch {batch:5d}: forward {row['forward_traj_steps_per_s']:12.0f} "
                   f"traj-steps/s, forward+backward {row['train_traj_steps_per_s']:12.0f} "
                   "traj-steps/s",
                   flush=True)

@@ -33,7 +33,8 @@ def test_training_benchmark_measures_every_design(tmp_path):
     report = json.loads((tmp_path / "training.json").read_text())
     rows = report["rollout_throughput"]
     assert sorted({(row["network"], row["batch"]) for row in rows}) == sorted(
-        (design, batch) for design in ("gain(t, y)", "gain(y, s, xhat)", "riccati(q, r, p0)")
+        (design, batch) for design in ("gain(t, y)", "gain(y, s, xhat)",
+                                       "gain(y, s, xhat), autograd step", "riccati(q, r, p0)")
         for batch in (1, 3))
     assert all(row["forward_traj_steps_per_s"] > 0 and row["train_traj_steps_per_s"] > 0
                for row in rows)
