@@ -146,3 +146,13 @@ def test_a_coefficient_being_calibrated_still_gets_its_gradient():
     x = torch.tensor([[0.4, -0.2]], dtype=torch.float64, requires_grad=True)
     model_step(plant, "rk4", x, None, 0.1).sum().backward()
     assert a.grad is not None and float(a.grad) != 0.0 and x.grad is not None
+
+
+def test_the_one_node_step_refuses_a_second_derivative():
+    """Its backward is not itself differentiated: asking for that is an error, not a zero."""
+    plant = make_plant("reverse_duffing")
+    x = torch.tensor([[0.3, -0.1]], dtype=torch.float64, requires_grad=True)
+    (grad,) = torch.autograd.grad(model_step(plant, "rk4", x, None, 0.1).sum(), x,
+                                  create_graph=True)
+    with pytest.raises(RuntimeError, match="once_differentiable|does not require grad"):
+        torch.autograd.grad(grad.sum(), x)

@@ -95,6 +95,7 @@ class _StepWithJacobian(torch.autograd.Function):
         return out
 
     @staticmethod
+    @torch.autograd.function.once_differentiable  # second derivatives would be wrong: refuse
     def backward(ctx, grad):  # noqa: D102 (torch's interface)
         dt = ctx.dt
         (points,) = ctx.saved_tensors
