@@ -87,14 +87,16 @@ def main() -> int:
             ready, _, _ = select.select([tap], [], [], timeout)
         except InterruptedError:
             continue
-        now = time.monotonic()
         if ready:
             while True:  # drain everything queued on the TAP
                 try:
                     frame = os.read(tap, 65536)
                 except BlockingIOError:
                     break
-                heapq.heappush(held, (now + delay, seq, frame))
+                # Held from its own read, never from a time taken before it: a frame that
+                # came while this loop was off the CPU would otherwise leave early (11.7 ms
+                # of a 20 ms delay in a CI run on the loaded two-core machine).
+                heapq.heappush(held, (time.monotonic() + delay, seq, frame))
                 seq += 1
         now = time.monotonic()
         while held and held[0][0] <= now:

@@ -89,9 +89,13 @@ def test_two_host_shortened(tmp_path):
     # docs/benchmarks/two_host.json); without the impairment the link's minimum is
     # 0.02 ms and its median 0.56 ms, so the delay is still plainly there.
     assert phases["delay"]["estimate_latency_ms"]["p50"] >= 20.0, phases["delay"]
-    # On session 8's machine (4-5x slower) a clean-clone CI run saw a minimum of 18.45 ms:
-    # netem's timer then releases up to ~1.6 ms early; the median above still shows the delay.
-    assert phases["delay"]["link_latency_ms"]["min"] >= 18.0, phases["delay"]
+    # The emulated delay line (kernels without sch_netem, as this project's VMs) holds each
+    # frame from its own read, so it can never release one early. Its early minima in
+    # earlier CI runs (18.45 and 11.7 ms) were a hold started before the read, fixed. Real
+    # netem keeps the slack: on session 8's machine it released up to ~1.6 ms early. (0.1 ms
+    # off 20: the hold is on the monotonic clock, the DDS stamps on the realtime one.)
+    floor = 19.9 if result["impairment"]["method"] == "emulated" else 18.0
+    assert phases["delay"]["link_latency_ms"]["min"] >= floor, phases["delay"]
     assert phases["baseline"]["estimate_latency_ms"]["p50"] < 20.0, phases["baseline"]
     rec = result["recovery"]
     assert rec["reconverged_after_link_up_s"] is not None, (rec, out)
