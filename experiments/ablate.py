@@ -46,7 +46,6 @@ import time
 from pathlib import Path
 from typing import List, Optional
 
-
 from nn_smo_ros.cli.common import command_line, run_main
 from nn_smo_ros.config import ConfigError
 

@@ -29,7 +29,6 @@ import sys
 from pathlib import Path
 from typing import List, Optional
 
-
 from nn_smo_ros.cli.common import add_config_arguments, config_from_args, run_main
 from nn_smo_ros.config import resolve_share_file
 from nn_smo_ros.core.model_file import check_model, load_model
