@@ -130,6 +130,29 @@ def test_dropout_prediction_starts_steps_stops_and_ends():
     assert dropout.due(int(5e9)) == (None, None)
 
 
+def test_dropout_gap_counts_from_a_stamp_ahead_of_the_clock():
+    """
+    A clock that lags the stream (``/clock`` delivered after the measurements) is no gap.
+
+    Seven measurements of 1.00…1.06 s used while the node's clock still read 1.00 s: when
+    the clock catches up to 1.06 s, 0.06 s after the arrivals, nothing is due, since the
+    last measurement was stamped then. A stamp behind the clock (a real sensor's latency)
+    changes nothing: the gap counts from the arrival.
+    """
+    online = _online()
+    dropout = DropoutPrediction(online, predict_after=0.05)
+    for k in range(7):
+        online.update(1.0 + 0.01 * k, [0.1])
+        dropout.measured(int(1e9), int((1.0 + 0.01 * k) * 1e9))
+    assert dropout.due(int(1.06e9)) == (None, None)
+    assert dropout.due(int(1.10e9)) == (None, None)  # 0.04 s after the last stamp
+    preview, warning = dropout.due(int(1.12e9))
+    assert preview.steps == 6 and "no measurement for 0.06 s" in warning
+    online.update(1.07, [0.1])
+    assert "resumed after 0.14 s" in dropout.measured(int(1.2e9), int(1.07e9))
+    assert dropout.last_measurement_ns == int(1.2e9)  # behind the clock: the arrival
+
+
 def test_observer_status_stale_publishers_resets_and_values():
     clock = Clock()
     online = _online()

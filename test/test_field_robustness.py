@@ -29,6 +29,8 @@ import numpy as np
 import pytest
 import torch
 from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -370,5 +372,107 @@ def test_a_node_takes_the_inputs_received_but_not_yet_delivered(ros):
             ros.executor.spin_once(timeout_sec=0.01)
         assert delivered == []
         ros.executor.remove_node(node)
+    finally:
+        node.destroy_node()
+
+
+def _observer_in_this_process(ros, config, topics):
+    """
+    Build an ``ObserverNode`` of ``config`` here, in no executor, and a publisher per topic.
+
+    Its timers run only when a test calls them, as a starved executor would.
+    """
+    from nn_smo_ros.nodes.observer import ObserverNode
+    args = ["--ros-args", "--params-file", str(REPO / "config" / config),
+            "-p", "observer.predict_after:=0.05", "-p", "observer.diagnostics_period:=10.0"]
+    node = ObserverNode(context=ros.context, cli_args=args)
+    pubs = [ros.node.create_publisher(JointState, topic, _reliable(100)) for topic in topics]
+    ros.spin_until(lambda: all(pub.get_subscription_count() >= 1
+                               and node.count_publishers(topic) >= 1
+                               for pub, topic in zip(pubs, topics))
+                   and ros.node.count_publishers("estimated_state") >= 1, 30,
+                   "the observer's endpoints")
+    return node, pubs
+
+
+def _send(pub, t, names):
+    """Publish ``sin(t)`` for each of ``names`` at stamp ``t``; return once it is received."""
+    pub.publish(to_joint_state(t, names, [math.sin(t)] * len(names)))
+    assert pub.wait_for_all_acked(Duration(seconds=30))  # in the observer's reader
+
+
+def _use_by_executor(ros, node, t):
+    """Spin ``node`` alone until it has used the measurement of stamp ``t``."""
+    executor = SingleThreadedExecutor(context=ros.context)
+    executor.add_node(node)
+    ros.spin_until(lambda: executor.spin_once(timeout_sec=0.01) or (
+        node.online.t_last is not None and abs(node.online.t_last - t) < 1e-9), 30,
+        f"the measurement of {t} s used")
+    executor.remove_node(node)
+
+
+def _wait_gap(ros, node, gap=0.1):
+    """Wait until ``gap`` s (past observer.predict_after) went by on the node's clock."""
+    arrived = node.dropout.last_measurement_ns
+    ros.spin_until(lambda: node.get_clock().now().nanoseconds - arrived > gap * 1e9, 30,
+                   "a gap past observer.predict_after on the observer's clock")
+
+
+def test_a_received_measurement_is_no_dropout(ros):
+    """
+    A starved observer's prediction timer does not predict over a received measurement.
+
+    The CI failure of ``test_sim_time_with_clock``: at twice real time the prediction timer
+    ran while the measurement after the first sat in the reader, so an open-loop estimate
+    stamped 1.06 s went out before the measured one of 1.01 s. Here the timer is called by
+    hand, as a starved executor would call it ahead of the measurement callback: the
+    measurement received meanwhile is used first, and nothing is predicted.
+    """
+    node, (pub,) = _observer_in_this_process(ros, "sin_cos_oscillator.yaml",
+                                             ["measured_output"])
+    names = node.plant.output_names
+    try:
+        _send(pub, 1.0, names)
+        _use_by_executor(ros, node, 1.0)
+        _wait_gap(ros, node)
+        _send(pub, 1.01, names)
+        node._predict_tick()
+        assert node.online.t_last == pytest.approx(1.01)
+        assert node.dropout.predicted_ticks == 0 and not node.dropout.active
+        ros.spin_until(lambda: ros.node.count("estimated_state") >= 2, 30, "both estimates")
+        stamps = [t for t, _ in ros.node.samples["estimated_state"]]
+        assert stamps == pytest.approx([1.0, 1.01], abs=1e-9)
+        # With nothing received, the same gap is a dropout: the next step is predicted.
+        _wait_gap(ros, node)
+        node._predict_tick()
+        assert node.dropout.predicted_ticks == 1 and node.dropout.active
+        ros.spin_until(lambda: ros.node.count("estimated_state") >= 3, 30, "the prediction")
+        assert ros.node.samples["estimated_state"][2][0] > 1.01 + 0.05
+    finally:
+        node.destroy_node()
+
+
+def test_a_measurement_waiting_for_its_input_is_no_dropout(ros):
+    """
+    The prediction timer leaves a measurement that waits for its input (three tanks).
+
+    The measurement is received and queued (observer.input_wait); its input has not come.
+    Predicting over it would publish an estimate stamped after one still to come.
+    """
+    node, (meas, inp) = _observer_in_this_process(ros, "three_tank_exp1.yaml",
+                                                  ["measured_output", "input"])
+    outputs, inputs = node.plant.output_names, node.plant.input_names
+    try:
+        _send(inp, 1.0, inputs)
+        _send(meas, 1.0, outputs)
+        _use_by_executor(ros, node, 1.0)
+        _wait_gap(ros, node)
+        _send(meas, 1.1, outputs)  # its input (stamped 1.1; dt = 0.1 s) is not sent
+        node._predict_tick()
+        assert [t for t, *_ in node.queue.waiting] == pytest.approx([1.1])
+        assert node.dropout.predicted_ticks == 0 and node.online.t_last == pytest.approx(1.0)
+        _send(inp, 1.1, inputs)
+        _use_by_executor(ros, node, 1.1)
+        assert node.dropout.predicted_ticks == 0 and not node.queue.waiting
     finally:
         node.destroy_node()

@@ -52,12 +52,18 @@ class DropoutPrediction:
         """Return True while predicted estimates are being published."""
         return self.predicting and not self.stopped
 
-    def measured(self, now_ns: int) -> Optional[str]:
+    def measured(self, now_ns: int, stamp_ns: Optional[int] = None) -> Optional[str]:
         """
-        Note a measurement used at ``now_ns``.
+        Note a measurement used at ``now_ns``, stamped ``stamp_ns`` (both on the caller's clock).
 
-        Returns the message to log if it ended a dropout.
+        The gap is counted from the later of the two. A stamp ahead of the clock shows that
+        the clock lags the measurement stream: with ``use_sim_time`` the ``/clock`` topic
+        can be delivered after the measurements it stamps, and counting from the arrival
+        would then see a gap that the stream does not have. Returns the message to log if
+        it ended a dropout.
         """
+        if stamp_ns is not None:
+            now_ns = max(now_ns, stamp_ns)
         message = None
         if self.predicting:
             gap = (now_ns - self.last_measurement_ns) * 1e-9

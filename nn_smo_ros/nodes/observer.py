@@ -151,7 +151,7 @@ class ObserverNode(Node):
         except Rejected as r:
             self._reject(r.reason, r.detail, MEASURED_OUTPUT)
             return
-        if resumed := self.dropout.measured(arrived_ns):
+        if resumed := self.dropout.measured(arrived_ns, round(t * 1e9)):
             self.get_logger().info(resumed)
         self.last_header = msg.header  # stamp and frame of open-loop predictions
         self.estimates.publish(msg.header, (update.xhat, update.yhat, update.s))
@@ -161,6 +161,13 @@ class ObserverNode(Node):
 
     def _predict_tick(self) -> None:
         """Timer at the model rate: publish the open-loop estimate during a dropout."""
+        # A starved node may run this timer while measurements sit received, next in the
+        # executor's queue, or wait in self.queue for their input: neither is a dropout,
+        # and a prediction published over them would go out stamped after them.
+        for msg in self.inputs.take_pending(MEASURED_OUTPUT):
+            self._on_measurement(msg)
+        if self.queue.waiting:
+            return
         preview, warning = self.dropout.due(self.get_clock().now().nanoseconds)
         if preview is not None:  # stamped whole model steps after the last measurement
             self.estimates.publish(self.last_header, (preview.xhat, preview.yhat), stamp_after(

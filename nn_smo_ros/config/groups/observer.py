@@ -77,7 +77,8 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        "Diagnostics report 'stale' when no measurement arrived for this long (s)", low=0.0),
     _p("observer.predict_after", "float", 0.05,
        "With no measurement for this long (s), publish open-loop predicted estimates at the "
-       "model rate until one arrives (at most observer.max_gap); 0 = never", low=0.0),
+       "model rate until one arrives (at most observer.max_gap; one received but not yet "
+       "delivered, or waiting for its input, is no gap); 0 = never", low=0.0),
     _p("observer.future_tolerance", "float", 10.0,
        "A measurement stamped more than this (s) ahead of the node's clock (use_sim_time: "
        "/clock) is refused (stamp_far_future); 0 = no check", low=0.0),
