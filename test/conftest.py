@@ -49,7 +49,7 @@ sys.path.insert(1, str(REPO))  # the research bench (experiments/), run from the
 GROUPS = {
     "integration": ("test_nodes.py", "test_faults.py", "test_field_robustness.py",
                     "test_fleet.py", "test_two_host.py", "test_package.py", "test_cli.py",
-                    "test_reproduction.py", "test_tools_safety.py"),
+                    "test_reproduction.py", "test_tools_safety.py", "test_retrain_v2.py"),
     "interop": ("test_bag.py", "test_bag_nodes.py"),
     "perf": ("test_soak.py", "test_training_benchmark.py"),
 }
