@@ -286,7 +286,7 @@ def verdicts(record: Dict[str, Any], who: str) -> Dict[str, str]:
     return {tuning: verdict(as_ours, tuning, dt)[0] for tuning in TUNINGS}
 
 
-def report(cells: List[Dict[str, Any]], quick: bool, wall: float) -> str:
+def report(cells: List[Dict[str, Any]], quick: bool, missing: Sequence[str] = ()) -> str:
     """Return the Markdown report of every cell."""
     lines = ["# v2: the learned observer retrained on the real plant's bags", "",
              "Built by `python -m experiments.retrain_v2"
@@ -336,7 +336,9 @@ def report(cells: List[Dict[str, Any]], quick: bool, wall: float) -> str:
     lines += ["", "Cost per cell (s): " + "; ".join(
         f"{c['config']} / {c['variant']}: record {c['seconds']['record']:.0f}, train "
         f"{c['seconds']['train']:.0f}, score {c['seconds']['score']:.0f}" for c in cells)
-        + f". Whole run {wall:.0f} s.", ""]
+        + ".", ""]
+    if missing:
+        lines += ["Not run yet: " + ", ".join(missing) + ".", ""]
     return "\n".join(lines)
 
 
@@ -357,6 +359,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--work", type=Path, default=None,
                         help="folder of the bags, models and per-cell records (default "
                              "<output>/v2/retrain/cells; never committed)")
+    parser.add_argument("--report-only", action="store_true",
+                        help="run nothing: write the report from the saved cells, naming the "
+                             "missing ones (after runs split over processes by --variants)")
     parser.add_argument("--device", default="cpu",
                         help="torch device of the bars' tuning rollouts, if they are run")
     parser.add_argument("--output", type=Path, default=Path("nn_smo_retrain_v2_output"),
@@ -376,9 +381,17 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     records = args.records or args.output / "v2" / "records"
     work = args.work or args.output / "v2" / "retrain" / "cells"
     started = time.perf_counter()
-    cells = []
+    cells, missing = [], []
     for name in args.configs:
         for variant in args.variants:
+            if args.report_only:
+                path = work / f"{name}__{variant}" / "record.json"
+                saved = json.loads(path.read_text()) if path.is_file() else None
+                if saved is None or saved.get("sizes") != sizes.__dict__:
+                    missing.append(f"{name} / {variant}")
+                else:
+                    cells.append(saved)
+                continue
             print(f"{name} / {variant}", flush=True)
             c = run_cell(name, variant, sizes, records, work / f"{name}__{variant}",
                          args.fresh, args.quick, args.device,
@@ -386,9 +399,11 @@ def main_body(argv: Optional[List[str]] = None) -> int:
             print(f"  shipped {cell(c['shipped']['sets']['in_domain'])}; retrained "
                   f"{cell(c['retrained']['sets']['in_domain'])}", flush=True)
             cells.append(c)
+    if not cells:
+        parser.error(f"no saved cell under {work} for these configurations and variants")
     out = args.output / "v2" / "retrain" / "retrain_v2.md"
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(report(cells, args.quick, time.perf_counter() - started))
+    out.write_text(report(cells, args.quick, missing))
     print(f"report {out} ({time.perf_counter() - started:.0f} s)")
     return 0
 

@@ -97,6 +97,12 @@ def test_quick_retrain_records_the_perturbed_plant_trains_and_scores(tmp_path, c
                             "--output", str(out)]) == 0
     assert "bag run_" not in capsys.readouterr().out
     assert json.loads((cell / "record.json").read_text()) == record
+    # The report of runs split over processes: from the saved cells, naming the missing.
+    (out / "v2" / "retrain" / "retrain_v2.md").unlink()
+    assert retrain_v2.main(["--quick", "--report-only", "--configs", NAME, "--variants",
+                            VARIANT, "mismatch_minus10", "--output", str(out)]) == 0
+    again = (out / "v2" / "retrain" / "retrain_v2.md").read_text()
+    assert row in again and f"Not run yet: {NAME} / mismatch_minus10." in again
 
 
 def test_a_variant_whose_outputs_differ_in_noise_is_refused():
