@@ -21,7 +21,8 @@ import torch
 
 from nn_smo_ros.core import (GainNetwork, Observer, ObserverSettings, make_plant, simulate,
                              InputSignal)
-from nn_smo_ros.core.fast_path import FastPathUnavailable, NumpyObserver, fast_observer
+from nn_smo_ros.core.fast_path import (FastPathUnavailable, NumpyObserver, ScalarObserver,
+                                       fast_observer)
 from nn_smo_ros.core.model_file import load_model
 from nn_smo_ros.core.online import OnlineObserver
 from nn_smo_ros.core.systems import PLANTS
@@ -67,6 +68,57 @@ def test_batched_step_and_prediction_agree_with_torch(name, mode, integrator):
     np.testing.assert_array_equal(fast.diverged(xhat), observer.diverged(torch.from_numpy(xhat)))
 
 
+@pytest.mark.parametrize("name,mode,integrator", CASES)
+def test_one_plant_float_step_agrees_with_torch(name, mode, integrator):
+    """
+    The float step of a batch of one: the same numbers as torch, row by row.
+
+    With the plant's constraints and a saturation box that some rows hit, and a run-time
+    change of the SMC gains (the settings are read at every step).
+    """
+    plant = make_plant(name)
+    observer = _observer(plant, mode, integrator)
+    lo, hi = (np.asarray(v) for v in plant.xhat0_range)
+    observer.settings.estimate_lower = list(lo + 0.3 * (hi - lo))
+    observer.settings.estimate_upper = list(hi - 0.3 * (hi - lo))
+    observer = Observer(plant, observer.settings, observer.gain_network)
+    fast = fast_observer(observer)
+    assert isinstance(fast, ScalarObserver)
+    rng = np.random.default_rng(2)
+    xhat = rng.uniform(lo, hi, size=(9, plant.n))
+    y = plant.output(torch.from_numpy(rng.uniform(lo, hi, size=(9, plant.n)))).numpy()
+    u = rng.uniform(0, 1e-4, size=(9, plant.p))
+    for k0 in (2.0, 7.5):
+        observer.settings.k0 = k0
+        with torch.inference_mode():
+            ref = observer.step(torch.from_numpy(xhat), 1.5, torch.from_numpy(u),
+                                torch.from_numpy(y)).numpy()
+            ref_pred = observer.predict(torch.from_numpy(xhat), torch.from_numpy(u)).numpy()
+        for i in range(9):
+            one = fast.step(xhat[i:i + 1], 1.5, u[i:i + 1], y[i:i + 1])
+            assert one.shape == (1, plant.n)
+            np.testing.assert_allclose(one[0], ref[i], rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(fast.predict(xhat[i:i + 1], u[i:i + 1])[0], ref_pred[i],
+                                       rtol=1e-12, atol=1e-12)
+        # A batch goes through the array step, with the same numbers.
+        np.testing.assert_allclose(fast.step(xhat, 1.5, u, y), ref, rtol=1e-12, atol=1e-12)
+    assert observer.bounds.active and (ref == np.asarray(observer.bounds.upper)).any()
+
+
+def test_the_float_step_takes_its_time_per_row_and_a_given_output_estimate():
+    """A fleet row's own time (a (1,) array) and ``yhat`` given by the caller are used."""
+    plant = make_plant("rossler", "x2")
+    observer = _observer(plant, "nn_smc", "rk4")
+    fast = fast_observer(observer)
+    xhat, y = np.array([[0.2, -0.4, 0.1]]), np.array([[0.3]])
+    yhat = plant.output(torch.from_numpy(xhat)).numpy()
+    with torch.inference_mode():
+        ref = observer.step(torch.from_numpy(xhat), 2.5, None, torch.from_numpy(y)).numpy()
+    np.testing.assert_allclose(fast.step(xhat, np.array([2.5]), None, y, yhat), ref,
+                               rtol=1e-12, atol=1e-12)
+    assert not np.allclose(fast.step(xhat, np.array([0.5]), None, y), ref)  # t is a feature
+
+
 @pytest.mark.parametrize("model,cfg", [pytest.param(m, c, id=model_id(m))
                                        for m, c, _ in shipped_models()])
 def test_shipped_model_runs_closed_loop_like_torchscript(model, cfg):
@@ -106,7 +158,7 @@ def test_plugin_plant_without_ops_and_nonlinear_output_fall_back_to_torch():
         plant = cls()
         observer = _observer(plant, "nn_smc", "rk4", features=("y", "s"))
         fast = fast_observer(observer)
-        assert not fast.plant.native_drift
+        assert not fast.plant.native_drift and not isinstance(fast, ScalarObserver)
         assert fast.verify() < 1e-12
 
 
@@ -131,6 +183,9 @@ def test_a_disagreeing_fast_path_is_refused():
     fast = NumpyObserver(observer)
     fast.gain_network.layers[0][1][0] += 1.0  # a corrupted copy of one bias
     assert fast.verify() > 1e-6
+    scalar = ScalarObserver(observer)
+    scalar._C = [tuple(2.0 * c for c in row) for row in scalar._C]  # the float step's alone
+    assert NumpyObserver.verify(scalar) < 1e-12 and scalar.verify() > 1e-6
 
 
 @pytest.mark.parametrize("integrator", ["euler", "rk4"])
@@ -155,3 +210,4 @@ def test_high_gain_structured_network_agrees_with_torch(integrator, tmp_path):
     fast = NumpyObserver(observer)
     assert fast.gain_network.high_gain
     assert fast.verify() < 1e-12
+    assert ScalarObserver(observer).verify() < 1e-12

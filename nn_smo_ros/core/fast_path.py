@@ -33,14 +33,15 @@ Works for any batch size, so the same code serves one plant and a fleet of plant
 from __future__ import annotations
 
 import inspect
-from typing import List, Optional, Tuple
+import math
+from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 import torch
 
 from .integrators import get_integrator
 from .observer import Observer
-from .systems import NUMPY_OPS, Plant
+from .systems import MATH_OPS, NUMPY_OPS, Plant
 
 #: Default agreement that :func:`fast_observer` demands with the torch observer.
 AGREEMENT_TOLERANCE = 1e-6
@@ -273,6 +274,12 @@ class NumpyObserver:
         relative to ``max(1, |reference|)``, over ``samples`` random ``(xhat, t, u, y)`` drawn
         in the plant's sampling box.
         """
+        draws, ref, ref_pred = self._reference(samples, seed)
+        return _relative_difference(self.step(*draws), self.predict(draws[0], draws[2]),
+                                    ref, ref_pred)
+
+    def _reference(self, samples: int, seed: int):
+        """Random ``(xhat, t, u, y)`` in the plant's box, and the torch step and prediction."""
         plant = self.observer.plant
         rng = np.random.default_rng(seed)
         lo, hi = (np.asarray(v, dtype=np.float64) for v in plant.xhat0_range)
@@ -284,10 +291,150 @@ class NumpyObserver:
             ref = self.observer.step(torch.from_numpy(xhat), t, torch.from_numpy(u),
                                      torch.from_numpy(y)).numpy()
             ref_pred = self.observer.predict(torch.from_numpy(xhat), torch.from_numpy(u)).numpy()
-        out = self.step(xhat, t, u, y)
-        pred = self.predict(xhat, u)
-        scale = max(1.0, float(np.max(np.abs(ref))), float(np.max(np.abs(ref_pred))))
-        return float(max(np.max(np.abs(out - ref)), np.max(np.abs(pred - ref_pred)))) / scale
+        return (xhat, t, u, y), ref, ref_pred
+
+
+def _relative_difference(out, pred, ref, ref_pred) -> float:
+    """Largest difference of a step and a prediction from the reference, over max(1, |ref|)."""
+    scale = max(1.0, float(np.max(np.abs(ref))), float(np.max(np.abs(ref_pred))))
+    return float(max(np.max(np.abs(out - ref)), np.max(np.abs(pred - ref_pred)))) / scale
+
+
+class ScalarObserver(NumpyObserver):
+    """
+    A :class:`NumpyObserver` whose one-plant step (a batch of one) runs on plain floats.
+
+    On one sample NumPy costs about a microsecond a call whatever the size, and the array
+    step makes about thirty calls. Here the model's flow (the plant's ``drift`` with
+    :data:`~.systems.MATH_OPS`), the output, the SMC term and the limits are Python floats;
+    only the gain network's layers stay NumPy products, into buffers allocated once. A
+    batch of more than one takes the array step. Needs a linear output and a ``drift``
+    that takes ``ops`` (:class:`FastPathUnavailable` otherwise).
+    """
+
+    def __init__(self, observer: Observer) -> None:
+        super().__init__(observer)
+        plant = self.plant
+        if not plant.native_drift or plant.C is None:
+            raise FastPathUnavailable("the float step needs a linear output and a drift "
+                                      "that takes ops")
+        self._drift = plant.plant.drift
+        self._C = [tuple(row) for row in plant.C.tolist()]                  # m rows of n
+        self._B = None if plant.B is None else [tuple(r) for r in plant.B.tolist()]  # n of p
+        inf = float("inf")
+        self._limits = [(lo, hi) for lo, hi in (
+            ([-inf] * plant.n if plant.lower is None else plant.lower.tolist(),
+             [inf] * plant.n if plant.upper is None else plant.upper.tolist()),
+            (list(self.bounds.lower), list(self.bounds.upper)))
+            if any(v != -inf for v in lo) or any(v != inf for v in hi)]
+        self._rk4 = self.settings.integrator == "rk4"
+        gain = self.gain_network
+        if gain is not None:
+            self._buffers = [np.empty((1, b.shape[0])) for _, b in gain.layers]
+            self._z = np.empty((1, gain.layers[0][0].shape[0]))
+        self._constant = (None if self.constant_gain is None
+                          else [tuple(r) for r in self.constant_gain.tolist()])  # n rows of m
+
+    def _field(self, x: Sequence[float], bu: Optional[List[float]]) -> Sequence[float]:
+        dx = self._drift(x, ops=MATH_OPS)
+        return dx if bu is None else [a + b for a, b in zip(dx, bu)]
+
+    def _flow_one(self, x: List[float], bu: Optional[List[float]]) -> List[float]:
+        """The model's open-loop step of one state, by the observer's integrator."""
+        dt = self.settings.dt
+        k1 = self._field(x, bu)
+        if not self._rk4:
+            return [a + dt * b for a, b in zip(x, k1)]
+        h = 0.5 * dt
+        k2 = self._field([a + h * b for a, b in zip(x, k1)], bu)
+        k3 = self._field([a + h * b for a, b in zip(x, k2)], bu)
+        k4 = self._field([a + dt * b for a, b in zip(x, k3)], bu)
+        w = dt / 6.0
+        return [a + w * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+                for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+
+    def _limit_one(self, x: List[float]) -> List[float]:
+        for lower, upper in self._limits:  # the plant's constraints, then the saturation
+            x = [min(max(v, lo), hi) for v, lo, hi in zip(x, lower, upper)]
+        return x
+
+    def _gain_one(self, t: float, u: List[float], y: List[float], yhat: List[float],
+                  s: List[float], x: List[float]) -> List[Tuple[float, ...]]:
+        """The gain network's ``L`` for one sample: n rows of m floats."""
+        net = self.gain_network
+        values: List[float] = []
+        for f in net.features:  # canonical order, as GainNetwork.forward assembles them
+            values += ([t] if f == "t" else u if f == "u" else y if f == "y" else
+                       yhat if f == "yhat" else s if f == "s" else x)
+        h = self._z
+        h[0] = values
+        for i, ((w_t, b), out) in enumerate(zip(net.layers, self._buffers)):
+            np.matmul(h, w_t, out=out)
+            np.add(out, b, out=out)
+            if i < net._last:
+                np.tanh(out, out=out)
+            h = out
+        raw = h[0].tolist()
+        if net.output_tanh:
+            raw = [math.tanh(v) for v in raw]
+        if net.output_scale != 1.0:
+            raw = [net.output_scale * v for v in raw]
+        if net.high_gain:
+            theta = net.theta_init * math.exp(raw[0])
+            return [(c * theta ** q,) for c, q in zip(net.state_coefficients.tolist(),
+                                                      net.state_powers.tolist())]
+        m = net.m
+        return [tuple(raw[i * m:(i + 1) * m]) for i in range(net.n)]
+
+    def step(self, xhat: np.ndarray, t, u: Optional[np.ndarray], y: np.ndarray,
+             yhat: Optional[np.ndarray] = None) -> np.ndarray:
+        """:meth:`NumpyObserver.step`; a batch of one on floats."""
+        if xhat.shape[0] != 1:
+            return super().step(xhat, t, u, y, yhat)
+        x = xhat[0].tolist()
+        yv = y.reshape(-1).tolist()
+        yh = ([sum(c * v for c, v in zip(row, x)) for row in self._C] if yhat is None
+              else yhat.reshape(-1).tolist())
+        s = [a - b for a, b in zip(yv, yh)]
+        uv = [] if not self.plant.p or u is None else np.asarray(u).reshape(-1).tolist()
+        if self.gain_network is not None:
+            tf = float(t) if np.ndim(t) == 0 else float(np.asarray(t).reshape(-1)[0])
+            gain = self._gain_one(tf, uv, yv, yh, s, x)
+        else:
+            gain = self._constant
+        bu = (None if not self.plant.p else
+              [sum(b * v for b, v in zip(row, uv)) for row in self._B])
+        free = self._flow_one(x, bu)
+        corr = None if gain is None else [sum(g * v for g, v in zip(row, s)) for row in gain]
+        if self.use_smc:
+            st = self.settings
+            k_bar = st.k0 + st.alpha * sum(v * v for v in s)
+            bl = st.boundary_layer
+            direction = [math.tanh(v if bl == 1.0 else v / bl) for v in s]
+            nu = [k_bar * sum(d * row[j] for d, row in zip(direction, self._C))
+                  for j in range(len(x))]
+            corr = nu if corr is None else [a + b for a, b in zip(corr, nu)]
+        dt = self.settings.dt
+        nxt = free if corr is None else [a + dt * c for a, c in zip(free, corr)]
+        return np.array([self._limit_one(nxt)])
+
+    def predict(self, xhat: np.ndarray, u: Optional[np.ndarray]) -> np.ndarray:
+        """:meth:`NumpyObserver.predict`; a batch of one on floats."""
+        if xhat.shape[0] != 1:
+            return super().predict(xhat, u)
+        uv = [] if not self.plant.p or u is None else np.asarray(u).reshape(-1).tolist()
+        bu = (None if not self.plant.p else
+              [sum(b * v for b, v in zip(row, uv)) for row in self._B])
+        return np.array([self._limit_one(self._flow_one(xhat[0].tolist(), bu))])
+
+    def verify(self, samples: int = 64, seed: int = 0) -> float:
+        """:meth:`NumpyObserver.verify` of the array step and of the float step, row by row."""
+        batched = super().verify(samples, seed)
+        (xhat, t, u, y), ref, ref_pred = self._reference(samples, seed)
+        rows = range(samples)
+        out = np.concatenate([self.step(xhat[i:i + 1], t, u[i:i + 1], y[i:i + 1]) for i in rows])
+        pred = np.concatenate([self.predict(xhat[i:i + 1], u[i:i + 1]) for i in rows])
+        return max(batched, _relative_difference(out, pred, ref, ref_pred))
 
 
 def fast_observer(observer: Observer, tolerance: float = AGREEMENT_TOLERANCE) -> NumpyObserver:
@@ -297,7 +444,10 @@ def fast_observer(observer: Observer, tolerance: float = AGREEMENT_TOLERANCE) ->
     Raises :class:`FastPathUnavailable` (naming the difference) when the two disagree or
     the network has a structure the fast path does not know.
     """
-    fast = NumpyObserver(observer)
+    try:
+        fast: NumpyObserver = ScalarObserver(observer)
+    except FastPathUnavailable:
+        fast = NumpyObserver(observer)  # a plug-in plant's drift or output: arrays only
     diff = fast.verify()
     if not diff <= tolerance:
         raise FastPathUnavailable(f"the NumPy step differs from the torch observer by {diff:.3g} "

@@ -24,9 +24,10 @@ All functions take batched torch tensors: ``x`` has shape ``(batch, n)``, ``u`` 
 ``(batch, p)`` or ``(p,)``; they work in float32 and float64 and are differentiable.
 
 A plant's ``drift`` may also take an array namespace ``ops`` (:data:`TORCH_OPS`, the
-default, or :data:`NUMPY_OPS`): the same equations then run on NumPy arrays for the
-observer's per-tick fast path (:mod:`nn_smo_ros.core.fast_path`), so that each plant is
-still written down once. A plugin plant whose ``drift(x)`` takes no ``ops`` works too; the
+default, :data:`NUMPY_OPS` or :data:`MATH_OPS`): the same equations then run on NumPy
+arrays, or on the plain floats of one state, for the observer's per-tick fast path
+(:mod:`nn_smo_ros.core.fast_path`), so that each plant is still written down once. A
+plugin plant whose ``drift(x)`` takes no ``ops`` works too; the
 fast path then calls it through torch.
 """
 from __future__ import annotations
@@ -67,6 +68,10 @@ NUMPY_OPS = ArrayOps("numpy", unbind=lambda x: tuple(x[..., i] for i in range(x.
                      stack=lambda cols: np.array(cols).T,
                      sin=np.sin, cos=np.cos, sqrt=np.sqrt, sign=np.sign, abs=np.abs,
                      clamp_min=np.maximum, zeros_like=np.zeros_like)
+#: Plain Python floats: ``x`` is a sequence of ``n`` floats, one state (the one-plant fast path).
+MATH_OPS = ArrayOps("math", unbind=tuple, stack=tuple, sin=math.sin, cos=math.cos,
+                    sqrt=math.sqrt, sign=lambda v: (v > 0) - (v < 0), abs=abs,
+                    clamp_min=max, zeros_like=lambda v: 0.0)
 
 
 class PlantError(ValueError):
