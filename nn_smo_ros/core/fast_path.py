@@ -340,7 +340,7 @@ class ScalarObserver(NumpyObserver):
         return dx if bu is None else [a + b for a, b in zip(dx, bu)]
 
     def _flow_one(self, x: List[float], bu: Optional[List[float]]) -> List[float]:
-        """The model's open-loop step of one state, by the observer's integrator."""
+        """Return the model's open-loop step of one state, by the observer's integrator."""
         dt = self.settings.dt
         k1 = self._field(x, bu)
         if not self._rk4:
@@ -360,7 +360,7 @@ class ScalarObserver(NumpyObserver):
 
     def _gain_one(self, t: float, u: List[float], y: List[float], yhat: List[float],
                   s: List[float], x: List[float]) -> List[Tuple[float, ...]]:
-        """The gain network's ``L`` for one sample: n rows of m floats."""
+        """Return the gain network's ``L`` for one sample: n rows of m floats."""
         net = self.gain_network
         values: List[float] = []
         for f in net.features:  # canonical order, as GainNetwork.forward assembles them
