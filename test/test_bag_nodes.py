@@ -415,3 +415,38 @@ def test_player_plays_type_names_written_without_msg(ros, tmp_path):
     ros.spin_until(lambda: ros.node.count("true_state") >= len(values), 15,
                    "the played messages")
     assert [list(v) for _, v in ros.node.samples["true_state"]] == values
+
+
+def test_the_simulator_waits_at_its_horizon_until_a_stalled_recorder_has_it_all(ros, tmp_path):
+    """
+    The end of a run is not lost to a recorder that lags (simulator.drain_timeout).
+
+    A DDS writer destroyed with samples not yet acknowledged drops them: on a loaded
+    machine a recorder lost the last 13 of 1 101 samples when the simulator exited. Here the
+    recorder is stopped (SIGSTOP) while 801 samples go out, more than the 512 that a shared-
+    memory port queues for a reader that does not read, so that some must be sent again;
+    the simulator reaches its horizon and waits, and once the recorder runs again it gets
+    every sample to the last (with simulator.drain_timeout:=0 the end was lost).
+    """
+    bag = tmp_path / "stalled"
+    deep = ["-p", "qos.reliability:=reliable", "-p", "qos.depth:=1000"]  # keeps all 801
+    _start_recorder(ros, bag, ["/measured_output"], "recorder", *deep)
+    recorder = ros.procs["recorder"][0]
+    simulator = ros.start("plant_simulator_node", "--params-file", str(CONFIG), *deep,
+                          "-p", "simulation.horizon:=8.0", "-p", "simulator.rate_factor:=8.0",
+                          "-p", "simulator.wait_for_subscribers:=1")
+    ros.spin_until(lambda: ros.node.count("true_state") >= 1, 30, "the simulator's first sample")
+    recorder.send_signal(signal.SIGSTOP)
+    try:
+        ros.spin_until(lambda: "horizon of 8.0 s reached" in ros.log("plant_simulator_node"),
+                       30, "the simulator's horizon")
+        assert simulator.poll() is None, ros.logs()  # waiting for the recorder's acks
+    finally:
+        recorder.send_signal(signal.SIGCONT)
+    assert ros.wait_exit("plant_simulator_node", 30) == 0, ros.logs()
+    assert "not every subscriber acknowledged" not in ros.log("plant_simulator_node")
+    _wait_bag_has(ros, bag, ["/measured_output"], SIM_TIME_ORIGIN + 8.0)
+    recorder.send_signal(signal.SIGINT)
+    assert ros.wait_exit("recorder", 10) == 0
+    y = read_named_vectors(BagReader([bag]), "/measured_output", ["x1"])
+    assert y.t[-1] == pytest.approx(SIM_TIME_ORIGIN + 8.0) and np.diff(y.t).max() < 0.015

@@ -40,6 +40,7 @@ from collections import Counter
 from typing import List, Optional
 
 import torch
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -137,13 +138,32 @@ class PlantSimulatorNode(Node):
         self._reset_time_origin()
         return False
 
+    def _drain(self) -> None:
+        """
+        Wait until every reliable subscriber has the last samples (simulator.drain_timeout).
+
+        A DDS writer destroyed with samples not yet acknowledged drops them: on a loaded
+        machine a recorder lost the last 13 of 1 101 samples when the simulator exited.
+        """
+        timeout = self.cfg["simulator.drain_timeout"]
+        if timeout <= 0:
+            return
+        deadline = time.monotonic() + timeout
+        for pub in (self.pub_y, self.pub_u, self.pub_x):
+            left = max(0.0, deadline - time.monotonic())
+            if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                self.get_logger().warn(
+                    f"{pub.topic_name}: not every subscriber acknowledged the last samples "
+                    f"within simulator.drain_timeout = {timeout} s; exiting anyway")
+
     def _tick(self) -> None:
         if self.finished or not self._ready():
             return
         t_sim = self.k * self.dt
         if self.horizon > 0 and t_sim > self.horizon + 1e-9:
-            self.finished = True
             self.get_logger().info(f"horizon of {self.horizon} s reached after {self.k} ticks")
+            self._drain()
+            self.finished = True
             return
         stamp_t = self.t_origin + t_sim
         if self.pub_clock is not None:
