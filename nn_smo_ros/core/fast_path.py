@@ -330,8 +330,13 @@ class ScalarObserver(NumpyObserver):
         self._rk4 = self.settings.integrator == "rk4"
         gain = self.gain_network
         if gain is not None:
-            self._buffers = [np.empty((1, b.shape[0])) for _, b in gain.layers]
-            self._z = np.empty((1, gain.layers[0][0].shape[0]))
+            # Each layer's bias as one more row of its weights, against a constant 1 at the
+            # end of its input: one NumPy call a layer fewer (about a microsecond each).
+            self._weights = [np.vstack([w_t, b[None, :]]) for w_t, b in gain.layers]
+            self._inputs = [np.ones((1, w.shape[0])) for w in self._weights]
+            last = np.empty((1, self._weights[-1].shape[1]))
+            self._outputs = [h[:, :-1] for h in self._inputs[1:]] + [last]  # views, no copy
+            self._result = last
         self._constant = (None if self.constant_gain is None
                           else [tuple(r) for r in self.constant_gain.tolist()])  # n rows of m
 
@@ -366,15 +371,13 @@ class ScalarObserver(NumpyObserver):
         for f in net.features:  # canonical order, as GainNetwork.forward assembles them
             values += ([t] if f == "t" else u if f == "u" else y if f == "y" else
                        yhat if f == "yhat" else s if f == "s" else x)
-        h = self._z
-        h[0] = values
-        for i, ((w_t, b), out) in enumerate(zip(net.layers, self._buffers)):
-            np.matmul(h, w_t, out=out)
-            np.add(out, b, out=out)
-            if i < net._last:
+        values.append(1.0)
+        self._inputs[0][0] = values
+        for h, w, out in zip(self._inputs, self._weights, self._outputs):
+            np.matmul(h, w, out=out)
+            if out is not self._result:
                 np.tanh(out, out=out)
-            h = out
-        raw = h[0].tolist()
+        raw = self._result[0].tolist()
         if net.output_tanh:
             raw = [math.tanh(v) for v in raw]
         if net.output_scale != 1.0:
