@@ -102,6 +102,12 @@ def test_one_plant_float_step_agrees_with_torch(name, mode, integrator):
                                        rtol=1e-12, atol=1e-12)
         # A batch goes through the array step, with the same numbers.
         np.testing.assert_allclose(fast.step(xhat, 1.5, u, y), ref, rtol=1e-12, atol=1e-12)
+    bound = observer.settings.divergence_bound
+    for row in ([0.0] * plant.n, [np.nan] + [0.0] * (plant.n - 1), [2 * bound] * plant.n,
+                [np.inf] * plant.n, [bound] * plant.n, [-1.01 * bound] + [0.0] * (plant.n - 1)):
+        one = np.array([row], dtype=np.float64)
+        np.testing.assert_array_equal(fast.diverged(one),
+                                      observer.diverged(torch.from_numpy(one)).numpy())
     assert observer.bounds.active and (ref == np.asarray(observer.bounds.upper)).any()
 
 

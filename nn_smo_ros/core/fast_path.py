@@ -430,6 +430,14 @@ class ScalarObserver(NumpyObserver):
               [sum(b * v for b, v in zip(row, uv)) for row in self._B])
         return np.array([self._limit_one(self._flow_one(xhat[0].tolist(), bu))])
 
+    def diverged(self, xhat: np.ndarray) -> np.ndarray:
+        """:meth:`NumpyObserver.diverged`; a batch of one on floats."""
+        if xhat.shape[0] != 1:
+            return super().diverged(xhat)
+        bound = self.settings.divergence_bound
+        return np.array([not all(math.isfinite(v) and abs(v) <= bound
+                                 for v in xhat[0].tolist())])
+
     def verify(self, samples: int = 64, seed: int = 0) -> float:
         """:meth:`NumpyObserver.verify` of the array step and of the float step, row by row."""
         batched = super().verify(samples, seed)
