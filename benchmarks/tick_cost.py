@@ -19,9 +19,12 @@ Measured side by side in one run, over ``--ticks`` ticks each (after a warm-up):
 
 * ``forward``: the TorchScript gain network alone, one sample;
 * ``forward_fast``: the same network on the NumPy fast path (weights read from the module);
+* ``forward_float``: the same network as the float step calls it (one row in, ``L`` out);
 * ``core_step``: :meth:`Observer.step` in torch (network + SMC + one integration step);
-* ``core_step_fast``: the same step on the NumPy fast path (:mod:`nn_smo_ros.core.fast_path`),
-  what the node runs;
+* ``core_step_fast``: the same step on the fast path (:mod:`nn_smo_ros.core.fast_path`),
+  what the node runs: one plant's step on floats, the network's layers on NumPy;
+* ``core_step_array``: the same step on the fast path's NumPy array step (what a fleet's
+  batch runs, and what the node ran before the float step);
 * ``online``: :meth:`OnlineObserver.update` (checks, time base, step, outputs), fast path;
 * ``online_torch``: the same with the fast path off;
 * ``with_messages``: what ``observer_node`` does per measurement without DDS:
@@ -67,7 +70,7 @@ def _time(fn, ticks: int, warmup: int = 200):
 
 def bench_config(config: Path, ticks: int) -> dict:
     from nn_smo_ros.config import load_config
-    from nn_smo_ros.core.fast_path import fast_observer
+    from nn_smo_ros.core.fast_path import NumpyObserver, fast_observer
     from nn_smo_ros.core.model_file import load_model
     from nn_smo_ros.core.observer import Observer
     from nn_smo_ros.core.online import OnlineObserver
@@ -91,7 +94,14 @@ def bench_config(config: Path, ticks: int) -> dict:
     xhat_np, u_np, y_row = xhat.numpy(), u.numpy(), y.numpy()
     feats_np = (np.zeros((1, 1)), u_np.reshape(1, -1), y_row, y_row, xhat_np)
     results["forward_fast"] = _time(lambda k: fast.gain_network(*feats_np), ticks)
+    if hasattr(fast, "_gain_one"):  # the float step's network call: one row in, L out
+        one = (0.0, u_np.tolist(), y_row[0].tolist(), y_row[0].tolist(), [0.0] * plant.m,
+               xhat_np[0].tolist())
+        results["forward_float"] = _time(lambda k: fast._gain_one(*one), ticks)
     results["core_step_fast"] = _time(lambda k: fast.step(xhat_np, k * dt, u_np, y_row), ticks)
+    array = NumpyObserver(observer)
+    results["core_step_array"] = _time(lambda k: array.step(xhat_np, k * dt, u_np, y_row),
+                                       ticks)
     y_np = y[0].numpy()
     slow = OnlineObserver(observer, cfg.xhat0, fast_path=False)
     results["online_torch"] = _time(lambda k: slow.update(k * dt, y_np), ticks)
