@@ -332,10 +332,12 @@ class ScalarObserver(NumpyObserver):
         if gain is not None:
             # Each layer's bias as one more row of its weights, against a constant 1 at the
             # end of its input: one NumPy call a layer fewer (about a microsecond each).
+            # One-dimensional rows: np.dot of a vector costs a third less than matmul of a
+            # (1, k) row here.
             self._weights = [np.vstack([w_t, b[None, :]]) for w_t, b in gain.layers]
-            self._inputs = [np.ones((1, w.shape[0])) for w in self._weights]
-            last = np.empty((1, self._weights[-1].shape[1]))
-            self._outputs = [h[:, :-1] for h in self._inputs[1:]] + [last]  # views, no copy
+            self._inputs = [np.ones(w.shape[0]) for w in self._weights]
+            last = np.empty(self._weights[-1].shape[1])
+            self._outputs = [h[:-1] for h in self._inputs[1:]] + [last]  # views, no copy
             self._result = last
         self._constant = (None if self.constant_gain is None
                           else [tuple(r) for r in self.constant_gain.tolist()])  # n rows of m
@@ -372,12 +374,12 @@ class ScalarObserver(NumpyObserver):
             values += ([t] if f == "t" else u if f == "u" else y if f == "y" else
                        yhat if f == "yhat" else s if f == "s" else x)
         values.append(1.0)
-        self._inputs[0][0] = values
+        self._inputs[0][:] = values
         for h, w, out in zip(self._inputs, self._weights, self._outputs):
-            np.matmul(h, w, out=out)
+            np.dot(h, w, out=out)
             if out is not self._result:
                 np.tanh(out, out=out)
-        raw = self._result[0].tolist()
+        raw = self._result.tolist()
         if net.output_tanh:
             raw = [math.tanh(v) for v in raw]
         if net.output_scale != 1.0:
