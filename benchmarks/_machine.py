@@ -47,7 +47,26 @@ def machine() -> dict:
             "python": sys.version.split()[0], "torch": torch.__version__,
             "numpy": numpy.__version__, "rclpy": rclpy_version,
             "rmw": os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp (default)"),
-            "load_average_at_start": list(os.getloadavg())}
+            "load_average_at_start": list(os.getloadavg()),
+            "python_loop_1e6_ms": python_loop_ms()}
+
+
+def python_loop_ms(n: int = 10**6) -> float:
+    """
+    Return the best of 3 wall times (ms) of a bare Python loop of ``n`` additions.
+
+    The machine's speed at the time of a run, as a yardstick: this shared VM's varies up to
+    3x between sessions (CPU steal), so per-tick figures in µs compare within one run, or
+    between runs at the same yardstick.
+    """
+    import time
+    best = float("inf")
+    for _ in range(3):
+        start, total = time.perf_counter(), 0
+        for i in range(n):
+            total += i
+        best = min(best, time.perf_counter() - start)
+    return 1e3 * best
 
 
 def save_figure(fig, ax, path: Path, title: str) -> Path:
