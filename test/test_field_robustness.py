@@ -476,3 +476,40 @@ def test_a_measurement_waiting_for_its_input_is_no_dropout(ros):
         assert node.dropout.predicted_ticks == 0 and not node.queue.waiting
     finally:
         node.destroy_node()
+
+
+def test_estimates_reuse_one_message_per_topic_and_each_publish_goes_out_as_filled(ros):
+    """
+    Check that one JointState per topic is filled again at each publish.
+
+    Each message that arrives is the publish it came from (stamp, frame, values), not the
+    last fill: rclpy serialises in ``publish``.
+    """
+    from collections import Counter
+
+    from nn_smo_ros.nodes.endpoints import EstimatePublishers
+    plant = load_config(REPO / "config/sin_cos_oscillator.yaml").plant
+    node = Node("estimate_publisher", context=ros.context)
+    got = []
+    ros.node.create_subscription(JointState, "estimated_output", got.append, _reliable(100))
+    try:
+        pubs = EstimatePublishers(node, plant, 100, Counter())
+        ros.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in pubs.publishers[:2]),
+                       30, "the test's subscribers of the estimates")
+        sent = [(1.0 + 0.01 * k, f"frame_{k % 2}", np.array([k, -k], float), np.array([0.5 * k]))
+                for k in range(4)]
+        for t, frame, xhat, yhat in sent:
+            header = to_joint_state(t, plant.output_names, yhat, frame).header
+            pubs.publish(header, (xhat, yhat, -yhat))
+        ros.spin_until(lambda: ros.node.count("estimated_state") >= 4 and len(got) >= 4, 30,
+                       "the four estimates")
+        assert [t for t, _ in ros.node.samples["estimated_state"]] == pytest.approx(
+            [t for t, *_ in sent])
+        for (_, values), (_, _, xhat, _) in zip(ros.node.samples["estimated_state"], sent):
+            assert values.tolist() == xhat.tolist()
+        assert [(m.header.frame_id, list(m.name), list(m.position)) for m in got] == [
+            (frame, list(plant.output_names), yhat.tolist()) for _, frame, _, yhat in sent]
+        # Nobody listens to output_error: nothing was filled for it.
+        assert pubs.messages[2].position.tolist() == [0.0]
+    finally:
+        node.destroy_node()

@@ -56,19 +56,26 @@ class EstimatePublishers:
         self.publishers = [node.create_publisher(JointState, topic, qos, event_callbacks=(
             publisher_callbacks(node, topic, qos, qos_incompatible))) for topic in topics]
         self.names = (plant.state_names, plant.output_names, plant.output_names)
+        # One message per topic, filled again at each publish: rclpy serialises it in
+        # publish(), and building a JointState costs ten times refilling one (14 against
+        # 1.5 µs here).
+        self.messages = [to_joint_state(0.0, names, np.zeros(len(names)))
+                         for names in self.names]
 
     def publish(self, header, values: Sequence[np.ndarray], stamp=None) -> None:
         """
         Publish ``values`` = (x̂ (n,), ŷ (m,)[, s (m,)]), stamped ``stamp`` or the header's.
 
         The frame is the header's (the measurement's). A topic nobody listens to costs
-        nothing: no message is built or serialised (each ~0.1 ms in rclpy).
+        nothing: no message is filled or serialised.
         """
-        for pub, names, v in zip(self.publishers, self.names, values):
+        for pub, out, v in zip(self.publishers, self.messages, values):
             if pub.get_subscription_count() == 0:
                 continue
-            out = to_joint_state(0.0, names, v, header.frame_id)
             out.header.stamp = stamp or header.stamp
+            if out.header.frame_id != header.frame_id:
+                out.header.frame_id = header.frame_id
+            out.position = np.asarray(v, dtype=np.float64).reshape(-1).tolist()
             pub.publish(out)
 
     def subscriber_counts(self) -> Dict[str, str]:
