@@ -28,7 +28,8 @@ Measured side by side in one run, over ``--ticks`` ticks each (after a warm-up):
 * ``online``: :meth:`OnlineObserver.update` (checks, time base, step, outputs), fast path;
 * ``online_torch``: the same with the fast path off;
 * ``with_messages``: what ``observer_node`` does per measurement without DDS:
-  JointState -> arrays, the online update, three JointStates back.
+  JointState -> arrays, the online update, three JointStates refilled (the node keeps one
+  per estimate topic).
 
     .venv/bin/python benchmarks/tick_cost.py [--ticks 10000] [--out docs/benchmarks]
 
@@ -109,14 +110,17 @@ def bench_config(config: Path, ticks: int) -> dict:
     results["online"] = _time(lambda k: online.update(k * dt, y_np), ticks)
     online.reset()
 
+    # The node refills one message per estimate topic (nodes.endpoints.EstimatePublishers).
+    outs = [to_joint_state(0.0, names, np.zeros(len(names)))
+            for names in (plant.state_names, plant.output_names, plant.output_names)]
+
     def node_path(k):
         msg = to_joint_state(1.0 + k * dt, plant.output_names, y_np)  # a stamp of 0 is refused
         t, values = from_joint_state(msg, plant.output_names)
         upd = online.update(t, values)
-        for names, vals in ((plant.state_names, upd.xhat), (plant.output_names, upd.yhat),
-                            (plant.output_names, upd.s)):
-            out = to_joint_state(0.0, names, vals)
+        for out, vals in zip(outs, (upd.xhat, upd.yhat, upd.s)):
             out.header.stamp = msg.header.stamp
+            out.position = np.asarray(vals, dtype=np.float64).reshape(-1).tolist()
     results["with_messages"] = _time(node_path, ticks)
     return {"config": config.name, "model": cfg["observer.model"],
             "features": list(module.features), "results": results}
