@@ -333,10 +333,11 @@ def report(cells: List[Dict[str, Any]], quick: bool, missing: Sequence[str] = ()
         lines.append(f"| {c['config']} | {c['variant']} | "
                      f"{cell(c['shipped']['sets']['out_of_domain'])} | "
                      f"{cell(c['retrained']['sets']['out_of_domain'])} |")
-    lines += ["", "Cost per cell (s): " + "; ".join(
+    costs = "; ".join(
         f"{c['config']} / {c['variant']}: record {c['seconds']['record']:.0f}, train "
         f"{c['seconds']['train']:.0f}, score {c['seconds']['score']:.0f}" for c in cells)
-        + ".", ""]
+    lines += ["", "Cost per cell (s; record includes running the cell's bars, where their "
+              f"record was not saved yet): {costs}.", ""]
     if missing:
         lines += ["Not run yet: " + ", ".join(missing) + ".", ""]
     return "\n".join(lines)
