@@ -377,13 +377,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def check_device(parser: argparse.ArgumentParser, device: str) -> None:
+    """End with a usage error unless ``device`` is cpu, or cuda where there is a CUDA GPU."""
+    if device != "cpu" and not (device.startswith("cuda") and torch.cuda.is_available()):
+        parser.error(f"--device {device}: expected cpu, or cuda on a machine with a "
+                     f"CUDA GPU (torch.cuda.is_available() is {torch.cuda.is_available()})")
+
+
 def main_body(argv: Optional[List[str]] = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.device != "cpu" and not (args.device.startswith("cuda") and
-                                     torch.cuda.is_available()):
-        parser.error(f"--device {args.device}: expected cpu, or cuda on a machine with a "
-                     f"CUDA GPU (torch.cuda.is_available() is {torch.cuda.is_available()})")
+    check_device(parser, args.device)
     try:
         shard = tuple(int(v) for v in args.shard.split("/"))
         if len(shard) != 2 or not 0 <= shard[0] < shard[1]:

@@ -51,8 +51,6 @@ import time
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence
 
-import torch
-
 from nn_smo_ros.bag import BagReader
 from nn_smo_ros.cli.common import run_main
 from nn_smo_ros.config import Config, load_config
@@ -65,7 +63,7 @@ from experiments.bar_v2 import TUNINGS, best_baseline, run_variant, verdict
 from experiments.conditions_v2 import (CONFIGS, QUICK, TRUTH_SUBSTEPS, VARIANT_BY_NAME,
                                        VARIANTS, Conditions, Sizes, config_path,
                                        make_conditions, output_spread, truth_config)
-from experiments.results_v2 import cell, record_path, run_all
+from experiments.results_v2 import cell, check_device, record_path, run_all
 
 #: The variants where the plant is not the model: the ones this retrains for.
 MISMATCH_VARIANTS = tuple(v.name for v in VARIANTS if v.mismatch)
@@ -374,10 +372,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main_body(argv: Optional[List[str]] = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.device != "cpu" and not (args.device.startswith("cuda") and
-                                     torch.cuda.is_available()):
-        parser.error(f"--device {args.device}: expected cpu, or cuda on a machine with a "
-                     f"CUDA GPU (torch.cuda.is_available() is {torch.cuda.is_available()})")
+    check_device(parser, args.device)
     sizes = QUICK if args.quick else Sizes()
     records = args.records or args.output / "v2" / "records"
     work = args.work or args.output / "v2" / "retrain" / "cells"
