@@ -432,10 +432,15 @@ def test_the_simulator_waits_at_its_horizon_until_a_stalled_recorder_has_it_all(
     deep = ["-p", "qos.reliability:=reliable", "-p", "qos.depth:=1000"]  # keeps all 801
     _start_recorder(ros, bag, ["/measured_output"], "recorder", *deep)
     recorder = ros.procs["recorder"][0]
+    # This test's node listens to measured_output too, and the simulator starts only once
+    # both readers matched it: in CI the node's true_state reader once matched too late,
+    # and the whole run went by unseen. At 4x real time the 801 samples take 2 s.
+    ros.node.add_topic("measured_output")
     simulator = ros.start("plant_simulator_node", "--params-file", str(CONFIG), *deep,
-                          "-p", "simulation.horizon:=8.0", "-p", "simulator.rate_factor:=8.0",
-                          "-p", "simulator.wait_for_subscribers:=1")
-    ros.spin_until(lambda: ros.node.count("true_state") >= 1, 30, "the simulator's first sample")
+                          "-p", "simulation.horizon:=8.0", "-p", "simulator.rate_factor:=4.0",
+                          "-p", "simulator.wait_for_subscribers:=2")
+    ros.spin_until(lambda: ros.node.count("measured_output") >= 1, 30,
+                   "the simulator's first sample")
     recorder.send_signal(signal.SIGSTOP)
     try:
         ros.spin_until(lambda: "horizon of 8.0 s reached" in ros.log("plant_simulator_node"),
