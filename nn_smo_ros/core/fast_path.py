@@ -339,8 +339,20 @@ class ScalarObserver(NumpyObserver):
             last = np.empty(self._weights[-1].shape[1])
             self._outputs = [h[:-1] for h in self._inputs[1:]] + [last]  # views, no copy
             self._result = last
+            # Where each feature comes from, in the network's canonical order, once: the
+            # parts of a tick are (t, u, y, yhat, s, xhat).
+            self._feature_parts = [("t", "u", "y", "yhat", "s", "xhat").index(f)
+                                   for f in gain.features]
+        self._C_columns = list(zip(*self._C))                               # n columns of m
         self._constant = (None if self.constant_gain is None
                           else [tuple(r) for r in self.constant_gain.tolist()])  # n rows of m
+
+    def _input_one(self, u) -> Tuple[List[float], Optional[List[float]]]:
+        """Return the input ``u`` as p floats ([] without inputs or a given one) and ``B u``."""
+        if not self.plant.p:
+            return [], None
+        uv = [] if u is None else np.asarray(u).reshape(-1).tolist()
+        return uv, [sum(b * v for b, v in zip(row, uv)) for row in self._B]
 
     def _field(self, x: Sequence[float], bu: Optional[List[float]]) -> Sequence[float]:
         dx = self._drift(x, ops=MATH_OPS)
@@ -369,10 +381,8 @@ class ScalarObserver(NumpyObserver):
                   s: List[float], x: List[float]) -> List[Tuple[float, ...]]:
         """Return the gain network's ``L`` for one sample: n rows of m floats."""
         net = self.gain_network
-        values: List[float] = []
-        for f in net.features:  # canonical order, as GainNetwork.forward assembles them
-            values += ([t] if f == "t" else u if f == "u" else y if f == "y" else
-                       yhat if f == "yhat" else s if f == "s" else x)
+        parts = ([t], u, y, yhat, s, x)
+        values = [v for i in self._feature_parts for v in parts[i]]
         values.append(1.0)
         self._inputs[0][:] = values
         for h, w, out in zip(self._inputs, self._weights, self._outputs):
@@ -401,14 +411,12 @@ class ScalarObserver(NumpyObserver):
         yh = ([sum(c * v for c, v in zip(row, x)) for row in self._C] if yhat is None
               else yhat.reshape(-1).tolist())
         s = [a - b for a, b in zip(yv, yh)]
-        uv = [] if not self.plant.p or u is None else np.asarray(u).reshape(-1).tolist()
+        uv, bu = self._input_one(u)
         if self.gain_network is not None:
             tf = float(t) if np.ndim(t) == 0 else float(np.asarray(t).reshape(-1)[0])
             gain = self._gain_one(tf, uv, yv, yh, s, x)
         else:
             gain = self._constant
-        bu = (None if not self.plant.p else
-              [sum(b * v for b, v in zip(row, uv)) for row in self._B])
         free = self._flow_one(x, bu)
         corr = None if gain is None else [sum(g * v for g, v in zip(row, s)) for row in gain]
         if self.use_smc:
@@ -416,8 +424,8 @@ class ScalarObserver(NumpyObserver):
             k_bar = st.k0 + st.alpha * sum(v * v for v in s)
             bl = st.boundary_layer
             direction = [math.tanh(v if bl == 1.0 else v / bl) for v in s]
-            nu = [k_bar * sum(d * row[j] for d, row in zip(direction, self._C))
-                  for j in range(len(x))]
+            nu = [k_bar * sum(d * c for d, c in zip(direction, column))
+                  for column in self._C_columns]
             corr = nu if corr is None else [a + b for a, b in zip(corr, nu)]
         dt = self.settings.dt
         nxt = free if corr is None else [a + dt * c for a, c in zip(free, corr)]
@@ -427,10 +435,8 @@ class ScalarObserver(NumpyObserver):
         """:meth:`NumpyObserver.predict`; a batch of one on floats."""
         if xhat.shape[0] != 1:
             return super().predict(xhat, u)
-        uv = [] if not self.plant.p or u is None else np.asarray(u).reshape(-1).tolist()
-        bu = (None if not self.plant.p else
-              [sum(b * v for b, v in zip(row, uv)) for row in self._B])
-        return np.array([self._limit_one(self._flow_one(xhat[0].tolist(), bu))])
+        return np.array([self._limit_one(self._flow_one(xhat[0].tolist(),
+                                                        self._input_one(u)[1]))])
 
     def diverged(self, xhat: np.ndarray) -> np.ndarray:
         """:meth:`NumpyObserver.diverged`; a batch of one on floats."""
@@ -442,8 +448,9 @@ class ScalarObserver(NumpyObserver):
 
     def verify(self, samples: int = 64, seed: int = 0) -> float:
         """:meth:`NumpyObserver.verify` of the array step and of the float step, row by row."""
-        batched = super().verify(samples, seed)
-        (xhat, t, u, y), ref, ref_pred = self._reference(samples, seed)
+        (xhat, t, u, y), ref, ref_pred = self._reference(samples, seed)  # torch, once
+        batched = _relative_difference(self.step(xhat, t, u, y), self.predict(xhat, u),
+                                       ref, ref_pred)
         rows = range(samples)
         out = np.concatenate([self.step(xhat[i:i + 1], t, u[i:i + 1], y[i:i + 1]) for i in rows])
         pred = np.concatenate([self.predict(xhat[i:i + 1], u[i:i + 1]) for i in rows])
