@@ -58,6 +58,7 @@ from nn_smo_ros.core.model_file import check_model, load_model
 from nn_smo_ros.experiment import initial_conditions
 from nn_smo_ros.nodes.collector import ros_environment, start_node, stop_node
 from nn_smo_ros.nodes.plant_simulator import SIM_TIME_ORIGIN
+from nn_smo_ros.nodes.runner import ros_value
 
 from experiments.bar_v2 import TUNINGS, best_baseline, run_variant, verdict
 from experiments.conditions_v2 import (CONFIGS, QUICK, TRUTH_SUBSTEPS, VARIANT_BY_NAME,
@@ -73,26 +74,6 @@ SLACK_S = 1.0
 #: ``--quick``: three bags, a short horizon and a few optimiser steps (checks the pipeline).
 QUICK_TRAINING = {"training.trajectories": 2, "training.validation_trajectories": 1,
                   "training.horizon": 1.0, "training.adam_steps": 3, "training.lbfgs_steps": 0}
-
-
-def _q(value: Any) -> str:
-    """
-    Return a ROS parameter value for the command line (YAML flow style).
-
-    A float always has a dot (``5.0e-05``): YAML 1.1, which ROS parses ``-p`` with, reads
-    ``5e-05`` as a string.
-    """
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_q(v) for v in value) + "]"
-    if isinstance(value, float):
-        text = repr(value)
-        mantissa, _, exponent = text.partition("e")
-        if "." not in mantissa and mantissa.lstrip("-").isdigit():
-            mantissa += ".0"
-        return mantissa + ("e" + exponent if exponent else "")
-    if isinstance(value, str):
-        return json.dumps(value)
-    return str(value)
 
 
 def simulator_arguments(cfg: Config, conditions: Conditions, x0: Sequence[float],
@@ -116,7 +97,7 @@ def simulator_arguments(cfg: Config, conditions: Conditions, x0: Sequence[float]
             "simulation.process_noise_std": 0.0, "simulation.seed": int(seed),
             **{f"simulation.plant_params.{k}": float(v)
                for k, v in truth.truth_params.items()}}
-    return [a for k, v in args.items() for a in ("-p", f"{k}:={_q(v)}")]
+    return [a for k, v in args.items() for a in ("-p", f"{k}:={ros_value(v)}")]
 
 
 def _last_stamp(bag: Path, topic: str) -> float:
@@ -154,9 +135,9 @@ def record_bag(config_file: Path, sim_args: List[str], topics: List[str], bag: P
               "-p", "qos.depth:=1000"]
     bag.parent.mkdir(parents=True, exist_ok=True)
     logs = [bag.parent / f"{bag.name}_recorder.log", bag.parent / f"{bag.name}_simulator.log"]
-    recorder = start_node("bag_recorder", [*common, "-p", f"recorder.output:={_q(str(bag))}",
-                                           "-p", f"recorder.topics:={_q(topics)}"],
-                          env, logs[0])
+    recorder = start_node("bag_recorder", [
+        *common, "-p", f"recorder.output:={ros_value(str(bag))}",
+        "-p", f"recorder.topics:={ros_value(topics)}"], env, logs[0])
     simulator = None
     try:
         _wait(lambda: (bag / "metadata.yaml").is_file(), timeout, "the recorder's bag",

@@ -33,6 +33,7 @@ from nn_smo_ros.config import load_config
 from nn_smo_ros.core.model_file import load_model
 from nn_smo_ros.experiment import simulate_measurements
 from nn_smo_ros.nodes.plant_simulator import SIM_TIME_ORIGIN
+from nn_smo_ros.nodes.runner import ros_value
 
 pytestmark = pytest.mark.ros
 
@@ -124,6 +125,6 @@ def test_a_variant_whose_outputs_differ_in_noise_is_refused():
 
 def test_ros_values_keep_their_types_on_the_command_line():
     """A float keeps a dot (YAML 1.1 reads 5e-05 as a string), a path stays one string."""
-    assert retrain_v2._q(5e-05) == "5.0e-05" and retrain_v2._q(1.1) == "1.1"
-    assert retrain_v2._q([0.5, -2.0]) == "[0.5, -2.0]"
-    assert retrain_v2._q("/tmp/a b") == '"/tmp/a b"' and retrain_v2._q(10) == "10"
+    assert ros_value(5e-05) == "5.0e-05" and ros_value(1.1) == "1.1"
+    assert ros_value([0.5, -2.0]) == "[0.5, -2.0]"
+    assert ros_value("/tmp/a b") == '"/tmp/a b"' and ros_value(10) == "10"

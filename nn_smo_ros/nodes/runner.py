@@ -103,14 +103,21 @@ def run_node(make_node: Callable[[], Node], tag: str, args: Optional[List[str]] 
     return code
 
 
-def _ros_value(value) -> str:
-    """Format a Python value as a ``-p name:=value`` literal of the right ROS type."""
+def ros_value(value) -> str:
+    """
+    Format a Python value as a ``-p name:=value`` literal of the right ROS type.
+
+    A float always has a dot (``5.0e-05``): YAML 1.1 reads ``5e-05`` as a string.
+    """
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
-        return repr(value)
+        mantissa, _, exponent = repr(value).partition("e")
+        if mantissa.lstrip("-").isdigit():
+            mantissa += ".0"
+        return mantissa + ("e" + exponent if exponent else "")
     if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_ros_value(v) for v in value) + "]"
+        return "[" + ", ".join(ros_value(v) for v in value) + "]"
     if isinstance(value, str):
         return json.dumps(value)  # quoted, so that 'y' or '1' stay strings
     return str(value)
@@ -137,5 +144,5 @@ def cli_overrides(parser: argparse.ArgumentParser, argv: List[str],
         value = getattr(args, dest, None)
         if value is None or value is False or value == []:
             continue
-        extra += ["-p", f"{name}:={_ros_value(value)}"]
+        extra += ["-p", f"{name}:={ros_value(value)}"]
     return [parser.prog, "--ros-args", *ros, *extra]
