@@ -40,7 +40,6 @@ from collections import Counter
 from typing import List, Optional
 
 import torch
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -51,7 +50,7 @@ from ..core.simulation import PlantSimulator
 from .messages import (INPUT, MEASURED_OUTPUT, TRUE_STATE, measurement_qos, seconds_to_stamp,
                        to_joint_state)
 from .parameters import declare_config
-from .qos_events import publisher_callbacks
+from .qos_events import publisher_callbacks, wait_for_acknowledgements
 from .runner import run_node
 
 
@@ -139,22 +138,11 @@ class PlantSimulatorNode(Node):
         return False
 
     def _drain(self) -> None:
-        """
-        Wait until every reliable subscriber has the last samples (simulator.drain_timeout).
-
-        A DDS writer destroyed with samples not yet acknowledged drops them: on a loaded
-        machine a recorder lost the last 13 of 1 101 samples when the simulator exited.
-        """
+        """Let every reliable subscriber acknowledge the last samples (drain_timeout)."""
         timeout = self.cfg["simulator.drain_timeout"]
-        if timeout <= 0:
-            return
-        deadline = time.monotonic() + timeout
-        for pub in (self.pub_y, self.pub_u, self.pub_x):
-            left = max(0.0, deadline - time.monotonic())
-            if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
-                self.get_logger().warn(
-                    f"{pub.topic_name}: not every subscriber acknowledged the last samples "
-                    f"within simulator.drain_timeout = {timeout} s; exiting anyway")
+        if timeout > 0:
+            wait_for_acknowledgements((self.pub_y, self.pub_u, self.pub_x), timeout,
+                                      self.get_logger().warn)
 
     def _tick(self) -> None:
         if self.finished or not self._ready():

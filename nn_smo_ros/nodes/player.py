@@ -51,7 +51,6 @@ import time
 from typing import Dict, List, Optional
 
 from builtin_interfaces.msg import Time
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -60,7 +59,7 @@ from ..bag.rosbag2 import BagError, BagReader
 from ..config import ConfigError
 from .interfaces import import_message_type
 from .parameters import declare_config
-from .qos_events import endpoint_nodes
+from .qos_events import endpoint_nodes, wait_for_acknowledgements
 from .runner import cli_overrides, run_node
 
 
@@ -248,10 +247,8 @@ class BagPlayerNode(Node):
         The node is destroyed right after ``finished``, and samples still in flight then are
         lost (a CI run under load saw the last few of 201 never arrive).
         """
-        for topic, pub in self.publishers_by_topic.items():
-            if not pub.wait_for_all_acked(Duration(seconds=timeout_s)):
-                self.get_logger().warn(f"{topic}: not every subscriber acknowledged the last "
-                                       f"messages within {timeout_s} s; exiting anyway")
+        wait_for_acknowledgements(self.publishers_by_topic.values(), timeout_s,
+                                  self.get_logger().warn)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -25,10 +25,12 @@ the counts in ``/diagnostics``).
 from __future__ import annotations
 
 from collections import Counter
-from typing import Callable, Optional
+from typing import Callable, Iterable, Optional
 
+from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import QoSPolicyKind, QoSProfile
 
 
@@ -92,3 +94,18 @@ def subscription_callbacks(node: Node, topic: str, qos: QoSProfile,
         incompatible_qos=lambda event: _warn(node, counts, name, qos, "subscription", event),
         matched=None if matched is None else (
             lambda event: matched(name, int(event.current_count))))
+
+
+def wait_for_acknowledgements(publishers: Iterable[Publisher], timeout_s: float,
+                              warn: Callable[[str], None]) -> None:
+    """
+    Before a node exits, let its reliable subscribers acknowledge what was published.
+
+    A DDS writer destroyed with samples not yet acknowledged drops them (a recorder lost
+    the last samples of a run under load). Waits at most ``timeout_s`` per publisher and
+    warns, naming the topic, for each one not acknowledged by then.
+    """
+    for pub in publishers:
+        if not pub.wait_for_all_acked(Duration(nanoseconds=int(timeout_s * 1e9))):
+            warn(f"{pub.topic_name}: not every subscriber acknowledged the last messages "
+                 f"within {timeout_s} s; exiting anyway")

@@ -30,7 +30,7 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("simulator.wait_timeout", "float", 10.0,
        "Give up waiting for subscribers after this long (s) and start anyway", low=0.0),
     _p("simulator.drain_timeout", "float", 5.0,
-       "At the horizon, wait up to this long (s) for every reliable subscriber to "
+       "At the horizon, wait up to this long (s) per topic for every reliable subscriber to "
        "acknowledge the last samples before exiting (a process that exits drops what it "
        "has not delivered); 0 = exit at once", low=0.0),
 )
