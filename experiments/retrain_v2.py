@@ -33,10 +33,11 @@ perturbed simulator as "the real plant":
    :mod:`experiments.results_v2` record, which is run first if it is not saved.
 
 Writes ``<output>/v2/retrain/retrain_v2.md`` (the table, the verdicts against each bar)
-and, per cell, the bags, the model, the trainer's loss curve and a JSON record.
+and, per cell under ``--work``, the bags, the model, the trainer's loss curve and a JSON
+record.
 Resumable: a cell whose record is saved is read back, a recorded bag is kept (``--fresh``
 redoes them). The default output is ``./nn_smo_retrain_v2_output``; ``--output docs`` writes
-the documented report (the bags and models stay out of git).
+the documented report; the bags and models stay in ``--work``, outside ``docs/``.
 """
 from __future__ import annotations
 
@@ -336,9 +337,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--records", type=Path, default=None,
                         help="folder of the results_v2 records (the bars; default "
                              "<output>/v2/records); a missing one is run first")
-    parser.add_argument("--work", type=Path, default=None,
-                        help="folder of the bags, models and per-cell records (default "
-                             "<output>/v2/retrain/cells; never committed)")
+    parser.add_argument("--work", type=Path, default=Path("nn_smo_retrain_v2_work"),
+                        help="folder of the bags, models and per-cell records, the run's "
+                             "state (default ./nn_smo_retrain_v2_work: outside --output, so "
+                             "that --output docs gets the report alone)")
     parser.add_argument("--report-only", action="store_true",
                         help="run nothing: write the report from the saved cells, naming the "
                              "missing ones (after runs split over processes by --variants)")
@@ -356,7 +358,7 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     check_device(parser, args.device)
     sizes = QUICK if args.quick else Sizes()
     records = args.records or args.output / "v2" / "records"
-    work = args.work or args.output / "v2" / "retrain" / "cells"
+    work = args.work
     started = time.perf_counter()
     cells, missing = [], []
     for name in args.configs:

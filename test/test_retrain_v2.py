@@ -48,10 +48,10 @@ def test_quick_retrain_records_the_perturbed_plant_trains_and_scores(tmp_path, c
     from the same state, not the nominal plant's), the model is trained for the nominal
     plant, and the report scores it against both bars.
     """
-    out = tmp_path / "out"
+    out, work = tmp_path / "out", tmp_path / "work"
     assert retrain_v2.main(["--quick", "--configs", NAME, "--variants", VARIANT,
-                            "--output", str(out)]) == 0
-    cell = out / "v2" / "retrain" / "cells" / f"{NAME}__{VARIANT}"
+                            "--output", str(out), "--work", str(work)]) == 0
+    cell = work / f"{NAME}__{VARIANT}"
     bags = sorted((cell / "bags").glob("run_*/"))
     training = retrain_v2.QUICK_TRAINING
     assert len(bags) == training["training.trajectories"] + \
@@ -95,13 +95,14 @@ def test_quick_retrain_records_the_perturbed_plant_trains_and_scores(tmp_path, c
     # Resumable: a second run reads the saved cell back, records and trains nothing.
     capsys.readouterr()
     assert retrain_v2.main(["--quick", "--configs", NAME, "--variants", VARIANT,
-                            "--output", str(out)]) == 0
+                            "--output", str(out), "--work", str(work)]) == 0
     assert "bag run_" not in capsys.readouterr().out
     assert json.loads((cell / "record.json").read_text()) == record
     # The report of runs split over processes: from the saved cells, naming the missing.
     (out / "v2" / "retrain" / "retrain_v2.md").unlink()
     assert retrain_v2.main(["--quick", "--report-only", "--configs", NAME, "--variants",
-                            VARIANT, "mismatch_minus10", "--output", str(out)]) == 0
+                            VARIANT, "mismatch_minus10", "--output", str(out),
+                            "--work", str(work)]) == 0
     again = (out / "v2" / "retrain" / "retrain_v2.md").read_text()
     assert row in again and f"Not run yet: {NAME} / mismatch_minus10." in again
 
