@@ -18,13 +18,20 @@ The learned Riccati gain on the v2 bar (issue 17, design 2).
 For each configuration and variant: the v2 conditions (their hashes checked against the
 bar's record), the learned Riccati observer (:mod:`nn_smo_ros.core.riccati`) trained from
 the ``training`` set's measurements alone (the state-free baselines' data) in the
-:data:`DESIGNS` (the kept one with the SMC term and a calibrated model, from several
-seeds; its ablations without the SMC term and without calibration), each design's seed
+:data:`DESIGNS` (the calibrating one, with the SMC term; its ablations without the SMC
+term and without calibration), each design's seed
 the best on the ``tuning`` set's measurements (its state is never read); then scored on
 the test sets in both forms (prediction ``x̂(k|k-1)``, the bar's information set, and
 filtered ``x̂(k|k)``) and judged against the bar's record
-(:func:`experiments.bar_v2.verdict`) and against the whole bar tuned again on the kept
-design's calibrated model (what the calibration alone is worth).
+(:func:`experiments.bar_v2.verdict`) and against the whole bar tuned again on the
+calibrated model (what the calibration alone is worth).
+
+Then the two-stage design, :data:`TUNED`: the model calibrated by the first design is
+fixed, and the gain (with the SMC term) is trained again on it from that model's
+state-free EKF, because in joint training ``Q`` has already grown to absorb the model
+error the training starts with. The identifiability guard keeps the calibrated model only
+where it predicts the tuning set's measurements better than the datasheet's does
+(``kept``: :data:`TUNED` or ``riccati_smc``).
 
 Training starts from the state-free-tuned EKF of the record (isotropic q, r, p0, the
 datasheet's coefficients) and learns diagonal Q, R, P0, the SMC's k0 and boundary layer
@@ -60,7 +67,7 @@ from experiments.conditions_v2 import (CONFIGS, PHYSICAL_CONSTANTS, QUICK, VARIA
                                        make_conditions, output_spread)
 from experiments.results_v2 import bar_cell, cell, record_path
 
-#: Seeds of the kept design (with SMC); the ablation without SMC gets one.
+#: Seeds of each design with the SMC term; the ablation without it gets one.
 SEEDS = 2
 ADAM_STEPS = 12
 ADAM_LR = 0.2
@@ -98,8 +105,9 @@ def make_observer(cfg: Config, gain: RiccatiGain) -> RiccatiObserver:
     return RiccatiObserver(cfg.plant, settings, gain)
 
 
-#: The designs: name -> (SMC term on, model calibrated); the first is the kept one, the
-#: others its ablations (one seed each).
+#: The designs: name -> (SMC term on, model calibrated); the first calibrates the model,
+#: the others are its ablations (``riccati_smc``, the datasheet's model, gets as many
+#: seeds: the identifiability guard weighs it against the calibrated one).
 DESIGNS = {"riccati_smc_cal": (True, True), "riccati_cal": (False, True),
            "riccati_smc": (True, False)}
 
@@ -139,6 +147,65 @@ class _Filtered:
         return out
 
 
+def train_design(label: str, cfg: Config, conditions: Conditions, start: Dict[str, float],
+                 smc: bool, calibrate: bool, seeds: int, adam_steps: int,
+                 progress=print) -> Dict[str, Any]:
+    """
+    Train one design from ``seeds`` starts on the ``training`` set's measurements.
+
+    Returns the design's record: the seed best on the ``tuning`` set's measurements (its
+    state is never read), its learned values, every try, and the trained observer under
+    ``"observer"`` (dropped before the record is saved).
+    """
+    data = training_data(conditions.sets["training"])
+    validation = training_data(conditions.sets["tuning"])
+    tries = []
+    for seed in range(seeds):
+        settings = training_settings(cfg, conditions, seed, adam_steps)
+        observer = make_observer(cfg, initial_gain(cfg, start, smc, seed, calibrate))
+        result = train_gain_network(observer, data, settings, progress=False)
+        with torch.no_grad():
+            val = float(observer_loss(observer, validation, settings)["loss"])
+        tries.append({"seed": seed, "train_loss": result.best_loss, "val_loss": val,
+                      "seconds": result.wall_time_s, "values": observer.gain_network.values(),
+                      "state": {k: v.clone() for k, v in
+                                observer.gain_network.state_dict().items()}})
+        progress(f"  {cfg.plant.name} / {conditions.variant.name} {label} seed {seed}: "
+                 f"train {result.best_loss:.3f} val {val:.3f} in {result.wall_time_s:.0f} s")
+    finite = [t for t in tries if math.isfinite(t["val_loss"])] or tries
+    best = min(finite, key=lambda t: t["val_loss"])
+    gain = initial_gain(cfg, start, smc, 0, calibrate)
+    gain.load_state_dict(best["state"])
+    return {"seed": best["seed"], "val_loss": best["val_loss"], "values": best["values"],
+            "tries": [{k: v for k, v in t.items() if k != "state"} for t in tries],
+            "observer": make_observer(cfg, gain)}
+
+
+#: The two-stage design: the model calibrated by the calibrating design, then fixed, and the
+#: gain tuned again on it, starting from the state-free EKF of that model.
+TUNED = "riccati_smc_tuned"
+
+
+#: What the calibrated model must gain on the tuning set's objective, in decades (the
+#: sum of its terms): one term's gain for a 5 % lower RMSE, the bar's margin of a tie.
+GUARD_MARGIN = 2.0 * math.log10(1.05)
+
+
+def guard(calibrated_loss: float, nominal_loss: float) -> str:
+    """
+    Return the design kept by the identifiability guard: :data:`TUNED` or ``riccati_smc``.
+
+    The calibrated model is kept only where it predicts the unseen tuning set's
+    measurements better than the datasheet's by :data:`GUARD_MARGIN`. A direction of the
+    coefficients that the outputs do not resolve (system 4's ``a`` and ``b`` scaled
+    together change the objective by about 0.01 decade over ±20 %) may be calibrated to
+    anywhere along it; the guard then keeps the datasheet's model.
+    """
+    if not math.isfinite(nominal_loss) or calibrated_loss < nominal_loss - GUARD_MARGIN:
+        return TUNED
+    return "riccati_smc"
+
+
 def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
             sizes: Sizes = Sizes(), adam_steps: int = ADAM_STEPS,
             progress=print) -> Dict[str, Any]:
@@ -158,45 +225,36 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
                          "record's; rerun experiments.results_v2 first")
     base_cfg = scoring_config(baseline_config(cfg), conditions)
     start = record["methods"]["ekf"]["state_free"]["params"]
-    data = training_data(conditions.sets["training"])
-    validation = training_data(conditions.sets["tuning"])
     out: Dict[str, Any] = {"config": name, "variant": variant, "start": start, "designs": {}}
     dt = cfg["simulation.dt"]
-    kept = next(iter(DESIGNS))
+    calibrating = next(iter(DESIGNS))
+    observers = {}
     for label, (smc, calibrate) in DESIGNS.items():
-        tries = []
-        for seed in range(seeds if label == kept else 1):
-            settings = training_settings(base_cfg, conditions, seed, adam_steps)
-            observer = make_observer(base_cfg, initial_gain(base_cfg, start, smc, seed,
-                                                            calibrate))
-            result = train_gain_network(observer, data, settings, progress=False)
-            with torch.no_grad():
-                val = float(observer_loss(observer, validation, settings)["loss"])
-            tries.append({"seed": seed, "train_loss": result.best_loss, "val_loss": val,
-                          "seconds": result.wall_time_s,
-                          "values": observer.gain_network.values(),
-                          "state": {k: v.clone() for k, v in
-                                    observer.gain_network.state_dict().items()}})
-            progress(f"  {name} / {variant} {label} seed {seed}: train {result.best_loss:.3f}"
-                     f" val {val:.3f} in {result.wall_time_s:.0f} s")
-        finite = [t for t in tries if math.isfinite(t["val_loss"])] or tries
-        best = min(finite, key=lambda t: t["val_loss"])
-        gain = initial_gain(base_cfg, start, smc, 0, calibrate)
-        gain.load_state_dict(best["state"])
-        observer = make_observer(base_cfg, gain)
-        design = {"seed": best["seed"], "values": best["values"],
-                  "tries": [{k: v for k, v in t.items() if k != "state"} for t in tries]}
-        for form, estimator in (("predicted", observer), ("filtered", _Filtered(observer))):
-            design[form] = {"sets": score_sets(base_cfg, estimator, conditions.sets)[0]}
+        design = train_design(label, base_cfg, conditions, start, smc, calibrate,
+                              1 if label == "riccati_cal" else seeds, adam_steps, progress)
+        observers[label] = design.pop("observer")
         out["designs"][label] = design
     # The hardest honest bar for a calibrated design: every baseline tuned again, both
-    # ways, on the kept design's calibrated model (what the calibration alone is worth).
-    coefficients = out["designs"][kept]["values"].get("coefficients", {})
-    calibrated = run_variant(cfg.with_overrides({f"plant.params.{k}": v
-                                                 for k, v in coefficients.items()}),
-                             conditions, None, device="cpu")
+    # ways, on the calibrating design's calibrated model (what the calibration alone is worth).
+    coefficients = out["designs"][calibrating]["values"].get("coefficients", {})
+    calibrated_cfg = cfg.with_overrides({f"plant.params.{k}": v
+                                         for k, v in coefficients.items()})
+    calibrated = run_variant(calibrated_cfg, conditions, None, device="cpu")
     out["calibrated_bar"] = {"coefficients": coefficients, "methods": calibrated["methods"]}
-    for design in out["designs"].values():
+    # Calibrate first, then tune: joint training lets Q absorb the model error it starts
+    # with, so the gain is tuned again with the model fixed, from that model's EKF.
+    design = train_design(TUNED, scoring_config(baseline_config(calibrated_cfg), conditions),
+                          conditions, calibrated["methods"]["ekf"]["state_free"]["params"],
+                          True, False, seeds, adam_steps, progress)
+    observers[TUNED] = design.pop("observer")
+    design["values"]["coefficients"] = coefficients
+    out["designs"][TUNED] = design
+    out["kept"] = guard(out["designs"][TUNED]["val_loss"],
+                        out["designs"]["riccati_smc"]["val_loss"])
+    for label, design in out["designs"].items():
+        observer = observers[label]
+        for form, estimator in (("predicted", observer), ("filtered", _Filtered(observer))):
+            design[form] = {"sets": score_sets(base_cfg, estimator, conditions.sets)[0]}
         for form in ("predicted", "filtered"):
             judged = dict(record, ours={"sets": design[form]["sets"]})
             for tuning in ("oracle", "state_free"):
@@ -229,7 +287,7 @@ def report(results: List[Dict[str, Any]], records: Path) -> str:
              "transient · median settling · diverged runs (of 50). *pred* is the estimate "
              "x̂(k|k−1), the bar's information set; *filt* is x̂(k|k). Verdicts against the "
              "best oracle-tuned (O) and state-free-tuned (S) baseline per metric, on the "
-             "nominal model (the v2 bar) and on the kept design's calibrated model (O cal, "
+             "nominal model (the v2 bar) and on the first design's calibrated model (O cal, "
              "S cal: every baseline tuned again on it).", ""]
     for r in results:
         record = json.loads(record_path(records, r["config"], r["variant"]).read_text())
@@ -239,6 +297,8 @@ def report(results: List[Dict[str, Any]], records: Path) -> str:
         lines += [f"## {r['config']} / {r['variant']}", "",
                   "Calibrated coefficients (truth): " + ", ".join(
                       f"{k} {v:.4g} ({truth[k]:.4g})" for k, v in learned.items()), "",
+                  "Kept on the tuning set's measurements (the identifiability guard): "
+                  f"{r.get('kept', next(iter(DESIGNS)))}", "",
                   "| | in domain | out of domain | O | S | O cal | S cal |",
                   "|---|---|---|---|---|---|---|"]
         for label, rec in (("bar", record), ("bar, calibrated model", calibrated)):

@@ -187,7 +187,7 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
                             "--output", str(out), "--configs", "reverse_duffing",
                             "--variants", "mismatch_plus10_noise_1pct", "--seeds", "1"]) == 0
     result = json.loads((out / "reverse_duffing__mismatch_plus10_noise_1pct.json").read_text())
-    assert set(result["designs"]) == set(riccati_v2.DESIGNS)
+    assert set(result["designs"]) == set(riccati_v2.DESIGNS) | {riccati_v2.TUNED}
     assert result["start"] == record["methods"]["ekf"]["state_free"]["params"]
     smc = result["designs"]["riccati_smc_cal"]
     assert smc["values"]["smc"] and not result["designs"]["riccati_cal"]["values"]["smc"]
@@ -195,6 +195,13 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     assert set(smc["values"]["coefficients"]) == {"a", "b"}
     assert "coefficients" not in result["designs"]["riccati_smc"]["values"]
     assert result["calibrated_bar"]["coefficients"] == smc["values"]["coefficients"]
+    # Calibrate, then tune: the model is the kept design's, fixed; the gain starts from
+    # the EKF tuned state-free on it; the guard picks by the tuning set's measurements.
+    tuned = result["designs"][riccati_v2.TUNED]
+    assert tuned["values"]["coefficients"] == smc["values"]["coefficients"]
+    assert tuned["values"]["smc"] and len(tuned["tries"]) == 1
+    assert result["kept"] == riccati_v2.guard(tuned["val_loss"],
+                                              result["designs"]["riccati_smc"]["val_loss"])
     assert set(result["calibrated_bar"]["methods"]) == set(bar_v2.BASELINES)
     assert result["truth_coefficients"] == pytest.approx({"a": 1.1, "b": 1.1})
     for design in result["designs"].values():
@@ -206,11 +213,24 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     assert smc["filtered"]["sets"] != smc["predicted"]["sets"]
     text = (out / "riccati_v2.md").read_text()
     assert "| riccati_smc_cal, filt |" in text and "| bar, calibrated model, oracle |" in text
+    assert f"| {riccati_v2.TUNED}, pred |" in text
+    assert f"(the identifiability guard): {result['kept']}" in text
     method, pick = riccati_v2.calibrated_pick(result)
     methods = result["calibrated_bar"]["methods"]
     assert all(methods[method]["state_free"]["objective"] <= m["state_free"]["objective"]
                for m in methods.values())
     assert f"| calibrated model + {method} (state-free pick), pred |" in text
+
+
+def test_the_identifiability_guard_keeps_a_calibration_only_for_a_clear_gain():
+    from experiments import riccati_v2
+    margin = riccati_v2.GUARD_MARGIN
+    assert margin == pytest.approx(0.0424, abs=1e-4)  # 5 % in RMSE, in decades of MSE
+    assert riccati_v2.guard(-3.0 - 1.01 * margin, -3.0) == riccati_v2.TUNED
+    assert riccati_v2.guard(-3.0 - 0.99 * margin, -3.0) == "riccati_smc"
+    assert riccati_v2.guard(-2.9, -3.0) == "riccati_smc"
+    assert riccati_v2.guard(math.nan, -3.0) == "riccati_smc"  # a diverged calibration
+    assert riccati_v2.guard(-3.0, math.nan) == riccati_v2.TUNED
 
 
 def test_a_cuda_device_is_refused_clearly_where_there_is_none(capsys):
