@@ -78,8 +78,13 @@ class FilterSettings:
     estimate_upper: List[float] = field(default_factory=list)
 
 
-class _KalmanBase:
-    """Shared prediction and bookkeeping of the EKF and the UKF."""
+class KalmanFilter:
+    """
+    Shared prediction and bookkeeping of the Kalman-type filters (EKF, UKF, Riccati).
+
+    Their state is an estimate and its covariance; each measurement is used by
+    :meth:`filter_step`, in a batched :meth:`rollout` and online alike.
+    """
 
     def __init__(self, plant: Plant, settings: FilterSettings) -> None:
         if plant.m < 1:
@@ -145,13 +150,11 @@ class _KalmanBase:
         for k in range(n_steps - 1):
             if truncate_every and k and k % truncate_every == 0:
                 x, cov = x.detach(), cov.detach()
-            x_post, cov, s = self.update(x, cov, y[:, k])
+            x_post, x_next, cov, s = self.filter_step(x, cov, y[:, k], u_b[:, k])
             innovation_covs.append(s)
-            x_post = self.bounds.apply(x_post)  # the sigma points stay unclipped
             corrections.append(x_post - x)
             filtered.append(x_post)
-            x, cov = self.predict(x_post, cov, u_b[:, k])
-            x = self.bounds.apply(x)
+            x = x_next
             # A filter that blew up stays blown up (reported as diverged), not NaN-poisoned.
             dead = (dead | ~torch.isfinite(x).all(-1)
                     | (x.abs() > self.settings.divergence_bound).any(-1))
@@ -166,6 +169,21 @@ class _KalmanBase:
                        innovation_cov=torch.stack(innovation_covs, dim=1) if innovation_covs
                        else x.new_zeros((b, 0, m, m)),
                        filtered=torch.stack(filtered, dim=1) if filtered else empty)
+
+    def filter_step(self, x: torch.Tensor, cov: torch.Tensor, y: torch.Tensor,
+                    u: Optional[torch.Tensor]):
+        """
+        Use one measurement: update with ``y`` (B, m), then predict over one ``dt``.
+
+        ``x`` (B, n) is ``x̂(k|k-1)`` and ``cov`` (B, n, n) its covariance; ``u`` (B, p) the
+        input in force over the step. Returns ``(x̂(k|k), x̂(k+1|k), P(k+1|k), S_k)``, both
+        estimates saturated (the sigma points stay unclipped). The rollout and the online
+        observer (:mod:`.online`) both step through here.
+        """
+        x_post, cov, s = self.update(x, cov, y)
+        x_post = self.bounds.apply(x_post)
+        x_next, cov = self.predict(x_post, cov, u)
+        return x_post, self.bounds.apply(x_next), cov, s
 
     def open_loop(self, x: torch.Tensor, u: Optional[torch.Tensor]) -> torch.Tensor:
         """One step of the model's mean without a measurement, saturated, ``(B, n)``."""
@@ -198,7 +216,7 @@ def _symmetrise(cov: torch.Tensor) -> torch.Tensor:
     return 0.5 * (cov + cov.transpose(-1, -2))
 
 
-class ExtendedKalmanFilter(_KalmanBase):
+class ExtendedKalmanFilter(KalmanFilter):
     """Discrete EKF on the plant: Jacobians ``∂f/∂x`` and ``∂h/∂x`` from the plant definition."""
 
     def update(self, x: torch.Tensor, cov: torch.Tensor, y: torch.Tensor):
@@ -229,7 +247,7 @@ class ExtendedKalmanFilter(_KalmanBase):
                                                      + self.process_noise(x))
 
 
-class UnscentedKalmanFilter(_KalmanBase):
+class UnscentedKalmanFilter(KalmanFilter):
     """UKF with scaled sigma points (Van der Merwe), additive noise, no Jacobians."""
 
     def __init__(self, plant: Plant, settings: FilterSettings) -> None:

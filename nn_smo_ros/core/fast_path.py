@@ -253,6 +253,10 @@ class NumpyObserver:
         u_field = self._input(u, xhat.shape[0]) if self.plant.p else None
         return self.limit(self._flow(xhat, u_field))
 
+    def open_loop(self, xhat: np.ndarray, u: Optional[np.ndarray]) -> np.ndarray:
+        """:meth:`predict`: the estimate is the observer's only state (a preview's step)."""
+        return self.predict(xhat, u)
+
     def diverged(self, xhat: np.ndarray) -> np.ndarray:
         """Per-row flag ``(B,)``: not finite or beyond the divergence bound."""
         return ~np.isfinite(xhat).all(-1) | (np.abs(xhat) > self.settings.divergence_bound).any(-1)

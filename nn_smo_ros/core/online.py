@@ -34,6 +34,7 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 import numpy as np
 import torch
 
+from .baselines import KalmanFilter
 from .errors import Rejected
 from .fast_path import FastPathUnavailable, NumpyObserver, NumpyPlant, fast_observer
 from .observer import Observer
@@ -58,6 +59,9 @@ class Update:
     event: str
     predicted_steps: int = 0
     missed_samples: int = 0
+    #: A filter's updated estimate ``x̂(k|k)`` (n,), which has used ``y`` at ``t``; None
+    #: for the gain-network observers, whose ``xhat`` is ``x̂(k|k-1)``.
+    filtered: Optional[np.ndarray] = None
 
     def describe(self) -> str:
         """Describe the event for a log: 'gap_predicted at t = 3.200 s (40 predicted steps)'."""
@@ -379,7 +383,9 @@ class OnlineObserver:
 
     Parameters
     ----------
-    observer : Observer (its ``settings.dt`` is the nominal sampling period)
+    observer : Observer, or a filter (:class:`.baselines.KalmanFilter`: the EKF, the UKF,
+        the learned Riccati observer), whose covariance is then carried from tick to tick
+        and reset with the estimate; its ``settings.dt`` is the nominal sampling period
     xhat0 : (n,) initial estimate, also used by resets
     max_gap : s; a gap up to this is bridged by open-loop prediction, a longer one is
         handled by ``gap_policy``
@@ -409,7 +415,13 @@ class OnlineObserver:
         self.inputs = InputHold(self.plant.p, self.backward_reset)
         self.u = np.zeros(self.plant.p)  # the input of the last step
         self.fast_path_problem = "" if fast_path else "disabled"
-        self.stepper = _TorchStepper(observer)
+        self.filter: Optional[FilterStepper] = None
+        if isinstance(observer, KalmanFilter):
+            self.stepper = self.filter = FilterStepper(observer)
+            self.fast_path_problem = "a filter steps through torch (no fast path yet)"
+            fast_path = False
+        else:
+            self.stepper = _TorchStepper(observer)
         if fast_path:
             try:
                 self.stepper = fast_observer(observer)
@@ -431,9 +443,14 @@ class OnlineObserver:
     def reset(self) -> None:
         """Forget the estimate and the time base: the next measurement starts from ``xhat0``."""
         self.xhat = self.xhat0.copy()
+        self._reset_covariance()
         self.t0: Optional[float] = None
         self.t_last: Optional[float] = None
         self._preview = None
+
+    def _reset_covariance(self) -> None:
+        if self.filter is not None:
+            self.filter.reset_covariance()
 
     def set_input(self, u, t: Optional[float] = None) -> None:
         """
@@ -513,8 +530,8 @@ class OnlineObserver:
         if state is None or k < state.k:
             state = _PreviewState(k=1, x=np.array(self.xhat, copy=True))
             self._preview = state
-        while state.k < k and not state.diverged:
-            state.x = self.stepper.predict(state.x, self.u)
+        while state.k < k and not state.diverged:  # the mean only: a filter's P stays
+            state.x = self.stepper.open_loop(state.x, self.u)
             state.k += 1
             state.diverged = bool(self.stepper.diverged(state.x)[0])
         if state.diverged:
@@ -529,7 +546,10 @@ class OnlineObserver:
         event, predicted, missed = self.prepare(t, y)
         yhat = self.stepper.plant.output(self.xhat)
         nxt = self.stepper.step(self.xhat, t - self.t0, self.u, y.reshape(1, -1), yhat)
-        return self.commit(t, y, yhat, nxt, event, predicted, missed=missed)
+        filtered = None if self.filter is None else self.filter.filtered[0].copy()
+        update = self.commit(t, y, yhat, nxt, event, predicted, missed=missed)
+        update.filtered = filtered
+        return update
 
     def prepare(self, t: float, y: np.ndarray) -> Tuple[str, int, int]:
         """
@@ -570,6 +590,7 @@ class OnlineObserver:
                         event = "gap_predicted"
         if predicted and bool(self.stepper.diverged(self.xhat)[0]):
             self.xhat = self.xhat0.copy()
+            self._reset_covariance()
             event = "diverged_reset"
         if self.t0 is None:
             self.t0 = t
@@ -588,6 +609,7 @@ class OnlineObserver:
             diverged = bool(self.stepper.diverged(nxt)[0])
         if diverged:
             nxt = self.xhat0.copy()
+            self._reset_covariance()
             event = "diverged_reset"
         xhat = self.xhat
         self.xhat = nxt
@@ -618,5 +640,62 @@ class _TorchStepper:
         with torch.inference_mode():
             return self.observer.predict(torch.from_numpy(xhat), torch.from_numpy(u)).numpy()
 
+    def open_loop(self, xhat, u):
+        """:meth:`predict`: the estimate is the observer's only state (a preview's step)."""
+        return self.predict(xhat, u)
+
     def diverged(self, xhat):
         return self.observer.diverged(torch.from_numpy(xhat)).numpy()
+
+
+class FilterStepper:
+    """
+    A filter (:class:`.baselines.KalmanFilter`) stepped one measurement at a time.
+
+    Unlike a gain-network observer, a filter has state besides its estimate: the
+    covariance ``P`` (1, n, n), kept here. :meth:`step` is the filter's own
+    :meth:`~.baselines.KalmanFilter.filter_step` (update with ``y_k``, then predict),
+    the one the batched rollout runs, so online and offline agree to round-off;
+    ``filtered`` then holds ``x̂(k|k)`` (1, n).
+    """
+
+    def __init__(self, filt: KalmanFilter) -> None:
+        self.filter = filt
+        self.plant = NumpyPlant(filt.plant)
+        self.filtered: Optional[np.ndarray] = None
+        self.reset_covariance()
+
+    def reset_covariance(self) -> None:
+        """Start again from ``P0`` (with the estimate's reset)."""
+        with torch.inference_mode():
+            self.cov = self.filter.initial_covariance(
+                torch.zeros(1, self.plant.n, dtype=torch.float64))
+
+    def _input(self, u) -> Optional[torch.Tensor]:
+        return torch.from_numpy(np.asarray(u, dtype=np.float64).reshape(1, -1)) \
+            if self.plant.p else None
+
+    def step(self, xhat, t, u, y, yhat=None):
+        """Use ``y`` (1, m) on ``xhat`` = x̂(k|k-1) (1, n); return x̂(k+1|k); keep P, x̂(k|k)."""
+        with torch.inference_mode():
+            post, nxt, self.cov, _ = self.filter.filter_step(
+                torch.from_numpy(xhat), self.cov, torch.from_numpy(y), self._input(u))
+        self.filtered = post.numpy().copy()
+        return nxt.numpy().copy()
+
+    def predict(self, xhat, u):
+        """Bridge one step of a gap: the mean and ``P`` (which grows by ``Q dt``)."""
+        with torch.inference_mode():
+            nxt, self.cov = self.filter.predict(torch.from_numpy(xhat), self.cov,
+                                                self._input(u))
+            return self.filter.bounds.apply(nxt).numpy().copy()
+
+    def open_loop(self, xhat, u):
+        """One step of the mean alone (a preview, which must not move ``P``)."""
+        with torch.inference_mode():
+            return self.filter.open_loop(torch.from_numpy(xhat), self._input(u)).numpy().copy()
+
+    def diverged(self, xhat):
+        """Per-row flag ``(B,)``: not finite or beyond the divergence bound."""
+        bound = self.filter.settings.divergence_bound
+        return ~np.isfinite(xhat).all(-1) | (np.abs(xhat) > bound).any(-1)
