@@ -21,6 +21,7 @@ subprocess with a timeout: a loader that ran their code would hang or print ther
 import hashlib
 import io
 import json
+import math
 import os
 import subprocess
 import sys
@@ -39,7 +40,9 @@ import nn_smo_ros
 from nn_smo_ros.core import (GainNetwork, ModelFileError, ModelMismatchError, build_metadata,
                              check_model, gain_network_from_model, load_model, make_plant,
                              save_model)
-from nn_smo_ros.core.model_file import sha256_of
+from nn_smo_ros.core.model_file import (RICCATI_FORMAT, build_riccati_metadata, load_model_file,
+                                        riccati_gain_from_model, sha256_of)
+from nn_smo_ros.core.riccati import RiccatiGain
 
 REPO = Path(__file__).resolve().parent.parent
 SHIPPED = REPO / "models/harmonic_oscillator_x1.pt"  # n = 3, m = 1, p = 0
@@ -438,3 +441,70 @@ def test_failed_save_keeps_the_existing_model(trained, monkeypatch):
         save_model(net, meta, path)
     assert path.read_bytes() == before
     assert sorted(p.name for p in path.parent.iterdir()) == ["tank.pt"]  # no temporary left
+
+
+def _riccati_file(tmp_path: Path, smc: bool = True) -> Tuple[RiccatiGain, Path]:
+    plant = make_plant("reverse_duffing")
+    gain = RiccatiGain(2, 1, q=1e-2, r=1e-3, p0=2.0, k0=0.8 if smc else 0.0,
+                       boundary_layer=0.4, alpha=0.01, coefficients={"a": 1.0, "b": 1.0})
+    with torch.no_grad():
+        gain.log_coefficient_scale.copy_(torch.tensor([0.1, -0.05], dtype=torch.float64))
+        gain.log_q.add_(torch.tensor([0.0, 2.0], dtype=torch.float64))
+    meta = build_riccati_metadata(plant, gain, 0.01, "rk4", {"best_loss": -3.0})
+    return gain, save_model(gain, meta, tmp_path / "duffing_riccati.pt")
+
+
+@pytest.mark.parametrize("smc", [True, False])
+def test_a_riccati_gain_round_trips_with_its_calibrated_model(tmp_path, smc):
+    gain, path = _riccati_file(tmp_path, smc)
+    loaded = load_model_file(path)
+    meta = loaded.metadata
+    assert meta["format"] == RICCATI_FORMAT
+    assert meta["riccati_gain"]["coefficients"] == {"a": 1.0, "b": 1.0}  # the datasheet's
+    assert meta["riccati_gain"]["values"] == gain.values()
+    again = riccati_gain_from_model(loaded.module, meta)
+    assert again.values() == gain.values()
+    assert again.values()["coefficients"]["a"] == pytest.approx(1.0 * math.exp(0.1), rel=1e-15)
+    assert again.smc is smc
+    # It is checked against the configured plant as a gain network is.
+    assert check_model(meta, make_plant("reverse_duffing"), 0.01, "rk4") == []
+    with pytest.raises(ModelMismatchError, match="plant: model 'reverse_duffing'"):
+        check_model(meta, make_plant("sanfelice"), 0.01, "rk4")
+    # A gain network's loader refuses it by name, and the Riccati loader a gain network.
+    with pytest.raises(ModelFileError, match="not the 'nn_smo_ros.riccati_gain/1'"):
+        riccati_gain_from_model(*load_model(SHIPPED))
+
+
+@pytest.mark.filterwarnings("ignore:`torch.jit:DeprecationWarning")
+def test_a_riccati_file_with_edited_code_is_refused_and_never_runs(tmp_path):
+    _, path = _riccati_file(tmp_path)
+    edited = tmp_path / "edited.pt"
+    touched = []
+
+    def add_print(name, data):
+        if "/code/" in name and name.endswith(".py") and b"return torch.cat(" in data:
+            touched.append(name)
+            return data.replace(b"    return torch.cat(",
+                                b"    print(\"FOREIGN CODE RAN\")\n    return torch.cat(", 1)
+        return data
+    edited.write_bytes(_archive(path.read_bytes(), add_print))
+    assert len(touched) == 1, touched
+    r = _load_in_subprocess(edited)
+    assert "FOREIGN CODE RAN" not in r.stdout + r.stderr, (r.stdout, r.stderr)
+    assert r.returncode == 3, (r.stdout, r.stderr)
+    assert "(changes RiccatiGain)" in r.stdout and "refused before any of it runs" in r.stdout
+    # Metadata that says another shape than the file's code is refused too.
+    with zipfile.ZipFile(path) as z:
+        top = z.namelist()[0].split("/")[0]
+    meta = json.loads(_metadata_of(path))
+    meta["riccati_gain"]["smc"] = False  # the code holds log_k0: a file of SMC on
+    lying = tmp_path / "lying.pt"
+    lying.write_bytes(_archive(path.read_bytes(), lambda n, b: (
+        json.dumps(meta).encode() if n == f"{top}/extra/metadata.json" else b)))
+    with pytest.raises(ModelFileError, match="TorchScript code that this nn_smo_ros does not"):
+        load_model_file(lying)
+    meta["riccati_gain"]["coefficients"] = {"a": "one"}
+    lying.write_bytes(_archive(path.read_bytes(), lambda n, b: (
+        json.dumps(meta).encode() if n == f"{top}/extra/metadata.json" else b)))
+    with pytest.raises(ModelFileError, match="'riccati_gain.coefficients' must map"):
+        load_model_file(lying)

@@ -44,7 +44,8 @@ import tempfile
 import warnings
 import zipfile
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, NamedTuple, NoReturn, Optional, Tuple, Union
+from typing import (TYPE_CHECKING, Any, Dict, List, Mapping, NamedTuple, NoReturn, Optional,
+                    Tuple, Union)
 
 import torch
 
@@ -52,7 +53,13 @@ from .errors import ModelFileError, ModelMismatchError
 from .gain_network import GainNetwork
 from .systems import Plant
 
+if TYPE_CHECKING:
+    from .riccati import RiccatiGain
+
 FORMAT = "nn_smo_ros.gain_network/1"
+#: The learned Riccati gain's constants (:class:`.riccati.RiccatiGain`), issue 17.
+RICCATI_FORMAT = "nn_smo_ros.riccati_gain/1"
+FORMATS = (FORMAT, RICCATI_FORMAT)
 METADATA_FILE = "metadata.json"
 
 
@@ -108,6 +115,30 @@ def build_metadata(plant: Plant, gain_network: GainNetwork, dt: float, integrato
     }
 
 
+def build_riccati_metadata(plant: Plant, gain: "RiccatiGain", dt: float, integrator: str,
+                           training: Mapping[str, Any]) -> Dict[str, Any]:
+    """
+    Metadata document for a Riccati-gain model file (see :func:`build_metadata`).
+
+    ``plant`` is the datasheet's model the gain was trained on; the calibrated
+    coefficients are the gain's own (``riccati_gain.values.coefficients``).
+    """
+    return {
+        "format": RICCATI_FORMAT,
+        "package_version": package_version(),
+        "torch_version": torch.__version__,
+        "plant": plant.identity,
+        "n": plant.n, "m": plant.m, "p": plant.p,
+        "state_names": list(plant.state_names),
+        "output_names": list(plant.output_names),
+        "input_names": list(plant.input_names),
+        "dt": float(dt),
+        "integrator": integrator,
+        "riccati_gain": {**gain.spec(), "values": gain.values()},
+        "training": dict(training),
+    }
+
+
 def _write_atomically(path: Path, write) -> Path:
     """
     Call ``write(tmp)`` on a file next to ``path``, then rename it over ``path``.
@@ -129,8 +160,14 @@ def _write_atomically(path: Path, write) -> Path:
     return path
 
 
-def save_model(gain_network: GainNetwork, metadata: Mapping[str, Any], path: os.PathLike) -> Path:
-    """Script ``gain_network`` and write it with ``metadata`` to ``path``, atomically."""
+def save_model(gain_network: torch.nn.Module, metadata: Mapping[str, Any],
+               path: os.PathLike) -> Path:
+    """
+    Script ``gain_network`` and write it with ``metadata`` to ``path``, atomically.
+
+    ``gain_network`` is a :class:`GainNetwork` (metadata of :func:`build_metadata`) or a
+    :class:`.riccati.RiccatiGain` (:func:`build_riccati_metadata`).
+    """
     scripted = _script(gain_network.eval())
     text = json.dumps(metadata, indent=2, sort_keys=True)
     return _write_atomically(Path(path),
@@ -354,10 +391,10 @@ def _metadata(path: Path, top: str, members: Mapping[str, bytes]) -> Dict[str, A
         metadata = json.loads(text.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as err:
         raise _refuse(path, f"has corrupt metadata: {err}") from None
-    if not isinstance(metadata, dict) or metadata.get("format") != FORMAT:
+    if not isinstance(metadata, dict) or metadata.get("format") not in FORMATS:
         found = metadata.get("format") if isinstance(metadata, dict) else type(metadata).__name__
         raise _refuse(path, f"carries no nn_smo_ros gain-network metadata (expected format "
-                            f"'{FORMAT}', found {json.dumps(found)[:60]})")
+                            f"'{FORMAT}' or '{RICCATI_FORMAT}', found {json.dumps(found)[:60]})")
     for key, least in (("n", 1), ("m", 1), ("p", 0)):
         if _field(path, metadata, key, int) < least:
             raise _refuse(path, f"has invalid metadata: '{key}' must be >= {least}, "
@@ -366,6 +403,21 @@ def _metadata(path: Path, top: str, members: Mapping[str, bytes]) -> Dict[str, A
     _field(path, metadata, "integrator", str)
     plant = _field(path, metadata, "plant", dict)
     _field(path, plant, "name", str, "plant.name")
+    n, m, p = metadata["n"], metadata["m"], metadata["p"]
+    if max(n, m, p) > _MAX_DIMENSION:
+        raise _refuse(path, f"has invalid metadata: n = {n}, m = {m}, p = {p}; at most "
+                            f"{_MAX_DIMENSION} each")
+    if metadata["format"] == RICCATI_FORMAT:
+        spec = _field(path, metadata, "riccati_gain", dict)
+        _field(path, spec, "smc", bool, "riccati_gain.smc")
+        _field(path, spec, "alpha", (int, float), "riccati_gain.alpha")
+        names = _field(path, spec, "coefficients", dict, "riccati_gain.coefficients")
+        if len(names) > _MAX_DIMENSION or not all(
+                isinstance(k, str) and isinstance(v, (int, float)) and not isinstance(v, bool)
+                for k, v in names.items()):
+            raise _refuse(path, "has invalid metadata: 'riccati_gain.coefficients' must map "
+                                f"at most {_MAX_DIMENSION} names to their nominal values")
+        return metadata
     spec = _field(path, metadata, "gain_network", dict)
     features = _field(path, spec, "features", list, "gain_network.features")
     if not all(isinstance(f, str) for f in features):
@@ -380,11 +432,8 @@ def _metadata(path: Path, top: str, members: Mapping[str, bytes]) -> Dict[str, A
             _field(path, spec, key, kind, f"gain_network.{key}")
     # The check builds a network of this architecture: sizes no file of this package has
     # are refused before they are allocated. A plant has at most _MAX_DIMENSION states,
-    # outputs and inputs, and the file holds every weight (at least a byte each).
-    n, m, p = metadata["n"], metadata["m"], metadata["p"]
-    if max(n, m, p) > _MAX_DIMENSION:
-        raise _refuse(path, f"has invalid metadata: n = {n}, m = {m}, p = {p}; at most "
-                            f"{_MAX_DIMENSION} each")
+    # outputs and inputs (checked above), and the file holds every weight (at least a
+    # byte each).
     width, layers = spec["hidden_width"], spec["hidden_layers"]
     out = n * m if spec.get("structure", "free") == "free" else 1
     weights = max(layers - 1, 0) * width * width + max(width, 0) * (1 + out)
@@ -398,6 +447,11 @@ def _metadata(path: Path, top: str, members: Mapping[str, bytes]) -> Dict[str, A
 
 def _architecture(metadata: Mapping[str, Any]) -> str:
     """Return the metadata fields that decide the exported code, as a cache key."""
+    if metadata["format"] == RICCATI_FORMAT:
+        spec = metadata["riccati_gain"]
+        return json.dumps({"format": RICCATI_FORMAT, "n": metadata["n"], "m": metadata["m"],
+                           "p": metadata["p"], "smc": spec["smc"], "alpha": spec["alpha"],
+                           "coefficients": spec["coefficients"]}, sort_keys=True)
     spec = metadata["gain_network"]
     keys = ("features", "hidden_width", "hidden_layers", "output_activation", "output_scale",
             "output_init", "structure", "theta_init", "chain")
@@ -520,13 +574,25 @@ class _Reference(NamedTuple):
     members: Dict[str, bytes]  # the members besides code/, data/ and extra/
 
 
+def _fresh_riccati_gain(metadata: Mapping[str, Any]) -> "RiccatiGain":
+    """Build a new :class:`.riccati.RiccatiGain` of the shape ``metadata`` describes."""
+    from .riccati import RiccatiGain
+    spec = metadata["riccati_gain"]
+    return RiccatiGain(metadata["n"], metadata["m"], k0=1.0 if spec["smc"] else 0.0,
+                       alpha=spec["alpha"], coefficients=spec["coefficients"])
+
+
 @functools.lru_cache(maxsize=32)
 def _reference(architecture: str) -> _Reference:
     metadata = json.loads(architecture)
-    metadata = {"n": metadata.pop("n"), "m": metadata.pop("m"), "p": metadata.pop("p"),
-                "gain_network": metadata}
+    if metadata.get("format") == RICCATI_FORMAT:
+        module: torch.nn.Module = _fresh_riccati_gain({**metadata, "riccati_gain": metadata})
+    else:
+        metadata = {"n": metadata.pop("n"), "m": metadata.pop("m"), "p": metadata.pop("p"),
+                    "gain_network": metadata}
+        module = _fresh_gain_network(metadata)
     buffer = io.BytesIO()
-    _jit_save(_script(_fresh_gain_network(metadata).eval()), buffer, {})
+    _jit_save(_script(module.eval()), buffer, {})
     _, members = _members(Path("<fresh export>"), buffer.getvalue())
     classes = _classes(Path("<fresh export>"), members)
     ops = _pickle_ops(Path("<fresh export>"), "data.pkl", members["data.pkl"], _DATA_GLOBALS,
@@ -578,7 +644,8 @@ def _check_archive(path: Path, members: Mapping[str, bytes], metadata: Mapping[s
     code = _canonical_code(members, classes, _data_roots(ops))
     rest = [entry for entry in code if entry[0] != (_ROOT,)]
     reference_rest = [entry for entry in reference.code if entry[0] != (_ROOT,)]
-    earlier = (rest == reference_rest and _code_digest(code) in _EARLIER_GAIN_NETWORK_CODE
+    earlier = (metadata["format"] == FORMAT and rest == reference_rest
+               and _code_digest(code) in _EARLIER_GAIN_NETWORK_CODE
                and metadata["gain_network"].get("structure", "free") == "free")
     if code != reference.code and not earlier:
         _refuse_code(path, metadata, code, reference.code)
@@ -722,6 +789,17 @@ def check_model(metadata: Mapping[str, Any], plant: Plant, dt: Optional[float] =
             f"{source} does not fit the configured plant: " + "; ".join(refused)
             + (" (observer.accept_model_params: true uses it anyway)" if only_params else ""))
     return accepted
+
+
+def riccati_gain_from_model(module: torch.nn.Module, metadata: Mapping[str, Any]
+                            ) -> "RiccatiGain":
+    """Rebuild the eager :class:`.riccati.RiccatiGain` of a loaded Riccati-gain model file."""
+    if metadata.get("format") != RICCATI_FORMAT:
+        raise ModelFileError(f"the model file holds a '{metadata.get('format')}', not the "
+                             f"'{RICCATI_FORMAT}' a Riccati observer needs")
+    gain = _fresh_riccati_gain(metadata)
+    gain.load_state_dict(module.state_dict())
+    return gain
 
 
 def gain_network_from_model(module: torch.nn.Module, metadata: Mapping[str, Any]) -> GainNetwork:

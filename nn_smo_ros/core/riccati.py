@@ -107,6 +107,16 @@ class RiccatiGain(torch.nn.Module):
             self.log_k0 = _log_vector(k0, 1, "k0")
             self.log_boundary_layer = _log_vector(boundary_layer, 1, "boundary_layer")
 
+    def forward(self) -> torch.Tensor:
+        """
+        Return every learned logarithm, ``[log q (n), log r (m), log p0 (n)]``.
+
+        The observer reads the constants through the methods below; ``forward`` is what
+        TorchScript compiles, so that the model file (:mod:`.model_file`) holds this
+        module's parameters under the code its exporter writes.
+        """
+        return torch.cat([self.log_q, self.log_r, self.log_p0])
+
     def q(self) -> torch.Tensor:
         """Return the process-noise intensities ``(n,)``."""
         return self.log_q.exp()
@@ -131,6 +141,12 @@ class RiccatiGain(torch.nn.Module):
         """Return the calibrated plant coefficients, name -> 0-d tensor (empty if none)."""
         values = self.nominal_coefficients * self.log_coefficient_scale.exp()
         return dict(zip(self.coefficient_names, values.unbind(0)))
+
+    def spec(self) -> Dict[str, object]:
+        """Return the shape of the module (what a model file's code depends on)."""
+        return {"smc": self.smc, "alpha": self.alpha,
+                "coefficients": dict(zip(self.coefficient_names,
+                                         self.nominal_coefficients.tolist()))}
 
     def values(self) -> Dict[str, object]:
         """Return the learned constants as plain floats (for records and metadata)."""
