@@ -32,16 +32,46 @@ import torch
 from .config import Config, ConfigError, resolve_share_file
 from .core.gain_network import GainNetwork
 from .core.metrics import Headline, estimation_metrics
-from .core.choices import MODES
-from .core.model_file import (ModelFileError, ModelFileWatch, build_metadata, check_model,
-                              load_model_file, save_model)
+from .core.choices import FILTER_MODES, MODES, RICCATI_MODE
+from .core.model_file import (FORMAT, RICCATI_FORMAT, ModelFileError, ModelFileWatch,
+                              build_metadata, check_model, load_model_file,
+                              riccati_gain_from_model, save_model)
 from .core.observer import Observer
+from .core.riccati import RiccatiObserver
 from .core.recorded import (RecordedRun, RecordingError, Resampling, UniformPiece, segments,
                             to_uniform_grid)
 from .core.simulation import Trajectories, sample_box, simulate
 from .core.training import TrainingData, TrainingResult, train_gain_network
 
 DTYPE = torch.float64
+
+
+def _load_checked(cfg: Config, dt: float, integrator: str, mode: str,
+                  warn: Optional[Callable[[str], None]]) -> Tuple[Any, Path]:
+    """Load ``observer.model`` for ``mode`` and check it against the plant: (LoadedModel, path)."""
+    name = cfg["observer.model"]
+    if not name:
+        raise ModelFileError(f"observer mode '{mode}' needs observer.model "
+                             "(a model file path or a name under share/nn_smo_ros/models)")
+    try:
+        path = resolve_share_file(name, "models")
+    except ConfigError as err:
+        raise ModelFileError(f"model file not found: {err}") from None
+    loaded = load_model_file(path, cfg["observer.model_sha256"])
+    expected = RICCATI_FORMAT if mode in FILTER_MODES else FORMAT
+    if loaded.metadata["format"] != expected:
+        holds, wants = (("a learned Riccati gain", f"observer.mode: {RICCATI_MODE}")
+                        if expected == FORMAT else
+                        ("a gain network", "observer.mode: nn or nn_smc"))
+        raise ModelFileError(f"model file '{path}' holds {holds}, which observer mode "
+                             f"'{mode}' cannot run; run it with {wants}")
+    accepted = check_model(loaded.metadata, cfg.plant, dt, integrator,
+                           source=f"model file '{path}'",
+                           accept_params=cfg["observer.accept_model_params"])
+    if accepted and warn is not None:
+        warn(f"model file '{path}' was trained for other plant coefficients, used anyway "
+             f"(observer.accept_model_params): {'; '.join(accepted)}")
+    return loaded, path
 
 
 def load_configured_model(cfg: Config, settings,
@@ -62,23 +92,49 @@ def load_configured_model(cfg: Config, settings,
     """
     if not MODES[settings.mode][0]:
         return None, None, "none"
-    name = cfg["observer.model"]
-    if not name:
-        raise ModelFileError(f"observer mode '{settings.mode}' needs observer.model "
-                             "(a model file path or a name under share/nn_smo_ros/models)")
-    try:
-        path = resolve_share_file(name, "models")
-    except ConfigError as err:
-        raise ModelFileError(f"model file not found: {err}") from None
-    loaded = load_model_file(path, cfg["observer.model_sha256"])
-    accepted = check_model(loaded.metadata, cfg.plant, settings.dt, settings.integrator,
-                           source=f"model file '{path}'",
-                           accept_params=cfg["observer.accept_model_params"])
-    if accepted and warn is not None:
-        warn(f"model file '{path}' was trained for other plant coefficients, used anyway "
-             f"(observer.accept_model_params): {'; '.join(accepted)}")
+    loaded, path = _load_checked(cfg, settings.dt, settings.integrator, settings.mode, warn)
     return (loaded.module, ModelFileWatch(path, loaded.sha256),
             f"{path.name} sha256:{loaded.sha256[:12]}")
+
+
+@dataclass
+class ConfiguredObserver:
+    """The observer a configuration names (:func:`configured_observer`)."""
+
+    observer: Any  # an Observer, or a RiccatiObserver in observer.mode riccati
+    settings: Any  # its ObserverSettings or FilterSettings
+    model_watch: Optional[ModelFileWatch]
+    model_id: str  # 'name sha256:<12 hex>', or 'none'
+    description: str  # its gains, for a log line
+
+
+def configured_observer(cfg: Config, warn: Optional[Callable[[str], None]] = None
+                        ) -> ConfiguredObserver:
+    """
+    Build the observer of ``observer.mode`` with its model file (:func:`load_configured_model`).
+
+    In mode ``riccati`` that is the learned Riccati observer of its model file
+    (:mod:`.core.riccati`): Q, R, P0, the SMC term and the calibrated coefficients are the
+    file's, and the observer's dt, integrator, divergence bound and box the configuration's.
+    """
+    mode = cfg["observer.mode"]
+    if mode in FILTER_MODES:
+        settings = cfg.filter_settings()
+        loaded, path = _load_checked(cfg, settings.dt, settings.integrator, mode, warn)
+        gain = riccati_gain_from_model(loaded.module, loaded.metadata)
+        values = gain.values()
+        smc = (f"SMC K0 = {values['k0']:.4g}, phi = {values['boundary_layer']:.4g}"
+               if values["smc"] else "no SMC term")
+        coefficients = values.get("coefficients", {})
+        return ConfiguredObserver(
+            RiccatiObserver(cfg.plant, settings, gain), settings,
+            ModelFileWatch(path, loaded.sha256), f"{path.name} sha256:{loaded.sha256[:12]}",
+            f"learned Riccati gain, {smc}, model coefficients "
+            + (", ".join(f"{k} = {v:.4g}" for k, v in coefficients.items()) or "as configured"))
+    settings = cfg.observer_settings()
+    module, watch, model_id = load_configured_model(cfg, settings, warn)
+    return ConfiguredObserver(Observer(cfg.plant, settings, module), settings, watch, model_id,
+                              f"K0 = {settings.k0}, alpha = {settings.alpha}")
 
 
 def initial_conditions(cfg: Config, count: int, seed: int, include_default: bool

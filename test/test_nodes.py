@@ -25,7 +25,8 @@ import numpy as np
 import pytest
 import torch
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters
+from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -141,6 +142,9 @@ def test_parameters_load_from_yaml_and_are_declared(ros, tmp_path):
      "model file not found: cannot find '/nonexistent/model.pt'"),
     ("observer.k00:=1.0", "unknown parameter(s) 'observer.k00' (did you mean observer.k0"),
     ("observer.k0:=-1.0", "observer.k0"),
+    # The shipped gain network in the filter mode: said by name, and what would run it.
+    ("observer.mode:=riccati", "holds a gain network, which observer mode 'riccati' cannot "
+                               "run; run it with observer.mode: nn or nn_smc"),
 ])
 def test_refuses_to_start(ros, override, message):
     ros.start("observer_node", "--params-file", str(REPO / "config/sin_cos_oscillator.yaml"),
@@ -296,3 +300,76 @@ def test_simulator_started_without_parameters_runs_until_stopped(ros):
     assert proc.poll() is None, ros.logs()
     assert "until stopped (simulation.horizon = 0)" in ros.log("plant_simulator_node")
     assert stop_node(proc) == 0
+
+
+def _riccati_model(path, coefficient_scale):
+    """A Riccati-gain model file for system 3, its model calibrated by ``coefficient_scale``."""
+    from nn_smo_ros.core.model_file import build_riccati_metadata, save_model
+    from nn_smo_ros.core.riccati import RiccatiGain
+    cfg = load_config(REPO / "config/sin_cos_oscillator.yaml")
+    plant = cfg.plant
+    gain = RiccatiGain(plant.n, plant.m, q=1e-3, r=1e-4, p0=3.0, k0=0.5, boundary_layer=1.0,
+                       alpha=0.01, coefficients=dict(plant.params))
+    with torch.no_grad():
+        gain.log_coefficient_scale.fill_(math.log(coefficient_scale))
+    save_model(gain, build_riccati_metadata(plant, gain, cfg["simulation.dt"],
+                                            cfg["observer.integrator"], {}), path)
+    return cfg, gain
+
+
+@pytest.mark.slow
+def test_riccati_mode_runs_the_model_file_s_filter_and_publishes_x_k_given_k(ros, tmp_path):
+    """
+    Check ``observer.mode:=riccati`` on a plant 10 % off the datasheet (issue 17).
+
+    The model file's calibrated coefficients match the simulated plant's; what the node
+    publishes at each stamp is the filtered estimate x̂(k|k) that the same filter computes
+    offline from the same measurements.
+    """
+    from nn_smo_ros.core.riccati import RiccatiObserver
+    model = tmp_path / "sin_cos_riccati.pt"
+    cfg, gain = _riccati_model(model, 1.1)
+    truth = [f"simulation.plant_params.{k}:={1.1 * v}" for k, v in cfg.plant.params.items()]
+    common = ["--params-file", str(REPO / "config/sin_cos_oscillator.yaml"), *RELIABLE,
+              "-p", "simulation.horizon:=8.0"]
+    ros.start_observed_plant(common, observer_args=[
+        "-p", "observer.mode:=riccati", "-p", f"observer.model:={model}"],
+        simulator_args=["-p", "simulator.rate_factor:=4.0",
+                        *[a for item in truth for a in ("-p", item)]])
+    assert ros.wait_exit("plant_simulator_node", 70) == 0
+    ros.spin_until(lambda: ros.node.count("estimated_state") >= 801
+                   or time.monotonic() - ros.node.last_arrival > 1.0, 30, "the last estimates")
+    log = ros.log("observer_node")
+    assert "mode 'riccati' (learned Riccati gain, SMC K0 = 0.5" in log, log
+    t, y, xhat = ros.node.aligned("measured_output", "estimated_state")
+    assert t.size >= 780
+    offline = RiccatiObserver(cfg.plant, cfg.filter_settings(), gain)
+    with torch.no_grad():
+        out = offline.rollout(torch.from_numpy(t - t[0]),
+                              torch.zeros(t.size, 0, dtype=torch.float64),
+                              torch.from_numpy(y)[None],
+                              torch.tensor([cfg.xhat0], dtype=torch.float64))
+    np.testing.assert_allclose(xhat[:-1], out.filtered[0].numpy(), rtol=0, atol=1e-9)
+    t_true, x, xhat_true = ros.node.aligned("true_state", "estimated_state")
+    err = np.linalg.norm(x - xhat_true, axis=1)
+    assert err[0] > 0.3 and err[t_true - t_true[0] >= 4.0].max() < 0.05, err
+    # Its SMC constants are the file's: a change at run time is refused, saying why.
+    setter = ros.node.create_client(SetParameters, "/observer/set_parameters")
+    result = ros.call(setter, SetParameters.Request(parameters=[Parameter(
+        "observer.k0", value=2.0).to_parameter_msg()]), 30, "set_parameters").results[0]
+    assert not result.successful and "are the model file's" in result.reason, result.reason
+
+
+def test_a_riccati_model_is_refused_in_a_gain_network_mode(ros, tmp_path):
+    model = tmp_path / "sin_cos_riccati.pt"
+    _riccati_model(model, 1.0)
+    ros.start("observer_node", "--params-file", str(REPO / "config/sin_cos_oscillator.yaml"),
+              "-p", f"observer.model:={model}")
+    assert ros.wait_exit("observer_node", 30) == 2
+    assert ("holds a learned Riccati gain, which observer mode 'nn' cannot run; run it with "
+            "observer.mode: riccati") in ros.log("observer_node")
+    ros.start("fleet_observer_node", "--params-file",
+              str(REPO / "config/sin_cos_oscillator.yaml"), "-p", "observer.mode:=riccati",
+              "-p", f"observer.model:={model}", "-p", "fleet.namespaces:=[a, b]")
+    assert ros.wait_exit("fleet_observer_node", 30) == 2
+    assert "observer.mode 'riccati' runs in observer_node" in ros.log("fleet_observer_node")

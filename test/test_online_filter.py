@@ -73,6 +73,7 @@ def test_the_riccati_observer_online_is_its_rollout_tick_by_tick():
         batch = observer.rollout(traj.t, traj.u, traj.y, xhat0)
     online = OnlineObserver(observer, xhat0[0].tolist())
     assert online.backend == "torch" and "filter" in online.fast_path_problem
+    online.warm_up()  # as the node does: throw-away steps that must leave P at P0
     predicted, filtered, ups = _online_run(online, traj)
     np.testing.assert_allclose(predicted, batch.xhat[0, :-1].numpy(), rtol=0, atol=1e-12)
     np.testing.assert_allclose(filtered, batch.filtered[0].numpy(), rtol=0, atol=1e-12)

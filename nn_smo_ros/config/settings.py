@@ -23,6 +23,7 @@ from .groups import PLANT_PARAM_PREFIX, SPECS, TRUTH_PARAM_PREFIX
 from .schema import ConfigError, ParamSpec
 
 if TYPE_CHECKING:  # the core (and torch) load only when a builder below runs
+    from ..core.baselines import FilterSettings
     from ..core.observer import ObserverSettings
     from ..core.signals import InputSignal
     from ..core.systems import Plant
@@ -269,6 +270,20 @@ class Config:
                 estimate_lower=self.estimate_box()[0], estimate_upper=self.estimate_box()[1])
         except ValueError as err:
             raise ConfigError(f"{self.source}: {err}") from err
+
+    def filter_settings(self, dt: Optional[float] = None) -> FilterSettings:
+        """
+        Return the settings of a filter mode (``observer.mode: riccati``), dt as observer_settings.
+
+        Its dt, integrator, divergence bound and saturation box are the observer's; Q, R
+        and P0 are the model file's.
+        """
+        from ..core.baselines import FilterSettings
+        lower, upper = self.estimate_box()
+        return FilterSettings(dt=float(dt if dt is not None else self["simulation.dt"]),
+                              integrator=self["observer.integrator"],
+                              divergence_bound=self["observer.divergence_bound"],
+                              estimate_lower=lower, estimate_upper=upper)
 
     def training_settings(self) -> TrainingSettings:
         """Optimiser and loss settings."""

@@ -30,6 +30,11 @@ MODES = {
     "smc": (False, False, True),           # sliding-mode term only
 }
 
+#: The filter modes: their model file holds a learned Riccati gain
+#: (:class:`nn_smo_ros.core.riccati.RiccatiGain`, issue 17), not a gain network.
+RICCATI_MODE = "riccati"
+FILTER_MODES = (RICCATI_MODE,)
+
 #: Fixed-step integrators (:data:`nn_smo_ros.core.integrators.INTEGRATORS` implements them).
 INTEGRATOR_NAMES = ("euler", "rk4")
 

@@ -59,9 +59,21 @@ class Update:
     event: str
     predicted_steps: int = 0
     missed_samples: int = 0
-    #: A filter's updated estimate ``x̂(k|k)`` (n,), which has used ``y`` at ``t``; None
-    #: for the gain-network observers, whose ``xhat`` is ``x̂(k|k-1)``.
+    #: A filter's updated estimate ``x̂(k|k)`` (n,), which has used ``y`` at ``t``, and its
+    #: output (m,); None for the gain-network observers, whose ``xhat`` is ``x̂(k|k-1)``.
     filtered: Optional[np.ndarray] = None
+    filtered_output: Optional[np.ndarray] = None
+
+    def published(self) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """
+        Return what a node publishes at ``t``: the best estimate there, its output, ``s``.
+
+        The filtered estimate where there is one (a filter's), else ``xhat``; ``s`` is the
+        innovation ``y - yhat`` either way (what the gain and the SMC term acted on).
+        """
+        if self.filtered is None:
+            return self.xhat, self.yhat, self.s
+        return self.filtered, self.filtered_output, self.s
 
     def describe(self) -> str:
         """Describe the event for a log: 'gap_predicted at t = 3.200 s (40 predicted steps)'."""
@@ -439,6 +451,7 @@ class OnlineObserver:
         y = self.stepper.plant.output(self.xhat0)
         for k in range(steps):
             self.stepper.step(self.xhat0, k * self.dt, self.u, y)
+        self._reset_covariance()  # a filter's steps moved its P: the first real one starts at P0
 
     def reset(self) -> None:
         """Forget the estimate and the time base: the next measurement starts from ``xhat0``."""
@@ -546,9 +559,11 @@ class OnlineObserver:
         event, predicted, missed = self.prepare(t, y)
         yhat = self.stepper.plant.output(self.xhat)
         nxt = self.stepper.step(self.xhat, t - self.t0, self.u, y.reshape(1, -1), yhat)
-        filtered = None if self.filter is None else self.filter.filtered[0].copy()
         update = self.commit(t, y, yhat, nxt, event, predicted, missed=missed)
-        update.filtered = filtered
+        if self.filter is not None:
+            filtered = self.filter.filtered
+            update.filtered = filtered[0].copy()
+            update.filtered_output = self.stepper.plant.output(filtered)[0].copy()
         return update
 
     def prepare(self, t: float, y: np.ndarray) -> Tuple[str, int, int]:

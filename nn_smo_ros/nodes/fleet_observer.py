@@ -43,6 +43,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from ..config import Config, ConfigError
+from ..core.choices import FILTER_MODES
 from ..core.diagnostics import EstimatorStatistics, RejectLog, fleet_report
 from ..core.fleet import FleetObserver
 from ..core.observer import Observer
@@ -87,6 +88,10 @@ class FleetObserverNode(Node):
         self.cfg: Config = declare_config(self, "fleet_observer_node")
         cfg = self.cfg
         self.plant = cfg.plant
+        if cfg["observer.mode"] in FILTER_MODES:  # a covariance per plant: not batched yet
+            raise ConfigError(f"{cfg.source}: fleet_observer_node runs the gain-network and "
+                              f"constant modes; observer.mode '{cfg['observer.mode']}' runs in "
+                              "observer_node, one node per plant")
         settings = cfg.observer_settings()
         gain_network, watch, self.model_id = load_configured_model(
             cfg, settings, self.get_logger().warn)

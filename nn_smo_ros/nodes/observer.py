@@ -18,7 +18,10 @@
 Subscribes to ``measured_output`` and ``input`` (sensor_msgs/JointState); for each accepted
 measurement publishes ``estimated_state`` (x̂), ``estimated_output`` (ŷ = h(x̂)) and
 ``output_error`` (s = y − ŷ), stamped as the measurement, then steps the observer
-(:mod:`nn_smo_ros.core.observer`). Every decision is the core's (:mod:`~.core.online`,
+(:mod:`nn_smo_ros.core.observer`). In ``observer.mode: riccati`` (the learned Riccati
+observer, :mod:`nn_smo_ros.core.riccati`) the estimate published is the filtered one,
+x̂(k|k), which has used that measurement, with its output; ``output_error`` stays the
+innovation y − h(x̂(k|k−1)). Every decision is the core's (:mod:`~.core.online`,
 :mod:`~.core.dropout`, :mod:`~.core.diagnostics`; ``docs/observer_policies.md``).
 ``~/reset`` (std_srvs/Trigger) re-initialises the estimate; ``/diagnostics`` reports
 rates, compute time, rejections, the model, and ``ready`` with the matched endpoints.
@@ -40,9 +43,9 @@ from std_srvs.srv import Trigger
 from ..config import Config
 from ..core.diagnostics import EstimatorStatistics, ObserverStatus
 from ..core.dropout import DropoutPrediction
-from ..core.observer import Observer
+from ..core.choices import FILTER_MODES
 from ..core.online import MeasurementQueue, OnlineObserver, Rejected
-from ..experiment import load_configured_model
+from ..experiment import configured_observer
 from .endpoints import EstimatePublishers, MeasurementSubscriptions
 from .messages import (INPUT, MEASURED_OUTPUT, diagnostic_array, from_joint_state, service_qos,
                        stamp_after)
@@ -61,10 +64,10 @@ class ObserverNode(Node):
         self.cfg: Config = declare_config(self, "observer_node")
         cfg = self.cfg
         self.plant = cfg.plant
-        settings = cfg.observer_settings()
-        gain_network, self.model_watch, self.model_id = load_configured_model(
-            cfg, settings, self.get_logger().warn)
-        self.observer = Observer(self.plant, settings, gain_network)
+        built = configured_observer(cfg, self.get_logger().warn)
+        settings, self.model_watch, self.model_id = (built.settings, built.model_watch,
+                                                     built.model_id)
+        self.observer = built.observer
         self.online = OnlineObserver(self.observer, cfg.xhat0, **cfg.online_policies())
         if cfg["observer.fast_path"] and self.online.backend != "numpy":
             self.get_logger().warn(f"NumPy fast path not used, stepping through torch: "
@@ -95,13 +98,14 @@ class ObserverNode(Node):
             self.create_timer(self.queue.input_wait, lambda: self.queue.poll(time.monotonic()))
         if cfg["observer.predict_after"] > 0:  # at the model rate on the node's clock
             self.create_timer(settings.dt, self._predict_tick)
-        self.info = {"model": self.model_id, "mode": settings.mode,
+        mode = cfg["observer.mode"]
+        self.info = {"model": self.model_id, "mode": mode,
                      "plant": f"{self.plant.name} (y = {', '.join(self.plant.output_names)})",
                      "step_backend": self.online.backend}  # for /diagnostics
         bounds = self.observer.bounds
         self.get_logger().info(
-            f"observing {self.plant!r} in mode '{settings.mode}' (K0 = {settings.k0}, "
-            f"alpha = {settings.alpha}, dt = {settings.dt} s, {settings.integrator}), model "
+            f"observing {self.plant!r} in mode '{mode}' ({built.description}, "
+            f"dt = {settings.dt} s, {settings.integrator}), model "
             f"{self.model_watch.path if self.model_watch else 'none'}, {self.online.backend} step"
             + (f"; estimate saturated to {list(bounds.lower)} .. {list(bounds.upper)}"
                if bounds.active else ""))
@@ -154,7 +158,7 @@ class ObserverNode(Node):
         if resumed := self.dropout.measured(arrived_ns, round(t * 1e9)):
             self.get_logger().info(resumed)
         self.last_header = msg.header  # stamp and frame of open-loop predictions
-        self.estimates.publish(msg.header, (update.xhat, update.yhat, update.s))
+        self.estimates.publish(msg.header, update.published())
         if event := self.status.measured(update, self.observer.bounds.at_bound(update.xhat)):
             self.get_logger().warn(event, throttle_duration_sec=1.0)
         self.stats.tick(start)
@@ -185,6 +189,11 @@ class ObserverNode(Node):
         return response
 
     def _on_set_parameters(self, params: List[Parameter]) -> SetParametersResult:
+        if self.cfg["observer.mode"] in FILTER_MODES and any(
+                p.name in RUNTIME_PARAMETERS for p in params):
+            return SetParametersResult(successful=False, reason=(
+                f"in observer.mode '{self.cfg['observer.mode']}' the SMC term's constants are "
+                "the model file's (learned with Q, R and P0); retrain to change them"))
         new_cfg, reason = runtime_update(self.cfg, params, RUNTIME_PARAMETERS,
                                          Config.observer_settings)
         if new_cfg is None:

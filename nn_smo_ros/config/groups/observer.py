@@ -17,14 +17,17 @@ from __future__ import annotations
 
 from typing import Tuple
 
-from ...core.choices import INTEGRATOR_NAMES, MODES
+from ...core.choices import FILTER_MODES, INTEGRATOR_NAMES, MODES
 from ..schema import ParamSpec
 from ..schema import parameter as _p
 
 PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("observer.mode", "str", "nn",
        "nn (gain network only: the best found, docs/results.md), nn_smc (the paper: gain "
-       "network + adaptive SMC), constant_smc, constant, smc", choices=tuple(MODES)),
+       "network + adaptive SMC), constant_smc, constant, smc; riccati (the learned Riccati "
+       "gain of issue 17: a filter with the adaptive SMC term and the model calibrated from "
+       "logs, all from its model file; it publishes the filtered estimate x̂(k|k))",
+       choices=tuple(MODES) + FILTER_MODES),
     # Upper bounds: a K0 or alpha beyond 1e4 is a typo, never a tuning (K0 dt > 2 is
     # already unstable at dt = 0.01; 1e300 diverged 271 times in 4 s on the tanks).
     _p("observer.k0", "float", 5.0, "SMC gain K0 in K = K0 + alpha ||s||^2 (1/s)", low=0.0,
