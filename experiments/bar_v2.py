@@ -46,6 +46,7 @@ from nn_smo_ros.core.baselines import (ExtendedKalmanFilter, FilterSettings,
                                        UnscentedKalmanFilter, high_gain_settings)
 from nn_smo_ros.core.metrics import Headline
 from nn_smo_ros.core.observer import Observer
+from nn_smo_ros.core.riccati_training import ahead_steps
 from nn_smo_ros.core.scorecard import output_prediction_errors
 from nn_smo_ros.evaluation import TestSet, diverged_runs, make_estimator, score_estimate
 
@@ -61,16 +62,11 @@ KALMAN_P0 = (0.1, 3.0)
 #: The high-gain observer's θ, 1/s: 40 values, log-spaced.
 HIGH_GAIN_THETAS = tuple(float(v) for v in np.logspace(-1.0, 2.0, 40))
 CONSTANT_GAIN_CANDIDATES = 60
-#: The state-free objective's prediction horizon: a tenth of the transient window, at
-#: least ten samples: long enough for the unmeasured states to reach the output.
-AHEAD_FRACTION = 0.1
+#: The state-free objective's prediction horizon is the core's
+#: (:func:`nn_smo_ros.core.riccati_training.ahead_steps`): a tenth of the transient
+#: window, at least ten samples, long enough for the unmeasured states to reach the output.
 #: Predictions from every so many samples (the objective's cost, not its meaning).
 AHEAD_EVERY = 10
-
-
-def ahead_steps(dt: float, transient: float) -> int:
-    """Return the state-free objective's horizon in samples."""
-    return max(10, int(round(AHEAD_FRACTION * transient / dt)))
 
 
 def candidates(cfg: Config, method: str) -> List[Dict[str, Any]]:

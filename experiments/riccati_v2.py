@@ -36,7 +36,7 @@ where it predicts the tuning set's measurements better than the datasheet's does
 Training starts from the state-free-tuned EKF of the record (isotropic q, r, p0, the
 datasheet's coefficients) and learns diagonal Q, R, P0, the SMC's k0 and boundary layer
 and the coefficient factors on the same objective family: the output predicted
-:func:`~experiments.bar_v2.ahead_steps` ahead, over the whole record and after the
+:func:`~nn_smo_ros.core.riccati_training.ahead_steps` ahead, over the whole record and after the
 transient, each counted in decades (``log_terms``).
 
 Run: ``python -m experiments.riccati_v2 --records DIR --output DIR [--configs ...]
@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
 from pathlib import Path
 from typing import Any, Dict, List, Optional
@@ -56,12 +55,12 @@ import torch
 from nn_smo_ros.cli.common import run_main
 from nn_smo_ros.config import Config, load_config
 from nn_smo_ros.core.baselines import FilterSettings
-from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
-from nn_smo_ros.core.training import (TrainingData, TrainingSettings, observer_loss,
-                                      train_gain_network)
+from nn_smo_ros.core.riccati import RiccatiObserver
+from nn_smo_ros.core.riccati_training import SmcStart, keeps_calibration, objective
+from nn_smo_ros.core.riccati_training import train_design as core_train_design
+from nn_smo_ros.core.training import TrainingData
 
-from experiments.bar_v2 import (ahead_steps, baseline_config, run_variant, score_sets,
-                                scoring_config, verdict)
+from experiments.bar_v2 import baseline_config, run_variant, score_sets, scoring_config, verdict
 from experiments.conditions_v2 import (CONFIGS, PHYSICAL_CONSTANTS, QUICK, VARIANT_BY_NAME,
                                        VARIANTS, Conditions, Sizes, config_path,
                                        make_conditions, output_spread)
@@ -75,8 +74,6 @@ LBFGS_STEPS = 4
 #: The paper's seven systems, one configuration each.
 SYSTEMS = ("rossler", "harmonic_oscillator", "sin_cos_oscillator", "sanfelice",
            "sanfelice_modified", "three_tank_exp1", "reverse_duffing")
-#: Initial seeds > 0 scale each learned constant by exp(N(0, JITTER²)).
-JITTER = 1.0
 
 
 def training_data(test_set) -> TrainingData:
@@ -85,24 +82,18 @@ def training_data(test_set) -> TrainingData:
     return TrainingData(t=traj.t, u=traj.u, y=traj.y, xhat0=test_set.xhat0)
 
 
-def training_settings(cfg: Config, conditions: Conditions, seed: int,
-                      adam_steps: int = ADAM_STEPS) -> TrainingSettings:
-    """Return the state-free objective: k-ahead prediction, whole record and late, in logs."""
-    dt = cfg["simulation.dt"]
+def objective_for(cfg: Config, conditions: Conditions, adam_steps: int = ADAM_STEPS):
+    """Return ``seed -> TrainingSettings``: the core's objective on this cell's sets."""
     span = float(conditions.sets["training"].trajectories.t[-1])
-    return TrainingSettings(
-        adam_steps=adam_steps, adam_lr=ADAM_LR, lbfgs_steps=LBFGS_STEPS, weight_penalty=0.0,
-        mse_d_weight=0.0, mse_y_weight=0.0, ahead_steps=ahead_steps(dt, conditions.transient),
-        ahead_weight=1.0, ahead_late_weight=1.0, late_start=min(conditions.transient, span / 2),
-        ahead_every=10, log_terms=True, seed=seed, log_every=5)
+    return lambda seed: objective(cfg["simulation.dt"], conditions.transient, span, seed,
+                                  adam_steps, ADAM_LR, LBFGS_STEPS)
 
 
-def make_observer(cfg: Config, gain: RiccatiGain) -> RiccatiObserver:
-    """Return the Riccati observer with the baselines' RK4 model and saturation box."""
+def filter_settings(cfg: Config) -> FilterSettings:
+    """Return the filter's settings: the baselines' RK4 model and saturation box."""
     lower, upper = cfg.estimate_box()
-    settings = FilterSettings(dt=cfg["simulation.dt"], integrator="rk4",
-                              estimate_lower=lower, estimate_upper=upper)
-    return RiccatiObserver(cfg.plant, settings, gain)
+    return FilterSettings(dt=cfg["simulation.dt"], integrator="rk4",
+                          estimate_lower=lower, estimate_upper=upper)
 
 
 #: The designs: name -> (SMC term on, model calibrated); the first calibrates the model,
@@ -115,24 +106,6 @@ DESIGNS = {"riccati_smc_cal": (True, True), "riccati_cal": (False, True),
 def calibrated_coefficients(cfg: Config) -> Dict[str, float]:
     """Return the coefficients a calibrated design learns: all but the constants of nature."""
     return {k: v for k, v in cfg.plant.params.items() if k not in PHYSICAL_CONSTANTS}
-
-
-def initial_gain(cfg: Config, start: Dict[str, float], smc: bool, seed: int,
-                 calibrate: bool = False) -> RiccatiGain:
-    """Return the seed's starting constants: the state-free EKF's, jittered for seeds > 0."""
-    plant = cfg.plant
-    gain = RiccatiGain(plant.n, plant.m, q=start["q"], r=start["r"], p0=start["p0"],
-                       k0=cfg["observer.k0"] if smc else 0.0,
-                       boundary_layer=cfg["observer.boundary_layer"],
-                       alpha=cfg["observer.alpha"],
-                       coefficients=calibrated_coefficients(cfg) if calibrate else None)
-    if seed:
-        gen = torch.Generator().manual_seed(seed)
-        with torch.no_grad():  # the coefficients start at the datasheet's
-            for name, p in gain.named_parameters():
-                if name != "log_coefficient_scale":
-                    p.add_(JITTER * torch.randn(p.shape, generator=gen, dtype=p.dtype))
-    return gain
 
 
 class _Filtered:
@@ -151,59 +124,27 @@ def train_design(label: str, cfg: Config, conditions: Conditions, start: Dict[st
                  smc: bool, calibrate: bool, seeds: int, adam_steps: int,
                  progress=print) -> Dict[str, Any]:
     """
-    Train one design from ``seeds`` starts on the ``training`` set's measurements.
+    Train one design (:func:`nn_smo_ros.core.riccati_training.train_design`) on the cell.
 
-    Returns the design's record: the seed best on the ``tuning`` set's measurements (its
-    state is never read), its learned values, every try, and the trained observer under
+    From the ``training`` set's measurements, the seed best on the ``tuning`` set's (its
+    state is never read). Returns the design's record, with the trained observer under
     ``"observer"`` (dropped before the record is saved).
     """
-    data = training_data(conditions.sets["training"])
-    validation = training_data(conditions.sets["tuning"])
-    tries = []
-    for seed in range(seeds):
-        settings = training_settings(cfg, conditions, seed, adam_steps)
-        observer = make_observer(cfg, initial_gain(cfg, start, smc, seed, calibrate))
-        result = train_gain_network(observer, data, settings, progress=False)
-        with torch.no_grad():
-            val = float(observer_loss(observer, validation, settings)["loss"])
-        tries.append({"seed": seed, "train_loss": result.best_loss, "val_loss": val,
-                      "seconds": result.wall_time_s, "values": observer.gain_network.values(),
-                      "state": {k: v.clone() for k, v in
-                                observer.gain_network.state_dict().items()}})
-        progress(f"  {cfg.plant.name} / {conditions.variant.name} {label} seed {seed}: "
-                 f"train {result.best_loss:.3f} val {val:.3f} in {result.wall_time_s:.0f} s")
-    finite = [t for t in tries if math.isfinite(t["val_loss"])] or tries
-    best = min(finite, key=lambda t: t["val_loss"])
-    gain = initial_gain(cfg, start, smc, 0, calibrate)
-    gain.load_state_dict(best["state"])
-    return {"seed": best["seed"], "val_loss": best["val_loss"], "values": best["values"],
-            "tries": [{k: v for k, v in t.items() if k != "state"} for t in tries],
-            "observer": make_observer(cfg, gain)}
+    prefix = f"{cfg.plant.name} / {conditions.variant.name} {label}"
+    design = core_train_design(
+        cfg.plant, filter_settings(cfg), training_data(conditions.sets["training"]),
+        training_data(conditions.sets["tuning"]), start,
+        SmcStart(cfg["observer.k0"], cfg["observer.boundary_layer"], cfg["observer.alpha"])
+        if smc else None, calibrated_coefficients(cfg) if calibrate else None, seeds,
+        objective_for(cfg, conditions, adam_steps), progress, prefix)
+    return {"seed": design.seed, "val_loss": design.val_loss,
+            "values": design.observer.gain_network.values(), "tries": design.tries,
+            "observer": design.observer}
 
 
 #: The two-stage design: the model calibrated by the calibrating design, then fixed, and the
 #: gain tuned again on it, starting from the state-free EKF of that model.
 TUNED = "riccati_smc_tuned"
-
-
-#: What the calibrated model must gain on the tuning set's objective, in decades (the
-#: sum of its terms): one term's gain for a 5 % lower RMSE, the bar's margin of a tie.
-GUARD_MARGIN = 2.0 * math.log10(1.05)
-
-
-def guard(calibrated_loss: float, nominal_loss: float) -> str:
-    """
-    Return the design kept by the identifiability guard: :data:`TUNED` or ``riccati_smc``.
-
-    The calibrated model is kept only where it predicts the unseen tuning set's
-    measurements better than the datasheet's by :data:`GUARD_MARGIN`. A direction of the
-    coefficients that the outputs do not resolve (system 4's ``a`` and ``b`` scaled
-    together change the objective by about 0.01 decade over ±20 %) may be calibrated to
-    anywhere along it; the guard then keeps the datasheet's model.
-    """
-    if not math.isfinite(nominal_loss) or calibrated_loss < nominal_loss - GUARD_MARGIN:
-        return TUNED
-    return "riccati_smc"
 
 
 def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
@@ -249,8 +190,11 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     observers[TUNED] = design.pop("observer")
     design["values"]["coefficients"] = coefficients
     out["designs"][TUNED] = design
-    out["kept"] = guard(out["designs"][TUNED]["val_loss"],
-                        out["designs"]["riccati_smc"]["val_loss"])
+    # The identifiability guard: the calibrated model only where the tuning set's
+    # measurements resolve it.
+    out["kept"] = TUNED if keeps_calibration(out["designs"][TUNED]["val_loss"],
+                                             out["designs"]["riccati_smc"]["val_loss"]) \
+        else "riccati_smc"
     for label, design in out["designs"].items():
         observer = observers[label]
         for form, estimator in (("predicted", observer), ("filtered", _Filtered(observer))):

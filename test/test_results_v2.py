@@ -182,6 +182,7 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     assert again.count(results_v2.BEGIN) == 1 and again.endswith(older)
     # The learned Riccati gain on the same records: trained, scored both ways, judged.
     from experiments import riccati_v2
+    from nn_smo_ros.core.riccati_training import keeps_calibration
     out = tmp_path / "riccati"
     assert riccati_v2.main(["--quick", "--records", str(tmp_path / "v2" / "records"),
                             "--output", str(out), "--configs", "reverse_duffing",
@@ -200,8 +201,8 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     tuned = result["designs"][riccati_v2.TUNED]
     assert tuned["values"]["coefficients"] == smc["values"]["coefficients"]
     assert tuned["values"]["smc"] and len(tuned["tries"]) == 1
-    assert result["kept"] == riccati_v2.guard(tuned["val_loss"],
-                                              result["designs"]["riccati_smc"]["val_loss"])
+    kept = keeps_calibration(tuned["val_loss"], result["designs"]["riccati_smc"]["val_loss"])
+    assert result["kept"] == (riccati_v2.TUNED if kept else "riccati_smc")
     assert set(result["calibrated_bar"]["methods"]) == set(bar_v2.BASELINES)
     assert result["truth_coefficients"] == pytest.approx({"a": 1.1, "b": 1.1})
     for design in result["designs"].values():
@@ -220,17 +221,6 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     assert all(methods[method]["state_free"]["objective"] <= m["state_free"]["objective"]
                for m in methods.values())
     assert f"| calibrated model + {method} (state-free pick), pred |" in text
-
-
-def test_the_identifiability_guard_keeps_a_calibration_only_for_a_clear_gain():
-    from experiments import riccati_v2
-    margin = riccati_v2.GUARD_MARGIN
-    assert margin == pytest.approx(0.0424, abs=1e-4)  # 5 % in RMSE, in decades of MSE
-    assert riccati_v2.guard(-3.0 - 1.01 * margin, -3.0) == riccati_v2.TUNED
-    assert riccati_v2.guard(-3.0 - 0.99 * margin, -3.0) == "riccati_smc"
-    assert riccati_v2.guard(-2.9, -3.0) == "riccati_smc"
-    assert riccati_v2.guard(math.nan, -3.0) == "riccati_smc"  # a diverged calibration
-    assert riccati_v2.guard(-3.0, math.nan) == riccati_v2.TUNED
 
 
 def test_a_cuda_device_is_refused_clearly_where_there_is_none(capsys):

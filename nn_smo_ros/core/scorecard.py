@@ -241,39 +241,48 @@ def tune_kalman_state_free(plant: Plant, filter_class, u: torch.Tensor, y: torch
                            xhat0: torch.Tensor, dt: float, integrator: str, steps: int,
                            start: int, q_values: Sequence[float] = STATE_FREE_Q,
                            r_values: Sequence[float] = STATE_FREE_R,
-                           p0_values: Sequence[float] = STATE_FREE_P0) -> "StateFreeTuning":
+                           p0_values: Sequence[float] = STATE_FREE_P0,
+                           every: int = 1) -> "StateFreeTuning":
     """
-    Tune a Kalman filter on a recording from the measurements alone.
+    Tune a Kalman filter on recordings from the measurements alone.
 
-    Every (q, r, p0) of the grid filters ``y`` (1, N, m) from ``xhat0`` (1, n) in one
-    batched rollout; the one with the lowest ``steps``-ahead output prediction RMSE from
-    ``start`` is kept. Returns a :class:`StateFreeTuning`.
+    Every (q, r, p0) of the grid filters each of the ``R`` recordings ``y`` (R, N, m), from
+    ``xhat0`` (R, n), with the inputs ``u`` ((N, p) shared or (R, N, p)), all in one batched
+    rollout; the one with the lowest mean ``steps``-ahead output prediction RMSE from
+    ``start`` over the recordings is kept (predicted from every ``every``-th sample), a
+    diverged recording counting as infinite. Returns a :class:`StateFreeTuning`.
     """
     from .baselines import FilterSettings
     grid = [(q, r, p0) for q in q_values for r in r_values for p0 in p0_values]
-    q, r, p0 = (torch.tensor(values, dtype=torch.float64) for values in zip(*grid))
-    count = len(grid)
+    runs, count = y.shape[0], len(grid)
+    # Rows are candidate-major: candidate k filters recording j in row k * runs + j.
+    q, r, p0 = (torch.tensor(values, dtype=torch.float64).repeat_interleave(runs)
+                for values in zip(*grid))
     settings = FilterSettings(dt=dt, q=q, r=r, p0=p0, integrator=integrator)
+    u_all = u if u.dim() == 2 else u.repeat(count, 1, 1)
+    y_all = y.repeat(count, 1, 1)
     with torch.no_grad():
         rollout = filter_class(plant, settings).rollout(
-            torch.arange(y.shape[1], dtype=torch.float64) * dt, u, y.expand(count, -1, -1),
-            xhat0.expand(count, -1))
+            torch.arange(y.shape[1], dtype=torch.float64) * dt, u_all, y_all,
+            xhat0.repeat(count, 1))
     xhat = rollout.xhat
-    scores = prediction_rmse(output_prediction_errors(plant, u, y.expand(count, -1, -1),
-                                                      xhat, steps, dt, integrator), start)
+    per_run = prediction_rmse(output_prediction_errors(plant, u_all, y_all, xhat, steps, dt,
+                                                       integrator, every), start)
+    per_run = np.where(np.isfinite(per_run), per_run, np.inf).reshape(count, runs)
+    scores = per_run.mean(axis=1)
     best = int(np.argmin(scores))
+    rows = slice(best * runs, (best + 1) * runs)
     params = dict(zip(("q", "r", "p0"), grid[best]))
-    return StateFreeTuning(params, xhat[best:best + 1], scores,
-                           rollout.innovation_cov[best:best + 1])
+    return StateFreeTuning(params, xhat[rows], scores, rollout.innovation_cov[rows])
 
 
 class StateFreeTuning(NamedTuple):
     """
     What :func:`tune_kalman_state_free` found.
 
-    ``params`` (q, r, p0) of the kept candidate, its estimate ``xhat`` (1, N, n), every
-    candidate's objective ``scores`` (candidates,), and the kept filter's innovation
-    covariances ``innovation_cov`` (1, N-1, m, m).
+    ``params`` (q, r, p0) of the kept candidate, its estimates ``xhat`` (R, N, n) of the R
+    recordings, every candidate's objective ``scores`` (candidates,), and the kept
+    filter's innovation covariances ``innovation_cov`` (R, N-1, m, m).
     """
 
     params: Dict[str, float]

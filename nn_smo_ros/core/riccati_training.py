@@ -1,0 +1,250 @@
+# Copyright 2026 nn_smo_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Training the learned Riccati gain (:mod:`.riccati`) from measurements alone.
+
+Three stages, each from a state-free-tuned EKF's constants, each kept by the validation
+measurements (never a state):
+
+1. **calibrate**: the constants and a factor on each plant coefficient, jointly;
+2. **tune**: the model fixed at stage 1's coefficients, the constants trained again
+   (jointly, ``Q`` grows early to absorb the model error the training starts with, and
+   stays there);
+3. **guard**: the same constants trained on the datasheet's model. The calibrated model is
+   kept only where it predicts the validation measurements better by
+   :data:`GUARD_MARGIN`: the outputs do not resolve every direction of the coefficients
+   (system 4's ``a`` and ``b`` scaled together move the objective by about 0.01 decade
+   over ±20 %), and a calibration can go anywhere along such a ridge.
+
+The objective (:func:`objective`) is the output predicted a tenth of the transient ahead,
+over the whole record and after the transient, each term counted in decades. The bench
+(``experiments/riccati_v2.py``) and ``nn_smo_train`` (``training.design: riccati``) both
+train through here.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Dict, List, Mapping, Optional
+
+import torch
+
+from .baselines import FilterSettings
+from .riccati import RiccatiGain, RiccatiObserver
+from .systems import Plant
+from .training import TrainingData, TrainingSettings, observer_loss, train_gain_network
+
+#: Seeds > 0 start each learned constant scaled by exp(N(0, JITTER²)).
+JITTER = 1.0
+#: What the calibrated model must gain on the validation objective, in decades (the sum of
+#: its terms): one term's gain for a 5 % lower RMSE, the v2 bar's margin of a tie.
+GUARD_MARGIN = 2.0 * math.log10(1.05)
+#: The fraction of the transient the output is predicted ahead (the v2 bar's state-free
+#: objective).
+AHEAD_FRACTION = 0.1
+
+
+def ahead_steps(dt: float, transient: float) -> int:
+    """Return the objective's prediction horizon in samples (at least 10)."""
+    return max(10, int(round(AHEAD_FRACTION * transient / dt)))
+
+
+def objective(dt: float, transient: float, span: float, seed: int, adam_steps: int = 12,
+              adam_lr: float = 0.2, lbfgs_steps: int = 4) -> TrainingSettings:
+    """
+    Return the state-free training objective and optimiser of the Riccati gain.
+
+    ``dt`` (s) the sample period, ``transient`` (s) the window after which the estimate
+    should have converged, ``span`` (s) the records' length; the output predicted
+    :func:`ahead_steps` ahead, over the whole record and from ``min(transient, span/2)``
+    on, every 10th sample, the two terms' logarithms added.
+    """
+    return TrainingSettings(
+        adam_steps=adam_steps, adam_lr=adam_lr, lbfgs_steps=lbfgs_steps, weight_penalty=0.0,
+        mse_d_weight=0.0, mse_y_weight=0.0, ahead_steps=ahead_steps(dt, transient),
+        ahead_weight=1.0, ahead_late_weight=1.0, late_start=min(transient, span / 2),
+        ahead_every=10, log_terms=True, seed=seed, log_every=5)
+
+
+@dataclass
+class SmcStart:
+    """The SMC term's starting constants: ``k0`` (1/s), boundary layer (output), ``alpha``."""
+
+    k0: float
+    boundary_layer: float
+    alpha: float
+
+
+def initial_gain(plant: Plant, start: Mapping[str, float], smc: Optional[SmcStart], seed: int,
+                 coefficients: Optional[Mapping[str, float]] = None) -> RiccatiGain:
+    """
+    Return a seed's starting constants: the EKF's ``start`` (q, r, p0), jittered for seeds > 0.
+
+    ``smc`` None switches the SMC term off; ``coefficients`` (name -> nominal value) are
+    calibrated, starting at their nominal values.
+    """
+    gain = RiccatiGain(plant.n, plant.m, q=start["q"], r=start["r"], p0=start["p0"],
+                       k0=smc.k0 if smc else 0.0,
+                       boundary_layer=smc.boundary_layer if smc else 1.0,
+                       alpha=smc.alpha if smc else 0.0, coefficients=coefficients)
+    if seed:
+        gen = torch.Generator().manual_seed(seed)
+        with torch.no_grad():  # the coefficients start at the datasheet's
+            for name, p in gain.named_parameters():
+                if name != "log_coefficient_scale":
+                    p.add_(JITTER * torch.randn(p.shape, generator=gen, dtype=p.dtype))
+    return gain
+
+
+@dataclass
+class Design:
+    """One design trained from several seeds: the kept one and every try."""
+
+    observer: RiccatiObserver  # its gain is the seed best on the validation measurements
+    seed: int
+    val_loss: float
+    tries: List[Dict[str, Any]] = field(default_factory=list)
+    history: List[Dict[str, float]] = field(default_factory=list)  # the kept seed's losses
+
+
+def train_design(plant: Plant, settings: FilterSettings, data: TrainingData,
+                 validation: TrainingData, start: Mapping[str, float],
+                 smc: Optional[SmcStart], coefficients: Optional[Mapping[str, float]],
+                 seeds: int, objective_for: Callable[[int], TrainingSettings],
+                 progress: Callable[[str], None] = lambda line: None,
+                 label: str = "riccati") -> Design:
+    """
+    Train one design from ``seeds`` starts on ``data``; keep the best on ``validation``.
+
+    ``plant`` is the model, ``settings`` the filter's dt, integrator and box,
+    ``objective_for(seed)`` the :class:`TrainingSettings` of a seed. Each try records its
+    seed, losses, seconds and learned values.
+    """
+    tries = []
+    for seed in range(max(1, seeds)):
+        trained = objective_for(seed)
+        observer = RiccatiObserver(plant, settings,
+                                   initial_gain(plant, start, smc, seed, coefficients))
+        result = train_gain_network(observer, data, trained, progress=False)
+        with torch.no_grad():
+            val = float(observer_loss(observer, validation, trained)["loss"])
+        tries.append({"seed": seed, "train_loss": result.best_loss, "val_loss": val,
+                      "seconds": result.wall_time_s, "values": observer.gain_network.values(),
+                      "observer": observer, "history": result.history})
+        progress(f"  {label} seed {seed}: train {result.best_loss:.3f} val {val:.3f} in "
+                 f"{result.wall_time_s:.0f} s")
+    finite = [t for t in tries if math.isfinite(t["val_loss"])] or tries
+    best = min(finite, key=lambda t: t["val_loss"])
+    return Design(best["observer"], best["seed"], best["val_loss"],
+                  [{k: v for k, v in t.items() if k not in ("observer", "history")}
+                   for t in tries], best["history"])
+
+
+def state_free_start(plant: Plant, settings: FilterSettings, data: TrainingData, steps: int,
+                     runs: int = 10, every: int = 10) -> Dict[str, float]:
+    """
+    Return the EKF constants (q, r, p0) tuned on ``data``'s measurements alone.
+
+    The grid of :func:`.scorecard.tune_kalman_state_free` on the first ``runs``
+    recordings, scored by the output ``steps`` ahead from every ``every``-th sample.
+    """
+    from .baselines import ExtendedKalmanFilter
+    from .scorecard import tune_kalman_state_free
+    k = min(runs, data.y.shape[0])
+    u = data.u if data.u.dim() == 2 else data.u[:k]
+    return tune_kalman_state_free(plant, ExtendedKalmanFilter, u, data.y[:k], data.xhat0[:k],
+                                  settings.dt, settings.integrator, steps, 0,
+                                  every=every).params
+
+
+def keeps_calibration(calibrated_loss: float, nominal_loss: float,
+                      margin: float = GUARD_MARGIN) -> bool:
+    """
+    Return whether the identifiability guard keeps the calibrated model.
+
+    It does where the calibrated design's validation objective beats the datasheet
+    model's by ``margin`` (decades), or where the datasheet's diverged.
+    """
+    return not math.isfinite(nominal_loss) or calibrated_loss < nominal_loss - margin
+
+
+def calibrated_gain(tuned: RiccatiGain, nominal: Mapping[str, float],
+                    calibrated: Mapping[str, float]) -> RiccatiGain:
+    """
+    Return ``tuned``'s constants with the calibrated coefficients folded in, for one file.
+
+    ``tuned`` was trained on the model fixed at ``calibrated`` (name -> value); the result
+    carries ``calibrated / nominal`` as its coefficient factors.
+    """
+    gain = RiccatiGain(tuned.n, tuned.m, k0=1.0 if tuned.smc else 0.0, alpha=tuned.alpha,
+                       coefficients=dict(nominal))
+    state = {k: v for k, v in tuned.state_dict().items()
+             if k not in ("log_coefficient_scale", "nominal_coefficients")}
+    gain.load_state_dict({**gain.state_dict(), **state})
+    with torch.no_grad():
+        gain.log_coefficient_scale.copy_(torch.tensor(
+            [math.log(float(calibrated[k]) / float(nominal[k])) for k in gain.coefficient_names],
+            dtype=torch.float64))
+    return gain
+
+
+@dataclass
+class RiccatiTraining:
+    """What :func:`train_riccati` found: the kept gain and each stage's design."""
+
+    gain: RiccatiGain  # the kept constants, with the calibrated coefficients if kept
+    kept: str  # 'tuned' (calibrated model) or 'nominal'
+    calibrate: Design
+    tuned: Optional[Design]
+    nominal: Design
+    coefficients: Dict[str, float]  # stage 1's calibrated coefficients
+
+    def record(self) -> Dict[str, Any]:
+        """Return the stages as plain data (for a model file's metadata)."""
+        stages = {"calibrate": self.calibrate, "tuned": self.tuned, "nominal": self.nominal}
+        return {"kept": self.kept, "calibrated_coefficients": self.coefficients,
+                "stages": {name: {"seed": d.seed, "val_loss": d.val_loss, "tries": d.tries}
+                           for name, d in stages.items() if d is not None}}
+
+
+def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
+                  validation: TrainingData, start_for: Callable[[Plant], Mapping[str, float]],
+                  objective_for: Callable[[int], TrainingSettings], smc: Optional[SmcStart],
+                  calibrate: Mapping[str, float], seeds: int = 2,
+                  progress: Callable[[str], None] = lambda line: None) -> RiccatiTraining:
+    """
+    Calibrate, tune and guard (see the module docstring) from measurements alone.
+
+    ``start_for(model)`` returns the state-free-tuned EKF constants (q, r, p0) on a model;
+    ``calibrate`` the coefficients to calibrate (name -> nominal value; empty: none, and
+    only the datasheet's model is trained).
+    """
+    nominal = train_design(plant, settings, data, validation, start_for(plant), smc, None,
+                           seeds, objective_for, progress, "datasheet model")
+    if not calibrate:
+        return RiccatiTraining(nominal.observer.gain_network, "nominal", nominal, None,
+                               nominal, {})
+    joint = train_design(plant, settings, data, validation, start_for(plant), smc, calibrate,
+                         seeds, objective_for, progress, "calibrate")
+    with torch.no_grad():
+        coefficients = {k: float(v) for k, v in joint.observer.gain_network.coefficients().items()}
+    model = plant.with_coefficients(coefficients)
+    tuned = train_design(model, settings, data, validation, start_for(model), smc, None, seeds,
+                         objective_for, progress, "tune on the calibrated model")
+    if keeps_calibration(tuned.val_loss, nominal.val_loss):
+        gain = calibrated_gain(tuned.observer.gain_network, calibrate, coefficients)
+        return RiccatiTraining(gain, "tuned", joint, tuned, nominal, coefficients)
+    return RiccatiTraining(nominal.observer.gain_network, "nominal", joint, tuned, nominal,
+                           coefficients)

@@ -1,0 +1,135 @@
+# Copyright 2026 nn_smo_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Training the learned Riccati gain: calibrate, tune on the calibrated model, guard.
+
+The pieces of :mod:`nn_smo_ros.core.riccati_training` that ``nn_smo_train`` and the
+bench share: the state-free EKF start over several recordings, the guard's rule, the
+folding of a calibration into one gain, and the three stages on a plant 10 % off.
+"""
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from nn_smo_ros.core import make_plant, simulate
+from nn_smo_ros.core.baselines import ExtendedKalmanFilter, FilterSettings
+from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
+from nn_smo_ros.core.riccati_training import (GUARD_MARGIN, SmcStart, calibrated_gain,
+                                              keeps_calibration, objective, state_free_start,
+                                              train_riccati)
+from nn_smo_ros.core.scorecard import tune_kalman_state_free
+from nn_smo_ros.core.signals import InputSignal
+from nn_smo_ros.core.training import TrainingData
+
+pytestmark = pytest.mark.unit
+DT = 0.01
+
+
+def _data(plant, x0, xhat0, steps=300, seed=0):
+    x0 = torch.tensor(x0, dtype=torch.float64)
+    traj = simulate(plant, x0, InputSignal(), DT, steps, "rk4", measurement_noise_std=0.01,
+                    seed=seed)
+    return TrainingData(t=traj.t, u=traj.u, y=traj.y,
+                        xhat0=torch.tensor(xhat0, dtype=torch.float64))
+
+
+def _settings():
+    return FilterSettings(dt=DT, integrator="rk4", estimate_lower=[-5.0, -5.0],
+                          estimate_upper=[5.0, 5.0])
+
+
+def test_the_guard_keeps_a_calibration_only_for_a_clear_gain():
+    assert GUARD_MARGIN == pytest.approx(0.0424, abs=1e-4)  # 5 % in RMSE, decades of MSE
+    assert keeps_calibration(-3.0 - 1.01 * GUARD_MARGIN, -3.0)
+    assert not keeps_calibration(-3.0 - 0.99 * GUARD_MARGIN, -3.0)
+    assert not keeps_calibration(-2.9, -3.0)
+    assert not keeps_calibration(math.nan, -3.0)  # a diverged calibration
+    assert keeps_calibration(-3.0, math.nan)  # a diverged datasheet model
+
+
+def test_the_state_free_start_scores_every_recording():
+    plant = make_plant("reverse_duffing")
+    data = _data(plant, [[0.5, 0.5], [-0.8, 0.3], [0.2, -0.9]],
+                 [[-1.0, 1.0], [0.5, -0.5], [1.0, 1.0]])
+    grid = dict(q_values=(1e-6, 1e-3, 1.0), r_values=(1e-4, 1e-2), p0_values=(0.1, 10.0))
+    both = tune_kalman_state_free(plant, ExtendedKalmanFilter, data.u, data.y, data.xhat0,
+                                  DT, "rk4", 20, 0, **grid)
+    alone = [tune_kalman_state_free(plant, ExtendedKalmanFilter, data.u, data.y[k:k + 1],
+                                    data.xhat0[k:k + 1], DT, "rk4", 20, 0, **grid)
+             for k in range(3)]
+    # The mean over recordings of each candidate's score, each as if tuned alone.
+    np.testing.assert_allclose(both.scores, np.mean([a.scores for a in alone], axis=0),
+                               rtol=1e-12)
+    assert both.xhat.shape == (3, data.t.shape[0], 2)
+    for k, a in enumerate(alone):
+        if a.params == both.params:
+            np.testing.assert_allclose(both.xhat[k], a.xhat[0], rtol=0, atol=1e-12)
+    start = state_free_start(plant, _settings(), data, 20, runs=2, every=1)
+    assert set(start) == {"q", "r", "p0"}
+
+
+def test_a_calibration_folds_into_one_gain_that_runs_as_the_tuned_one():
+    plant = make_plant("reverse_duffing")
+    data = _data(plant.with_coefficients({"a": 1.1, "b": 1.1}), [[0.5, 0.5]], [[-1.0, 1.0]])
+    tuned = RiccatiGain(2, 1, q=1e-3, r=1e-4, p0=2.0, k0=0.7, boundary_layer=0.3, alpha=0.01)
+    with torch.no_grad():
+        tuned.log_q.add_(torch.tensor([0.5, -0.5], dtype=torch.float64))
+    calibrated = {"a": 1.08, "b": 1.12}
+    folded = calibrated_gain(tuned, {"a": 1.0, "b": 1.0}, calibrated)
+    assert folded.values()["coefficients"] == pytest.approx(calibrated, rel=1e-14)
+    assert {k: v for k, v in folded.values().items() if k != "coefficients"} \
+        == tuned.values()
+    with torch.no_grad():
+        a = RiccatiObserver(plant.with_coefficients(calibrated), _settings(), tuned).rollout(
+            data.t, data.u, data.y, data.xhat0)
+        b = RiccatiObserver(plant, _settings(), folded).rollout(data.t, data.u, data.y,
+                                                                data.xhat0)
+    assert torch.allclose(a.xhat, b.xhat, rtol=0, atol=1e-12)
+
+
+def test_three_stages_on_a_plant_off_its_datasheet_keep_the_calibration_it_needs():
+    plant = make_plant("reverse_duffing")
+    truth = plant.with_coefficients({"a": 1.2, "b": 1.2})
+    x0 = [[0.5, 0.5], [-0.8, 0.3], [0.2, -0.9], [0.9, 0.1]]
+    xhat0 = [[-1.0, 1.0], [0.5, -0.5], [1.0, 1.0], [0.0, 0.0]]
+    data = _data(truth, x0[:3], xhat0[:3], steps=400, seed=1)
+    validation = _data(truth, x0[3:], xhat0[3:], steps=400, seed=2)
+    lines = []
+    result = train_riccati(plant, _settings(), data, validation,
+                           lambda model: {"q": 1e-3, "r": 1e-4, "p0": 1.0},
+                           lambda seed: objective(DT, 2.0, 4.0, seed, adam_steps=6,
+                                                  lbfgs_steps=2),
+                           SmcStart(0.5, 1.0, 0.01), {"a": 1.0, "b": 1.0}, seeds=1,
+                           progress=lines.append)
+    assert [line.split(" seed")[0].strip() for line in lines] == [
+        "datasheet model", "calibrate", "tune on the calibrated model"]
+    # 20 % off is what the measurements resolve: the calibration is kept, and it moved
+    # every coefficient toward the truth.
+    assert result.kept == "tuned", result.record()
+    assert keeps_calibration(result.tuned.val_loss, result.nominal.val_loss)
+    for name, value in result.gain.values()["coefficients"].items():
+        assert abs(value - 1.2) < 0.5 * abs(1.0 - 1.2), result.gain.values()
+    record = result.record()
+    assert set(record["stages"]) == {"calibrate", "tuned", "nominal"}
+    # Told to calibrate nothing, only the datasheet's model is trained.
+    alone = train_riccati(plant, _settings(), data, validation,
+                          lambda model: {"q": 1e-3, "r": 1e-4, "p0": 1.0},
+                          lambda seed: objective(DT, 2.0, 4.0, seed, adam_steps=2,
+                                                 lbfgs_steps=0),
+                          SmcStart(0.5, 1.0, 0.01), {}, seeds=1)
+    assert alone.kept == "nominal" and alone.tuned is None
+    assert "coefficients" not in alone.gain.values()
