@@ -21,6 +21,7 @@ simulated experiment is set up the same way everywhere.
 from __future__ import annotations
 
 import json
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,10 +35,12 @@ from .core.gain_network import GainNetwork
 from .core.metrics import Headline, estimation_metrics
 from .core.choices import FILTER_MODES, MODES, RICCATI_MODE
 from .core.model_file import (FORMAT, RICCATI_FORMAT, ModelFileError, ModelFileWatch,
-                              build_metadata, check_model, load_model_file,
-                              riccati_gain_from_model, save_model)
+                              build_metadata, build_riccati_metadata, check_model,
+                              load_model_file, riccati_gain_from_model, save_model)
 from .core.observer import Observer
-from .core.riccati import RiccatiObserver
+from .core.riccati import RiccatiGain, RiccatiObserver
+from .core.riccati_training import (SmcStart, ahead_steps, objective, state_free_start,
+                                    train_riccati)
 from .core.recorded import (RecordedRun, RecordingError, Resampling, UniformPiece, segments,
                             to_uniform_grid)
 from .core.simulation import Trajectories, sample_box, simulate
@@ -267,19 +270,85 @@ def new_gain_network(cfg: Config, data: TrainingData) -> GainNetwork:
 
 @dataclass
 class TrainedModel:
-    """A trained gain network, its training record and the metadata written with it."""
+    """A trained gain (network or Riccati), its training record and its file's metadata."""
 
-    gain_network: GainNetwork
+    gain_network: torch.nn.Module  # a GainNetwork, or a RiccatiGain (training.design)
     result: TrainingResult
     metadata: Dict[str, Any]
+
+
+def observer_for(cfg: Config, gain: Optional[torch.nn.Module]):
+    """
+    Return the observer that runs ``gain`` on the configured plant (for evaluations).
+
+    A :class:`RiccatiGain` gets the learned Riccati observer (:meth:`Config.filter_settings`);
+    anything else the configured :class:`Observer`.
+    """
+    if isinstance(gain, RiccatiGain):
+        return RiccatiObserver(cfg.plant, cfg.filter_settings(), gain)
+    return Observer(cfg.plant, cfg.observer_settings(), gain)
+
+
+def _data_summary(cfg: Config, data: TrainingData, data_source: Optional[Dict[str, Any]]
+                  ) -> Dict[str, Any]:
+    return {"trajectories": int(data.y.shape[0]),
+            "horizon_s": float(data.t[-1] - data.t[0]),
+            "data_source": data_source or {"kind": "simulation", "seed": cfg["training.seed"]},
+            "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+
+
+def train_riccati_gain(cfg: Config, data: TrainingData, validation: Optional[TrainingData],
+                       progress: bool = True, data_source: Optional[Dict[str, Any]] = None
+                       ) -> TrainedModel:
+    """
+    Train the learned Riccati gain (``training.design: riccati``) on measurements alone.
+
+    :func:`.core.riccati_training.train_riccati`: calibrate the coefficients (unless
+    ``training.calibrate`` is false), tune on the calibrated model, guard, each stage from
+    the EKF tuned state-free on that model; ``training.riccati_seeds`` starts per stage,
+    the SMC term starting at ``observer.k0``, ``observer.boundary_layer`` and
+    ``observer.alpha``; the objective's horizon is a tenth of ``evaluation.transient``.
+    """
+    if validation is None or validation.y.shape[0] == 0:
+        raise ConfigError(f"{cfg.source}: training.design riccati keeps what the validation "
+                          "measurements support, and there are none: set "
+                          "training.validation_trajectories > 0 (or bag.validation_fraction "
+                          "> 0 with --bag)")
+    plant, settings = cfg.plant, cfg.filter_settings()
+    dt, transient = settings.dt, cfg["evaluation.transient"]
+    span = float(data.t[-1] - data.t[0])
+    calibrate = ({k: v for k, v in plant.params.items() if k not in plant.constants_of_nature}
+                 if cfg["training.calibrate"] else {})
+    log: Callable[[str], None] = (lambda line: print(line, file=sys.stderr, flush=True)) \
+        if progress else (lambda line: None)
+    start = time.perf_counter()
+    trained = train_riccati(
+        plant, settings, data, validation,
+        lambda model: state_free_start(model, settings, data, ahead_steps(dt, transient)),
+        lambda seed: objective(dt, transient, span, seed),
+        SmcStart(cfg["observer.k0"], cfg["observer.boundary_layer"], cfg["observer.alpha"]),
+        calibrate, cfg["training.riccati_seeds"], log)
+    wall = time.perf_counter() - start
+    kept = trained.tuned if trained.kept == "tuned" else trained.nominal
+    history = kept.history
+    losses = [h["loss"] for h in history if "loss" in h] or [kept.val_loss]
+    result = TrainingResult(trained.gain, min(losses), losses[-1], wall, history)
+    metadata = build_riccati_metadata(
+        plant, trained.gain, dt, settings.integrator,
+        training={"design": "riccati", **trained.record(), "val_loss": kept.val_loss,
+                  "best_loss": result.best_loss, "wall_time_s": wall,
+                  **_data_summary(cfg, data, data_source)})
+    return TrainedModel(trained.gain, result, metadata)
 
 
 def train(cfg: Config, data: Optional[TrainingData] = None,
           validation: Optional[TrainingData] = None, progress: bool = True,
           data_source: Optional[Dict[str, Any]] = None) -> TrainedModel:
-    """Train the gain network for ``cfg`` (on simulated data unless ``data`` is given)."""
+    """Train the gain for ``cfg`` (``training.design``; on simulated data unless ``data``)."""
     if data is None:
         data, validation = simulated_training_data(cfg)
+    if cfg["training.design"] == "riccati":
+        return train_riccati_gain(cfg, data, validation, progress, data_source)
     net = new_gain_network(cfg, data)
     settings = cfg.observer_settings()
     if settings.mode not in ("nn_smc", "nn"):
@@ -291,13 +360,8 @@ def train(cfg: Config, data: Optional[TrainingData] = None,
         observer={"mode": settings.mode, "k0": settings.k0, "alpha": settings.alpha,
                   "boundary_layer": settings.boundary_layer},
         training={**cfg.training_settings().to_dict(),
-                  "trajectories": int(data.y.shape[0]),
-                  "horizon_s": float(data.t[-1] - data.t[0]),
                   "best_loss": result.best_loss, "final_loss": result.final_loss,
-                  "wall_time_s": result.wall_time_s,
-                  "data_source": data_source or {"kind": "simulation",
-                                                 "seed": cfg["training.seed"]},
-                  "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
+                  "wall_time_s": result.wall_time_s, **_data_summary(cfg, data, data_source)})
     return TrainedModel(net, result, metadata)
 
 
@@ -335,7 +399,7 @@ def evaluate(cfg: Config, gain_network: Optional[torch.nn.Module], metadata: Opt
     if x0 is None or xhat0 is None:
         x0, xhat0 = initial_conditions(cfg, count, seed, include_default=True)
     traj = simulate_measurements(cfg, x0, horizon or cfg["evaluation.horizon"], seed)
-    observer = Observer(cfg.plant, cfg.observer_settings(), gain_network)
+    observer = observer_for(cfg, gain_network)
     start = time.perf_counter()
     with torch.no_grad():
         xhat = observer.rollout(traj.t, traj.u, traj.y, xhat0).xhat.numpy()

@@ -175,6 +175,29 @@ def test_bag_of_another_writer_trains_a_model(tmp_path):
     assert metadata["training"]["data_source"]["resampled"] is True
 
 
+def test_a_bag_trains_the_learned_riccati_gain_as_simulation_does(tmp_path):
+    """``nn_smo_train --bag`` with ``training.design=riccati`` (issue 17): the same path."""
+    bag = write_rosbags_bag(tmp_path / "theirs",
+                            simulated_topics(SYSTEM3, [0.8, -0.5], horizon=8.0))
+    model = tmp_path / "riccati_from_bag.pt"
+    r = subprocess.run([str(BIN / "nn_smo_train"), "--config",
+                        str(REPO / "config/sin_cos_oscillator.yaml"), "--bag", str(bag),
+                        "--output", str(model), "--figures", str(tmp_path / "fig"), *TINY,
+                        "--set", "training.design=riccati", "--set", "training.riccati_seeds=1",
+                        "--set", "evaluation.transient=2.0"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "training the learned Riccati gain" in r.stderr
+    assert "2 training and 1 validation segment(s) of 201 samples" in r.stderr
+    assert "evaluation against the recorded true state" in r.stdout  # run as the file runs
+    assert (tmp_path / "fig/riccati_from_bag_bag_estimate.png").stat().st_size > 5000
+    from nn_smo_ros.core.model_file import RICCATI_FORMAT, load_model_file
+    meta = load_model_file(model).metadata
+    assert meta["format"] == RICCATI_FORMAT
+    assert meta["training"]["data_source"]["kind"] == "bag"
+    assert meta["training"]["trajectories"] == 2
+
+
 def test_inputs_are_zero_order_held_onto_the_output_grid():
     t_u = np.array([0.0, 1.0, 2.5])
     u = np.array([[1.0], [2.0], [3.0]])

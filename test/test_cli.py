@@ -82,3 +82,55 @@ def test_entry_points_give_torch_one_thread_unless_the_user_asks(monkeypatch):
         assert run_main(lambda argv: torch.get_num_threads()) == 2
     finally:
         torch.set_num_threads(before)
+
+
+def test_train_a_riccati_gain_on_a_plant_off_its_datasheet_then_evaluate_it(tmp_path):
+    """
+    Check ``training.design=riccati`` (issue 17) end to end, on a plant 10 % off its model.
+
+    The file holds the learned Riccati gain with the model calibrated toward the plant
+    that made the measurements; ``nn_smo_evaluate`` and the observer's builder run it.
+    """
+    config = str(Path("config/reverse_duffing.yaml").resolve())
+    truth = ["--set", "simulation.plant_params.a=1.1", "--set", "simulation.plant_params.b=1.1"]
+    sizes = ["--set", "training.trajectories=4", "--set", "training.validation_trajectories=2",
+             "--set", "training.horizon=3.0", "--set", "training.riccati_seeds=1",
+             "--set", "evaluation.trajectories=3", "--set", "evaluation.horizon=3.0",
+             "--set", "evaluation.transient=1.5"]
+    r = _run("nn_smo_train", "--config", config, "--set", "training.design=riccati", *truth,
+             *sizes, "--output", "duffing_riccati.pt", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "training the learned Riccati gain (run it with observer.mode: riccati)" in r.stderr
+    for stage in ("datasheet model seed 0", "calibrate seed 0",
+                  "tune on the calibrated model seed 0"):
+        assert stage in r.stderr, r.stderr
+    assert (tmp_path / "figures/duffing_riccati_loss.png").stat().st_size > 5000
+    from nn_smo_ros.config import load_config
+    from nn_smo_ros.core.model_file import RICCATI_FORMAT, load_model_file
+    from nn_smo_ros.core.riccati_training import keeps_calibration
+    from nn_smo_ros.experiment import configured_observer
+    meta = load_model_file(tmp_path / "duffing_riccati.pt").metadata
+    assert meta["format"] == RICCATI_FORMAT and meta["plant"]["params"] == {"a": 1.0, "b": 1.0}
+    training, stages = meta["training"], meta["training"]["stages"]
+    # The guard's choice, by the validation measurements (test_riccati_training checks
+    # that calibration finds the plant's coefficients; four 3 s runs are too few here).
+    kept = keeps_calibration(stages["tuned"]["val_loss"], stages["nominal"]["val_loss"])
+    assert training["kept"] == ("tuned" if kept else "nominal")
+    assert ("coefficients" in meta["riccati_gain"]["values"]) == kept
+    if kept:
+        assert meta["riccati_gain"]["values"]["coefficients"] == pytest.approx(
+            training["calibrated_coefficients"], rel=1e-12)
+    built = configured_observer(load_config(config).with_overrides({
+        "observer.mode": "riccati", "observer.model": str(tmp_path / "duffing_riccati.pt")}))
+    assert built.observer.gain_network.values() == meta["riccati_gain"]["values"]
+    r = _run("nn_smo_evaluate", "--config", config, "--model", "duffing_riccati.pt", *truth,
+             *sizes, "--json", "out.json", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    report = json.loads((tmp_path / "out.json").read_text())
+    assert report["headline"]["diverged"] == 0
+    assert report["headline"]["rmse_after_transient"] < 0.1, report["headline"]
+    # Without validation measurements the guard has nothing to go on: refused, saying so.
+    r = _run("nn_smo_train", "--config", config, "--set", "training.design=riccati", *sizes,
+             "--set", "training.validation_trajectories=0", "--output", "x.pt", cwd=tmp_path)
+    assert r.returncode == 2 and "training.validation_trajectories > 0" in r.stderr, r.stderr
+    assert not (tmp_path / "x.pt").exists()

@@ -32,9 +32,8 @@ import torch
 
 from ..config import Config
 from ..core.metrics import estimation_metrics
-from ..core.observer import Observer
 from ..core.recorded import RecordedRun
-from ..experiment import RecordedData, recorded_training_data
+from ..experiment import RecordedData, observer_for, recorded_training_data
 from .measurements import Recording, read_recording
 from .rosbag2 import BagError, BagReader
 
@@ -96,7 +95,7 @@ def evaluate_on_recording(cfg: Config, gain_network: torch.nn.Module, data: Reco
         return None
     piece = max(with_truth, key=lambda p: p.t.shape[0])
     t = piece.t - piece.t[0]
-    observer = Observer(cfg.plant, cfg.observer_settings(), gain_network)
+    observer = observer_for(cfg, gain_network)
     dtype = torch.float64
     with torch.no_grad():
         xhat = observer.rollout(torch.as_tensor(t, dtype=dtype),

@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import List, Optional
 
 from ..config import ConfigError, resolve_share_file
-from ..core.model_file import check_model, load_model
+from ..core.model_file import RICCATI_FORMAT, check_model, load_model, riccati_gain_from_model
 from ..experiment import evaluate, headline, summary
 from .common import (add_bag_topic_arguments, add_config_arguments, bag_topics,
                      config_from_args, format_headline, run_main, write_evaluation_figures,
@@ -66,8 +66,9 @@ def bag_scorecard(cfg, module, args, stem: str) -> int:
 
     from ..bag.trainer import load_bag_data
     from ..core.baselines import ExtendedKalmanFilter
-    from ..core.observer import Observer
+    from ..core.riccati import RiccatiGain
     from ..core.scorecard import card, tune_kalman_state_free
+    from ..experiment import observer_for
     from ..plotting import plot_scorecard
     _, data = load_bag_data(cfg, [args.bag], *bag_topics(cfg, args))
     piece = max(data.pieces, key=lambda p: p.t.shape[0])
@@ -83,10 +84,10 @@ def bag_scorecard(cfg, module, args, stem: str) -> int:
     x = None if piece.x is None else torch.as_tensor(piece.x, dtype=f64)[None]
     xhat0 = torch.tensor([cfg.xhat0], dtype=f64)
     with torch.no_grad():
-        ours = Observer(cfg.plant, cfg.observer_settings(), module).rollout(t, u, y, xhat0).xhat
+        ours = observer_for(cfg, module).rollout(t, u, y, xhat0).xhat
     params, ekf, scores, ekf_cov = tune_kalman_state_free(
         cfg.plant, ExtendedKalmanFilter, u, y, xhat0, dt, integrator, steps, start)
-    mode = cfg["observer.mode"]
+    mode = "riccati" if isinstance(module, RiccatiGain) else cfg["observer.mode"]
     scored = [card(f"observer ({mode})", {}, cfg.plant, u, y, ours, steps, dt, integrator,
                    start, x),
               card("EKF, tuned from the bag alone", params, cfg.plant, u, y, ekf, steps, dt,
@@ -129,6 +130,8 @@ def main_body(argv: Optional[List[str]] = None) -> int:
                           f"{cfg.source}")
     path = resolve_share_file(name, "models")
     module, metadata = load_model(path, cfg["observer.model_sha256"])
+    if metadata["format"] == RICCATI_FORMAT:  # its constants, in the learned Riccati observer
+        module = riccati_gain_from_model(module, metadata)
     if args.bag is not None:
         for difference in check_model(metadata, cfg.plant, cfg["simulation.dt"],
                                       cfg["observer.integrator"], source=f"model file '{path}'",

@@ -20,6 +20,11 @@ they are the measured output and input recorded in one or more rosbag2 MCAP bags
 way only ``t, u, y`` and the observers' initial states reach the loss. A bag's true-state
 topic, if present, gives an evaluation report and figure after training.
 
+``--set training.design=riccati`` trains the learned Riccati gain instead (issue 17): the
+model's coefficients calibrated from the measurements, Q, R, P0 and the SMC term tuned
+on it, the calibration kept only where the validation measurements resolve it; the file
+runs with ``observer.mode: riccati``.
+
 The model goes where ``--output`` (or ``training.output``) says, replacing a file there;
 by default to ``./<observer.model file name>`` in the working directory, which is never
 overwritten without ``--force``. Nothing is written under ``models/`` unless named: run in
@@ -60,6 +65,11 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _what(cfg) -> str:
+    return ("learned Riccati gain (run it with observer.mode: riccati)"
+            if cfg["training.design"] == "riccati" else "gain network")
+
+
 def main_body(argv: Optional[List[str]] = None) -> int:
     args = build_parser().parse_args(argv)
     cfg = config_from_args(args)
@@ -76,7 +86,7 @@ def main_body(argv: Optional[List[str]] = None) -> int:
         topics = bag_topics(cfg, args)
         recordings, data = load_bag_data(cfg, args.bag, *topics,
                                          accept_damaged=args.accept_damaged)
-        print(f"training the gain network for {cfg.plant!r} from {len(args.bag)} bag(s), "
+        print(f"training the {_what(cfg)} for {cfg.plant!r} from {len(args.bag)} bag(s), "
               f"configuration {cfg.source}", file=sys.stderr)
         for path, recording in zip(args.bag, recordings):
             print(f"{path}:\n{recording.describe()}", file=sys.stderr)
@@ -88,7 +98,7 @@ def main_body(argv: Optional[List[str]] = None) -> int:
                                                   data))
         evaluation = evaluate_on_recording(cfg, model.gain_network, data)
     else:
-        print(f"training the gain network for {cfg.plant!r} from {cfg.source}", file=sys.stderr)
+        print(f"training the {_what(cfg)} for {cfg.plant!r} from {cfg.source}", file=sys.stderr)
         model = train(cfg, progress=not args.quiet)
     path = save_trained(model, output)
     stem = path.stem

@@ -135,6 +135,8 @@ class Plant:
     output_names: Tuple[str, ...] = ()
     input_names: Tuple[str, ...] = ()
     default_params: ClassVar[Dict[str, float]] = {}
+    #: Coefficients that are constants of nature (gravity): never calibrated from logs.
+    constants_of_nature: ClassVar[Tuple[str, ...]] = ()
     x0: Tuple[float, ...] = ()
     xhat0: Tuple[float, ...] = ()
     x0_range: Tuple[Tuple[float, ...], Tuple[float, ...]] = ((), ())
@@ -528,6 +530,7 @@ class ThreeTank(Plant):
     default_output = "x2"
     default_params = {"S_T": 0.0154, "S_p": 5e-5, "gamma1": 0.5, "gamma2": 0.5,
                       "gamma3": 0.675, "g": 9.81}
+    constants_of_nature = ("g",)
     x0 = (0.5, 0.3, 0.1)
     xhat0 = (0.3, 0.3, 0.3)
     x0_range = ((0.05, 0.05, 0.05), (0.6, 0.6, 0.6))

@@ -26,7 +26,8 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        "nn (gain network only: the best found, docs/results.md), nn_smc (the paper: gain "
        "network + adaptive SMC), constant_smc, constant, smc; riccati (the learned Riccati "
        "gain of issue 17: a filter with the adaptive SMC term and the model calibrated from "
-       "logs, all from its model file; it publishes the filtered estimate x̂(k|k))",
+       "logs, all from its model file, which nn_smo_train --set training.design=riccati "
+       "writes; it publishes the filtered estimate x̂(k|k))",
        choices=tuple(MODES) + FILTER_MODES),
     # Upper bounds: a K0 or alpha beyond 1e4 is a typo, never a tuning (K0 dt > 2 is
     # already unstable at dt = 0.01; 1e300 diverged 271 times in 4 s on the tanks).

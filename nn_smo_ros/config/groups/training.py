@@ -21,6 +21,19 @@ from ..schema import ParamSpec
 from ..schema import parameter as _p
 
 PARAMETERS: Tuple[ParamSpec, ...] = (
+    _p("training.design", "str", "gain_network",
+       "What nn_smo_train trains: gain_network (the paper's gain network, for observer.mode "
+       "nn or nn_smc), or riccati (the learned Riccati gain with the adaptive SMC term, for "
+       "observer.mode riccati: calibrate the model's coefficients, tune Q, R, P0 and the SMC "
+       "term on it, and keep the calibration only where the validation measurements "
+       "resolve it; its own fixed budget, not training.adam_steps)",
+       choices=("gain_network", "riccati")),
+    _p("training.calibrate", "bool", True,
+       "riccati design: calibrate the plant's coefficients (all but its constants of nature) "
+       "from the measurements; false = the configured coefficients"),
+    _p("training.riccati_seeds", "int", 2,
+       "riccati design: starts per stage, the best on the validation measurements kept",
+       low=1, high=100),
     _p("training.trajectories", "int", 32, "Training initial conditions (x0, xhat0 pairs)", low=1),
     _p("training.validation_trajectories", "int", 8, "Validation initial conditions", low=0),
     _p("training.horizon", "float", 10.0, "Training horizon (s)", low=0.0),
