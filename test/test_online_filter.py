@@ -168,3 +168,28 @@ def test_the_gain_network_observers_report_no_filtered_estimate():
     online = OnlineObserver(observer, [0.0, 0.0])
     update = online.update(0.0, np.zeros(1))
     assert update.filtered is None and online.filter is None and online.backend == "numpy"
+
+
+def test_a_trained_calibrating_gain_runs_online_on_a_plant_with_inputs():
+    """The node's case: a gain that required grad, calibrating the tanks' coefficients."""
+    plant = make_plant("three_tank")
+    x0 = torch.tensor([[0.4, 0.3, 0.2]], dtype=torch.float64)
+    signal = InputSignal(kind="square", p=2, u_max=[5e-5], u_min=[1e-5], frequency=0.05)
+    traj = simulate(plant, x0, signal, 0.1, 200, "rk4", measurement_noise_std=1e-3, seed=2)
+    xhat0 = torch.tensor([[0.3, 0.3, 0.3]], dtype=torch.float64)
+    gain = RiccatiGain(3, 1, q=1e-6, r=1e-6, p0=1e-2, k0=0.1, boundary_layer=0.01,
+                       alpha=0.0, coefficients={"gamma1": 0.5, "S_T": 0.0154})
+    with torch.no_grad():
+        gain.log_coefficient_scale.copy_(torch.tensor([0.05, -0.02], dtype=torch.float64))
+    observer = RiccatiObserver(plant, FilterSettings(dt=0.1, integrator="rk4"), gain)
+    assert gain.log_q.requires_grad
+    with torch.no_grad():
+        batch = observer.rollout(traj.t, traj.u, traj.y, xhat0)
+    online = OnlineObserver(observer, xhat0[0].tolist())
+    assert not any(p.requires_grad for p in gain.parameters())  # frozen: nothing to learn
+    ups = []
+    for k in range(len(traj.t) - 1):
+        online.set_input(traj.u[k].numpy(), float(traj.t[k]))
+        ups.append(online.update(float(traj.t[k]), traj.y[0, k].numpy()))
+    np.testing.assert_allclose(np.array([u.filtered for u in ups]), batch.filtered[0].numpy(),
+                               rtol=0, atol=1e-12)

@@ -170,6 +170,9 @@ class KalmanFilter:
                        else x.new_zeros((b, 0, m, m)),
                        filtered=torch.stack(filtered, dim=1) if filtered else empty)
 
+    def freeze(self) -> None:
+        """Make the filter ready to run online: nothing it learned tracks gradients."""
+
     def filter_step(self, x: torch.Tensor, cov: torch.Tensor, y: torch.Tensor,
                     u: Optional[torch.Tensor]):
         """

@@ -66,8 +66,9 @@ class NumpyPlant:
         self.n, self.m, self.p = plant.n, plant.m, plant.p
         probe = torch.zeros(1, plant.n, dtype=torch.float64)
         c = plant.output_matrix(probe)
-        self.C = None if c is None else c.numpy().copy()                       # (m, n)
-        self.B = plant.input_matrix(probe).numpy().copy() if plant.p else None  # (n, p)
+        # detach(): a model calibrated by training holds coefficients that require grad.
+        self.C = None if c is None else c.detach().numpy().copy()              # (m, n)
+        self.B = plant.input_matrix(probe).detach().numpy().copy() if plant.p else None
         self.lower = None if plant.state_lower is None else np.asarray(plant.state_lower, float)
         self.upper = None if plant.state_upper is None else np.asarray(plant.state_upper, float)
         self.native_drift = _drift_takes_ops(plant)

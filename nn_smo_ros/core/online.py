@@ -676,6 +676,7 @@ class FilterStepper:
 
     def __init__(self, filt: KalmanFilter) -> None:
         self.filter = filt
+        filt.freeze()  # online nothing is learned: no autograd through the ticks
         self.plant = NumpyPlant(filt.plant)
         self.filtered: Optional[np.ndarray] = None
         self.reset_covariance()

@@ -195,6 +195,11 @@ class RiccatiObserver(ExtendedKalmanFilter):
         if coefficients:
             self.plant = self.nominal_plant.with_coefficients(coefficients)
 
+    def freeze(self) -> None:
+        """Stop the gain's gradients, and point the model at its coefficients as constants."""
+        self.gain_network.requires_grad_(False)
+        self._calibrate()
+
     def rollout(self, t, u, y, xhat0, truncate_every: int = 0):
         """
         Filter recorded measurements, as :meth:`.ExtendedKalmanFilter.rollout`.
