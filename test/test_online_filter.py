@@ -26,10 +26,13 @@ import torch
 from nn_smo_ros.core import make_plant, simulate
 from nn_smo_ros.core.baselines import (ExtendedKalmanFilter, FilterSettings,
                                        UnscentedKalmanFilter)
+from nn_smo_ros.core.fast_filter import FloatFilterStep, drift_jacobian
+from nn_smo_ros.core.fast_path import NumpyPlant
 from nn_smo_ros.core.observer import Observer, ObserverSettings
 from nn_smo_ros.core.online import OnlineObserver
 from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
 from nn_smo_ros.core.signals import InputSignal
+from nn_smo_ros.core.systems import PLANTS
 
 pytestmark = pytest.mark.unit
 DT = 0.01
@@ -66,13 +69,16 @@ def _online_run(online, traj):
             ups)
 
 
-def test_the_riccati_observer_online_is_its_rollout_tick_by_tick():
+@pytest.mark.parametrize("fast_path", [True, False])
+def test_the_riccati_observer_online_is_its_rollout_tick_by_tick(fast_path):
     plant, traj, xhat0 = _duffing()
     observer = _riccati(plant)
     with torch.no_grad():
         batch = observer.rollout(traj.t, traj.u, traj.y, xhat0)
-    online = OnlineObserver(observer, xhat0[0].tolist())
-    assert online.backend == "torch" and "filter" in online.fast_path_problem
+    online = OnlineObserver(observer, xhat0[0].tolist(), fast_path=fast_path)
+    # On floats (fast_filter, checked against torch at load) or through torch.
+    assert online.backend == ("numpy" if fast_path else "torch")
+    assert online.fast_path_problem == ("" if fast_path else "disabled")
     online.warm_up()  # as the node does: throw-away steps that must leave P at P0
     predicted, filtered, ups = _online_run(online, traj)
     np.testing.assert_allclose(predicted, batch.xhat[0, :-1].numpy(), rtol=0, atol=1e-12)
@@ -96,10 +102,11 @@ def test_a_reset_starts_the_covariance_again_from_p0():
     np.testing.assert_array_equal(first_filtered, again_filtered)
 
 
-def test_a_gap_grows_the_covariance_and_a_preview_leaves_it_alone():
+@pytest.mark.parametrize("fast_path", [True, False])
+def test_a_gap_grows_the_covariance_and_a_preview_leaves_it_alone(fast_path):
     plant, traj, xhat0 = _duffing(60)
     t, y = traj.t.numpy(), traj.y[0].numpy()
-    online = OnlineObserver(_riccati(plant), xhat0[0].tolist())
+    online = OnlineObserver(_riccati(plant), xhat0[0].tolist(), fast_path=fast_path)
     for k in range(30):
         online.update(float(t[k]), y[k])
     settled, x30 = online.filter.cov.clone(), torch.from_numpy(online.xhat.copy())
@@ -119,7 +126,7 @@ def test_a_gap_grows_the_covariance_and_a_preview_leaves_it_alone():
         post, nxt, cov, _ = filt.filter_step(x, cov, torch.from_numpy(y[36:37]), None)
     np.testing.assert_allclose(update.xhat, x[0].numpy(), rtol=0, atol=1e-12)
     np.testing.assert_allclose(update.filtered, post[0].numpy(), rtol=0, atol=1e-12)
-    assert torch.allclose(online.filter.cov, cov, rtol=0, atol=1e-15)
+    assert torch.allclose(online.filter.cov, cov, rtol=0, atol=1e-14)
     grown = settled
     with torch.no_grad():
         for _ in range(6):
@@ -138,6 +145,10 @@ def test_the_classical_filters_run_online_too_with_inputs():
         with torch.no_grad():
             batch = filt.rollout(traj.t, traj.u, traj.y, xhat0)
         online = OnlineObserver(filt, xhat0[0].tolist())
+        # The EKF has a float step; the UKF steps through torch, saying why.
+        assert online.backend == ("numpy" if cls is ExtendedKalmanFilter else "torch")
+        if cls is UnscentedKalmanFilter:
+            assert "no float step for a UnscentedKalmanFilter" in online.fast_path_problem
         ups = []
         for k in range(len(traj.t) - 1):
             online.set_input(traj.u[k].numpy(), float(traj.t[k]))
@@ -154,6 +165,7 @@ def test_a_diverged_filter_is_reset_with_its_covariance():
     online = OnlineObserver(_riccati(plant), xhat0[0].tolist())
     for k in range(10):
         online.update(float(traj.t[k]), traj.y[0, k].numpy())
+    assert not _is_p0(online.filter.cov)
     online.filter.filter.settings.divergence_bound = 1e-9  # every estimate now "diverged"
     update = online.update(float(traj.t[10]), traj.y[0, 10].numpy())
     assert update.event == "diverged_reset"
@@ -193,3 +205,26 @@ def test_a_trained_calibrating_gain_runs_online_on_a_plant_with_inputs():
         ups.append(online.update(float(traj.t[k]), traj.y[0, k].numpy()))
     np.testing.assert_allclose(np.array([u.filtered for u in ups]), batch.filtered[0].numpy(),
                                rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", sorted(PLANTS))
+def test_the_dual_number_jacobian_is_the_plant_s_own(name):
+    """The float step differentiates the drift itself: no second copy of any Jacobian."""
+    plant = PLANTS[name]()
+    if not NumpyPlant(plant).native_drift:
+        pytest.skip(f"{name}'s drift does not take ops")
+    rng = np.random.default_rng(0)
+    lo, hi = (np.asarray(v, dtype=np.float64) for v in plant.x0_range)
+    for x in rng.uniform(lo, hi, size=(20, plant.n)):
+        ref = plant.state_jacobian(torch.from_numpy(x[None]))[0].numpy()
+        np.testing.assert_allclose(drift_jacobian(plant.drift, x.tolist()), ref, rtol=1e-12,
+                                   atol=1e-12, err_msg=name)
+
+
+def test_a_float_filter_step_that_disagrees_is_refused_naming_the_difference(monkeypatch):
+    plant, _, _ = _duffing(2)
+    monkeypatch.setattr(FloatFilterStep, "update",
+                        lambda self, x, y: self.model.limit([v + 1e-3 for v in x]))
+    online = OnlineObserver(_riccati(plant), [0.0, 0.0])
+    assert online.backend == "torch"
+    assert "the float filter step differs from the torch filter by" in online.fast_path_problem

@@ -305,6 +305,70 @@ def _relative_difference(out, pred, ref, ref_pred) -> float:
     return float(max(np.max(np.abs(out - ref)), np.max(np.abs(pred - ref_pred)))) / scale
 
 
+class FloatModel:
+    """
+    One plant's model on plain Python floats: the vector field, its flow, the limits.
+
+    ``plant`` a :class:`NumpyPlant` with a linear output and a ``drift`` that takes ``ops``
+    (:class:`FastPathUnavailable` otherwise), ``dt`` (s) and ``integrator`` ('euler' or
+    'rk4') the model's step, ``bounds`` the estimate's saturation box. The float steps of
+    the observer (:class:`ScalarObserver`) and of the filters (:mod:`.fast_filter`) share it.
+    """
+
+    def __init__(self, plant: NumpyPlant, dt: float, integrator: str, bounds) -> None:
+        if not plant.native_drift or plant.C is None:
+            raise FastPathUnavailable("the float step needs a linear output and a drift "
+                                      "that takes ops")
+        self.plant, self.dt = plant, float(dt)
+        self.drift = plant.plant.drift
+        self.C = [tuple(row) for row in plant.C.tolist()]                   # m rows of n
+        self.C_columns = list(zip(*self.C))                                 # n columns of m
+        self.B = None if plant.B is None else [tuple(r) for r in plant.B.tolist()]  # n of p
+        inf = float("inf")
+        self.limits = [(lo, hi) for lo, hi in (
+            ([-inf] * plant.n if plant.lower is None else plant.lower.tolist(),
+             [inf] * plant.n if plant.upper is None else plant.upper.tolist()),
+            (list(bounds.lower), list(bounds.upper)))
+            if any(v != -inf for v in lo) or any(v != inf for v in hi)]
+        self.rk4 = integrator == "rk4"
+
+    def input_one(self, u) -> Tuple[List[float], Optional[List[float]]]:
+        """Return the input ``u`` as p floats ([] without inputs or a given one) and ``B u``."""
+        if not self.plant.p:
+            return [], None
+        uv = [] if u is None else np.asarray(u).reshape(-1).tolist()
+        return uv, [sum(b * v for b, v in zip(row, uv)) for row in self.B]
+
+    def output(self, x: Sequence[float]) -> List[float]:
+        """Return ``h(x) = C x``, m floats."""
+        return [sum(c * v for c, v in zip(row, x)) for row in self.C]
+
+    def field(self, x: Sequence[float], bu: Optional[List[float]]) -> Sequence[float]:
+        """Return ``f(x) + B u`` (``bu`` from :meth:`input_one`)."""
+        dx = self.drift(x, ops=MATH_OPS)
+        return dx if bu is None else [a + b for a, b in zip(dx, bu)]
+
+    def flow(self, x: List[float], bu: Optional[List[float]]) -> List[float]:
+        """Return the model's open-loop step of one state, by the integrator."""
+        dt = self.dt
+        k1 = self.field(x, bu)
+        if not self.rk4:
+            return [a + dt * b for a, b in zip(x, k1)]
+        h = 0.5 * dt
+        k2 = self.field([a + h * b for a, b in zip(x, k1)], bu)
+        k3 = self.field([a + h * b for a, b in zip(x, k2)], bu)
+        k4 = self.field([a + dt * b for a, b in zip(x, k3)], bu)
+        w = dt / 6.0
+        return [a + w * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+                for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+
+    def limit(self, x: List[float]) -> List[float]:
+        """Apply the plant's constraints, then the saturation box."""
+        for lower, upper in self.limits:
+            x = [min(max(v, lo), hi) for v, lo, hi in zip(x, lower, upper)]
+        return x
+
+
 class ScalarObserver(NumpyObserver):
     """
     A :class:`NumpyObserver` whose one-plant step (a batch of one) runs on plain floats.
@@ -319,20 +383,10 @@ class ScalarObserver(NumpyObserver):
 
     def __init__(self, observer: Observer) -> None:
         super().__init__(observer)
-        plant = self.plant
-        if not plant.native_drift or plant.C is None:
-            raise FastPathUnavailable("the float step needs a linear output and a drift "
-                                      "that takes ops")
-        self._drift = plant.plant.drift
-        self._C = [tuple(row) for row in plant.C.tolist()]                  # m rows of n
-        self._B = None if plant.B is None else [tuple(r) for r in plant.B.tolist()]  # n of p
-        inf = float("inf")
-        self._limits = [(lo, hi) for lo, hi in (
-            ([-inf] * plant.n if plant.lower is None else plant.lower.tolist(),
-             [inf] * plant.n if plant.upper is None else plant.upper.tolist()),
-            (list(self.bounds.lower), list(self.bounds.upper)))
-            if any(v != -inf for v in lo) or any(v != inf for v in hi)]
-        self._rk4 = self.settings.integrator == "rk4"
+        model = FloatModel(self.plant, self.settings.dt, self.settings.integrator, self.bounds)
+        self._model = model
+        self._C, self._C_columns = model.C, model.C_columns
+        self._input_one, self._flow_one, self._limit_one = model.input_one, model.flow, model.limit
         gain = self.gain_network
         if gain is not None:
             # Each layer's bias as one more row of its weights, against a constant 1 at the
@@ -348,39 +402,8 @@ class ScalarObserver(NumpyObserver):
             # parts of a tick are (t, u, y, yhat, s, xhat).
             self._feature_parts = [("t", "u", "y", "yhat", "s", "xhat").index(f)
                                    for f in gain.features]
-        self._C_columns = list(zip(*self._C))                               # n columns of m
         self._constant = (None if self.constant_gain is None
                           else [tuple(r) for r in self.constant_gain.tolist()])  # n rows of m
-
-    def _input_one(self, u) -> Tuple[List[float], Optional[List[float]]]:
-        """Return the input ``u`` as p floats ([] without inputs or a given one) and ``B u``."""
-        if not self.plant.p:
-            return [], None
-        uv = [] if u is None else np.asarray(u).reshape(-1).tolist()
-        return uv, [sum(b * v for b, v in zip(row, uv)) for row in self._B]
-
-    def _field(self, x: Sequence[float], bu: Optional[List[float]]) -> Sequence[float]:
-        dx = self._drift(x, ops=MATH_OPS)
-        return dx if bu is None else [a + b for a, b in zip(dx, bu)]
-
-    def _flow_one(self, x: List[float], bu: Optional[List[float]]) -> List[float]:
-        """Return the model's open-loop step of one state, by the observer's integrator."""
-        dt = self.settings.dt
-        k1 = self._field(x, bu)
-        if not self._rk4:
-            return [a + dt * b for a, b in zip(x, k1)]
-        h = 0.5 * dt
-        k2 = self._field([a + h * b for a, b in zip(x, k1)], bu)
-        k3 = self._field([a + h * b for a, b in zip(x, k2)], bu)
-        k4 = self._field([a + dt * b for a, b in zip(x, k3)], bu)
-        w = dt / 6.0
-        return [a + w * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-                for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
-
-    def _limit_one(self, x: List[float]) -> List[float]:
-        for lower, upper in self._limits:  # the plant's constraints, then the saturation
-            x = [min(max(v, lo), hi) for v, lo, hi in zip(x, lower, upper)]
-        return x
 
     def _gain_one(self, t: float, u: List[float], y: List[float], yhat: List[float],
                   s: List[float], x: List[float]) -> List[Tuple[float, ...]]:

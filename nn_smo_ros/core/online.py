@@ -36,6 +36,7 @@ import torch
 
 from .baselines import KalmanFilter
 from .errors import Rejected
+from .fast_filter import FloatFilterStep, fast_filter
 from .fast_path import FastPathUnavailable, NumpyObserver, NumpyPlant, fast_observer
 from .observer import Observer
 
@@ -429,9 +430,9 @@ class OnlineObserver:
         self.fast_path_problem = "" if fast_path else "disabled"
         self.filter: Optional[FilterStepper] = None
         if isinstance(observer, KalmanFilter):
-            self.stepper = self.filter = FilterStepper(observer)
-            self.fast_path_problem = "a filter steps through torch (no fast path yet)"
-            fast_path = False
+            self.stepper = self.filter = FilterStepper(observer, fast_path)
+            self.fast_path_problem = self.filter.fast_problem
+            fast_path = False  # the filter has its own (above)
         else:
             self.stepper = _TorchStepper(observer)
         if fast_path:
@@ -439,7 +440,9 @@ class OnlineObserver:
                 self.stepper = fast_observer(observer)
             except FastPathUnavailable as err:
                 self.fast_path_problem = str(err)
-        self.backend = "numpy" if isinstance(self.stepper, NumpyObserver) else "torch"
+        self.backend = ("numpy" if isinstance(self.stepper, NumpyObserver)
+                        or (self.filter is not None and self.filter.fast is not None)
+                        else "torch")
         self.reset()
 
     def warm_up(self, steps: int = 3) -> None:
@@ -671,21 +674,40 @@ class FilterStepper:
     covariance ``P`` (1, n, n), kept here. :meth:`step` is the filter's own
     :meth:`~.baselines.KalmanFilter.filter_step` (update with ``y_k``, then predict),
     the one the batched rollout runs, so online and offline agree to round-off;
-    ``filtered`` then holds ``x̂(k|k)`` (1, n).
+    ``filtered`` then holds ``x̂(k|k)`` (1, n). With ``fast`` the step runs on floats
+    (:mod:`.fast_filter`) where the filter has a float step that agrees with it;
+    ``fast_problem`` says why not, when it does not.
     """
 
-    def __init__(self, filt: KalmanFilter) -> None:
+    def __init__(self, filt: KalmanFilter, fast: bool = True) -> None:
         self.filter = filt
         filt.freeze()  # online nothing is learned: no autograd through the ticks
         self.plant = NumpyPlant(filt.plant)
         self.filtered: Optional[np.ndarray] = None
+        self.fast: Optional[FloatFilterStep] = None
+        self.fast_problem = "disabled"
+        if fast:
+            try:
+                self.fast = fast_filter(filt)
+                self.fast_problem = ""
+            except FastPathUnavailable as err:
+                self.fast_problem = str(err)
         self.reset_covariance()
+
+    @property
+    def cov(self) -> torch.Tensor:
+        """The covariance ``P`` (1, n, n) of the estimate the next step starts from."""
+        if self.fast is not None:
+            return torch.tensor([self.fast.cov], dtype=torch.float64)
+        return self._cov
 
     def reset_covariance(self) -> None:
         """Start again from ``P0`` (with the estimate's reset)."""
         with torch.inference_mode():
-            self.cov = self.filter.initial_covariance(
+            self._cov = self.filter.initial_covariance(
                 torch.zeros(1, self.plant.n, dtype=torch.float64))
+        if self.fast is not None:
+            self.fast.cov = [row[:] for row in self.fast.p0]
 
     def _input(self, u) -> Optional[torch.Tensor]:
         return torch.from_numpy(np.asarray(u, dtype=np.float64).reshape(1, -1)) \
@@ -693,21 +715,32 @@ class FilterStepper:
 
     def step(self, xhat, t, u, y, yhat=None):
         """Use ``y`` (1, m) on ``xhat`` = x̂(k|k-1) (1, n); return x̂(k+1|k); keep P, x̂(k|k)."""
+        if self.fast is not None:
+            fast = self.fast
+            post = fast.update(xhat[0].tolist(), float(y.reshape(-1)[0]))
+            self.filtered = np.array([post])
+            return np.array([fast.predict(post, fast.model.input_one(u)[1])])
         with torch.inference_mode():
-            post, nxt, self.cov, _ = self.filter.filter_step(
-                torch.from_numpy(xhat), self.cov, torch.from_numpy(y), self._input(u))
+            post, nxt, self._cov, _ = self.filter.filter_step(
+                torch.from_numpy(xhat), self._cov, torch.from_numpy(y), self._input(u))
         self.filtered = post.numpy().copy()
         return nxt.numpy().copy()
 
     def predict(self, xhat, u):
         """Bridge one step of a gap: the mean and ``P`` (which grows by ``Q dt``)."""
+        if self.fast is not None:
+            return np.array([self.fast.predict(xhat[0].tolist(),
+                                               self.fast.model.input_one(u)[1])])
         with torch.inference_mode():
-            nxt, self.cov = self.filter.predict(torch.from_numpy(xhat), self.cov,
-                                                self._input(u))
+            nxt, self._cov = self.filter.predict(torch.from_numpy(xhat), self._cov,
+                                                 self._input(u))
             return self.filter.bounds.apply(nxt).numpy().copy()
 
     def open_loop(self, xhat, u):
         """One step of the mean alone (a preview, which must not move ``P``)."""
+        if self.fast is not None:
+            model = self.fast.model
+            return np.array([model.limit(model.flow(xhat[0].tolist(), model.input_one(u)[1]))])
         with torch.inference_mode():
             return self.filter.open_loop(torch.from_numpy(xhat), self._input(u)).numpy().copy()
 

@@ -1,0 +1,282 @@
+# Copyright 2026 nn_smo_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The EKF-type filters' one-plant step on plain Python floats (the online fast path).
+
+Torch costs several microseconds a call on a batch of one, and a filter's step makes
+about forty. Here the update and the prediction of :meth:`.baselines.KalmanFilter.filter_step`
+(the EKF's, and the learned Riccati observer's with its SMC term) run on floats, with
+the covariance as nested lists. The drift's Jacobian comes from the plant's own ``drift``
+run on dual numbers (:class:`Dual`, forward-mode differentiation), so the equations are
+still written once. :func:`fast_filter` checks the float step against the torch filter at
+load, as :func:`.fast_path.fast_observer` does for the observer.
+"""
+from __future__ import annotations
+
+import math
+from typing import List, Optional, Sequence, Tuple
+
+import numpy as np
+import torch
+
+from .baselines import ExtendedKalmanFilter
+from .fast_path import AGREEMENT_TOLERANCE, FastPathUnavailable, FloatModel, NumpyPlant
+from .riccati import RiccatiObserver
+from .systems import ArrayOps
+
+
+class Dual:
+    """A value and its gradient ``d`` (n floats): ``drift`` on these gives its Jacobian."""
+
+    __slots__ = ("v", "d")
+
+    def __init__(self, v: float, d: Tuple[float, ...]) -> None:
+        self.v, self.d = v, d
+
+    @staticmethod
+    def _parts(o):
+        return (o.v, o.d) if isinstance(o, Dual) else (float(o), None)
+
+    def __add__(self, o):
+        v, d = Dual._parts(o)
+        return Dual(self.v + v, self.d if d is None else tuple(a + b for a, b in zip(self.d, d)))
+
+    __radd__ = __add__
+
+    def __neg__(self):
+        return Dual(-self.v, tuple(-a for a in self.d))
+
+    def __sub__(self, o):
+        return self + (-o if isinstance(o, Dual) else -float(o))
+
+    def __rsub__(self, o):
+        return (-self) + o
+
+    def __mul__(self, o):
+        v, d = Dual._parts(o)
+        if d is None:
+            return Dual(self.v * v, tuple(a * v for a in self.d))
+        return Dual(self.v * v, tuple(a * v + self.v * b for a, b in zip(self.d, d)))
+
+    __rmul__ = __mul__
+
+    def __truediv__(self, o):
+        v, d = Dual._parts(o)
+        if d is None:
+            return Dual(self.v / v, tuple(a / v for a in self.d))
+        q = self.v / v
+        return Dual(q, tuple((a - q * b) / v for a, b in zip(self.d, d)))
+
+    def __rtruediv__(self, o):
+        q = float(o) / self.v
+        return Dual(q, tuple(-q * a / self.v for a in self.d))
+
+    def __pow__(self, k):
+        if isinstance(k, Dual):
+            raise TypeError("a dual exponent is not supported")
+        k = float(k)
+        return Dual(self.v ** k, tuple(k * self.v ** (k - 1.0) * a for a in self.d))
+
+    def _chain(self, value: float, slope: float) -> "Dual":
+        return Dual(value, tuple(slope * a for a in self.d))
+
+    # Comparisons read the value (clamps and signs branch on it, as autograd's do).
+    def __gt__(self, o):
+        return self.v > Dual._parts(o)[0]
+
+    def __lt__(self, o):
+        return self.v < Dual._parts(o)[0]
+
+    def __ge__(self, o):
+        return self.v >= Dual._parts(o)[0]
+
+    def __le__(self, o):
+        return self.v <= Dual._parts(o)[0]
+
+
+def _value(x) -> float:
+    return x.v if isinstance(x, Dual) else float(x)
+
+
+def _sin(x):
+    return x._chain(math.sin(x.v), math.cos(x.v)) if isinstance(x, Dual) else math.sin(x)
+
+
+def _cos(x):
+    return x._chain(math.cos(x.v), -math.sin(x.v)) if isinstance(x, Dual) else math.cos(x)
+
+
+def _sqrt(x):
+    if not isinstance(x, Dual):
+        return math.sqrt(x)
+    r = math.sqrt(x.v)
+    return x._chain(r, 0.5 / r if r > 0 else 0.0)
+
+
+def _abs(x):
+    if not isinstance(x, Dual):
+        return abs(x)
+    return x if x.v >= 0 else -x
+
+
+def _clamp_min(x, low):
+    if not isinstance(x, Dual):
+        return max(x, _value(low))
+    return x if x.v > _value(low) else Dual(_value(low), tuple(0.0 for _ in x.d))  # as autograd
+
+
+#: The plant equations' operations on :class:`Dual` numbers (``x`` a sequence of n duals).
+DUAL_OPS = ArrayOps("dual", unbind=tuple, stack=tuple, sin=_sin, cos=_cos, sqrt=_sqrt,
+                    sign=lambda v: (_value(v) > 0) - (_value(v) < 0), abs=_abs,
+                    clamp_min=_clamp_min, zeros_like=lambda v: 0.0)
+
+
+def drift_jacobian(drift, x: Sequence[float]) -> List[List[float]]:
+    """Return ``∂f/∂x`` (n rows of n floats) at ``x`` by running ``drift`` on dual numbers."""
+    n = len(x)
+    seeds = [Dual(float(v), tuple(1.0 if i == j else 0.0 for j in range(n)))
+             for i, v in enumerate(x)]
+    rows = []
+    for f in drift(seeds, ops=DUAL_OPS):
+        rows.append(list(f.d) if isinstance(f, Dual) else [0.0] * n)
+    return rows
+
+
+def _symmetric(p: List[List[float]]) -> List[List[float]]:
+    n = len(p)
+    return [[0.5 * (p[i][j] + p[j][i]) for j in range(n)] for i in range(n)]
+
+
+def _product(a, b):
+    """``a b`` for nested lists (rows)."""
+    columns = list(zip(*b))
+    return [[sum(x * y for x, y in zip(row, col)) for col in columns] for row in a]
+
+
+class FloatFilterStep:
+    """
+    The one-plant step of an EKF (or of the learned Riccati observer) on floats.
+
+    Needs one output, a linear one, and a ``drift`` that takes ``ops``
+    (:class:`FastPathUnavailable` otherwise). ``cov`` is the covariance, n rows of n floats.
+    """
+
+    def __init__(self, filt: ExtendedKalmanFilter) -> None:
+        if not isinstance(filt, ExtendedKalmanFilter):
+            raise FastPathUnavailable(f"no float step for a {type(filt).__name__}")
+        plant = filt.plant
+        if plant.m != 1:
+            raise FastPathUnavailable(f"the float filter step needs one output; "
+                                      f"'{plant.name}' has {plant.m}")
+        if isinstance(filt, RiccatiObserver) and filt.gain_network.coefficient_names:
+            with torch.no_grad():  # the calibrated model, its coefficients as floats
+                plant = filt.nominal_plant.with_coefficients(
+                    {k: float(v) for k, v in filt.gain_network.coefficients().items()})
+        self.filter = filt
+        self.model = FloatModel(NumpyPlant(plant), filt.settings.dt, filt.settings.integrator,
+                                filt.bounds)
+        self.n = plant.n
+        probe = torch.zeros(1, plant.n, dtype=torch.float64)
+        with torch.no_grad():
+            self.q = filt.process_noise(probe).reshape(plant.n, plant.n).tolist()  # Q dt
+            self.r = float(filt.measurement_noise(probe).reshape(-1)[0])
+            self.p0 = filt.initial_covariance(probe)[0].tolist()
+        self.smc = None
+        if isinstance(filt, RiccatiObserver) and filt.gain_network.smc:
+            gain = filt.gain_network
+            with torch.no_grad():
+                self.smc = (float(gain.k0()), gain.alpha, float(gain.boundary_layer()))
+        self.c = list(self.model.C[0])
+        self.cov = [row[:] for row in self.p0]
+
+    def update(self, x: List[float], y: float) -> List[float]:
+        """Use ``y`` on ``x`` = x̂(k|k-1): return x̂(k|k) (limited); ``cov`` becomes P(k|k)."""
+        c, p, n = self.c, self.cov, self.n
+        pc = [sum(pi * ci for pi, ci in zip(row, c)) for row in p]  # P Hᵀ
+        s_cov = sum(ci * v for ci, v in zip(c, pc)) + self.r
+        k = [v / s_cov for v in pc]
+        s = y - sum(ci * xi for ci, xi in zip(c, x))
+        post = [xi + ki * s for xi, ki in zip(x, k)]
+        if self.smc is not None:  # dt ν: (k0 + α s²) Hᵀ tanh(s / φ)
+            k0, alpha, phi = self.smc
+            push = self.model.dt * (k0 + alpha * s * s) * math.tanh(s / phi)
+            post = [v + push * ci for v, ci in zip(post, c)]
+        a = [[(1.0 if i == j else 0.0) - k[i] * c[j] for j in range(n)] for i in range(n)]
+        joseph = _product(_product(a, p), [list(r) for r in zip(*a)])
+        r = self.r
+        self.cov = _symmetric([[joseph[i][j] + r * k[i] * k[j] for j in range(n)]
+                               for i in range(n)])
+        return self.model.limit(post)
+
+    def predict(self, x: List[float], bu: Optional[List[float]]) -> List[float]:
+        """Predict over one ``dt``: return x̂(k+1|k) (limited); ``cov`` becomes P(k+1|k)."""
+        n, dt = self.n, self.model.dt
+        jac = drift_jacobian(self.model.drift, x)
+        f = [[(1.0 if i == j else 0.0) + dt * jac[i][j] for j in range(n)] for i in range(n)]
+        fp = _product(_product(f, self.cov), [list(r) for r in zip(*f)])
+        self.cov = _symmetric([[fp[i][j] + self.q[i][j] for j in range(n)] for i in range(n)])
+        return self.model.limit(self.model.flow(x, bu))
+
+
+def verify_float_step(filt: ExtendedKalmanFilter, step: FloatFilterStep, samples: int = 32,
+                      seed: int = 0) -> float:
+    """
+    Return the largest relative difference of the float step from the torch filter.
+
+    Over ``samples`` random estimates, covariances and measurements in the plant's box:
+    ``x̂(k|k)``, ``x̂(k+1|k)`` and ``P(k+1|k)`` of one :meth:`filter_step`, relative to
+    ``max(1, |reference|)``.
+    """
+    plant = filt.plant
+    rng = np.random.default_rng(seed)
+    lo, hi = (np.asarray(v, dtype=np.float64) for v in plant.xhat0_range)
+    worst = 0.0
+    for _ in range(samples):
+        x = rng.uniform(lo, hi)
+        root = rng.normal(size=(plant.n, plant.n))
+        cov = root @ root.T + 0.1 * np.eye(plant.n)
+        y = float(rng.uniform(-1.0, 1.0) + step.model.output(x.tolist())[0])
+        u = rng.uniform(0.0, 1.0, size=plant.p)
+        with torch.no_grad():
+            post, nxt, cov_next, _ = filt.filter_step(
+                torch.from_numpy(x[None]), torch.from_numpy(cov[None]),
+                torch.tensor([[y]], dtype=torch.float64),
+                torch.from_numpy(u[None]) if plant.p else None)
+        step.cov = cov.tolist()
+        mine_post = step.update(x.tolist(), y)
+        mine_next = step.predict(mine_post, step.model.input_one(u)[1])
+        for mine, ref in ((mine_post, post[0]), (mine_next, nxt[0]),
+                          (step.cov, cov_next[0])):
+            ref = np.asarray(ref)
+            diff = np.max(np.abs(np.asarray(mine) - ref)) / max(1.0, float(np.max(np.abs(ref))))
+            worst = max(worst, float(diff))
+    step.cov = [row[:] for row in step.p0]
+    return worst
+
+
+def fast_filter(filt: ExtendedKalmanFilter, tolerance: float = AGREEMENT_TOLERANCE
+                ) -> FloatFilterStep:
+    """
+    Build the float step of ``filt``, checked against it to ``tolerance``.
+
+    Raises :class:`FastPathUnavailable` (naming why) when the filter or its plant has no
+    float step, or the two disagree.
+    """
+    step = FloatFilterStep(filt)
+    diff = verify_float_step(filt, step)
+    if not diff <= tolerance:
+        raise FastPathUnavailable(f"the float filter step differs from the torch filter by "
+                                  f"{diff:.3g} (tolerance {tolerance:g})")
+    return step
