@@ -160,7 +160,7 @@ def _symmetric(p: List[List[float]]) -> List[List[float]]:
 
 
 def _product(a, b):
-    """``a b`` for nested lists (rows)."""
+    """Return the product ``a b`` of nested lists (rows)."""
     columns = list(zip(*b))
     return [[sum(x * y for x, y in zip(row, col)) for col in columns] for row in a]
 

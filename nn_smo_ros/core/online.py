@@ -696,7 +696,7 @@ class FilterStepper:
 
     @property
     def cov(self) -> torch.Tensor:
-        """The covariance ``P`` (1, n, n) of the estimate the next step starts from."""
+        """Return the covariance ``P`` (1, n, n) of the estimate the next step starts from."""
         if self.fast is not None:
             return torch.tensor([self.fast.cov], dtype=torch.float64)
         return self._cov
