@@ -29,7 +29,13 @@ Measured side by side in one run, over ``--ticks`` ticks each (after a warm-up):
 * ``online_torch``: the same with the fast path off;
 * ``with_messages``: what ``observer_node`` does per measurement without DDS:
   JointState -> arrays, the online update, three JointStates refilled (the node keeps one
-  per estimate topic).
+  per estimate topic);
+* ``riccati_step_float``: the learned Riccati observer's step (update with ``y_k``, SMC
+  term, prediction of the estimate and its covariance) on the filters' fast path
+  (:mod:`nn_smo_ros.core.fast_filter`), with every coefficient of the plant calibrated
+  (``observer.mode: riccati``; issue 17's target is a median of at most 100 µs);
+* ``riccati_step_torch``: the same step through torch;
+* ``riccati_online``: :meth:`OnlineObserver.update` of the Riccati observer, fast path.
 
     .venv/bin/python benchmarks/tick_cost.py [--ticks 10000] [--out docs/benchmarks]
 
@@ -122,8 +128,33 @@ def bench_config(config: Path, ticks: int) -> dict:
             out.header.stamp = msg.header.stamp
             out.position = np.asarray(vals, dtype=np.float64).reshape(-1).tolist()
     results["with_messages"] = _time(node_path, ticks)
+    riccati_backend = _bench_riccati(cfg, ticks, results)
     return {"config": config.name, "model": cfg["observer.model"],
-            "features": list(module.features), "results": results}
+            "features": list(module.features), "riccati_backend": riccati_backend,
+            "results": results}
+
+
+def _bench_riccati(cfg, ticks: int, results: dict) -> str:
+    """Time the learned Riccati observer's step both ways and online; return its backend."""
+    from nn_smo_ros.core.online import FilterStepper, OnlineObserver
+    from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
+    plant, dt = cfg.plant, cfg["simulation.dt"]
+    coefficients = {k: v for k, v in plant.params.items() if k not in plant.constants_of_nature}
+
+    def observer():
+        gain = RiccatiGain(plant.n, plant.m, q=1e-3, r=1e-4, p0=1.0, k0=cfg["observer.k0"],
+                           boundary_layer=cfg["observer.boundary_layer"],
+                           alpha=cfg["observer.alpha"], coefficients=coefficients)
+        return RiccatiObserver(plant, cfg.filter_settings(), gain)
+    xhat = np.array([cfg.xhat0])
+    y = plant.output(torch.tensor([cfg.x0], dtype=torch.float64)).numpy()
+    u = np.zeros(plant.p)
+    for name, fast in (("riccati_step_float", True), ("riccati_step_torch", False)):
+        stepper = FilterStepper(observer(), fast)
+        results[name] = _time(lambda k: stepper.step(xhat, k * dt, u, y), ticks)
+    online = OnlineObserver(observer(), cfg.xhat0)
+    results["riccati_online"] = _time(lambda k: online.update(k * dt, y[0]), ticks)
+    return online.backend
 
 
 def main() -> int:
