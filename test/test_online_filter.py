@@ -134,12 +134,26 @@ def test_a_gap_grows_the_covariance_and_a_preview_leaves_it_alone(fast_path):
     assert float(grown[0, 0, 0]) > float(settled[0, 0, 0])
 
 
-def test_the_classical_filters_run_online_too_with_inputs():
+def _tanks(steps, seed):
+    """Three tanks under square-wave pumps: the plant, its run, the observers' start."""
     plant = make_plant("three_tank")
     x0 = torch.tensor([[0.4, 0.3, 0.2]], dtype=torch.float64)
     signal = InputSignal(kind="square", p=2, u_max=[5e-5], u_min=[1e-5], frequency=0.05)
-    traj = simulate(plant, x0, signal, 0.1, 300, "rk4", measurement_noise_std=1e-3, seed=1)
-    xhat0 = torch.tensor([[0.3, 0.3, 0.3]], dtype=torch.float64)
+    traj = simulate(plant, x0, signal, 0.1, steps, "rk4", measurement_noise_std=1e-3,
+                    seed=seed)
+    return plant, traj, torch.tensor([[0.3, 0.3, 0.3]], dtype=torch.float64)
+
+
+def _online_with_inputs(online, traj):
+    ups = []
+    for k in range(len(traj.t) - 1):
+        online.set_input(traj.u[k].numpy(), float(traj.t[k]))
+        ups.append(online.update(float(traj.t[k]), traj.y[0, k].numpy()))
+    return ups
+
+
+def test_the_classical_filters_run_online_too_with_inputs():
+    plant, traj, xhat0 = _tanks(300, 1)
     for cls in (ExtendedKalmanFilter, UnscentedKalmanFilter):
         filt = cls(plant, FilterSettings(dt=0.1, q=1e-6, r=1e-6, p0=1e-2, integrator="rk4"))
         with torch.no_grad():
@@ -149,10 +163,7 @@ def test_the_classical_filters_run_online_too_with_inputs():
         assert online.backend == ("numpy" if cls is ExtendedKalmanFilter else "torch")
         if cls is UnscentedKalmanFilter:
             assert "no float step for a UnscentedKalmanFilter" in online.fast_path_problem
-        ups = []
-        for k in range(len(traj.t) - 1):
-            online.set_input(traj.u[k].numpy(), float(traj.t[k]))
-            ups.append(online.update(float(traj.t[k]), traj.y[0, k].numpy()))
+        ups = _online_with_inputs(online, traj)
         np.testing.assert_allclose(np.array([u.xhat for u in ups]), batch.xhat[0, :-1].numpy(),
                                    rtol=0, atol=1e-12, err_msg=cls.__name__)
         np.testing.assert_allclose(np.array([u.filtered for u in ups]),
@@ -184,11 +195,7 @@ def test_the_gain_network_observers_report_no_filtered_estimate():
 
 def test_a_trained_calibrating_gain_runs_online_on_a_plant_with_inputs():
     """The node's case: a gain that required grad, calibrating the tanks' coefficients."""
-    plant = make_plant("three_tank")
-    x0 = torch.tensor([[0.4, 0.3, 0.2]], dtype=torch.float64)
-    signal = InputSignal(kind="square", p=2, u_max=[5e-5], u_min=[1e-5], frequency=0.05)
-    traj = simulate(plant, x0, signal, 0.1, 200, "rk4", measurement_noise_std=1e-3, seed=2)
-    xhat0 = torch.tensor([[0.3, 0.3, 0.3]], dtype=torch.float64)
+    plant, traj, xhat0 = _tanks(200, 2)
     gain = RiccatiGain(3, 1, q=1e-6, r=1e-6, p0=1e-2, k0=0.1, boundary_layer=0.01,
                        alpha=0.0, coefficients={"gamma1": 0.5, "S_T": 0.0154})
     with torch.no_grad():
@@ -199,10 +206,7 @@ def test_a_trained_calibrating_gain_runs_online_on_a_plant_with_inputs():
         batch = observer.rollout(traj.t, traj.u, traj.y, xhat0)
     online = OnlineObserver(observer, xhat0[0].tolist())
     assert not any(p.requires_grad for p in gain.parameters())  # frozen: nothing to learn
-    ups = []
-    for k in range(len(traj.t) - 1):
-        online.set_input(traj.u[k].numpy(), float(traj.t[k]))
-        ups.append(online.update(float(traj.t[k]), traj.y[0, k].numpy()))
+    ups = _online_with_inputs(online, traj)
     np.testing.assert_allclose(np.array([u.filtered for u in ups]), batch.filtered[0].numpy(),
                                rtol=0, atol=1e-12)
 

@@ -93,11 +93,10 @@ def package_version() -> str:
         return "source"
 
 
-def build_metadata(plant: Plant, gain_network: GainNetwork, dt: float, integrator: str,
-                   observer: Mapping[str, Any], training: Mapping[str, Any]) -> Dict[str, Any]:
-    """Metadata document for a model file (see module docstring)."""
+def _common_metadata(fmt: str, plant: Plant, dt: float, integrator: str) -> Dict[str, Any]:
+    """The fields of both kinds' metadata: format, versions, the plant, dt, integrator."""
     return {
-        "format": FORMAT,
+        "format": fmt,
         "package_version": package_version(),
         "torch_version": torch.__version__,
         "plant": plant.identity,
@@ -107,6 +106,14 @@ def build_metadata(plant: Plant, gain_network: GainNetwork, dt: float, integrato
         "input_names": list(plant.input_names),
         "dt": float(dt),
         "integrator": integrator,
+    }
+
+
+def build_metadata(plant: Plant, gain_network: GainNetwork, dt: float, integrator: str,
+                   observer: Mapping[str, Any], training: Mapping[str, Any]) -> Dict[str, Any]:
+    """Metadata document for a model file (see module docstring)."""
+    return {
+        **_common_metadata(FORMAT, plant, dt, integrator),
         "observer": dict(observer),
         "gain_network": {**gain_network.spec(),
                          "feature_mean": gain_network.feature_mean.tolist(),
@@ -124,16 +131,7 @@ def build_riccati_metadata(plant: Plant, gain: "RiccatiGain", dt: float, integra
     coefficients are the gain's own (``riccati_gain.values.coefficients``).
     """
     return {
-        "format": RICCATI_FORMAT,
-        "package_version": package_version(),
-        "torch_version": torch.__version__,
-        "plant": plant.identity,
-        "n": plant.n, "m": plant.m, "p": plant.p,
-        "state_names": list(plant.state_names),
-        "output_names": list(plant.output_names),
-        "input_names": list(plant.input_names),
-        "dt": float(dt),
-        "integrator": integrator,
+        **_common_metadata(RICCATI_FORMAT, plant, dt, integrator),
         "riccati_gain": {**gain.spec(), "values": gain.values()},
         "training": dict(training),
     }
