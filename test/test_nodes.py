@@ -303,7 +303,7 @@ def test_simulator_started_without_parameters_runs_until_stopped(ros):
 
 
 def _riccati_model(path, coefficient_scale):
-    """A Riccati-gain model file for system 3, its model calibrated by ``coefficient_scale``."""
+    """Write a Riccati-gain file for system 3, its model calibrated by ``coefficient_scale``."""
     from nn_smo_ros.core.model_file import build_riccati_metadata, save_model
     from nn_smo_ros.core.riccati import RiccatiGain
     cfg = load_config(REPO / "config/sin_cos_oscillator.yaml")

@@ -94,7 +94,7 @@ def package_version() -> str:
 
 
 def _common_metadata(fmt: str, plant: Plant, dt: float, integrator: str) -> Dict[str, Any]:
-    """The fields of both kinds' metadata: format, versions, the plant, dt, integrator."""
+    """Return the fields of both kinds' metadata: format, versions, the plant, dt, integrator."""
     return {
         "format": fmt,
         "package_version": package_version(),
