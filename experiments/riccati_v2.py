@@ -224,6 +224,29 @@ def calibrated_pick(result: Dict[str, Any]):
     return method, methods[method]["state_free"]["sets"]
 
 
+def _kept_summary(results: List[Dict[str, Any]], records: Path) -> List[str]:
+    """Return the table of the kept design per cell (the guard's choice), prediction form."""
+    rows = ["## The kept design per cell", "",
+            "The design the identifiability guard keeps (`kept`), the prediction x̂(k|k−1): "
+            "RMSE after the transient · median settling in the box, then its verdicts.", "",
+            "| configuration | variant | kept | in domain | out of domain | O | S | O cal | "
+            "S cal |", "|---|---|---|---|---|---|---|---|---|"]
+    tally: Dict[str, Dict[str, int]] = {}
+    for r in results:
+        kept = r.get("kept", next(iter(DESIGNS)))
+        d = r["designs"][kept]["predicted"]
+        verdicts = [d[k] for k in ("oracle", "state_free", "oracle_calibrated",
+                                   "state_free_calibrated")]
+        for key, v in zip(("O", "S", "O cal", "S cal"), verdicts):
+            tally.setdefault(key, {"won": 0, "tied": 0, "lost": 0})[v] += 1
+        rows.append(f"| {r['config']} | {r['variant']} | {kept} | "
+                    f"{cell(d['sets']['in_domain'])} | {cell(d['sets']['out_of_domain'])} | "
+                    + " | ".join(verdicts) + " |")
+    rows += ["", "Cells won / tied / lost: " + "; ".join(
+        f"{key} {t['won']} / {t['tied']} / {t['lost']}" for key, t in tally.items()), ""]
+    return rows
+
+
 def report(results: List[Dict[str, Any]], records: Path) -> str:
     """Return the markdown report: per cell ours (both forms) against the bars."""
     lines = ["# The learned Riccati gain on the v2 bar (issue 17)", "",
@@ -233,6 +256,7 @@ def report(results: List[Dict[str, Any]], records: Path) -> str:
              "best oracle-tuned (O) and state-free-tuned (S) baseline per metric, on the "
              "nominal model (the v2 bar) and on the first design's calibrated model (O cal, "
              "S cal: every baseline tuned again on it).", ""]
+    lines += _kept_summary(results, records)
     for r in results:
         record = json.loads(record_path(records, r["config"], r["variant"]).read_text())
         calibrated = dict(record, methods=r["calibrated_bar"]["methods"])
