@@ -24,16 +24,31 @@ from nn_smo_ros.core import InputSignal, Observer, simulate
 from nn_smo_ros.core.fleet import FleetObserver
 from nn_smo_ros.core.model_file import load_model
 from nn_smo_ros.core.online import OnlineObserver, Rejected
+from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
 
 REPO = Path(__file__).resolve().parent.parent
 
 
+def _riccati(cfg):
+    """A learned Riccati observer of the configured plant, every coefficient calibrated."""
+    plant = cfg.plant
+    coefficients = {k: v for k, v in plant.params.items() if k not in plant.constants_of_nature}
+    gain = RiccatiGain(plant.n, plant.m, q=1e-4, r=1e-4, p0=0.5, k0=0.5, boundary_layer=0.5,
+                       alpha=0.01, coefficients=coefficients)
+    with torch.no_grad():
+        gain.log_coefficient_scale.fill_(0.03)
+    return RiccatiObserver(plant, cfg.filter_settings(), gain)
+
+
+@pytest.mark.parametrize("design", ["gain_network", "riccati"])
 @pytest.mark.parametrize("config", ["sin_cos_oscillator.yaml", "three_tank_exp2.yaml"])
-def test_fleet_matches_separate_observers_through_gaps_rejections_and_resets(config):
+def test_fleet_matches_separate_observers_through_gaps_rejections_and_resets(config, design):
     cfg = load_config(REPO / "config" / config)
     plant = cfg.plant
     module, _ = load_model(REPO / "models" / cfg["observer.model"])
-    observer = Observer(plant, cfg.observer_settings(), module)
+    # A filter's plants each carry their own covariance: none may leak into another's.
+    observer = (Observer(plant, cfg.observer_settings(), module) if design == "gain_network"
+                else _riccati(cfg))
     dt, count, steps = cfg["simulation.dt"], 5, 300
     lo, hi = (torch.tensor(v, dtype=torch.float64) for v in plant.x0_range)
     x0 = lo + (hi - lo) * torch.rand(count, plant.n, generator=torch.Generator().manual_seed(3))
@@ -70,6 +85,8 @@ def test_fleet_matches_separate_observers_through_gaps_rejections_and_resets(con
             assert got.event == want.event and got.predicted_steps == want.predicted_steps
             np.testing.assert_allclose(got.xhat, want.xhat, rtol=0, atol=1e-12)
             np.testing.assert_allclose(got.s, want.s, rtol=0, atol=1e-12)
+            if design == "riccati":
+                np.testing.assert_allclose(got.filtered, want.filtered, rtol=0, atol=1e-12)
     later = fleet.plants[1].t_last + 10 * dt
     events = {r.event for r in fleet.update([(1, later, traj.y[1, -1].numpy())])}
     assert events == {"gap_predicted"}

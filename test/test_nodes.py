@@ -368,8 +368,44 @@ def test_a_riccati_model_is_refused_in_a_gain_network_mode(ros, tmp_path):
     assert ros.wait_exit("observer_node", 30) == 2
     assert ("holds a learned Riccati gain, which observer mode 'nn' cannot run; run it with "
             "observer.mode: riccati") in ros.log("observer_node")
-    ros.start("fleet_observer_node", "--params-file",
-              str(REPO / "config/sin_cos_oscillator.yaml"), "-p", "observer.mode:=riccati",
-              "-p", f"observer.model:={model}", "-p", "fleet.namespaces:=[a, b]")
-    assert ros.wait_exit("fleet_observer_node", 30) == 2
-    assert "observer.mode 'riccati' runs in observer_node" in ros.log("fleet_observer_node")
+
+
+@pytest.mark.slow
+def test_the_fleet_runs_a_riccati_file_each_plant_with_its_own_covariance(tmp_path):
+    """
+    Check ``fleet_observer_node`` in ``observer.mode:=riccati`` (issue 17: the fleet too).
+
+    One of its two plants is simulated; its estimates are the offline filter's x̂(k|k) on
+    the same measurements, so the idle plant's covariance never touched it.
+    """
+    from nn_smo_ros.core.riccati import RiccatiObserver
+    model = tmp_path / "sin_cos_riccati.pt"
+    cfg, gain = _riccati_model(model, 1.0)
+    topics = ["/a/measured_output", "/a/estimated_state"]
+    ros = RosHarness(tmp_path, topics, reliable=True, depth=3000)
+    try:
+        config = str(REPO / "config/sin_cos_oscillator.yaml")
+        ros.start("fleet_observer_node", "--params-file", config, *RELIABLE,
+                  "-p", "observer.mode:=riccati", "-p", f"observer.model:={model}",
+                  "-p", 'fleet.namespaces:=["/a", "/b"]')
+        ros.spin_until(lambda: ros.node.count_publishers("/a/estimated_state") >= 1, 30,
+                       "the fleet observer's publishers")
+        ros.start("plant_simulator_node", "--params-file", config, *RELIABLE,
+                  "-p", "simulation.horizon:=3.0", "-p", "simulator.rate_factor:=2.0",
+                  "-p", "simulator.wait_for_subscribers:=2", "-p", "simulator.wait_timeout:=30.0",
+                  "-r", "__ns:=/a", tag="sim")
+        assert ros.wait_exit("sim", 60) == 0
+        ros.spin_until(lambda: ros.node.count("/a/estimated_state") >= 301
+                       or time.monotonic() - ros.node.last_arrival > 2.0, 30, "the estimates")
+        assert "mode 'riccati' (learned Riccati gain" in ros.log("fleet_observer_node")
+        t, y, xhat = ros.node.aligned("/a/measured_output", "/a/estimated_state")
+        assert t.size >= 290
+        offline = RiccatiObserver(cfg.plant, cfg.filter_settings(), gain)
+        with torch.no_grad():
+            out = offline.rollout(torch.from_numpy(t - t[0]),
+                                  torch.zeros(t.size, 0, dtype=torch.float64),
+                                  torch.from_numpy(y)[None],
+                                  torch.tensor([cfg.xhat0], dtype=torch.float64))
+        np.testing.assert_allclose(xhat[:-1], out.filtered[0].numpy(), rtol=0, atol=1e-9)
+    finally:
+        ros.close()

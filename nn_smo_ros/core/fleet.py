@@ -42,7 +42,9 @@ class FleetObserver:
 
     Parameters
     ----------
-    observer : Observer (shared: the plants have the same model and gain network)
+    observer : Observer (shared: the plants have the same model and gain network), or a
+        filter (:class:`.baselines.KalmanFilter`: each plant then carries its own
+        covariance and is stepped alone, on its float step where it has one)
     xhat0 : (n,) initial estimate of every plant
     count : number of plants
     **online : the options of :class:`OnlineObserver` (max_gap, gap_policy, ...)
@@ -56,8 +58,11 @@ class FleetObserver:
         self.plants: List[OnlineObserver] = [first]
         for _ in range(count - 1):
             plant = copy.copy(first)
+            if first.filter is not None:  # its own covariance
+                plant.stepper = plant.filter = first.filter.twin()
             plant.reset()
             self.plants.append(plant)
+        self.filters = first.filter is not None
         self.stepper = first.stepper
         self.backend = first.backend
         self.dt = first.dt
@@ -103,6 +108,10 @@ class FleetObserver:
                 continue
             ready.append((pos, plant, t, y, event, predicted, missed))
         if not ready:
+            return
+        if self.filters:  # each plant its own covariance: stepped alone
+            for pos, plant, t, y, event, predicted, missed in ready:
+                results[pos] = plant.step_prepared(t, y, event, predicted, missed)
             return
         if not isinstance(self.stepper, NumpyObserver):  # torch fallback: row by row
             for pos, plant, t, y, event, predicted, missed in ready:

@@ -26,6 +26,7 @@ observer to 1e-6, otherwise through torch; ``backend`` says which.
 from __future__ import annotations
 
 import bisect
+import copy
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -560,6 +561,16 @@ class OnlineObserver:
         """Use measurement ``y`` (m,) taken at ``t`` (s); see :class:`Update`."""
         y = np.asarray(y, dtype=np.float64).reshape(-1)
         event, predicted, missed = self.prepare(t, y)
+        return self.step_prepared(t, y, event, predicted, missed)
+
+    def step_prepared(self, t: float, y: np.ndarray, event: str, predicted: int,
+                      missed: int) -> Update:
+        """
+        Step this plant alone on ``y`` (m,) at ``t`` (s), after :meth:`prepare`; commit it.
+
+        The second half of :meth:`update` for one plant (a fleet of filters steps each
+        plant so, as each carries its own covariance).
+        """
         yhat = self.stepper.plant.output(self.xhat)
         nxt = self.stepper.step(self.xhat, t - self.t0, self.u, y.reshape(1, -1), yhat)
         update = self.commit(t, y, yhat, nxt, event, predicted, missed=missed)
@@ -693,6 +704,19 @@ class FilterStepper:
             except FastPathUnavailable as err:
                 self.fast_problem = str(err)
         self.reset_covariance()
+
+    def twin(self) -> "FilterStepper":
+        """
+        Return a stepper of the same filter with its own covariance, at ``P0``.
+
+        The float step's constants (checked at load) are shared; only the state is not.
+        """
+        other = copy.copy(self)
+        if self.fast is not None:
+            other.fast = copy.copy(self.fast)
+        other.filtered = None
+        other.reset_covariance()
+        return other
 
     @property
     def cov(self) -> torch.Tensor:

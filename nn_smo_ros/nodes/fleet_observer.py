@@ -43,12 +43,10 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from ..config import Config, ConfigError
-from ..core.choices import FILTER_MODES
 from ..core.diagnostics import EstimatorStatistics, RejectLog, fleet_report
 from ..core.fleet import FleetObserver
-from ..core.observer import Observer
 from ..core.online import Rejected
-from ..experiment import load_configured_model
+from ..experiment import configured_observer
 from .endpoints import EstimatePublishers
 from .messages import INPUT, MEASURED_OUTPUT, diagnostic_array, from_joint_state, measurement_qos
 from .parameters import declare_config
@@ -88,16 +86,11 @@ class FleetObserverNode(Node):
         self.cfg: Config = declare_config(self, "fleet_observer_node")
         cfg = self.cfg
         self.plant = cfg.plant
-        if cfg["observer.mode"] in FILTER_MODES:  # a covariance per plant: not batched yet
-            raise ConfigError(f"{cfg.source}: fleet_observer_node runs the gain-network and "
-                              f"constant modes; observer.mode '{cfg['observer.mode']}' runs in "
-                              "observer_node, one node per plant")
-        settings = cfg.observer_settings()
-        gain_network, watch, self.model_id = load_configured_model(
-            cfg, settings, self.get_logger().warn)
+        built = configured_observer(cfg, self.get_logger().warn)
+        settings, watch, self.model_id = built.settings, built.model_watch, built.model_id
         self.namespaces = fleet_namespaces(cfg)
-        self.fleet = FleetObserver(Observer(self.plant, settings, gain_network), cfg.xhat0,
-                                   len(self.namespaces), **cfg.online_policies())
+        self.fleet = FleetObserver(built.observer, cfg.xhat0, len(self.namespaces),
+                                   **cfg.online_policies())
         in_qos = measurement_qos(cfg["qos.reliability"], cfg["qos.depth"])
         self.publishers_by_plant = []
         self.stats = EstimatorStatistics()  # shared with observer_node, as its diagnostics
@@ -127,8 +120,10 @@ class FleetObserverNode(Node):
         self.get_logger().info(
             f"observing {len(self.namespaces)} plants {self.namespaces[:3]}"
             f"{' ...' if len(self.namespaces) > 3 else ''} of {self.plant!r}, mode "
-            f"'{settings.mode}', model {watch.path if watch else 'none'}, batched "
-            f"{self.fleet.backend} step every {period} s")
+            f"'{cfg['observer.mode']}' ({built.description}), model "
+            f"{watch.path if watch else 'none'}, "
+            f"{'per-plant' if self.fleet.filters else 'batched'} {self.fleet.backend} step "
+            f"every {period} s")
 
     def _reject(self, reason: str, detail: str, topic: str) -> None:
         self.stats.rejected[reason] += 1
@@ -166,7 +161,7 @@ class FleetObserverNode(Node):
                 self._reject(result.reason, result.detail,
                              f"{self.namespaces[index]}/{MEASURED_OUTPUT}")
                 continue
-            self.publishers_by_plant[index].publish(header, (result.xhat, result.yhat, result.s))
+            self.publishers_by_plant[index].publish(header, result.published())
             self.stats.accepted += 1
             if result.event not in ("ok", "first"):
                 self.stats.events[result.event] += 1
