@@ -50,7 +50,7 @@ class RelayNode(Node):
 
     def __init__(self, node_name: str = "relay", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
-        cfg = declare_config(self)  # same parameters (and refusals) as observer_node
+        cfg = declare_config(self, "observer_node")  # observer_node's parameters and refusals
         plant = cfg.plant
         self.n = plant.n
         self.state_names = list(plant.state_names)

@@ -51,7 +51,8 @@ GROUPS = {
                     "test_fleet.py", "test_two_host.py", "test_package.py", "test_cli.py",
                     "test_reproduction.py", "test_tools_safety.py", "test_retrain_v2.py"),
     "interop": ("test_bag.py", "test_bag_nodes.py"),
-    "perf": ("test_soak.py", "test_training_benchmark.py", "test_tick_cost_benchmark.py"),
+    "perf": ("test_soak.py", "test_training_benchmark.py", "test_tick_cost_benchmark.py",
+             "test_latency_benchmark.py"),
 }
 _GROUP_OF = {name: group for group, names in GROUPS.items() for name in names}
 
