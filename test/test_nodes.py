@@ -317,6 +317,18 @@ def _riccati_model(path, coefficient_scale):
     return cfg, gain
 
 
+def _assert_offline_filtered(cfg, gain, t, y, xhat):
+    """Check published estimates ``xhat`` against the offline filter's x̂(k|k) on ``y``."""
+    from nn_smo_ros.core.riccati import RiccatiObserver
+    offline = RiccatiObserver(cfg.plant, cfg.filter_settings(), gain)
+    with torch.no_grad():
+        out = offline.rollout(torch.from_numpy(t - t[0]),
+                              torch.zeros(t.size, 0, dtype=torch.float64),
+                              torch.from_numpy(y)[None],
+                              torch.tensor([cfg.xhat0], dtype=torch.float64))
+    np.testing.assert_allclose(xhat[:-1], out.filtered[0].numpy(), rtol=0, atol=1e-9)
+
+
 @pytest.mark.slow
 def test_riccati_mode_runs_the_model_file_s_filter_and_publishes_x_k_given_k(ros, tmp_path):
     """
@@ -326,7 +338,6 @@ def test_riccati_mode_runs_the_model_file_s_filter_and_publishes_x_k_given_k(ros
     publishes at each stamp is the filtered estimate x̂(k|k) that the same filter computes
     offline from the same measurements.
     """
-    from nn_smo_ros.core.riccati import RiccatiObserver
     model = tmp_path / "sin_cos_riccati.pt"
     cfg, gain = _riccati_model(model, 1.1)
     truth = [f"simulation.plant_params.{k}:={1.1 * v}" for k, v in cfg.plant.params.items()]
@@ -343,13 +354,7 @@ def test_riccati_mode_runs_the_model_file_s_filter_and_publishes_x_k_given_k(ros
     assert "mode 'riccati' (learned Riccati gain, SMC K0 = 0.5" in log, log
     t, y, xhat = ros.node.aligned("measured_output", "estimated_state")
     assert t.size >= 780
-    offline = RiccatiObserver(cfg.plant, cfg.filter_settings(), gain)
-    with torch.no_grad():
-        out = offline.rollout(torch.from_numpy(t - t[0]),
-                              torch.zeros(t.size, 0, dtype=torch.float64),
-                              torch.from_numpy(y)[None],
-                              torch.tensor([cfg.xhat0], dtype=torch.float64))
-    np.testing.assert_allclose(xhat[:-1], out.filtered[0].numpy(), rtol=0, atol=1e-9)
+    _assert_offline_filtered(cfg, gain, t, y, xhat)
     t_true, x, xhat_true = ros.node.aligned("true_state", "estimated_state")
     err = np.linalg.norm(x - xhat_true, axis=1)
     assert err[0] > 0.3 and err[t_true - t_true[0] >= 4.0].max() < 0.05, err
@@ -378,7 +383,6 @@ def test_the_fleet_runs_a_riccati_file_each_plant_with_its_own_covariance(tmp_pa
     One of its two plants is simulated; its estimates are the offline filter's x̂(k|k) on
     the same measurements, so the idle plant's covariance never touched it.
     """
-    from nn_smo_ros.core.riccati import RiccatiObserver
     model = tmp_path / "sin_cos_riccati.pt"
     cfg, gain = _riccati_model(model, 1.0)
     topics = ["/a/measured_output", "/a/estimated_state"]
@@ -400,12 +404,6 @@ def test_the_fleet_runs_a_riccati_file_each_plant_with_its_own_covariance(tmp_pa
         assert "mode 'riccati' (learned Riccati gain" in ros.log("fleet_observer_node")
         t, y, xhat = ros.node.aligned("/a/measured_output", "/a/estimated_state")
         assert t.size >= 290
-        offline = RiccatiObserver(cfg.plant, cfg.filter_settings(), gain)
-        with torch.no_grad():
-            out = offline.rollout(torch.from_numpy(t - t[0]),
-                                  torch.zeros(t.size, 0, dtype=torch.float64),
-                                  torch.from_numpy(y)[None],
-                                  torch.tensor([cfg.xhat0], dtype=torch.float64))
-        np.testing.assert_allclose(xhat[:-1], out.filtered[0].numpy(), rtol=0, atol=1e-9)
+        _assert_offline_filtered(cfg, gain, t, y, xhat)
     finally:
         ros.close()
