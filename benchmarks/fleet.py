@@ -77,7 +77,7 @@ def bench(n_plants: int, ticks: int) -> dict:
     lo, hi = (torch.tensor(v, dtype=torch.float64) for v in plant.x0_range)
     x0 = lo + (hi - lo) * torch.rand(n_plants, plant.n, generator=torch.Generator().manual_seed(0))
     y = simulate(plant, x0, InputSignal(), dt, ticks + 20).y.numpy()  # (N, K, m)
-    origin = np.arange(n_plants) * 1000.0
+    origin = (np.arange(n_plants) + 1) * 1000.0  # stamp 0 is refused (not set)
     fleet = FleetObserver(observer, cfg.xhat0, n_plants)
     separate = [OnlineObserver(observer, cfg.xhat0) for _ in range(n_plants)]
     names = (plant.state_names, plant.output_names, plant.output_names)
@@ -121,12 +121,12 @@ def bench(n_plants: int, ticks: int) -> dict:
     return out
 
 
-def resident_memory_mb(tmp: Path) -> dict:
-    """Measure the VmRSS of a running observer_node and a fleet_observer_node for 1000 plants."""
+def resident_memory_mb(tmp: Path, plants: int) -> dict:
+    """Measure the VmRSS of a running observer_node and a fleet_observer_node for ``plants``."""
     config = str(REPO / "config" / "sin_cos_oscillator.yaml")
     result = {}
     for name, args in (("observer_node", []),
-                       ("fleet_observer_node", ["-p", "fleet.count:=1000"])):
+                       ("fleet_observer_node", ["-p", f"fleet.count:={plants}"])):
         proc = start_node(name, ["--params-file", config, *args], ENV, tmp / f"{name}.log")
         try:
             deadline = time.monotonic() + 60
@@ -161,6 +161,10 @@ def plot(rows: list, path: Path) -> None:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--ticks", type=int, default=200)
+    parser.add_argument("--sizes", type=int, nargs="+", default=list(SIZES),
+                        help="fleet sizes N to time")
+    parser.add_argument("--memory-plants", type=int, default=1000,
+                        help="plants of the fleet_observer_node whose memory is read")
     parser.add_argument(
         "--out", type=Path, default=Path("benchmark_output"),
         help="where the JSON and the figures go (docs/benchmarks: the committed ones)")
@@ -169,7 +173,7 @@ def main() -> int:
     rows = []
     print(f"{'N':>5s} {'fleet µs':>10s} {'separate µs':>12s} {'ratio':>6s}   "
           f"{'fleet+msg µs':>12s} {'separate+msg µs':>15s} {'ratio':>6s}")
-    for n in SIZES:
+    for n in args.sizes:
         ticks = args.ticks if n < 1000 else max(20, args.ticks // 5)
         r = bench(n, ticks)
         rows.append(r)
@@ -182,11 +186,13 @@ def main() -> int:
               f"{ratio_with_messages:6.1f}",
               flush=True)
     with tempfile.TemporaryDirectory() as tmp:
-        memory = resident_memory_mb(Path(tmp))
+        memory = resident_memory_mb(Path(tmp), args.memory_plants)
     print(f"resident memory: observer_node {memory['observer_node']} MB (N plants as N processes: "
-          f"N x that), fleet_observer_node with 1000 plants {memory['fleet_observer_node']} MB")
+          f"N x that), fleet_observer_node with {args.memory_plants} plants "
+          f"{memory['fleet_observer_node']} MB")
     report = {"benchmark": "fleet observer vs separate observers, one thread",
-              "machine": machine(), "rows": rows, "resident_memory_mb": memory}
+              "machine": machine(), "rows": rows, "resident_memory_mb": memory,
+              "memory_plants": args.memory_plants}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "fleet.json").write_text(json.dumps(report, indent=2))
     plot(rows, args.out / "fleet.png")

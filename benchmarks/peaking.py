@@ -57,6 +57,7 @@ def run_system(variant, trajectories: int):
 
     shipped = load_config(resolve_share_file(variant.config, "config"))
     box = {k: list(shipped[k]) for k in ("observer.estimate_lower", "observer.estimate_upper")}
+    box["observer.estimate_saturation"] = True  # the rung's configuration may turn it off
     base = variant_config(variant, "fine_truth")
     rung = chosen_rung(load_records(REPO / "docs/ablation", variant))["rung"]
     cfg = rung_config(base, rung)

@@ -52,7 +52,7 @@ GROUPS = {
                     "test_reproduction.py", "test_tools_safety.py", "test_retrain_v2.py"),
     "interop": ("test_bag.py", "test_bag_nodes.py"),
     "perf": ("test_soak.py", "test_training_benchmark.py", "test_tick_cost_benchmark.py",
-             "test_latency_benchmark.py"),
+             "test_latency_benchmark.py", "test_benchmark_runs.py"),
 }
 _GROUP_OF = {name: group for group, names in GROUPS.items() for name in names}
 
