@@ -225,6 +225,16 @@ def test_the_dual_number_jacobian_is_the_plant_s_own(name):
                                    atol=1e-12, err_msg=name)
 
 
+def test_a_drift_that_branches_on_its_state_gets_the_active_branch_s_jacobian():
+    """A plug-in plant may write ``if x > 0``: dual numbers compare by their value."""
+    def drift(x, ops):
+        x1, x2 = x
+        return (x1 * x2 if x1 > 0.5 else -x2, x2 * x2 if x2 <= x1 else 3.0 * x1)
+
+    assert drift_jacobian(drift, [1.0, 2.0]) == [[2.0, 1.0], [3.0, 0.0]]
+    assert drift_jacobian(drift, [0.0, -1.0]) == [[0.0, -1.0], [0.0, -2.0]]
+
+
 def test_a_float_filter_step_that_disagrees_is_refused_naming_the_difference(monkeypatch):
     plant, _, _ = _duffing(2)
     monkeypatch.setattr(FloatFilterStep, "update",

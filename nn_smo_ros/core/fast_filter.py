@@ -201,13 +201,17 @@ class FloatFilterStep:
         self.c = list(self.model.C[0])
         self.cov = [row[:] for row in self.p0]
 
-    def update(self, x: List[float], y: float) -> List[float]:
-        """Use ``y`` on ``x`` = x̂(k|k-1): return x̂(k|k) (limited); ``cov`` becomes P(k|k)."""
+    def update(self, x: List[float], y: float, yhat: Optional[float] = None) -> List[float]:
+        """
+        Use ``y`` on ``x`` = x̂(k|k-1): return x̂(k|k) (limited); ``cov`` becomes P(k|k).
+
+        ``yhat`` is ``H x`` when the caller has it already (the node publishes it).
+        """
         c, p, n = self.c, self.cov, self.n
         pc = [sum(pi * ci for pi, ci in zip(row, c)) for row in p]  # P Hᵀ
         s_cov = sum(ci * v for ci, v in zip(c, pc)) + self.r
         k = [v / s_cov for v in pc]
-        s = y - sum(ci * xi for ci, xi in zip(c, x))
+        s = y - (sum(ci * xi for ci, xi in zip(c, x)) if yhat is None else yhat)
         post = [xi + ki * s for xi, ki in zip(x, k)]
         if self.smc is not None:  # dt ν: (k0 + α s²) Hᵀ tanh(s / φ)
             k0, alpha, phi = self.smc

@@ -575,9 +575,8 @@ class OnlineObserver:
         nxt = self.stepper.step(self.xhat, t - self.t0, self.u, y.reshape(1, -1), yhat)
         update = self.commit(t, y, yhat, nxt, event, predicted, missed=missed)
         if self.filter is not None:
-            filtered = self.filter.filtered
-            update.filtered = filtered[0].copy()
-            update.filtered_output = self.stepper.plant.output(filtered)[0].copy()
+            update.filtered = self.filter.filtered[0].copy()
+            update.filtered_output = self.filter.filtered_output[0].copy()
         return update
 
     def prepare(self, t: float, y: np.ndarray) -> Tuple[str, int, int]:
@@ -685,7 +684,8 @@ class FilterStepper:
     covariance ``P`` (1, n, n), kept here. :meth:`step` is the filter's own
     :meth:`~.baselines.KalmanFilter.filter_step` (update with ``y_k``, then predict),
     the one the batched rollout runs, so online and offline agree to round-off;
-    ``filtered`` then holds ``x̂(k|k)`` (1, n). With ``fast`` the step runs on floats
+    ``filtered`` then holds ``x̂(k|k)`` (1, n) and ``filtered_output`` its output (1, m).
+    With ``fast`` the step runs on floats
     (:mod:`.fast_filter`) where the filter has a float step that agrees with it;
     ``fast_problem`` says why not, when it does not.
     """
@@ -695,6 +695,7 @@ class FilterStepper:
         filt.freeze()  # online nothing is learned: no autograd through the ticks
         self.plant = NumpyPlant(filt.plant)
         self.filtered: Optional[np.ndarray] = None
+        self.filtered_output: Optional[np.ndarray] = None
         self.fast: Optional[FloatFilterStep] = None
         self.fast_problem = "disabled"
         if fast:
@@ -714,7 +715,7 @@ class FilterStepper:
         other = copy.copy(self)
         if self.fast is not None:
             other.fast = copy.copy(self.fast)
-        other.filtered = None
+        other.filtered = other.filtered_output = None
         other.reset_covariance()
         return other
 
@@ -741,13 +742,16 @@ class FilterStepper:
         """Use ``y`` (1, m) on ``xhat`` = x̂(k|k-1) (1, n); return x̂(k+1|k); keep P, x̂(k|k)."""
         if self.fast is not None:
             fast = self.fast
-            post = fast.update(xhat[0].tolist(), float(y.reshape(-1)[0]))
+            post = fast.update(xhat[0].tolist(), float(y.reshape(-1)[0]),
+                               None if yhat is None else float(yhat.reshape(-1)[0]))
             self.filtered = np.array([post])
+            self.filtered_output = np.array([fast.model.output(post)])
             return np.array([fast.predict(post, fast.model.input_one(u)[1])])
         with torch.inference_mode():
             post, nxt, self._cov, _ = self.filter.filter_step(
                 torch.from_numpy(xhat), self._cov, torch.from_numpy(y), self._input(u))
         self.filtered = post.numpy().copy()
+        self.filtered_output = self.plant.output(self.filtered)
         return nxt.numpy().copy()
 
     def predict(self, xhat, u):
