@@ -19,8 +19,12 @@ For N = 1, 10, 100, 1000 plants of system 3 (the shipped model), measured side b
 one run on one thread, over ``--ticks`` ticks each (every plant has one new measurement
 per tick, on its own time base):
 
-* ``fleet``: :meth:`FleetObserver.update` of the N measurements (per-plant checks, one
-  batched NumPy step), i.e. what ``fleet_observer_node`` computes per tick;
+* ``fleet``: :meth:`FleetObserver.update_batch` of the N measurements as arrays (the
+  checks and the time bases in arrays over plants, one batched NumPy step), i.e. what
+  ``fleet_observer_node`` computes per tick; issue 20's target is a p99 of 5 ms at
+  N = 1000 (100 Hz);
+* ``fleet_list``: :meth:`FleetObserver.update`, the same from a list of measurements to a
+  list of :class:`Update` objects;
 * ``separate``: N :class:`OnlineObserver` updates, what N ``observer_node`` processes
   compute between them per tick;
 * the same two with the message work of the nodes (JointState in, three JointStates out
@@ -79,6 +83,7 @@ def bench(n_plants: int, ticks: int) -> dict:
     y = simulate(plant, x0, InputSignal(), dt, ticks + 20).y.numpy()  # (N, K, m)
     origin = (np.arange(n_plants) + 1) * 1000.0  # stamp 0 is refused (not set)
     fleet = FleetObserver(observer, cfg.xhat0, n_plants)
+    fleet_list = FleetObserver(observer, cfg.xhat0, n_plants)
     separate = [OnlineObserver(observer, cfg.xhat0) for _ in range(n_plants)]
     names = (plant.state_names, plant.output_names, plant.output_names)
 
@@ -86,37 +91,46 @@ def bench(n_plants: int, ticks: int) -> dict:
         return [from_joint_state(to_joint_state(origin[i] + k * dt, plant.output_names, y[i, k]),
                                  plant.output_names) for i in range(n_plants)]
 
-    def messages_out(update):
-        for n, v in zip(names, (update.xhat, update.yhat, update.s)):
+    def messages_out(values):
+        for n, v in zip(names, values):
             to_joint_state(0.0, n, v)
 
+    index = np.arange(n_plants)
     out = {"plants": n_plants}
     for label, with_messages in (("", False), ("_with_messages", True)):
-        fleet_us, sep_us = [], []
+        fleet_us, list_us, sep_us = [], [], []
         for k in range(ticks + 20):
             start = time.perf_counter_ns()
             if with_messages:
-                batch = [(i, t, v) for i, (t, v) in enumerate(messages_in(k))]
+                stamps, values = zip(*messages_in(k))
+                result = fleet.update_batch(index, np.array(stamps), np.stack(values))
+                for j in np.flatnonzero(result.accepted).tolist():
+                    messages_out(result.published(j))
             else:
-                batch = [(i, origin[i] + k * dt, y[i, k]) for i in range(n_plants)]
-            for u in fleet.update(batch):
-                if with_messages:
-                    messages_out(u)
+                fleet.update_batch(index, origin + k * dt, y[:, k])
             mid = time.perf_counter_ns()
+            if not with_messages:  # the same, one Update object per plant
+                fleet_list.update([(i, origin[i] + k * dt, y[i, k]) for i in range(n_plants)])
+            listed = time.perf_counter_ns()
             if with_messages:
                 measurements = messages_in(k)
             for i, obs in enumerate(separate):
                 u = obs.update(*(measurements[i] if with_messages
                                  else (origin[i] + k * dt, y[i, k])))
                 if with_messages:
-                    messages_out(u)
+                    messages_out(u.published())
             end = time.perf_counter_ns()
             if k >= 20:  # after a warm-up
                 fleet_us.append((mid - start) / 1000)
-                sep_us.append((end - mid) / 1000)
-        for p in fleet.plants + separate:
-            p.reset()
+                list_us.append((listed - mid) / 1000)
+                sep_us.append((end - listed) / 1000)
+        for i in range(n_plants):
+            fleet.reset(i)
+            fleet_list.reset(i)
+            separate[i].reset()
         out[f"fleet{label}"] = _stats(fleet_us)
+        if not with_messages:
+            out["fleet_list"] = _stats(list_us)
         out[f"separate{label}"] = _stats(sep_us)
     return out
 
@@ -150,7 +164,8 @@ def plot(rows: list, path: Path) -> None:
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(7, 4.5))
     n = [r["plants"] for r in rows]
-    for key, style in (("fleet", "o-"), ("separate", "s-"), ("fleet_with_messages", "o--"),
+    for key, style in (("fleet", "o-"), ("fleet_list", "^-"), ("separate", "s-"),
+                       ("fleet_with_messages", "o--"),
                        ("separate_with_messages", "s--")):
         ax.loglog(n, [r[key]["median_us"] for r in rows], style, label=f"{key} (median)")
     ax.set_xlabel("plants N")
@@ -171,15 +186,15 @@ def main() -> int:
     args = parser.parse_args()
     torch.set_num_threads(1)
     rows = []
-    print(f"{'N':>5s} {'fleet µs':>10s} {'separate µs':>12s} {'ratio':>6s}   "
-          f"{'fleet+msg µs':>12s} {'separate+msg µs':>15s} {'ratio':>6s}")
+    print(f"{'N':>5s} {'fleet µs':>9s} {'p99':>8s} {'list µs':>9s} {'separate µs':>12s} "
+          f"{'ratio':>6s}   {'fleet+msg µs':>12s} {'separate+msg µs':>15s} {'ratio':>6s}")
     for n in args.sizes:
-        ticks = args.ticks if n < 1000 else max(20, args.ticks // 5)
-        r = bench(n, ticks)
+        r = bench(n, args.ticks)
         rows.append(r)
         ratio_with_messages = (r["separate_with_messages"]["median_us"]
                                / r["fleet_with_messages"]["median_us"])
-        print(f"{n:5d} {r['fleet']['median_us']:10.1f} {r['separate']['median_us']:12.1f} "
+        print(f"{n:5d} {r['fleet']['median_us']:9.1f} {r['fleet']['p99_us']:8.1f} "
+              f"{r['fleet_list']['median_us']:9.1f} {r['separate']['median_us']:12.1f} "
               f"{r['separate']['median_us'] / r['fleet']['median_us']:6.1f}   "
               f"{r['fleet_with_messages']['median_us']:12.1f} "
               f"{r['separate_with_messages']['median_us']:15.1f} "

@@ -70,10 +70,11 @@ def test_fleet_matches_separate_observers_through_gaps_rejections_and_resets(con
         if k == 200:
             batch.append((3, origin[3] + float(traj.t[k]), traj.y[3, k].numpy()))  # repeated stamp
             batch.append((4, 0.0, traj.y[4, k].numpy()))  # a jump back: re-initialises
-        if plant.p:
+        if plant.p:  # each plant its own input: one plant's may not reach another
             for i in range(count):
-                fleet.set_input(i, traj.u[k].numpy())
-                single[i].set_input(traj.u[k].numpy())
+                u = traj.u[k].numpy() * (1.0 + 0.05 * i)
+                fleet.set_input(i, u)
+                single[i].set_input(u)
         results = fleet.update(batch)
         for (i, t, y), got in zip(batch, results):
             try:
@@ -87,11 +88,10 @@ def test_fleet_matches_separate_observers_through_gaps_rejections_and_resets(con
             np.testing.assert_allclose(got.s, want.s, rtol=0, atol=1e-12)
             if design == "riccati":
                 np.testing.assert_allclose(got.filtered, want.filtered, rtol=0, atol=1e-12)
-    later = fleet.plants[1].t_last + 10 * dt
+    later = fleet.t_last[1] + 10 * dt
     events = {r.event for r in fleet.update([(1, later, traj.y[1, -1].numpy())])}
     assert events == {"gap_predicted"}
-    err = np.linalg.norm(np.concatenate([p.xhat for p in fleet.plants]) - traj.x[:, -1].numpy(),
-                         axis=1)
+    err = np.linalg.norm(fleet.xhat - traj.x[:, -1].numpy(), axis=1)
     assert np.isfinite(err).all()
 
 

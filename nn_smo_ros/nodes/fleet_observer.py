@@ -20,8 +20,9 @@ For each plant namespace ``<ns>`` (``fleet.namespaces``, or ``fleet.count`` plan
 publishes ``<ns>/estimated_state``, ``<ns>/estimated_output`` and ``<ns>/output_error``,
 exactly as ``observer_node`` does for one plant. Measurements are queued as they arrive
 and, every ``fleet.tick_period`` (default: the model's dt), every plant with a new one is
-stepped in one batched call (:class:`~nn_smo_ros.core.fleet.FleetObserver`); the estimate
-keeps the measurement's stamp. Bad messages (as ``observer_node`` judges them, far-future
+stepped in one batched call, its bookkeeping done in arrays over plants
+(:class:`~nn_smo_ros.core.fleet.FleetObserver`); the estimate keeps the measurement's
+stamp. Bad messages (as ``observer_node`` judges them, far-future
 stamps included) are counted per reason and skipped, incompatible QoS is warned per
 topic; ``/diagnostics`` reports totals, the batch sizes, per-tick compute time and stale
 plants. Unlike ``observer_node`` it publishes nothing for a plant whose measurements stop
@@ -155,16 +156,17 @@ class FleetObserverNode(Node):
             return
         start = time.perf_counter()
         batch, self.pending = self.pending, []
-        results = self.fleet.update([(i, t, y) for i, t, y, _ in batch])
-        for (index, _, _, header), result in zip(batch, results):
-            if isinstance(result, Rejected):
-                self._reject(result.reason, result.detail,
-                             f"{self.namespaces[index]}/{MEASURED_OUTPUT}")
-                continue
-            self.publishers_by_plant[index].publish(header, result.published())
-            self.stats.accepted += 1
-            if result.event not in ("ok", "first"):
-                self.stats.events[result.event] += 1
+        index, stamps, values, headers = zip(*batch)
+        result = self.fleet.update_batch(np.array(index), np.array(stamps), np.stack(values))
+        for j, rejected in result.rejected.items():
+            self._reject(rejected.reason, rejected.detail,
+                         f"{self.namespaces[index[j]]}/{MEASURED_OUTPUT}")
+        for j in np.flatnonzero(result.accepted).tolist():
+            self.publishers_by_plant[index[j]].publish(headers[j], result.published(j))
+        self.stats.accepted += int(result.accepted.sum())
+        for event, count in result.event_counts().items():
+            if event not in ("ok", "first"):
+                self.stats.events[event] += count
         self.batch_sizes.append(len(batch))
         self.stats.tick(start)
 
