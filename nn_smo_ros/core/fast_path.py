@@ -107,6 +107,20 @@ class NumpyPlant:
         return np.clip(x, self.lower, self.upper)
 
 
+#: From this many rows on, tanh runs in place through torch's vectorised kernel: NumPy's
+#: float64 tanh is not vectorised, and was 2.3x slower at a fleet's 1 000 rows x 64 units
+#: (0.92 against 0.41 ms), the larger part of the batched step (benchmarks/fleet.py).
+TORCH_TANH_FROM = 32
+
+
+def _tanh(h: np.ndarray) -> np.ndarray:
+    """``tanh(h)`` in place (``h`` is a fresh array), either way to within an ulp."""
+    if h.shape[0] >= TORCH_TANH_FROM:
+        torch.from_numpy(h).tanh_()
+        return h
+    return np.tanh(h, out=h)
+
+
 class NumpyGain:
     """The MLP gain network ``L = N(z)`` evaluated in NumPy with the module's own weights."""
 
@@ -161,9 +175,9 @@ class NumpyGain:
         for i, (w_t, b) in enumerate(self.layers):
             h = h @ w_t + b
             if i < self._last:
-                h = np.tanh(h)
+                h = _tanh(h)
         if self.output_tanh:
-            h = np.tanh(h)
+            h = _tanh(h)
         if self.output_scale != 1.0:
             h = self.output_scale * h
         if self.high_gain:
