@@ -76,3 +76,18 @@ def test_peaking_benchmark_scores_every_method_with_and_without_the_box(tmp_path
             if r["saturated"]:  # the box holds every estimate
                 assert r[name]["max_abs_estimate"] <= max(map(abs, lower + upper)) + 1e-9, r
     assert (tmp_path / "peaking.png").stat().st_size > 1000
+
+
+def test_fleet_dds_benchmark_counts_what_goes_through_the_fleet_node(tmp_path):
+    out = _run("fleet_dds.py", "--sizes", "2", "4", "--seconds", "1", "--rate", "50",
+               "--out", str(tmp_path), cwd=tmp_path, timeout=240)
+    report = json.loads((tmp_path / "fleet_dds.json").read_text())
+    rows = report["rows"]
+    assert [r["plants"] for r in rows] == [2, 4], out
+    for r in rows:
+        assert r["sent"] == r["plants"] * 50, r  # 51 periods, the first (stamp 0) not sent
+        assert 0 < r["received"] <= r["sent"] and 0 < r["delivered_fraction"] <= 1, r
+        assert r["latency_ms_p50"] > 0 and r["fleet_accepted"] >= 1, r
+        assert r["cpu_fraction"]["fleet_observer_node"] > 0, r
+    assert "saturates at:" in out
+    assert (tmp_path / "fleet_dds.png").stat().st_size > 1000
