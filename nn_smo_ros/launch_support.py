@@ -49,3 +49,25 @@ def node_specs(config: str = DEFAULT_CONFIG, with_simulator: bool = True,
         specs.append(NodeSpec("plant_simulator_node", "plant_simulator", path,
                               {"simulator.rate_factor": float(rate_factor)}))
     return specs
+
+
+def fleet_shard_specs(config: str = DEFAULT_CONFIG, shards: int = 2,
+                      count: int = 0) -> List[NodeSpec]:
+    """
+    Return ``shards`` ``fleet_observer_node`` processes that split one fleet between them.
+
+    Shard ``i`` is named ``fleet_observer_<i>`` and gets ``fleet.shard: i/shards``
+    (:mod:`.core.shards`); ``count`` > 0 sets ``fleet.count`` (otherwise the file's
+    ``fleet.namespaces`` or ``fleet.count``). The file is validated first.
+    """
+    if shards < 1:
+        raise ValueError(f"shards must be at least 1, got {shards}")
+    path = resolve_share_file(config, "config").resolve()
+    cfg = load_config(path)
+    plants = count or len(cfg["fleet.namespaces"]) or cfg["fleet.count"]
+    if plants < shards:
+        raise ValueError(f"{shards} shards for a fleet of {plants} plants: set fleet.count "
+                         "(the count argument) or fleet.namespaces, at least one plant a shard")
+    extra = {"fleet.count": int(count)} if count else {}
+    return [NodeSpec("fleet_observer_node", f"fleet_observer_{i}", path,
+                     {**extra, "fleet.shard": f"{i}/{shards}"}) for i in range(shards)]

@@ -157,3 +157,41 @@ def test_fleet_node_observes_three_namespaced_simulators(tmp_path):
             assert err[0] > 0.3 and err[-50:].max() < 0.05, (ns, err[0], err[-50:].max())
     finally:
         ros.close()
+
+
+@pytest.mark.ros
+def test_two_shards_split_the_fleet_each_plant_observed_by_one(tmp_path):
+    """
+    Check ``fleet.shard``: two fleet_observer_node processes share four plants over DDS.
+
+    Each plant's topics have exactly one observer, the shard that round robin gives it;
+    a shard left without plants refuses to start, saying why.
+    """
+    from ros_harness import RosHarness
+    plants = ["/a", "/b", "/c", "/d"]
+    ros = RosHarness(tmp_path, [])
+    try:
+        config = str(REPO / "config" / "sin_cos_oscillator.yaml")
+        listed = ["-p", 'fleet.namespaces:=["/a", "/b", "/c", "/d"]']
+        for i in range(2):
+            ros.start("fleet_observer_node", "--params-file", config, *listed,
+                      "-p", f"fleet.shard:={i}/2", "-r", f"__node:=fleet_observer_{i}",
+                      tag=f"shard{i}")
+        ros.start("fleet_observer_node", "--params-file", config, *listed,
+                  "-p", "fleet.shard:=4/5", "-r", "__node:=fleet_observer_empty", tag="empty")
+        assert ros.wait_exit("empty", 60) == 2
+        assert "fleet.shard '4/5' has no plant: the fleet has only 4" in ros.log("empty")
+
+        def owners(kind):
+            info = (ros.node.get_publishers_info_by_topic if kind == "estimated_state"
+                    else ros.node.get_subscriptions_info_by_topic)
+            return {ns: sorted(p.node_name for p in info(f"{ns}/{kind}")) for ns in plants}
+        want = {"/a": ["fleet_observer_0"], "/b": ["fleet_observer_1"],
+                "/c": ["fleet_observer_0"], "/d": ["fleet_observer_1"]}
+        ros.spin_until(lambda: owners("estimated_state") == want
+                       and owners("measured_output") == want, 60,
+                       "each plant's topics on its own shard")
+        assert "observing 2 plants ['/a', '/c']" in ros.log("shard0")
+        assert "observing 2 plants ['/b', '/d']" in ros.log("shard1")
+    finally:
+        ros.close()

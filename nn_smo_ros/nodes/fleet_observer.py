@@ -28,7 +28,9 @@ topic; ``/diagnostics`` reports totals, the batch sizes, per-tick compute time a
 plants. Unlike ``observer_node`` it publishes nothing for a plant whose measurements stop
 (no open-loop prediction during a dropout: the plant is reported stale).
 
-Start plants in their namespaces with ``--ros-args -r __ns:=/plant0``.
+Start plants in their namespaces with ``--ros-args -r __ns:=/plant0``. A fleet too large
+for one process is split with ``fleet.shard:=I/N`` over N of them, on one host or several
+(``launch/fleet_shards.launch.py`` starts them; :mod:`~nn_smo_ros.core.shards`).
 """
 from __future__ import annotations
 
@@ -47,6 +49,7 @@ from ..config import Config, ConfigError
 from ..core.diagnostics import EstimatorStatistics, RejectLog, fleet_report
 from ..core.fleet import FleetObserver
 from ..core.online import Rejected
+from ..core.shards import shard_of
 from ..experiment import configured_observer
 from .endpoints import EstimatePublishers
 from .messages import INPUT, MEASURED_OUTPUT, diagnostic_array, from_joint_state, measurement_qos
@@ -59,9 +62,11 @@ _NAMESPACE = re.compile(r"^(/[A-Za-z][A-Za-z0-9_]*)+$")
 
 def fleet_namespaces(cfg: Config) -> List[str]:
     """
-    Return the plants' namespaces from ``fleet.*``.
+    Return the namespaces of the plants this process observes, from ``fleet.*``.
 
-    ConfigError if there are none or they are bad.
+    The fleet's list (``fleet.namespaces``, or ``fleet.count`` counted ones), then this
+    shard's share of it (``fleet.shard``, :mod:`~nn_smo_ros.core.shards`). ConfigError if
+    there are none or they are bad.
     """
     names = list(cfg["fleet.namespaces"]) or [
         f"/{cfg['fleet.prefix']}{i}" for i in range(cfg["fleet.count"])]
@@ -76,7 +81,14 @@ def fleet_namespaces(cfg: Config) -> List[str]:
     duplicated = sorted({n for n in names if names.count(n) > 1})
     if duplicated:
         raise ConfigError(f"fleet namespaces {duplicated} are listed twice")
-    return names
+    try:
+        mine = shard_of(names, cfg["fleet.shard"])
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+    if not mine:
+        raise ConfigError(f"fleet.shard '{cfg['fleet.shard']}' has no plant: the fleet has "
+                          f"only {len(names)}")
+    return mine
 
 
 class FleetObserverNode(Node):

@@ -28,6 +28,9 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("fleet.count", "int", 0, "Number of plants when fleet.namespaces is empty", low=0,
        high=100000),
     _p("fleet.prefix", "str", "plant", "Namespace prefix of the plants when counted"),
+    _p("fleet.shard", "str", "",
+       "This process's share of the plants, 'I/N': every N-th plant of the list from the "
+       "I-th on (round robin, the same in every shard); '' = all of them"),
     _p("fleet.tick_period", "float", 0.0,
        "Period (s) of the batched step over every plant with a new measurement; 0 = the "
        "model's dt (adds up to one period of latency)", low=0.0),
