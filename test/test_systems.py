@@ -174,3 +174,30 @@ def test_malformed_plugins_are_refused(path, message):
 
 def test_registry_resolves_classes():
     assert resolve_plant_class("three_tank").name == "three_tank"
+
+
+@pytest.mark.parametrize("name, scaled, state", [
+    # x2' = -k x3 x1: only k x3 is seen; k -> λk with x3 -> x3 / λ
+    ("harmonic_oscillator", lambda p, lam: {"k": p["k"] * lam}, lambda x, lam: x * torch.tensor(
+        [1.0, 1.0, 1.0 / lam], dtype=torch.float64)),
+    # x1' = a x2³, x2' = -b x1: x2 -> λ x2 with (a, b) -> (a / λ³, λ b)
+    ("reverse_duffing", lambda p, lam: {"a": p["a"] / lam ** 3, "b": p["b"] * lam},
+     lambda x, lam: x * torch.tensor([1.0, lam], dtype=torch.float64)),
+])
+def test_output_symmetries_that_no_observer_can_see_through(name, scaled, state):
+    """
+    Check the exact symmetries of two plants' output maps (docs/findings.md, issue 17).
+
+    Another set of coefficients, with the unmeasured state rescaled, gives the same output
+    for all time: from measurements alone the coefficients are known only up to the
+    symmetry, and the unmeasured state only up to its scale.
+    """
+    from nn_smo_ros.core import InputSignal, simulate
+    plant = make_plant(name)
+    x0 = torch.tensor([list(plant.x0_range[0]), list(plant.x0_range[1])], dtype=torch.float64)
+    base = simulate(plant, x0, InputSignal(), 0.01, 500, "rk4")
+    for lam in (0.8, 1.1):
+        twin = plant.with_coefficients(scaled(plant.params, lam))
+        other = simulate(twin, state(x0, lam), InputSignal(), 0.01, 500, "rk4")
+        assert torch.allclose(other.y, base.y, rtol=0, atol=1e-10), (name, lam)
+        assert not torch.allclose(other.x, base.x, atol=1e-3)  # the states differ
