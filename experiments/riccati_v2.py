@@ -45,7 +45,6 @@ Run: ``python -m experiments.riccati_v2 --records DIR --output DIR [--configs ..
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import time
 from pathlib import Path
@@ -57,8 +56,7 @@ from nn_smo_ros.cli.common import run_main
 from nn_smo_ros.config import Config, load_config
 from nn_smo_ros.core.baselines import FilterSettings
 from nn_smo_ros.core.riccati import RiccatiObserver
-from nn_smo_ros.core.riccati_training import (SmcStart, calibrate_with_prior,
-                                              keeps_calibration, objective)
+from nn_smo_ros.core.riccati_training import SmcStart, keeps_calibration, objective
 from nn_smo_ros.core.riccati_training import train_design as core_train_design
 from nn_smo_ros.core.training import TrainingData
 
@@ -124,38 +122,24 @@ class _Filtered:
 
 def train_design(label: str, cfg: Config, conditions: Conditions, start: Dict[str, float],
                  smc: bool, calibrate: bool, seeds: int, adam_steps: int,
-                 progress=print, prior_weight: Optional[float] = None) -> Dict[str, Any]:
+                 progress=print) -> Dict[str, Any]:
     """
     Train one design (:func:`nn_smo_ros.core.riccati_training.train_design`) on the cell.
 
     From the ``training`` set's measurements, the seed best on the ``tuning`` set's (its
-    state is never read). A calibrating design is trained under the prior that
-    :func:`~nn_smo_ros.core.riccati_training.calibrate_with_prior` keeps, or under
-    ``prior_weight`` when given. Returns the design's record, with the trained observer
-    under ``"observer"`` (dropped before the record is saved).
+    state is never read). Returns the design's record, with the trained observer under
+    ``"observer"`` (dropped before the record is saved).
     """
     prefix = f"{cfg.plant.name} / {conditions.variant.name} {label}"
-    args = (cfg.plant, filter_settings(cfg), training_data(conditions.sets["training"]),
-            training_data(conditions.sets["tuning"]), start,
-            SmcStart(cfg["observer.k0"], cfg["observer.boundary_layer"], cfg["observer.alpha"])
-            if smc else None, calibrated_coefficients(cfg) if calibrate else None, seeds)
-    objective = objective_for(cfg, conditions, adam_steps)
-    prior: Dict[str, Any] = {}
-    if calibrate and prior_weight is None:
-        kept = calibrate_with_prior(*args, objective, progress, label=prefix)
-        design = kept.design
-        prior = {"prior_weight": kept.prior_weight,
-                 "prior_val_loss": {f"{w:g}": v for w, v in kept.by_weight.items()}}
-    else:
-        weight = prior_weight or 0.0
-        design = core_train_design(
-            *args, lambda seed: dataclasses.replace(objective(seed), weight_penalty=weight),
-            progress, prefix)
-        if calibrate:
-            prior = {"prior_weight": weight}
+    design = core_train_design(
+        cfg.plant, filter_settings(cfg), training_data(conditions.sets["training"]),
+        training_data(conditions.sets["tuning"]), start,
+        SmcStart(cfg["observer.k0"], cfg["observer.boundary_layer"], cfg["observer.alpha"])
+        if smc else None, calibrated_coefficients(cfg) if calibrate else None, seeds,
+        objective_for(cfg, conditions, adam_steps), progress, prefix)
     return {"seed": design.seed, "val_loss": design.val_loss,
             "values": design.observer.gain_network.values(), "tries": design.tries,
-            **prior, "observer": design.observer}
+            "observer": design.observer}
 
 
 #: The two-stage design: the model calibrated by the calibrating design, then fixed, and the
@@ -187,12 +171,8 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     calibrating = next(iter(DESIGNS))
     observers = {}
     for label, (smc, calibrate) in DESIGNS.items():
-        # the calibrating design's ablation keeps its prior
-        weight = (out["designs"][calibrating]["prior_weight"]
-                  if calibrate and label != calibrating else None)
         design = train_design(label, base_cfg, conditions, start, smc, calibrate,
-                              1 if label == "riccati_cal" else seeds, adam_steps, progress,
-                              weight)
+                              1 if label == "riccati_cal" else seeds, adam_steps, progress)
         observers[label] = design.pop("observer")
         out["designs"][label] = design
     # The hardest honest bar for a calibrated design: every baseline tuned again, both
@@ -249,10 +229,8 @@ def _kept_summary(results: List[Dict[str, Any]], records: Path) -> List[str]:
     rows = ["## The kept design per cell", "",
             "The design the identifiability guard keeps (`kept`), the prediction x̂(k|k−1): "
             "RMSE after the transient · median settling in the box, then its verdicts.", "",
-            "`prior` is the calibration's prior weight (`calibrate_with_prior`; – where the "
-            "run predates it).", "",
-            "| configuration | variant | kept | prior | in domain | out of domain | O | S | "
-            "O cal | S cal |", "|---|---|---|---|---|---|---|---|---|---|"]
+            "| configuration | variant | kept | in domain | out of domain | O | S | O cal | "
+            "S cal |", "|---|---|---|---|---|---|---|---|---|"]
     tally: Dict[str, Dict[str, int]] = {}
     for r in results:
         kept = r.get("kept", next(iter(DESIGNS)))
@@ -261,9 +239,7 @@ def _kept_summary(results: List[Dict[str, Any]], records: Path) -> List[str]:
                                    "state_free_calibrated")]
         for key, v in zip(("O", "S", "O cal", "S cal"), verdicts):
             tally.setdefault(key, {"won": 0, "tied": 0, "lost": 0})[v] += 1
-        prior = r["designs"][next(iter(DESIGNS))].get("prior_weight")
         rows.append(f"| {r['config']} | {r['variant']} | {kept} | "
-                    f"{'–' if prior is None else f'{prior:g}'} | "
                     f"{cell(d['sets']['in_domain'])} | {cell(d['sets']['out_of_domain'])} | "
                     + " | ".join(verdicts) + " |")
     rows += ["", "Cells won / tied / lost: " + "; ".join(

@@ -101,9 +101,7 @@ def test_train_a_riccati_gain_on_a_plant_off_its_datasheet_then_evaluate_it(tmp_
              *sizes, "--output", "duffing_riccati.pt", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "training the learned Riccati gain (run it with observer.mode: riccati)" in r.stderr
-    from nn_smo_ros.core.riccati_training import PRIOR_WEIGHTS
-    for stage in ("datasheet model seed 0", *(f"calibrate, prior {w:g} seed 0"
-                                              for w in PRIOR_WEIGHTS),
+    for stage in ("datasheet model seed 0", "calibrate seed 0",
                   "tune on the calibrated model seed 0"):
         assert stage in r.stderr, r.stderr
     assert (tmp_path / "figures/duffing_riccati_loss.png").stat().st_size > 5000
@@ -114,7 +112,6 @@ def test_train_a_riccati_gain_on_a_plant_off_its_datasheet_then_evaluate_it(tmp_
     meta = load_model_file(tmp_path / "duffing_riccati.pt").metadata
     assert meta["format"] == RICCATI_FORMAT and meta["plant"]["params"] == {"a": 1.0, "b": 1.0}
     training, stages = meta["training"], meta["training"]["stages"]
-    assert training["prior_weight"] in PRIOR_WEIGHTS  # the calibration's prior, recorded
     # The guard's choice, by the validation measurements (test_riccati_training checks
     # that calibration finds the plant's coefficients; four 3 s runs are too few here).
     kept = keeps_calibration(stages["tuned"]["val_loss"], stages["nominal"]["val_loss"])

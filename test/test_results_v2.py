@@ -182,7 +182,7 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     assert again.count(results_v2.BEGIN) == 1 and again.endswith(older)
     # The learned Riccati gain on the same records: trained, scored both ways, judged.
     from experiments import riccati_v2
-    from nn_smo_ros.core.riccati_training import PRIOR_WEIGHTS, keeps_calibration
+    from nn_smo_ros.core.riccati_training import keeps_calibration
     out = tmp_path / "riccati"
     assert riccati_v2.main(["--quick", "--records", str(tmp_path / "v2" / "records"),
                             "--output", str(out), "--configs", "reverse_duffing",
@@ -196,10 +196,6 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     assert set(smc["values"]["coefficients"]) == {"a", "b"}
     assert "coefficients" not in result["designs"]["riccati_smc"]["values"]
     assert result["calibrated_bar"]["coefficients"] == smc["values"]["coefficients"]
-    # under the prior the validation measurements allow; its ablation under the same
-    assert set(smc["prior_val_loss"]) == {f"{w:g}" for w in PRIOR_WEIGHTS}
-    assert smc["prior_weight"] in PRIOR_WEIGHTS
-    assert result["designs"]["riccati_cal"]["prior_weight"] == smc["prior_weight"]
     # Calibrate, then tune: the model is the kept design's, fixed; the gain starts from
     # the EKF tuned state-free on it; the guard picks by the tuning set's measurements.
     tuned = result["designs"][riccati_v2.TUNED]
@@ -220,8 +216,8 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     assert "| riccati_smc_cal, filt |" in text and "| bar, calibrated model, oracle |" in text
     assert f"| {riccati_v2.TUNED}, pred |" in text
     assert f"(the identifiability guard): {result['kept']}" in text
-    assert (f"| reverse_duffing | mismatch_plus10_noise_1pct | {result['kept']} | "
-            f"{smc['prior_weight']:g} |" in text and "Cells won / tied / lost: O " in text)
+    assert (f"| reverse_duffing | mismatch_plus10_noise_1pct | {result['kept']} |" in text
+            and "Cells won / tied / lost: O " in text)
     method, pick = riccati_v2.calibrated_pick(result)
     methods = result["calibrated_bar"]["methods"]
     assert all(methods[method]["state_free"]["objective"] <= m["state_free"]["objective"]

@@ -28,8 +28,7 @@ import torch
 from nn_smo_ros.core import make_plant, simulate
 from nn_smo_ros.core.baselines import ExtendedKalmanFilter, FilterSettings
 from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
-from nn_smo_ros.core.riccati_training import (GUARD_MARGIN, PRIOR_MARGIN, PRIOR_WEIGHTS,
-                                              SmcStart, calibrated_gain,
+from nn_smo_ros.core.riccati_training import (GUARD_MARGIN, SmcStart, calibrated_gain,
                                               keeps_calibration, objective, state_free_start,
                                               train_riccati)
 from nn_smo_ros.core.scorecard import tune_kalman_state_free
@@ -117,25 +116,15 @@ def test_three_stages_on_a_plant_off_its_datasheet_keep_the_calibration_it_needs
                            SmcStart(0.5, 1.0, 0.01), {"a": 1.0, "b": 1.0}, seeds=1,
                            progress=lines.append)
     assert [line.split(" seed")[0].strip() for line in lines] == [
-        "datasheet model", *(f"calibrate, prior {w:g}" for w in PRIOR_WEIGHTS),
-        "tune on the calibrated model"]
-    # 20 % off is what the measurements resolve: the calibration is kept. The outputs see
-    # a b³ alone (x2 -> λ x2 maps (a, b) to (a/λ³, λb), test_systems), and the calibration
-    # moved it most of the way to the truth's.
+        "datasheet model", "calibrate", "tune on the calibrated model"]
+    # 20 % off is what the measurements resolve: the calibration is kept, and it moved
+    # every coefficient toward the truth.
     assert result.kept == "tuned", result.record()
     assert keeps_calibration(result.tuned.val_loss, result.nominal.val_loss)
-    c = result.gain.values()["coefficients"]
-    assert abs(math.log(c["a"] * c["b"] ** 3) - 4 * math.log(1.2)) < 0.5 * 4 * math.log(1.2), c
-    # The strongest prior whose fit is within the margin of the best was kept.
-    prior = result.prior
-    best = min(prior.by_weight.values())
-    assert prior.prior_weight == max(w for w, v in prior.by_weight.items()
-                                     if v <= best + PRIOR_MARGIN), prior.by_weight
-    assert result.calibrate is prior.design
+    for name, value in result.gain.values()["coefficients"].items():
+        assert abs(value - 1.2) < 0.5 * abs(1.0 - 1.2), result.gain.values()
     record = result.record()
     assert set(record["stages"]) == {"calibrate", "tuned", "nominal"}
-    assert record["prior_weight"] == prior.prior_weight
-    assert set(record["prior_val_loss"]) == {f"{w:g}" for w in PRIOR_WEIGHTS}
     # Told to calibrate nothing, only the datasheet's model is trained.
     alone = train_riccati(plant, _settings(), data, validation,
                           lambda model: {"q": 1e-3, "r": 1e-4, "p0": 1.0},

@@ -137,17 +137,6 @@ class RiccatiGain(torch.nn.Module):
         """Return the SMC boundary layer (0-d), or None when the SMC term is off."""
         return self.log_boundary_layer.exp()[0] if self.smc else None
 
-    def weight_penalty(self, layers: str = "all") -> torch.Tensor:
-        """
-        Return the coefficients' prior, ``sum (log factor)^2`` (0-d; 0 with none calibrated).
-
-        The training's ``weight_penalty`` scales it (``layers`` is the gain network's
-        argument, unused here). Where the outputs do not resolve a direction of the
-        coefficients (an exact symmetry of the output map, a flat ridge), the data leave it
-        free and the prior keeps the factors nearest the datasheet's along it.
-        """
-        return (self.log_coefficient_scale ** 2).sum()
-
     def coefficients(self) -> Dict[str, torch.Tensor]:
         """Return the calibrated plant coefficients, name -> 0-d tensor (empty if none)."""
         values = self.nominal_coefficients * self.log_coefficient_scale.exp()

@@ -18,14 +18,7 @@ Training the learned Riccati gain (:mod:`.riccati`) from measurements alone.
 Three stages, each from a state-free-tuned EKF's constants, each kept by the validation
 measurements (never a state):
 
-1. **calibrate**: the constants and a factor on each plant coefficient, jointly, with a
-   prior that pulls the factors to the datasheet's (:func:`calibrate_with_prior`). Some
-   mismatches move the coefficients along an exact symmetry of the output map (system
-   2's ``k`` with its unmeasured ``x3``; system 7's ``(a, b) -> (a/λ³, λb)`` with
-   ``x2 -> λ x2``), which the outputs cannot resolve; unpinned, the calibration wandered
-   along it. The strongest prior of :data:`PRIOR_WEIGHTS` that fits the validation
-   measurements within :data:`PRIOR_MARGIN` of the best is kept: the data decide what
-   they can, the datasheet the rest;
+1. **calibrate**: the constants and a factor on each plant coefficient, jointly;
 2. **tune**: the model fixed at stage 1's coefficients, the constants trained again
    (jointly, ``Q`` grows early to absorb the model error the training starts with, and
    stays there);
@@ -42,7 +35,6 @@ train through here.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Dict, List, Mapping, Optional
@@ -62,12 +54,6 @@ GUARD_MARGIN = 2.0 * math.log10(1.05)
 #: The fraction of the transient the output is predicted ahead (the v2 bar's state-free
 #: objective).
 AHEAD_FRACTION = 0.1
-#: The calibration's priors, ``w sum (log factor)²`` added to the objective, tried in turn:
-#: at 1, a coefficient 30 % off the datasheet costs what a 3.5 % better prediction of one
-#: term gains.
-PRIOR_WEIGHTS = (0.0, 1.0, 10.0)
-#: How much worse (the validation objective) the strongest prior kept may fit than the best.
-PRIOR_MARGIN = GUARD_MARGIN
 
 
 def ahead_steps(dt: float, transient: float) -> int:
@@ -152,9 +138,8 @@ def train_design(plant: Plant, settings: FilterSettings, data: TrainingData,
         observer = RiccatiObserver(plant, settings,
                                    initial_gain(plant, start, smc, seed, coefficients))
         result = train_gain_network(observer, data, trained, progress=False)
-        with torch.no_grad():  # the fit alone: a prior is not a measurement
-            val = float(observer_loss(observer, validation,
-                                      dataclasses.replace(trained, weight_penalty=0.0))["loss"])
+        with torch.no_grad():
+            val = float(observer_loss(observer, validation, trained)["loss"])
         tries.append({"seed": seed, "train_loss": result.best_loss, "val_loss": val,
                       "seconds": result.wall_time_s, "values": observer.gain_network.values(),
                       "observer": observer, "history": result.history})
@@ -165,42 +150,6 @@ def train_design(plant: Plant, settings: FilterSettings, data: TrainingData,
     return Design(best["observer"], best["seed"], best["val_loss"],
                   [{k: v for k, v in t.items() if k not in ("observer", "history")}
                    for t in tries], best["history"])
-
-
-@dataclass
-class Calibration:
-    """The kept calibration (:func:`calibrate_with_prior`), its prior's weight, every try's."""
-
-    design: Design
-    prior_weight: float
-    by_weight: Dict[float, float]  # prior weight -> the validation objective of its design
-
-
-def calibrate_with_prior(plant: Plant, settings: FilterSettings, data: TrainingData,
-                         validation: TrainingData, start: Mapping[str, float],
-                         smc: Optional[SmcStart], coefficients: Mapping[str, float], seeds: int,
-                         objective_for: Callable[[int], TrainingSettings],
-                         progress: Callable[[str], None] = lambda line: None,
-                         weights=PRIOR_WEIGHTS, margin: float = PRIOR_MARGIN,
-                         label: str = "calibrate") -> Calibration:
-    """
-    Calibrate ``coefficients`` jointly with the constants, under the strongest prior kept.
-
-    One :func:`train_design` per prior weight of ``weights`` (the objective's
-    ``weight_penalty``, on :meth:`.riccati.RiccatiGain.weight_penalty`); kept is the
-    largest weight whose validation objective is within ``margin`` of the best.
-    """
-    designs = {}
-    for w in weights:
-        designs[float(w)] = train_design(
-            plant, settings, data, validation, start, smc, coefficients, seeds,
-            lambda seed, w=w: dataclasses.replace(objective_for(seed), weight_penalty=float(w)),
-            progress, f"{label}, prior {w:g}")
-    finite = [d.val_loss for d in designs.values() if math.isfinite(d.val_loss)]
-    best = min(finite) if finite else math.inf
-    kept = max((w for w, d in designs.items() if d.val_loss <= best + margin),
-               default=min(designs))
-    return Calibration(designs[kept], kept, {w: d.val_loss for w, d in designs.items()})
 
 
 def state_free_start(plant: Plant, settings: FilterSettings, data: TrainingData, steps: int,
@@ -261,15 +210,11 @@ class RiccatiTraining:
     tuned: Optional[Design]
     nominal: Design
     coefficients: Dict[str, float]  # stage 1's calibrated coefficients
-    prior: Optional[Calibration] = None  # stage 1's prior, when it calibrated
 
     def record(self) -> Dict[str, Any]:
         """Return the stages as plain data (for a model file's metadata)."""
         stages = {"calibrate": self.calibrate, "tuned": self.tuned, "nominal": self.nominal}
-        prior = {} if self.prior is None else {
-            "prior_weight": self.prior.prior_weight,
-            "prior_val_loss": {f"{w:g}": v for w, v in self.prior.by_weight.items()}}
-        return {"kept": self.kept, "calibrated_coefficients": self.coefficients, **prior,
+        return {"kept": self.kept, "calibrated_coefficients": self.coefficients,
                 "stages": {name: {"seed": d.seed, "val_loss": d.val_loss, "tries": d.tries}
                            for name, d in stages.items() if d is not None}}
 
@@ -291,9 +236,8 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
     if not calibrate:
         return RiccatiTraining(nominal.observer.gain_network, "nominal", nominal, None,
                                nominal, {})
-    prior = calibrate_with_prior(plant, settings, data, validation, start_for(plant), smc,
-                                 calibrate, seeds, objective_for, progress)
-    joint = prior.design
+    joint = train_design(plant, settings, data, validation, start_for(plant), smc, calibrate,
+                         seeds, objective_for, progress, "calibrate")
     with torch.no_grad():
         coefficients = {k: float(v) for k, v in joint.observer.gain_network.coefficients().items()}
     model = plant.with_coefficients(coefficients)
@@ -301,6 +245,6 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
                          objective_for, progress, "tune on the calibrated model")
     if keeps_calibration(tuned.val_loss, nominal.val_loss):
         gain = calibrated_gain(tuned.observer.gain_network, calibrate, coefficients)
-        return RiccatiTraining(gain, "tuned", joint, tuned, nominal, coefficients, prior)
+        return RiccatiTraining(gain, "tuned", joint, tuned, nominal, coefficients)
     return RiccatiTraining(nominal.observer.gain_network, "nominal", joint, tuned, nominal,
-                           coefficients, prior)
+                           coefficients)
