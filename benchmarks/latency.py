@@ -32,11 +32,14 @@ observer refuses stamps closer than dt/2). Latency = arrival - publication, both
 ``time.monotonic_ns()`` on this host; loss = published - received. QoS: reliable on every
 hop, keep last ``--depth``. Each node gets ``--duration`` seconds of measured traffic.
 
-    .venv/bin/python benchmarks/latency.py [--duration 60] [--block 10] [--out docs/benchmarks]
+    .venv/bin/python benchmarks/latency.py [--duration 60] [--block 10] [--runs 5] \
+        [--out docs/benchmarks]
 
 Prints p50 / p99 / p99.9 / max (ms) and loss per node, the p99 ratio observer/relay and
-PASS/MISS against issue 7's target (p99 within 1.3x of the relay's and nothing lost), and
-writes ``latency.json`` in ``--out``.
+PASS/MISS against issue 7's target (p99 within 1.3x of the relay's and nothing lost) and
+the CPU ratio against issue 20's (at most 1.5x), and writes ``latency.json`` in ``--out``
+(the last run); with ``--runs`` N > 1 also ``latency_runs.json``, every run's figures and
+how many of the N meet each target.
 """
 from __future__ import annotations
 
@@ -56,6 +59,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _ros_bench as rb  # noqa: E402
 
 TARGET_RATIO = 1.3  # issue 7: observer p99 within 1.3x of the relay's
+CPU_TARGET_RATIO = 1.5  # issue 20: the observer's CPU at most 1.5x the relay's
 
 
 def schedule(duration_s: float, block_s: float, warmup_s: float, rate_hz: float) -> list:
@@ -73,26 +77,8 @@ def schedule(duration_s: float, block_s: float, warmup_s: float, rate_hz: float)
     return [b for b in blocks if b["n"] > 0]
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
-    parser.add_argument("--duration", type=float, default=60.0,
-                        help="measured seconds per node (default 60)")
-    parser.add_argument("--block", type=float, default=10.0,
-                        help="seconds per alternating block (default 10)")
-    parser.add_argument("--warmup", type=float, default=2.0,
-                        help="uncounted seconds per node before the first block (default 2)")
-    parser.add_argument("--rate", type=float, default=1000.0, help="publication rate, Hz")
-    parser.add_argument("--depth", type=int, default=1000, help="QoS history depth on every hop")
-    parser.add_argument("--config", type=Path, default=rb.DEFAULT_CONFIG)
-    parser.add_argument(
-        "--out", type=Path, default=Path("benchmark_output"),
-        help="where the JSON and the figures go (docs/benchmarks: the committed ones)")
-    parser.add_argument("--logs", type=Path, default=None, help="keep the nodes' logs here")
-    args = parser.parse_args()
-    if args.duration <= 0 or args.block <= 0 or args.rate <= 0:
-        parser.error("--duration, --block and --rate must be > 0")
-
-    env = rb.bench_environment()
+def one_run(args, env) -> dict:
+    """Run the benchmark once (the module docstring); print its table, return its report."""
     labels = ["relay", "observer"]
     blocks = schedule(args.duration, args.block, args.warmup, args.rate)
     info = rb.machine()
@@ -154,6 +140,8 @@ def main() -> int:
     ratio = obs["p99_ms"] / rel["p99_ms"]
     passed = ratio <= TARGET_RATIO and obs["lost"] == 0 and obs["published"] > 0
     report["p99_ratio_observer_over_relay"] = ratio
+    report["cpu_ratio_observer_over_relay"] = (obs["node_cpu_fraction_while_fed"]
+                                               / rel["node_cpu_fraction_while_fed"])
     report["target"] = f"observer p99 <= {TARGET_RATIO} x relay p99 and no message lost"
     report["result"] = "PASS" if passed else "MISS"
 
@@ -182,10 +170,64 @@ def main() -> int:
                   f"duplicates, {f['unsolicited'] + f['out_of_range']} estimates for stamps "
                   f"never sent, exit status {f['exit_status_at_end']}")
     print(f"p99 observer / relay = {ratio:.2f} (target <= {TARGET_RATIO}), observer lost "
-          f"{obs['lost']}: {report['result']}")
+          f"{obs['lost']}: {report['result']}; CPU observer / relay = "
+          f"{report['cpu_ratio_observer_over_relay']:.2f} (target <= {CPU_TARGET_RATIO})")
+    return report
+
+
+def run_summary(report: dict) -> dict:
+    """Return one run's verdicts and each node's p50, p99, loss and CPU (latency_runs.json)."""
+    out = {k: report[k] for k in ("result", "p99_ratio_observer_over_relay",
+                                  "cpu_ratio_observer_over_relay")}
+    for label in ("relay", "observer"):
+        node = report["nodes"][label]
+        out[label] = {k: node[k] for k in ("p50_ms", "p99_ms", "lost",
+                                           "node_cpu_fraction_while_fed")}
+    out["load_average_at_start"] = report["machine"]["load_average_at_start"]
+    return out
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    parser.add_argument("--duration", type=float, default=60.0,
+                        help="measured seconds per node (default 60)")
+    parser.add_argument("--block", type=float, default=10.0,
+                        help="seconds per alternating block (default 10)")
+    parser.add_argument("--warmup", type=float, default=2.0,
+                        help="uncounted seconds per node before the first block (default 2)")
+    parser.add_argument("--rate", type=float, default=1000.0, help="publication rate, Hz")
+    parser.add_argument("--depth", type=int, default=1000, help="QoS history depth on every hop")
+    parser.add_argument("--config", type=Path, default=rb.DEFAULT_CONFIG)
+    parser.add_argument(
+        "--out", type=Path, default=Path("benchmark_output"),
+        help="where the JSON and the figures go (docs/benchmarks: the committed ones)")
+    parser.add_argument("--logs", type=Path, default=None, help="keep the nodes' logs here")
+    parser.add_argument("--runs", type=int, default=1,
+                        help="runs in a row (issue 20: 5); with more than one, latency_runs.json "
+                             "holds each run's figures and the counts that pass")
+    args = parser.parse_args()
+    if args.duration <= 0 or args.block <= 0 or args.rate <= 0 or args.runs < 1:
+        parser.error("--duration, --block and --rate must be > 0, --runs at least 1")
+
+    env = rb.bench_environment()
+    reports = []
+    for run in range(args.runs):
+        if args.runs > 1:
+            print(f"--- run {run + 1} of {args.runs}", flush=True)
+        reports.append(one_run(args, env))
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "latency.json").write_text(json.dumps(report, indent=2))
+    (args.out / "latency.json").write_text(json.dumps(reports[-1], indent=2))
     print(f"written {args.out / 'latency.json'}")
+    if args.runs > 1:
+        passed = sum(r["result"] == "PASS" for r in reports)
+        cpu_ok = sum(r["cpu_ratio_observer_over_relay"] <= CPU_TARGET_RATIO for r in reports)
+        series = {"runs": [run_summary(r) for r in reports], "passed": passed,
+                  "cpu_within_target": cpu_ok, "of": len(reports),
+                  "machine": reports[0]["machine"]}
+        (args.out / "latency_runs.json").write_text(json.dumps(series, indent=2))
+        print(f"{passed} of {len(reports)} runs PASS the p99 target, {cpu_ok} of {len(reports)} "
+              f"keep the observer's CPU within {CPU_TARGET_RATIO}x the relay's; written "
+              f"{args.out / 'latency_runs.json'}")
     return 0
 
 
