@@ -27,22 +27,19 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from nn_smo_ros.launch_support import DEFAULT_CONFIG, fleet_shard_specs
+from nn_smo_ros.launch_support import CONFIG_HELP, DEFAULT_CONFIG, fleet_shard_specs, launch_nodes
 
 
 def _nodes(context):
     specs = fleet_shard_specs(LaunchConfiguration("config").perform(context),
                               int(LaunchConfiguration("shards").perform(context)),
                               int(LaunchConfiguration("count").perform(context)))
-    return [Node(package="nn_smo_ros", executable=s.executable, name=s.name, output="screen",
-                 parameters=[str(s.params_file), s.parameters]) for s in specs]
+    return launch_nodes(Node, specs)
 
 
 def generate_launch_description():
     return LaunchDescription([
-        DeclareLaunchArgument("config", default_value=DEFAULT_CONFIG,
-                              description="parameter file: a path or a name in "
-                                          "share/nn_smo_ros/config"),
+        DeclareLaunchArgument("config", default_value=DEFAULT_CONFIG, description=CONFIG_HELP),
         DeclareLaunchArgument("shards", default_value="2",
                               description="fleet_observer_node processes to split the fleet"),
         DeclareLaunchArgument("count", default_value="0",

@@ -22,22 +22,19 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from nn_smo_ros.launch_support import DEFAULT_CONFIG, node_specs
+from nn_smo_ros.launch_support import CONFIG_HELP, DEFAULT_CONFIG, launch_nodes, node_specs
 
 
 def _nodes(context):
     specs = node_specs(LaunchConfiguration("config").perform(context),
                        LaunchConfiguration("simulator").perform(context).lower() == "true",
                        float(LaunchConfiguration("rate_factor").perform(context)))
-    return [Node(package="nn_smo_ros", executable=s.executable, name=s.name, output="screen",
-                 parameters=[str(s.params_file), s.parameters]) for s in specs]
+    return launch_nodes(Node, specs)
 
 
 def generate_launch_description():
     return LaunchDescription([
-        DeclareLaunchArgument("config", default_value=DEFAULT_CONFIG,
-                              description="parameter file: a path or a name in "
-                                          "share/nn_smo_ros/config"),
+        DeclareLaunchArgument("config", default_value=DEFAULT_CONFIG, description=CONFIG_HELP),
         DeclareLaunchArgument("simulator", default_value="true",
                               description="also start plant_simulator_node"),
         DeclareLaunchArgument("rate_factor", default_value="1.0",

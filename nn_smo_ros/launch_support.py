@@ -22,6 +22,8 @@ from typing import Dict, List
 from .config import load_config, resolve_share_file
 
 DEFAULT_CONFIG = "sin_cos_oscillator.yaml"
+#: The launch files' ``config`` argument.
+CONFIG_HELP = "parameter file: a path or a name in share/nn_smo_ros/config"
 
 
 @dataclass(frozen=True)
@@ -71,3 +73,14 @@ def fleet_shard_specs(config: str = DEFAULT_CONFIG, shards: int = 2,
     extra = {"fleet.count": int(count)} if count else {}
     return [NodeSpec("fleet_observer_node", f"fleet_observer_{i}", path,
                      {**extra, "fleet.shard": f"{i}/{shards}"}) for i in range(shards)]
+
+
+def launch_nodes(node_action, specs: List[NodeSpec]) -> list:
+    """
+    Return one launch action per spec, ``node_action`` being ``launch_ros.actions.Node``.
+
+    Taken as an argument: ``launch`` is not on PyPI, and this module is tested without it.
+    """
+    return [node_action(package="nn_smo_ros", executable=s.executable, name=s.name,
+                        output="screen", parameters=[str(s.params_file), s.parameters])
+            for s in specs]

@@ -122,7 +122,7 @@ def test_core_imports_neither_rclpy_nor_mcap():
 
 def test_launch_file_and_its_logic():
     from nn_smo_ros.config import ConfigError
-    from nn_smo_ros.launch_support import node_specs
+    from nn_smo_ros.launch_support import launch_nodes, node_specs
     launch_file = (REPO / "launch/nn_smo_ros.launch.py").read_text()
     assert "node_specs(" in launch_file and "generate_launch_description" in launch_file
     specs = node_specs("three_tank_exp2.yaml", rate_factor=10.0)
@@ -131,6 +131,14 @@ def test_launch_file_and_its_logic():
     assert specs[0].params_file == (REPO / "config/three_tank_exp2.yaml").resolve()
     assert specs[1].parameters == {"simulator.rate_factor": 10.0}
     assert len(node_specs(with_simulator=False)) == 1
+    # What the launch files hand to launch_ros (not on PyPI): a Node action per spec.
+    actions = launch_nodes(lambda **kwargs: kwargs, specs)
+    assert actions[1] == {"package": "nn_smo_ros", "executable": "plant_simulator_node",
+                          "name": "plant_simulator", "output": "screen",
+                          "parameters": [str(specs[1].params_file),
+                                         {"simulator.rate_factor": 10.0}]}
+    for name in ("nn_smo_ros", "fleet_shards"):
+        assert "launch_nodes(Node, specs)" in (REPO / f"launch/{name}.launch.py").read_text()
     setup_py = (REPO / "setup.py").read_text()
     for s in specs:
         assert f'"{s.executable} = nn_smo_ros.' in setup_py
