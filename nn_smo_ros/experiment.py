@@ -21,6 +21,7 @@ simulated experiment is set up the same way everywhere.
 from __future__ import annotations
 
 import json
+import math
 import sys
 import time
 from dataclasses import dataclass
@@ -330,6 +331,12 @@ def train_riccati_gain(cfg: Config, data: TrainingData, validation: Optional[Tra
         calibrate, cfg["training.riccati_seeds"], log)
     wall = time.perf_counter() - start
     kept = trained.tuned if trained.kept == "tuned" else trained.nominal
+    if not math.isfinite(kept.val_loss):  # nothing worth a file: refused before writing
+        raise ConfigError(
+            f"{cfg.source}: every learned Riccati design diverged on the validation data "
+            f"(validation objective {kept.val_loss}); nothing was written. Start the SMC "
+            f"term lower (observer.k0 = {cfg['observer.k0']}, observer.boundary_layer = "
+            f"{cfg['observer.boundary_layer']}) or check the data")
     history = kept.history
     losses = [h["loss"] for h in history if "loss" in h] or [kept.val_loss]
     result = TrainingResult(trained.gain, min(losses), losses[-1], wall, history)

@@ -20,6 +20,7 @@ bench share: the state-free EKF start over several recordings, the guard's rule,
 folding of a calibration into one gain, and the three stages on a plant 10 % off.
 """
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -133,3 +134,26 @@ def test_three_stages_on_a_plant_off_its_datasheet_keep_the_calibration_it_needs
                           SmcStart(0.5, 1.0, 0.01), {}, seeds=1)
     assert alone.kept == "nominal" and alone.tuned is None
     assert "coefficients" not in alone.gain.values()
+
+
+def test_a_diverged_design_is_never_kept_and_never_written(monkeypatch, tmp_path):
+    """A NaN validation objective once won the guard when the datasheet's was NaN too."""
+    nan = float("nan")
+    assert not keeps_calibration(nan, nan) and not keeps_calibration(nan, -1.0)
+    assert not keeps_calibration(float("inf"), -1.0) and keeps_calibration(-1.0, nan)
+    # nn_smo_train's adapter refuses to build a file from a design that diverged
+    from nn_smo_ros import experiment
+    from nn_smo_ros.config import ConfigError, load_config
+    from nn_smo_ros.core.riccati_training import Design, RiccatiTraining
+    cfg = load_config(Path(__file__).resolve().parent.parent / "config" / "reverse_duffing.yaml"
+                      ).with_overrides(
+        {"training.design": "riccati"})
+    plant = cfg.plant
+    data = _data(plant, [[0.5, 0.5]], [[0.0, 0.0]], steps=20, seed=1)
+    diverged = Design(observer=None, seed=0, val_loss=nan)
+    monkeypatch.setattr(experiment, "train_riccati", lambda *a, **k: RiccatiTraining(
+        RiccatiGain(plant.n, plant.m), "nominal", diverged, None, diverged, {}))
+    monkeypatch.setattr(experiment, "state_free_start", lambda *a, **k: {})
+    with pytest.raises(ConfigError, match="every learned Riccati design diverged on the "
+                                          "validation data.*nothing was written"):
+        experiment.train_riccati_gain(cfg, data, data, progress=False)

@@ -175,8 +175,10 @@ def keeps_calibration(calibrated_loss: float, nominal_loss: float,
     Return whether the identifiability guard keeps the calibrated model.
 
     It does where the calibrated design's validation objective beats the datasheet
-    model's by ``margin`` (decades), or where the datasheet's diverged.
+    model's by ``margin`` (decades), or where the datasheet's diverged and it did not.
     """
+    if not math.isfinite(calibrated_loss):  # NaN or inf: a diverged design is never kept
+        return False
     return not math.isfinite(nominal_loss) or calibrated_loss < nominal_loss - margin
 
 
