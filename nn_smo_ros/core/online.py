@@ -575,8 +575,9 @@ class OnlineObserver:
         nxt = self.stepper.step(self.xhat, t - self.t0, self.u, y.reshape(1, -1), yhat)
         update = self.commit(t, y, yhat, nxt, event, predicted, missed=missed)
         if self.filter is not None:
-            update.filtered = self.filter.filtered[0].copy()
-            update.filtered_output = self.filter.filtered_output[0].copy()
+            # fresh arrays every step: nothing to copy
+            update.filtered = self.filter.filtered[0]
+            update.filtered_output = self.filter.filtered_output[0]
         return update
 
     def prepare(self, t: float, y: np.ndarray) -> Tuple[str, int, int]:
