@@ -105,7 +105,7 @@ def _feeder_main(spec_path: str) -> int:
     msg.name = list(spec["names"])
     cpu0, wall0 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic()
     t0 = time.monotonic_ns() + period_ns
-    sent, late_periods, overrun_ns = 0, 0, []
+    sent, late_periods, publish_ns = 0, 0, []
     for k in range(1, spec["periods"]):  # stamp 0 would be refused ("not set")
         target = t0 + k * period_ns
         now = time.monotonic_ns()
@@ -119,17 +119,17 @@ def _feeder_main(spec_path: str) -> int:
             pub.publish(msg)
         sent += len(pubs)
         took = time.monotonic_ns() - start
-        overrun_ns.append(took)
+        publish_ns.append(took)
         if took > period_ns:
             late_periods += 1
     table.flush()
     cpu1, wall = resource.getrusage(resource.RUSAGE_SELF), time.monotonic() - wall0
     cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
-    print(json.dumps({"sent": sent, "wall_s": wall, "send_rate_hz": sent / wall,
+    print(json.dumps({"sent": sent,
                       "cpu_fraction_of_one_core": cpu / wall,
                       "periods_over_budget": late_periods,
-                      "period_publish_ms_p50": float(np.median(overrun_ns)) / 1e6,
-                      "period_publish_ms_p99": float(np.percentile(overrun_ns, 99)) / 1e6}),
+                      "period_publish_ms_p50": float(np.median(publish_ns)) / 1e6,
+                      "period_publish_ms_p99": float(np.percentile(publish_ns, 99)) / 1e6}),
           flush=True)
     node.destroy_node()
     rclpy.shutdown(context=context)
