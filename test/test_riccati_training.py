@@ -30,11 +30,11 @@ from nn_smo_ros.core import make_plant, simulate
 from nn_smo_ros.core.baselines import ExtendedKalmanFilter, FilterSettings
 from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
 from nn_smo_ros.core.riccati_training import (GUARD_MARGIN, SmcStart, calibrated_gain,
-                                              keeps_calibration, objective, state_free_start,
-                                              train_riccati)
+                                              finite_smc_start, keeps_calibration, objective,
+                                              state_free_start, train_design, train_riccati)
 from nn_smo_ros.core.scorecard import tune_kalman_state_free
 from nn_smo_ros.core.signals import InputSignal
-from nn_smo_ros.core.training import TrainingData
+from nn_smo_ros.core.training import TrainingData, observer_loss
 
 pytestmark = pytest.mark.unit
 DT = 0.01
@@ -157,3 +157,45 @@ def test_a_diverged_design_is_never_kept_and_never_written(monkeypatch, tmp_path
     with pytest.raises(ConfigError, match="every learned Riccati design diverged on the "
                                           "validation data.*nothing was written"):
         experiment.train_riccati_gain(cfg, data, data, progress=False)
+
+
+def _noise_free_rossler(steps=300):
+    """Run 2 of the Rössler +10 % cell's training set: y = x2 without noise."""
+    truth = make_plant("rossler").with_coefficients({"a": 0.22, "b": 0.22, "c": 6.27})
+    x0 = torch.tensor([[3.1108, 1.7187, 0.8477]], dtype=torch.float64)
+    traj = simulate(truth, x0, InputSignal(), DT, steps, "rk4", measurement_noise_std=0.0)
+    return TrainingData(t=traj.t, u=traj.u, y=traj.y,
+                        xhat0=torch.tensor([[0.4543, -3.1048, 3.9409]], dtype=torch.float64))
+
+
+def test_an_smc_start_that_diverges_next_to_a_deadbeat_kalman_gain_is_lowered():
+    """The config's k0 = 5 beside R = 1e-8 sent every SMC design of that cell to NaN."""
+    plant, data = make_plant("rossler"), _noise_free_rossler()
+    settings = FilterSettings(dt=DT, integrator="rk4")
+    trained = objective(DT, 10.0, float(data.t[-1]), 0, adam_steps=2, lbfgs_steps=0)
+    start = {"q": 1e-5, "r": 1e-8, "p0": 3.0}
+
+    def observer(k0):
+        return RiccatiObserver(plant, settings, RiccatiGain(3, 1, q=1e-5, r=1e-8, p0=3.0,
+                                                            k0=k0, boundary_layer=1.0,
+                                                            alpha=0.01))
+
+    strong = observer(5.0)
+    with torch.no_grad():
+        assert not math.isfinite(float(observer_loss(strong, data, trained)["loss"]))
+    assert finite_smc_start(strong, data, trained) == 1
+    assert strong.gain_network.values()["k0"] == pytest.approx(0.5, rel=1e-12)
+    with torch.no_grad():
+        assert math.isfinite(float(observer_loss(strong, data, trained)["loss"]))
+    mild = observer(0.5)
+    assert finite_smc_start(mild, data, trained) == 0
+    assert mild.gain_network.values()["k0"] == pytest.approx(0.5, rel=1e-12)
+    # Through the design the bench and nn_smo_train share: the term stays on, is
+    # trained from the lowered start, and the try says so.
+    design = train_design(plant, settings, data, data, start, SmcStart(5.0, 1.0, 0.01), None,
+                          1, lambda seed: trained)
+    assert design.tries[0]["smc_start_lowered"] == 1
+    assert design.observer.gain_network.smc and math.isfinite(design.val_loss)
+    # Without the SMC term nothing is lowered.
+    plain = RiccatiObserver(plant, settings, RiccatiGain(3, 1, q=1e-5, r=1e-8, p0=3.0))
+    assert finite_smc_start(plain, data, trained) == 0

@@ -54,6 +54,10 @@ GUARD_MARGIN = 2.0 * math.log10(1.05)
 #: The fraction of the transient the output is predicted ahead (the v2 bar's state-free
 #: objective).
 AHEAD_FRACTION = 0.1
+#: How many times a start whose objective is not finite has its SMC gain lowered by
+#: :data:`SMC_START_STEP` before it is trained as it is.
+SMC_START_LOWERINGS = 3
+SMC_START_STEP = 10.0
 
 
 def ahead_steps(dt: float, transient: float) -> int:
@@ -137,19 +141,47 @@ def train_design(plant: Plant, settings: FilterSettings, data: TrainingData,
         trained = objective_for(seed)
         observer = RiccatiObserver(plant, settings,
                                    initial_gain(plant, start, smc, seed, coefficients))
+        lowered = finite_smc_start(observer, data, trained)
         result = train_gain_network(observer, data, trained, progress=False)
         with torch.no_grad():
             val = float(observer_loss(observer, validation, trained)["loss"])
         tries.append({"seed": seed, "train_loss": result.best_loss, "val_loss": val,
                       "seconds": result.wall_time_s, "values": observer.gain_network.values(),
-                      "observer": observer, "history": result.history})
+                      "smc_start_lowered": lowered, "observer": observer,
+                      "history": result.history})
         progress(f"  {label} seed {seed}: train {result.best_loss:.3f} val {val:.3f} in "
-                 f"{result.wall_time_s:.0f} s")
+                 f"{result.wall_time_s:.0f} s" + (f" (SMC start lowered {lowered}×)"
+                                                  if lowered else ""))
     finite = [t for t in tries if math.isfinite(t["val_loss"])] or tries
     best = min(finite, key=lambda t: t["val_loss"])
     return Design(best["observer"], best["seed"], best["val_loss"],
                   [{k: v for k, v in t.items() if k not in ("observer", "history")}
                    for t in tries], best["history"])
+
+
+def finite_smc_start(observer: RiccatiObserver, data: TrainingData,
+                     settings: TrainingSettings) -> int:
+    """
+    Lower the SMC gain of a start whose objective on ``data`` is not finite; return how often.
+
+    Next to a near-deadbeat Kalman gain (a noise-free output, ``R`` tiny) the SMC term
+    moves the measured state off the measurement by ``dt k0`` times the innovation, and
+    the covariance, which believes that state to ``R``, turns the next innovation into
+    large steps of the unmeasured states through its cross-covariance: on the noise-free
+    Rössler system the config's ``k0 = 5`` sends the open-loop predictions of the
+    objective to infinity, and nothing can be trained from there. ``k0`` is divided by
+    :data:`SMC_START_STEP` up to :data:`SMC_START_LOWERINGS` times (the term stays on and
+    is learned from there); a start that is still not finite is trained as it is.
+    """
+    gain = observer.gain_network
+    lowered = 0
+    while gain.smc and lowered < SMC_START_LOWERINGS:
+        with torch.no_grad():
+            if math.isfinite(float(observer_loss(observer, data, settings)["loss"])):
+                break
+            gain.log_k0.sub_(math.log(SMC_START_STEP))
+        lowered += 1
+    return lowered
 
 
 def state_free_start(plant: Plant, settings: FilterSettings, data: TrainingData, steps: int,
