@@ -26,7 +26,8 @@ load, as :func:`.fast_path.fast_observer` does for the observer.
 from __future__ import annotations
 
 import math
-from typing import List, Optional, Sequence, Tuple
+from operator import add, mul, neg, sub
+from typing import List, Optional, Sequence
 
 import numpy as np
 import torch
@@ -38,72 +39,80 @@ from .systems import ArrayOps
 
 
 class Dual:
-    """A value and its gradient ``d`` (n floats): ``drift`` on these gives its Jacobian."""
+    """
+    A value and its gradient ``d`` (n floats): ``drift`` on these gives its Jacobian.
+
+    The gradient is a list built by ``map`` and comprehensions: a generator per operation
+    costs about twice as much, and a Jacobian of the tanks takes some forty operations.
+    """
 
     __slots__ = ("v", "d")
 
-    def __init__(self, v: float, d: Tuple[float, ...]) -> None:
+    def __init__(self, v: float, d: List[float]) -> None:
         self.v, self.d = v, d
 
-    @staticmethod
-    def _parts(o):
-        return (o.v, o.d) if isinstance(o, Dual) else (float(o), None)
-
     def __add__(self, o):
-        v, d = Dual._parts(o)
-        return Dual(self.v + v, self.d if d is None else tuple(a + b for a, b in zip(self.d, d)))
+        if type(o) is Dual:
+            return Dual(self.v + o.v, list(map(add, self.d, o.d)))
+        return Dual(self.v + float(o), self.d)
 
     __radd__ = __add__
 
     def __neg__(self):
-        return Dual(-self.v, tuple(-a for a in self.d))
+        return Dual(-self.v, list(map(neg, self.d)))
 
     def __sub__(self, o):
-        return self + (-o if isinstance(o, Dual) else -float(o))
+        if type(o) is Dual:
+            return Dual(self.v - o.v, list(map(sub, self.d, o.d)))
+        return Dual(self.v - float(o), self.d)
 
     def __rsub__(self, o):
-        return (-self) + o
+        return Dual(float(o) - self.v, list(map(neg, self.d)))
 
     def __mul__(self, o):
-        v, d = Dual._parts(o)
-        if d is None:
-            return Dual(self.v * v, tuple(a * v for a in self.d))
-        return Dual(self.v * v, tuple(a * v + self.v * b for a, b in zip(self.d, d)))
+        if type(o) is Dual:
+            v, w = self.v, o.v
+            return Dual(v * w, [a * w + v * b for a, b in zip(self.d, o.d)])
+        w = float(o)
+        return Dual(self.v * w, [a * w for a in self.d])
 
     __rmul__ = __mul__
 
     def __truediv__(self, o):
-        v, d = Dual._parts(o)
-        if d is None:
-            return Dual(self.v / v, tuple(a / v for a in self.d))
-        q = self.v / v
-        return Dual(q, tuple((a - q * b) / v for a, b in zip(self.d, d)))
+        if type(o) is Dual:
+            w = o.v
+            q = self.v / w
+            return Dual(q, [(a - q * b) / w for a, b in zip(self.d, o.d)])
+        w = float(o)
+        return Dual(self.v / w, [a / w for a in self.d])
 
     def __rtruediv__(self, o):
         q = float(o) / self.v
-        return Dual(q, tuple(-q * a / self.v for a in self.d))
+        slope = -q / self.v
+        return Dual(q, [slope * a for a in self.d])
 
     def __pow__(self, k):
         if isinstance(k, Dual):
             raise TypeError("a dual exponent is not supported")
         k = float(k)
-        return Dual(self.v ** k, tuple(k * self.v ** (k - 1.0) * a for a in self.d))
+        slope = k * self.v ** (k - 1.0)
+        return Dual(self.v ** k, [slope * a for a in self.d])
 
     def _chain(self, value: float, slope: float) -> "Dual":
-        return Dual(value, tuple(slope * a for a in self.d))
+        return Dual(value, [slope * a for a in self.d])
 
     # Comparisons read the value (clamps and signs branch on it, as autograd's do).
     def __gt__(self, o):
-        return self.v > Dual._parts(o)[0]
+        return self.v > _value(o)
 
     def __lt__(self, o):
-        return self.v < Dual._parts(o)[0]
+        return self.v < _value(o)
 
     def __ge__(self, o):
-        return self.v >= Dual._parts(o)[0]
+        return self.v >= _value(o)
 
     def __le__(self, o):
-        return self.v <= Dual._parts(o)[0]
+        return self.v <= _value(o)
 
 
 def _value(x) -> float:
@@ -134,7 +143,7 @@ def _abs(x):
 def _clamp_min(x, low):
     if not isinstance(x, Dual):
         return max(x, _value(low))
-    return x if x.v > _value(low) else Dual(_value(low), tuple(0.0 for _ in x.d))  # as autograd
+    return x if x.v > _value(low) else Dual(_value(low), [0.0] * len(x.d))  # as autograd
 
 
 #: The plant equations' operations on :class:`Dual` numbers (``x`` a sequence of n duals).
@@ -146,7 +155,7 @@ DUAL_OPS = ArrayOps("dual", unbind=tuple, stack=tuple, sin=_sin, cos=_cos, sqrt=
 def drift_jacobian(drift, x: Sequence[float]) -> List[List[float]]:
     """Return ``∂f/∂x`` (n rows of n floats) at ``x`` by running ``drift`` on dual numbers."""
     n = len(x)
-    seeds = [Dual(float(v), tuple(1.0 if i == j else 0.0 for j in range(n)))
+    seeds = [Dual(float(v), [1.0 if i == j else 0.0 for j in range(n)])
              for i, v in enumerate(x)]
     rows = []
     for f in drift(seeds, ops=DUAL_OPS):
@@ -154,15 +163,8 @@ def drift_jacobian(drift, x: Sequence[float]) -> List[List[float]]:
     return rows
 
 
-def _symmetric(p: List[List[float]]) -> List[List[float]]:
-    n = len(p)
-    return [[0.5 * (p[i][j] + p[j][i]) for j in range(n)] for i in range(n)]
-
-
-def _product(a, b):
-    """Return the product ``a b`` of nested lists (rows)."""
-    columns = list(zip(*b))
-    return [[sum(x * y for x, y in zip(row, col)) for col in columns] for row in a]
+def _dot(a: Sequence[float], b: Sequence[float]) -> float:
+    return sum(map(mul, a, b))
 
 
 class FloatFilterStep:
@@ -207,30 +209,40 @@ class FloatFilterStep:
 
         ``yhat`` is ``H x`` when the caller has it already (the node publishes it).
         """
-        c, p, n = self.c, self.cov, self.n
-        pc = [sum(pi * ci for pi, ci in zip(row, c)) for row in p]  # P Hᵀ
-        s_cov = sum(ci * v for ci, v in zip(c, pc)) + self.r
+        c, p, n, r = self.c, self.cov, self.n, self.r
+        pc = [_dot(row, c) for row in p]  # P Hᵀ
+        s_cov = _dot(c, pc) + r
         k = [v / s_cov for v in pc]
-        s = y - (sum(ci * xi for ci, xi in zip(c, x)) if yhat is None else yhat)
+        s = y - (_dot(c, x) if yhat is None else yhat)
         post = [xi + ki * s for xi, ki in zip(x, k)]
         if self.smc is not None:  # dt ν: (k0 + α s²) Hᵀ tanh(s / φ)
             k0, alpha, phi = self.smc
             push = self.model.dt * (k0 + alpha * s * s) * math.tanh(s / phi)
             post = [v + push * ci for v, ci in zip(post, c)]
-        a = [[(1.0 if i == j else 0.0) - k[i] * c[j] for j in range(n)] for i in range(n)]
-        joseph = _product(_product(a, p), [list(r) for r in zip(*a)])
-        r = self.r
-        self.cov = _symmetric([[joseph[i][j] + r * k[i] * k[j] for j in range(n)]
-                               for i in range(n)])
+        # The Joseph form (I - K H) P (I - K H)ᵀ + K R Kᵀ, expanded for one output:
+        # P - K (P Hᵀ)ᵀ - (P Hᵀ) Kᵀ + S K Kᵀ exactly, for any K (so a rounding error in K
+        # still enters only at second order), in n² operations; one triangle, mirrored.
+        cov = [[0.0] * n for _ in range(n)]
+        for i in range(n):
+            ki, pci, row = k[i], pc[i], p[i]
+            for j in range(i, n):
+                cov[i][j] = cov[j][i] = row[j] - ki * pc[j] - pci * k[j] + s_cov * ki * k[j]
+        self.cov = cov
         return self.model.limit(post)
 
     def predict(self, x: List[float], bu: Optional[List[float]]) -> List[float]:
         """Predict over one ``dt``: return x̂(k+1|k) (limited); ``cov`` becomes P(k+1|k)."""
-        n, dt = self.n, self.model.dt
+        n, dt, p, q = self.n, self.model.dt, self.cov, self.q
         jac = drift_jacobian(self.model.drift, x)
-        f = [[(1.0 if i == j else 0.0) + dt * jac[i][j] for j in range(n)] for i in range(n)]
-        fp = _product(_product(f, self.cov), [list(r) for r in zip(*f)])
-        self.cov = _symmetric([[fp[i][j] + self.q[i][j] for j in range(n)] for i in range(n)])
+        # F P Fᵀ with F = I + dt J: M = P + dt J P (P is symmetric: its row j is its
+        # column j), then M + dt M Jᵀ; the mean of both triangles, then Q dt.
+        m = [[pij + dt * _dot(ji, pj) for pij, pj in zip(pi, p)] for ji, pi in zip(jac, p)]
+        fpf = [[mij + dt * _dot(mi, jj) for mij, jj in zip(mi, jac)] for mi in m]
+        cov = [[0.0] * n for _ in range(n)]
+        for i in range(n):
+            for j in range(i, n):
+                cov[i][j] = cov[j][i] = 0.5 * (fpf[i][j] + fpf[j][i]) + q[i][j]
+        self.cov = cov
         return self.model.limit(self.model.flow(x, bu))
 
 
