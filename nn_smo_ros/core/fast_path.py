@@ -319,6 +319,11 @@ def _relative_difference(out, pred, ref, ref_pred) -> float:
     return float(max(np.max(np.abs(out - ref)), np.max(np.abs(pred - ref_pred)))) / scale
 
 
+def row_diverged(x: Sequence[float], bound: float) -> bool:
+    """Whether one estimate (n floats) is not finite or beyond ``bound`` (no NumPy call)."""
+    return not all(math.isfinite(v) and abs(v) <= bound for v in x)
+
+
 class FloatModel:
     """
     One plant's model on plain Python floats: the vector field, its flow, the limits.
@@ -484,9 +489,7 @@ class ScalarObserver(NumpyObserver):
         """:meth:`NumpyObserver.diverged`; a batch of one on floats."""
         if xhat.shape[0] != 1:
             return super().diverged(xhat)
-        bound = self.settings.divergence_bound
-        return np.array([not all(math.isfinite(v) and abs(v) <= bound
-                                 for v in xhat[0].tolist())])
+        return np.array([row_diverged(xhat[0].tolist(), self.settings.divergence_bound)])
 
     def verify(self, samples: int = 64, seed: int = 0) -> float:
         """:meth:`NumpyObserver.verify` of the array step and of the float step, row by row."""

@@ -38,7 +38,8 @@ import torch
 from .baselines import KalmanFilter
 from .errors import Rejected
 from .fast_filter import FloatFilterStep, fast_filter
-from .fast_path import FastPathUnavailable, NumpyObserver, NumpyPlant, fast_observer
+from .fast_path import (FastPathUnavailable, NumpyObserver, NumpyPlant, fast_observer,
+                        row_diverged)
 from .observer import Observer
 
 
@@ -776,4 +777,6 @@ class FilterStepper:
     def diverged(self, xhat):
         """Per-row flag ``(B,)``: not finite or beyond the divergence bound."""
         bound = self.filter.settings.divergence_bound
+        if self.fast is not None and xhat.shape[0] == 1:
+            return np.array([row_diverged(xhat[0].tolist(), bound)])
         return ~np.isfinite(xhat).all(-1) | (np.abs(xhat) > bound).any(-1)
