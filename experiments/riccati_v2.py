@@ -26,12 +26,13 @@ filtered ``x̂(k|k)``) and judged against the bar's record
 (:func:`experiments.bar_v2.verdict`) and against the whole bar tuned again on the
 calibrated model (what the calibration alone is worth).
 
-Then the two-stage design, :data:`TUNED`: the model calibrated by the first design is
-fixed, and the gain (with the SMC term) is trained again on it from that model's
-state-free EKF, because in joint training ``Q`` has already grown to absorb the model
-error the training starts with. The identifiability guard keeps the calibrated model only
-where it predicts the tuning set's measurements better than the datasheet's does
-(``kept``: :data:`TUNED` or ``riccati_smc``).
+Then the two-stage design, :data:`TUNED`: the model calibrated by whichever calibrating
+design predicts the tuning set's measurements better (with the SMC term or without;
+``calibration_from``) is fixed, and the gain (with the SMC term) is trained again on it
+from that model's state-free EKF, because in joint training ``Q`` has already grown to
+absorb the model error the training starts with. The identifiability guard keeps the
+calibrated model only where it predicts the tuning set's measurements better than the
+datasheet's does (``kept``: :data:`TUNED` or ``riccati_smc``).
 
 Training starts from the state-free-tuned EKF of the record (isotropic q, r, p0, the
 datasheet's coefficients) and learns diagonal Q, R, P0, the SMC's k0 and boundary layer
@@ -40,7 +41,8 @@ and the coefficient factors on the same objective family: the output predicted
 transient, each counted in decades (``log_terms``).
 
 Run: ``python -m experiments.riccati_v2 --records DIR --output DIR [--configs ...]
-[--variants ...] [--shard I/N]``; ``--report-only`` writes the report from saved results.
+[--variants ...] [--shard I/N]``; ``--report-only`` writes the report from saved results;
+``--reuse DIR`` takes the designs of saved results and runs the stages after them again.
 """
 from __future__ import annotations
 
@@ -56,7 +58,8 @@ from nn_smo_ros.cli.common import run_main
 from nn_smo_ros.config import Config, load_config
 from nn_smo_ros.core.baselines import FilterSettings
 from nn_smo_ros.core.riccati import RiccatiObserver
-from nn_smo_ros.core.riccati_training import SmcStart, keeps_calibration, objective
+from nn_smo_ros.core.riccati_training import (SmcStart, best_calibration, keeps_calibration,
+                                              objective)
 from nn_smo_ros.core.riccati_training import train_design as core_train_design
 from nn_smo_ros.core.training import TrainingData
 
@@ -149,8 +152,14 @@ TUNED = "riccati_smc_tuned"
 
 def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
             sizes: Sizes = Sizes(), adam_steps: int = ADAM_STEPS,
-            progress=print) -> Dict[str, Any]:
-    """Train, select and score the learned Riccati observer on one configuration × variant."""
+            progress=print, reuse: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
+    """
+    Train, select and score the learned Riccati observer on one configuration × variant.
+
+    ``reuse``, a saved result of the same cell, gives the :data:`DESIGNS` already trained
+    and scored (their training is deterministic per seed): only the stages after them
+    run again, the calibrated bar and :data:`TUNED`.
+    """
     started = time.perf_counter()
     path = record_path(records, name, variant)
     if not path.is_file():
@@ -168,13 +177,26 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     start = record["methods"]["ekf"]["state_free"]["params"]
     out: Dict[str, Any] = {"config": name, "variant": variant, "start": start, "designs": {}}
     dt = cfg["simulation.dt"]
-    calibrating = next(iter(DESIGNS))
-    observers = {}
+    observers: Dict[str, Any] = {}
+    if reuse is not None and (reuse["config"], reuse["variant"]) != (name, variant):
+        raise SystemExit(f"{name} / {variant}: the result to reuse is for "
+                         f"{reuse['config']} / {reuse['variant']}")
     for label, (smc, calibrate) in DESIGNS.items():
+        if reuse is not None:  # scored already: its sets are kept, its verdicts redone
+            observers[label] = None
+            out["designs"][label] = {k: v for k, v in reuse["designs"][label].items()
+                                     if k not in ("predicted", "filtered")}
+            out["designs"][label]["sets"] = {form: reuse["designs"][label][form]["sets"]
+                                             for form in ("predicted", "filtered")}
+            continue
         design = train_design(label, base_cfg, conditions, start, smc, calibrate,
                               1 if label == "riccati_cal" else seeds, adam_steps, progress)
         observers[label] = design.pop("observer")
         out["designs"][label] = design
+    # The tune stage takes the calibration that predicts the tuning set's measurements best.
+    calibrating = best_calibration({label: out["designs"][label]["val_loss"]
+                                    for label, (_, calibrate) in DESIGNS.items() if calibrate})
+    out["calibration_from"] = calibrating
     # The hardest honest bar for a calibrated design: every baseline tuned again, both
     # ways, on the calibrating design's calibrated model (what the calibration alone is worth).
     coefficients = out["designs"][calibrating]["values"].get("coefficients", {})
@@ -197,8 +219,10 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
         else "riccati_smc"
     for label, design in out["designs"].items():
         observer = observers[label]
+        saved = design.pop("sets", None)
         for form, estimator in (("predicted", observer), ("filtered", _Filtered(observer))):
-            design[form] = {"sets": score_sets(base_cfg, estimator, conditions.sets)[0]}
+            design[form] = {"sets": saved[form] if observer is None
+                            else score_sets(base_cfg, estimator, conditions.sets)[0]}
         for form in ("predicted", "filtered"):
             judged = dict(record, ours={"sets": design[form]["sets"]})
             for tuning in ("oracle", "state_free"):
@@ -254,8 +278,8 @@ def report(results: List[Dict[str, Any]], records: Path) -> str:
              "transient · median settling · diverged runs (of 50). *pred* is the estimate "
              "x̂(k|k−1), the bar's information set; *filt* is x̂(k|k). Verdicts against the "
              "best oracle-tuned (O) and state-free-tuned (S) baseline per metric, on the "
-             "nominal model (the v2 bar) and on the first design's calibrated model (O cal, "
-             "S cal: every baseline tuned again on it).", ""]
+             "nominal model (the v2 bar) and on the calibrated model the tune stage took (O "
+             "cal, S cal: every baseline tuned again on it).", ""]
     lines += _kept_summary(results, records)
     for r in results:
         record = json.loads(record_path(records, r["config"], r["variant"]).read_text())
@@ -265,7 +289,9 @@ def report(results: List[Dict[str, Any]], records: Path) -> str:
         lines += [f"## {r['config']} / {r['variant']}", "",
                   "Calibrated coefficients (truth): " + ", ".join(
                       f"{k} {v:.4g} ({truth[k]:.4g})" for k, v in learned.items()), "",
-                  "Kept on the tuning set's measurements (the identifiability guard): "
+                  "Calibration taken from (the lower validation objective): "
+                  f"{r.get('calibration_from', next(iter(DESIGNS)))}; kept on the tuning "
+                  "set's measurements (the identifiability guard): "
                   f"{r.get('kept', next(iter(DESIGNS)))}", "",
                   "| | in domain | out of domain | O | S | O cal | S cal |",
                   "|---|---|---|---|---|---|---|"]
@@ -302,6 +328,10 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument("--seeds", type=int, default=SEEDS)
     parser.add_argument("--shard", default="0/1", help="I/N: run every N-th task from I")
     parser.add_argument("--report-only", action="store_true")
+    parser.add_argument("--reuse", type=Path,
+                        help="folder of saved results of the same cells: their designs are "
+                             "taken as trained, and only the calibrated bar and the tune "
+                             "stage run again")
     parser.add_argument("--quick", action="store_true",
                         help="the quick sizes and two Adam steps (a smoke run, not a result)")
     args = parser.parse_args(argv)
@@ -313,8 +343,12 @@ def main(argv: Optional[List[str]] = None) -> int:
             path = args.output / f"{name}__{variant}.json"
             if k % count != index or path.is_file():
                 continue
+            saved = None if args.reuse is None else args.reuse / path.name
+            if saved is not None and not saved.is_file():
+                raise SystemExit(f"{name} / {variant}: --reuse has no {saved}")
             result = run_one(name, variant, args.records, args.seeds,
-                             QUICK if args.quick else Sizes(), 2 if args.quick else ADAM_STEPS)
+                             QUICK if args.quick else Sizes(), 2 if args.quick else ADAM_STEPS,
+                             reuse=None if saved is None else json.loads(saved.read_text()))
             path.write_text(json.dumps(result, default=float) + "\n")
             print(f"{name} / {variant}: {result['seconds']:.0f} s", flush=True)
     results = [json.loads((args.output / f"{c}__{v}.json").read_text()) for c, v in tasks

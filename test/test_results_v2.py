@@ -195,11 +195,16 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     # The calibrated designs learn the coefficients, the bar is tuned again on them.
     assert set(smc["values"]["coefficients"]) == {"a", "b"}
     assert "coefficients" not in result["designs"]["riccati_smc"]["values"]
-    assert result["calibrated_bar"]["coefficients"] == smc["values"]["coefficients"]
-    # Calibrate, then tune: the model is the kept design's, fixed; the gain starts from
+    # The tune stage takes the calibration that predicts the tuning set's measurements best.
+    source = result["calibration_from"]
+    assert source == min(("riccati_smc_cal", "riccati_cal"),
+                         key=lambda k: result["designs"][k]["val_loss"])
+    calibration = result["designs"][source]["values"]["coefficients"]
+    assert result["calibrated_bar"]["coefficients"] == calibration
+    # Calibrate, then tune: the model is that calibration, fixed; the gain starts from
     # the EKF tuned state-free on it; the guard picks by the tuning set's measurements.
     tuned = result["designs"][riccati_v2.TUNED]
-    assert tuned["values"]["coefficients"] == smc["values"]["coefficients"]
+    assert tuned["values"]["coefficients"] == calibration
     assert tuned["values"]["smc"] and len(tuned["tries"]) == 1
     kept = keeps_calibration(tuned["val_loss"], result["designs"]["riccati_smc"]["val_loss"])
     assert result["kept"] == (riccati_v2.TUNED if kept else "riccati_smc")
@@ -223,6 +228,24 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     assert all(methods[method]["state_free"]["objective"] <= m["state_free"]["objective"]
                for m in methods.values())
     assert f"| calibrated model + {method} (state-free pick), pred |" in text
+    # --reuse takes the trained designs as they are and runs the stages after them again:
+    # the same cell, bit for bit, since every stage is seeded.
+    again = tmp_path / "riccati_again"
+    assert riccati_v2.main(["--quick", "--records", str(tmp_path / "v2" / "records"),
+                            "--output", str(again), "--configs", "reverse_duffing",
+                            "--variants", "mismatch_plus10_noise_1pct", "--seeds", "1",
+                            "--reuse", str(out)]) == 0
+    redone = json.loads((again / "reverse_duffing__mismatch_plus10_noise_1pct.json").read_text())
+    assert _untimed(redone) == _untimed(result)
+
+
+def _untimed(value):
+    """Return a result without its wall times (``seconds``, ``tuning_s``), for comparison."""
+    if isinstance(value, dict):
+        return {k: _untimed(v) for k, v in value.items() if k not in ("seconds", "tuning_s")}
+    if isinstance(value, list):
+        return [_untimed(v) for v in value]
+    return value
 
 
 def test_a_cuda_device_is_refused_clearly_where_there_is_none(capsys):

@@ -29,9 +29,10 @@ import torch
 from nn_smo_ros.core import make_plant, simulate
 from nn_smo_ros.core.baselines import ExtendedKalmanFilter, FilterSettings
 from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
-from nn_smo_ros.core.riccati_training import (GUARD_MARGIN, SmcStart, calibrated_gain,
-                                              finite_smc_start, keeps_calibration, objective,
-                                              state_free_start, train_design, train_riccati)
+from nn_smo_ros.core.riccati_training import (GUARD_MARGIN, SmcStart, best_calibration,
+                                              calibrated_gain, finite_smc_start,
+                                              keeps_calibration, objective, state_free_start,
+                                              train_design, train_riccati)
 from nn_smo_ros.core.scorecard import tune_kalman_state_free
 from nn_smo_ros.core.signals import InputSignal
 from nn_smo_ros.core.training import TrainingData, observer_loss
@@ -51,6 +52,16 @@ def _data(plant, x0, xhat0, steps=300, seed=0):
 def _settings():
     return FilterSettings(dt=DT, integrator="rk4", estimate_lower=[-5.0, -5.0],
                           estimate_upper=[5.0, 5.0])
+
+
+def test_the_tune_stage_takes_the_calibration_with_the_lower_finite_objective():
+    assert best_calibration({"calibrate": -7.93, "calibrate_without_smc": -7.96}) \
+        == "calibrate_without_smc"
+    assert best_calibration({"calibrate": -8.0, "calibrate_without_smc": -7.96}) == "calibrate"
+    assert best_calibration({"calibrate": math.nan, "calibrate_without_smc": -1.0}) \
+        == "calibrate_without_smc"
+    assert best_calibration({"calibrate": math.nan, "calibrate_without_smc": math.inf}) \
+        == "calibrate"
 
 
 def test_the_guard_keeps_a_calibration_only_for_a_clear_gain():
@@ -117,7 +128,16 @@ def test_three_stages_on_a_plant_off_its_datasheet_keep_the_calibration_it_needs
                            SmcStart(0.5, 1.0, 0.01), {"a": 1.0, "b": 1.0}, seeds=1,
                            progress=lines.append)
     assert [line.split(" seed")[0].strip() for line in lines] == [
-        "datasheet model", "calibrate", "tune on the calibrated model"]
+        "datasheet model", "calibrate", "calibrate without the SMC term",
+        "tune on the calibrated model"]
+    # The tune stage took the calibration that fits the validation measurements better.
+    stage1 = {"calibrate": result.calibrate,
+              "calibrate_without_smc": result.calibrate_without_smc}
+    assert result.calibration_from == min(stage1, key=lambda k: stage1[k].val_loss)
+    assert not result.calibrate_without_smc.observer.gain_network.smc
+    with torch.no_grad():
+        taken = stage1[result.calibration_from].observer.gain_network.coefficients()
+    assert result.coefficients == {k: float(v) for k, v in taken.items()}
     # 20 % off is what the measurements resolve: the calibration is kept, and it moved
     # every coefficient toward the truth.
     assert result.kept == "tuned", result.record()
@@ -125,7 +145,8 @@ def test_three_stages_on_a_plant_off_its_datasheet_keep_the_calibration_it_needs
     for name, value in result.gain.values()["coefficients"].items():
         assert abs(value - 1.2) < 0.5 * abs(1.0 - 1.2), result.gain.values()
     record = result.record()
-    assert set(record["stages"]) == {"calibrate", "tuned", "nominal"}
+    assert set(record["stages"]) == {"calibrate", "calibrate_without_smc", "tuned", "nominal"}
+    assert record["calibration_from"] == result.calibration_from
     # Told to calibrate nothing, only the datasheet's model is trained.
     alone = train_riccati(plant, _settings(), data, validation,
                           lambda model: {"q": 1e-3, "r": 1e-4, "p0": 1.0},
