@@ -178,16 +178,16 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     out: Dict[str, Any] = {"config": name, "variant": variant, "start": start, "designs": {}}
     dt = cfg["simulation.dt"]
     observers: Dict[str, Any] = {}
+    reused_sets: Dict[str, Dict[str, Any]] = {}  # label -> form -> sets, of reused designs
     if reuse is not None and (reuse["config"], reuse["variant"]) != (name, variant):
         raise SystemExit(f"{name} / {variant}: the result to reuse is for "
                          f"{reuse['config']} / {reuse['variant']}")
     for label, (smc, calibrate) in DESIGNS.items():
         if reuse is not None:  # scored already: its sets are kept, its verdicts redone
-            observers[label] = None
-            out["designs"][label] = {k: v for k, v in reuse["designs"][label].items()
+            saved = reuse["designs"][label]
+            out["designs"][label] = {k: v for k, v in saved.items()
                                      if k not in ("predicted", "filtered")}
-            out["designs"][label]["sets"] = {form: reuse["designs"][label][form]["sets"]
-                                             for form in ("predicted", "filtered")}
+            reused_sets[label] = {form: saved[form]["sets"] for form in ("predicted", "filtered")}
             continue
         design = train_design(label, base_cfg, conditions, start, smc, calibrate,
                               1 if label == "riccati_cal" else seeds, adam_steps, progress)
@@ -218,11 +218,13 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
                                              out["designs"]["riccati_smc"]["val_loss"]) \
         else "riccati_smc"
     for label, design in out["designs"].items():
-        observer = observers[label]
-        saved = design.pop("sets", None)
-        for form, estimator in (("predicted", observer), ("filtered", _Filtered(observer))):
-            design[form] = {"sets": saved[form] if observer is None
-                            else score_sets(base_cfg, estimator, conditions.sets)[0]}
+        if label in reused_sets:
+            for form, sets in reused_sets[label].items():
+                design[form] = {"sets": sets}
+        else:
+            observer = observers[label]
+            for form, estimator in (("predicted", observer), ("filtered", _Filtered(observer))):
+                design[form] = {"sets": score_sets(base_cfg, estimator, conditions.sets)[0]}
         for form in ("predicted", "filtered"):
             judged = dict(record, ours={"sets": design[form]["sets"]})
             for tuning in ("oracle", "state_free"):
