@@ -777,6 +777,6 @@ class FilterStepper:
     def diverged(self, xhat):
         """Per-row flag ``(B,)``: not finite or beyond the divergence bound."""
         bound = self.filter.settings.divergence_bound
-        if self.fast is not None and xhat.shape[0] == 1:
+        if xhat.shape[0] == 1:  # one plant: floats, not three NumPy reductions
             return np.array([row_diverged(xhat[0].tolist(), bound)])
         return ~np.isfinite(xhat).all(-1) | (np.abs(xhat) > bound).any(-1)
