@@ -15,6 +15,10 @@
       model: harmonic_oscillator_x1.pt
       mode: nn_smc
       integrator: "euler"
+      # The plant declares a box (state_range), which the Riccati trainer uses to refuse
+      # implausible calibrations; the estimate is not clipped to it: the shipped gain and the
+      # v2 bar were made without clipping.
+      estimate_saturation: false
     gain_network:
       features: ["u", "y", "s", "xhat"]
     evaluation:

@@ -31,8 +31,8 @@ from nn_smo_ros.core.baselines import ExtendedKalmanFilter, FilterSettings
 from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
 from nn_smo_ros.core.riccati_training import (GUARD_MARGIN, SmcStart, best_calibration,
                                               calibrated_gain, finite_smc_start,
-                                              keeps_calibration, objective, state_free_start,
-                                              train_design, train_riccati)
+                                              keeps_calibration, objective, outside_box_share,
+                                              state_free_start, train_design, train_riccati)
 from nn_smo_ros.core.scorecard import tune_kalman_state_free
 from nn_smo_ros.core.signals import InputSignal
 from nn_smo_ros.core.training import TrainingData, observer_loss
@@ -220,3 +220,44 @@ def test_an_smc_start_that_diverges_next_to_a_deadbeat_kalman_gain_is_lowered():
     # Without the SMC term nothing is lowered.
     plain = RiccatiObserver(plant, settings, RiccatiGain(3, 1, q=1e-5, r=1e-8, p0=3.0))
     assert finite_smc_start(plain, data, trained) == 0
+
+
+def test_a_seed_that_moves_an_unmeasured_state_out_of_the_declared_box_is_never_kept():
+    """
+    Check that a design whose estimates leave the plant's box is implausible.
+
+    The harmonic oscillator's output sees only k·x3: the +10 % cell's calibration sent k to
+    866 and fitted the outputs better with x3 a 866th of its range [1, 4].
+    """
+    truth = make_plant("harmonic_oscillator").with_coefficients({"k": 1.1})
+    x0 = torch.tensor([[1.5, -0.5, 2.5], [-1.0, 1.0, 1.5], [0.5, 1.5, 3.5]],
+                      dtype=torch.float64)
+    traj = simulate(truth, x0, InputSignal(), DT, 800, "rk4", measurement_noise_std=0.0)
+    data = TrainingData(t=traj.t, u=traj.u, y=traj.y,
+                        xhat0=torch.tensor([[1.0, 1.0, 2.0]] * 3, dtype=torch.float64))
+    settings = FilterSettings(dt=DT, integrator="rk4")
+
+    def model(k):
+        return make_plant("harmonic_oscillator").with_coefficients({"k": k})
+
+    def share(k):
+        gain = RiccatiGain(3, 1, q=1e-4, r=1e-6, p0=3.0)
+        return outside_box_share(RiccatiObserver(model(k), settings, gain), data)
+
+    assert share(866.0) > 0.99  # x3 near 1.1 · 2.5 / 866, below the box's 1 - 0.3
+    for k in (0.9, 1.0, 1.1):  # within the mismatch, x3's scale stays in the widened box
+        assert share(k) == 0.0
+    # A plant that declares no box is never judged by one.
+    gain = RiccatiGain(3, 1, q=1e-4, r=1e-6, p0=3.0)
+    rossler = RiccatiObserver(make_plant("rossler"), settings, gain)
+    assert outside_box_share(rossler, _noise_free_rossler()) == 0.0
+    # Through the design the bench and nn_smo_train share: it fits the outputs, and is
+    # still scored as implausible, so the calibration and the guard pass it over.
+    design = train_design(model(866.0), settings, data, data,
+                          {"q": 1e-4, "r": 1e-6, "p0": 3.0}, None, None, 1,
+                          lambda seed: objective(DT, 10.0, float(data.t[-1]), seed,
+                                                 adam_steps=1, lbfgs_steps=0))
+    assert math.isfinite(design.tries[0]["val_loss"]) and design.tries[0]["outside_box"] == 1.0
+    assert design.val_loss == math.inf
+    assert best_calibration({"calibrate": design.val_loss,
+                             "calibrate_without_smc": -36.3}) == "calibrate_without_smc"

@@ -201,3 +201,27 @@ def test_output_symmetries_that_no_observer_can_see_through(name, scaled, state)
         other = simulate(twin, state(x0, lam), InputSignal(), 0.01, 500, "rk4")
         assert torch.allclose(other.y, base.y, rtol=0, atol=1e-10), (name, lam)
         assert not torch.allclose(other.x, base.x, atol=1e-3)  # the states differ
+
+
+@pytest.mark.parametrize("name", [n for n in sorted(PLANTS) if PLANTS[n].state_range])
+def test_a_declared_box_holds_the_orbits_from_the_initial_box(name):
+    """
+    A plant's ``state_range`` holds every state reached from ``x0_range``, within ±10 %.
+
+    It is a saturation box by default, and the Riccati trainer refuses a calibration whose
+    estimates leave it: a box that clipped a true orbit would refuse an honest one. Runs
+    from the corners and centre of the initial box, on coefficients scaled by 0.9 and 1.1.
+    """
+    import itertools
+
+    from nn_smo_ros.core import InputSignal, simulate
+    plant = make_plant(name)
+    low, high = plant.x0_range
+    corners = [list(c) for c in itertools.product(*zip(low, high))]
+    x0 = torch.tensor(corners + [[(a + b) / 2 for a, b in zip(low, high)]],
+                      dtype=torch.float64)
+    box_low, box_high = (torch.tensor(b, dtype=torch.float64) for b in plant.state_range)
+    for scale in (0.9, 1.1):
+        model = plant.with_coefficients({k: v * scale for k, v in plant.params.items()})
+        x = simulate(model, x0, InputSignal(), 0.01, 2000, "rk4").x
+        assert bool(((x >= box_low) & (x <= box_high)).all()), (name, scale)

@@ -30,6 +30,12 @@ measurements (never a state):
    (system 4's ``a`` and ``b`` scaled together move the objective by about 0.01 decade
    over ±20 %), and a calibration can go anywhere along such a ridge.
 
+A seed whose validation estimates mostly lie outside the plant's declared box
+(``state_range``, :func:`outside_box_share`) is implausible and never kept, however well
+it predicts the outputs: along an exact output symmetry (system 2's ``k·x3``) a
+calibration can fit the outputs better by moving an unmeasured state far out of the range
+the plant author says it has.
+
 The objective (:func:`objective`) is the output predicted a tenth of the transient ahead,
 over the whole record and after the transient, each term counted in decades. The bench
 (``experiments/riccati_v2.py``) and ``nn_smo_train`` (``training.design: riccati``) both
@@ -60,6 +66,12 @@ AHEAD_FRACTION = 0.1
 #: :data:`SMC_START_STEP` before it is trained as it is.
 SMC_START_LOWERINGS = 3
 SMC_START_STEP = 10.0
+#: The declared box is widened by this share of its width on each side: a ±10 % model
+#: error moves a state that the outputs see only up to its scale by about as much.
+BOX_TOLERANCE = 0.1
+#: A seed whose validation estimates are outside the widened box in more than this share
+#: of the samples (second half of each run) is implausible.
+IMPLAUSIBLE_SHARE = 0.5
 
 
 def ahead_steps(dt: float, transient: float) -> int:
@@ -120,7 +132,7 @@ class Design:
 
     observer: RiccatiObserver  # its gain is the seed best on the validation measurements
     seed: int
-    val_loss: float
+    val_loss: float  # its validation objective; inf where no seed was plausible
     tries: List[Dict[str, Any]] = field(default_factory=list)
     history: List[Dict[str, float]] = field(default_factory=list)  # the kept seed's losses
 
@@ -136,7 +148,7 @@ def train_design(plant: Plant, settings: FilterSettings, data: TrainingData,
 
     ``plant`` is the model, ``settings`` the filter's dt, integrator and box,
     ``objective_for(seed)`` the :class:`TrainingSettings` of a seed. Each try records its
-    seed, losses, seconds and learned values.
+    seed, losses, seconds, learned values and share of estimates outside the plant's box.
     """
     tries = []
     for seed in range(max(1, seeds)):
@@ -147,18 +159,44 @@ def train_design(plant: Plant, settings: FilterSettings, data: TrainingData,
         result = train_gain_network(observer, data, trained, progress=False)
         with torch.no_grad():
             val = float(observer_loss(observer, validation, trained)["loss"])
+        outside = outside_box_share(observer, validation)
+        plausible = outside <= IMPLAUSIBLE_SHARE
         tries.append({"seed": seed, "train_loss": result.best_loss, "val_loss": val,
                       "seconds": result.wall_time_s, "values": observer.gain_network.values(),
-                      "smc_start_lowered": lowered, "observer": observer,
-                      "history": result.history})
+                      "smc_start_lowered": lowered, "outside_box": outside,
+                      "observer": observer, "history": result.history,
+                      "score": val if plausible else math.inf})
         progress(f"  {label} seed {seed}: train {result.best_loss:.3f} val {val:.3f} in "
                  f"{result.wall_time_s:.0f} s" + (f" (SMC start lowered {lowered}×)"
-                                                  if lowered else ""))
-    finite = [t for t in tries if math.isfinite(t["val_loss"])] or tries
-    best = min(finite, key=lambda t: t["val_loss"])
-    return Design(best["observer"], best["seed"], best["val_loss"],
+                                                  if lowered else "")
+                 + ("" if plausible else f" (implausible: {outside:.0%} of its estimates "
+                                         "outside the plant's box)"))
+    finite = [t for t in tries if math.isfinite(t["score"])] or tries
+    best = min(finite, key=lambda t: t["score"])
+    return Design(best["observer"], best["seed"], best["score"],
                   [{k: v for k, v in t.items() if k not in ("observer", "history")}
                    for t in tries], best["history"])
+
+
+def outside_box_share(observer: RiccatiObserver, data: TrainingData) -> float:
+    """
+    Return the share of ``data``'s estimates outside the plant's declared box, in [0, 1].
+
+    The box is the plant's ``state_range`` widened by :data:`BOX_TOLERANCE` of its width
+    on each side; a sample (``x̂(k|k−1)``, the second half of each run) is outside where any
+    state is, or is not finite. 0 where the plant declares no box. No state is read: the
+    box is the plant author's knowledge and the estimates come from the measurements.
+    """
+    box = observer.plant.state_range
+    if box is None:
+        return 0.0
+    low, high = (torch.tensor(b, dtype=data.y.dtype) for b in box)
+    margin = BOX_TOLERANCE * (high - low)
+    with torch.no_grad():
+        xhat = observer.rollout(data.t, data.u, data.y, data.xhat0).xhat
+        late = xhat[:, xhat.shape[1] // 2:]
+        inside = ((late >= low - margin) & (late <= high + margin)).all(-1)
+    return float(1.0 - inside.double().mean())
 
 
 def finite_smc_start(observer: RiccatiObserver, data: TrainingData,

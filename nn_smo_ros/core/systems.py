@@ -395,6 +395,9 @@ class HarmonicOscillator(Plant):
     xhat0 = (1.0, 1.0, 2.0)
     x0_range = ((-2.0, -2.0, 1.0), (2.0, 2.0, 4.0))
     xhat0_range = ((-2.0, -2.0, 1.0), (2.0, 2.0, 4.0))
+    # x3 is constant; from x0_range, x1 and x2 orbit with amplitudes of at most 2.9 and
+    # 4.7 for k within ±10 %. Saturation on it stays off (config/harmonic_oscillator.yaml).
+    state_range = ((-3.0, -5.0, 1.0), (3.0, 5.0, 4.0))
     default_params = {"k": 1.0}
 
     def drift(self, x, ops: ArrayOps = TORCH_OPS):
