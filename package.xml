@@ -22,8 +22,9 @@
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- torch==2.13.0, mcap, mcap-ros2-support and matplotlib come from PyPI (setup.py install_requires). -->
+  <!-- torch==2.13.0, mcap, mcap-ros2-support, matplotlib and scipy come from PyPI (setup.py install_requires). -->
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
 
   <test_depend>ament_copyright</test_depend>
   <test_depend>ament_flake8</test_depend>

@@ -45,6 +45,9 @@ setup(
         "mcap",
         "mcap-ros2-support",
         "matplotlib",
+        # The learned Riccati gain's few constants are fitted by SciPy's L-BFGS-B, whose
+        # line search survives a trial step that diverges (torch's strong-Wolfe stalls).
+        "scipy",
     ],
     # rosbags: an independent rosbag2 reader/writer for the interoperability tests;
     # filterpy: an independent EKF/UKF the baselines are checked against step by step.

@@ -58,8 +58,8 @@ from nn_smo_ros.cli.common import run_main
 from nn_smo_ros.config import Config, load_config
 from nn_smo_ros.core.baselines import FilterSettings
 from nn_smo_ros.core.riccati import RiccatiObserver
-from nn_smo_ros.core.riccati_training import (SmcStart, best_calibration, keeps_calibration,
-                                              objective)
+from nn_smo_ros.core.riccati_training import (EVALUATIONS, SmcStart, best_calibration,
+                                              keeps_calibration, objective)
 from nn_smo_ros.core.riccati_training import train_design as core_train_design
 from nn_smo_ros.core.training import TrainingData
 
@@ -71,9 +71,6 @@ from experiments.results_v2 import bar_cell, cell, record_path
 
 #: Seeds of each design with the SMC term; the ablation without it gets one.
 SEEDS = 2
-ADAM_STEPS = 12
-ADAM_LR = 0.2
-LBFGS_STEPS = 4
 #: The paper's seven systems, one configuration each.
 SYSTEMS = ("rossler", "harmonic_oscillator", "sin_cos_oscillator", "sanfelice",
            "sanfelice_modified", "three_tank_exp1", "reverse_duffing")
@@ -85,11 +82,10 @@ def training_data(test_set) -> TrainingData:
     return TrainingData(t=traj.t, u=traj.u, y=traj.y, xhat0=test_set.xhat0)
 
 
-def objective_for(cfg: Config, conditions: Conditions, adam_steps: int = ADAM_STEPS):
+def objective_for(cfg: Config, conditions: Conditions):
     """Return ``seed -> TrainingSettings``: the core's objective on this cell's sets."""
     span = float(conditions.sets["training"].trajectories.t[-1])
-    return lambda seed: objective(cfg["simulation.dt"], conditions.transient, span, seed,
-                                  adam_steps, ADAM_LR, LBFGS_STEPS)
+    return lambda seed: objective(cfg["simulation.dt"], conditions.transient, span, seed)
 
 
 def filter_settings(cfg: Config) -> FilterSettings:
@@ -124,7 +120,7 @@ class _Filtered:
 
 
 def train_design(label: str, cfg: Config, conditions: Conditions, start: Dict[str, float],
-                 smc: bool, calibrate: bool, seeds: int, adam_steps: int,
+                 smc: bool, calibrate: bool, seeds: int, evaluations: int,
                  progress=print) -> Dict[str, Any]:
     """
     Train one design (:func:`nn_smo_ros.core.riccati_training.train_design`) on the cell.
@@ -139,7 +135,7 @@ def train_design(label: str, cfg: Config, conditions: Conditions, start: Dict[st
         training_data(conditions.sets["tuning"]), start,
         SmcStart(cfg["observer.k0"], cfg["observer.boundary_layer"], cfg["observer.alpha"])
         if smc else None, calibrated_coefficients(cfg) if calibrate else None, seeds,
-        objective_for(cfg, conditions, adam_steps), progress, prefix)
+        objective_for(cfg, conditions), progress, prefix, evaluations)
     return {"seed": design.seed, "val_loss": design.val_loss,
             "values": design.observer.gain_network.values(), "tries": design.tries,
             "observer": design.observer}
@@ -151,7 +147,7 @@ TUNED = "riccati_smc_tuned"
 
 
 def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
-            sizes: Sizes = Sizes(), adam_steps: int = ADAM_STEPS,
+            sizes: Sizes = Sizes(), evaluations: int = EVALUATIONS,
             progress=print, reuse: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
     """
     Train, select and score the learned Riccati observer on one configuration × variant.
@@ -190,7 +186,7 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
             reused_sets[label] = {form: saved[form]["sets"] for form in ("predicted", "filtered")}
             continue
         design = train_design(label, base_cfg, conditions, start, smc, calibrate,
-                              1 if label == "riccati_cal" else seeds, adam_steps, progress)
+                              1 if label == "riccati_cal" else seeds, evaluations, progress)
         observers[label] = design.pop("observer")
         out["designs"][label] = design
     # The tune stage takes the calibration that predicts the tuning set's measurements best.
@@ -208,7 +204,7 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     # with, so the gain is tuned again with the model fixed, from that model's EKF.
     design = train_design(TUNED, scoring_config(baseline_config(calibrated_cfg), conditions),
                           conditions, calibrated["methods"]["ekf"]["state_free"]["params"],
-                          True, False, seeds, adam_steps, progress)
+                          True, False, seeds, evaluations, progress)
     observers[TUNED] = design.pop("observer")
     design["values"]["coefficients"] = coefficients
     out["designs"][TUNED] = design
@@ -335,7 +331,7 @@ def main(argv: Optional[List[str]] = None) -> int:
                              "taken as trained, and only the calibrated bar and the tune "
                              "stage run again")
     parser.add_argument("--quick", action="store_true",
-                        help="the quick sizes and two Adam steps (a smoke run, not a result)")
+                        help="quick sizes, two rollouts per seed (a smoke run, not a result)")
     args = parser.parse_args(argv)
     index, count = (int(v) for v in args.shard.split("/"))
     args.output.mkdir(parents=True, exist_ok=True)
@@ -349,7 +345,7 @@ def main(argv: Optional[List[str]] = None) -> int:
             if saved is not None and not saved.is_file():
                 raise SystemExit(f"{name} / {variant}: --reuse has no {saved}")
             result = run_one(name, variant, args.records, args.seeds,
-                             QUICK if args.quick else Sizes(), 2 if args.quick else ADAM_STEPS,
+                             QUICK if args.quick else Sizes(), 2 if args.quick else EVALUATIONS,
                              reuse=None if saved is None else json.loads(saved.read_text()))
             path.write_text(json.dumps(result, default=float) + "\n")
             print(f"{name} / {variant}: {result['seconds']:.0f} s", flush=True)

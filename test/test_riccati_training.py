@@ -35,7 +35,7 @@ from nn_smo_ros.core.riccati_training import (GUARD_MARGIN, SmcStart, best_calib
                                               state_free_start, train_design, train_riccati)
 from nn_smo_ros.core.scorecard import tune_kalman_state_free
 from nn_smo_ros.core.signals import InputSignal
-from nn_smo_ros.core.training import TrainingData, observer_loss
+from nn_smo_ros.core.training import TrainingData, fit_lbfgs_b, observer_loss
 
 pytestmark = pytest.mark.unit
 DT = 0.01
@@ -123,10 +123,9 @@ def test_three_stages_on_a_plant_off_its_datasheet_keep_the_calibration_it_needs
     lines = []
     result = train_riccati(plant, _settings(), data, validation,
                            lambda model: {"q": 1e-3, "r": 1e-4, "p0": 1.0},
-                           lambda seed: objective(DT, 2.0, 4.0, seed, adam_steps=6,
-                                                  lbfgs_steps=2),
+                           lambda seed: objective(DT, 2.0, 4.0, seed),
                            SmcStart(0.5, 1.0, 0.01), {"a": 1.0, "b": 1.0}, seeds=1,
-                           progress=lines.append)
+                           progress=lines.append, evaluations=10)
     assert [line.split(" seed")[0].strip() for line in lines] == [
         "datasheet model", "calibrate", "calibrate without the SMC term",
         "tune on the calibrated model"]
@@ -150,9 +149,8 @@ def test_three_stages_on_a_plant_off_its_datasheet_keep_the_calibration_it_needs
     # Told to calibrate nothing, only the datasheet's model is trained.
     alone = train_riccati(plant, _settings(), data, validation,
                           lambda model: {"q": 1e-3, "r": 1e-4, "p0": 1.0},
-                          lambda seed: objective(DT, 2.0, 4.0, seed, adam_steps=2,
-                                                 lbfgs_steps=0),
-                          SmcStart(0.5, 1.0, 0.01), {}, seeds=1)
+                          lambda seed: objective(DT, 2.0, 4.0, seed),
+                          SmcStart(0.5, 1.0, 0.01), {}, seeds=1, evaluations=2)
     assert alone.kept == "nominal" and alone.tuned is None
     assert "coefficients" not in alone.gain.values()
 
@@ -193,7 +191,7 @@ def test_an_smc_start_that_diverges_next_to_a_deadbeat_kalman_gain_is_lowered():
     """The config's k0 = 5 beside R = 1e-8 sent every SMC design of that cell to NaN."""
     plant, data = make_plant("rossler"), _noise_free_rossler()
     settings = FilterSettings(dt=DT, integrator="rk4")
-    trained = objective(DT, 10.0, float(data.t[-1]), 0, adam_steps=2, lbfgs_steps=0)
+    trained = objective(DT, 10.0, float(data.t[-1]), 0)
     start = {"q": 1e-5, "r": 1e-8, "p0": 3.0}
 
     def observer(k0):
@@ -214,7 +212,7 @@ def test_an_smc_start_that_diverges_next_to_a_deadbeat_kalman_gain_is_lowered():
     # Through the design the bench and nn_smo_train share: the term stays on, is
     # trained from the lowered start, and the try says so.
     design = train_design(plant, settings, data, data, start, SmcStart(5.0, 1.0, 0.01), None,
-                          1, lambda seed: trained)
+                          1, lambda seed: trained, evaluations=2)
     assert design.tries[0]["smc_start_lowered"] == 1
     assert design.observer.gain_network.smc and math.isfinite(design.val_loss)
     # Without the SMC term nothing is lowered.
@@ -255,9 +253,39 @@ def test_a_seed_that_moves_an_unmeasured_state_out_of_the_declared_box_is_never_
     # still scored as implausible, so the calibration and the guard pass it over.
     design = train_design(model(866.0), settings, data, data,
                           {"q": 1e-4, "r": 1e-6, "p0": 3.0}, None, None, 1,
-                          lambda seed: objective(DT, 10.0, float(data.t[-1]), seed,
-                                                 adam_steps=1, lbfgs_steps=0))
+                          lambda seed: objective(DT, 10.0, float(data.t[-1]), seed),
+                          evaluations=1)
     assert math.isfinite(design.tries[0]["val_loss"]) and design.tries[0]["outside_box"] == 1.0
     assert design.val_loss == math.inf
     assert best_calibration({"calibrate": design.val_loss,
                              "calibrate_without_smc": -36.3}) == "calibrate_without_smc"
+
+
+def test_l_bfgs_b_follows_a_narrow_valley_of_the_coefficients():
+    """
+    Check that :func:`fit_lbfgs_b` calibrates along system 4's valley.
+
+    Scaling a and b together moves the objective little, one against the other a lot.
+    Adam's equal steps in each coordinate crossed that valley, and torch's L-BFGS stalled:
+    on the +10 % cell the calibration without the SMC term ended at its start.
+    """
+    plant = make_plant("sanfelice")
+    truth = plant.with_coefficients({"a": 1.1, "b": 1.1})
+    x0 = torch.tensor([[1.0, -1.0], [-0.5, 1.5]], dtype=torch.float64)
+    traj = simulate(truth, x0, InputSignal(), DT, 300, "rk4", measurement_noise_std=0.0)
+    data = TrainingData(t=traj.t, u=traj.u, y=traj.y,
+                        xhat0=torch.zeros(2, 2, dtype=torch.float64))
+    gain = RiccatiGain(2, 1, q=1e-6, r=1e-8, p0=3.0, coefficients={"a": 1.0, "b": 1.0})
+    observer = RiccatiObserver(plant, FilterSettings(dt=DT, integrator="rk4"), gain)
+    result = fit_lbfgs_b(observer, data, objective(DT, 2.0, 3.0, 0), 15)
+    start = result.history[0]["loss"]
+    assert result.best_loss < start - 2.0, (start, result.best_loss)
+    found = gain.values()["coefficients"]
+    assert abs(math.log(found["a"] / found["b"])) < 0.05, found  # on the valley's floor
+    assert min(found.values()) > 1.05, found  # and along it, most of the way to the truth
+    # The kept parameters are the best rollout's, and each rollout is in the history.
+    assert all(h["phase"] == "lbfgs_b" for h in result.history)
+    assert result.best_loss == min(h["loss"] for h in result.history if math.isfinite(h["loss"]))
+    with torch.no_grad():
+        assert float(observer_loss(observer, data, objective(DT, 2.0, 3.0, 0))["loss"]) \
+            == pytest.approx(result.best_loss, abs=1e-9)

@@ -52,7 +52,7 @@ import torch
 from .baselines import FilterSettings
 from .riccati import RiccatiGain, RiccatiObserver
 from .systems import Plant
-from .training import TrainingData, TrainingSettings, observer_loss, train_gain_network
+from .training import TrainingData, TrainingSettings, fit_lbfgs_b, observer_loss
 
 #: Seeds > 0 start each learned constant scaled by exp(N(0, JITTER²)).
 JITTER = 1.0
@@ -66,6 +66,9 @@ AHEAD_FRACTION = 0.1
 #: :data:`SMC_START_STEP` before it is trained as it is.
 SMC_START_LOWERINGS = 3
 SMC_START_STEP = 10.0
+#: The rollouts (each with its gradient) L-BFGS-B may spend on one seed of one design:
+#: about the minute that 12 Adam and 4 L-BFGS steps took before (session 18).
+EVALUATIONS = 30
 #: The declared box is widened by this share of its width on each side: a ±10 % model
 #: error moves a state that the outputs see only up to its scale by about as much.
 BOX_TOLERANCE = 0.1
@@ -79,18 +82,19 @@ def ahead_steps(dt: float, transient: float) -> int:
     return max(10, int(round(AHEAD_FRACTION * transient / dt)))
 
 
-def objective(dt: float, transient: float, span: float, seed: int, adam_steps: int = 12,
-              adam_lr: float = 0.2, lbfgs_steps: int = 4) -> TrainingSettings:
+def objective(dt: float, transient: float, span: float, seed: int) -> TrainingSettings:
     """
-    Return the state-free training objective and optimiser of the Riccati gain.
+    Return the state-free training objective of the Riccati gain (its loss terms).
 
     ``dt`` (s) the sample period, ``transient`` (s) the window after which the estimate
     should have converged, ``span`` (s) the records' length; the output predicted
     :func:`ahead_steps` ahead, over the whole record and from ``min(transient, span/2)``
-    on, every 10th sample, the two terms' logarithms added.
+    on, every 10th sample, the two terms' logarithms added. It is fitted by L-BFGS-B
+    (:func:`.training.fit_lbfgs_b`, :data:`EVALUATIONS` rollouts), not by the settings'
+    Adam and L-BFGS steps, which are 0.
     """
     return TrainingSettings(
-        adam_steps=adam_steps, adam_lr=adam_lr, lbfgs_steps=lbfgs_steps, weight_penalty=0.0,
+        adam_steps=0, lbfgs_steps=0, weight_penalty=0.0,
         mse_d_weight=0.0, mse_y_weight=0.0, ahead_steps=ahead_steps(dt, transient),
         ahead_weight=1.0, ahead_late_weight=1.0, late_start=min(transient, span / 2),
         ahead_every=10, log_terms=True, seed=seed, log_every=5)
@@ -142,13 +146,14 @@ def train_design(plant: Plant, settings: FilterSettings, data: TrainingData,
                  smc: Optional[SmcStart], coefficients: Optional[Mapping[str, float]],
                  seeds: int, objective_for: Callable[[int], TrainingSettings],
                  progress: Callable[[str], None] = lambda line: None,
-                 label: str = "riccati") -> Design:
+                 label: str = "riccati", evaluations: int = EVALUATIONS) -> Design:
     """
     Train one design from ``seeds`` starts on ``data``; keep the best on ``validation``.
 
     ``plant`` is the model, ``settings`` the filter's dt, integrator and box,
-    ``objective_for(seed)`` the :class:`TrainingSettings` of a seed. Each try records its
-    seed, losses, seconds, learned values and share of estimates outside the plant's box.
+    ``objective_for(seed)`` the :class:`TrainingSettings` of a seed, fitted with at most
+    ``evaluations`` rollouts (:func:`.training.fit_lbfgs_b`). Each try records its seed,
+    losses, seconds, learned values and share of estimates outside the plant's box.
     """
     tries = []
     for seed in range(max(1, seeds)):
@@ -156,7 +161,7 @@ def train_design(plant: Plant, settings: FilterSettings, data: TrainingData,
         observer = RiccatiObserver(plant, settings,
                                    initial_gain(plant, start, smc, seed, coefficients))
         lowered = finite_smc_start(observer, data, trained)
-        result = train_gain_network(observer, data, trained, progress=False)
+        result = fit_lbfgs_b(observer, data, trained, evaluations)
         with torch.no_grad():
             val = float(observer_loss(observer, validation, trained)["loss"])
         outside = outside_box_share(observer, validation)
@@ -317,24 +322,25 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
                   validation: TrainingData, start_for: Callable[[Plant], Mapping[str, float]],
                   objective_for: Callable[[int], TrainingSettings], smc: Optional[SmcStart],
                   calibrate: Mapping[str, float], seeds: int = 2,
-                  progress: Callable[[str], None] = lambda line: None) -> RiccatiTraining:
+                  progress: Callable[[str], None] = lambda line: None,
+                  evaluations: int = EVALUATIONS) -> RiccatiTraining:
     """
     Calibrate, tune and guard (see the module docstring) from measurements alone.
 
     ``start_for(model)`` returns the state-free-tuned EKF constants (q, r, p0) on a model;
     ``calibrate`` the coefficients to calibrate (name -> nominal value; empty: none, and
-    only the datasheet's model is trained).
+    only the datasheet's model is trained); ``evaluations`` the rollouts per seed.
     """
     nominal = train_design(plant, settings, data, validation, start_for(plant), smc, None,
-                           seeds, objective_for, progress, "datasheet model")
+                           seeds, objective_for, progress, "datasheet model", evaluations)
     if not calibrate:
         return RiccatiTraining(nominal.observer.gain_network, "nominal", nominal, None,
                                nominal, {})
     joint = train_design(plant, settings, data, validation, start_for(plant), smc, calibrate,
-                         seeds, objective_for, progress, "calibrate")
+                         seeds, objective_for, progress, "calibrate", evaluations)
     plain = None if smc is None else train_design(
         plant, settings, data, validation, start_for(plant), None, calibrate, 1, objective_for,
-        progress, "calibrate without the SMC term")
+        progress, "calibrate without the SMC term", evaluations)
     stage1 = {"calibrate": joint, "calibrate_without_smc": plain}
     source = best_calibration({k: d.val_loss for k, d in stage1.items() if d is not None})
     with torch.no_grad():
@@ -342,7 +348,7 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
                         stage1[source].observer.gain_network.coefficients().items()}
     model = plant.with_coefficients(coefficients)
     tuned = train_design(model, settings, data, validation, start_for(model), smc, None, seeds,
-                         objective_for, progress, "tune on the calibrated model")
+                         objective_for, progress, "tune on the calibrated model", evaluations)
     kept = keeps_calibration(tuned.val_loss, nominal.val_loss)
     gain = calibrated_gain(tuned.observer.gain_network, calibrate, coefficients) if kept \
         else nominal.observer.gain_network

@@ -53,7 +53,8 @@ size of the observer's correction. Only ``t, u, y`` and the observers' initial s
 enter; the plant's true state never does. The observer is rolled out over the horizon
 and differentiated through (back-propagation through time, optionally truncated).
 Adam runs first, then L-BFGS; the parameters with the lowest loss (validation loss
-when a validation set is given) are kept.
+when a validation set is given) are kept. The learned Riccati gain's few constants are
+fitted by SciPy's L-BFGS-B instead (:func:`fit_lbfgs_b`).
 """
 from __future__ import annotations
 
@@ -64,6 +65,7 @@ import time
 from dataclasses import dataclass, field, asdict
 from typing import Callable, Dict, List, Optional
 
+import numpy as np
 import torch
 
 from .gain_network import GainNetwork
@@ -392,4 +394,72 @@ def train_gain_network(observer: Observer, data: TrainingData, settings: Trainin
 
     net.load_state_dict(best["state"])
     return TrainingResult(gain_network=net, best_loss=float(best["loss"]), final_loss=last_loss,
+                          wall_time_s=time.perf_counter() - start, history=history)
+
+
+#: The loss :func:`fit_lbfgs_b` reports for a rollout that is not finite, with a zero
+#: gradient: far above any finite loss of log terms, so the line search backs off.
+NONFINITE_LOSS = 1e3
+
+
+def fit_lbfgs_b(observer: Observer, data: TrainingData, settings: TrainingSettings,
+                evaluations: int) -> TrainingResult:
+    """
+    Fit ``observer.gain_network``'s parameters to ``settings``' loss on ``data`` by L-BFGS-B.
+
+    For a gain of a few learned constants (the learned Riccati gain's Q, R, P0, SMC term
+    and coefficient factors). Their loss has narrow valleys: system 4's two coefficients
+    scaled together move it little, one against the other a lot. Adam's steps of the same
+    size in every coordinate cross such a valley, and torch's strong-Wolfe L-BFGS stalls
+    when a trial step's rollout is not finite. SciPy's L-BFGS-B follows the valley, and its
+    line search backs off a step whose rollout is not finite (:data:`NONFINITE_LOSS`, a zero
+    gradient). ``evaluations`` caps its rollouts, each with its gradient, in float64; the
+    parameters with the lowest finite loss are loaded back. The history has one entry per
+    rollout (phase ``lbfgs_b``).
+    """
+    from scipy.optimize import minimize  # the training path only: nodes never import it
+
+    net = observer.gain_network
+    params = [p for p in net.parameters() if p.requires_grad]
+    if not params:
+        raise ValueError("the gain network has no learned parameters to fit")
+    sizes = [p.numel() for p in params]
+    history: List[Dict[str, float]] = []
+    best = {"loss": math.inf, "state": copy.deepcopy(net.state_dict())}
+    start = time.perf_counter()
+
+    def load(vector: np.ndarray) -> None:
+        with torch.no_grad():
+            offset = 0
+            for p, size in zip(params, sizes):
+                p.copy_(torch.from_numpy(vector[offset:offset + size]).view_as(p).to(p))
+                offset += size
+
+    def loss_and_gradient(vector: np.ndarray):
+        load(vector)
+        for p in params:
+            p.grad = None
+        terms = observer_loss(observer, data, settings)
+        loss = float(terms["loss"].detach())
+        history.append({"step": len(history) + 1, "phase": "lbfgs_b",
+                        "time_s": time.perf_counter() - start,
+                        **{k: float(v.detach()) for k, v in terms.items()}})
+        if not math.isfinite(loss):
+            return NONFINITE_LOSS, np.zeros_like(vector)
+        terms["loss"].backward()
+        if loss < best["loss"]:
+            best["loss"] = loss
+            best["state"] = copy.deepcopy(net.state_dict())
+        # A parameter the loss does not reach (the SMC term's on a plant it never acts
+        # on) has no gradient: zero.
+        return loss, np.concatenate([np.zeros(size) if p.grad is None
+                                     else p.grad.detach().double().cpu().numpy().ravel()
+                                     for p, size in zip(params, sizes)])
+
+    x0 = np.concatenate([p.detach().double().cpu().numpy().ravel() for p in params])
+    minimize(loss_and_gradient, x0, jac=True, method="L-BFGS-B",
+             options={"maxfun": max(1, evaluations), "maxiter": max(1, evaluations)})
+    net.load_state_dict(best["state"])
+    return TrainingResult(gain_network=net, best_loss=float(best["loss"]),
+                          final_loss=history[-1]["loss"] if history else math.nan,
                           wall_time_s=time.perf_counter() - start, history=history)
