@@ -111,6 +111,15 @@ class ConfiguredObserver:
     model_id: str  # 'name sha256:<12 hex>', or 'none'
     description: str  # its gains, for a log line
 
+    def summary(self, mode: str, backend: str) -> str:
+        """Return the node's start-up line: plant, mode, gains, model file, step, box."""
+        settings, bounds = self.settings, self.observer.bounds
+        return (f"observing {self.observer.plant!r} in mode '{mode}' ({self.description}, "
+                f"dt = {settings.dt} s, {settings.integrator}), model "
+                f"{self.model_watch.path if self.model_watch else 'none'}, {backend} step"
+                + (f"; estimate saturated to {list(bounds.lower)} .. {list(bounds.upper)}"
+                   if bounds.active else ""))
+
 
 def configured_observer(cfg: Config, warn: Optional[Callable[[str], None]] = None
                         ) -> ConfiguredObserver:

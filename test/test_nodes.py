@@ -363,6 +363,10 @@ def test_riccati_mode_runs_the_model_file_s_filter_and_publishes_x_k_given_k(ros
     result = ros.call(setter, SetParameters.Request(parameters=[Parameter(
         "observer.k0", value=2.0).to_parameter_msg()]), 30, "set_parameters").results[0]
     assert not result.successful and "are the model file's" in result.reason, result.reason
+    # ROS's own parameters still pass: rclpy acts on them, and no SMC constant is touched.
+    result = ros.call(setter, SetParameters.Request(parameters=[Parameter(
+        "use_sim_time", value=False).to_parameter_msg()]), 30, "set_parameters").results[0]
+    assert result.successful, result.reason
 
 
 def test_a_riccati_model_is_refused_in_a_gain_network_mode(ros, tmp_path):

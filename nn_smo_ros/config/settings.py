@@ -271,6 +271,20 @@ class Config:
         except ValueError as err:
             raise ConfigError(f"{self.source}: {err}") from err
 
+    def smc_settings_at_run_time(self) -> ObserverSettings:
+        """
+        Return :meth:`observer_settings` for the SMC term's constants changed at run time.
+
+        Refused (:class:`ConfigError`) in a filter mode (``observer.mode: riccati``), where
+        they are the model file's, learned with Q, R and P0.
+        """
+        from ..core.choices import FILTER_MODES
+        if self["observer.mode"] in FILTER_MODES:
+            raise ConfigError(f"in observer.mode '{self['observer.mode']}' the SMC term's "
+                              "constants are the model file's (learned with Q, R and P0); "
+                              "retrain to change them")
+        return self.observer_settings()
+
     def filter_settings(self, dt: Optional[float] = None) -> FilterSettings:
         """
         Return the settings of a filter mode (``observer.mode: riccati``), dt as observer_settings.

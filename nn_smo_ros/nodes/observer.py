@@ -15,16 +15,13 @@
 """
 ``observer_node``: the learned sliding-mode observer, one step per measurement.
 
-Subscribes to ``measured_output`` and ``input`` (sensor_msgs/JointState); for each accepted
-measurement publishes ``estimated_state`` (x̂), ``estimated_output`` (ŷ = h(x̂)) and
-``output_error`` (s = y − ŷ), stamped as the measurement, then steps the observer
-(:mod:`nn_smo_ros.core.observer`). In ``observer.mode: riccati`` (the learned Riccati
-observer, :mod:`nn_smo_ros.core.riccati`) the estimate published is the filtered one,
-x̂(k|k), which has used that measurement, with its output; ``output_error`` stays the
-innovation y − h(x̂(k|k−1)). Every decision is the core's (:mod:`~.core.online`,
-:mod:`~.core.dropout`, :mod:`~.core.diagnostics`; ``docs/observer_policies.md``).
-``~/reset`` (std_srvs/Trigger) re-initialises the estimate; ``/diagnostics`` reports
-rates, compute time, rejections, the model, and ``ready`` with the matched endpoints.
+For each accepted ``measured_output`` (with its ``input``; sensor_msgs/JointState) it
+publishes ``estimated_state``, ``estimated_output`` and ``output_error``, stamped as the
+measurement; in ``observer.mode: riccati`` the estimate is the filtered x̂(k|k). Every
+decision is the core's (:mod:`~.core.online`, :mod:`~.core.dropout`,
+:mod:`~.core.diagnostics`; ``docs/nodes.md``, ``docs/observer_policies.md``). ``~/reset``
+re-initialises the estimate; ``/diagnostics`` reports rates, compute time, rejections,
+the model, and ``ready`` with the matched endpoints.
 """
 from __future__ import annotations
 
@@ -43,7 +40,6 @@ from std_srvs.srv import Trigger
 from ..config import Config
 from ..core.diagnostics import EstimatorStatistics, ObserverStatus
 from ..core.dropout import DropoutPrediction
-from ..core.choices import FILTER_MODES
 from ..core.online import MeasurementQueue, OnlineObserver, Rejected
 from ..experiment import configured_observer
 from .endpoints import EstimatePublishers, MeasurementSubscriptions
@@ -62,8 +58,7 @@ class ObserverNode(Node):
     def __init__(self, node_name: str = "observer", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         self.cfg: Config = declare_config(self, "observer_node")
-        cfg = self.cfg
-        self.plant = cfg.plant
+        cfg, self.plant = self.cfg, self.cfg.plant
         built = configured_observer(cfg, self.get_logger().warn)
         settings, self.model_watch, self.model_id = (built.settings, built.model_watch,
                                                      built.model_id)
@@ -102,13 +97,7 @@ class ObserverNode(Node):
         self.info = {"model": self.model_id, "mode": mode,
                      "plant": f"{self.plant.name} (y = {', '.join(self.plant.output_names)})",
                      "step_backend": self.online.backend}  # for /diagnostics
-        bounds = self.observer.bounds
-        self.get_logger().info(
-            f"observing {self.plant!r} in mode '{mode}' ({built.description}, "
-            f"dt = {settings.dt} s, {settings.integrator}), model "
-            f"{self.model_watch.path if self.model_watch else 'none'}, {self.online.backend} step"
-            + (f"; estimate saturated to {list(bounds.lower)} .. {list(bounds.upper)}"
-               if bounds.active else ""))
+        self.get_logger().info(built.summary(mode, self.online.backend))
 
     def _reject(self, reason: str, detail: str, topic: str) -> None:
         if message := self.status.rejected(reason, detail, topic):
@@ -189,16 +178,13 @@ class ObserverNode(Node):
         return response
 
     def _on_set_parameters(self, params: List[Parameter]) -> SetParametersResult:
-        if self.cfg["observer.mode"] in FILTER_MODES and any(
-                p.name in RUNTIME_PARAMETERS for p in params):
-            return SetParametersResult(successful=False, reason=(
-                f"in observer.mode '{self.cfg['observer.mode']}' the SMC term's constants are "
-                "the model file's (learned with Q, R and P0); retrain to change them"))
         new_cfg, reason = runtime_update(self.cfg, params, RUNTIME_PARAMETERS,
-                                         Config.observer_settings)
+                                         Config.smc_settings_at_run_time)
         if new_cfg is None:
             return SetParametersResult(successful=False, reason=reason)
-        settings, st = new_cfg.observer_settings(), self.observer.settings
+        if new_cfg is self.cfg:  # only ROS's own parameters: rclpy acts on them
+            return SetParametersResult(successful=True)
+        settings, st = new_cfg.smc_settings_at_run_time(), self.observer.settings
         st.k0, st.alpha, st.boundary_layer = settings.k0, settings.alpha, settings.boundary_layer
         self.cfg = new_cfg
         return SetParametersResult(successful=True)

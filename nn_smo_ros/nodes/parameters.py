@@ -113,7 +113,8 @@ def runtime_update(cfg: Config, params: List[Parameter], runtime: Sequence[str],
 
     Only names in ``runtime`` may change while the node runs; ROS's own parameters
     (``use_sim_time``: rclpy's time source acts on it) pass untouched. ``check(new)`` may
-    refuse the result by raising :class:`ConfigError`.
+    refuse the result by raising :class:`ConfigError`; a request that changes none of
+    ``runtime`` is not checked.
     """
     changes = {}
     for p in params:
@@ -123,6 +124,8 @@ def runtime_update(cfg: Config, params: List[Parameter], runtime: Sequence[str],
             return None, (f"'{p.name}' cannot change at run time (restart the node); these "
                           f"can: {list(runtime)}")
         changes[p.name] = p.value
+    if not changes:
+        return cfg, ""
     try:
         new = cfg.with_overrides(changes)
         check(new)
