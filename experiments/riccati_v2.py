@@ -18,21 +18,21 @@ The learned Riccati gain on the v2 bar (issue 17, design 2).
 For each configuration and variant: the v2 conditions (their hashes checked against the
 bar's record), the learned Riccati observer (:mod:`nn_smo_ros.core.riccati`) trained from
 the ``training`` set's measurements alone (the state-free baselines' data) in the
-:data:`DESIGNS` (the calibrating one, with the SMC term; its ablations without the SMC
-term and without calibration), each design's seed
-the best on the ``tuning`` set's measurements (its state is never read); then scored on
+:data:`DESIGNS` (the calibrating one, without the SMC term; its ablations calibrating
+beside the SMC term and not calibrating), each design's seed the best on the ``tuning``
+set's measurements (its state is never read); then scored on
 the test sets in both forms (prediction ``x̂(k|k-1)``, the bar's information set, and
 filtered ``x̂(k|k)``) and judged against the bar's record
 (:func:`experiments.bar_v2.verdict`) and against the whole bar tuned again on the
 calibrated model (what the calibration alone is worth).
 
-Then the two-stage design, :data:`TUNED`: the model calibrated by whichever calibrating
-design predicts the tuning set's measurements better (with the SMC term or without;
-``calibration_from``) is fixed, and the gain (with the SMC term) is trained again on it
-from that model's state-free EKF, because in joint training ``Q`` has already grown to
-absorb the model error the training starts with. The identifiability guard keeps the
-calibrated model only where it predicts the tuning set's measurements better than the
-datasheet's does (``kept``: :data:`TUNED` or ``riccati_smc``).
+Then the two-stage design, :data:`TUNED`: the model calibrated without the SMC term
+(:data:`CALIBRATION`, ``calibration_from``) is fixed, and the gain (with the SMC term)
+is trained again on it from that model's state-free EKF, because in joint training ``Q``
+has already grown to absorb the model error the training starts with. The
+identifiability guard keeps the calibrated model only where it predicts the tuning set's
+measurements better than the datasheet's does (``kept``: :data:`TUNED` or
+``riccati_smc``).
 
 Training starts from the state-free-tuned EKF of the record (isotropic q, r, p0, the
 datasheet's coefficients) and learns diagonal Q, R, P0, the SMC's k0 and boundary layer
@@ -58,8 +58,8 @@ from nn_smo_ros.cli.common import run_main
 from nn_smo_ros.config import Config, load_config
 from nn_smo_ros.core.baselines import FilterSettings
 from nn_smo_ros.core.riccati import RiccatiObserver
-from nn_smo_ros.core.riccati_training import (EVALUATIONS, SmcStart, best_calibration,
-                                              keeps_calibration, objective)
+from nn_smo_ros.core.riccati_training import (EVALUATIONS, SmcStart, keeps_calibration,
+                                              objective)
 from nn_smo_ros.core.riccati_training import train_design as core_train_design
 from nn_smo_ros.core.training import TrainingData
 
@@ -95,11 +95,14 @@ def filter_settings(cfg: Config) -> FilterSettings:
                           estimate_lower=lower, estimate_upper=upper)
 
 
-#: The designs: name -> (SMC term on, model calibrated); the first calibrates the model,
-#: the others are its ablations (``riccati_smc``, the datasheet's model, gets as many
-#: seeds: the identifiability guard weighs it against the calibrated one).
+#: The designs: name -> (SMC term on, model calibrated). ``riccati_cal`` calibrates the
+#: model (one start, as in the core), the others are ablations: ``riccati_smc_cal``
+#: calibrates beside the SMC term, ``riccati_smc`` is the datasheet's model (as many seeds:
+#: the identifiability guard weighs it against the calibrated one).
 DESIGNS = {"riccati_smc_cal": (True, True), "riccati_cal": (False, True),
            "riccati_smc": (True, False)}
+#: The design whose calibrated coefficients the tune stage takes.
+CALIBRATION = "riccati_cal"
 
 
 def calibrated_coefficients(cfg: Config) -> Dict[str, float]:
@@ -189,9 +192,9 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
                               1 if label == "riccati_cal" else seeds, evaluations, progress)
         observers[label] = design.pop("observer")
         out["designs"][label] = design
-    # The tune stage takes the calibration that predicts the tuning set's measurements best.
-    calibrating = best_calibration({label: out["designs"][label]["val_loss"]
-                                    for label, (_, calibrate) in DESIGNS.items() if calibrate})
+    # The tune stage takes the calibration made without the SMC term, as the core does: the
+    # term absorbs model error, so a calibration beside it is confounded with it.
+    calibrating = CALIBRATION
     out["calibration_from"] = calibrating
     # The hardest honest bar for a calibrated design: every baseline tuned again, both
     # ways, on the calibrating design's calibrated model (what the calibration alone is worth).
@@ -287,7 +290,7 @@ def report(results: List[Dict[str, Any]], records: Path) -> str:
         lines += [f"## {r['config']} / {r['variant']}", "",
                   "Calibrated coefficients (truth): " + ", ".join(
                       f"{k} {v:.4g} ({truth[k]:.4g})" for k, v in learned.items()), "",
-                  "Calibration taken from (the lower validation objective): "
+                  "Calibration taken from: "
                   f"{r.get('calibration_from', next(iter(DESIGNS)))}; kept on the tuning "
                   "set's measurements (the identifiability guard): "
                   f"{r.get('kept', next(iter(DESIGNS)))}", "",

@@ -34,7 +34,7 @@ def _run(*args, cwd):
 
 
 def test_train_then_evaluate(tmp_path):
-    config = str(Path("config/reverse_duffing.yaml").resolve())
+    config = str(Path("config/sanfelice_modified.yaml").resolve())
     r = _run("nn_smo_train", "--config", config, "--output", "m/duffing.pt", "--quiet", *TINY,
              cwd=tmp_path)
     assert r.returncode == 0, r.stderr
@@ -88,28 +88,31 @@ def test_train_a_riccati_gain_on_a_plant_off_its_datasheet_then_evaluate_it(tmp_
     """
     Check ``training.design=riccati`` (issue 17) end to end, on a plant 10 % off its model.
 
+    System 5, whose coefficients the outputs resolve (system 7's calibration can move along
+    an exact symmetry of its outputs and scale x2 with it, as it did here on four runs).
+
     The file holds the learned Riccati gain with the model calibrated toward the plant
     that made the measurements; ``nn_smo_evaluate`` and the observer's builder run it.
     """
-    config = str(Path("config/reverse_duffing.yaml").resolve())
+    config = str(Path("config/sanfelice_modified.yaml").resolve())
     truth = ["--set", "simulation.plant_params.a=1.1", "--set", "simulation.plant_params.b=1.1"]
     sizes = ["--set", "training.trajectories=4", "--set", "training.validation_trajectories=2",
              "--set", "training.horizon=3.0", "--set", "training.riccati_seeds=1",
              "--set", "evaluation.trajectories=3", "--set", "evaluation.horizon=3.0",
              "--set", "evaluation.transient=1.5"]
     r = _run("nn_smo_train", "--config", config, "--set", "training.design=riccati", *truth,
-             *sizes, "--output", "duffing_riccati.pt", cwd=tmp_path)
+             *sizes, "--output", "sanfelice_riccati.pt", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "training the learned Riccati gain (run it with observer.mode: riccati)" in r.stderr
-    for stage in ("datasheet model seed 0", "calibrate seed 0",
+    for stage in ("datasheet model seed 0", "calibrate without the SMC term seed 0",
                   "tune on the calibrated model seed 0"):
         assert stage in r.stderr, r.stderr
-    assert (tmp_path / "figures/duffing_riccati_loss.png").stat().st_size > 5000
+    assert (tmp_path / "figures/sanfelice_riccati_loss.png").stat().st_size > 5000
     from nn_smo_ros.config import load_config
     from nn_smo_ros.core.model_file import RICCATI_FORMAT, load_model_file
     from nn_smo_ros.core.riccati_training import keeps_calibration
     from nn_smo_ros.experiment import configured_observer
-    meta = load_model_file(tmp_path / "duffing_riccati.pt").metadata
+    meta = load_model_file(tmp_path / "sanfelice_riccati.pt").metadata
     assert meta["format"] == RICCATI_FORMAT and meta["plant"]["params"] == {"a": 1.0, "b": 1.0}
     training, stages = meta["training"], meta["training"]["stages"]
     # The guard's choice, by the validation measurements (test_riccati_training checks
@@ -121,14 +124,15 @@ def test_train_a_riccati_gain_on_a_plant_off_its_datasheet_then_evaluate_it(tmp_
         assert meta["riccati_gain"]["values"]["coefficients"] == pytest.approx(
             training["calibrated_coefficients"], rel=1e-12)
     built = configured_observer(load_config(config).with_overrides({
-        "observer.mode": "riccati", "observer.model": str(tmp_path / "duffing_riccati.pt")}))
+        "observer.mode": "riccati", "observer.model": str(tmp_path / "sanfelice_riccati.pt")}))
     assert built.observer.gain_network.values() == meta["riccati_gain"]["values"]
-    r = _run("nn_smo_evaluate", "--config", config, "--model", "duffing_riccati.pt", *truth,
+    r = _run("nn_smo_evaluate", "--config", config, "--model", "sanfelice_riccati.pt", *truth,
              *sizes, "--json", "out.json", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     report = json.loads((tmp_path / "out.json").read_text())
     assert report["headline"]["diverged"] == 0
-    assert report["headline"]["rmse_after_transient"] < 0.1, report["headline"]
+    # 2e-3 here (session 18); the datasheet's model leaves about 4e-3 on the full bench.
+    assert report["headline"]["rmse_after_transient"] < 0.02, report["headline"]
     # Without validation measurements the guard has nothing to go on: refused, saying so.
     r = _run("nn_smo_train", "--config", config, "--set", "training.design=riccati", *sizes,
              "--set", "training.validation_trajectories=0", "--output", "x.pt", cwd=tmp_path)

@@ -195,10 +195,9 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     # The calibrated designs learn the coefficients, the bar is tuned again on them.
     assert set(smc["values"]["coefficients"]) == {"a", "b"}
     assert "coefficients" not in result["designs"]["riccati_smc"]["values"]
-    # The tune stage takes the calibration that predicts the tuning set's measurements best.
+    # The tune stage takes the calibration made without the SMC term.
     source = result["calibration_from"]
-    assert source == min(("riccati_smc_cal", "riccati_cal"),
-                         key=lambda k: result["designs"][k]["val_loss"])
+    assert source == riccati_v2.CALIBRATION == "riccati_cal"
     calibration = result["designs"][source]["values"]["coefficients"]
     assert result["calibrated_bar"]["coefficients"] == calibration
     # Calibrate, then tune: the model is that calibration, fixed; the gain starts from

@@ -29,8 +29,8 @@ import torch
 from nn_smo_ros.core import make_plant, simulate
 from nn_smo_ros.core.baselines import ExtendedKalmanFilter, FilterSettings
 from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
-from nn_smo_ros.core.riccati_training import (GUARD_MARGIN, SmcStart, best_calibration,
-                                              calibrated_gain, finite_smc_start,
+from nn_smo_ros.core.riccati_training import (GUARD_MARGIN, SmcStart, calibrated_gain,
+                                              finite_smc_start,
                                               keeps_calibration, objective, outside_box_share,
                                               state_free_start, train_design, train_riccati)
 from nn_smo_ros.core.scorecard import tune_kalman_state_free
@@ -52,16 +52,6 @@ def _data(plant, x0, xhat0, steps=300, seed=0):
 def _settings():
     return FilterSettings(dt=DT, integrator="rk4", estimate_lower=[-5.0, -5.0],
                           estimate_upper=[5.0, 5.0])
-
-
-def test_the_tune_stage_takes_the_calibration_with_the_lower_finite_objective():
-    assert best_calibration({"calibrate": -7.93, "calibrate_without_smc": -7.96}) \
-        == "calibrate_without_smc"
-    assert best_calibration({"calibrate": -8.0, "calibrate_without_smc": -7.96}) == "calibrate"
-    assert best_calibration({"calibrate": math.nan, "calibrate_without_smc": -1.0}) \
-        == "calibrate_without_smc"
-    assert best_calibration({"calibrate": math.nan, "calibrate_without_smc": math.inf}) \
-        == "calibrate"
 
 
 def test_the_guard_keeps_a_calibration_only_for_a_clear_gain():
@@ -127,15 +117,11 @@ def test_three_stages_on_a_plant_off_its_datasheet_keep_the_calibration_it_needs
                            SmcStart(0.5, 1.0, 0.01), {"a": 1.0, "b": 1.0}, seeds=1,
                            progress=lines.append, evaluations=10)
     assert [line.split(" seed")[0].strip() for line in lines] == [
-        "datasheet model", "calibrate", "calibrate without the SMC term",
-        "tune on the calibrated model"]
-    # The tune stage took the calibration that fits the validation measurements better.
-    stage1 = {"calibrate": result.calibrate,
-              "calibrate_without_smc": result.calibrate_without_smc}
-    assert result.calibration_from == min(stage1, key=lambda k: stage1[k].val_loss)
-    assert not result.calibrate_without_smc.observer.gain_network.smc
+        "datasheet model", "calibrate without the SMC term", "tune on the calibrated model"]
+    # The model is calibrated without the SMC term, from one start; the tune stage takes it.
+    assert not result.calibrate.observer.gain_network.smc and len(result.calibrate.tries) == 1
     with torch.no_grad():
-        taken = stage1[result.calibration_from].observer.gain_network.coefficients()
+        taken = result.calibrate.observer.gain_network.coefficients()
     assert result.coefficients == {k: float(v) for k, v in taken.items()}
     # 20 % off is what the measurements resolve: the calibration is kept, and it moved
     # every coefficient toward the truth.
@@ -144,8 +130,7 @@ def test_three_stages_on_a_plant_off_its_datasheet_keep_the_calibration_it_needs
     for name, value in result.gain.values()["coefficients"].items():
         assert abs(value - 1.2) < 0.5 * abs(1.0 - 1.2), result.gain.values()
     record = result.record()
-    assert set(record["stages"]) == {"calibrate", "calibrate_without_smc", "tuned", "nominal"}
-    assert record["calibration_from"] == result.calibration_from
+    assert set(record["stages"]) == {"calibrate", "tuned", "nominal"}
     # Told to calibrate nothing, only the datasheet's model is trained.
     alone = train_riccati(plant, _settings(), data, validation,
                           lambda model: {"q": 1e-3, "r": 1e-4, "p0": 1.0},
@@ -250,15 +235,21 @@ def test_a_seed_that_moves_an_unmeasured_state_out_of_the_declared_box_is_never_
     rossler = RiccatiObserver(make_plant("rossler"), settings, gain)
     assert outside_box_share(rossler, _noise_free_rossler()) == 0.0
     # Through the design the bench and nn_smo_train share: it fits the outputs, and is
-    # still scored as implausible, so the calibration and the guard pass it over.
+    # still scored as implausible, so the tune stage and the guard pass it over.
     design = train_design(model(866.0), settings, data, data,
                           {"q": 1e-4, "r": 1e-6, "p0": 3.0}, None, None, 1,
                           lambda seed: objective(DT, 10.0, float(data.t[-1]), seed),
                           evaluations=1)
     assert math.isfinite(design.tries[0]["val_loss"]) and design.tries[0]["outside_box"] == 1.0
     assert design.val_loss == math.inf
-    assert best_calibration({"calibrate": design.val_loss,
-                             "calibrate_without_smc": -36.3}) == "calibrate_without_smc"
+    assert not keeps_calibration(design.val_loss, -36.3)
+    # A calibration that is implausible is not tuned: the datasheet's design is kept.
+    result = train_riccati(model(866.0), settings, data, data,
+                           lambda m: {"q": 1e-4, "r": 1e-6, "p0": 3.0},
+                           lambda seed: objective(DT, 10.0, float(data.t[-1]), seed), None,
+                           {"k": 866.0}, seeds=1, evaluations=1)
+    assert result.calibrate.val_loss == math.inf and result.calibrate.tries[0]["outside_box"] > 0.5
+    assert result.tuned is None and result.kept == "nominal"
 
 
 def test_l_bfgs_b_follows_a_narrow_valley_of_the_coefficients():

@@ -18,9 +18,12 @@ Training the learned Riccati gain (:mod:`.riccati`) from measurements alone.
 Three stages, each from a state-free-tuned EKF's constants, each kept by the validation
 measurements (never a state):
 
-1. **calibrate**: the constants and a factor on each plant coefficient, jointly, with the
-   SMC term and without it; the tune stage takes the coefficients of the one that
-   predicts the validation measurements better (:func:`best_calibration`);
+1. **calibrate**: the constants and a factor on each plant coefficient, jointly, without
+   the SMC term. The term is there to absorb model error, so beside it a calibration is
+   confounded with it. On the noise-free +10 % cells it sent system 5's ``a`` and ``b``
+   to 15.8 (truth 1.1; 1.102 without it) and Rössler's ``a`` and ``c`` to 0.198 and 6.01
+   (truth 0.22 and 6.27; 0.216 and 6.31 without it), each fitting the outputs about as
+   well as the calibration without it;
 2. **tune**: the model fixed at stage 1's coefficients, the constants trained again
    (jointly, ``Q`` grows early to absorb the model error the training starts with, and
    stays there);
@@ -259,21 +262,6 @@ def keeps_calibration(calibrated_loss: float, nominal_loss: float,
     return not math.isfinite(nominal_loss) or calibrated_loss < nominal_loss - margin
 
 
-def best_calibration(val_losses: Mapping[str, float]) -> str:
-    """
-    Return the calibrating design whose coefficients the tune stage takes: label -> objective.
-
-    The one with the lowest finite validation objective (the first if none is finite).
-    Calibrating with the SMC term and without are both tried because the term moves the
-    measured state off its measurement, and a calibration made beside it can land further
-    from the plant: on the noise-free Rössler +10 % cell a 0.198, b 0.150, c 6.01 with it
-    against 0.216, 0.155, 6.31 without (truth 0.22, 0.22, 6.27). The measurements decide,
-    never the truth.
-    """
-    finite = {k: v for k, v in val_losses.items() if math.isfinite(v)}
-    return min(finite, key=finite.get) if finite else next(iter(val_losses))
-
-
 def calibrated_gain(tuned: RiccatiGain, nominal: Mapping[str, float],
                     calibrated: Mapping[str, float]) -> RiccatiGain:
     """
@@ -303,17 +291,12 @@ class RiccatiTraining:
     calibrate: Design
     tuned: Optional[Design]
     nominal: Design
-    coefficients: Dict[str, float]  # stage 1's calibrated coefficients (the one taken)
-    calibrate_without_smc: Optional[Design] = None  # stage 1 again without the SMC term
-    calibration_from: str = "calibrate"  # the stage 1 design the coefficients come from
+    coefficients: Dict[str, float]  # stage 1's calibrated coefficients
 
     def record(self) -> Dict[str, Any]:
         """Return the stages as plain data (for a model file's metadata)."""
-        stages = {"calibrate": self.calibrate,
-                  "calibrate_without_smc": self.calibrate_without_smc,
-                  "tuned": self.tuned, "nominal": self.nominal}
+        stages = {"calibrate": self.calibrate, "tuned": self.tuned, "nominal": self.nominal}
         return {"kept": self.kept, "calibrated_coefficients": self.coefficients,
-                "calibration_from": self.calibration_from,
                 "stages": {name: {"seed": d.seed, "val_loss": d.val_loss, "tries": d.tries}
                            for name, d in stages.items() if d is not None}}
 
@@ -336,21 +319,22 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
     if not calibrate:
         return RiccatiTraining(nominal.observer.gain_network, "nominal", nominal, None,
                                nominal, {})
-    joint = train_design(plant, settings, data, validation, start_for(plant), smc, calibrate,
-                         seeds, objective_for, progress, "calibrate", evaluations)
-    plain = None if smc is None else train_design(
-        plant, settings, data, validation, start_for(plant), None, calibrate, 1, objective_for,
-        progress, "calibrate without the SMC term", evaluations)
-    stage1 = {"calibrate": joint, "calibrate_without_smc": plain}
-    source = best_calibration({k: d.val_loss for k, d in stage1.items() if d is not None})
+    # One start, the state-free EKF's own constants: the tune stage's seeds search the SMC
+    # term's and Q's, this stage only the model.
+    calibration = train_design(plant, settings, data, validation, start_for(plant), None,
+                               calibrate, 1, objective_for, progress,
+                               "calibrate without the SMC term", evaluations)
     with torch.no_grad():
         coefficients = {k: float(v) for k, v in
-                        stage1[source].observer.gain_network.coefficients().items()}
+                        calibration.observer.gain_network.coefficients().items()}
+    if not math.isfinite(calibration.val_loss):  # diverged or implausible: nothing to tune
+        return RiccatiTraining(nominal.observer.gain_network, "nominal", calibration, None,
+                               nominal, coefficients)
     model = plant.with_coefficients(coefficients)
     tuned = train_design(model, settings, data, validation, start_for(model), smc, None, seeds,
                          objective_for, progress, "tune on the calibrated model", evaluations)
     kept = keeps_calibration(tuned.val_loss, nominal.val_loss)
     gain = calibrated_gain(tuned.observer.gain_network, calibrate, coefficients) if kept \
         else nominal.observer.gain_network
-    return RiccatiTraining(gain, "tuned" if kept else "nominal", joint, tuned, nominal,
-                           coefficients, plain, source)
+    return RiccatiTraining(gain, "tuned" if kept else "nominal", calibration, tuned, nominal,
+                           coefficients)
