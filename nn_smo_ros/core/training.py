@@ -450,8 +450,7 @@ def fit_lbfgs_b(observer: Observer, data: TrainingData, settings: TrainingSettin
         if loss < best["loss"]:
             best["loss"] = loss
             best["state"] = copy.deepcopy(net.state_dict())
-        # A parameter the loss does not reach (the SMC term's on a plant it never acts
-        # on) has no gradient: zero.
+        # A parameter the loss does not reach has no gradient: zero.
         return loss, np.concatenate([np.zeros(size) if p.grad is None
                                      else p.grad.detach().double().cpu().numpy().ravel()
                                      for p, size in zip(params, sizes)])
