@@ -198,7 +198,9 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     out["calibration_from"] = calibrating
     # The hardest honest bar for a calibrated design: every baseline tuned again, both
     # ways, on the calibrating design's calibrated model (what the calibration alone is worth).
-    coefficients = out["designs"][calibrating]["values"].get("coefficients", {})
+    found = out["designs"][calibrating]["values"].get("coefficients", {})
+    out["calibration_found"] = found  # then off the plant's output symmetries, as the core
+    coefficients = cfg.plant.off_output_symmetries(found)
     calibrated_cfg = cfg.with_overrides({f"plant.params.{k}": v
                                          for k, v in coefficients.items()})
     calibrated = run_variant(calibrated_cfg, conditions, None, device="cpu")
@@ -289,7 +291,11 @@ def report(results: List[Dict[str, Any]], records: Path) -> str:
         learned = r["calibrated_bar"]["coefficients"]
         lines += [f"## {r['config']} / {r['variant']}", "",
                   "Calibrated coefficients (truth): " + ", ".join(
-                      f"{k} {v:.4g} ({truth[k]:.4g})" for k, v in learned.items()), "",
+                      f"{k} {v:.4g} ({truth[k]:.4g})" for k, v in learned.items())
+                  + ("" if r.get("calibration_found", learned) == learned else
+                     "; found " + ", ".join(f"{k} {v:.4g}" for k, v in
+                                            r["calibration_found"].items())
+                     + ", then projected off the plant's output symmetries"), "",
                   "Calibration taken from: "
                   f"{r.get('calibration_from', next(iter(DESIGNS)))}; kept on the tuning "
                   "set's measurements (the identifiability guard): "

@@ -122,13 +122,18 @@ def test_three_stages_on_a_plant_off_its_datasheet_keep_the_calibration_it_needs
     assert not result.calibrate.observer.gain_network.smc and len(result.calibrate.tries) == 1
     with torch.no_grad():
         taken = result.calibrate.observer.gain_network.coefficients()
-    assert result.coefficients == {k: float(v) for k, v in taken.items()}
+    # Projected off the plant's output symmetry: a b³, all the outputs see, is kept.
+    found = {k: float(v) for k, v in taken.items()}
+    assert result.coefficients == plant.off_output_symmetries(found)
+    assert result.coefficients["a"] * result.coefficients["b"] ** 3 == pytest.approx(
+        found["a"] * found["b"] ** 3, rel=1e-9)
     # 20 % off is what the measurements resolve: the calibration is kept, and it moved
-    # every coefficient toward the truth.
+    # a b³ toward the truth's (1.2⁴ = 2.07, the datasheet's 1).
     assert result.kept == "tuned", result.record()
     assert keeps_calibration(result.tuned.val_loss, result.nominal.val_loss)
-    for name, value in result.gain.values()["coefficients"].items():
-        assert abs(value - 1.2) < 0.5 * abs(1.0 - 1.2), result.gain.values()
+    kept = result.gain.values()["coefficients"]
+    assert kept == pytest.approx(result.coefficients, rel=1e-12)
+    assert abs(math.log(kept["a"] * kept["b"] ** 3 / 1.2 ** 4)) < 0.5 * math.log(1.2 ** 4), kept
     record = result.record()
     assert set(record["stages"]) == {"calibrate", "tuned", "nominal"}
     # Told to calibrate nothing, only the datasheet's model is trained.

@@ -196,11 +196,33 @@ def test_output_symmetries_that_no_observer_can_see_through(name, scaled, state)
     plant = make_plant(name)
     x0 = torch.tensor([list(plant.x0_range[0]), list(plant.x0_range[1])], dtype=torch.float64)
     base = simulate(plant, x0, InputSignal(), 0.01, 500, "rk4")
+    (symmetry,) = plant.output_symmetries  # what the plant declares is this one
     for lam in (0.8, 1.1):
-        twin = plant.with_coefficients(scaled(plant.params, lam))
+        moved = scaled(plant.params, lam)
+        twin = plant.with_coefficients(moved)
         other = simulate(twin, state(x0, lam), InputSignal(), 0.01, 500, "rk4")
         assert torch.allclose(other.y, base.y, rtol=0, atol=1e-10), (name, lam)
         assert not torch.allclose(other.x, base.x, atol=1e-3)  # the states differ
+        for k, v in moved.items():  # along the declared direction, in logarithms
+            assert math.log(v / plant.params[k]) == pytest.approx(
+                symmetry.get(k, 0.0) * math.log(lam), abs=1e-12)
+        # A calibration projected off it lands where the datasheet's coefficients do.
+        assert plant.off_output_symmetries(moved) == pytest.approx(plant.params, rel=1e-12)
+
+
+def test_a_calibration_keeps_what_the_outputs_see_and_drops_the_rest():
+    duffing = make_plant("reverse_duffing")
+    projected = duffing.off_output_symmetries({"a": 0.062, "b": 2.869})  # a +10 % noisy cell
+    assert projected["a"] * projected["b"] ** 3 == pytest.approx(0.062 * 2.869 ** 3)
+    # Of the coefficients with that a b³, the nearest to the datasheet's in logarithms,
+    # which is where the projection of the truth (1.1, 1.1) lands too.
+    assert projected == pytest.approx(duffing.off_output_symmetries({"a": 1.1, "b": 1.1}),
+                                      rel=1e-3)
+    assert projected == pytest.approx({"a": 1.0389, "b": 1.1212}, abs=1e-4)
+    assert make_plant("harmonic_oscillator").off_output_symmetries({"k": 866.0}) == {"k": 1.0}
+    # A plant without a declared symmetry keeps its calibration as found.
+    assert make_plant("sanfelice").off_output_symmetries({"a": 1.1, "b": 0.9}) \
+        == pytest.approx({"a": 1.1, "b": 0.9}, rel=1e-12)
 
 
 @pytest.mark.parametrize("name", [n for n in sorted(PLANTS) if PLANTS[n].state_range])

@@ -23,7 +23,8 @@ measurements (never a state):
    confounded with it. On the noise-free +10 % cells it sent system 5's ``a`` and ``b``
    to 15.8 (truth 1.1; 1.102 without it) and Rössler's ``a`` and ``c`` to 0.198 and 6.01
    (truth 0.22 and 6.27; 0.216 and 6.31 without it), each fitting the outputs about as
-   well as the calibration without it;
+   well as the calibration without it. The calibration is then projected off the
+   plant's declared output symmetries (:meth:`.Plant.off_output_symmetries`);
 2. **tune**: the model fixed at stage 1's coefficients, the constants trained again
    (jointly, ``Q`` grows early to absorb the model error the training starts with, and
    stays there);
@@ -325,8 +326,10 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
                                calibrate, 1, objective_for, progress,
                                "calibrate without the SMC term", evaluations)
     with torch.no_grad():
-        coefficients = {k: float(v) for k, v in
-                        calibration.observer.gain_network.coefficients().items()}
+        found = {k: float(v) for k, v in calibration.observer.gain_network.coefficients().items()}
+    # Along an output symmetry the measurements cannot say where the plant is (its tries
+    # keep what was found): the nearest to the datasheet of the equivalent coefficients.
+    coefficients = plant.off_output_symmetries(found)
     if not math.isfinite(calibration.val_loss):  # diverged or implausible: nothing to tune
         return RiccatiTraining(nominal.observer.gain_network, "nominal", calibration, None,
                                nominal, coefficients)

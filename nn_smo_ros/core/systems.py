@@ -137,6 +137,12 @@ class Plant:
     default_params: ClassVar[Dict[str, float]] = {}
     #: Coefficients that are constants of nature (gravity): never calibrated from logs.
     constants_of_nature: ClassVar[Tuple[str, ...]] = ()
+    #: Exact symmetries of the output map: directions in log-coefficient space (name ->
+    #: weight) along which the coefficients, with the unmeasured states rescaled, give the
+    #: same outputs for all time (``test_systems`` checks each). Measurements cannot tell
+    #: where along one the plant is, so a calibration is projected off them
+    #: (:meth:`off_output_symmetries`).
+    output_symmetries: ClassVar[Tuple[Dict[str, float], ...]] = ()
     x0: Tuple[float, ...] = ()
     xhat0: Tuple[float, ...] = ()
     x0_range: Tuple[Tuple[float, ...], Tuple[float, ...]] = ((), ())
@@ -221,6 +227,29 @@ class Plant:
             twin._input_matrix = torch.stack([torch.stack([
                 torch.as_tensor(v, dtype=torch.float64) for v in row]) for row in rows])
         return twin
+
+    def off_output_symmetries(self, calibrated: Mapping[str, float]) -> Dict[str, float]:
+        """
+        Return ``calibrated`` (name -> value) with its moves along the output symmetries removed.
+
+        The change from this plant's coefficients, in logarithms, is projected onto the
+        complement of :attr:`output_symmetries` (restricted to the calibrated names): of
+        all the coefficients that give the same outputs, the nearest to this plant's. So
+        system 7's ``(a, b)`` keeps its ``a b³`` and system 2's ``k`` stays as it is.
+        """
+        names = list(calibrated)
+        change = np.array([math.log(float(calibrated[k]) / float(self.params[k]))
+                           for k in names])
+        basis: list = []  # orthonormal, Gram-Schmidt over the declared directions
+        for symmetry in self.output_symmetries:
+            v = np.array([float(symmetry.get(k, 0.0)) for k in names])
+            for b in basis:
+                v = v - (v @ b) * b
+            if np.linalg.norm(v) > 1e-12:
+                basis.append(v / np.linalg.norm(v))
+        for b in basis:
+            change = change - (change @ b) * b
+        return {k: float(self.params[k]) * math.exp(c) for k, c in zip(names, change)}
 
     # ---- model -----------------------------------------------------------------
     def drift(self, x: torch.Tensor, ops: ArrayOps = TORCH_OPS) -> torch.Tensor:
@@ -399,6 +428,7 @@ class HarmonicOscillator(Plant):
     # 4.7 for k within ±10 %. Saturation on it stays off (config/harmonic_oscillator.yaml).
     state_range = ((-3.0, -5.0, 1.0), (3.0, 5.0, 4.0))
     default_params = {"k": 1.0}
+    output_symmetries = ({"k": 1.0},)  # k -> λk with x3 -> x3/λ: only k·x3 is seen
 
     def drift(self, x, ops: ArrayOps = TORCH_OPS):
         x1, x2, x3 = ops.unbind(x)
@@ -590,6 +620,7 @@ class ReverseDuffing(Plant):
     xhat0_range = ((-2.0, -2.0), (2.0, 2.0))
     state_range = ((-5.0, -4.0), (5.0, 4.0))  # the box of benchmarks/peaking.py
     default_params = {"a": 1.0, "b": 1.0}
+    output_symmetries = ({"a": -3.0, "b": 1.0},)  # (a, b) -> (a/λ³, λb) with x2 -> λx2
 
     def drift(self, x, ops: ArrayOps = TORCH_OPS):
         a, b = self.params["a"], self.params["b"]
