@@ -34,7 +34,7 @@ def _run(*args, cwd):
 
 
 def test_train_then_evaluate(tmp_path):
-    config = str(Path("config/sanfelice_modified.yaml").resolve())
+    config = str(Path("config/reverse_duffing.yaml").resolve())
     r = _run("nn_smo_train", "--config", config, "--output", "m/duffing.pt", "--quiet", *TINY,
              cwd=tmp_path)
     assert r.returncode == 0, r.stderr

@@ -198,8 +198,15 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     # The tune stage takes the calibration made without the SMC term.
     source = result["calibration_from"]
     assert source == riccati_v2.CALIBRATION == "riccati_cal"
-    calibration = result["designs"][source]["values"]["coefficients"]
-    assert result["calibrated_bar"]["coefficients"] == calibration
+    found = result["designs"][source]["values"]["coefficients"]
+    assert result["calibration_found"] == found
+    # Projected off system 7's output symmetry, as the core does: a b³ kept.
+    from nn_smo_ros.core import make_plant
+    calibration = make_plant("reverse_duffing").off_output_symmetries(found)
+    assert result["calibrated_bar"]["coefficients"] == pytest.approx(calibration, rel=1e-12)
+    assert calibration["a"] * calibration["b"] ** 3 == pytest.approx(
+        found["a"] * found["b"] ** 3, rel=1e-9)
+    calibration = result["calibrated_bar"]["coefficients"]
     # Calibrate, then tune: the model is that calibration, fixed; the gain starts from
     # the EKF tuned state-free on it; the guard picks by the tuning set's measurements.
     tuned = result["designs"][riccati_v2.TUNED]
