@@ -194,11 +194,10 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
         out["designs"][label] = design
     # The tune stage takes the calibration made without the SMC term, as the core does: the
     # term absorbs model error, so a calibration beside it is confounded with it.
-    calibrating = CALIBRATION
-    out["calibration_from"] = calibrating
+    out["calibration_from"] = CALIBRATION
     # The hardest honest bar for a calibrated design: every baseline tuned again, both
     # ways, on the calibrating design's calibrated model (what the calibration alone is worth).
-    found = out["designs"][calibrating]["values"].get("coefficients", {})
+    found = out["designs"][CALIBRATION]["values"].get("coefficients", {})
     out["calibration_found"] = found  # then off the plant's output symmetries, as the core
     coefficients = cfg.plant.off_output_symmetries(found)
     calibrated_cfg = cfg.with_overrides({f"plant.params.{k}": v

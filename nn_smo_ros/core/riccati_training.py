@@ -292,7 +292,7 @@ class RiccatiTraining:
     calibrate: Design
     tuned: Optional[Design]
     nominal: Design
-    coefficients: Dict[str, float]  # stage 1's calibrated coefficients
+    coefficients: Dict[str, float]  # stage 1's, off the output symmetries (the tune stage's)
 
     def record(self) -> Dict[str, Any]:
         """Return the stages as plain data (for a model file's metadata)."""
