@@ -30,7 +30,7 @@ from nn_smo_ros.core import make_plant, simulate
 from nn_smo_ros.core.baselines import ExtendedKalmanFilter, FilterSettings
 from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
 from nn_smo_ros.core.riccati_training import (GUARD_MARGIN, SmcStart, calibrated_gain,
-                                              finite_smc_start,
+                                              finite_smc_start, initial_variance_bound,
                                               keeps_calibration, objective, outside_box_share,
                                               state_free_start, train_design, train_riccati)
 from nn_smo_ros.core.scorecard import tune_kalman_state_free
@@ -285,3 +285,43 @@ def test_l_bfgs_b_follows_a_narrow_valley_of_the_coefficients():
     with torch.no_grad():
         assert float(observer_loss(observer, data, objective(DT, 2.0, 3.0, 0))["loss"]) \
             == pytest.approx(result.best_loss, abs=1e-9)
+
+
+def test_the_learned_initial_covariance_stays_within_ten_widths_of_the_box():
+    """
+    Check that no seed learns an initial variance far beyond the plant's box.
+
+    Unbounded, the harmonic oscillator's −10 % design learned 5.9e11 on x3 (box [1, 4])
+    beside an R of 1e-17, and its first updates threw x3 to thousands on 2 of 100 runs.
+    """
+    plant = make_plant("harmonic_oscillator")
+    np.testing.assert_allclose(initial_variance_bound(plant), [60.0 ** 2, 100.0 ** 2, 30.0 ** 2])
+    # Without a box, the initial conditions' and estimates' ranges: Rössler's are [-5, 5]²×[0, 5].
+    np.testing.assert_allclose(initial_variance_bound(make_plant("rossler")),
+                               [100.0 ** 2, 100.0 ** 2, 50.0 ** 2])
+    truth = plant.with_coefficients({"k": 0.9})
+    x0 = torch.tensor([[1.5, -0.5, 2.5], [-1.0, 1.0, 1.5]], dtype=torch.float64)
+    traj = simulate(truth, x0, InputSignal(), DT, 300, "rk4", measurement_noise_std=0.0)
+    data = TrainingData(t=traj.t, u=traj.u, y=traj.y,
+                        xhat0=torch.tensor([[1.0, 1.0, 2.0]] * 2, dtype=torch.float64))
+    settings = FilterSettings(dt=DT, integrator="rk4")
+    start = {"q": 1e-9, "r": 1e-8, "p0": 1e12}  # every variance far above its bound
+    design = train_design(plant, settings, data, data, start, None, None, 1,
+                          lambda seed: objective(DT, 1.0, float(data.t[-1]), seed),
+                          evaluations=3)
+    p0 = np.array(design.tries[0]["values"]["p0"])
+    assert np.all(p0 <= initial_variance_bound(plant) * (1 + 1e-9)), p0
+    assert math.isfinite(design.val_loss)
+    # fit_lbfgs_b clips the start into the bounds, and refuses a bound it cannot apply.
+    gain = RiccatiGain(3, 1, q=1e-9, r=1e-8, p0=1e12)
+    observer = RiccatiObserver(plant, settings, gain)
+    result = fit_lbfgs_b(observer, data, objective(DT, 1.0, float(data.t[-1]), 0), 1,
+                         {"log_p0": (-np.inf, math.log(4.0))})
+    assert np.all(gain.p0().detach().numpy() <= 4.0 * (1 + 1e-9))
+    clipped = RiccatiObserver(plant, settings, RiccatiGain(3, 1, q=1e-9, r=1e-8, p0=4.0))
+    with torch.no_grad():
+        first = observer_loss(clipped, data, objective(DT, 1.0, float(data.t[-1]), 0))["loss"]
+    assert result.history[0]["loss"] == pytest.approx(float(first), abs=1e-9)
+    with pytest.raises(ValueError, match=r"bounds for \['log_P0'\]: not learned"):
+        fit_lbfgs_b(observer, data, objective(DT, 1.0, float(data.t[-1]), 0), 1,
+                    {"log_P0": (0.0, 1.0)})

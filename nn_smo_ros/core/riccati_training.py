@@ -38,7 +38,8 @@ A seed whose validation estimates mostly lie outside the plant's declared box
 (``state_range``, :func:`outside_box_share`) is implausible and never kept, however well
 it predicts the outputs: along an exact output symmetry (system 2's ``k·x3``) a
 calibration can fit the outputs better by moving an unmeasured state far out of the range
-the plant author says it has.
+the plant author says it has. The same box bounds the learned initial covariance
+(:func:`initial_variance_bound`).
 
 The objective (:func:`objective`) is the output predicted a tenth of the transient ahead,
 over the whole record and after the transient, each term counted in decades. The bench
@@ -51,6 +52,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Dict, List, Mapping, Optional
 
+import numpy as np
 import torch
 
 from .baselines import FilterSettings
@@ -79,6 +81,28 @@ BOX_TOLERANCE = 0.1
 #: A seed whose validation estimates are outside the widened box in more than this share
 #: of the samples (second half of each run) is implausible.
 IMPLAUSIBLE_SHARE = 0.5
+#: The learned initial covariance's bound, in widths of the state's box: ``P0`` is the
+#: initial estimate's uncertainty, and no initial error is many boxes wide. Unbounded, the
+#: harmonic oscillator's −10 % design learned a variance of 5.9e11 on x3 (box [1, 4]) beside
+#: an ``R`` of 1e-17: its first updates threw x3 to thousands on 2 of 100 test runs.
+P0_WIDTHS = 10.0
+
+
+def initial_variance_bound(plant: Plant) -> np.ndarray:
+    """
+    Return the largest initial variance of each state ``(n,)``, state²: ``(P0_WIDTHS · w)²``.
+
+    ``w`` is the state's width in the plant's box (``state_range``), or, where it declares
+    none, across its initial conditions' and initial estimates' ranges; ``inf`` where that
+    width is 0.
+    """
+    if plant.state_range is not None:
+        low, high = (np.asarray(side, dtype=np.float64) for side in plant.state_range)
+    else:
+        low = np.minimum(plant.x0_range[0], plant.xhat0_range[0]).astype(np.float64)
+        high = np.maximum(plant.x0_range[1], plant.xhat0_range[1]).astype(np.float64)
+    width = high - low
+    return np.where(width > 0, (P0_WIDTHS * width) ** 2, np.inf)
 
 
 def ahead_steps(dt: float, transient: float) -> int:
@@ -156,16 +180,18 @@ def train_design(plant: Plant, settings: FilterSettings, data: TrainingData,
 
     ``plant`` is the model, ``settings`` the filter's dt, integrator and box,
     ``objective_for(seed)`` the :class:`TrainingSettings` of a seed, fitted with at most
-    ``evaluations`` rollouts (:func:`.training.fit_lbfgs_b`). Each try records its seed,
-    losses, seconds, learned values and share of estimates outside the plant's box.
+    ``evaluations`` rollouts (:func:`.training.fit_lbfgs_b`), each initial variance at most
+    :func:`initial_variance_bound`'s. Each try records its seed, losses, seconds, learned
+    values and share of estimates outside the plant's box.
     """
     tries = []
+    bounds = {"log_p0": (-np.inf, np.log(initial_variance_bound(plant)))}
     for seed in range(max(1, seeds)):
         trained = objective_for(seed)
         observer = RiccatiObserver(plant, settings,
                                    initial_gain(plant, start, smc, seed, coefficients))
         lowered = finite_smc_start(observer, data, trained)
-        result = fit_lbfgs_b(observer, data, trained, evaluations)
+        result = fit_lbfgs_b(observer, data, trained, evaluations, bounds)
         with torch.no_grad():
             val = float(observer_loss(observer, validation, trained)["loss"])
         outside = outside_box_share(observer, validation)

@@ -63,7 +63,7 @@ import math
 import sys
 import time
 from dataclasses import dataclass, field, asdict
-from typing import Callable, Dict, List, Optional
+from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 import torch
@@ -403,7 +403,8 @@ NONFINITE_LOSS = 1e3
 
 
 def fit_lbfgs_b(observer: Observer, data: TrainingData, settings: TrainingSettings,
-                evaluations: int) -> TrainingResult:
+                evaluations: int, bounds: Optional[Mapping[str, Tuple[Any, Any]]] = None
+                ) -> TrainingResult:
     """
     Fit ``observer.gain_network``'s parameters to ``settings``' loss on ``data`` by L-BFGS-B.
 
@@ -416,16 +417,28 @@ def fit_lbfgs_b(observer: Observer, data: TrainingData, settings: TrainingSettin
     gradient). ``evaluations`` caps its rollouts, each with its gradient, in float64; the
     parameters with the lowest finite loss are loaded back. The history has one entry per
     rollout (phase ``lbfgs_b``).
+
+    ``bounds`` maps a parameter's name (as in ``gain_network.named_parameters()``) to its
+    ``(lower, upper)``, each a number or an array of the parameter's shape (``±inf`` for
+    none); the start is clipped into them.
     """
-    from scipy.optimize import minimize  # the training path only: nodes never import it
+    from scipy.optimize import Bounds, minimize  # the training path only: nodes never import it
 
     net = observer.gain_network
-    params = [p for p in net.parameters() if p.requires_grad]
-    if not params:
+    named = [(name, p) for name, p in net.named_parameters() if p.requires_grad]
+    if not named:
         raise ValueError("the gain network has no learned parameters to fit")
+    unknown = sorted(set(bounds or {}) - {name for name, _ in named})
+    if unknown:
+        raise ValueError(f"bounds for {unknown}: not learned parameters of the gain network "
+                         f"(those are {[name for name, _ in named]})")
+    params = [p for _, p in named]
     sizes = [p.numel() for p in params]
+    limits = [[np.broadcast_to(np.asarray(side, dtype=np.float64), p.shape).ravel()
+               for side in (bounds or {}).get(name, (-np.inf, np.inf))] for name, p in named]
+    lower = np.concatenate([lo for lo, _ in limits])
+    upper = np.concatenate([hi for _, hi in limits])
     history: List[Dict[str, float]] = []
-    best = {"loss": math.inf, "state": copy.deepcopy(net.state_dict())}
     start = time.perf_counter()
 
     def load(vector: np.ndarray) -> None:
@@ -455,8 +468,12 @@ def fit_lbfgs_b(observer: Observer, data: TrainingData, settings: TrainingSettin
                                      else p.grad.detach().double().cpu().numpy().ravel()
                                      for p, size in zip(params, sizes)])
 
-    x0 = np.concatenate([p.detach().double().cpu().numpy().ravel() for p in params])
+    x0 = np.clip(np.concatenate([p.detach().double().cpu().numpy().ravel() for p in params]),
+                 lower, upper)
+    load(x0)  # what is kept if no rollout is finite
+    best = {"loss": math.inf, "state": copy.deepcopy(net.state_dict())}
     minimize(loss_and_gradient, x0, jac=True, method="L-BFGS-B",
+             bounds=Bounds(lower, upper),
              options={"maxfun": max(1, evaluations), "maxiter": max(1, evaluations)})
     net.load_state_dict(best["state"])
     return TrainingResult(gain_network=net, best_loss=float(best["loss"]),
