@@ -139,7 +139,7 @@ def _bench_riccati(cfg, ticks: int, results: dict) -> str:
     from nn_smo_ros.core.online import FilterStepper, OnlineObserver
     from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
     plant, dt = cfg.plant, cfg["simulation.dt"]
-    coefficients = {k: v for k, v in plant.params.items() if k not in plant.constants_of_nature}
+    coefficients = plant.calibratable_params()
 
     def observer():
         gain = RiccatiGain(plant.n, plant.m, q=1e-3, r=1e-4, p0=1.0, k0=cfg["observer.k0"],

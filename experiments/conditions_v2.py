@@ -64,8 +64,6 @@ TEST_COUNT = 50
 TUNING_COUNT = 10
 #: RK4 sub-steps of the truth per sample (the observers' models take one step per sample).
 TRUTH_SUBSTEPS = 10
-#: Coefficients that are constants of nature, never perturbed in a mismatch.
-PHYSICAL_CONSTANTS = ("g",)
 #: The configurations of the shipped models (``models/<observer.model>``).
 CONFIGS = ("sin_cos_oscillator", "sin_cos_oscillator_sum", "harmonic_oscillator",
            "reverse_duffing", "reverse_duffing_noisy", "sanfelice", "sanfelice_modified",
@@ -151,7 +149,7 @@ def truth_config(cfg: Config, variant: Variant) -> Config:
                  "simulation.measurement_noise_std": 0.0, "simulation.process_noise_std": 0.0}
     if variant.mismatch:
         overrides.update({f"simulation.plant_params.{k}": v * variant.param_scale
-                          for k, v in cfg.plant.params.items() if k not in PHYSICAL_CONSTANTS})
+                          for k, v in cfg.plant.calibratable_params().items()})
     return cfg.with_overrides(overrides)
 
 

@@ -64,9 +64,8 @@ from nn_smo_ros.core.riccati_training import train_design as core_train_design
 from nn_smo_ros.core.training import TrainingData
 
 from experiments.bar_v2 import baseline_config, run_variant, score_sets, scoring_config, verdict
-from experiments.conditions_v2 import (CONFIGS, PHYSICAL_CONSTANTS, QUICK, VARIANT_BY_NAME,
-                                       VARIANTS, Conditions, Sizes, config_path,
-                                       make_conditions, output_spread)
+from experiments.conditions_v2 import (CONFIGS, QUICK, VARIANT_BY_NAME, VARIANTS, Conditions,
+                                       Sizes, config_path, make_conditions, output_spread)
 from experiments.results_v2 import bar_cell, cell, record_path
 
 #: Seeds of each design with the SMC term; the ablation without it gets one.
@@ -105,11 +104,6 @@ DESIGNS = {"riccati_smc_cal": (True, True), "riccati_cal": (False, True),
 CALIBRATION = "riccati_cal"
 
 
-def calibrated_coefficients(cfg: Config) -> Dict[str, float]:
-    """Return the coefficients a calibrated design learns: all but the constants of nature."""
-    return {k: v for k, v in cfg.plant.params.items() if k not in PHYSICAL_CONSTANTS}
-
-
 class _Filtered:
     """The same observer, reporting ``x̂(k|k)`` at index ``k`` (the last as predicted)."""
 
@@ -137,7 +131,7 @@ def train_design(label: str, cfg: Config, conditions: Conditions, start: Dict[st
         cfg.plant, filter_settings(cfg), training_data(conditions.sets["training"]),
         training_data(conditions.sets["tuning"]), start,
         SmcStart(cfg["observer.k0"], cfg["observer.boundary_layer"], cfg["observer.alpha"])
-        if smc else None, calibrated_coefficients(cfg) if calibrate else None, seeds,
+        if smc else None, cfg.plant.calibratable_params() if calibrate else None, seeds,
         objective_for(cfg, conditions), progress, prefix, evaluations)
     return {"seed": design.seed, "val_loss": design.val_loss,
             "values": design.observer.gain_network.values(), "tries": design.tries,

@@ -327,8 +327,7 @@ def train_riccati_gain(cfg: Config, data: TrainingData, validation: Optional[Tra
     plant, settings = cfg.plant, cfg.filter_settings()
     dt, transient = settings.dt, cfg["evaluation.transient"]
     span = float(data.t[-1] - data.t[0])
-    calibrate = ({k: v for k, v in plant.params.items() if k not in plant.constants_of_nature}
-                 if cfg["training.calibrate"] else {})
+    calibrate = plant.calibratable_params() if cfg["training.calibrate"] else {}
     log: Callable[[str], None] = (lambda line: print(line, file=sys.stderr, flush=True)) \
         if progress else (lambda line: None)
     start = time.perf_counter()

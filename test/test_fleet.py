@@ -32,7 +32,7 @@ REPO = Path(__file__).resolve().parent.parent
 def _riccati(cfg):
     """Return a learned Riccati observer of the configured plant, every coefficient calibrated."""
     plant = cfg.plant
-    coefficients = {k: v for k, v in plant.params.items() if k not in plant.constants_of_nature}
+    coefficients = plant.calibratable_params()
     gain = RiccatiGain(plant.n, plant.m, q=1e-4, r=1e-4, p0=0.5, k0=0.5, boundary_layer=0.5,
                        alpha=0.01, coefficients=coefficients)
     with torch.no_grad():

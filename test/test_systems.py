@@ -146,6 +146,14 @@ def test_every_registered_benchmark_has_coefficients():
         "sanfelice_modified", "three_tank", "reverse_duffing"))
 
 
+def test_a_model_can_be_wrong_in_every_coefficient_but_the_constants_of_nature():
+    tanks = make_plant("three_tank", params={"gamma1": 0.6})
+    assert "g" in tanks.params and tanks.constants_of_nature == ("g",)
+    assert tanks.calibratable_params() == {k: v for k, v in tanks.params.items() if k != "g"}
+    assert tanks.calibratable_params()["gamma1"] == 0.6
+    assert make_plant("rossler").calibratable_params() == {"a": 0.2, "b": 0.2, "c": 5.7}
+
+
 def test_unknown_parameter_lists_known():
     with pytest.raises(PlantError, match=r"no parameter\(s\) \['d'\].*\['a', 'b', 'c'\]"):
         make_plant("rossler", params={"d": 1.0})

@@ -228,6 +228,15 @@ class Plant:
                 torch.as_tensor(v, dtype=torch.float64) for v in row]) for row in rows])
         return twin
 
+    def calibratable_params(self) -> Dict[str, float]:
+        """
+        Return the coefficients a model can be wrong in, name -> value.
+
+        Every ``params`` entry but the :attr:`constants_of_nature`: what a mismatch
+        perturbs and a calibration from the plant's logs learns.
+        """
+        return {k: v for k, v in self.params.items() if k not in self.constants_of_nature}
+
     def off_output_symmetries(self, calibrated: Mapping[str, float]) -> Dict[str, float]:
         """
         Return ``calibrated`` (name -> value) with its moves along the output symmetries removed.
