@@ -143,6 +143,15 @@ class ObserverSettings:
         """Plain-dict form (for metadata)."""
         return asdict(self)
 
+    def take_smc_constants(self, other: "ObserverSettings") -> None:
+        """
+        Take ``other``'s SMC constants (k0, alpha, boundary layer), in place.
+
+        What a node may change at run time: in place, because the online step and its
+        fast path read these settings at every step.
+        """
+        self.k0, self.alpha, self.boundary_layer = other.k0, other.alpha, other.boundary_layer
+
 
 class Observer:
     """

@@ -342,14 +342,16 @@ class MeasurementQueue:
         self.waiting.append((t, y, item, now))
         self.poll(now)
 
-    def input(self, u, t: float, now: float) -> None:
+    def input(self, u, t: float, now: Optional[float]) -> None:
         """
-        Take an input ``u`` (p,) stamped ``t`` (s) that arrived at ``now``.
+        Take an input ``u`` (p,) stamped ``t`` (s) that arrived at ``now`` (monotonic s).
 
+        ``now`` None holds it without releasing anything (:meth:`hold_input`).
         :class:`Rejected` if it cannot be used.
         """
         self.hold_input(u, t)
-        self.poll(now)
+        if now is not None:
+            self.poll(now)
 
     def hold_input(self, u, t: float) -> None:
         """Hold input ``u`` (p,) stamped ``t`` (s) without releasing anything (:meth:`input`)."""

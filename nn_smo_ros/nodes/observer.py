@@ -60,19 +60,18 @@ class ObserverNode(Node):
         self.cfg: Config = declare_config(self, "observer_node")
         cfg, self.plant = self.cfg, self.cfg.plant
         built = configured_observer(cfg, self.get_logger().warn)
-        settings, self.model_watch, self.model_id = (built.settings, built.model_watch,
-                                                     built.model_id)
-        self.observer = built.observer
+        self.observer, self.model_watch, self.model_id = (built.observer, built.model_watch,
+                                                          built.model_id)
         self.online = OnlineObserver(self.observer, cfg.xhat0, **cfg.online_policies())
         if cfg["observer.fast_path"] and self.online.backend != "numpy":
             self.get_logger().warn(f"NumPy fast path not used, stepping through torch: "
                                    f"{self.online.fast_path_problem}")
         self.online.warm_up()
-        self.queue = MeasurementQueue(self.online, cfg.stamp_gate(settings.dt),
-                                      cfg["observer.input_wait"],
-                                      self._use_measurement, lambda t, item, detail: (
-                                          self._reject("stamp_outlier", detail, MEASURED_OUTPUT)),
-                                      self._take_pending_inputs)
+        self.queue = MeasurementQueue(
+            self.online, cfg.stamp_gate(self.online.dt), cfg["observer.input_wait"],
+            self._use_measurement,
+            lambda t, item, detail: self._reject("stamp_outlier", detail, MEASURED_OUTPUT),
+            self._take_pending_inputs)
         self.dropout = DropoutPrediction(self.online, cfg["observer.predict_after"])
         self.stats = EstimatorStatistics()
         # Subscribed before anything is advertised: whoever sees estimated_state can rely
@@ -92,12 +91,11 @@ class ObserverNode(Node):
         if self.queue.input_wait > 0:  # releases measurements whose input wait ran out
             self.create_timer(self.queue.input_wait, lambda: self.queue.poll(time.monotonic()))
         if cfg["observer.predict_after"] > 0:  # at the model rate on the node's clock
-            self.create_timer(settings.dt, self._predict_tick)
-        mode = cfg["observer.mode"]
-        self.info = {"model": self.model_id, "mode": mode,
+            self.create_timer(self.online.dt, self._predict_tick)
+        self.info = {"model": self.model_id, "mode": cfg["observer.mode"],  # for /diagnostics
                      "plant": f"{self.plant.name} (y = {', '.join(self.plant.output_names)})",
-                     "step_backend": self.online.backend}  # for /diagnostics
-        self.get_logger().info(built.summary(mode, self.online.backend))
+                     "step_backend": self.online.backend}
+        self.get_logger().info(built.summary(cfg["observer.mode"], self.online.backend))
 
     def _reject(self, reason: str, detail: str, topic: str) -> None:
         if message := self.status.rejected(reason, detail, topic):
@@ -108,10 +106,7 @@ class ObserverNode(Node):
             return self._reject("multiple_publishers", refusal, INPUT)
         try:
             t, u = from_joint_state(msg, self.plant.input_names)
-            if release:
-                self.queue.input(u, t, time.monotonic())
-            else:
-                self.queue.hold_input(u, t)
+            self.queue.input(u, t, time.monotonic() if release else None)
         except Rejected as r:
             self._reject(r.reason, r.detail, INPUT)
 
@@ -172,30 +167,25 @@ class ObserverNode(Node):
         self.queue.reset()
         self.dropout.reset()
         self.stats.events["service_reset"] += 1
-        response.success = True
-        response.message = f"estimate re-initialised to xhat0 = {self.cfg.xhat0}"
+        response.success, response.message = True, ("estimate re-initialised to xhat0 = "
+                                                    f"{self.cfg.xhat0}")
         self.get_logger().info(response.message)
         return response
 
     def _on_set_parameters(self, params: List[Parameter]) -> SetParametersResult:
         new_cfg, reason = runtime_update(self.cfg, params, RUNTIME_PARAMETERS,
                                          Config.smc_settings_at_run_time)
-        if new_cfg is None:
-            return SetParametersResult(successful=False, reason=reason)
-        if new_cfg is self.cfg:  # only ROS's own parameters: rclpy acts on them
-            return SetParametersResult(successful=True)
-        settings, st = new_cfg.smc_settings_at_run_time(), self.observer.settings
-        st.k0, st.alpha, st.boundary_layer = settings.k0, settings.alpha, settings.boundary_layer
-        self.cfg = new_cfg
-        return SetParametersResult(successful=True)
+        if new_cfg is not None and new_cfg is not self.cfg:  # else refused, or ROS's own
+            self.observer.settings.take_smc_constants(new_cfg.smc_settings_at_run_time())
+            self.cfg = new_cfg
+        return SetParametersResult(successful=new_cfg is not None, reason=reason)
 
     def _publish_diagnostics(self) -> None:
-        if self.model_watch is not None:
-            if warning := self.model_watch.check():
-                self.get_logger().warn(warning)
+        watch = self.model_watch
+        if watch is not None and (warning := watch.check()):
+            self.get_logger().warn(warning)
         endpoints = {**self.estimates.subscriber_counts(), **self.inputs.publisher_counts()}
-        model_state = self.model_watch.state if self.model_watch else None
-        report = self.status.report(endpoints, model_state, self.info)
+        report = self.status.report(endpoints, watch.state if watch else None, self.info)
         self.pub_diag.publish(diagnostic_array(report, f"{self.get_name()}: state observer",
                                                self.model_id, self.get_clock().now().to_msg()))
 
