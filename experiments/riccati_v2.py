@@ -29,10 +29,10 @@ calibrated model (what the calibration alone is worth).
 Then the two-stage design, :data:`TUNED`: the model calibrated without the SMC term
 (:data:`CALIBRATION`, ``calibration_from``) is fixed, and the gain (with the SMC term)
 is trained again on it from that model's state-free EKF, because in joint training ``Q``
-has already grown to absorb the model error the training starts with. The
-identifiability guard keeps the calibrated model only where it predicts the tuning set's
-measurements better than the datasheet's does (``kept``: :data:`TUNED` or
-``riccati_smc``).
+has already grown to absorb the model error the training starts with; a calibration that
+diverged or is implausible is not tuned (as in the core). The identifiability guard keeps
+the calibrated model only where it predicts the tuning set's measurements better than the
+datasheet's does (``kept``: :data:`TUNED` or ``riccati_smc``).
 
 Training starts from the state-free-tuned EKF of the record (isotropic q, r, p0, the
 datasheet's coefficients) and learns diagonal Q, R, P0, the SMC's k0 and boundary layer
@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import time
 from pathlib import Path
 from typing import Any, Dict, List, Optional
@@ -199,18 +200,20 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     calibrated = run_variant(calibrated_cfg, conditions, None, device="cpu")
     out["calibrated_bar"] = {"coefficients": coefficients, "methods": calibrated["methods"]}
     # Calibrate first, then tune: joint training lets Q absorb the model error it starts
-    # with, so the gain is tuned again with the model fixed, from that model's EKF.
-    design = train_design(TUNED, scoring_config(baseline_config(calibrated_cfg), conditions),
-                          conditions, calibrated["methods"]["ekf"]["state_free"]["params"],
-                          True, False, seeds, evaluations, progress)
-    observers[TUNED] = design.pop("observer")
-    design["values"]["coefficients"] = coefficients
-    out["designs"][TUNED] = design
+    # with, so the gain is tuned again with the model fixed, from that model's EKF. As in
+    # the core, a calibration that diverged or is implausible is not tuned.
+    tuned_loss = math.inf
+    if math.isfinite(out["designs"][CALIBRATION]["val_loss"]):
+        design = train_design(TUNED, scoring_config(baseline_config(calibrated_cfg), conditions),
+                              conditions, calibrated["methods"]["ekf"]["state_free"]["params"],
+                              True, False, seeds, evaluations, progress)
+        observers[TUNED] = design.pop("observer")
+        design["values"]["coefficients"] = coefficients
+        out["designs"][TUNED], tuned_loss = design, design["val_loss"]
     # The identifiability guard: the calibrated model only where the tuning set's
     # measurements resolve it.
-    out["kept"] = TUNED if keeps_calibration(out["designs"][TUNED]["val_loss"],
-                                             out["designs"]["riccati_smc"]["val_loss"]) \
-        else "riccati_smc"
+    out["kept"] = TUNED if keeps_calibration(
+        tuned_loss, out["designs"]["riccati_smc"]["val_loss"]) else "riccati_smc"
     for label, design in out["designs"].items():
         if label in reused_sets:
             for form, sets in reused_sets[label].items():

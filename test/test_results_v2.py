@@ -188,6 +188,8 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
                             "--output", str(out), "--configs", "reverse_duffing",
                             "--variants", "mismatch_plus10_noise_1pct", "--seeds", "1"]) == 0
     result = json.loads((out / "reverse_duffing__mismatch_plus10_noise_1pct.json").read_text())
+    # A finite calibration (it is not implausible: system 7 declares its box) is tuned.
+    assert math.isfinite(result["designs"]["riccati_cal"]["val_loss"])
     assert set(result["designs"]) == set(riccati_v2.DESIGNS) | {riccati_v2.TUNED}
     assert result["start"] == record["methods"]["ekf"]["state_free"]["params"]
     smc = result["designs"]["riccati_smc_cal"]
