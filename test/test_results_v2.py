@@ -188,7 +188,7 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
                             "--output", str(out), "--configs", "reverse_duffing",
                             "--variants", "mismatch_plus10_noise_1pct", "--seeds", "1"]) == 0
     result = json.loads((out / "reverse_duffing__mismatch_plus10_noise_1pct.json").read_text())
-    # A finite calibration (it is not implausible: system 7 declares its box) is tuned.
+    # A finite calibration (neither diverged nor outside system 7's box) is tuned.
     assert math.isfinite(result["designs"]["riccati_cal"]["val_loss"])
     assert set(result["designs"]) == set(riccati_v2.DESIGNS) | {riccati_v2.TUNED}
     assert result["start"] == record["methods"]["ekf"]["state_free"]["params"]
@@ -245,6 +245,23 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
                             "--reuse", str(out)]) == 0
     redone = json.loads((again / "reverse_duffing__mismatch_plus10_noise_1pct.json").read_text())
     assert _untimed(redone) == _untimed(result)
+    # A calibration that diverged (or was implausible) is not tuned, as in the core: the
+    # same cell with its calibration's objective made infinite keeps the datasheet's design.
+    lost = tmp_path / "riccati_lost"
+    lost.mkdir()
+    result["designs"]["riccati_cal"]["val_loss"] = math.inf
+    (lost / "reverse_duffing__mismatch_plus10_noise_1pct.json").write_text(json.dumps(result))
+    skipped = tmp_path / "riccati_skipped"
+    assert riccati_v2.main(["--quick", "--records", str(tmp_path / "v2" / "records"),
+                            "--output", str(skipped), "--configs", "reverse_duffing",
+                            "--variants", "mismatch_plus10_noise_1pct", "--seeds", "1",
+                            "--reuse", str(lost)]) == 0
+    untuned = json.loads((skipped / "reverse_duffing__mismatch_plus10_noise_1pct.json")
+                         .read_text())
+    assert set(untuned["designs"]) == set(riccati_v2.DESIGNS)
+    assert untuned["kept"] == "riccati_smc"
+    text = (skipped / "riccati_v2.md").read_text()
+    assert f"| {riccati_v2.TUNED}, pred |" not in text and "| riccati_smc, pred |" in text
 
 
 def _untimed(value):

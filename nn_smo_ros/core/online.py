@@ -309,10 +309,10 @@ class MeasurementQueue:
     measurement while the input it waits for sits, already received, next in the
     executor's queue; the first poll past the deadline marks the measurement due, and
     only a later one gives up on it. Before it gives up, ``take_pending_inputs`` (when
-    given) is called: the caller hands over, through :meth:`hold_input`, every input
-    that has arrived but not reached it yet (a node takes them from its subscription),
-    so that a measurement is never used with the wrong input while the right one sits in
-    a queue.
+    given) is called: the caller hands over, through :meth:`hold_input` (``input`` with
+    ``now`` None), every input that has arrived but not reached it yet (a node takes them
+    from its subscription), so that a measurement is never used with the wrong input
+    while the right one sits in a queue.
     Measurements leave in arrival order, through a :class:`StampGate`. ``use(t, y, item)``
     is called for each measurement to use, ``outlier(t, item, detail)`` for each the gate
     refused (``detail`` says why, for a log); ``now`` is a monotonic time (s) of the

@@ -38,7 +38,8 @@ A seed whose validation estimates mostly lie outside the plant's declared box
 (``state_range``, :func:`outside_box_share`) is implausible and never kept, however well
 it predicts the outputs: along an exact output symmetry (system 2's ``k·x3``) a
 calibration can fit the outputs better by moving an unmeasured state far out of the range
-the plant author says it has. The same box bounds the learned initial covariance
+the plant author says it has. The same box (or, where a plant declares none, the range of
+its initial conditions and estimates) bounds the learned initial covariance
 (:func:`initial_variance_bound`).
 
 The objective (:func:`objective`) is the output predicted a tenth of the transient ahead,
@@ -188,8 +189,10 @@ def train_design(plant: Plant, settings: FilterSettings, data: TrainingData,
     bounds = {"log_p0": (-np.inf, np.log(initial_variance_bound(plant)))}
     for seed in range(max(1, seeds)):
         trained = objective_for(seed)
-        observer = RiccatiObserver(plant, settings,
-                                   initial_gain(plant, start, smc, seed, coefficients))
+        gain = initial_gain(plant, start, smc, seed, coefficients)
+        with torch.no_grad():  # within the bound before the SMC start is judged on it
+            gain.log_p0.clamp_(max=torch.from_numpy(bounds["log_p0"][1]))
+        observer = RiccatiObserver(plant, settings, gain)
         lowered = finite_smc_start(observer, data, trained)
         result = fit_lbfgs_b(observer, data, trained, evaluations, bounds)
         with torch.no_grad():
