@@ -60,7 +60,7 @@ from nn_smo_ros.config import Config, load_config
 from nn_smo_ros.core.baselines import FilterSettings
 from nn_smo_ros.core.riccati import RiccatiObserver
 from nn_smo_ros.core.riccati_training import (EVALUATIONS, SmcStart, keeps_calibration,
-                                              objective)
+                                              likelihood_objective, objective)
 from nn_smo_ros.core.riccati_training import train_design as core_train_design
 from nn_smo_ros.core.training import TrainingData
 
@@ -117,15 +117,23 @@ class _Filtered:
         return out
 
 
+#: Objectives of the calibrating designs: the core's (the output predicted ahead), or, as
+#: an ablation, the innovations' likelihood.
+CALIBRATION_OBJECTIVES = ("ahead", "likelihood")
+
+
 def train_design(label: str, cfg: Config, conditions: Conditions, start: Dict[str, float],
                  smc: bool, calibrate: bool, seeds: int, evaluations: int,
-                 progress=print) -> Dict[str, Any]:
+                 progress=print, calibration: str = "ahead") -> Dict[str, Any]:
     """
     Train one design (:func:`nn_smo_ros.core.riccati_training.train_design`) on the cell.
 
     From the ``training`` set's measurements, the seed best on the ``tuning`` set's (its
-    state is never read). Returns the design's record, with the trained observer under
-    ``"observer"`` (dropped before the record is saved).
+    state is never read). With ``calibration`` 'likelihood' a calibrating design fits the
+    innovations' likelihood
+    (:func:`~nn_smo_ros.core.riccati_training.likelihood_objective`), else, as every other
+    and as the core's stage 1, the output predicted ahead. Returns the design's record,
+    with the trained observer under ``"observer"`` (dropped before the record is saved).
     """
     prefix = f"{cfg.plant.name} / {conditions.variant.name} {label}"
     design = core_train_design(
@@ -133,7 +141,8 @@ def train_design(label: str, cfg: Config, conditions: Conditions, start: Dict[st
         training_data(conditions.sets["tuning"]), start,
         SmcStart(cfg["observer.k0"], cfg["observer.boundary_layer"], cfg["observer.alpha"])
         if smc else None, cfg.plant.calibratable_params() if calibrate else None, seeds,
-        objective_for(cfg, conditions), progress, prefix, evaluations)
+        likelihood_objective if calibrate and calibration == "likelihood"
+        else objective_for(cfg, conditions), progress, prefix, evaluations)
     return {"seed": design.seed, "val_loss": design.val_loss,
             "values": design.observer.gain_network.values(), "tries": design.tries,
             "observer": design.observer}
@@ -146,9 +155,12 @@ TUNED = "riccati_smc_tuned"
 
 def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
             sizes: Sizes = Sizes(), evaluations: int = EVALUATIONS,
-            progress=print, reuse: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
+            progress=print, reuse: Optional[Dict[str, Any]] = None,
+            calibration: str = "ahead") -> Dict[str, Any]:
     """
     Train, select and score the learned Riccati observer on one configuration × variant.
+
+    ``calibration`` is the calibrating designs' objective (:data:`CALIBRATION_OBJECTIVES`).
 
     ``reuse``, a saved result of the same cell, gives the :data:`DESIGNS` already trained
     and scored (their training is deterministic per seed): only the stages after them
@@ -169,7 +181,8 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
                          "record's; rerun experiments.results_v2 first")
     base_cfg = scoring_config(baseline_config(cfg), conditions)
     start = record["methods"]["ekf"]["state_free"]["params"]
-    out: Dict[str, Any] = {"config": name, "variant": variant, "start": start, "designs": {}}
+    out: Dict[str, Any] = {"config": name, "variant": variant, "start": start, "designs": {},
+                           "calibration_objective": calibration}
     dt = cfg["simulation.dt"]
     observers: Dict[str, Any] = {}
     reused_sets: Dict[str, Dict[str, Any]] = {}  # label -> form -> sets, of reused designs
@@ -184,7 +197,8 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
             reused_sets[label] = {form: saved[form]["sets"] for form in ("predicted", "filtered")}
             continue
         design = train_design(label, base_cfg, conditions, start, smc, calibrate,
-                              1 if label == "riccati_cal" else seeds, evaluations, progress)
+                              1 if label == "riccati_cal" else seeds, evaluations, progress,
+                              calibration)
         observers[label] = design.pop("observer")
         out["designs"][label] = design
     # The tune stage takes the calibration made without the SMC term, as the core does: the
@@ -293,7 +307,8 @@ def report(results: List[Dict[str, Any]], records: Path) -> str:
                                             r["calibration_found"].items())
                      + ", then projected off the plant's output symmetries"), "",
                   "Calibration taken from: "
-                  f"{r.get('calibration_from', next(iter(DESIGNS)))}; kept on the tuning "
+                  f"{r.get('calibration_from', next(iter(DESIGNS)))} (objective: "
+                  f"{r.get('calibration_objective', 'ahead')}); kept on the tuning "
                   "set's measurements (the identifiability guard): "
                   f"{r.get('kept', next(iter(DESIGNS)))}", "",
                   "| | in domain | out of domain | O | S | O cal | S cal |",
@@ -335,6 +350,9 @@ def main(argv: Optional[List[str]] = None) -> int:
                         help="folder of saved results of the same cells: their designs are "
                              "taken as trained, and only the calibrated bar and the tune "
                              "stage run again")
+    parser.add_argument("--calibration", choices=CALIBRATION_OBJECTIVES, default="ahead",
+                        help="the calibrating designs' objective: the output predicted ahead "
+                        "(the core's) or the innovations' likelihood (an ablation)")
     parser.add_argument("--quick", action="store_true",
                         help="quick sizes, two rollouts per seed (a smoke run, not a result)")
     args = parser.parse_args(argv)
@@ -351,7 +369,8 @@ def main(argv: Optional[List[str]] = None) -> int:
                 raise SystemExit(f"{name} / {variant}: --reuse has no {saved}")
             result = run_one(name, variant, args.records, args.seeds,
                              QUICK if args.quick else Sizes(), 2 if args.quick else EVALUATIONS,
-                             reuse=None if saved is None else json.loads(saved.read_text()))
+                             reuse=None if saved is None else json.loads(saved.read_text()),
+                             calibration=args.calibration)
             path.write_text(json.dumps(result, default=float) + "\n")
             print(f"{name} / {variant}: {result['seconds']:.0f} s", flush=True)
     results = [json.loads((args.output / f"{c}__{v}.json").read_text()) for c, v in tasks

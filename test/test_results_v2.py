@@ -262,6 +262,19 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     assert untuned["kept"] == "riccati_smc"
     text = (skipped / "riccati_v2.md").read_text()
     assert f"| {riccati_v2.TUNED}, pred |" not in text and "| riccati_smc, pred |" in text
+    # The calibrating designs' objective is the innovations' likelihood on request (an
+    # ablation): the calibration moves, the datasheet design is the same, bit for bit.
+    likely = tmp_path / "riccati_likelihood"
+    assert riccati_v2.main(["--quick", "--records", str(tmp_path / "v2" / "records"),
+                            "--output", str(likely), "--configs", "reverse_duffing",
+                            "--variants", "mismatch_plus10_noise_1pct", "--seeds", "1",
+                            "--calibration", "likelihood"]) == 0
+    ml = json.loads((likely / "reverse_duffing__mismatch_plus10_noise_1pct.json").read_text())
+    assert ml["calibration_objective"] == "likelihood" == riccati_v2.CALIBRATION_OBJECTIVES[1]
+    assert result["calibration_objective"] == "ahead"
+    assert ml["designs"]["riccati_cal"]["values"] != result["designs"]["riccati_cal"]["values"]
+    assert _untimed(ml["designs"]["riccati_smc"]) == _untimed(result["designs"]["riccati_smc"])
+    assert "(objective: likelihood)" in (likely / "riccati_v2.md").read_text()
 
 
 def _untimed(value):

@@ -30,12 +30,13 @@ from nn_smo_ros.core import make_plant, simulate
 from nn_smo_ros.core.baselines import ExtendedKalmanFilter, FilterSettings
 from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
 from nn_smo_ros.core.riccati_training import (GUARD_MARGIN, SmcStart, calibrated_gain,
-                                              finite_smc_start, initial_variance_bound,
+                                              likelihood_objective, finite_smc_start,
+                                              initial_variance_bound,
                                               keeps_calibration, objective, outside_box_share,
                                               state_free_start, train_design, train_riccati)
 from nn_smo_ros.core.scorecard import tune_kalman_state_free
 from nn_smo_ros.core.signals import InputSignal
-from nn_smo_ros.core.training import TrainingData, fit_lbfgs_b, observer_loss
+from nn_smo_ros.core.training import TrainingData, fit_lbfgs_b, innovation_nll, observer_loss
 
 pytestmark = pytest.mark.unit
 DT = 0.01
@@ -325,3 +326,37 @@ def test_the_learned_initial_covariance_stays_within_ten_widths_of_the_box():
     with pytest.raises(ValueError, match=r"bounds for \['log_P0'\]: not learned"):
         fit_lbfgs_b(observer, data, objective(DT, 1.0, float(data.t[-1]), 0), 1,
                     {"log_P0": (0.0, 1.0)})
+
+
+def test_the_calibration_fits_the_innovations_likelihood_under_the_filters_own_covariance():
+    """
+    Check stage 1's objective: ``mean(log det S_k + s_kᵀ S_k⁻¹ s_k)``, step by step.
+
+    With 1 % output noise the output predicted ahead from a noisy estimate favours damped
+    coefficients (modified Sanfelice −10 %: a 0.385 for 0.9); the likelihood does not.
+    """
+    plant = make_plant("reverse_duffing")
+    data = _data(plant, [[0.5, 0.5], [-0.8, 0.3]], [[-1.0, 1.0], [0.5, -0.5]], steps=120)
+    gain = RiccatiGain(2, 1, q=1e-4, r=1e-3, p0=1.0, coefficients={"a": 1.0, "b": 1.0})
+    observer = RiccatiObserver(plant, _settings(), gain)
+    settings = likelihood_objective(0)
+    assert settings.innovation_nll_weight == 1.0 and settings.ahead_steps == 0
+    with torch.no_grad():
+        terms = observer_loss(observer, data, settings)
+        out = observer.rollout(data.t, data.u, data.y, data.xhat0)
+    expected = []
+    for b in range(2):
+        for k in range(data.t.shape[0] - 1):
+            s = data.y[b, k] - plant.output(out.xhat[b, k:k + 1])[0]
+            cov = out.innovation_cov[b, k]
+            expected.append(float(torch.logdet(cov) + s @ torch.linalg.solve(cov, s)))
+    assert float(terms["nll"]) == pytest.approx(np.mean(expected), rel=1e-12)
+    assert float(terms["loss"]) == pytest.approx(np.mean(expected), rel=1e-12)  # alone
+    # Its gradient reaches the coefficients and the noise constants.
+    loss = observer_loss(observer, data, settings)["loss"]
+    loss.backward()
+    assert all(torch.isfinite(p.grad).all() and p.grad.abs().sum() > 0
+               for p in (gain.log_coefficient_scale, gain.log_r, gain.log_q))
+    # An observer without innovation covariances (not a filter) is refused by name.
+    with pytest.raises(ValueError, match="needs a filter"):
+        innovation_nll(type("Plain", (), {"innovation_cov": None})(), data.y.reshape(-1, 1))

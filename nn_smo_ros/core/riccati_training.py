@@ -129,6 +129,23 @@ def objective(dt: float, transient: float, span: float, seed: int) -> TrainingSe
         ahead_every=10, log_terms=True, seed=seed, log_every=5)
 
 
+def likelihood_objective(seed: int) -> TrainingSettings:
+    """
+    Return a calibration objective: the innovations' negative log-likelihood alone.
+
+    The filter's maximum-likelihood identification (:func:`.training.innovation_nll`),
+    fitted by L-BFGS-B like :func:`objective`; the bench's ablation of stage 1
+    (``experiments.riccati_v2 --calibration likelihood``). With 1 % output noise the
+    output predicted ahead from a noisy estimate favours damped coefficients: it
+    calibrated modified Sanfelice's −10 % cell to a 0.385, b 0.420 (truth 0.9), where the
+    likelihood finds 0.889 and 0.892. Without noise the likelihood is degenerate (``R``
+    goes to 1e−66 and the coefficients astray), so stage 1 keeps :func:`objective`.
+    """
+    return TrainingSettings(
+        adam_steps=0, lbfgs_steps=0, weight_penalty=0.0, mse_d_weight=0.0, mse_y_weight=0.0,
+        innovation_nll_weight=1.0, seed=seed, log_every=5)
+
+
 @dataclass
 class SmcStart:
     """The SMC term's starting constants: ``k0`` (1/s), boundary layer (output), ``alpha``."""

@@ -138,6 +138,11 @@ class TrainingSettings:
     #: of any term counts the same, so a transient's large errors do not drown the
     #: accuracy after it.
     log_terms: bool = False
+    #: w_n of NLL, the innovations' negative log-likelihood under the filter's own
+    #: innovation covariances (``mean(log det S_k + s_kᵀ S_k⁻¹ s_k)``, the maximum-likelihood
+    #: identification of a Kalman filter's model); 0 = off. Added as it is, never as a
+    #: logarithm (it can be negative). Needs a filter (a rollout with ``innovation_cov``).
+    innovation_nll_weight: float = 0.0
     grad_clip: float = 0.0
     seed: int = 0
     log_every: int = 10
@@ -211,7 +216,30 @@ def observer_loss(observer: Observer, data: TrainingData, settings: TrainingSett
         terms["loss"] = terms["loss"] + combine(parts)
     elif settings.ahead_late_weight > 0:
         raise ValueError("training.ahead_late_weight needs training.ahead_steps > 0")
+    if settings.innovation_nll_weight > 0:
+        terms["nll"] = innovation_nll(rollout, data.y.reshape(yhat.shape) - yhat)
+        terms["loss"] = terms["loss"] + settings.innovation_nll_weight * terms["nll"]
     return terms
+
+
+def innovation_nll(rollout, innovations: torch.Tensor) -> torch.Tensor:
+    """
+    Return the innovations' mean negative log-likelihood, ``log det S_k + s_kᵀ S_k⁻¹ s_k``.
+
+    ``innovations`` ``(B·N, m)`` are ``y_k − h(x̂(k|k−1))`` of every run and sample,
+    ``rollout.innovation_cov`` ``(B, N−1, m, m)`` a filter's ``S_k`` of the first ``N − 1``.
+    Unlike an output prediction error, its minimum over a model's coefficients is not
+    pulled towards damped dynamics by the output noise that enters each prediction's start
+    (the bias of least squares with noisy regressors).
+    """
+    cov = getattr(rollout, "innovation_cov", None)
+    if cov is None or cov.shape[1] == 0:
+        raise ValueError("training.innovation_nll_weight needs a filter: the observer's "
+                         "rollout has no innovation covariances")
+    b, steps = cov.shape[0], cov.shape[1]
+    s = innovations.reshape(b, -1, innovations.shape[-1])[:, :steps]
+    solved = torch.linalg.solve(cov, s.unsqueeze(-1)).squeeze(-1)
+    return (torch.logdet(cov) + (s * solved).sum(-1)).mean()
 
 
 def _linear_combine(parts) -> torch.Tensor:
