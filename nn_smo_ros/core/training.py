@@ -232,7 +232,7 @@ def innovation_nll(rollout, innovations: torch.Tensor) -> torch.Tensor:
     pulled towards damped dynamics by the output noise that enters each prediction's start
     (the bias of least squares with noisy regressors).
     """
-    cov = getattr(rollout, "innovation_cov", None)
+    cov = rollout.innovation_cov  # None for an observer that is not a filter
     if cov is None or cov.shape[1] == 0:
         raise ValueError("training.innovation_nll_weight needs a filter: the observer's "
                          "rollout has no innovation covariances")
