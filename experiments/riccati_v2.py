@@ -32,7 +32,9 @@ is trained again on it from that model's state-free EKF, because in joint traini
 has already grown to absorb the model error the training starts with; a calibration that
 diverged or is implausible is not tuned (as in the core). The identifiability guard keeps
 the calibrated model only where it predicts the tuning set's measurements better than the
-datasheet's does (``kept``: :data:`TUNED` or ``riccati_smc``).
+datasheet's does (``kept``: :data:`TUNED` or ``riccati_smc``). Where the measurements are
+noisy, the calibrating designs fit the innovations' likelihood instead, and the guard is
+the likelihood's against :data:`LIKELIHOOD_DATASHEET`, as in the core.
 
 Training starts from the state-free-tuned EKF of the record (isotropic q, r, p0, the
 datasheet's coefficients) and learns diagonal Q, R, P0, the SMC's k0 and boundary layer
@@ -60,7 +62,9 @@ from nn_smo_ros.config import Config, load_config
 from nn_smo_ros.core.baselines import FilterSettings
 from nn_smo_ros.core.riccati import RiccatiObserver
 from nn_smo_ros.core.riccati_training import (EVALUATIONS, SmcStart, keeps_calibration,
-                                              likelihood_objective, objective)
+                                              likelihood_objective, likelihood_resolves,
+                                              measurements_noisy, objective,
+                                              output_noise_share, validation_nll)
 from nn_smo_ros.core.riccati_training import train_design as core_train_design
 from nn_smo_ros.core.training import TrainingData
 
@@ -117,35 +121,43 @@ class _Filtered:
         return out
 
 
-#: Objectives of the calibrating designs: the core's (the output predicted ahead), or, as
-#: an ablation, the innovations' likelihood.
-CALIBRATION_OBJECTIVES = ("ahead", "likelihood")
+#: Objectives of the calibrating designs: the core's choice by the measurements' noise
+#: ('auto': the likelihood where they are noisy, else the output predicted ahead), or
+#: either forced, as an ablation.
+CALIBRATION_OBJECTIVES = ("auto", "ahead", "likelihood")
+#: With the likelihood's calibration, the datasheet model's filter fitted the same way (no
+#: SMC term, one start): what the likelihood's guard weighs the calibration against.
+LIKELIHOOD_DATASHEET = "riccati_lik"
 
 
 def train_design(label: str, cfg: Config, conditions: Conditions, start: Dict[str, float],
                  smc: bool, calibrate: bool, seeds: int, evaluations: int,
-                 progress=print, calibration: str = "ahead") -> Dict[str, Any]:
+                 progress=print, likelihood: bool = False) -> Dict[str, Any]:
     """
     Train one design (:func:`nn_smo_ros.core.riccati_training.train_design`) on the cell.
 
     From the ``training`` set's measurements, the seed best on the ``tuning`` set's (its
-    state is never read). With ``calibration`` 'likelihood' a calibrating design fits the
-    innovations' likelihood
-    (:func:`~nn_smo_ros.core.riccati_training.likelihood_objective`), else, as every other
-    and as the core's stage 1, the output predicted ahead. Returns the design's record,
-    with the trained observer under ``"observer"`` (dropped before the record is saved).
+    state is never read), on the innovations' likelihood where ``likelihood``
+    (:func:`~nn_smo_ros.core.riccati_training.likelihood_objective`), else on the output
+    predicted ahead. Returns the design's record, with each tuning run's likelihood
+    (``val_nll_runs``) where ``likelihood``, and the trained observer under ``"observer"``
+    (dropped before the record is saved).
     """
     prefix = f"{cfg.plant.name} / {conditions.variant.name} {label}"
+    tuning = training_data(conditions.sets["tuning"])
     design = core_train_design(
-        cfg.plant, filter_settings(cfg), training_data(conditions.sets["training"]),
-        training_data(conditions.sets["tuning"]), start,
+        cfg.plant, filter_settings(cfg), training_data(conditions.sets["training"]), tuning,
+        start,
         SmcStart(cfg["observer.k0"], cfg["observer.boundary_layer"], cfg["observer.alpha"])
         if smc else None, cfg.plant.calibratable_params() if calibrate else None, seeds,
-        likelihood_objective if calibrate and calibration == "likelihood"
-        else objective_for(cfg, conditions), progress, prefix, evaluations)
-    return {"seed": design.seed, "val_loss": design.val_loss,
-            "values": design.observer.gain_network.values(), "tries": design.tries,
-            "observer": design.observer}
+        likelihood_objective if likelihood else objective_for(cfg, conditions), progress,
+        prefix, evaluations)
+    out = {"seed": design.seed, "val_loss": design.val_loss,
+           "values": design.observer.gain_network.values(), "tries": design.tries,
+           "observer": design.observer}
+    if likelihood:
+        out["val_nll_runs"] = validation_nll(design.observer, tuning).tolist()
+    return out
 
 
 #: The two-stage design: the model calibrated by the calibrating design, then fixed, and the
@@ -160,7 +172,9 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     """
     Train, select and score the learned Riccati observer on one configuration × variant.
 
-    ``calibration`` is the calibrating designs' objective (:data:`CALIBRATION_OBJECTIVES`).
+    ``calibration`` is the calibrating designs' objective (:data:`CALIBRATION_OBJECTIVES`);
+    with the likelihood's, :data:`LIKELIHOOD_DATASHEET` is trained too, and the guard is
+    the likelihood's, as in the core.
 
     ``reuse``, a saved result of the same cell, gives the :data:`DESIGNS` already trained
     and scored (their training is deterministic per seed): only the stages after them
@@ -181,24 +195,38 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
                          "record's; rerun experiments.results_v2 first")
     base_cfg = scoring_config(baseline_config(cfg), conditions)
     start = record["methods"]["ekf"]["state_free"]["params"]
+    noise_share = output_noise_share(conditions.sets["training"].trajectories.y).tolist()
+    if calibration == "auto":
+        calibration = "likelihood" if measurements_noisy(
+            training_data(conditions.sets["training"])) else "ahead"
     out: Dict[str, Any] = {"config": name, "variant": variant, "start": start, "designs": {},
-                           "calibration_objective": calibration}
+                           "calibration_objective": calibration, "noise_share": noise_share}
     dt = cfg["simulation.dt"]
     observers: Dict[str, Any] = {}
     reused_sets: Dict[str, Dict[str, Any]] = {}  # label -> form -> sets, of reused designs
     if reuse is not None and (reuse["config"], reuse["variant"]) != (name, variant):
         raise SystemExit(f"{name} / {variant}: the result to reuse is for "
                          f"{reuse['config']} / {reuse['variant']}")
-    for label, (smc, calibrate) in DESIGNS.items():
-        if reuse is not None:  # scored already: its sets are kept, its verdicts redone
+    if reuse is not None and reuse.get("calibration_objective", "ahead") != calibration:
+        raise SystemExit(f"{name} / {variant}: the result to reuse calibrated on "
+                         f"'{reuse.get('calibration_objective', 'ahead')}', this run on "
+                         f"'{calibration}'; run it afresh or pass --calibration")
+    designs = dict(DESIGNS, **({LIKELIHOOD_DATASHEET: (False, False)}
+                               if calibration == "likelihood" else {}))
+    for label, (smc, calibrate) in designs.items():
+        if reuse is not None and label in reuse["designs"]:  # scored: its sets are kept
             saved = reuse["designs"][label]
+            if calibration == "likelihood" and (calibrate or not smc) \
+                    and "val_nll_runs" not in saved:
+                raise SystemExit(f"{name} / {variant}: the result to reuse predates the "
+                                 "likelihood's guard (no val_nll_runs); run it afresh")
             out["designs"][label] = {k: v for k, v in saved.items()
                                      if k not in ("predicted", "filtered")}
             reused_sets[label] = {form: saved[form]["sets"] for form in ("predicted", "filtered")}
             continue
         design = train_design(label, base_cfg, conditions, start, smc, calibrate,
-                              1 if label == "riccati_cal" else seeds, evaluations, progress,
-                              calibration)
+                              seeds if smc else 1, evaluations, progress,
+                              calibration == "likelihood" and (calibrate or not smc))
         observers[label] = design.pop("observer")
         out["designs"][label] = design
     # The tune stage takes the calibration made without the SMC term, as the core does: the
@@ -225,9 +253,16 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
         design["values"]["coefficients"] = coefficients
         out["designs"][TUNED], tuned_loss = design, design["val_loss"]
     # The identifiability guard: the calibrated model only where the tuning set's
-    # measurements resolve it.
+    # measurements resolve it (with noisy ones, their likelihood, as in the core).
+    out["guard"] = {"objective": calibration}
+    if calibration == "likelihood":
+        runs = [out["designs"][k]["val_nll_runs"] for k in (CALIBRATION, LIKELIHOOD_DATASHEET)]
+        out["guard"].update(calibrated_nll=sum(runs[0]) / len(runs[0]),
+                            datasheet_nll=sum(runs[1]) / len(runs[1]),
+                            resolved=likelihood_resolves(*runs))
     out["kept"] = TUNED if keeps_calibration(
-        tuned_loss, out["designs"]["riccati_smc"]["val_loss"]) else "riccati_smc"
+        tuned_loss, out["designs"]["riccati_smc"]["val_loss"],
+        resolved=out["guard"].get("resolved")) else "riccati_smc"
     for label, design in out["designs"].items():
         if label in reused_sets:
             for form, sets in reused_sets[label].items():
@@ -284,6 +319,15 @@ def _kept_summary(results: List[Dict[str, Any]], records: Path) -> List[str]:
     return rows
 
 
+def _guard_text(guard: Dict[str, Any]) -> str:
+    """Return how the likelihood's guard judged, for the report ('' for the ahead guard)."""
+    if guard.get("objective") != "likelihood":
+        return ""
+    return (f", by the likelihood: NLL {guard['calibrated_nll']:.4f} calibrated against "
+            f"{guard['datasheet_nll']:.4f} on the datasheet model, "
+            + ("resolved" if guard["resolved"] else "not resolved"))
+
+
 def report(results: List[Dict[str, Any]], records: Path) -> str:
     """Return the markdown report: per cell ours (both forms) against the bars."""
     lines = ["# The learned Riccati gain on the v2 bar (issue 17)", "",
@@ -308,8 +352,11 @@ def report(results: List[Dict[str, Any]], records: Path) -> str:
                      + ", then projected off the plant's output symmetries"), "",
                   "Calibration taken from: "
                   f"{r.get('calibration_from', next(iter(DESIGNS)))} (objective: "
-                  f"{r.get('calibration_objective', 'ahead')}); kept on the tuning "
-                  "set's measurements (the identifiability guard): "
+                  f"{r.get('calibration_objective', 'ahead')}"
+                  + (f"; output noise {', '.join(f'{v:.2%}' for v in r['noise_share'])} of "
+                     "the spread" if "noise_share" in r else "") + "); kept on the tuning "
+                  "set's measurements (the identifiability guard"
+                  + _guard_text(r.get("guard", {})) + "): "
                   f"{r.get('kept', next(iter(DESIGNS)))}", "",
                   "| | in domain | out of domain | O | S | O cal | S cal |",
                   "|---|---|---|---|---|---|---|"]
@@ -350,9 +397,10 @@ def main(argv: Optional[List[str]] = None) -> int:
                         help="folder of saved results of the same cells: their designs are "
                              "taken as trained, and only the calibrated bar and the tune "
                              "stage run again")
-    parser.add_argument("--calibration", choices=CALIBRATION_OBJECTIVES, default="ahead",
-                        help="the calibrating designs' objective: the output predicted ahead "
-                        "(the core's) or the innovations' likelihood (an ablation)")
+    parser.add_argument("--calibration", choices=CALIBRATION_OBJECTIVES, default="auto",
+                        help="the calibrating designs' objective: as the core chooses by the "
+                        "measurements' noise (auto), or the output predicted ahead or the "
+                        "innovations' likelihood forced (an ablation)")
     parser.add_argument("--quick", action="store_true",
                         help="quick sizes, two rollouts per seed (a smoke run, not a result)")
     args = parser.parse_args(argv)

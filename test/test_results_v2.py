@@ -182,7 +182,8 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     assert again.count(results_v2.BEGIN) == 1 and again.endswith(older)
     # The learned Riccati gain on the same records: trained, scored both ways, judged.
     from experiments import riccati_v2
-    from nn_smo_ros.core.riccati_training import keeps_calibration
+    from nn_smo_ros.core.riccati_training import (NOISY_SHARE, keeps_calibration,
+                                                  likelihood_resolves)
     out = tmp_path / "riccati"
     assert riccati_v2.main(["--quick", "--records", str(tmp_path / "v2" / "records"),
                             "--output", str(out), "--configs", "reverse_duffing",
@@ -190,7 +191,17 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     result = json.loads((out / "reverse_duffing__mismatch_plus10_noise_1pct.json").read_text())
     # A finite calibration (neither diverged nor outside system 7's box) is tuned.
     assert math.isfinite(result["designs"]["riccati_cal"]["val_loss"])
-    assert set(result["designs"]) == set(riccati_v2.DESIGNS) | {riccati_v2.TUNED}
+    # Its outputs are noisy (1 %): the calibration fits the innovations' likelihood, and
+    # the datasheet model's filter is fitted alike for the guard, as in the core.
+    assert result["noise_share"][0] > 10 * NOISY_SHARE
+    assert result["calibration_objective"] == "likelihood"
+    lik = riccati_v2.LIKELIHOOD_DATASHEET
+    assert set(result["designs"]) == set(riccati_v2.DESIGNS) | {riccati_v2.TUNED, lik}
+    datasheet = result["designs"][lik]
+    assert not datasheet["values"]["smc"] and len(datasheet["tries"]) == 1
+    assert "coefficients" not in datasheet["values"]
+    runs = [result["designs"][k]["val_nll_runs"] for k in ("riccati_cal", lik)]
+    assert len(runs[0]) == len(runs[1]) == 2  # the quick tuning set's runs
     assert result["start"] == record["methods"]["ekf"]["state_free"]["params"]
     smc = result["designs"]["riccati_smc_cal"]
     assert smc["values"]["smc"] and not result["designs"]["riccati_cal"]["values"]["smc"]
@@ -214,7 +225,9 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     tuned = result["designs"][riccati_v2.TUNED]
     assert tuned["values"]["coefficients"] == calibration
     assert tuned["values"]["smc"] and len(tuned["tries"]) == 1
-    kept = keeps_calibration(tuned["val_loss"], result["designs"]["riccati_smc"]["val_loss"])
+    assert result["guard"]["resolved"] == likelihood_resolves(*runs)
+    kept = keeps_calibration(tuned["val_loss"], result["designs"]["riccati_smc"]["val_loss"],
+                             resolved=result["guard"]["resolved"])
     assert result["kept"] == (riccati_v2.TUNED if kept else "riccati_smc")
     assert set(result["calibrated_bar"]["methods"]) == set(bar_v2.BASELINES)
     assert result["truth_coefficients"] == pytest.approx({"a": 1.1, "b": 1.1})
@@ -228,7 +241,8 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     text = (out / "riccati_v2.md").read_text()
     assert "| riccati_smc_cal, filt |" in text and "| bar, calibrated model, oracle |" in text
     assert f"| {riccati_v2.TUNED}, pred |" in text
-    assert f"(the identifiability guard): {result['kept']}" in text
+    assert "(the identifiability guard, by the likelihood: NLL " in text
+    assert f"resolved): {result['kept']}" in text
     assert (f"| reverse_duffing | mismatch_plus10_noise_1pct | {result['kept']} |" in text
             and "Cells won / tied / lost: O " in text)
     method, pick = riccati_v2.calibrated_pick(result)
@@ -258,23 +272,31 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
                             "--reuse", str(lost)]) == 0
     untuned = json.loads((skipped / "reverse_duffing__mismatch_plus10_noise_1pct.json")
                          .read_text())
-    assert set(untuned["designs"]) == set(riccati_v2.DESIGNS)
+    assert set(untuned["designs"]) == set(riccati_v2.DESIGNS) | {lik}
     assert untuned["kept"] == "riccati_smc"
     text = (skipped / "riccati_v2.md").read_text()
     assert f"| {riccati_v2.TUNED}, pred |" not in text and "| riccati_smc, pred |" in text
-    # The calibrating designs' objective is the innovations' likelihood on request (an
-    # ablation): the calibration moves, the datasheet design is the same, bit for bit.
-    likely = tmp_path / "riccati_likelihood"
+    # The output predicted ahead on request (an ablation): the calibration moves, the
+    # datasheet design is the same, bit for bit, and the guard is the ahead objective's.
+    ahead = tmp_path / "riccati_ahead"
     assert riccati_v2.main(["--quick", "--records", str(tmp_path / "v2" / "records"),
-                            "--output", str(likely), "--configs", "reverse_duffing",
+                            "--output", str(ahead), "--configs", "reverse_duffing",
                             "--variants", "mismatch_plus10_noise_1pct", "--seeds", "1",
-                            "--calibration", "likelihood"]) == 0
-    ml = json.loads((likely / "reverse_duffing__mismatch_plus10_noise_1pct.json").read_text())
-    assert ml["calibration_objective"] == "likelihood" == riccati_v2.CALIBRATION_OBJECTIVES[1]
-    assert result["calibration_objective"] == "ahead"
-    assert ml["designs"]["riccati_cal"]["values"] != result["designs"]["riccati_cal"]["values"]
-    assert _untimed(ml["designs"]["riccati_smc"]) == _untimed(result["designs"]["riccati_smc"])
-    assert "(objective: likelihood)" in (likely / "riccati_v2.md").read_text()
+                            "--calibration", "ahead"]) == 0
+    forced = json.loads((ahead / "reverse_duffing__mismatch_plus10_noise_1pct.json").read_text())
+    assert forced["calibration_objective"] == "ahead" and forced["guard"] == {"objective": "ahead"}
+    assert lik not in forced["designs"]
+    assert forced["designs"]["riccati_cal"]["values"] != \
+        result["designs"]["riccati_cal"]["values"]
+    assert _untimed(forced["designs"]["riccati_smc"]) == \
+        _untimed(result["designs"]["riccati_smc"])
+    assert "(objective: ahead; output noise " in (ahead / "riccati_v2.md").read_text()
+    # A saved result is reused only under the objective it was trained on.
+    with pytest.raises(SystemExit, match="calibrated on 'ahead', this run on 'likelihood'"):
+        riccati_v2.main(["--quick", "--records", str(tmp_path / "v2" / "records"),
+                         "--output", str(tmp_path / "riccati_mixed"), "--configs",
+                         "reverse_duffing", "--variants", "mismatch_plus10_noise_1pct",
+                         "--seeds", "1", "--reuse", str(ahead)])
 
 
 def _untimed(value):

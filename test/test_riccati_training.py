@@ -29,11 +29,14 @@ import torch
 from nn_smo_ros.core import make_plant, simulate
 from nn_smo_ros.core.baselines import ExtendedKalmanFilter, FilterSettings
 from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
-from nn_smo_ros.core.riccati_training import (GUARD_MARGIN, SmcStart, calibrated_gain,
-                                              likelihood_objective, finite_smc_start,
-                                              initial_variance_bound,
-                                              keeps_calibration, objective, outside_box_share,
-                                              state_free_start, train_design, train_riccati)
+from nn_smo_ros.core.riccati_training import (GUARD_MARGIN, NOISY_SHARE, SmcStart,
+                                              calibrated_gain, finite_smc_start,
+                                              initial_variance_bound, keeps_calibration,
+                                              likelihood_objective, likelihood_resolves,
+                                              measurements_noisy, objective,
+                                              output_noise_share, outside_box_share,
+                                              state_free_start, train_design, train_riccati,
+                                              validation_nll)
 from nn_smo_ros.core.scorecard import tune_kalman_state_free
 from nn_smo_ros.core.signals import InputSignal
 from nn_smo_ros.core.training import TrainingData, fit_lbfgs_b, innovation_nll, observer_loss
@@ -53,6 +56,45 @@ def _data(plant, x0, xhat0, steps=300, seed=0):
 def _settings():
     return FilterSettings(dt=DT, integrator="rk4", estimate_lower=[-5.0, -5.0],
                           estimate_upper=[5.0, 5.0])
+
+
+def test_the_outputs_noise_is_judged_from_their_second_differences():
+    """Noise-free outputs measure their curvature alone; 1 % noise measures 1 %."""
+    plant = make_plant("reverse_duffing")
+    x0 = torch.tensor([[0.5, 0.5], [-0.8, 0.3]], dtype=torch.float64)
+    clean = simulate(plant, x0, InputSignal(), DT, 1000, "rk4", measurement_noise_std=0.0).y
+    spread = float(clean.max() - clean.min())
+    noisy = simulate(plant, x0, InputSignal(), DT, 1000, "rk4",
+                     measurement_noise_std=0.01 * spread, seed=3).y
+    assert output_noise_share(clean)[0] < 0.03 * NOISY_SHARE
+    assert output_noise_share(noisy)[0] == pytest.approx(0.01, rel=0.1)
+    xhat0 = torch.zeros(2, 2, dtype=torch.float64)
+    t = torch.arange(1001, dtype=torch.float64) * DT
+    assert not measurements_noisy(TrainingData(t=t, u=torch.zeros(1001, 1), y=clean,
+                                               xhat0=xhat0))
+    assert measurements_noisy(TrainingData(t=t, u=torch.zeros(1001, 1), y=noisy, xhat0=xhat0))
+    # A constant output has no spread and no noise; too short a run is refused by name.
+    assert output_noise_share(torch.ones(1, 10, 1))[0] == 0.0
+    with pytest.raises(ValueError, match="at least 3 samples"):
+        output_noise_share(clean[:, :2])
+
+
+def test_the_likelihood_resolves_a_calibration_by_the_runs_paired_difference():
+    datasheet = np.array([-7.0, -7.1, -6.9, -7.0])
+    assert likelihood_resolves(datasheet - 0.05, datasheet)  # the same gain on every run
+    assert not likelihood_resolves(datasheet + 0.05, datasheet)  # worse
+    mixed = datasheet + np.array([-0.3, 0.25, -0.2, 0.2])  # better on average, not clearly
+    assert (datasheet - mixed).mean() > 0 and not likelihood_resolves(mixed, datasheet)
+    assert likelihood_resolves(mixed, datasheet, z=0.0)
+    assert not likelihood_resolves(datasheet * np.nan, datasheet)
+    assert likelihood_resolves(datasheet, datasheet * np.nan)
+    assert likelihood_resolves(np.array([-7.1]), np.array([-7.0]))  # one run: any gain
+    # Resolved, the tuned design need only tie the datasheet's on the objective.
+    assert keeps_calibration(-3.0 + 0.99 * GUARD_MARGIN, -3.0, resolved=True)
+    assert not keeps_calibration(-3.0 + 1.01 * GUARD_MARGIN, -3.0, resolved=True)
+    assert not keeps_calibration(-4.0, -3.0, resolved=False)
+    assert keeps_calibration(-3.0, math.nan, resolved=False)  # a diverged datasheet model
+    assert not keeps_calibration(math.nan, -3.0, resolved=True)
 
 
 def test_the_guard_keeps_a_calibration_only_for_a_clear_gain():
@@ -105,6 +147,7 @@ def test_a_calibration_folds_into_one_gain_that_runs_as_the_tuned_one():
 
 
 def test_three_stages_on_a_plant_off_its_datasheet_keep_the_calibration_it_needs():
+    """With noisy outputs (σ 0.01) the calibration and its guard are the likelihood's."""
     plant = make_plant("reverse_duffing")
     truth = plant.with_coefficients({"a": 1.2, "b": 1.2})
     x0 = [[0.5, 0.5], [-0.8, 0.3], [0.2, -0.9], [0.9, 0.1]]
@@ -118,9 +161,20 @@ def test_three_stages_on_a_plant_off_its_datasheet_keep_the_calibration_it_needs
                            SmcStart(0.5, 1.0, 0.01), {"a": 1.0, "b": 1.0}, seeds=1,
                            progress=lines.append, evaluations=10)
     assert [line.split(" seed")[0].strip() for line in lines] == [
-        "datasheet model", "calibrate without the SMC term", "tune on the calibrated model"]
+        "datasheet model", "calibrate without the SMC term",
+        "datasheet model without the SMC term", "tune on the calibrated model"]
+    assert measurements_noisy(data) and result.guard["objective"] == "likelihood"
+    assert result.guard["noise_share"] == pytest.approx(output_noise_share(data.y).tolist())
     # The model is calibrated without the SMC term, from one start; the tune stage takes it.
     assert not result.calibrate.observer.gain_network.smc and len(result.calibrate.tries) == 1
+    # The likelihood's guard weighs it against the datasheet model's filter fitted alike.
+    datasheet = result.datasheet_likelihood
+    assert not datasheet.observer.gain_network.smc and len(datasheet.tries) == 1
+    assert "coefficients" not in datasheet.observer.gain_network.values()
+    nll = [validation_nll(d.observer, validation) for d in (result.calibrate, datasheet)]
+    assert result.guard["calibrated_nll"] == pytest.approx(nll[0].mean(), rel=1e-12)
+    assert result.guard["datasheet_nll"] == pytest.approx(nll[1].mean(), rel=1e-12)
+    assert result.guard["resolved"] == likelihood_resolves(*nll)
     with torch.no_grad():
         taken = result.calibrate.observer.gain_network.coefficients()
     # Projected off the plant's output symmetry: a b³, all the outputs see, is kept.
@@ -131,12 +185,14 @@ def test_three_stages_on_a_plant_off_its_datasheet_keep_the_calibration_it_needs
     # 20 % off is what the measurements resolve: the calibration is kept, and it moved
     # a b³ toward the truth's (1.2⁴ = 2.07, the datasheet's 1).
     assert result.kept == "tuned", result.record()
-    assert keeps_calibration(result.tuned.val_loss, result.nominal.val_loss)
+    assert result.guard["resolved"] and keeps_calibration(
+        result.tuned.val_loss, result.nominal.val_loss, resolved=True)
     kept = result.gain.values()["coefficients"]
     assert kept == pytest.approx(result.coefficients, rel=1e-12)
     assert abs(math.log(kept["a"] * kept["b"] ** 3 / 1.2 ** 4)) < 0.5 * math.log(1.2 ** 4), kept
     record = result.record()
-    assert set(record["stages"]) == {"calibrate", "tuned", "nominal"}
+    assert set(record["stages"]) == {"calibrate", "tuned", "nominal", "datasheet_likelihood"}
+    assert record["guard"] == result.guard
     # Told to calibrate nothing, only the datasheet's model is trained.
     alone = train_riccati(plant, _settings(), data, validation,
                           lambda model: {"q": 1e-3, "r": 1e-4, "p0": 1.0},
@@ -256,6 +312,8 @@ def test_a_seed_that_moves_an_unmeasured_state_out_of_the_declared_box_is_never_
                            {"k": 866.0}, seeds=1, evaluations=1)
     assert result.calibrate.val_loss == math.inf and result.calibrate.tries[0]["outside_box"] > 0.5
     assert result.tuned is None and result.kept == "nominal"
+    # Noise-free outputs: the calibration was the output predicted ahead's, alone.
+    assert result.guard["objective"] == "ahead" and result.datasheet_likelihood is None
 
 
 def test_l_bfgs_b_follows_a_narrow_valley_of_the_coefficients():
@@ -352,6 +410,11 @@ def test_the_calibration_fits_the_innovations_likelihood_under_the_filters_own_c
             expected.append(float(torch.logdet(cov) + s @ torch.linalg.solve(cov, s)))
     assert float(terms["nll"]) == pytest.approx(np.mean(expected), rel=1e-12)
     assert float(terms["loss"]) == pytest.approx(np.mean(expected), rel=1e-12)  # alone
+    # Each run's mean, for the likelihood's guard: the same sums, per run.
+    runs = validation_nll(observer, data)
+    steps = data.t.shape[0] - 1
+    assert runs.shape == (2,) and runs == pytest.approx(
+        [np.mean(expected[:steps]), np.mean(expected[steps:])], rel=1e-12)
     # Its gradient reaches the coefficients and the noise constants.
     loss = observer_loss(observer, data, settings)["loss"]
     loss.backward()

@@ -19,11 +19,13 @@ Three stages, each from a state-free-tuned EKF's constants, each kept by the val
 measurements (never a state):
 
 1. **calibrate**: the constants and a factor on each plant coefficient, jointly, without
-   the SMC term. The term is there to absorb model error, so beside it a calibration is
-   confounded with it. On the noise-free +10 % cells it sent system 5's ``a`` and ``b``
-   to 15.8 (truth 1.1; 1.102 without it) and Rössler's ``a`` and ``c`` to 0.198 and 6.01
-   (truth 0.22 and 6.27; 0.216 and 6.31 without it), each fitting the outputs about as
-   well as the calibration without it. The calibration is then projected off the
+   the SMC term, on the output predicted ahead or, where the measurements are noisy
+   (:func:`measurements_noisy`), on the innovations' likelihood
+   (:func:`likelihood_objective`). The SMC term is there to absorb model error, so beside
+   it a calibration is confounded with it. On the noise-free +10 % cells it sent system
+   5's ``a`` and ``b`` to 15.8 (truth 1.1; 1.102 without it) and Rössler's ``a`` and ``c``
+   to 0.198 and 6.01 (truth 0.22 and 6.27; 0.216 and 6.31 without it), each fitting the
+   outputs about as well as the calibration without it. The calibration is then projected off the
    plant's declared output symmetries (:meth:`.Plant.off_output_symmetries`);
 2. **tune**: the model fixed at stage 1's coefficients, the constants trained again
    (jointly, ``Q`` grows early to absorb the model error the training starts with, and
@@ -32,7 +34,13 @@ measurements (never a state):
    kept only where it predicts the validation measurements better by
    :data:`GUARD_MARGIN`: the outputs do not resolve every direction of the coefficients
    (system 4's ``a`` and ``b`` scaled together move the objective by about 0.01 decade
-   over ±20 %), and a calibration can go anywhere along such a ridge.
+   over ±20 %), and a calibration can go anywhere along such a ridge. Where the
+   measurements are noisy, their noise fills the output predicted ahead, and that
+   objective no longer resolves a model (system 5's calibration that wins 3× in state
+   RMSE predicts the outputs 0.01 decade better in one cell and 0.01 worse in another):
+   there the likelihood guards (:func:`likelihood_resolves`): the calibrated model's
+   filter against the datasheet model's, each fitted the same way, and the tuned design
+   must still tie the datasheet's on the objective.
 
 A seed whose validation estimates mostly lie outside the plant's declared box
 (``state_range``, :func:`outside_box_share`) is implausible and never kept, however well
@@ -59,7 +67,8 @@ import torch
 from .baselines import FilterSettings
 from .riccati import RiccatiGain, RiccatiObserver
 from .systems import Plant
-from .training import TrainingData, TrainingSettings, fit_lbfgs_b, observer_loss
+from .training import (TrainingData, TrainingSettings, fit_lbfgs_b, innovation_nll,
+                       observer_loss)
 
 #: Seeds > 0 start each learned constant scaled by exp(N(0, JITTER²)).
 JITTER = 1.0
@@ -87,6 +96,13 @@ IMPLAUSIBLE_SHARE = 0.5
 #: harmonic oscillator's −10 % design learned a variance of 5.9e11 on x3 (box [1, 4]) beside
 #: an ``R`` of 1e-17: its first updates threw x3 to thousands on 2 of 100 test runs.
 P0_WIDTHS = 10.0
+#: Output noise above this share of the output's spread (:func:`output_noise_share`) makes
+#: the measurements noisy. On the v2 sets noise-free outputs measure at most 3e-5 (the
+#: signal's own curvature) and 1 % noise at least 0.0097, two decades either side.
+NOISY_SHARE = 1e-3
+#: The likelihood's guard keeps a calibration whose validation likelihood beats the
+#: datasheet model's by this many standard errors of the runs' paired difference.
+LIKELIHOOD_Z = 2.0
 
 
 def initial_variance_bound(plant: Plant) -> np.ndarray:
@@ -104,6 +120,58 @@ def initial_variance_bound(plant: Plant) -> np.ndarray:
         high = np.maximum(plant.x0_range[1], plant.xhat0_range[1]).astype(np.float64)
     width = high - low
     return np.where(width > 0, (P0_WIDTHS * width) ** 2, np.inf)
+
+
+def output_noise_share(y: torch.Tensor) -> np.ndarray:
+    """
+    Return each output's noise σ over its spread ``(m,)``, from measurements ``y`` (B, N, m).
+
+    σ² is estimated as the mean square of the second differences over 6 (white noise's
+    ``Var(e_{k+1} − 2 e_k + e_{k−1}) = 6 σ²``): a smooth signal sampled finely adds only
+    its curvature, ``ÿ dt²``. The spread is max − min over every run; 0 where it is 0.
+    """
+    y = y.detach().to(torch.float64)
+    if y.shape[1] < 3:
+        raise ValueError(f"the noise of the outputs needs at least 3 samples a run, got "
+                         f"{y.shape[1]}")
+    second = y[:, 2:] - 2.0 * y[:, 1:-1] + y[:, :-2]
+    sigma = (second.pow(2).mean(dim=(0, 1)) / 6.0).sqrt()
+    spread = y.amax(dim=(0, 1)) - y.amin(dim=(0, 1))
+    share = torch.where(spread > 0, sigma / torch.where(spread > 0, spread, 1.0), 0.0)
+    return share.numpy()
+
+
+def measurements_noisy(data: TrainingData) -> bool:
+    """Return whether any output's noise exceeds :data:`NOISY_SHARE` of its spread."""
+    return bool((output_noise_share(data.y) > NOISY_SHARE).any())
+
+
+def validation_nll(observer: RiccatiObserver, data: TrainingData) -> np.ndarray:
+    """Return each run's mean innovation likelihood (:func:`.training.innovation_nll`), (B,)."""
+    with torch.no_grad():
+        rollout = observer.rollout(data.t, data.u, data.y, data.xhat0)
+        yhat = observer.plant.output(rollout.xhat.reshape(-1, observer.plant.n))
+        return innovation_nll(rollout, data.y.reshape(yhat.shape) - yhat, per_run=True).numpy()
+
+
+def likelihood_resolves(calibrated: np.ndarray, datasheet: np.ndarray,
+                        z: float = LIKELIHOOD_Z) -> bool:
+    """
+    Return whether the validation likelihood resolves a calibration, from each run's NLL (B,).
+
+    ``calibrated`` and ``datasheet`` are the runs' :func:`validation_nll` of the two
+    filters; the calibration is resolved where the datasheet's exceeds it by more than
+    ``z`` standard errors of the runs' paired difference (with one run, by anything), or
+    where the datasheet's is not finite and the calibration's is.
+    """
+    calibrated, datasheet = np.asarray(calibrated, float), np.asarray(datasheet, float)
+    if not np.isfinite(calibrated).all():
+        return False
+    if not np.isfinite(datasheet).all():
+        return True
+    gain = datasheet - calibrated
+    spread = gain.std(ddof=1) / math.sqrt(gain.size) if gain.size > 1 else 0.0
+    return bool(gain.mean() > z * spread) and bool(gain.mean() > 0)
 
 
 def ahead_steps(dt: float, transient: float) -> int:
@@ -134,12 +202,12 @@ def likelihood_objective(seed: int) -> TrainingSettings:
     Return a calibration objective: the innovations' negative log-likelihood alone.
 
     The filter's maximum-likelihood identification (:func:`.training.innovation_nll`),
-    fitted by L-BFGS-B like :func:`objective`; the bench's ablation of stage 1
-    (``experiments.riccati_v2 --calibration likelihood``). With 1 % output noise the
+    fitted by L-BFGS-B like :func:`objective`. With 1 % output noise the
     output predicted ahead from a noisy estimate favours damped coefficients: it
     calibrated modified Sanfelice's −10 % cell to a 0.385, b 0.420 (truth 0.9), where the
     likelihood finds 0.889 and 0.892. Without noise the likelihood is degenerate (``R``
-    goes to 1e−66 and the coefficients astray), so stage 1 keeps :func:`objective`.
+    goes to 1e−66 and the coefficients astray), so stage 1 takes it only where the
+    measurements are noisy (:func:`measurements_noisy`), and :func:`objective` elsewhere.
     """
     return TrainingSettings(
         adam_steps=0, lbfgs_steps=0, weight_penalty=0.0, mse_d_weight=0.0, mse_y_weight=0.0,
@@ -297,16 +365,24 @@ def state_free_start(plant: Plant, settings: FilterSettings, data: TrainingData,
 
 
 def keeps_calibration(calibrated_loss: float, nominal_loss: float,
-                      margin: float = GUARD_MARGIN) -> bool:
+                      margin: float = GUARD_MARGIN, resolved: Optional[bool] = None) -> bool:
     """
     Return whether the identifiability guard keeps the calibrated model.
 
-    It does where the calibrated design's validation objective beats the datasheet
-    model's by ``margin`` (decades), or where the datasheet's diverged and it did not.
+    ``calibrated_loss`` and ``nominal_loss`` are the tuned and the datasheet designs'
+    validation objectives (decades). With noise-free measurements (``resolved`` None) the
+    calibrated model is kept where it beats the datasheet's by ``margin``; with noisy
+    ones, where the likelihood resolves it (``resolved``, :func:`likelihood_resolves`)
+    and it is no worse than the datasheet's by more than ``margin``, a tie. Either way
+    it is kept where the datasheet's design diverged and it did not.
     """
     if not math.isfinite(calibrated_loss):  # NaN or inf: a diverged design is never kept
         return False
-    return not math.isfinite(nominal_loss) or calibrated_loss < nominal_loss - margin
+    if not math.isfinite(nominal_loss):
+        return True
+    if resolved is None:
+        return calibrated_loss < nominal_loss - margin
+    return resolved and calibrated_loss < nominal_loss + margin
 
 
 def calibrated_gain(tuned: RiccatiGain, nominal: Mapping[str, float],
@@ -339,11 +415,18 @@ class RiccatiTraining:
     tuned: Optional[Design]
     nominal: Design
     coefficients: Dict[str, float]  # stage 1's, off the output symmetries (the tune stage's)
+    #: How the guard judged: its objective ('ahead' or 'likelihood'), the outputs' noise
+    #: shares, and with the likelihood both filters' validation NLL and the verdict.
+    guard: Dict[str, Any] = field(default_factory=dict)
+    #: With noisy measurements, the datasheet model's filter fitted as the calibration is.
+    datasheet_likelihood: Optional[Design] = None
 
     def record(self) -> Dict[str, Any]:
         """Return the stages as plain data (for a model file's metadata)."""
-        stages = {"calibrate": self.calibrate, "tuned": self.tuned, "nominal": self.nominal}
+        stages = {"calibrate": self.calibrate, "tuned": self.tuned, "nominal": self.nominal,
+                  "datasheet_likelihood": self.datasheet_likelihood}
         return {"kept": self.kept, "calibrated_coefficients": self.coefficients,
+                "guard": self.guard,
                 "stages": {name: {"seed": d.seed, "val_loss": d.val_loss, "tries": d.tries}
                            for name, d in stages.items() if d is not None}}
 
@@ -358,19 +441,36 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
     Calibrate, tune and guard (see the module docstring) from measurements alone.
 
     ``start_for(model)`` returns the state-free-tuned EKF constants (q, r, p0) on a model;
-    ``calibrate`` the coefficients to calibrate (name -> nominal value; empty: none, and
-    only the datasheet's model is trained); ``evaluations`` the rollouts per seed.
+    ``objective_for(seed)`` the objective of the tune stage and the datasheet's design, and
+    of the calibration unless ``data`` are noisy (:func:`measurements_noisy`: then the
+    likelihood's); ``calibrate`` the coefficients to calibrate (name -> nominal value;
+    empty: none, and only the datasheet's model is trained); ``evaluations`` the rollouts
+    per seed.
     """
     nominal = train_design(plant, settings, data, validation, start_for(plant), smc, None,
                            seeds, objective_for, progress, "datasheet model", evaluations)
     if not calibrate:
         return RiccatiTraining(nominal.observer.gain_network, "nominal", nominal, None,
                                nominal, {})
+    noisy = measurements_noisy(data)
+    guard: Dict[str, Any] = {"objective": "likelihood" if noisy else "ahead",
+                             "noise_share": output_noise_share(data.y).tolist()}
+    calibration_objective = likelihood_objective if noisy else objective_for
     # One start, the state-free EKF's own constants: the tune stage's seeds search the SMC
     # term's and Q's, this stage only the model.
     calibration = train_design(plant, settings, data, validation, start_for(plant), None,
-                               calibrate, 1, objective_for, progress,
+                               calibrate, 1, calibration_objective, progress,
                                "calibrate without the SMC term", evaluations)
+    datasheet = None
+    if noisy:  # the likelihood's guard weighs the calibration against this filter
+        datasheet = train_design(plant, settings, data, validation, start_for(plant), None,
+                                 None, 1, likelihood_objective, progress,
+                                 "datasheet model without the SMC term", evaluations)
+        calibrated_nll = validation_nll(calibration.observer, validation)
+        datasheet_nll = validation_nll(datasheet.observer, validation)
+        guard.update(calibrated_nll=float(calibrated_nll.mean()),
+                     datasheet_nll=float(datasheet_nll.mean()),
+                     resolved=likelihood_resolves(calibrated_nll, datasheet_nll))
     with torch.no_grad():
         found = {k: float(v) for k, v in calibration.observer.gain_network.coefficients().items()}
     # Along an output symmetry the measurements cannot say where the plant is (its tries
@@ -378,12 +478,12 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
     coefficients = plant.off_output_symmetries(found)
     if not math.isfinite(calibration.val_loss):  # diverged or implausible: nothing to tune
         return RiccatiTraining(nominal.observer.gain_network, "nominal", calibration, None,
-                               nominal, coefficients)
+                               nominal, coefficients, guard, datasheet)
     model = plant.with_coefficients(coefficients)
     tuned = train_design(model, settings, data, validation, start_for(model), smc, None, seeds,
                          objective_for, progress, "tune on the calibrated model", evaluations)
-    kept = keeps_calibration(tuned.val_loss, nominal.val_loss)
+    kept = keeps_calibration(tuned.val_loss, nominal.val_loss, resolved=guard.get("resolved"))
     gain = calibrated_gain(tuned.observer.gain_network, calibrate, coefficients) if kept \
         else nominal.observer.gain_network
     return RiccatiTraining(gain, "tuned" if kept else "nominal", calibration, tuned, nominal,
-                           coefficients)
+                           coefficients, guard, datasheet)

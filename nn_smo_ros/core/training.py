@@ -222,12 +222,13 @@ def observer_loss(observer: Observer, data: TrainingData, settings: TrainingSett
     return terms
 
 
-def innovation_nll(rollout, innovations: torch.Tensor) -> torch.Tensor:
+def innovation_nll(rollout, innovations: torch.Tensor, per_run: bool = False) -> torch.Tensor:
     """
     Return the innovations' mean negative log-likelihood, ``log det S_k + s_kᵀ S_k⁻¹ s_k``.
 
     ``innovations`` ``(B·N, m)`` are ``y_k − h(x̂(k|k−1))`` of every run and sample,
-    ``rollout.innovation_cov`` ``(B, N−1, m, m)`` a filter's ``S_k`` of the first ``N − 1``.
+    ``rollout.innovation_cov`` ``(B, N−1, m, m)`` a filter's ``S_k`` of the first ``N − 1``;
+    the mean over everything, or with ``per_run`` each run's, ``(B,)``.
     Unlike an output prediction error, its minimum over a model's coefficients is not
     pulled towards damped dynamics by the output noise that enters each prediction's start
     (the bias of least squares with noisy regressors).
@@ -239,7 +240,8 @@ def innovation_nll(rollout, innovations: torch.Tensor) -> torch.Tensor:
     b, steps = cov.shape[0], cov.shape[1]
     s = innovations.reshape(b, -1, innovations.shape[-1])[:, :steps]
     solved = torch.linalg.solve(cov, s.unsqueeze(-1)).squeeze(-1)
-    return (torch.logdet(cov) + (s * solved).sum(-1)).mean()
+    per_sample = torch.logdet(cov) + (s * solved).sum(-1)
+    return per_sample.mean(-1) if per_run else per_sample.mean()
 
 
 def _linear_combine(parts) -> torch.Tensor:
