@@ -92,7 +92,7 @@ def plant_outputs(config: Path, count: int) -> np.ndarray:
         raise ValueError(f"{config}: plants with inputs are not supported by this benchmark "
                          "(it publishes measured_output only)")
     sim = PlantSimulator(plant, torch.tensor([cfg.x0], dtype=torch.float64),
-                         cfg["simulation.dt"], cfg["simulation.integrator"])
+                         cfg.dt, cfg.simulation.integrator)
     y = np.empty((count, plant.m))
     with torch.inference_mode():
         for k in range(count):
@@ -441,7 +441,7 @@ def run(config: Path, labels: Sequence[str], blocks: Sequence[dict], *, rate_hz:
     env = env if env is not None else bench_environment()
     cfg = load_config(config)
     plant = cfg.plant
-    dt_ns = int(round(cfg["simulation.dt"] * 1e9))
+    dt_ns = int(round(cfg.dt * 1e9))
     # Stamps per target, continuing across that target's blocks.
     next_k = [0] * len(labels)
     schedule = []

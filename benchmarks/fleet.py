@@ -75,9 +75,9 @@ def bench(n_plants: int, ticks: int) -> dict:
 
     cfg = load_config(REPO / "config" / "sin_cos_oscillator.yaml")
     plant = cfg.plant
-    module, _ = load_model(REPO / "models" / cfg["observer.model"])
+    module, _ = load_model(REPO / "models" / cfg.observer.model)
     observer = Observer(plant, cfg.observer_settings(), module)
-    dt = cfg["simulation.dt"]
+    dt = cfg.dt
     lo, hi = (torch.tensor(v, dtype=torch.float64) for v in plant.x0_range)
     x0 = lo + (hi - lo) * torch.rand(n_plants, plant.n, generator=torch.Generator().manual_seed(0))
     y = simulate(plant, x0, InputSignal(), dt, ticks + 20).y.numpy()  # (N, K, m)

@@ -205,7 +205,7 @@ def measure(plants: int, seconds: float, rate_hz: float, depth: int, work: Path,
     from nn_smo_ros.config import load_config
 
     cfg = load_config(CONFIG)
-    dt_ns = int(round(cfg["simulation.dt"] * 1e9))
+    dt_ns = int(round(cfg.dt * 1e9))
     periods = int(seconds * rate_hz) + 1
     y = plant_outputs(CONFIG, periods)
     np.save(work / "y.npy", y)

@@ -61,7 +61,7 @@ def run_system(variant, trajectories: int):
     base = variant_config(variant, "fine_truth")
     rung = chosen_rung(load_records(REPO / "docs/ablation", variant))["rung"]
     cfg = rung_config(base, rung)
-    module, _ = load_model(resolve_share_file(shipped["observer.model"], "models"))
+    module, _ = load_model(resolve_share_file(shipped.observer.model, "models"))
     params = json.loads(model_baselines_path(REPO / "docs/ablation", variant, "rk4")
                         .read_text())["params"]
     sets = ablation_sets(base, trajectories, 20)
@@ -111,7 +111,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     chosen = [v for v in VARIANTS
               if (args.systems is None or v.key in args.systems)
-              and load_config(resolve_share_file(v.config, "config"))["observer.estimate_lower"]]
+              and load_config(resolve_share_file(v.config, "config")).observer.estimate_lower]
     if not chosen:
         ap.error("no chosen system's configuration sets observer.estimate_lower/upper")
     results, envelopes = [], {}

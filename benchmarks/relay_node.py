@@ -56,12 +56,12 @@ class RelayNode(Node):
         self.state_names = list(plant.state_names)
         self.relayed = 0
         self.create_subscription(JointState, MEASURED_OUTPUT, self._on_measurement,
-                                 measurement_qos(cfg["qos.reliability"], cfg["qos.depth"]))
+                                 measurement_qos(cfg.qos.reliability, cfg.qos.depth))
         self.pub = self.create_publisher(JointState, ESTIMATED_STATE,
-                                         estimate_qos(cfg["qos.depth"]))
+                                         estimate_qos(cfg.qos.depth))
         self.get_logger().info(
             f"relaying {MEASURED_OUTPUT} -> {ESTIMATED_STATE} ({self.n} values "
-            f"{self.state_names}, qos {cfg['qos.reliability']}, depth {cfg['qos.depth']})")
+            f"{self.state_names}, qos {cfg.qos.reliability}, depth {cfg.qos.depth})")
 
     def _on_measurement(self, msg: JointState) -> None:
         out = JointState()

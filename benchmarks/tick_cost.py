@@ -85,9 +85,9 @@ def bench_config(config: Path, ticks: int) -> dict:
 
     cfg = load_config(config)
     plant = cfg.plant
-    module, _ = load_model(REPO / "models" / cfg["observer.model"])
+    module, _ = load_model(REPO / "models" / cfg.observer.model)
     observer = Observer(plant, cfg.observer_settings(), module)
-    dt = cfg["simulation.dt"]
+    dt = cfg.dt
     xhat = torch.tensor([cfg.xhat0], dtype=torch.float64)
     u = torch.zeros(plant.p, dtype=torch.float64)
     y = plant.output(torch.tensor([cfg.x0], dtype=torch.float64))
@@ -129,7 +129,7 @@ def bench_config(config: Path, ticks: int) -> dict:
             out.position = np.asarray(vals, dtype=np.float64).reshape(-1).tolist()
     results["with_messages"] = _time(node_path, ticks)
     riccati_backend = _bench_riccati(cfg, ticks, results)
-    return {"config": config.name, "model": cfg["observer.model"],
+    return {"config": config.name, "model": cfg.observer.model,
             "features": list(module.features), "riccati_backend": riccati_backend,
             "results": results}
 
@@ -138,13 +138,13 @@ def _bench_riccati(cfg, ticks: int, results: dict) -> str:
     """Time the learned Riccati observer's step both ways and online; return its backend."""
     from nn_smo_ros.core.online import FilterStepper, OnlineObserver
     from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
-    plant, dt = cfg.plant, cfg["simulation.dt"]
+    plant, dt = cfg.plant, cfg.dt
     coefficients = plant.calibratable_params()
 
     def observer():
-        gain = RiccatiGain(plant.n, plant.m, q=1e-3, r=1e-4, p0=1.0, k0=cfg["observer.k0"],
-                           boundary_layer=cfg["observer.boundary_layer"],
-                           alpha=cfg["observer.alpha"], coefficients=coefficients)
+        gain = RiccatiGain(plant.n, plant.m, q=1e-3, r=1e-4, p0=1.0, k0=cfg.observer.k0,
+                           boundary_layer=cfg.observer.boundary_layer,
+                           alpha=cfg.observer.alpha, coefficients=coefficients)
         return RiccatiObserver(plant, cfg.filter_settings(), gain)
     xhat = np.array([cfg.xhat0])
     y = plant.output(torch.tensor([cfg.x0], dtype=torch.float64)).numpy()
@@ -167,8 +167,8 @@ def main() -> int:
     torch.set_num_threads(1)
     from nn_smo_ros.config import load_config
     configs = [c for c in sorted((REPO / "config").glob("*.yaml"))
-               if load_config(c)["observer.model"]
-               and (REPO / "models" / load_config(c)["observer.model"]).is_file()]
+               if load_config(c).observer.model
+               and (REPO / "models" / load_config(c).observer.model).is_file()]
     report = {"benchmark": "observer per-tick cost, one thread", "machine": machine(),
               "models": []}
     print(f"{'model':38s} {'path':14s} {'median µs':>10s} {'p99 µs':>10s} {'max µs':>10s}")

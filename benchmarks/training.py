@@ -60,7 +60,7 @@ def shipped_models(retrain) -> list:
     from nn_smo_ros.core.model_file import load_model
     from nn_smo_ros.experiment import train
 
-    configs = {load_config(c)["observer.model"]: c
+    configs = {load_config(c).observer.model: c
                for c in sorted((REPO / "config").glob("*.yaml"))}
     rows = []
     for path in sorted((REPO / "models").glob("*.pt")):

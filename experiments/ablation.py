@@ -190,10 +190,10 @@ def rung_settings(base: Config, key: str) -> Dict[str, Any]:
     overrides = dict(rung_overrides(key))
     late = overrides.pop("training.late_of_horizon", 0.0)
     if late:
-        overrides["training.late_start"] = late * base["training.horizon"]
+        overrides["training.late_start"] = late * base.training.horizon
     fraction = overrides.pop("training.ahead_of_transient", 0.0)
     if fraction:
-        overrides["training.ahead_horizon"] = fraction * base["evaluation.transient"]
+        overrides["training.ahead_horizon"] = fraction * base.evaluation.transient
     if overrides.pop("training.wide_boxes", False):
         for which in ("x0", "xhat0"):
             lo, hi = _doubled(base.ic_box(which))
@@ -215,14 +215,14 @@ def ablation_sets(base: Config, trajectories: int, validation: int) -> Dict[str,
     ``validation`` in the box and ``validation_out`` outside it (another seed), all simulated
     with the base configuration.
     """
-    seed = base["evaluation.seed"]
-    sets = make_test_sets(base, trajectories, seed, base["evaluation.horizon"],
+    seed = base.evaluation.seed
+    sets = make_test_sets(base, trajectories, seed, base.evaluation.horizon,
                           validation_count=validation)
     sets["validation_out"] = plant_bounded_set(
         base, "validation_out",
         lambda c, sd: (outside_box_sample(*base.ic_box("x0"), c, sd + 700),
                        outside_box_sample(*base.ic_box("xhat0"), c, sd + 701)),
-        validation, seed, base["evaluation.horizon"], seed + 750)
+        validation, seed, base.evaluation.horizon, seed + 750)
     return sets
 
 
@@ -265,7 +265,7 @@ def run_rung(variant: Variant, key: str, sets: Dict[str, TestSet], base: Config,
     """
     path = output / variant.key / f"{key}.json"
     cfg = rung_config(base, key)
-    name = Path(base["observer.model"]).name
+    name = Path(base.observer.model).name
     trained_s, best_loss = None, None
     if path.is_file():
         record = json.loads(path.read_text())
@@ -281,8 +281,8 @@ def run_rung(variant: Variant, key: str, sets: Dict[str, TestSet], base: Config,
         best_loss = metadata.get("training", {}).get("best_loss")
         model_path = paper_models / name
     else:
-        progress(f"{variant.key}/{key}: training ({cfg['training.adam_steps']} Adam + "
-                 f"{cfg['training.lbfgs_steps']} L-BFGS steps)")
+        progress(f"{variant.key}/{key}: training ({cfg.training.adam_steps} Adam + "
+                 f"{cfg.training.lbfgs_steps} L-BFGS steps)")
         model = train(cfg, progress=False)
         model_path = save_trained(model, models_root / key / name)
         module, metadata = load_model(model_path)
@@ -298,12 +298,12 @@ def _score_rung(variant: Variant, key: str, sets: Dict[str, TestSet], base: Conf
     path = output / variant.key / f"{key}.json"
     if module is None:
         module, _ = load_model(model_path)
-    if cfg["observer.integrator"] != "euler":
-        tune_model_baselines(variant, base, sets, cfg["observer.integrator"], output, progress)
-    estimator = make_estimator(cfg, cfg["observer.mode"], {}, module)
+    if cfg.observer.integrator != "euler":
+        tune_model_baselines(variant, base, sets, cfg.observer.integrator, output, progress)
+    estimator = make_estimator(cfg, cfg.observer.mode, {}, module)
     scored = {name_: headline_of(run_method(cfg, estimator, s)[1]) for name_, s in sets.items()}
     record = {"variant": variant.key, "rung": key, "overrides": rung_overrides(key),
-              "mode": cfg["observer.mode"], "integrator": cfg["observer.integrator"],
+              "mode": cfg.observer.mode, "integrator": cfg.observer.integrator,
               "model": str(model_path),
               "trained_s": trained_s, "best_loss": best_loss,
               "validation_score": selection_score(scored), "sets": scored}
@@ -484,7 +484,7 @@ def ship(variant: Variant, record: Dict[str, Any], models_dir: Path) -> Path:
             raise ConfigError(f"{path}: {key} is {got!r}, but the kept rung "
                               f"'{record['rung']}' was trained with {value!r}")
     module, metadata = load_model(Path(record["model"]))
-    target = copy_model(record["model"], models_dir / Path(cfg["observer.model"]).name)
+    target = copy_model(record["model"], models_dir / Path(cfg.observer.model).name)
     document_evaluation(evaluate(cfg, module, metadata), target)
     return target
 

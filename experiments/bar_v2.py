@@ -92,7 +92,7 @@ def baseline_config(cfg: Config) -> Config:
 def _batched_estimator(cfg: Config, method: str, params: Sequence[Dict[str, Any]],
                        repeat: int):
     """One estimator running every candidate of ``params`` on ``repeat`` conditions each."""
-    plant, dt = cfg.plant, cfg["simulation.dt"]
+    plant, dt = cfg.plant, cfg.dt
     lower, upper = cfg.estimate_box()
     if method in ("ekf", "ukf"):
         q, r, p0 = (torch.tensor([c[k] for c in params], dtype=torch.float64)
@@ -134,7 +134,7 @@ def tuning_objectives(cfg: Config, method: str, params: Sequence[Dict[str, Any]]
             return np.full(len(params), math.inf)
     x = traj.x.to(device).repeat(len(params), 1, 1)
     bad = diverged_runs(x, xhat)
-    dt = cfg["simulation.dt"]
+    dt = cfg.dt
     start = min(int(math.ceil(conditions.transient / dt - 1e-9)), traj.t.shape[0] - 1)
     if tuning == "oracle":
         per_run = (x[:, start:] - xhat[:, start:]).pow(2).mean(dim=(1, 2)).sqrt()
@@ -247,10 +247,10 @@ def run_variant(cfg: Config, conditions: Conditions, gain_network: Optional[torc
                                       for t in tuned))
     if gain_network is not None:
         ours_cfg = scoring_config(cfg, conditions)
-        record["ours"] = {"mode": cfg["observer.mode"], "model": cfg["observer.model"],
-                          "integrator": cfg["observer.integrator"],
+        record["ours"] = {"mode": cfg.observer.mode, "model": cfg.observer.model,
+                          "integrator": cfg.observer.integrator,
                           "sets": score_sets(ours_cfg, make_estimator(
-                              ours_cfg, cfg["observer.mode"], {}, gain_network),
+                              ours_cfg, cfg.observer.mode, {}, gain_network),
                               conditions.sets)[0]}
     record["seconds"] = time.perf_counter() - start
     return record

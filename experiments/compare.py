@@ -67,11 +67,11 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     if args.quick:
         args.trajectories, args.validation, args.budget = 4, 3, 3
     gain_network = None
-    model_name = args.model or cfg["observer.model"]
+    model_name = args.model or cfg.observer.model
     if model_name:
         path = resolve_share_file(model_name, "models")
-        gain_network, metadata = load_model(path, cfg["observer.model_sha256"])
-        check_model(metadata, cfg.plant, cfg["simulation.dt"], cfg["observer.integrator"])
+        gain_network, metadata = load_model(path, cfg.observer.model_sha256)
+        check_model(metadata, cfg.plant, cfg.dt, cfg.observer.integrator)
     stem = (Path(cfg.source).stem if cfg.source.endswith(".yaml") else cfg.plant.name) + (
         f"_{args.tag}" if args.tag else "")
     done = write_comparison(cfg, gain_network, model_name, args.output, stem,

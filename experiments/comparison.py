@@ -144,9 +144,9 @@ def write_comparison(cfg: Config, gain_network: Optional[torch.nn.Module], model
     The figures: error norm over time per set; true vs estimated on the named condition.
     """
     from nn_smo_ros.plotting import plot_estimates, plot_method_errors
-    horizon = horizon or cfg["evaluation.horizon"]
+    horizon = horizon or cfg.evaluation.horizon
     start = time.perf_counter()
-    sets = make_test_sets(cfg, trajectories, cfg["evaluation.seed"], horizon,
+    sets = make_test_sets(cfg, trajectories, cfg.evaluation.seed, horizon,
                           validation_count=validation)
     results = compare(cfg, gain_network, sets, methods, budget, progress=progress)
     wall = time.perf_counter() - start
@@ -170,13 +170,13 @@ def write_comparison(cfg: Config, gain_network: Optional[torch.nn.Module], model
         measured=plant.measured_states)
     lines = [f"# {plant.name}, y = {', '.join(plant.output_names)} ({cfg.source})", "",
              f"{trajectories} conditions per test set, {horizon:g} s each at dt = "
-             f"{cfg['simulation.dt']:g} s ({cfg['observer.integrator']}); measurement noise std "
-             f"{cfg['simulation.measurement_noise_std']:g}, process noise "
-             f"{cfg['simulation.process_noise_std']:g}; the plant (the truth) integrated with "
-             f"{cfg['simulation.integrator']} in {cfg['simulation.substeps']} step(s) per "
+             f"{cfg.dt:g} s ({cfg.observer.integrator}); measurement noise std "
+             f"{cfg.simulation.measurement_noise_std:g}, process noise "
+             f"{cfg.simulation.process_noise_std:g}; the plant (the truth) integrated with "
+             f"{cfg.simulation.integrator} in {cfg.simulation.substeps} step(s) per "
              f"sample. Baselines tuned on {validation} validation conditions, {budget} "
-             f"candidates each. After-transient window: t >= {cfg['evaluation.transient']:g} s; "
-             f"convergence: error norm below {cfg['evaluation.threshold']:g} from then on. "
+             f"candidates each. After-transient window: t >= {cfg.evaluation.transient:g} s; "
+             f"convergence: error norm below {cfg.evaluation.threshold:g} from then on. "
              f"Model: {model_name or 'none'}."
              + (" **Quick mode: tiny sets, not results.**" if quick else ""), ""]
     for set_name in ("in_domain", "out_of_domain", "named"):

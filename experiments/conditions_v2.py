@@ -165,9 +165,9 @@ def _noisy(traj: Trajectories, std: Sequence[float], seed: int) -> Trajectories:
 def _draws(cfg: Config, sizes: Sizes) -> Dict[str, Tuple[Callable, int, int]]:
     """Per set: ``draw(count, seed) -> (x0, xhat0)``, the count and the seed."""
     plans = draw_plans(cfg, sizes.test, SEED, sizes.tuning)
-    train_x0, train_xhat0 = initial_conditions(cfg, cfg["training.trajectories"],
-                                               cfg["training.seed"],
-                                               cfg["training.include_default_ic"])
+    train_x0, train_xhat0 = initial_conditions(cfg, cfg.training.trajectories,
+                                               cfg.training.seed,
+                                               cfg.training.include_default_ic)
     return {
         "in_domain": plans["in_domain"], "out_of_domain": plans["out_of_domain"],
         "named": plans["named"], "tuning": plans["validation"],
@@ -189,7 +189,7 @@ def _noise_free_sets(cfg: Config, variant: Variant, sizes: Sizes, horizon: float
     """
     truth = truth_config(cfg, variant)
     draws = _draws(cfg, sizes)
-    train_horizon = cfg["training.horizon"] * sizes.horizon_scale
+    train_horizon = cfg.training.horizon * sizes.horizon_scale
     span = max(horizon, train_horizon)
     pairs = {name: _constrained(cfg, *draw(count, seed))
              for name, (draw, count, seed) in draws.items()}
@@ -224,7 +224,7 @@ def _noise_free_sets(cfg: Config, variant: Variant, sizes: Sizes, horizon: float
         rows = slice(start, start + len(set_x0))
         start += len(set_x0)
         steps = int(round((train_horizon if name == "training" else horizon)
-                          / cfg["simulation.dt"])) + 1
+                          / cfg.dt)) + 1
         sets[name] = TestSet(name, set_x0, set_xhat0, Trajectories(
             t=traj.t[:steps], u=traj.u[:steps], x=traj.x[rows, :steps].clone(),
             y=traj.y[rows, :steps].clone()))
@@ -266,8 +266,8 @@ def make_conditions(name: str, variant: Variant, sizes: Sizes = Sizes(),
     (computed from the nominal sets when not given).
     """
     cfg = cfg or load_config(config_path(name))
-    horizon = cfg["evaluation.horizon"] * sizes.horizon_scale
-    transient = cfg["evaluation.transient"] * sizes.horizon_scale
+    horizon = cfg.evaluation.horizon * sizes.horizon_scale
+    transient = cfg.evaluation.transient * sizes.horizon_scale
     sets = _cached_noise_free_sets(name, cfg, variant.param_scale, sizes, horizon)
     if spread is None:
         spread = output_spread(_cached_noise_free_sets(name, cfg, 1.0, sizes, horizon)

@@ -150,7 +150,7 @@ def variant_config(variant: Variant, preset: str = "paper", quick: bool = False)
     overrides = dict(PRESETS[preset])
     if quick:
         base = load_config(path, overrides=overrides)
-        dt = base["simulation.dt"]
+        dt = base.dt
         overrides.update(QUICK)
         # A few dozen steps whatever the system's time scale.
         overrides["training.horizon"] = 20 * dt
@@ -193,18 +193,18 @@ def obtain_model(cfg: Config, models_dir: Path, retrain: bool,
 
     Returns (module, file name, training seconds or None when loaded, metadata).
     """
-    name = Path(cfg["observer.model"]).name
+    name = Path(cfg.observer.model).name
     path = models_dir / name
     trained_s = None
     if retrain or not path.is_file():
         path = (train_dir or models_dir) / name
-        progress(f"training {name} ({cfg['training.adam_steps']} Adam + "
-                 f"{cfg['training.lbfgs_steps']} L-BFGS steps)")
+        progress(f"training {name} ({cfg.training.adam_steps} Adam + "
+                 f"{cfg.training.lbfgs_steps} L-BFGS steps)")
         model = train(cfg, progress=False)
         save_trained(model, path)
         trained_s = model.result.wall_time_s
     module, metadata = load_model(path)
-    check_model(metadata, cfg.plant, cfg["simulation.dt"], cfg["observer.integrator"],
+    check_model(metadata, cfg.plant, cfg.dt, cfg.observer.integrator,
                 source=f"model file '{path}'")
     if trained_s is not None and document:
         document_evaluation(evaluate(cfg, module, metadata), path)
@@ -302,12 +302,12 @@ def paper_readings(cfg: Config, gain_network: torch.nn.Module, count: int) -> Li
     in-domain conditions (the named condition first) on windows from t = 0 and from
     2, 5, 10 and 15 s, and the median settling time.
     """
-    noise = cfg["simulation.measurement_noise_std"]
+    noise = cfg.simulation.measurement_noise_std
     noise_levels = sorted({noise, noise / 10, 0.0}, reverse=True) if noise else [0.0]
-    horizon = cfg["evaluation.horizon"]
+    horizon = cfg.evaluation.horizon
     windows = [w for w in (0.0, 2.0, 5.0, 10.0, 15.0) if w < horizon]
     rows = []
-    x0, xhat0 = initial_conditions(cfg, count, cfg["evaluation.seed"], include_default=True)
+    x0, xhat0 = initial_conditions(cfg, count, cfg.evaluation.seed, include_default=True)
     named_x0, named_xhat0 = (torch.tensor([v], dtype=x0.dtype) for v in cfg.named_condition())
     x0, xhat0 = torch.cat([named_x0, x0[1:]]), torch.cat([named_xhat0, xhat0[1:]])
     for truth, integ, substeps in (("euler, same dt", "euler", 1), ("rk4 x10", "rk4", 10)):
@@ -315,13 +315,13 @@ def paper_readings(cfg: Config, gain_network: torch.nn.Module, count: int) -> Li
             c = cfg.with_overrides({"simulation.integrator": integ,
                                     "simulation.substeps": substeps,
                                     "simulation.measurement_noise_std": level})
-            traj = simulate_measurements(c, x0, horizon, c["evaluation.seed"])
+            traj = simulate_measurements(c, x0, horizon, c.evaluation.seed)
             observer = Observer(c.plant, c.observer_settings(), gain_network)
             with torch.no_grad():
                 xhat = observer.rollout(traj.t, traj.u, traj.y, xhat0).xhat.numpy()
             for w in windows:
                 m = estimation_metrics(traj.t.numpy(), traj.x.numpy(), xhat, c.plant.state_names,
-                                       w, c["evaluation.threshold"])
+                                       w, c.evaluation.threshold)
                 h = Headline.of(m)
                 rows.append({"truth": truth, "noise_std": level, "window_from_s": w,
                              "mse": h.mse_after_transient, "rmse": h.rmse_after_transient,

@@ -102,9 +102,9 @@ def run_all(configs: List[str], variants: List[str], sizes: Sizes, records_dir: 
             fresh or not p.is_file() or json.loads(p.read_text()).get("sizes") != sizes.__dict__)]
         records[name] = {}
         if todo:
-            net, metadata = load_model(REPO / "models" / cfg["observer.model"],
-                                       cfg["observer.model_sha256"])
-            check_model(metadata, cfg.plant, cfg["simulation.dt"], cfg["observer.integrator"])
+            net, metadata = load_model(REPO / "models" / cfg.observer.model,
+                                       cfg.observer.model_sha256)
+            check_model(metadata, cfg.plant, cfg.dt, cfg.observer.integrator)
             nominal = make_conditions(name, VARIANTS[0], sizes, cfg=cfg)
             spread = output_spread(nominal.sets["in_domain"])
             for variant in todo:
@@ -143,7 +143,7 @@ def bar_cell(record: Dict[str, Any], tuning: str, set_name: str) -> str:
 
 
 def _dt(record: Dict[str, Any]) -> float:
-    return load_config(config_path(record["config"]))["simulation.dt"]
+    return load_config(config_path(record["config"])).dt
 
 
 def counts(records: Dict[str, Dict[str, Dict[str, Any]]], variants: List[str]

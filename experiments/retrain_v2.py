@@ -169,10 +169,10 @@ def record_bags(cfg: Config, conditions: Conditions, folder: Path, overrides: Di
     first ``training.trajectories`` train, the rest validate.
     """
     cfg = cfg.with_overrides(overrides)
-    n_train, n_val = cfg["training.trajectories"], cfg["training.validation_trajectories"]
-    x0, _ = initial_conditions(cfg, n_train + n_val, cfg["training.seed"],
-                               cfg["training.include_default_ic"])
-    horizon = cfg["training.horizon"] + SLACK_S
+    n_train, n_val = cfg.training.trajectories, cfg.training.validation_trajectories
+    x0, _ = initial_conditions(cfg, n_train + n_val, cfg.training.seed,
+                               cfg.training.include_default_ic)
+    horizon = cfg.training.horizon + SLACK_S
     topics = ["/measured_output"] + (["/input"] if cfg.plant.p else [])
     env = ros_environment()
     bags = []
@@ -186,7 +186,7 @@ def record_bags(cfg: Config, conditions: Conditions, folder: Path, overrides: Di
         started = time.perf_counter()
         count = record_bag(config_path(conditions.config),
                            simulator_arguments(cfg, conditions, x0[k].tolist(), horizon,
-                                               cfg["training.seed"] + k),
+                                               cfg.training.seed + k),
                            topics, bag, horizon, env)
         done.write_text(json.dumps({"x0": x0[k].tolist(), "measurements": count}) + "\n")
         progress(f"  bag {bag.name}: {count} measurements in "
@@ -201,9 +201,9 @@ def retrain(cfg: Config, conditions: Conditions, bags: List[Path], folder: Path,
     if model.is_file() and not fresh:
         return model
     cfg = cfg.with_overrides(overrides)
-    total = cfg["training.trajectories"] + cfg["training.validation_trajectories"]
+    total = cfg.training.trajectories + cfg.training.validation_trajectories
     sets = {**overrides,
-            "bag.validation_fraction": cfg["training.validation_trajectories"] / total}
+            "bag.validation_fraction": cfg.training.validation_trajectories / total}
     script = Path(sys.executable).parent / "nn_smo_train"  # the console script users run
     train = [str(script)] if script.exists() else [sys.executable, "-m", "nn_smo_ros.cli.train"]
     cmd = train + [
@@ -240,7 +240,7 @@ def run_cell(name: str, variant: str, sizes: Sizes, records: Path, folder: Path,
     model = retrain(cfg, conditions, bags, folder, overrides, fresh)
     trained = time.perf_counter()
     net, metadata = load_model(model)
-    check_model(metadata, cfg.plant, cfg["simulation.dt"], cfg["observer.integrator"])
+    check_model(metadata, cfg.plant, cfg.dt, cfg.observer.integrator)
     scored = run_variant(cfg, conditions, net, baselines=(), device=device)
     record = {"config": name, "variant": variant, "sizes": sizes.__dict__,
               "hashes": conditions.hashes(), "bars_hashes": bar_record["hashes"],
@@ -262,7 +262,7 @@ def run_cell(name: str, variant: str, sizes: Sizes, records: Path, folder: Path,
 def verdicts(record: Dict[str, Any], who: str) -> Dict[str, str]:
     """Return ``who`` ('retrained' or 'shipped') against each bar: won / tied / lost."""
     as_ours = {"ours": record[who], "methods": record["methods"]}
-    dt = load_config(config_path(record["config"]))["simulation.dt"]
+    dt = load_config(config_path(record["config"])).dt
     return {tuning: verdict(as_ours, tuning, dt)[0] for tuning in TUNINGS}
 
 

@@ -89,13 +89,13 @@ def training_data(test_set) -> TrainingData:
 def objective_for(cfg: Config, conditions: Conditions):
     """Return ``seed -> TrainingSettings``: the core's objective on this cell's sets."""
     span = float(conditions.sets["training"].trajectories.t[-1])
-    return lambda seed: objective(cfg["simulation.dt"], conditions.transient, span, seed)
+    return lambda seed: objective(cfg.dt, conditions.transient, span, seed)
 
 
 def filter_settings(cfg: Config) -> FilterSettings:
     """Return the filter's settings: the baselines' RK4 model and saturation box."""
     lower, upper = cfg.estimate_box()
-    return FilterSettings(dt=cfg["simulation.dt"], integrator="rk4",
+    return FilterSettings(dt=cfg.dt, integrator="rk4",
                           estimate_lower=lower, estimate_upper=upper)
 
 
@@ -148,7 +148,7 @@ def train_design(label: str, cfg: Config, conditions: Conditions, start: Dict[st
     design = core_train_design(
         cfg.plant, filter_settings(cfg), training_data(conditions.sets["training"]), tuning,
         start,
-        SmcStart(cfg["observer.k0"], cfg["observer.boundary_layer"], cfg["observer.alpha"])
+        SmcStart(cfg.observer.k0, cfg.observer.boundary_layer, cfg.observer.alpha)
         if smc else None, cfg.plant.calibratable_params() if calibrate else None, seeds,
         likelihood_objective if likelihood else objective_for(cfg, conditions), progress,
         prefix, evaluations)
@@ -201,7 +201,7 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
             training_data(conditions.sets["training"])) else "ahead"
     out: Dict[str, Any] = {"config": name, "variant": variant, "start": start, "designs": {},
                            "calibration_objective": calibration, "noise_share": noise_share}
-    dt = cfg["simulation.dt"]
+    dt = cfg.dt
     observers: Dict[str, Any] = {}
     reused_sets: Dict[str, Dict[str, Any]] = {}  # label -> form -> sets, of reused designs
     if reuse is not None and (reuse["config"], reuse["variant"]) != (name, variant):

@@ -95,7 +95,7 @@ def plant_escaped(cfg: Config, traj: Trajectories) -> torch.Tensor:
     """
     x = traj.x
     return ~torch.isfinite(x).all(-1).all(-1) | \
-        (x.abs().nan_to_num(nan=math.inf) > cfg["observer.divergence_bound"]).any(-1).any(-1)
+        (x.abs().nan_to_num(nan=math.inf) > cfg.observer.divergence_bound).any(-1).any(-1)
 
 
 #: Redraws tried per set before :func:`plant_bounded_set` gives up.
@@ -148,7 +148,7 @@ def draw_plans(cfg: Config, count: int, seed: int, validation_count: int = 0
     one condition) and, if ``validation_count``, ``validation``: the draws every
     comparison and the v2 conditions share.
     """
-    method = cfg["training.sampling"]
+    method = cfg.training.sampling
     box_x, box_xhat = cfg.ic_box("x0"), cfg.ic_box("xhat0")
     named = tuple(torch.tensor([v], dtype=DTYPE) for v in cfg.named_condition())
     plans: Dict[str, Tuple[Callable, int, int]] = {
@@ -192,7 +192,7 @@ def candidates(cfg: Config, method: str, budget: int = BUDGET, seed: int = 0) ->
     if method in ("nn_smc", "nn"):
         return [{}]  # the trained network, with the configured K0, alpha
     if method == "smc":
-        grid = [{"k0": k0, "boundary_layer": phi, "alpha": cfg["observer.alpha"]}
+        grid = [{"k0": k0, "boundary_layer": phi, "alpha": cfg.observer.alpha}
                 for k0 in (0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0)
                 for phi in (0.01, 0.1, 1.0)]
         return grid[:budget]
@@ -216,7 +216,7 @@ def candidates(cfg: Config, method: str, budget: int = BUDGET, seed: int = 0) ->
 def make_estimator(cfg: Config, method: str, params: Dict[str, Any],
                    gain_network: Optional[torch.nn.Module] = None):
     """Make an object with ``rollout(t, u, y, xhat0)`` for ``method`` with ``params``."""
-    plant, dt, integrator = cfg.plant, cfg["simulation.dt"], cfg["observer.integrator"]
+    plant, dt, integrator = cfg.plant, cfg.dt, cfg.observer.integrator
     if method in ("nn_smc", "nn"):
         if gain_network is None:
             raise ValueError(f"method '{method}' needs a trained gain network")
@@ -282,7 +282,7 @@ def score_estimate(cfg: Config, t: np.ndarray, x: np.ndarray, xhat: np.ndarray
     bad = diverged_runs(torch.from_numpy(x), torch.from_numpy(xhat)).numpy()
     xhat[bad] = np.nan
     metrics = estimation_metrics(t, x, xhat, cfg.plant.state_names,
-                                 cfg["evaluation.transient"], cfg["evaluation.threshold"])
+                                 cfg.evaluation.transient, cfg.evaluation.threshold)
     return xhat, metrics
 
 

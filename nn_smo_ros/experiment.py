@@ -53,7 +53,7 @@ DTYPE = torch.float64
 def _load_checked(cfg: Config, dt: float, integrator: str, mode: str,
                   warn: Optional[Callable[[str], None]]) -> Tuple[Any, Path]:
     """Load ``observer.model`` for ``mode`` and check it against the plant: (LoadedModel, path)."""
-    name = cfg["observer.model"]
+    name = cfg.observer.model
     if not name:
         raise ModelFileError(f"observer mode '{mode}' needs observer.model "
                              "(a model file path or a name under share/nn_smo_ros/models)")
@@ -61,7 +61,7 @@ def _load_checked(cfg: Config, dt: float, integrator: str, mode: str,
         path = resolve_share_file(name, "models")
     except ConfigError as err:
         raise ModelFileError(f"model file not found: {err}") from None
-    loaded = load_model_file(path, cfg["observer.model_sha256"])
+    loaded = load_model_file(path, cfg.observer.model_sha256)
     expected = RICCATI_FORMAT if mode in FILTER_MODES else FORMAT
     if loaded.metadata["format"] != expected:
         holds, wants = (("a learned Riccati gain", f"observer.mode: {RICCATI_MODE}")
@@ -71,7 +71,7 @@ def _load_checked(cfg: Config, dt: float, integrator: str, mode: str,
                              f"'{mode}' cannot run; run it with {wants}")
     accepted = check_model(loaded.metadata, cfg.plant, dt, integrator,
                            source=f"model file '{path}'",
-                           accept_params=cfg["observer.accept_model_params"])
+                           accept_params=cfg.observer.accept_model_params)
     if accepted and warn is not None:
         warn(f"model file '{path}' was trained for other plant coefficients, used anyway "
              f"(observer.accept_model_params): {'; '.join(accepted)}")
@@ -130,7 +130,7 @@ def configured_observer(cfg: Config, warn: Optional[Callable[[str], None]] = Non
     (:mod:`.core.riccati`): Q, R, P0, the SMC term and the calibrated coefficients are the
     file's, and the observer's dt, integrator, divergence bound and box the configuration's.
     """
-    mode = cfg["observer.mode"]
+    mode = cfg.observer.mode
     if mode in FILTER_MODES:
         settings = cfg.filter_settings()
         loaded, path = _load_checked(cfg, settings.dt, settings.integrator, mode, warn)
@@ -158,7 +158,7 @@ def initial_conditions(cfg: Config, count: int, seed: int, include_default: bool
     With ``include_default`` the first pair is the configured ``simulation.x0`` /
     ``observer.xhat0`` (the paper's training condition by default).
     """
-    x0 = sample_box(*cfg.ic_box("x0"), count, cfg["training.sampling"], seed, DTYPE)
+    x0 = sample_box(*cfg.ic_box("x0"), count, cfg.training.sampling, seed, DTYPE)
     if include_default and count > 0:
         x0[0] = torch.tensor(cfg.x0, dtype=DTYPE)
     return x0, observer_initial_states(cfg, count, seed, include_default)
@@ -171,7 +171,7 @@ def observer_initial_states(cfg: Config, count: int, seed: int, include_default:
 
     With ``include_default`` the first one is the configured ``observer.xhat0``.
     """
-    xhat0 = sample_box(*cfg.ic_box("xhat0"), count, cfg["training.sampling"], seed + 7919, DTYPE)
+    xhat0 = sample_box(*cfg.ic_box("xhat0"), count, cfg.training.sampling, seed + 7919, DTYPE)
     if include_default and count > 0:
         xhat0[0] = torch.tensor(cfg.xhat0, dtype=DTYPE)
     return xhat0
@@ -184,20 +184,20 @@ def simulate_measurements(cfg: Config, x0: torch.Tensor, horizon: float,
 
     The plant is :attr:`Config.truth_plant`: the model's, with ``simulation.plant_params``.
     """
-    dt = cfg["simulation.dt"]
+    dt = cfg.dt
     steps = max(1, int(round(horizon / dt)))
     return simulate(cfg.truth_plant, x0, cfg.input_signal(), dt, steps,
-                    cfg["simulation.integrator"], cfg["simulation.process_noise_std"],
-                    cfg["simulation.measurement_noise_std"], seed, cfg["simulation.substeps"])
+                    cfg.simulation.integrator, cfg.simulation.process_noise_std,
+                    cfg.simulation.measurement_noise_std, seed, cfg.simulation.substeps)
 
 
 def simulated_training_data(cfg: Config) -> Tuple[TrainingData, Optional[TrainingData]]:
     """Training and validation data from simulation: ``t, u, y`` and ``xhat0`` only."""
-    n_train = cfg["training.trajectories"]
-    n_val = cfg["training.validation_trajectories"]
-    seed = cfg["training.seed"]
-    x0, xhat0 = initial_conditions(cfg, n_train + n_val, seed, cfg["training.include_default_ic"])
-    traj = simulate_measurements(cfg, x0, cfg["training.horizon"], seed)
+    n_train = cfg.training.trajectories
+    n_val = cfg.training.validation_trajectories
+    seed = cfg.training.seed
+    x0, xhat0 = initial_conditions(cfg, n_train + n_val, seed, cfg.training.include_default_ic)
+    traj = simulate_measurements(cfg, x0, cfg.training.horizon, seed)
     train = TrainingData(traj.t, traj.u, traj.y[:n_train], xhat0[:n_train])
     val = TrainingData(traj.t, traj.u, traj.y[n_train:], xhat0[n_train:]) if n_val else None
     return train, val
@@ -244,13 +244,13 @@ def recorded_training_data(cfg: Config, runs: Sequence[RecordedRun]) -> Recorded
     ``bag.validation_fraction`` of the segments validate. Each segment gets an observer
     initial state from the ``xhat0`` box (seeded).
     """
-    dt = cfg["simulation.dt"]
+    dt = cfg.dt
     pieces: List[UniformPiece] = []
     reports: List[Resampling] = []
     for run in runs:
         try:
             run_pieces, report = to_uniform_grid(run.t_y, run.y, run.t_u, run.u, dt, run.t_x,
-                                                 run.x, cfg["bag.max_gap_steps"])
+                                                 run.x, cfg.bag.max_gap_steps)
         except RecordingError as err:
             raise ConfigError(f"recording: {err}") from err
         pieces += run_pieces
@@ -258,12 +258,12 @@ def recorded_training_data(cfg: Config, runs: Sequence[RecordedRun]) -> Recorded
     if not pieces:
         raise ConfigError("no recording given")
     longest = max(p.t.shape[0] for p in pieces)
-    steps = min(max(2, int(round(cfg["training.horizon"] / dt)) + 1), longest)
+    steps = min(max(2, int(round(cfg.training.horizon / dt)) + 1), longest)
     segs = segments(pieces, steps)
-    n_val = int(round(len(segs) * cfg["bag.validation_fraction"])) if len(segs) > 1 else 0
+    n_val = int(round(len(segs) * cfg.bag.validation_fraction)) if len(segs) > 1 else 0
     n_train = len(segs) - n_val
-    xhat0 = observer_initial_states(cfg, len(segs), cfg["training.seed"],
-                                    cfg["training.include_default_ic"])
+    xhat0 = observer_initial_states(cfg, len(segs), cfg.training.seed,
+                                    cfg.training.include_default_ic)
     train = _stack(segs[:n_train], xhat0[:n_train], dt)
     val = _stack(segs[n_train:], xhat0[n_train:], dt) if n_val else None
     return RecordedData(train, val, pieces, reports, steps)
@@ -272,7 +272,7 @@ def recorded_training_data(cfg: Config, runs: Sequence[RecordedRun]) -> Recorded
 def new_gain_network(cfg: Config, data: TrainingData) -> GainNetwork:
     """Build a freshly initialised gain network with its normalisation fitted on ``data``."""
     plant = cfg.plant
-    torch.manual_seed(cfg["training.seed"])
+    torch.manual_seed(cfg.training.seed)
     net = GainNetwork(plant.n, plant.m, plant.p, **cfg.gain_network_spec()).to(DTYPE)
     net.fit_normalisation(data.t, data.u, data.y, *cfg.ic_box("xhat0"))
     return net
@@ -303,7 +303,7 @@ def _data_summary(cfg: Config, data: TrainingData, data_source: Optional[Dict[st
                   ) -> Dict[str, Any]:
     return {"trajectories": int(data.y.shape[0]),
             "horizon_s": float(data.t[-1] - data.t[0]),
-            "data_source": data_source or {"kind": "simulation", "seed": cfg["training.seed"]},
+            "data_source": data_source or {"kind": "simulation", "seed": cfg.training.seed},
             "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
 
 
@@ -325,9 +325,9 @@ def train_riccati_gain(cfg: Config, data: TrainingData, validation: Optional[Tra
                           "training.validation_trajectories > 0 (or bag.validation_fraction "
                           "> 0 with --bag)")
     plant, settings = cfg.plant, cfg.filter_settings()
-    dt, transient = settings.dt, cfg["evaluation.transient"]
+    dt, transient = settings.dt, cfg.evaluation.transient
     span = float(data.t[-1] - data.t[0])
-    calibrate = plant.calibratable_params() if cfg["training.calibrate"] else {}
+    calibrate = plant.calibratable_params() if cfg.training.calibrate else {}
     log: Callable[[str], None] = (lambda line: print(line, file=sys.stderr, flush=True)) \
         if progress else (lambda line: None)
     start = time.perf_counter()
@@ -335,16 +335,16 @@ def train_riccati_gain(cfg: Config, data: TrainingData, validation: Optional[Tra
         plant, settings, data, validation,
         lambda model: state_free_start(model, settings, data, ahead_steps(dt, transient)),
         lambda seed: objective(dt, transient, span, seed),
-        SmcStart(cfg["observer.k0"], cfg["observer.boundary_layer"], cfg["observer.alpha"]),
-        calibrate, cfg["training.riccati_seeds"], log)
+        SmcStart(cfg.observer.k0, cfg.observer.boundary_layer, cfg.observer.alpha),
+        calibrate, cfg.training.riccati_seeds, log)
     wall = time.perf_counter() - start
     kept = trained.tuned if trained.kept == "tuned" else trained.nominal
     if not math.isfinite(kept.val_loss):  # nothing worth a file: refused before writing
         raise ConfigError(
             f"{cfg.source}: every learned Riccati design diverged on the validation data "
             f"(validation objective {kept.val_loss}); nothing was written. Start the SMC "
-            f"term lower (observer.k0 = {cfg['observer.k0']}, observer.boundary_layer = "
-            f"{cfg['observer.boundary_layer']}) or check the data")
+            f"term lower (observer.k0 = {cfg.observer.k0}, observer.boundary_layer = "
+            f"{cfg.observer.boundary_layer}) or check the data")
     history = kept.history
     losses = [h["loss"] for h in history if "loss" in h] or [kept.val_loss]
     result = TrainingResult(trained.gain, min(losses), losses[-1], wall, history)
@@ -362,7 +362,7 @@ def train(cfg: Config, data: Optional[TrainingData] = None,
     """Train the gain for ``cfg`` (``training.design``; on simulated data unless ``data``)."""
     if data is None:
         data, validation = simulated_training_data(cfg)
-    if cfg["training.design"] == "riccati":
+    if cfg.training.design == "riccati":
         return train_riccati_gain(cfg, data, validation, progress, data_source)
     net = new_gain_network(cfg, data)
     settings = cfg.observer_settings()
@@ -407,20 +407,20 @@ def evaluate(cfg: Config, gain_network: Optional[torch.nn.Module], metadata: Opt
     ``x0``/``xhat0`` are given. A model's metadata is checked against the plant first.
     """
     if metadata is not None:
-        check_model(metadata, cfg.plant, cfg["simulation.dt"], cfg["observer.integrator"],
-                    accept_params=cfg["observer.accept_model_params"])
-    count = count or cfg["evaluation.trajectories"]
-    seed = cfg["evaluation.seed"] if seed is None else seed
+        check_model(metadata, cfg.plant, cfg.dt, cfg.observer.integrator,
+                    accept_params=cfg.observer.accept_model_params)
+    count = count or cfg.evaluation.trajectories
+    seed = cfg.evaluation.seed if seed is None else seed
     if x0 is None or xhat0 is None:
         x0, xhat0 = initial_conditions(cfg, count, seed, include_default=True)
-    traj = simulate_measurements(cfg, x0, horizon or cfg["evaluation.horizon"], seed)
+    traj = simulate_measurements(cfg, x0, horizon or cfg.evaluation.horizon, seed)
     observer = observer_for(cfg, gain_network)
     start = time.perf_counter()
     with torch.no_grad():
         xhat = observer.rollout(traj.t, traj.u, traj.y, xhat0).xhat.numpy()
     wall = time.perf_counter() - start
     metrics = estimation_metrics(traj.t.numpy(), traj.x.numpy(), xhat, cfg.plant.state_names,
-                                 cfg["evaluation.transient"], cfg["evaluation.threshold"])
+                                 cfg.evaluation.transient, cfg.evaluation.threshold)
     return Evaluation(traj, xhat, metrics, wall)
 
 

@@ -66,7 +66,7 @@ def fleet_shard_specs(config: str = DEFAULT_CONFIG, shards: int = 2,
         raise ValueError(f"shards must be at least 1, got {shards}")
     path = resolve_share_file(config, "config").resolve()
     cfg = load_config(path)
-    plants = count or len(cfg["fleet.namespaces"]) or cfg["fleet.count"]
+    plants = count or len(cfg.fleet.namespaces) or cfg.fleet.count
     if plants < shards:
         raise ValueError(f"{shards} shards for a fleet of {plants} plants: set fleet.count "
                          "(the count argument) or fleet.namespaces, at least one plant a shard")

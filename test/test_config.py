@@ -170,6 +170,40 @@ def test_each_node_declares_only_what_it_uses_and_cannot_read_the_rest():
         recorder["observer.k0"]
     with pytest.raises(ValueError, match="no parameter or group"):
         selected_specs(["observers"])
+    # The typed views read the same values; a group the node declares only in part (the
+    # observer's simulation.dt alone) has no view, and its one value its own property.
+    assert cfg.observer.k0 == 2.0 and cfg.dt == 0.01
+    with pytest.raises(ConfigError, match="does not declare simulation.integrator, .* of the "
+                                          "'simulation' group"):
+        cfg.simulation
+    with pytest.raises(ConfigError, match="does not declare training.design"):
+        cfg.training
+
+
+def test_each_group_s_typed_values_are_its_schema_field_for_field():
+    """The dataclasses are written out (static types); this keeps them the schema's."""
+    import typing
+    from dataclasses import fields
+    from nn_smo_ros.config.groups import GROUP_PARAMETERS, SPECS
+    kinds = {"bool": bool, "int": int, "float": float, "str": str,
+             "float[]": typing.Tuple[float, ...], "str[]": typing.Tuple[str, ...]}
+    groups = {name.split(".")[0] for name in SPECS}
+    assert set(GROUP_PARAMETERS) == groups - {"plant"}  # plant.*: Config.plant, the model
+    cfg = load_config(Path(__file__).resolve().parent.parent / "config" / "rossler.yaml")
+    for group, cls in GROUP_PARAMETERS.items():
+        hints = typing.get_type_hints(cls)
+        declared = [s for s in SPECS.values() if s.name.split(".")[0] == group]
+        assert [f"{group}.{f.name}" for f in fields(cls)] == [s.name for s in declared]
+        assert [hints[f.name] for f in fields(cls)] == [kinds[s.kind] for s in declared]
+        view = getattr(cfg, group)
+        assert isinstance(view, cls) and view is getattr(cfg, group)  # built once
+        for f in fields(cls):
+            value = cfg[f"{group}.{f.name}"]
+            assert getattr(view, f.name) == (tuple(value) if isinstance(value, list) else value)
+    # Frozen, lists as tuples: a caller cannot change the configuration through it.
+    with pytest.raises(AttributeError):
+        cfg.observer.k0 = 1.0
+    assert isinstance(cfg.observer.xhat0, tuple)
 
 
 def test_the_bag_tools_and_the_schema_load_no_torch():

@@ -105,7 +105,7 @@ def evaluate_on_recording(cfg: Config, gain_network: torch.nn.Module, data: Reco
     known = np.all(np.isfinite(piece.x), axis=1)  # the truth may start a little late
     t, x, xhat = t[known], piece.x[known], xhat[known]
     metrics = estimation_metrics(t, x[None], xhat[None], cfg.plant.state_names,
-                                 cfg["evaluation.transient"], cfg["evaluation.threshold"])
+                                 cfg.evaluation.transient, cfg.evaluation.threshold)
     return BagEvaluation(t, x, xhat, metrics)
 
 

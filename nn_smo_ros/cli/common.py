@@ -84,9 +84,9 @@ def add_bag_topic_arguments(parser: argparse.ArgumentParser, state_use: str) -> 
 
 def bag_topics(cfg: Config, args: argparse.Namespace) -> Tuple[str, str, str]:
     """Return the (output, input, true-state) topics: the flags, else ``bag.*``."""
-    return (args.output_topic or cfg["bag.output_topic"],
-            args.input_topic or cfg["bag.input_topic"],
-            cfg["bag.state_topic"] if args.state_topic is None else args.state_topic)
+    return (args.output_topic or cfg.bag.output_topic,
+            args.input_topic or cfg.bag.input_topic,
+            cfg.bag.state_topic if args.state_topic is None else args.state_topic)
 
 
 def format_headline(h: Dict[str, float]) -> str:

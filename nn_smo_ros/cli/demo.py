@@ -60,7 +60,7 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     model_path = save_trained(model, out / "gain_network.pt")
     plot_loss_curve(model.result.history, out / "loss.png",
                     title=f"training loss: {cfg.plant.name}")
-    print(f"[2/3] evaluating on {cfg['evaluation.trajectories']} held-out initial conditions",
+    print(f"[2/3] evaluating on {cfg.evaluation.trajectories} held-out initial conditions",
           file=sys.stderr)
     ev = evaluate(cfg, model.gain_network, model.metadata)
     figures = write_evaluation_figures(cfg, ev, out, "estimate")
@@ -70,8 +70,8 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     print("[3/3] results", file=sys.stderr)
     print(f"{cfg.plant!r}: trained in {model.result.wall_time_s:.1f} s "
           f"(best loss {model.result.best_loss:.3e}); held-out metrics, "
-          f"{ev.metrics['trajectories']} conditions over {cfg['evaluation.horizon']} s, "
-          f"after-transient window t >= {cfg['evaluation.transient']} s:")
+          f"{ev.metrics['trajectories']} conditions over {cfg.evaluation.horizon} s, "
+          f"after-transient window t >= {cfg.evaluation.transient} s:")
     print(format_headline(headline(ev.metrics)))
     print(f"model {model_path}\nfigures {', '.join(str(p) for p in figures)}, {out / 'loss.png'}")
     return 0
@@ -82,12 +82,12 @@ def ros_main(cfg, args) -> int:
     from .ros_demo import run_ros_demo  # imports rclpy only when the demo needs it
     config_path = resolve_share_file(args.config, "config")
     print(f"running plant_simulator_node and observer_node for {args.horizon} s of simulated "
-          f"time ({cfg.plant!r}, {config_path}, model {cfg['observer.model']})", file=sys.stderr)
+          f"time ({cfg.plant!r}, {config_path}, model {cfg.observer.model})", file=sys.stderr)
     result = run_ros_demo(cfg, config_path, args.output_dir, args.rate_factor, args.horizon)
     write_json(result, args.output_dir / "ros_demo_metrics.json")
     print(f"{result['matched_samples']} estimates matched to the true state "
           f"(messages per topic: {result['messages']}); after-transient window "
-          f"t >= {cfg['evaluation.transient']} s:")
+          f"t >= {cfg.evaluation.transient} s:")
     print(format_headline(result["headline"]))
     print(f"figure {result['figure']}\nlogs {args.output_dir}/observer.log, "
           f"{args.output_dir}/simulator.log")

@@ -72,9 +72,9 @@ def bag_scorecard(cfg, module, args, stem: str) -> int:
     from ..plotting import plot_scorecard
     _, data = load_bag_data(cfg, [args.bag], *bag_topics(cfg, args))
     piece = max(data.pieces, key=lambda p: p.t.shape[0])
-    dt, integrator = cfg["simulation.dt"], cfg["observer.integrator"]
+    dt, integrator = cfg.dt, cfg.observer.integrator
     steps = max(1, int(round(args.ahead / dt)))
-    start = min(int(round(cfg["evaluation.transient"] / dt)), piece.t.shape[0] - steps - 2)
+    start = min(int(round(cfg.evaluation.transient / dt)), piece.t.shape[0] - steps - 2)
     if start < 0:
         raise ConfigError(f"bag '{args.bag}': {piece.t.shape[0]} samples are too few for a "
                           f"{args.ahead} s prediction")
@@ -87,7 +87,7 @@ def bag_scorecard(cfg, module, args, stem: str) -> int:
         ours = observer_for(cfg, module).rollout(t, u, y, xhat0).xhat
     params, ekf, scores, ekf_cov = tune_kalman_state_free(
         cfg.plant, ExtendedKalmanFilter, u, y, xhat0, dt, integrator, steps, start)
-    mode = "riccati" if isinstance(module, RiccatiGain) else cfg["observer.mode"]
+    mode = "riccati" if isinstance(module, RiccatiGain) else cfg.observer.mode
     scored = [card(f"observer ({mode})", {}, cfg.plant, u, y, ours, steps, dt, integrator,
                    start, x),
               card("EKF, tuned from the bag alone", params, cfg.plant, u, y, ekf, steps, dt,
@@ -124,24 +124,24 @@ def bag_scorecard(cfg, module, args, stem: str) -> int:
 def main_body(argv: Optional[List[str]] = None) -> int:
     args = build_parser().parse_args(argv)
     cfg = config_from_args(args)
-    name = args.model or cfg["observer.model"]
+    name = args.model or cfg.observer.model
     if not name:
         raise ConfigError(f"no model to evaluate: give --model, or set observer.model in "
                           f"{cfg.source}")
     path = resolve_share_file(name, "models")
-    module, metadata = load_model(path, cfg["observer.model_sha256"])
+    module, metadata = load_model(path, cfg.observer.model_sha256)
     if metadata["format"] == RICCATI_FORMAT:  # its constants, in the learned Riccati observer
         module = riccati_gain_from_model(module, metadata)
     if args.bag is not None:
-        for difference in check_model(metadata, cfg.plant, cfg["simulation.dt"],
-                                      cfg["observer.integrator"], source=f"model file '{path}'",
-                                      accept_params=cfg["observer.accept_model_params"]):
+        for difference in check_model(metadata, cfg.plant, cfg.dt,
+                                      cfg.observer.integrator, source=f"model file '{path}'",
+                                      accept_params=cfg.observer.accept_model_params):
             print(f"warning: model trained for another plant: {difference}", file=sys.stderr)
         return bag_scorecard(cfg, module, args, Path(path).stem)
     ev = evaluate(cfg, module, metadata, count=args.trajectories)
     print(f"{cfg.plant!r}, model {path}, {ev.metrics['trajectories']} held-out conditions, "
-          f"{cfg['evaluation.horizon']} s, "
-          f"after-transient window t >= {cfg['evaluation.transient']} s")
+          f"{cfg.evaluation.horizon} s, "
+          f"after-transient window t >= {cfg.evaluation.transient} s")
     print(format_headline(headline(ev.metrics)))
     for p in write_evaluation_figures(cfg, ev, args.figures, Path(path).stem):
         print(f"  figure {p}")

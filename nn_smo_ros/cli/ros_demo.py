@@ -78,7 +78,7 @@ def run_ros_demo(cfg: Config, config_path: Path, out: Path, rate_factor: float =
     t = t - t[0]
     plant = cfg.plant
     metrics = estimation_metrics(t, x[None], xhat[None], plant.state_names,
-                                 cfg["evaluation.transient"], cfg["evaluation.threshold"])
+                                 cfg.evaluation.transient, cfg.evaluation.threshold)
     figure = plot_estimates(t, x, xhat, plant.state_names, out / "ros_demo_estimate.png",
                             title=f"{plant.name} over ROS 2: observer_node vs true_state",
                             measured=plant.measured_states)

@@ -67,14 +67,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _what(cfg) -> str:
     return ("learned Riccati gain (run it with observer.mode: riccati)"
-            if cfg["training.design"] == "riccati" else "gain network")
+            if cfg.training.design == "riccati" else "gain network")
 
 
 def main_body(argv: Optional[List[str]] = None) -> int:
     args = build_parser().parse_args(argv)
     cfg = config_from_args(args)
     output = args.output or cfg.model_output_path()
-    named = args.output is not None or bool(cfg["training.output"])
+    named = args.output is not None or bool(cfg.training.output)
     # Checked before training: a default the user did not name must not replace a file.
     if not named and output.exists() and not args.force:
         raise ConfigError(f"'{output}' exists and no output was named; refusing to overwrite "
@@ -115,7 +115,7 @@ def main_body(argv: Optional[List[str]] = None) -> int:
                                       "(true state from the bag)",
                                 measured=plant.measured_states)
         print(f"evaluation against the recorded true state ({evaluation.t[-1]:.1f} s, "
-              f"after-transient window t >= {cfg['evaluation.transient']} s):\n"
+              f"after-transient window t >= {cfg.evaluation.transient} s):\n"
               f"{format_headline(headline(evaluation.metrics))}\n  figure {figure}")
     return 0
 

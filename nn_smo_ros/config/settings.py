@@ -16,10 +16,23 @@
 from __future__ import annotations
 
 import difflib
+from dataclasses import fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
-from .groups import PLANT_PARAM_PREFIX, SPECS, TRUTH_PARAM_PREFIX
+from .groups import GROUP_PARAMETERS, PLANT_PARAM_PREFIX, SPECS, TRUTH_PARAM_PREFIX
+from .groups.bag import BagParameters
+from .groups.evaluation import EvaluationParameters
+from .groups.fleet import FleetParameters
+from .groups.gain_network import GainNetworkParameters
+from .groups.input_signal import InputParameters
+from .groups.observer import ObserverParameters
+from .groups.player import PlayerParameters
+from .groups.qos import QosParameters
+from .groups.recorder import RecorderParameters
+from .groups.simulation import SimulationParameters
+from .groups.simulator import SimulatorParameters
+from .groups.training import TrainingParameters
 from .schema import ConfigError, ParamSpec
 
 if TYPE_CHECKING:  # the core (and torch) load only when a builder below runs
@@ -55,6 +68,7 @@ class Config:
                  declared: Optional[Sequence[str]] = None) -> None:
         self.source = source
         self.declared = None if declared is None else frozenset(declared)
+        self._groups: Dict[str, Any] = {}  # the typed views, built once (values never change)
         self.specs = {**SPECS, **{s.name: s for s in extra_specs}}
         self.values: Dict[str, Any] = {k: s.default for k, s in self.specs.items()}
         plant_params: Dict[str, float] = {}
@@ -113,13 +127,13 @@ class Config:
             raise ConfigError(f"{source}: the initial estimate observer.xhat0 lies outside the "
                               f"estimate's saturation box ({', '.join(outside)}; box "
                               f"{list(bounds.lower)} to {list(bounds.upper)})")
-        if self.declares("training.horizon") and self["training.late_output_weight"] > 0 and \
-                self["training.late_start"] >= self["training.horizon"]:
-            raise ConfigError(f"{source}: training.late_start = {self['training.late_start']} s "
-                              f"must be below training.horizon = {self['training.horizon']} s "
+        if self.declares("training.horizon") and self.training.late_output_weight > 0 and \
+                self.training.late_start >= self.training.horizon:
+            raise ConfigError(f"{source}: training.late_start = {self.training.late_start} s "
+                              f"must be below training.horizon = {self.training.horizon} s "
                               "(MSE_late would have no sample)")
         if self.declares("gain_network.structure") and \
-                self["gain_network.structure"] == "high_gain" and self.plant.m != 1:
+                self.gain_network.structure == "high_gain" and self.plant.m != 1:
             raise ConfigError(f"{source}: gain_network.structure 'high_gain' needs a plant with "
                               f"one output; '{self.plant.name}' has m = {self.plant.m} "
                               f"{self.plant.output_names}")
@@ -130,6 +144,87 @@ class Config:
                               "declares nn_smo_ros.config.NODE_PARAMETERS): a bug, please "
                               "report it")
         return self.values[name]
+
+    def _group(self, group: str) -> Any:
+        """Return the typed view of one group (:data:`.groups.GROUP_PARAMETERS`), built once."""
+        view = self._groups.get(group)
+        if view is None:
+            names = [(f.name, f"{group}.{f.name}") for f in fields(GROUP_PARAMETERS[group])]
+            undeclared = [name for _, name in names if not self.declares(name)]
+            if undeclared:
+                raise ConfigError(f"{self.source}: this node does not declare "
+                                  f"{', '.join(undeclared)} of the '{group}' group (it declares "
+                                  "nn_smo_ros.config.NODE_PARAMETERS): a bug, please report it")
+            view = self._groups[group] = GROUP_PARAMETERS[group](**{
+                key: tuple(self.values[name]) if isinstance(self.values[name], list)
+                else self.values[name] for key, name in names})
+        return view
+
+    # ---- the groups, typed (plant.* is read through :attr:`plant`, the model it builds) --
+    @property
+    def dt(self) -> float:
+        """Return the sample period ``simulation.dt`` (s), which observer nodes declare alone."""
+        return self["simulation.dt"]
+
+    @property
+    def simulation(self) -> SimulationParameters:
+        """Return the ``simulation.*`` values."""
+        return self._group("simulation")
+
+    @property
+    def input(self) -> InputParameters:
+        """Return the ``input.*`` values (the input signal; :meth:`input_signal` builds it)."""
+        return self._group("input")
+
+    @property
+    def observer(self) -> ObserverParameters:
+        """Return the ``observer.*`` values."""
+        return self._group("observer")
+
+    @property
+    def fleet(self) -> FleetParameters:
+        """Return the ``fleet.*`` values."""
+        return self._group("fleet")
+
+    @property
+    def qos(self) -> QosParameters:
+        """Return the ``qos.*`` values."""
+        return self._group("qos")
+
+    @property
+    def simulator(self) -> SimulatorParameters:
+        """Return the ``simulator.*`` values (plant_simulator_node's)."""
+        return self._group("simulator")
+
+    @property
+    def gain_network(self) -> GainNetworkParameters:
+        """Return the ``gain_network.*`` values."""
+        return self._group("gain_network")
+
+    @property
+    def training(self) -> TrainingParameters:
+        """Return the ``training.*`` values."""
+        return self._group("training")
+
+    @property
+    def bag(self) -> BagParameters:
+        """Return the ``bag.*`` values."""
+        return self._group("bag")
+
+    @property
+    def recorder(self) -> RecorderParameters:
+        """Return the ``recorder.*`` values (bag_recorder's)."""
+        return self._group("recorder")
+
+    @property
+    def player(self) -> PlayerParameters:
+        """Return the ``player.*`` values (bag_player's)."""
+        return self._group("player")
+
+    @property
+    def evaluation(self) -> EvaluationParameters:
+        """Return the ``evaluation.*`` values."""
+        return self._group("evaluation")
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> "Config":
         """Return a copy with some values replaced (validated again)."""
@@ -211,10 +306,10 @@ class Config:
         """Return the configured input signal for the plant's p inputs."""
         from ..core.signals import InputSignal
         try:
-            return InputSignal(kind=self["input.kind"], p=self.plant.p, value=self["input.value"],
-                               u_max=self["input.u_max"], u_min=self["input.u_min"],
-                               frequency=self["input.frequency"],
-                               amplitude=self["input.amplitude"], offset=self["input.offset"])
+            return InputSignal(kind=self.input.kind, p=self.plant.p, value=self.input.value,
+                               u_max=self.input.u_max, u_min=self.input.u_min,
+                               frequency=self.input.frequency,
+                               amplitude=self.input.amplitude, offset=self.input.offset)
         except ValueError as err:
             raise ConfigError(f"{self.source}: {err}") from err
 
@@ -225,8 +320,8 @@ class Config:
         n values each (state units; both [] = no box): ``observer.estimate_lower/upper`` when
         set, else the plant's ``state_range``, unless ``observer.estimate_saturation`` is false.
         """
-        lower, upper = list(self["observer.estimate_lower"]), list(self["observer.estimate_upper"])
-        if not self["observer.estimate_saturation"]:
+        lower, upper = list(self.observer.estimate_lower), list(self.observer.estimate_upper)
+        if not self.observer.estimate_saturation:
             if lower or upper:
                 raise ConfigError(f"{self.source}: observer.estimate_saturation is false but "
                                   "observer.estimate_lower/upper are set: set one or the other")
@@ -243,8 +338,9 @@ class Config:
         :class:`~nn_smo_ros.core.fleet.FleetObserver`: ``max_gap``, ``gap_policy``,
         ``backward_reset`` and ``fast_path``.
         """
-        return {key: self[f"observer.{key}"]
-                for key in ("max_gap", "gap_policy", "backward_reset", "fast_path")}
+        observer = self.observer
+        return {"max_gap": observer.max_gap, "gap_policy": observer.gap_policy,
+                "backward_reset": observer.backward_reset, "fast_path": observer.fast_path}
 
     def stamp_gate(self, dt: float):
         """
@@ -253,20 +349,20 @@ class Config:
         A jump shorter than five model steps ``dt`` (s) is never an outlier.
         """
         from ..core.online import StampGate
-        return StampGate(max(self["observer.time_jump"], 5 * dt), self["observer.backward_reset"],
-                         self["observer.time_jump_confirm"])
+        return StampGate(max(self.observer.time_jump, 5 * dt), self.observer.backward_reset,
+                         self.observer.time_jump_confirm)
 
     def observer_settings(self, dt: Optional[float] = None) -> ObserverSettings:
         """Observer settings; ``dt`` defaults to ``simulation.dt``."""
         from ..core.observer import ObserverSettings
         try:
             return ObserverSettings(
-                dt=float(dt if dt is not None else self["simulation.dt"]),
-                k0=self["observer.k0"], alpha=self["observer.alpha"],
-                boundary_layer=self["observer.boundary_layer"],
-                integrator=self["observer.integrator"], mode=self["observer.mode"],
-                constant_gain=list(self["observer.constant_gain"]),
-                divergence_bound=self["observer.divergence_bound"],
+                dt=float(dt if dt is not None else self.dt),
+                k0=self.observer.k0, alpha=self.observer.alpha,
+                boundary_layer=self.observer.boundary_layer,
+                integrator=self.observer.integrator, mode=self.observer.mode,
+                constant_gain=list(self.observer.constant_gain),
+                divergence_bound=self.observer.divergence_bound,
                 estimate_lower=self.estimate_box()[0], estimate_upper=self.estimate_box()[1])
         except ValueError as err:
             raise ConfigError(f"{self.source}: {err}") from err
@@ -279,8 +375,8 @@ class Config:
         they are the model file's, learned with Q, R and P0.
         """
         from ..core.choices import FILTER_MODES
-        if self["observer.mode"] in FILTER_MODES:
-            raise ConfigError(f"in observer.mode '{self['observer.mode']}' the SMC term's "
+        if self.observer.mode in FILTER_MODES:
+            raise ConfigError(f"in observer.mode '{self.observer.mode}' the SMC term's "
                               "constants are the model file's (learned with Q, R and P0); "
                               "retrain to change them")
         return self.observer_settings()
@@ -294,9 +390,9 @@ class Config:
         """
         from ..core.baselines import FilterSettings
         lower, upper = self.estimate_box()
-        return FilterSettings(dt=float(dt if dt is not None else self["simulation.dt"]),
-                              integrator=self["observer.integrator"],
-                              divergence_bound=self["observer.divergence_bound"],
+        return FilterSettings(dt=float(dt if dt is not None else self.dt),
+                              integrator=self.observer.integrator,
+                              divergence_bound=self.observer.divergence_bound,
                               estimate_lower=lower, estimate_upper=upper)
 
     def training_settings(self) -> TrainingSettings:
@@ -307,22 +403,22 @@ class Config:
                 "ahead_weight", "log_output_weight", "log_output_floor", "late_output_weight",
                 "late_start", "grad_clip", "seed")
         return TrainingSettings(
-            **{k: self[f"training.{k}"] for k in keys},
-            ahead_steps=int(round(self["training.ahead_horizon"] / self["simulation.dt"])))
+            **{k: getattr(self.training, k) for k in keys},
+            ahead_steps=int(round(self.training.ahead_horizon / self.dt)))
 
     def gain_network_spec(self) -> Dict[str, Any]:
         """Keyword arguments of :class:`GainNetwork` (beyond n, m, p)."""
         from ..core.baselines import high_gain_chain
-        return {"features": list(self["gain_network.features"]),
-                "hidden_width": self["gain_network.hidden_width"],
-                "hidden_layers": self["gain_network.hidden_layers"],
-                "output_activation": self["gain_network.output_activation"],
-                "output_scale": self["gain_network.output_scale"],
-                "output_init": self["gain_network.output_init"],
-                "structure": self["gain_network.structure"],
-                "theta_init": self["gain_network.theta_init"],
+        return {"features": list(self.gain_network.features),
+                "hidden_width": self.gain_network.hidden_width,
+                "hidden_layers": self.gain_network.hidden_layers,
+                "output_activation": self.gain_network.output_activation,
+                "output_scale": self.gain_network.output_scale,
+                "output_init": self.gain_network.output_init,
+                "structure": self.gain_network.structure,
+                "theta_init": self.gain_network.theta_init,
                 "chain": (high_gain_chain(self.plant)
-                          if self["gain_network.structure"] == "high_gain" else [])}
+                          if self.gain_network.structure == "high_gain" else [])}
 
     def model_output_path(self) -> Path:
         """
@@ -334,10 +430,10 @@ class Config:
         Never under ``models/``: a trainer run in a checkout replaced a shipped model. The
         shipped ones are written only where the user names them (``--output models/...``).
         """
-        if self["training.output"]:
-            return Path(self["training.output"])
-        if self["observer.model"]:  # the file name the observer of this configuration loads
-            return Path(Path(self["observer.model"]).name)
+        if self.training.output:
+            return Path(self.training.output)
+        if self.observer.model:  # the file name the observer of this configuration loads
+            return Path(Path(self.observer.model).name)
         plant = self.plant
         default = f"{plant.name}{'_' + plant.output_variant if plant.output_variant else ''}.pt"
         return Path(default.replace("+", "_plus_"))

@@ -68,8 +68,8 @@ def fleet_namespaces(cfg: Config) -> List[str]:
     shard's share of it (``fleet.shard``, :mod:`~nn_smo_ros.core.shards`). ConfigError if
     there are none or they are bad.
     """
-    names = list(cfg["fleet.namespaces"]) or [
-        f"/{cfg['fleet.prefix']}{i}" for i in range(cfg["fleet.count"])]
+    names = list(cfg.fleet.namespaces) or [
+        f"/{cfg.fleet.prefix}{i}" for i in range(cfg.fleet.count)]
     names = ["/" + n.strip("/") for n in names]
     if not names:
         raise ConfigError("the fleet has no plants: set fleet.namespaces (e.g. ['/plant0', "
@@ -82,11 +82,11 @@ def fleet_namespaces(cfg: Config) -> List[str]:
     if duplicated:
         raise ConfigError(f"fleet namespaces {duplicated} are listed twice")
     try:
-        mine = shard_of(names, cfg["fleet.shard"])
+        mine = shard_of(names, cfg.fleet.shard)
     except ValueError as err:
         raise ConfigError(str(err)) from None
     if not mine:
-        raise ConfigError(f"fleet.shard '{cfg['fleet.shard']}' has no plant: the fleet has "
+        raise ConfigError(f"fleet.shard '{cfg.fleet.shard}' has no plant: the fleet has "
                           f"only {len(names)}")
     return mine
 
@@ -104,7 +104,7 @@ class FleetObserverNode(Node):
         self.namespaces = fleet_namespaces(cfg)
         self.fleet = FleetObserver(built.observer, cfg.xhat0, len(self.namespaces),
                                    **cfg.online_policies())
-        in_qos = measurement_qos(cfg["qos.reliability"], cfg["qos.depth"])
+        in_qos = measurement_qos(cfg.qos.reliability, cfg.qos.depth)
         self.publishers_by_plant = []
         self.stats = EstimatorStatistics()  # shared with observer_node, as its diagnostics
         self.reject_log = RejectLog()
@@ -122,18 +122,18 @@ class FleetObserverNode(Node):
                                          event_callbacks=subscription_callbacks(
                                              self, topic, in_qos, qos_incompatible))
             self.publishers_by_plant.append(EstimatePublishers(
-                self, self.plant, cfg["qos.depth"], qos_incompatible, prefix=ns))
+                self, self.plant, cfg.qos.depth, qos_incompatible, prefix=ns))
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.pending: list = []   # (plant index, stamp s, values, incoming header)
         self.last_arrival = np.full(len(self.namespaces), np.nan)  # monotonic s
         self.batch_sizes = deque(maxlen=2000)
-        period = cfg["fleet.tick_period"] or settings.dt
+        period = cfg.fleet.tick_period or settings.dt
         self.create_timer(period, self._tick)
-        self.create_timer(cfg["observer.diagnostics_period"], self._publish_diagnostics)
+        self.create_timer(cfg.observer.diagnostics_period, self._publish_diagnostics)
         self.get_logger().info(
             f"observing {len(self.namespaces)} plants {self.namespaces[:3]}"
             f"{' ...' if len(self.namespaces) > 3 else ''} of {self.plant!r}, mode "
-            f"'{cfg['observer.mode']}' ({built.description}), model "
+            f"'{cfg.observer.mode}' ({built.description}), model "
             f"{watch.path if watch else 'none'}, "
             f"{'per-plant' if self.fleet.filters else 'batched'} {self.fleet.backend} step "
             f"every {period} s")
@@ -156,7 +156,7 @@ class FleetObserverNode(Node):
             t, y = from_joint_state(msg, self.plant.output_names)
             self.fleet.plants[index].check_far_future(
                 t, self.get_clock().now().nanoseconds * 1e-9,
-                self.cfg["observer.future_tolerance"])
+                self.cfg.observer.future_tolerance)
         except Rejected as r:
             self._reject(r.reason, r.detail, f"{self.namespaces[index]}/{MEASURED_OUTPUT}")
             return
@@ -184,7 +184,7 @@ class FleetObserverNode(Node):
 
     def _publish_diagnostics(self) -> None:
         report = fleet_report(self.stats, self.namespaces, self.last_arrival,
-                              self.cfg["observer.stale_after"], self.batch_sizes,
+                              self.cfg.observer.stale_after, self.batch_sizes,
                               self.fleet.backend)
         self.pub_diag.publish(diagnostic_array(
             report, f"{self.get_name()}: fleet state observer", self.model_id,

@@ -63,39 +63,39 @@ class ObserverNode(Node):
         self.observer, self.model_watch, self.model_id = (built.observer, built.model_watch,
                                                           built.model_id)
         self.online = OnlineObserver(self.observer, cfg.xhat0, **cfg.online_policies())
-        if cfg["observer.fast_path"] and self.online.backend != "numpy":
+        if cfg.observer.fast_path and self.online.backend != "numpy":
             self.get_logger().warn(f"NumPy fast path not used, stepping through torch: "
                                    f"{self.online.fast_path_problem}")
         self.online.warm_up()
         self.queue = MeasurementQueue(
-            self.online, cfg.stamp_gate(self.online.dt), cfg["observer.input_wait"],
+            self.online, cfg.stamp_gate(self.online.dt), cfg.observer.input_wait,
             self._use_measurement,
             lambda t, item, detail: self._reject("stamp_outlier", detail, MEASURED_OUTPUT),
             self._take_pending_inputs)
-        self.dropout = DropoutPrediction(self.online, cfg["observer.predict_after"])
+        self.dropout = DropoutPrediction(self.online, cfg.observer.predict_after)
         self.stats = EstimatorStatistics()
         # Subscribed before anything is advertised: whoever sees estimated_state can rely
         # on the observer listening already (and on /diagnostics saying 'ready').
         self.inputs = MeasurementSubscriptions(
-            self, self.plant, cfg["qos.reliability"], cfg["qos.depth"],
-            cfg["observer.publisher_policy"] == "exclusive", self.stats.qos_incompatible,
+            self, self.plant, cfg.qos.reliability, cfg.qos.depth,
+            cfg.observer.publisher_policy == "exclusive", self.stats.qos_incompatible,
             self._on_measurement, self._on_input, self.get_logger().warn)
         self.status = ObserverStatus(self.stats, self.dropout, self.queue, self.inputs.topics,
-                                     cfg["observer.stale_after"], self.inputs.policy)
-        self.estimates = EstimatePublishers(self, self.plant, cfg["qos.depth"],
+                                     cfg.observer.stale_after, self.inputs.policy)
+        self.estimates = EstimatePublishers(self, self.plant, cfg.qos.depth,
                                             self.stats.qos_incompatible)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(Trigger, "~/reset", self._on_reset, qos_profile=service_qos())
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.create_timer(cfg["observer.diagnostics_period"], self._publish_diagnostics)
+        self.create_timer(cfg.observer.diagnostics_period, self._publish_diagnostics)
         if self.queue.input_wait > 0:  # releases measurements whose input wait ran out
             self.create_timer(self.queue.input_wait, lambda: self.queue.poll(time.monotonic()))
-        if cfg["observer.predict_after"] > 0:  # at the model rate on the node's clock
+        if cfg.observer.predict_after > 0:  # at the model rate on the node's clock
             self.create_timer(self.online.dt, self._predict_tick)
-        self.info = {"model": self.model_id, "mode": cfg["observer.mode"],  # for /diagnostics
+        self.info = {"model": self.model_id, "mode": cfg.observer.mode,  # for /diagnostics
                      "plant": f"{self.plant.name} (y = {', '.join(self.plant.output_names)})",
                      "step_backend": self.online.backend}
-        self.get_logger().info(built.summary(cfg["observer.mode"], self.online.backend))
+        self.get_logger().info(built.summary(cfg.observer.mode, self.online.backend))
 
     def _reject(self, reason: str, detail: str, topic: str) -> None:
         if message := self.status.rejected(reason, detail, topic):
@@ -122,7 +122,7 @@ class ObserverNode(Node):
         now = self.get_clock().now().nanoseconds
         try:
             t, y = from_joint_state(msg, self.plant.output_names)
-            self.online.check_far_future(t, now * 1e-9, self.cfg["observer.future_tolerance"])
+            self.online.check_far_future(t, now * 1e-9, self.cfg.observer.future_tolerance)
         except Rejected as r:
             self._reject(r.reason, r.detail, MEASURED_OUTPUT)
             return

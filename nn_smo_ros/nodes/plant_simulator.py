@@ -76,9 +76,9 @@ class PlantSimulatorNode(Node):
         cfg = self.cfg
         self.plant = cfg.truth_plant  # the model's, with simulation.plant_params
         self.signal = cfg.input_signal()
-        self.dt = cfg["simulation.dt"]
-        self.horizon = cfg["simulation.horizon"]
-        qos = measurement_qos(cfg["qos.reliability"], cfg["qos.depth"])
+        self.dt = cfg.dt
+        self.horizon = cfg.simulation.horizon
+        qos = measurement_qos(cfg.qos.reliability, cfg.qos.depth)
         # A subscriber whose QoS cannot match (e.g. reliable against best effort) gets
         # nothing, silently: warn naming the topic and the policy, count per topic.
         self.qos_incompatible = Counter()
@@ -87,15 +87,15 @@ class PlantSimulatorNode(Node):
                 self, topic, qos, self.qos_incompatible))
             for topic in (MEASURED_OUTPUT, INPUT, TRUE_STATE))
         self.pub_clock = (self.create_publisher(Clock, "/clock", 10)
-                          if cfg["simulator.publish_clock"] else None)
+                          if cfg.simulator.publish_clock else None)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self._restart()
         self.finished = False
         self._waiting_since = time.monotonic()
-        self.timer = self.create_timer(self.dt / cfg["simulator.rate_factor"], self._tick)
+        self.timer = self.create_timer(self.dt / cfg.simulator.rate_factor, self._tick)
         self.get_logger().info(
             f"simulating {self.plant!r} at dt = {self.dt} s, x0 = {cfg.x0}, "
-            f"{cfg['simulator.rate_factor']}x real time, "
+            f"{cfg.simulator.rate_factor}x real time, "
             + (f"horizon {self.horizon} s" if self.horizon > 0
                else "until stopped (simulation.horizon = 0)"))
 
@@ -103,9 +103,9 @@ class PlantSimulatorNode(Node):
         cfg = self.cfg
         self.sim = PlantSimulator(
             self.plant, torch.tensor([cfg.x0], dtype=torch.float64), self.dt,
-            cfg["simulation.integrator"], cfg["simulation.process_noise_std"],
-            cfg["simulation.measurement_noise_std"], cfg["simulation.seed"],
-            cfg["simulation.substeps"])
+            cfg.simulation.integrator, cfg.simulation.process_noise_std,
+            cfg.simulation.measurement_noise_std, cfg.simulation.seed,
+            cfg.simulation.substeps)
         self.k = 0
         self._reset_time_origin()
 
@@ -114,7 +114,7 @@ class PlantSimulatorNode(Node):
         # (wall-based stamps would then run ahead of the wall clock: far-future to the
         # observer), else wall time at the start plus t_k.
         self.t_origin = (SIM_TIME_ORIGIN if self.pub_clock is not None
-                         or self.cfg["simulator.rate_factor"] > 1.0
+                         or self.cfg.simulator.rate_factor > 1.0
                          else self.get_clock().now().nanoseconds * 1e-9)
 
     def _on_reset(self, request, response):
@@ -125,10 +125,10 @@ class PlantSimulatorNode(Node):
         return response
 
     def _ready(self) -> bool:
-        wanted = self.cfg["simulator.wait_for_subscribers"]
+        wanted = self.cfg.simulator.wait_for_subscribers
         if wanted <= 0 or self.pub_y.get_subscription_count() >= wanted:
             return True
-        if time.monotonic() - self._waiting_since > self.cfg["simulator.wait_timeout"]:
+        if time.monotonic() - self._waiting_since > self.cfg.simulator.wait_timeout:
             self.get_logger().warn(f"only {self.pub_y.get_subscription_count()} of {wanted} "
                                    "subscribers after the wait timeout; starting anyway")
             self.cfg = self.cfg.with_overrides({"simulator.wait_for_subscribers": 0})
@@ -139,7 +139,7 @@ class PlantSimulatorNode(Node):
 
     def _drain(self) -> None:
         """Let every reliable subscriber acknowledge the last samples (drain_timeout)."""
-        timeout = self.cfg["simulator.drain_timeout"]
+        timeout = self.cfg.simulator.drain_timeout
         if timeout > 0:
             wait_for_acknowledgements((self.pub_y, self.pub_u, self.pub_x), timeout,
                                       self.get_logger().warn)

@@ -93,10 +93,10 @@ class BagPlayerNode(Node):
         super().__init__(node_name, **kwargs)
         cfg = declare_config(self, "bag_player")
         self.cfg = cfg
-        if not cfg["player.bag"]:
+        if not cfg.player.bag:
             raise ConfigError("no bag to play: give one (bag_player BAG, or player.bag)")
         try:
-            self.reader = BagReader(cfg["player.bag"])
+            self.reader = BagReader(cfg.player.bag)
         except BagError as err:
             raise ConfigError(str(err)) from None
         for problem in self.reader.problems:
@@ -105,9 +105,9 @@ class BagPlayerNode(Node):
             # Before any topic selection: ros2 bag play refuses the whole bag at open.
             self.reader.require_serialization()
         except BagError as err:
-            raise ConfigError(f"cannot play {cfg['player.bag']}: {err}") from None
-        remap = parse_remaps(cfg["player.remap"])
-        selected = cfg["player.topics"]
+            raise ConfigError(f"cannot play {cfg.player.bag}: {err}") from None
+        remap = parse_remaps(cfg.player.remap)
+        selected = cfg.player.topics
         missing = [t for t in selected if t not in self.reader.topics]
         if missing:
             raise ConfigError(f"player.topics {missing} are not in the bag; it has: "
@@ -125,13 +125,13 @@ class BagPlayerNode(Node):
                 msg_type, remap.get(name, name), playback_qos(info.offered_qos))
         self.messages = [m for m in self.reader.messages(self.publishers_by_topic)]
         if not self.messages:
-            raise ConfigError(f"nothing to play in {cfg['player.bag']} "
+            raise ConfigError(f"nothing to play in {cfg.player.bag} "
                               f"({self.reader.describe_topics()})")
-        self.rate = cfg["player.rate"]
-        self.loop = cfg["player.loop"]
-        self.clock_pub = (self.create_publisher(Clock, "/clock", 10) if cfg["player.clock"]
+        self.rate = cfg.player.rate
+        self.loop = cfg.player.loop
+        self.clock_pub = (self.create_publisher(Clock, "/clock", 10) if cfg.player.clock
                           else None)
-        self.clock_period_ns = int(1e9 / cfg["player.clock"]) if cfg["player.clock"] else 0
+        self.clock_period_ns = int(1e9 / cfg.player.clock) if cfg.player.clock else 0
         self.published = 0
         self.loops = 0
         self.finished = False
@@ -156,10 +156,10 @@ class BagPlayerNode(Node):
         ``player.wait_for_subscribers``, overridden per topic by ``player.wait_for_topics``
         entries 'TOPIC=N' (TOPIC as in the bag or as remapped).
         """
-        wanted = {name: self.cfg["player.wait_for_subscribers"]
+        wanted = {name: self.cfg.player.wait_for_subscribers
                   for name in self.publishers_by_topic}
         published = {pub.topic_name: name for name, pub in self.publishers_by_topic.items()}
-        for entry in self.cfg["player.wait_for_topics"]:
+        for entry in self.cfg.player.wait_for_topics:
             topic, sep, count = entry.rpartition("=")
             name = topic if topic in wanted else published.get(topic)
             if not sep or not count.strip().isdigit() or name is None:
@@ -192,7 +192,7 @@ class BagPlayerNode(Node):
                 waited = now - self._started_at
                 what = ", ".join(f"{self.publishers_by_topic[n].topic_name} {have} of {want}"
                                  for n, (have, want) in sorted(short.items()))
-                timeout = self.cfg["player.wait_timeout"]
+                timeout = self.cfg.player.wait_timeout
                 if timeout <= 0 or waited <= timeout:
                     if now >= self._next_wait_log:
                         self._next_wait_log = now + 5.0
@@ -208,7 +208,7 @@ class BagPlayerNode(Node):
                 for n in sorted(self.publishers_by_topic)))
         # A publisher sees a subscriber before that subscriber has matched it, and a
         # volatile subscriber misses what came before: the delay lets both sides match.
-        return now - self._subscribed_at >= self.cfg["player.delay"]
+        return now - self._subscribed_at >= self.cfg.player.delay
 
     def _tick(self) -> None:
         if self.finished:

@@ -102,22 +102,22 @@ class BagRecorderNode(Node):
         self.writer: Optional[BagWriter] = None
         cfg = declare_config(self, "bag_recorder")
         self.cfg = cfg
-        output = cfg["recorder.output"] or time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
-        explicit = cfg["recorder.topics"]
-        self.all_topics = cfg["recorder.all_topics"]
+        output = cfg.recorder.output or time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+        explicit = cfg.recorder.topics
+        self.all_topics = cfg.recorder.all_topics
         wanted = explicit if explicit else ([] if self.all_topics else list(OWN_TOPICS))
         self.wanted = {self.resolve_topic_name(t) for t in wanted}
         try:
-            self.writer = BagWriter(output, cfg["recorder.max_bag_size"],
-                                    cfg["recorder.max_bag_duration"], cfg["recorder.chunk_size"])
+            self.writer = BagWriter(output, cfg.recorder.max_bag_size,
+                                    cfg.recorder.max_bag_duration, cfg.recorder.chunk_size)
         except BagError as err:
             raise ConfigError(str(err)) from None
         self.counts: Counter = Counter()
         self._subs: Dict[str, object] = {}
         self._refused: set = set()
         self._subscribe_known_topics()
-        self.create_timer(cfg["recorder.discovery_period"], self._discover)
-        self.create_timer(cfg["recorder.flush_period"], self.writer.flush)
+        self.create_timer(cfg.recorder.discovery_period, self._discover)
+        self.create_timer(cfg.recorder.flush_period, self.writer.flush)
         self._discover()
         self.get_logger().info(
             f"recording to {self.writer.path}: "
@@ -128,8 +128,8 @@ class BagRecorderNode(Node):
         """Subscribe now to the wanted topics of the plant and the observer."""
         # Keep last: a burst larger than the history while this process lags is lost
         # (DDS overwrites the oldest unread sample), hence at least 1000, more on request.
-        depth = max(1000, self.cfg["qos.depth"])
-        qos = {"measurement": measurement_qos(self.cfg["qos.reliability"], depth),
+        depth = max(1000, self.cfg.qos.depth)
+        qos = {"measurement": measurement_qos(self.cfg.qos.reliability, depth),
                "estimate": estimate_qos(depth)}
         for topic, (type_name, kind) in OWN_TOPICS.items():
             name = self.resolve_topic_name(topic)
@@ -161,7 +161,7 @@ class BagRecorderNode(Node):
                 continue
             if name in self._subs or name in self._refused:
                 continue
-            if not (name in self.wanted or (self.all_topics and not self.cfg["recorder.topics"]
+            if not (name in self.wanted or (self.all_topics and not self.cfg.recorder.topics
                                             and name not in _SKIP)):
                 continue
             if len(types) != 1:

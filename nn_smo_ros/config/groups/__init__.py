@@ -31,6 +31,11 @@ GROUP_DESCRIPTIONS: Dict[str, str] = {
         m.__doc__.strip().splitlines()[0].split(": ", 1)[1].rstrip('"')
     for m in _MODULES}
 SPECS: Dict[str, ParamSpec] = {s.name: s for s in PARAMETERS}
+#: Each group's typed values (a frozen dataclass, one field per parameter), where it has
+#: one: ``plant.*`` is read through ``Config.plant``, the model it builds.
+GROUP_PARAMETERS: Dict[str, type] = {
+    m.PARAMETERS[0].name.split(".")[0]: getattr(m, name) for m in _MODULES
+    for name in dir(m) if name.endswith("Parameters") and name[0].isupper()}
 PLANT_PARAM_PREFIX = "plant.params."
 #: The simulated plant's own coefficients (the truth), where they differ from the model's.
 TRUTH_PARAM_PREFIX = "simulation.plant_params."

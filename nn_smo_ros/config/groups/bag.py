@@ -15,6 +15,7 @@
 """``bag.*``: Which topics a bag holds, and their names (training from bags)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Tuple
 
 from ..schema import ParamSpec
@@ -32,3 +33,14 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        "A sensor silence longer than this many dt cuts a recording into separate pieces",
        low=1.0),
 )
+
+
+@dataclass(frozen=True)
+class BagParameters:
+    """The ``bag.*`` values, validated and typed (``Config.bag``)."""
+
+    output_topic: str
+    input_topic: str
+    state_topic: str
+    validation_fraction: float
+    max_gap_steps: float

@@ -15,6 +15,7 @@
 """``evaluation.*``: Offline evaluation (nn_smo_train, nn_smo_evaluate, the research bench)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Tuple
 
 from ..schema import ParamSpec
@@ -33,3 +34,16 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("evaluation.named_xhat0", "float[]", [],
        "Observer state of the named test condition; [] = observer.xhat0"),
 )
+
+
+@dataclass(frozen=True)
+class EvaluationParameters:
+    """The ``evaluation.*`` values, validated and typed (``Config.evaluation``)."""
+
+    trajectories: int
+    horizon: float
+    seed: int
+    transient: float
+    threshold: float
+    named_x0: Tuple[float, ...]
+    named_xhat0: Tuple[float, ...]

@@ -15,6 +15,7 @@
 """``fleet.*``: fleet_observer_node: the plants it observes and its tick."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Tuple
 
 from ..schema import ParamSpec
@@ -35,3 +36,14 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        "Period (s) of the batched step over every plant with a new measurement; 0 = the "
        "model's dt (adds up to one period of latency)", low=0.0),
 )
+
+
+@dataclass(frozen=True)
+class FleetParameters:
+    """The ``fleet.*`` values, validated and typed (``Config.fleet``)."""
+
+    namespaces: Tuple[str, ...]
+    count: int
+    prefix: str
+    shard: str
+    tick_period: float

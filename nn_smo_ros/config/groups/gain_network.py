@@ -15,6 +15,7 @@
 """``gain_network.*``: The gain network's architecture (training)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Tuple
 
 from ...core.choices import FEATURES, OUTPUT_ACTIVATIONS, OUTPUT_INITS, STRUCTURES
@@ -42,3 +43,17 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        "High-gain theta (1/s) where the network outputs 0 (structure high_gain only)",
        low=1e-6),
 )
+
+
+@dataclass(frozen=True)
+class GainNetworkParameters:
+    """The ``gain_network.*`` values, validated and typed (``Config.gain_network``)."""
+
+    features: Tuple[str, ...]
+    hidden_width: int
+    hidden_layers: int
+    output_activation: str
+    output_scale: float
+    output_init: str
+    structure: str
+    theta_init: float

@@ -15,6 +15,7 @@
 """``input.*``: The plant's input signal u(t)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Tuple
 
 from ...core.signals import InputSignal
@@ -30,3 +31,16 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("input.amplitude", "float[]", [1.0], "Sine amplitude"),
     _p("input.offset", "float[]", [0.0], "Sine offset"),
 )
+
+
+@dataclass(frozen=True)
+class InputParameters:
+    """The ``input.*`` values, validated and typed (``Config.input``)."""
+
+    kind: str
+    value: Tuple[float, ...]
+    u_max: Tuple[float, ...]
+    u_min: Tuple[float, ...]
+    frequency: float
+    amplitude: Tuple[float, ...]
+    offset: Tuple[float, ...]

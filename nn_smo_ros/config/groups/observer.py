@@ -15,6 +15,7 @@
 """``observer.*``: The observer: mode, SMC gains, model file, and its on-line policies."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Tuple
 
 from ...core.choices import FILTER_MODES, INTEGRATOR_NAMES, MODES
@@ -107,3 +108,35 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        "messages as multiple_publishers, ERROR, until one is left)",
        choices=("warn", "exclusive")),
 )
+
+
+@dataclass(frozen=True)
+class ObserverParameters:
+    """The ``observer.*`` values, validated and typed (``Config.observer``)."""
+
+    mode: str
+    k0: float
+    alpha: float
+    boundary_layer: float
+    integrator: str
+    constant_gain: Tuple[float, ...]
+    xhat0: Tuple[float, ...]
+    divergence_bound: float
+    estimate_saturation: bool
+    estimate_lower: Tuple[float, ...]
+    estimate_upper: Tuple[float, ...]
+    model: str
+    model_sha256: str
+    accept_model_params: bool
+    fast_path: bool
+    max_gap: float
+    gap_policy: str
+    backward_reset: float
+    diagnostics_period: float
+    stale_after: float
+    predict_after: float
+    future_tolerance: float
+    input_wait: float
+    time_jump: float
+    time_jump_confirm: int
+    publisher_policy: str

@@ -15,6 +15,7 @@
 """``player.*``: bag_player."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Tuple
 
 from ..schema import ParamSpec
@@ -46,3 +47,19 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        "Give up waiting for subscribers after this long (s) and play anyway, with a warning "
        "naming the topics still short; 0 = wait until they come", low=0.0),
 )
+
+
+@dataclass(frozen=True)
+class PlayerParameters:
+    """The ``player.*`` values, validated and typed (``Config.player``)."""
+
+    bag: Tuple[str, ...]
+    rate: float
+    loop: bool
+    topics: Tuple[str, ...]
+    remap: Tuple[str, ...]
+    clock: float
+    delay: float
+    wait_for_subscribers: int
+    wait_for_topics: Tuple[str, ...]
+    wait_timeout: float

@@ -15,6 +15,7 @@
 """``qos.*``: The nodes' DDS quality of service."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Tuple
 
 from ..schema import ParamSpec
@@ -26,3 +27,11 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        choices=("best_effort", "reliable")),
     _p("qos.depth", "int", 10, "History depth of the measurement topics", low=1, high=10000),
 )
+
+
+@dataclass(frozen=True)
+class QosParameters:
+    """The ``qos.*`` values, validated and typed (``Config.qos``)."""
+
+    reliability: str
+    depth: int

@@ -15,6 +15,7 @@
 """``recorder.*``: bag_recorder."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Tuple
 
 from ..schema import ParamSpec
@@ -37,3 +38,17 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("recorder.discovery_period", "float", 0.2, "How often new topics are looked for (s)",
        low=0.01),
 )
+
+
+@dataclass(frozen=True)
+class RecorderParameters:
+    """The ``recorder.*`` values, validated and typed (``Config.recorder``)."""
+
+    output: str
+    topics: Tuple[str, ...]
+    all_topics: bool
+    max_bag_size: int
+    max_bag_duration: float
+    chunk_size: int
+    flush_period: float
+    discovery_period: float

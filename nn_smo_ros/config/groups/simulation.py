@@ -15,6 +15,7 @@
 """``simulation.*``: The simulated plant: sample time, integrator, initial state, noise."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Tuple
 
 from ...core.choices import INTEGRATOR_NAMES
@@ -39,3 +40,17 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("simulation.seed", "int", 0, "Seed of the noise realisation", low=0),
     _p("simulation.x0", "float[]", [], "Initial plant state (n values); [] = the plant's default"),
 )
+
+
+@dataclass(frozen=True)
+class SimulationParameters:
+    """The ``simulation.*`` values, validated and typed (``Config.simulation``)."""
+
+    dt: float
+    integrator: str
+    substeps: int
+    horizon: float
+    process_noise_std: float
+    measurement_noise_std: float
+    seed: int
+    x0: Tuple[float, ...]

@@ -15,6 +15,7 @@
 """``simulator.*``: plant_simulator_node's pacing and start-up."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Tuple
 
 from ..schema import ParamSpec
@@ -34,3 +35,14 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        "acknowledge the last samples before exiting (a process that exits drops what it "
        "has not delivered); 0 = exit at once", low=0.0),
 )
+
+
+@dataclass(frozen=True)
+class SimulatorParameters:
+    """The ``simulator.*`` values, validated and typed (``Config.simulator``)."""
+
+    rate_factor: float
+    publish_clock: bool
+    wait_for_subscribers: int
+    wait_timeout: float
+    drain_timeout: float

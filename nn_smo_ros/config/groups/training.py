@@ -15,6 +15,7 @@
 """``training.*``: Offline training of the gain network (nn_smo_train)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Tuple
 
 from ..schema import ParamSpec
@@ -81,3 +82,39 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        "./<observer.model file name> in the working directory, never over an existing "
        "file (nn_smo_train --force to allow it)"),
 )
+
+
+@dataclass(frozen=True)
+class TrainingParameters:
+    """The ``training.*`` values, validated and typed (``Config.training``)."""
+
+    design: str
+    calibrate: bool
+    riccati_seeds: int
+    trajectories: int
+    validation_trajectories: int
+    horizon: float
+    sampling: str
+    include_default_ic: bool
+    x0_low: Tuple[float, ...]
+    x0_high: Tuple[float, ...]
+    xhat0_low: Tuple[float, ...]
+    xhat0_high: Tuple[float, ...]
+    seed: int
+    adam_steps: int
+    adam_lr: float
+    lbfgs_steps: int
+    weight_penalty: float
+    penalty_layers: str
+    mse_d_weight: float
+    mse_y_weight: float
+    correction_scale: str
+    ahead_horizon: float
+    ahead_weight: float
+    log_output_weight: float
+    log_output_floor: float
+    late_output_weight: float
+    late_start: float
+    truncate_every: int
+    grad_clip: float
+    output: str
