@@ -40,7 +40,8 @@ Training starts from the state-free-tuned EKF of the record (isotropic q, r, p0,
 datasheet's coefficients) and learns diagonal Q, R, P0, the SMC's k0 and boundary layer
 and the coefficient factors on the same objective family: the output predicted
 :func:`~nn_smo_ros.core.riccati_training.ahead_steps` ahead, over the whole record and after the
-transient, each counted in decades (``log_terms``).
+transient, each counted in decades (``log_terms``); on noisy measurements the calibrating
+designs and :data:`LIKELIHOOD_DATASHEET` fit the innovations' likelihood.
 
 Run: ``python -m experiments.riccati_v2 --records DIR --output DIR [--configs ...]
 [--variants ...] [--shard I/N]``; ``--report-only`` writes the report from saved results;
@@ -168,7 +169,7 @@ TUNED = "riccati_smc_tuned"
 def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
             sizes: Sizes = Sizes(), evaluations: int = EVALUATIONS,
             progress=print, reuse: Optional[Dict[str, Any]] = None,
-            calibration: str = "ahead") -> Dict[str, Any]:
+            calibration: str = "auto") -> Dict[str, Any]:
     """
     Train, select and score the learned Riccati observer on one configuration × variant.
 
@@ -176,9 +177,10 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     with the likelihood's, :data:`LIKELIHOOD_DATASHEET` is trained too, and the guard is
     the likelihood's, as in the core.
 
-    ``reuse``, a saved result of the same cell, gives the :data:`DESIGNS` already trained
-    and scored (their training is deterministic per seed): only the stages after them
-    run again, the calibrated bar and :data:`TUNED`.
+    ``reuse``, a saved result of the same cell under the same objective, gives the designs
+    it holds already trained and scored (their training is deterministic per seed); those
+    it lacks are trained, and the stages after them run again, the calibrated bar and
+    :data:`TUNED`.
     """
     started = time.perf_counter()
     path = record_path(records, name, variant)
@@ -216,7 +218,7 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     for label, (smc, calibrate) in designs.items():
         if reuse is not None and label in reuse["designs"]:  # scored: its sets are kept
             saved = reuse["designs"][label]
-            if calibration == "likelihood" and (calibrate or not smc) \
+            if calibration == "likelihood" and label in (CALIBRATION, LIKELIHOOD_DATASHEET) \
                     and "val_nll_runs" not in saved:
                 raise SystemExit(f"{name} / {variant}: the result to reuse predates the "
                                  "likelihood's guard (no val_nll_runs); run it afresh")
@@ -353,8 +355,8 @@ def report(results: List[Dict[str, Any]], records: Path) -> str:
                   "Calibration taken from: "
                   f"{r.get('calibration_from', next(iter(DESIGNS)))} (objective: "
                   f"{r.get('calibration_objective', 'ahead')}"
-                  + (f"; output noise {', '.join(f'{v:.2%}' for v in r['noise_share'])} of "
-                     "the spread" if "noise_share" in r else "") + "); kept on the tuning "
+                  + (f"; output noise σ/spread {', '.join(f'{v:.2g}' for v in r['noise_share'])}"
+                     if "noise_share" in r else "") + "); kept on the tuning "
                   "set's measurements (the identifiability guard"
                   + _guard_text(r.get("guard", {})) + "): "
                   f"{r.get('kept', next(iter(DESIGNS)))}", "",
@@ -394,8 +396,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument("--shard", default="0/1", help="I/N: run every N-th task from I")
     parser.add_argument("--report-only", action="store_true")
     parser.add_argument("--reuse", type=Path,
-                        help="folder of saved results of the same cells: their designs are "
-                             "taken as trained, and only the calibrated bar and the tune "
+                        help="folder of saved results of the same cells: the designs they "
+                             "hold are taken as trained, and the calibrated bar and the tune "
                              "stage run again")
     parser.add_argument("--calibration", choices=CALIBRATION_OBJECTIVES, default="auto",
                         help="the calibrating designs' objective: as the core chooses by the "

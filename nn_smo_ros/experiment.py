@@ -315,9 +315,13 @@ def train_riccati_gain(cfg: Config, data: TrainingData, validation: Optional[Tra
 
     :func:`.core.riccati_training.train_riccati`: calibrate the coefficients (unless
     ``training.calibrate`` is false), tune on the calibrated model, guard, each stage from
-    the EKF tuned state-free on that model; ``training.riccati_seeds`` starts per stage,
-    the SMC term starting at ``observer.k0``, ``observer.boundary_layer`` and
-    ``observer.alpha``; the objective's horizon is a tenth of ``evaluation.transient``.
+    the EKF tuned state-free on that model; ``training.riccati_seeds`` starts for each
+    design with the SMC term (one for the calibration, and for the datasheet model's
+    likelihood filter), the SMC term starting at ``observer.k0``,
+    ``observer.boundary_layer`` and ``observer.alpha``; the objective's horizon is a tenth
+    of ``evaluation.transient``. Where the measurements are noisy the calibration fits the
+    innovations' likelihood and the guard is the likelihood's; the model file's metadata
+    record which (``guard``).
     """
     if validation is None or validation.y.shape[0] == 0:
         raise ConfigError(f"{cfg.source}: training.design riccati keeps what the validation "

@@ -242,7 +242,8 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     assert "| riccati_smc_cal, filt |" in text and "| bar, calibrated model, oracle |" in text
     assert f"| {riccati_v2.TUNED}, pred |" in text
     assert "(the identifiability guard, by the likelihood: NLL " in text
-    assert f"resolved): {result['kept']}" in text
+    verdict = "resolved" if result["guard"]["resolved"] else "not resolved"
+    assert f"on the datasheet model, {verdict}): {result['kept']}" in text
     assert (f"| reverse_duffing | mismatch_plus10_noise_1pct | {result['kept']} |" in text
             and "Cells won / tied / lost: O " in text)
     method, pick = riccati_v2.calibrated_pick(result)

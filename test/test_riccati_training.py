@@ -77,6 +77,8 @@ def test_the_outputs_noise_is_judged_from_their_second_differences():
     assert output_noise_share(torch.ones(1, 10, 1))[0] == 0.0
     with pytest.raises(ValueError, match="at least 3 samples"):
         output_noise_share(clean[:, :2])
+    with pytest.raises(ValueError, match="finite measurements; these hold 2 NaN"):
+        output_noise_share(torch.where(torch.arange(1001)[None, :, None] == 5, math.nan, clean))
 
 
 def test_the_likelihood_resolves_a_calibration_by_the_runs_paired_difference():
@@ -86,8 +88,18 @@ def test_the_likelihood_resolves_a_calibration_by_the_runs_paired_difference():
     mixed = datasheet + np.array([-0.3, 0.25, -0.2, 0.2])  # better on average, not clearly
     assert (datasheet - mixed).mean() > 0 and not likelihood_resolves(mixed, datasheet)
     assert likelihood_resolves(mixed, datasheet, z=0.0)
+    # By the standard error of the mean gain, not the runs' spread: 16 runs whose gain has
+    # mean 1 and standard deviation 1 resolve it (2 SE = 0.5), though 2 std = 2 would not.
+    gain = np.array([0.0, 2.0] * 8)
+    gain = 1.0 + (gain - gain.mean()) / gain.std(ddof=1)
+    assert likelihood_resolves(-gain, np.zeros(16))
+    assert not likelihood_resolves(-gain, np.zeros(16), z=4.1)  # 4.1 SE = 1.025
     assert not likelihood_resolves(datasheet * np.nan, datasheet)
-    assert likelihood_resolves(datasheet, datasheet * np.nan)
+    assert likelihood_resolves(datasheet, datasheet * np.nan)  # the datasheet's diverged
+    assert likelihood_resolves(datasheet, np.full(4, np.inf))
+    # A -inf likelihood is a degenerate filter, evidence for neither.
+    assert not likelihood_resolves(np.full(4, -np.inf), datasheet)
+    assert not likelihood_resolves(datasheet, np.full(4, -np.inf))
     assert likelihood_resolves(np.array([-7.1]), np.array([-7.0]))  # one run: any gain
     # Resolved, the tuned design need only tie the datasheet's on the objective.
     assert keeps_calibration(-3.0 + 0.99 * GUARD_MARGIN, -3.0, resolved=True)
@@ -150,10 +162,10 @@ def test_three_stages_on_a_plant_off_its_datasheet_keep_the_calibration_it_needs
     """With noisy outputs (σ 0.01) the calibration and its guard are the likelihood's."""
     plant = make_plant("reverse_duffing")
     truth = plant.with_coefficients({"a": 1.2, "b": 1.2})
-    x0 = [[0.5, 0.5], [-0.8, 0.3], [0.2, -0.9], [0.9, 0.1]]
-    xhat0 = [[-1.0, 1.0], [0.5, -0.5], [1.0, 1.0], [0.0, 0.0]]
+    x0 = [[0.5, 0.5], [-0.8, 0.3], [0.2, -0.9], [0.9, 0.1], [-0.4, -0.6]]
+    xhat0 = [[-1.0, 1.0], [0.5, -0.5], [1.0, 1.0], [0.0, 0.0], [0.5, 0.5]]
     data = _data(truth, x0[:3], xhat0[:3], steps=400, seed=1)
-    validation = _data(truth, x0[3:], xhat0[3:], steps=400, seed=2)
+    validation = _data(truth, x0[3:], xhat0[3:], steps=400, seed=2)  # 2 runs: a paired test
     lines = []
     result = train_riccati(plant, _settings(), data, validation,
                            lambda model: {"q": 1e-3, "r": 1e-4, "p0": 1.0},
@@ -165,6 +177,9 @@ def test_three_stages_on_a_plant_off_its_datasheet_keep_the_calibration_it_needs
         "datasheet model without the SMC term", "tune on the calibrated model"]
     assert measurements_noisy(data) and result.guard["objective"] == "likelihood"
     assert result.guard["noise_share"] == pytest.approx(output_noise_share(data.y).tolist())
+    last = result.calibrate.history[-1]
+    assert "nll" in last and "mse_ahead" not in last
+    assert "mse_ahead" in result.nominal.history[-1]  # the tune stage's objective is unchanged
     # The model is calibrated without the SMC term, from one start; the tune stage takes it.
     assert not result.calibrate.observer.gain_network.smc and len(result.calibrate.tries) == 1
     # The likelihood's guard weighs it against the datasheet model's filter fitted alike.
@@ -200,6 +215,32 @@ def test_three_stages_on_a_plant_off_its_datasheet_keep_the_calibration_it_needs
                           SmcStart(0.5, 1.0, 0.01), {}, seeds=1, evaluations=2)
     assert alone.kept == "nominal" and alone.tuned is None
     assert "coefficients" not in alone.gain.values()
+
+
+def test_noise_free_outputs_calibrate_and_guard_on_the_output_predicted_ahead():
+    """Without noise the likelihood is degenerate: the three stages keep the ahead objective."""
+    plant = make_plant("reverse_duffing")
+    truth = plant.with_coefficients({"a": 1.2, "b": 1.2})
+    x0 = torch.tensor([[0.5, 0.5], [-0.8, 0.3], [0.9, 0.1]], dtype=torch.float64)
+    traj = simulate(truth, x0, InputSignal(), DT, 300, "rk4", measurement_noise_std=0.0)
+    zeros = torch.zeros(3, 2, dtype=torch.float64)
+    data = TrainingData(t=traj.t, u=traj.u, y=traj.y[:2], xhat0=zeros[:2])
+    validation = TrainingData(t=traj.t, u=traj.u, y=traj.y[2:], xhat0=zeros[2:])
+    lines = []
+    result = train_riccati(plant, _settings(), data, validation,
+                           lambda model: {"q": 1e-3, "r": 1e-4, "p0": 1.0},
+                           lambda seed: objective(DT, 1.0, 3.0, seed),
+                           SmcStart(0.5, 1.0, 0.01), {"a": 1.0, "b": 1.0}, seeds=1,
+                           progress=lines.append, evaluations=3)
+    assert not measurements_noisy(data) and result.guard["objective"] == "ahead"
+    assert [line.split(" seed")[0].strip() for line in lines] == [
+        "datasheet model", "calibrate without the SMC term", "tune on the calibrated model"]
+    assert result.datasheet_likelihood is None and "resolved" not in result.guard
+    # The calibration's objective is the ahead one (no likelihood term), and so the guard's.
+    last = result.calibrate.history[-1]
+    assert "nll" not in last and "mse_ahead" in last
+    assert result.kept == ("tuned" if keeps_calibration(result.tuned.val_loss,
+                                                        result.nominal.val_loss) else "nominal")
 
 
 def test_a_diverged_design_is_never_kept_and_never_written(monkeypatch, tmp_path):

@@ -25,8 +25,9 @@ measurements (never a state):
    it a calibration is confounded with it. On the noise-free +10 % cells it sent system
    5's ``a`` and ``b`` to 15.8 (truth 1.1; 1.102 without it) and Rössler's ``a`` and ``c``
    to 0.198 and 6.01 (truth 0.22 and 6.27; 0.216 and 6.31 without it), each fitting the
-   outputs about as well as the calibration without it. The calibration is then projected off the
-   plant's declared output symmetries (:meth:`.Plant.off_output_symmetries`);
+   outputs about as well as the calibration without it. The calibration is then
+   projected off the plant's declared output symmetries
+   (:meth:`.Plant.off_output_symmetries`);
 2. **tune**: the model fixed at stage 1's coefficients, the constants trained again
    (jointly, ``Q`` grows early to absorb the model error the training starts with, and
    stays there);
@@ -134,6 +135,9 @@ def output_noise_share(y: torch.Tensor) -> np.ndarray:
     if y.shape[1] < 3:
         raise ValueError(f"the noise of the outputs needs at least 3 samples a run, got "
                          f"{y.shape[1]}")
+    if not bool(torch.isfinite(y).all()):
+        raise ValueError("the noise of the outputs needs finite measurements; these hold "
+                         f"{int((~torch.isfinite(y)).sum())} NaN or infinite values")
     second = y[:, 2:] - 2.0 * y[:, 1:-1] + y[:, :-2]
     sigma = (second.pow(2).mean(dim=(0, 1)) / 6.0).sqrt()
     spread = y.amax(dim=(0, 1)) - y.amin(dim=(0, 1))
@@ -161,11 +165,13 @@ def likelihood_resolves(calibrated: np.ndarray, datasheet: np.ndarray,
 
     ``calibrated`` and ``datasheet`` are the runs' :func:`validation_nll` of the two
     filters; the calibration is resolved where the datasheet's exceeds it by more than
-    ``z`` standard errors of the runs' paired difference (with one run, by anything), or
-    where the datasheet's is not finite and the calibration's is.
+    ``z`` standard errors of the runs' paired difference (with one run, by anything: no
+    spread to judge by), or where the datasheet's filter diverged (NaN or +inf) and the
+    calibration's did not. A −inf likelihood is a degenerate filter (``S`` singular), never
+    evidence for either side: the calibration is not resolved.
     """
     calibrated, datasheet = np.asarray(calibrated, float), np.asarray(datasheet, float)
-    if not np.isfinite(calibrated).all():
+    if not np.isfinite(calibrated).all() or np.isneginf(datasheet).any():
         return False
     if not np.isfinite(datasheet).all():
         return True
@@ -199,10 +205,11 @@ def objective(dt: float, transient: float, span: float, seed: int) -> TrainingSe
 
 def likelihood_objective(seed: int) -> TrainingSettings:
     """
-    Return a calibration objective: the innovations' negative log-likelihood alone.
+    Return the objective of noisy measurements: the innovations' negative log-likelihood.
 
     The filter's maximum-likelihood identification (:func:`.training.innovation_nll`),
-    fitted by L-BFGS-B like :func:`objective`. With 1 % output noise the
+    fitted by L-BFGS-B like :func:`objective`: the calibration's, and the datasheet model's
+    filter the likelihood's guard weighs it against. With 1 % output noise the
     output predicted ahead from a noisy estimate favours damped coefficients: it
     calibrated modified Sanfelice's −10 % cell to a 0.385, b 0.420 (truth 0.9), where the
     likelihood finds 0.889 and 0.892. Without noise the likelihood is degenerate (``R``
@@ -422,7 +429,7 @@ class RiccatiTraining:
     datasheet_likelihood: Optional[Design] = None
 
     def record(self) -> Dict[str, Any]:
-        """Return the stages as plain data (for a model file's metadata)."""
+        """Return the kept design, the guard's judgement and the stages as plain data."""
         stages = {"calibrate": self.calibrate, "tuned": self.tuned, "nominal": self.nominal,
                   "datasheet_likelihood": self.datasheet_likelihood}
         return {"kept": self.kept, "calibrated_coefficients": self.coefficients,
@@ -447,7 +454,8 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
     empty: none, and only the datasheet's model is trained); ``evaluations`` the rollouts
     per seed.
     """
-    nominal = train_design(plant, settings, data, validation, start_for(plant), smc, None,
+    start = start_for(plant)  # the datasheet model's EKF, shared by the stages on that model
+    nominal = train_design(plant, settings, data, validation, start, smc, None,
                            seeds, objective_for, progress, "datasheet model", evaluations)
     if not calibrate:
         return RiccatiTraining(nominal.observer.gain_network, "nominal", nominal, None,
@@ -458,12 +466,12 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
     calibration_objective = likelihood_objective if noisy else objective_for
     # One start, the state-free EKF's own constants: the tune stage's seeds search the SMC
     # term's and Q's, this stage only the model.
-    calibration = train_design(plant, settings, data, validation, start_for(plant), None,
+    calibration = train_design(plant, settings, data, validation, start, None,
                                calibrate, 1, calibration_objective, progress,
                                "calibrate without the SMC term", evaluations)
     datasheet = None
     if noisy:  # the likelihood's guard weighs the calibration against this filter
-        datasheet = train_design(plant, settings, data, validation, start_for(plant), None,
+        datasheet = train_design(plant, settings, data, validation, start, None,
                                  None, 1, likelihood_objective, progress,
                                  "datasheet model without the SMC term", evaluations)
         calibrated_nll = validation_nll(calibration.observer, validation)
