@@ -101,10 +101,12 @@ def test_the_likelihood_resolves_a_calibration_by_the_runs_paired_difference():
     assert not likelihood_resolves(np.full(4, -np.inf), datasheet)
     assert not likelihood_resolves(datasheet, np.full(4, -np.inf))
     assert likelihood_resolves(np.array([-7.1]), np.array([-7.0]))  # one run: any gain
-    # Resolved, the tuned design need only tie the datasheet's on the objective.
+    # Resolved, the tuned design need only tie the datasheet's on the objective; a clear
+    # gain on the objective is kept whatever the likelihood says.
     assert keeps_calibration(-3.0 + 0.99 * GUARD_MARGIN, -3.0, resolved=True)
     assert not keeps_calibration(-3.0 + 1.01 * GUARD_MARGIN, -3.0, resolved=True)
-    assert not keeps_calibration(-4.0, -3.0, resolved=False)
+    assert not keeps_calibration(-3.0 - 0.99 * GUARD_MARGIN, -3.0, resolved=False)
+    assert keeps_calibration(-3.0 - 1.01 * GUARD_MARGIN, -3.0, resolved=False)
     assert keeps_calibration(-3.0, math.nan, resolved=False)  # a diverged datasheet model
     assert not keeps_calibration(math.nan, -3.0, resolved=True)
 
@@ -200,8 +202,8 @@ def test_three_stages_on_a_plant_off_its_datasheet_keep_the_calibration_it_needs
     # 20 % off is what the measurements resolve: the calibration is kept, and it moved
     # a b³ toward the truth's (1.2⁴ = 2.07, the datasheet's 1).
     assert result.kept == "tuned", result.record()
-    assert result.guard["resolved"] and keeps_calibration(
-        result.tuned.val_loss, result.nominal.val_loss, resolved=True)
+    assert keeps_calibration(result.tuned.val_loss, result.nominal.val_loss,
+                             resolved=result.guard["resolved"])
     kept = result.gain.values()["coefficients"]
     assert kept == pytest.approx(result.coefficients, rel=1e-12)
     assert abs(math.log(kept["a"] * kept["b"] ** 3 / 1.2 ** 4)) < 0.5 * math.log(1.2 ** 4), kept

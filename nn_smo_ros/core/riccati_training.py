@@ -39,9 +39,10 @@ measurements (never a state):
    measurements are noisy, their noise fills the output predicted ahead, and that
    objective no longer resolves a model (system 5's calibration that wins 3× in state
    RMSE predicts the outputs 0.01 decade better in one cell and 0.01 worse in another):
-   there the likelihood guards (:func:`likelihood_resolves`): the calibrated model's
-   filter against the datasheet model's, each fitted the same way, and the tuned design
-   must still tie the datasheet's on the objective.
+   there the likelihood guards too (:func:`likelihood_resolves`): the calibrated model's
+   filter against the datasheet model's, each fitted the same way. A calibration the
+   likelihood resolves is kept where its tuned design ties the datasheet's on the
+   objective.
 
 A seed whose validation estimates mostly lie outside the plant's declared box
 (``state_range``, :func:`outside_box_share`) is implausible and never kept, however well
@@ -377,19 +378,18 @@ def keeps_calibration(calibrated_loss: float, nominal_loss: float,
     Return whether the identifiability guard keeps the calibrated model.
 
     ``calibrated_loss`` and ``nominal_loss`` are the tuned and the datasheet designs'
-    validation objectives (decades). With noise-free measurements (``resolved`` None) the
-    calibrated model is kept where it beats the datasheet's by ``margin``; with noisy
-    ones, where the likelihood resolves it (``resolved``, :func:`likelihood_resolves`)
-    and it is no worse than the datasheet's by more than ``margin``, a tie. Either way
-    it is kept where the datasheet's design diverged and it did not.
+    validation objectives (decades). The calibrated model is kept where it beats the
+    datasheet's by ``margin``, or, with noisy measurements, where their likelihood
+    resolves it (``resolved``, :func:`likelihood_resolves`; None without noise) and it
+    ties the datasheet's (worse by less than ``margin``): two held-out predictive checks,
+    the second for the gain that output noise hides from the first. Either way it is kept
+    where the datasheet's design diverged and it did not.
     """
     if not math.isfinite(calibrated_loss):  # NaN or inf: a diverged design is never kept
         return False
-    if not math.isfinite(nominal_loss):
+    if not math.isfinite(nominal_loss) or calibrated_loss < nominal_loss - margin:
         return True
-    if resolved is None:
-        return calibrated_loss < nominal_loss - margin
-    return resolved and calibrated_loss < nominal_loss + margin
+    return bool(resolved) and calibrated_loss < nominal_loss + margin
 
 
 def calibrated_gain(tuned: RiccatiGain, nominal: Mapping[str, float],
