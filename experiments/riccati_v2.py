@@ -61,6 +61,7 @@ import torch
 from nn_smo_ros.cli.common import run_main
 from nn_smo_ros.config import Config, load_config
 from nn_smo_ros.core.baselines import FilterSettings
+from nn_smo_ros.core.choices import CALIBRATION_OBJECTIVES as CORE_CALIBRATION_OBJECTIVES
 from nn_smo_ros.core.riccati import RiccatiObserver
 from nn_smo_ros.core.riccati_training import (EVALUATIONS, SmcStart, keeps_calibration,
                                               likelihood_objective, likelihood_resolves,
@@ -122,10 +123,10 @@ class _Filtered:
         return out
 
 
-#: Objectives of the calibrating designs: the core's choice by the measurements' noise
-#: ('auto': the likelihood where they are noisy, else the output predicted ahead), or
-#: either forced, as an ablation.
-CALIBRATION_OBJECTIVES = ("auto", "ahead", "likelihood")
+#: Objectives of the calibrating designs (the core's ``training.calibration_objective``):
+#: 'auto', the likelihood where the measurements are noisy, else the output predicted ahead;
+#: or either forced, as an ablation.
+CALIBRATION_OBJECTIVES = CORE_CALIBRATION_OBJECTIVES
 #: With the likelihood's calibration, the datasheet model's filter fitted the same way (no
 #: SMC term, one start): what the likelihood's guard weighs the calibration against.
 LIKELIHOOD_DATASHEET = "riccati_lik"

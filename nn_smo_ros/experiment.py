@@ -319,9 +319,10 @@ def train_riccati_gain(cfg: Config, data: TrainingData, validation: Optional[Tra
     design with the SMC term (one for the calibration, and for the datasheet model's
     likelihood filter), the SMC term starting at ``observer.k0``,
     ``observer.boundary_layer`` and ``observer.alpha``; the objective's horizon is a tenth
-    of ``evaluation.transient``. Where the measurements are noisy the calibration fits the
-    innovations' likelihood and the guard is the likelihood's; the model file's metadata
-    record which (``guard``).
+    of ``evaluation.transient``. Where the measurements are noisy (or
+    ``training.calibration_objective`` says so) the calibration fits the innovations'
+    likelihood and the guard weighs it too; the model file's metadata record which
+    (``guard``).
     """
     if validation is None or validation.y.shape[0] == 0:
         raise ConfigError(f"{cfg.source}: training.design riccati keeps what the validation "
@@ -340,7 +341,8 @@ def train_riccati_gain(cfg: Config, data: TrainingData, validation: Optional[Tra
         lambda model: state_free_start(model, settings, data, ahead_steps(dt, transient)),
         lambda seed: objective(dt, transient, span, seed),
         SmcStart(cfg.observer.k0, cfg.observer.boundary_layer, cfg.observer.alpha),
-        calibrate, cfg.training.riccati_seeds, log)
+        calibrate, cfg.training.riccati_seeds, log,
+        calibration_objective=cfg.training.calibration_objective)
     wall = time.perf_counter() - start
     kept = trained.tuned if trained.kept == "tuned" else trained.nominal
     if not math.isfinite(kept.val_loss):  # nothing worth a file: refused before writing

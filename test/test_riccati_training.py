@@ -260,12 +260,19 @@ def test_a_diverged_design_is_never_kept_and_never_written(monkeypatch, tmp_path
     plant = cfg.plant
     data = _data(plant, [[0.5, 0.5]], [[0.0, 0.0]], steps=20, seed=1)
     diverged = Design(observer=None, seed=0, val_loss=nan)
-    monkeypatch.setattr(experiment, "train_riccati", lambda *a, **k: RiccatiTraining(
-        RiccatiGain(plant.n, plant.m), "nominal", diverged, None, diverged, {}))
+    calls = []
+    monkeypatch.setattr(experiment, "train_riccati", lambda *a, **k: calls.append(k) or
+                        RiccatiTraining(RiccatiGain(plant.n, plant.m), "nominal", diverged,
+                                        None, diverged, {}))
     monkeypatch.setattr(experiment, "state_free_start", lambda *a, **k: {})
     with pytest.raises(ConfigError, match="every learned Riccati design diverged on the "
                                           "validation data.*nothing was written"):
         experiment.train_riccati_gain(cfg, data, data, progress=False)
+    # The configuration's calibration objective reaches the core; a wrong one is refused.
+    assert calls[0]["calibration_objective"] == cfg.training.calibration_objective == "auto"
+    with pytest.raises(ValueError, match="calibration_objective 'guess': expected one of"):
+        train_riccati(plant, FilterSettings(dt=DT), data, data, lambda m: {}, objective, None,
+                      {"a": 1.0}, calibration_objective="guess")
 
 
 def _noise_free_rossler(steps=300):

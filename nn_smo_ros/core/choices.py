@@ -35,6 +35,10 @@ MODES = {
 RICCATI_MODE = "riccati"
 FILTER_MODES = (RICCATI_MODE,)
 
+#: What the learned Riccati gain's calibration fits: 'auto' (the innovations' likelihood
+#: where the measurements are noisy, else the output predicted ahead), or either forced.
+CALIBRATION_OBJECTIVES = ("auto", "ahead", "likelihood")
+
 #: Fixed-step integrators (:data:`nn_smo_ros.core.integrators.INTEGRATORS` implements them).
 INTEGRATOR_NAMES = ("euler", "rk4")
 

@@ -67,6 +67,7 @@ import numpy as np
 import torch
 
 from .baselines import FilterSettings
+from .choices import CALIBRATION_OBJECTIVES
 from .riccati import RiccatiGain, RiccatiObserver
 from .systems import Plant
 from .training import (TrainingData, TrainingSettings, fit_lbfgs_b, innovation_nll,
@@ -443,34 +444,40 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
                   objective_for: Callable[[int], TrainingSettings], smc: Optional[SmcStart],
                   calibrate: Mapping[str, float], seeds: int = 2,
                   progress: Callable[[str], None] = lambda line: None,
-                  evaluations: int = EVALUATIONS) -> RiccatiTraining:
+                  evaluations: int = EVALUATIONS,
+                  calibration_objective: str = "auto") -> RiccatiTraining:
     """
     Calibrate, tune and guard (see the module docstring) from measurements alone.
 
     ``start_for(model)`` returns the state-free-tuned EKF constants (q, r, p0) on a model;
     ``objective_for(seed)`` the objective of the tune stage and the datasheet's design, and
-    of the calibration unless ``data`` are noisy (:func:`measurements_noisy`: then the
-    likelihood's); ``calibrate`` the coefficients to calibrate (name -> nominal value;
-    empty: none, and only the datasheet's model is trained); ``evaluations`` the rollouts
-    per seed.
+    of the calibration unless the likelihood's is chosen: ``calibration_objective``
+    'likelihood', or 'auto' with noisy ``data`` (:func:`measurements_noisy`), and then the
+    guard weighs the likelihood too; ``calibrate`` the coefficients to calibrate (name ->
+    nominal value; empty: none, and only the datasheet's model is trained);
+    ``evaluations`` the rollouts per seed.
     """
+    if calibration_objective not in CALIBRATION_OBJECTIVES:
+        raise ValueError(f"calibration_objective '{calibration_objective}': expected one of "
+                         f"{list(CALIBRATION_OBJECTIVES)}")
     start = start_for(plant)  # the datasheet model's EKF, shared by the stages on that model
     nominal = train_design(plant, settings, data, validation, start, smc, None,
                            seeds, objective_for, progress, "datasheet model", evaluations)
     if not calibrate:
         return RiccatiTraining(nominal.observer.gain_network, "nominal", nominal, None,
                                nominal, {})
-    noisy = measurements_noisy(data)
-    guard: Dict[str, Any] = {"objective": "likelihood" if noisy else "ahead",
+    likely = measurements_noisy(data) if calibration_objective == "auto" \
+        else calibration_objective == "likelihood"  # the likelihood's calibration and guard
+    guard: Dict[str, Any] = {"objective": "likelihood" if likely else "ahead",
                              "noise_share": output_noise_share(data.y).tolist()}
-    calibration_objective = likelihood_objective if noisy else objective_for
+    fitted = likelihood_objective if likely else objective_for
     # One start, the state-free EKF's own constants: the tune stage's seeds search the SMC
     # term's and Q's, this stage only the model.
     calibration = train_design(plant, settings, data, validation, start, None,
-                               calibrate, 1, calibration_objective, progress,
+                               calibrate, 1, fitted, progress,
                                "calibrate without the SMC term", evaluations)
     datasheet = None
-    if noisy:  # the likelihood's guard weighs the calibration against this filter
+    if likely:  # the likelihood's guard weighs the calibration against this filter
         datasheet = train_design(plant, settings, data, validation, start, None,
                                  None, 1, likelihood_objective, progress,
                                  "datasheet model without the SMC term", evaluations)

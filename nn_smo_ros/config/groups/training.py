@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Tuple
 
+from ...core.choices import CALIBRATION_OBJECTIVES
 from ..schema import ParamSpec
 from ..schema import parameter as _p
 
@@ -35,6 +36,11 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("training.riccati_seeds", "int", 2,
        "riccati design: starts per stage, the best on the validation measurements kept",
        low=1, high=100),
+    _p("training.calibration_objective", "str", "auto",
+       "riccati design: what the calibration fits: auto = the innovations' likelihood where "
+       "the measurements are noisy (output noise above 0.1 % of its spread) and the output "
+       "predicted ahead where not; or ahead, or likelihood (degenerate without noise)",
+       choices=CALIBRATION_OBJECTIVES),
     _p("training.trajectories", "int", 32, "Training initial conditions (x0, xhat0 pairs)", low=1),
     _p("training.validation_trajectories", "int", 8, "Validation initial conditions", low=0),
     _p("training.horizon", "float", 10.0, "Training horizon (s)", low=0.0),
@@ -91,6 +97,7 @@ class TrainingParameters:
     design: str
     calibrate: bool
     riccati_seeds: int
+    calibration_objective: str
     trajectories: int
     validation_trajectories: int
     horizon: float
