@@ -20,12 +20,12 @@ measurements (never a state):
 
 1. **calibrate**: the constants and a factor on each plant coefficient, jointly, without
    the SMC term, on the output predicted ahead or, where the measurements are noisy
-   (:func:`measurements_noisy`), on the innovations' likelihood
-   (:func:`likelihood_objective`). The SMC term is there to absorb model error, so beside
-   it a calibration is confounded with it. On the noise-free +10 % cells it sent system
-   5's ``a`` and ``b`` to 15.8 (truth 1.1; 1.102 without it) and Rössler's ``a`` and ``c``
-   to 0.198 and 6.01 (truth 0.22 and 6.27; 0.216 and 6.31 without it), each fitting the
-   outputs about as well as the calibration without it. The calibration is then
+   (:func:`measurements_noisy`; or as ``calibration_objective`` says), on the innovations'
+   likelihood (:func:`likelihood_objective`). The SMC term is there to absorb model error,
+   so beside it a calibration is confounded with it. On the noise-free +10 % cells it sent
+   system 5's ``a`` and ``b`` to 15.8 (truth 1.1; 1.102 without it) and Rössler's ``a`` and
+   ``c`` to 0.198 and 6.01 (truth 0.22 and 6.27; 0.216 and 6.31 without it), each fitting
+   the outputs about as well as the calibration without it. The calibration is then
    projected off the plant's declared output symmetries
    (:meth:`.Plant.off_output_symmetries`);
 2. **tune**: the model fixed at stage 1's coefficients, the constants trained again
@@ -215,8 +215,9 @@ def likelihood_objective(seed: int) -> TrainingSettings:
     output predicted ahead from a noisy estimate favours damped coefficients: it
     calibrated modified Sanfelice's −10 % cell to a 0.385, b 0.420 (truth 0.9), where the
     likelihood finds 0.889 and 0.892. Without noise the likelihood is degenerate (``R``
-    goes to 1e−66 and the coefficients astray), so stage 1 takes it only where the
-    measurements are noisy (:func:`measurements_noisy`), and :func:`objective` elsewhere.
+    goes to 1e−66 and the coefficients astray), so stage 1 takes it by default only where
+    the measurements are noisy (:func:`measurements_noisy`), and :func:`objective`
+    elsewhere (``training.calibration_objective`` can force either).
     """
     return TrainingSettings(
         adam_steps=0, lbfgs_steps=0, weight_penalty=0.0, mse_d_weight=0.0, mse_y_weight=0.0,

@@ -105,7 +105,7 @@ class BagPlayerNode(Node):
             # Before any topic selection: ros2 bag play refuses the whole bag at open.
             self.reader.require_serialization()
         except BagError as err:
-            raise ConfigError(f"cannot play {cfg.player.bag}: {err}") from None
+            raise ConfigError(f"cannot play {', '.join(cfg.player.bag)}: {err}") from None
         remap = parse_remaps(cfg.player.remap)
         selected = cfg.player.topics
         missing = [t for t in selected if t not in self.reader.topics]
@@ -125,7 +125,7 @@ class BagPlayerNode(Node):
                 msg_type, remap.get(name, name), playback_qos(info.offered_qos))
         self.messages = [m for m in self.reader.messages(self.publishers_by_topic)]
         if not self.messages:
-            raise ConfigError(f"nothing to play in {cfg.player.bag} "
+            raise ConfigError(f"nothing to play in {', '.join(cfg.player.bag)} "
                               f"({self.reader.describe_topics()})")
         self.rate = cfg.player.rate
         self.loop = cfg.player.loop

@@ -37,7 +37,8 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        "riccati design: starts per stage, the best on the validation measurements kept",
        low=1, high=100),
     _p("training.calibration_objective", "str", "auto",
-       "riccati design: what the calibration fits: auto = the innovations' likelihood where "
+       "riccati design with training.calibrate: what the calibration fits: auto = the "
+       "innovations' likelihood where "
        "the measurements are noisy (output noise above 0.1 % of its spread) and the output "
        "predicted ahead where not; or ahead, or likelihood (degenerate without noise)",
        choices=CALIBRATION_OBJECTIVES),
