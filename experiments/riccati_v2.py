@@ -64,7 +64,7 @@ from nn_smo_ros.core.baselines import FilterSettings
 from nn_smo_ros.core.choices import CALIBRATION_OBJECTIVES as CORE_CALIBRATION_OBJECTIVES
 from nn_smo_ros.core.riccati import RiccatiObserver
 from nn_smo_ros.core.riccati_training import (EVALUATIONS, SmcStart, keeps_calibration,
-                                              likelihood_objective, likelihood_resolves,
+                                              likelihood_guard, likelihood_objective,
                                               measurements_noisy, objective,
                                               output_noise_share, validation_nll)
 from nn_smo_ros.core.riccati_training import train_design as core_train_design
@@ -260,9 +260,7 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     out["guard"] = {"objective": calibration}
     if calibration == "likelihood":
         runs = [out["designs"][k]["val_nll_runs"] for k in (CALIBRATION, LIKELIHOOD_DATASHEET)]
-        out["guard"].update(calibrated_nll=sum(runs[0]) / len(runs[0]),
-                            datasheet_nll=sum(runs[1]) / len(runs[1]),
-                            resolved=likelihood_resolves(*runs))
+        out["guard"].update(likelihood_guard(*runs))
     out["kept"] = TUNED if keeps_calibration(
         tuned_loss, out["designs"]["riccati_smc"]["val_loss"],
         resolved=out["guard"].get("resolved")) else "riccati_smc"

@@ -182,6 +182,13 @@ def likelihood_resolves(calibrated: np.ndarray, datasheet: np.ndarray,
     return bool(gain.mean() > z * spread) and bool(gain.mean() > 0)
 
 
+def likelihood_guard(calibrated: np.ndarray, datasheet: np.ndarray) -> Dict[str, Any]:
+    """Return the likelihood's judgement as plain data: both filters' mean NLL and the verdict."""
+    return {"calibrated_nll": float(np.mean(calibrated)),
+            "datasheet_nll": float(np.mean(datasheet)),
+            "resolved": likelihood_resolves(calibrated, datasheet)}
+
+
 def ahead_steps(dt: float, transient: float) -> int:
     """Return the objective's prediction horizon in samples (at least 10)."""
     return max(10, int(round(AHEAD_FRACTION * transient / dt)))
@@ -482,11 +489,8 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
         datasheet = train_design(plant, settings, data, validation, start, None,
                                  None, 1, likelihood_objective, progress,
                                  "datasheet model without the SMC term", evaluations)
-        calibrated_nll = validation_nll(calibration.observer, validation)
-        datasheet_nll = validation_nll(datasheet.observer, validation)
-        guard.update(calibrated_nll=float(calibrated_nll.mean()),
-                     datasheet_nll=float(datasheet_nll.mean()),
-                     resolved=likelihood_resolves(calibrated_nll, datasheet_nll))
+        guard.update(likelihood_guard(validation_nll(calibration.observer, validation),
+                                      validation_nll(datasheet.observer, validation)))
     with torch.no_grad():
         found = {k: float(v) for k, v in calibration.observer.gain_network.coefficients().items()}
     # Along an output symmetry the measurements cannot say where the plant is (its tries
