@@ -35,7 +35,11 @@ Measured side by side in one run, over ``--ticks`` ticks each (after a warm-up):
   (:mod:`nn_smo_ros.core.fast_filter`), with every coefficient of the plant calibrated
   (``observer.mode: riccati``; issue 17's target is a median of at most 100 µs);
 * ``riccati_step_torch``: the same step through torch;
-* ``riccati_online``: :meth:`OnlineObserver.update` of the Riccati observer, fast path.
+* ``riccati_online``: :meth:`OnlineObserver.update` of the Riccati observer, fast path;
+* ``riccati_unscented_step_float``, ``riccati_unscented_step_torch``,
+  ``riccati_unscented_online``: the same three for the unscented recursion
+  (``training.riccati_recursion: unscented``), whose prediction moves 2n+1 sigma points
+  through the model instead of one mean and a Jacobian.
 
     .venv/bin/python benchmarks/tick_cost.py [--ticks 10000] [--out docs/benchmarks]
 
@@ -135,26 +139,36 @@ def bench_config(config: Path, ticks: int) -> dict:
 
 
 def _bench_riccati(cfg, ticks: int, results: dict) -> str:
-    """Time the learned Riccati observer's step both ways and online; return its backend."""
+    """
+    Time the learned Riccati observer's step both ways and online; return its backend.
+
+    Both recursions: ``riccati_*`` carries the covariance through the Jacobian,
+    ``riccati_unscented_*`` through sigma points (``training.riccati_recursion``).
+    """
     from nn_smo_ros.core.online import FilterStepper, OnlineObserver
-    from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
+    from nn_smo_ros.core.riccati import RiccatiGain, riccati_observer
     plant, dt = cfg.plant, cfg.dt
     coefficients = plant.calibratable_params()
 
-    def observer():
+    def observer(recursion):
         gain = RiccatiGain(plant.n, plant.m, q=1e-3, r=1e-4, p0=1.0, k0=cfg.observer.k0,
                            boundary_layer=cfg.observer.boundary_layer,
-                           alpha=cfg.observer.alpha, coefficients=coefficients)
-        return RiccatiObserver(plant, cfg.filter_settings(), gain)
+                           alpha=cfg.observer.alpha, coefficients=coefficients,
+                           recursion=recursion)
+        return riccati_observer(plant, cfg.filter_settings(), gain)
     xhat = np.array([cfg.xhat0])
     y = plant.output(torch.tensor([cfg.x0], dtype=torch.float64)).numpy()
     u = np.zeros(plant.p)
-    for name, fast in (("riccati_step_float", True), ("riccati_step_torch", False)):
-        stepper = FilterStepper(observer(), fast)
-        results[name] = _time(lambda k: stepper.step(xhat, k * dt, u, y), ticks)
-    online = OnlineObserver(observer(), cfg.xhat0)
-    results["riccati_online"] = _time(lambda k: online.update(k * dt, y[0]), ticks)
-    return online.backend
+    backends = []
+    for recursion, prefix in (("jacobian", "riccati"), ("unscented", "riccati_unscented")):
+        for name, fast in (("step_float", True), ("step_torch", False)):
+            stepper = FilterStepper(observer(recursion), fast)
+            results[f"{prefix}_{name}"] = _time(lambda k: stepper.step(xhat, k * dt, u, y),
+                                                ticks)
+        online = OnlineObserver(observer(recursion), cfg.xhat0)
+        results[f"{prefix}_online"] = _time(lambda k: online.update(k * dt, y[0]), ticks)
+        backends.append(online.backend)
+    return "/".join(backends)
 
 
 def main() -> int:

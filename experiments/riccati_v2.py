@@ -62,7 +62,8 @@ from nn_smo_ros.cli.common import run_main
 from nn_smo_ros.config import Config, load_config
 from nn_smo_ros.core.baselines import FilterSettings
 from nn_smo_ros.core.choices import CALIBRATION_OBJECTIVES as CORE_CALIBRATION_OBJECTIVES
-from nn_smo_ros.core.riccati import RiccatiObserver
+from nn_smo_ros.core.choices import RECURSIONS
+from nn_smo_ros.core.riccati import RiccatiObservers
 from nn_smo_ros.core.riccati_training import (EVALUATIONS, SmcStart, keeps_calibration,
                                               likelihood_guard, likelihood_objective,
                                               measurements_noisy, objective,
@@ -114,7 +115,7 @@ CALIBRATION = "riccati_cal"
 class _Filtered:
     """The same observer, reporting ``x̂(k|k)`` at index ``k`` (the last as predicted)."""
 
-    def __init__(self, observer: RiccatiObserver) -> None:
+    def __init__(self, observer: RiccatiObservers) -> None:
         self.observer = observer
 
     def rollout(self, t, u, y, xhat0):
@@ -134,16 +135,17 @@ LIKELIHOOD_DATASHEET = "riccati_lik"
 
 def train_design(label: str, cfg: Config, conditions: Conditions, start: Dict[str, float],
                  smc: bool, calibrate: bool, seeds: int, evaluations: int,
-                 progress=print, likelihood: bool = False) -> Dict[str, Any]:
+                 progress=print, likelihood: bool = False,
+                 recursion: str = "jacobian") -> Dict[str, Any]:
     """
     Train one design (:func:`nn_smo_ros.core.riccati_training.train_design`) on the cell.
 
     From the ``training`` set's measurements, the seed best on the ``tuning`` set's (its
     state is never read), on the innovations' likelihood where ``likelihood``
     (:func:`~nn_smo_ros.core.riccati_training.likelihood_objective`), else on the output
-    predicted ahead. Returns the design's record, with each tuning run's likelihood
-    (``val_nll_runs``) where ``likelihood``, and the trained observer under ``"observer"``
-    (dropped before the record is saved).
+    predicted ahead, on ``recursion``'s covariance. Returns the design's record, with each
+    tuning run's likelihood (``val_nll_runs``) where ``likelihood``, and the trained
+    observer under ``"observer"`` (dropped before the record is saved).
     """
     prefix = f"{cfg.plant.name} / {conditions.variant.name} {label}"
     tuning = training_data(conditions.sets["tuning"])
@@ -153,7 +155,7 @@ def train_design(label: str, cfg: Config, conditions: Conditions, start: Dict[st
         SmcStart(cfg.observer.k0, cfg.observer.boundary_layer, cfg.observer.alpha)
         if smc else None, cfg.plant.calibratable_params() if calibrate else None, seeds,
         likelihood_objective if likelihood else objective_for(cfg, conditions), progress,
-        prefix, evaluations)
+        prefix, evaluations, recursion)
     out = {"seed": design.seed, "val_loss": design.val_loss,
            "values": design.observer.gain_network.values(), "tries": design.tries,
            "observer": design.observer}
@@ -162,6 +164,8 @@ def train_design(label: str, cfg: Config, conditions: Conditions, start: Dict[st
     return out
 
 
+#: The baseline whose state-free tuning each recursion starts from.
+RECURSION_BASELINE = {"jacobian": "ekf", "unscented": "ukf"}
 #: The two-stage design: the model calibrated by the calibrating design, then fixed, and the
 #: gain tuned again on it, starting from the state-free EKF of that model.
 TUNED = "riccati_smc_tuned"
@@ -170,13 +174,15 @@ TUNED = "riccati_smc_tuned"
 def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
             sizes: Sizes = Sizes(), evaluations: int = EVALUATIONS,
             progress=print, reuse: Optional[Dict[str, Any]] = None,
-            calibration: str = "auto") -> Dict[str, Any]:
+            calibration: str = "auto", recursion: str = "jacobian") -> Dict[str, Any]:
     """
     Train, select and score the learned Riccati observer on one configuration × variant.
 
     ``calibration`` is the calibrating designs' objective (:data:`CALIBRATION_OBJECTIVES`);
     with the likelihood's, :data:`LIKELIHOOD_DATASHEET` is trained too, and the guard is
-    the likelihood's, as in the core.
+    the likelihood's, as in the core. ``recursion`` carries the covariance
+    (:data:`~nn_smo_ros.core.choices.RECURSIONS`); each design starts from the state-free
+    tuning of the baseline with the same recursion (the EKF's or the UKF's).
 
     ``reuse``, a saved result of the same cell under the same objective, gives the designs
     it holds already trained and scored (their training is deterministic per seed); those
@@ -197,19 +203,25 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
         raise SystemExit(f"{name} / {variant}: the conditions' hashes differ from the "
                          "record's; rerun experiments.results_v2 first")
     base_cfg = scoring_config(baseline_config(cfg), conditions)
-    start = record["methods"]["ekf"]["state_free"]["params"]
+    baseline = RECURSION_BASELINE[recursion]
+    start = record["methods"][baseline]["state_free"]["params"]
     noise_share = output_noise_share(conditions.sets["training"].trajectories.y).tolist()
     if calibration == "auto":
         calibration = "likelihood" if measurements_noisy(
             training_data(conditions.sets["training"])) else "ahead"
     out: Dict[str, Any] = {"config": name, "variant": variant, "start": start, "designs": {},
-                           "calibration_objective": calibration, "noise_share": noise_share}
+                           "calibration_objective": calibration, "noise_share": noise_share,
+                           "recursion": recursion}
     dt = cfg.dt
     observers: Dict[str, Any] = {}
     reused_sets: Dict[str, Dict[str, Any]] = {}  # label -> form -> sets, of reused designs
     if reuse is not None and (reuse["config"], reuse["variant"]) != (name, variant):
         raise SystemExit(f"{name} / {variant}: the result to reuse is for "
                          f"{reuse['config']} / {reuse['variant']}")
+    if reuse is not None and reuse.get("recursion", "jacobian") != recursion:
+        raise SystemExit(f"{name} / {variant}: the result to reuse ran the "
+                         f"'{reuse.get('recursion', 'jacobian')}' recursion, this run "
+                         f"'{recursion}'")
     if reuse is not None and reuse.get("calibration_objective", "ahead") != calibration:
         raise SystemExit(f"{name} / {variant}: the result to reuse calibrated on "
                          f"'{reuse.get('calibration_objective', 'ahead')}', this run on "
@@ -229,7 +241,8 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
             continue
         design = train_design(label, base_cfg, conditions, start, smc, calibrate,
                               seeds if smc else 1, evaluations, progress,
-                              calibration == "likelihood" and (calibrate or not smc))
+                              calibration == "likelihood" and (calibrate or not smc),
+                              recursion)
         observers[label] = design.pop("observer")
         out["designs"][label] = design
     # The tune stage takes the calibration made without the SMC term, as the core does: the
@@ -250,8 +263,8 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     tuned_loss = math.inf
     if math.isfinite(out["designs"][CALIBRATION]["val_loss"]):
         design = train_design(TUNED, scoring_config(baseline_config(calibrated_cfg), conditions),
-                              conditions, calibrated["methods"]["ekf"]["state_free"]["params"],
-                              True, False, seeds, evaluations, progress)
+                              conditions, calibrated["methods"][baseline]["state_free"]["params"],
+                              True, False, seeds, evaluations, progress, recursion=recursion)
         observers[TUNED] = design.pop("observer")
         design["values"]["coefficients"] = coefficients
         out["designs"][TUNED], tuned_loss = design, design["val_loss"]
@@ -402,6 +415,10 @@ def main(argv: Optional[List[str]] = None) -> int:
                         help="the calibrating designs' objective: as the core chooses by the "
                         "measurements' noise (auto), or the output predicted ahead or the "
                         "innovations' likelihood forced (an ablation)")
+    parser.add_argument("--recursion", choices=RECURSIONS, default="jacobian",
+                        help="the learned gain's covariance: through the model's Jacobian "
+                        "(the EKF's) or sigma points (the UKF's), each started from that "
+                        "baseline's state-free tuning")
     parser.add_argument("--quick", action="store_true",
                         help="quick sizes, two rollouts per seed (a smoke run, not a result)")
     args = parser.parse_args(argv)
@@ -419,7 +436,7 @@ def main(argv: Optional[List[str]] = None) -> int:
             result = run_one(name, variant, args.records, args.seeds,
                              QUICK if args.quick else Sizes(), 2 if args.quick else EVALUATIONS,
                              reuse=None if saved is None else json.loads(saved.read_text()),
-                             calibration=args.calibration)
+                             calibration=args.calibration, recursion=args.recursion)
             path.write_text(json.dumps(result, default=float) + "\n")
             print(f"{name} / {variant}: {result['seconds']:.0f} s", flush=True)
     results = [json.loads((args.output / f"{c}__{v}.json").read_text()) for c, v in tasks

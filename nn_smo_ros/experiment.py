@@ -39,7 +39,7 @@ from .core.model_file import (FORMAT, RICCATI_FORMAT, ModelFileError, ModelFileW
                               build_metadata, build_riccati_metadata, check_model,
                               load_model_file, riccati_gain_from_model, save_model)
 from .core.observer import Observer
-from .core.riccati import RiccatiGain, RiccatiObserver
+from .core.riccati import RiccatiGain, riccati_observer
 from .core.riccati_training import (SmcStart, ahead_steps, objective, state_free_start,
                                     train_riccati)
 from .core.recorded import (RecordedRun, RecordingError, Resampling, UniformPiece, segments,
@@ -105,7 +105,7 @@ def load_configured_model(cfg: Config, settings,
 class ConfiguredObserver:
     """The observer a configuration names (:func:`configured_observer`)."""
 
-    observer: Any  # an Observer, or a RiccatiObserver in observer.mode riccati
+    observer: Any  # an Observer, or a Riccati observer (either recursion) in mode riccati
     settings: Any  # its ObserverSettings or FilterSettings
     model_watch: Optional[ModelFileWatch]
     model_id: str  # 'name sha256:<12 hex>', or 'none'
@@ -140,9 +140,9 @@ def configured_observer(cfg: Config, warn: Optional[Callable[[str], None]] = Non
                if values["smc"] else "no SMC term")
         coefficients = values.get("coefficients", {})
         return ConfiguredObserver(
-            RiccatiObserver(cfg.plant, settings, gain), settings,
+            riccati_observer(cfg.plant, settings, gain), settings,
             ModelFileWatch(path, loaded.sha256), f"{path.name} sha256:{loaded.sha256[:12]}",
-            f"learned Riccati gain, {smc}, model coefficients "
+            f"learned Riccati gain, {smc}, {gain.recursion} recursion, model coefficients "
             + (", ".join(f"{k} = {v:.4g}" for k, v in coefficients.items()) or "as configured"))
     settings = cfg.observer_settings()
     module, watch, model_id = load_configured_model(cfg, settings, warn)
@@ -295,7 +295,7 @@ def observer_for(cfg: Config, gain: Optional[torch.nn.Module]):
     anything else the configured :class:`Observer`.
     """
     if isinstance(gain, RiccatiGain):
-        return RiccatiObserver(cfg.plant, cfg.filter_settings(), gain)
+        return riccati_observer(cfg.plant, cfg.filter_settings(), gain)
     return Observer(cfg.plant, cfg.observer_settings(), gain)
 
 
@@ -322,7 +322,8 @@ def train_riccati_gain(cfg: Config, data: TrainingData, validation: Optional[Tra
     of ``evaluation.transient``. Where the measurements are noisy (or
     ``training.calibration_objective`` says so) the calibration fits the innovations'
     likelihood and the guard weighs it too; the model file's metadata record which
-    (``guard``).
+    (``guard``). ``training.riccati_recursion`` carries the covariance through the
+    Jacobian (from the EKF's tuning) or sigma points (from the UKF's).
     """
     if validation is None or validation.y.shape[0] == 0:
         raise ConfigError(f"{cfg.source}: training.design riccati keeps what the validation "
@@ -336,13 +337,15 @@ def train_riccati_gain(cfg: Config, data: TrainingData, validation: Optional[Tra
     log: Callable[[str], None] = (lambda line: print(line, file=sys.stderr, flush=True)) \
         if progress else (lambda line: None)
     start = time.perf_counter()
+    recursion = cfg.training.riccati_recursion
     trained = train_riccati(
         plant, settings, data, validation,
-        lambda model: state_free_start(model, settings, data, ahead_steps(dt, transient)),
+        lambda model: state_free_start(model, settings, data, ahead_steps(dt, transient),
+                                       recursion=recursion),
         lambda seed: objective(dt, transient, span, seed),
         SmcStart(cfg.observer.k0, cfg.observer.boundary_layer, cfg.observer.alpha),
         calibrate, cfg.training.riccati_seeds, log,
-        calibration_objective=cfg.training.calibration_objective)
+        calibration_objective=cfg.training.calibration_objective, recursion=recursion)
     wall = time.perf_counter() - start
     kept = trained.tuned if trained.kept == "tuned" else trained.nominal
     if not math.isfinite(kept.val_loss):  # nothing worth a file: refused before writing

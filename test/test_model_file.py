@@ -443,10 +443,12 @@ def test_failed_save_keeps_the_existing_model(trained, monkeypatch):
     assert sorted(p.name for p in path.parent.iterdir()) == ["tank.pt"]  # no temporary left
 
 
-def _riccati_file(tmp_path: Path, smc: bool = True) -> Tuple[RiccatiGain, Path]:
+def _riccati_file(tmp_path: Path, smc: bool = True, recursion: str = "jacobian"
+                  ) -> Tuple[RiccatiGain, Path]:
     plant = make_plant("reverse_duffing")
     gain = RiccatiGain(2, 1, q=1e-2, r=1e-3, p0=2.0, k0=0.8 if smc else 0.0,
-                       boundary_layer=0.4, alpha=0.01, coefficients={"a": 1.0, "b": 1.0})
+                       boundary_layer=0.4, alpha=0.01, coefficients={"a": 1.0, "b": 1.0},
+                       recursion=recursion)
     with torch.no_grad():
         gain.log_coefficient_scale.copy_(torch.tensor([0.1, -0.05], dtype=torch.float64))
         gain.log_q.add_(torch.tensor([0.0, 2.0], dtype=torch.float64))
@@ -454,9 +456,10 @@ def _riccati_file(tmp_path: Path, smc: bool = True) -> Tuple[RiccatiGain, Path]:
     return gain, save_model(gain, meta, tmp_path / "duffing_riccati.pt")
 
 
-@pytest.mark.parametrize("smc", [True, False])
-def test_a_riccati_gain_round_trips_with_its_calibrated_model(tmp_path, smc):
-    gain, path = _riccati_file(tmp_path, smc)
+@pytest.mark.parametrize("smc, recursion", [(True, "jacobian"), (False, "jacobian"),
+                                            (True, "unscented")])
+def test_a_riccati_gain_round_trips_with_its_calibrated_model(tmp_path, smc, recursion):
+    gain, path = _riccati_file(tmp_path, smc, recursion)
     loaded = load_model_file(path)
     meta = loaded.metadata
     assert meta["format"] == RICCATI_FORMAT
@@ -466,6 +469,7 @@ def test_a_riccati_gain_round_trips_with_its_calibrated_model(tmp_path, smc):
     assert again.values() == gain.values()
     assert again.values()["coefficients"]["a"] == pytest.approx(1.0 * math.exp(0.1), rel=1e-15)
     assert again.smc is smc
+    assert again.recursion == recursion == meta["riccati_gain"]["recursion"]
     # It is checked against the configured plant as a gain network is.
     assert check_model(meta, make_plant("reverse_duffing"), 0.01, "rk4") == []
     with pytest.raises(ModelMismatchError, match="plant: model 'reverse_duffing'"):
@@ -507,4 +511,11 @@ def test_a_riccati_file_with_edited_code_is_refused_and_never_runs(tmp_path):
     lying.write_bytes(_archive(path.read_bytes(), lambda n, b: (
         json.dumps(meta).encode() if n == f"{top}/extra/metadata.json" else b)))
     with pytest.raises(ModelFileError, match="'riccati_gain.coefficients' must map"):
+        load_model_file(lying)
+    meta["riccati_gain"]["coefficients"] = {"a": 1.0, "b": 1.0}
+    meta["riccati_gain"]["recursion"] = "sigma"
+    lying.write_bytes(_archive(path.read_bytes(), lambda n, b: (
+        json.dumps(meta).encode() if n == f"{top}/extra/metadata.json" else b)))
+    with pytest.raises(ModelFileError, match=r"'riccati_gain.recursion' must be one of "
+                                             r"\['jacobian', 'unscented'\], got \"sigma\""):
         load_model_file(lying)

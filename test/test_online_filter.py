@@ -26,11 +26,11 @@ import torch
 from nn_smo_ros.core import make_plant, simulate
 from nn_smo_ros.core.baselines import (ExtendedKalmanFilter, FilterSettings,
                                        UnscentedKalmanFilter)
-from nn_smo_ros.core.fast_filter import FloatFilterStep, drift_jacobian
+from nn_smo_ros.core.fast_filter import FloatFilterStep, FloatUnscentedStep, drift_jacobian
 from nn_smo_ros.core.fast_path import NumpyPlant
 from nn_smo_ros.core.observer import Observer, ObserverSettings
 from nn_smo_ros.core.online import OnlineObserver
-from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
+from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver, riccati_observer
 from nn_smo_ros.core.signals import InputSignal
 from nn_smo_ros.core.systems import PLANTS
 
@@ -46,15 +46,15 @@ def _duffing(steps=200):
     return plant, traj, torch.tensor([[-1.0, 1.0]], dtype=torch.float64)
 
 
-def _riccati(plant):
+def _riccati(plant, recursion="jacobian"):
     settings = FilterSettings(dt=DT, integrator="rk4", estimate_lower=[-5.0, -5.0],
                               estimate_upper=[5.0, 5.0])
     gain = RiccatiGain(plant.n, plant.m, q=2e-3, r=1e-4, p0=3.0, k0=0.5, boundary_layer=0.3,
-                       alpha=0.01, coefficients={"a": 1.0, "b": 1.0})
+                       alpha=0.01, coefficients={"a": 1.0, "b": 1.0}, recursion=recursion)
     with torch.no_grad():
         gain.log_coefficient_scale.copy_(torch.tensor([0.05, -0.03]))
         gain.log_q.add_(torch.tensor([0.0, 1.0]))
-    return RiccatiObserver(plant, settings, gain)
+    return riccati_observer(plant, settings, gain)
 
 
 def _is_p0(cov):
@@ -69,16 +69,20 @@ def _online_run(online, traj):
             ups)
 
 
+@pytest.mark.parametrize("recursion", ["jacobian", "unscented"])
 @pytest.mark.parametrize("fast_path", [True, False])
-def test_the_riccati_observer_online_is_its_rollout_tick_by_tick(fast_path):
+def test_the_riccati_observer_online_is_its_rollout_tick_by_tick(fast_path, recursion):
     plant, traj, xhat0 = _duffing()
-    observer = _riccati(plant)
+    observer = _riccati(plant, recursion)
     with torch.no_grad():
         batch = observer.rollout(traj.t, traj.u, traj.y, xhat0)
     online = OnlineObserver(observer, xhat0[0].tolist(), fast_path=fast_path)
     # On floats (fast_filter, checked against torch at load) or through torch.
     assert online.backend == ("numpy" if fast_path else "torch")
     assert online.fast_path_problem == ("" if fast_path else "disabled")
+    if fast_path:  # the sigma points' float step for the unscented recursion
+        assert type(online.filter.fast) is (FloatUnscentedStep if recursion == "unscented"
+                                            else FloatFilterStep)
     online.warm_up()  # as the node does: throw-away steps that must leave P at P0
     predicted, filtered, ups = _online_run(online, traj)
     np.testing.assert_allclose(predicted, batch.xhat[0, :-1].numpy(), rtol=0, atol=1e-12)
@@ -102,11 +106,13 @@ def test_a_reset_starts_the_covariance_again_from_p0():
     np.testing.assert_array_equal(first_filtered, again_filtered)
 
 
+@pytest.mark.parametrize("recursion", ["jacobian", "unscented"])
 @pytest.mark.parametrize("fast_path", [True, False])
-def test_a_gap_grows_the_covariance_and_a_preview_leaves_it_alone(fast_path):
+def test_a_gap_grows_the_covariance_and_a_preview_leaves_it_alone(fast_path, recursion):
     plant, traj, xhat0 = _duffing(60)
     t, y = traj.t.numpy(), traj.y[0].numpy()
-    online = OnlineObserver(_riccati(plant), xhat0[0].tolist(), fast_path=fast_path)
+    online = OnlineObserver(_riccati(plant, recursion), xhat0[0].tolist(),
+                            fast_path=fast_path)
     for k in range(30):
         online.update(float(t[k]), y[k])
     settled, x30 = online.filter.cov.clone(), torch.from_numpy(online.xhat.copy())
@@ -159,10 +165,7 @@ def test_the_classical_filters_run_online_too_with_inputs():
         with torch.no_grad():
             batch = filt.rollout(traj.t, traj.u, traj.y, xhat0)
         online = OnlineObserver(filt, xhat0[0].tolist())
-        # The EKF has a float step; the UKF steps through torch, saying why.
-        assert online.backend == ("numpy" if cls is ExtendedKalmanFilter else "torch")
-        if cls is UnscentedKalmanFilter:
-            assert "no float step for a UnscentedKalmanFilter" in online.fast_path_problem
+        assert online.backend == "numpy" and online.fast_path_problem == ""  # both on floats
         ups = _online_with_inputs(online, traj)
         np.testing.assert_allclose(np.array([u.xhat for u in ups]), batch.xhat[0, :-1].numpy(),
                                    rtol=0, atol=1e-12, err_msg=cls.__name__)
@@ -242,3 +245,27 @@ def test_a_float_filter_step_that_disagrees_is_refused_naming_the_difference(mon
     online = OnlineObserver(_riccati(plant), [0.0, 0.0])
     assert online.backend == "torch"
     assert "the float filter step differs from the torch filter by" in online.fast_path_problem
+
+
+@pytest.mark.parametrize("name", ["rossler", "sanfelice", "three_tank"])
+def test_the_float_sigma_points_predict_as_the_torch_ukf_even_from_an_indefinite_p(name):
+    plant = make_plant(name)
+    filt = UnscentedKalmanFilter(plant, FilterSettings(dt=0.05, q=1e-3, r=1e-2, p0=0.5,
+                                                       integrator="rk4"))
+    step = FloatUnscentedStep(filt)
+    lo, hi = (np.asarray(v) for v in plant.xhat0_range)
+    x = (0.3 * lo + 0.7 * hi).tolist()
+    bu = step.model.input_one(np.full(plant.p, 0.5))[1]
+    root = np.random.default_rng(1).normal(size=(plant.n, plant.n))
+    for cov in (root @ root.T + 0.1 * np.eye(plant.n),           # positive definite
+                np.diag([1.0] * (plant.n - 1) + [-1e-3])):     # not: the repair's path
+        step.cov = cov.tolist()
+        mine = step.predict(x, bu)
+        with torch.no_grad():
+            mean, ref = filt.predict(torch.tensor([x], dtype=torch.float64),
+                                     torch.from_numpy(cov[None]),
+                                     torch.full((1, plant.p), 0.5, dtype=torch.float64)
+                                     if plant.p else None)
+        np.testing.assert_allclose(mine, filt.bounds.apply(mean)[0].numpy(), rtol=1e-12,
+                                   atol=1e-14)
+        np.testing.assert_allclose(step.cov, ref[0].numpy(), rtol=1e-10, atol=1e-14)

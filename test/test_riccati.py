@@ -25,9 +25,11 @@ import pytest
 import torch
 
 from nn_smo_ros.core import make_plant, simulate
-from nn_smo_ros.core.baselines import ExtendedKalmanFilter, FilterSettings
+from nn_smo_ros.core.baselines import (ExtendedKalmanFilter, FilterSettings,
+                                       UnscentedKalmanFilter)
 from nn_smo_ros.core.observer import adaptive_smc_term
-from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
+from nn_smo_ros.core.riccati import (RiccatiGain, RiccatiObserver, UnscentedRiccatiObserver,
+                                     riccati_observer)
 from nn_smo_ros.core.signals import InputSignal
 from nn_smo_ros.core.training import (TrainingData, TrainingSettings, observer_loss,
                                       prediction_errors, train_gain_network)
@@ -101,9 +103,58 @@ def test_the_smc_term_is_the_paper_s_added_to_the_kalman_update():
     assert off.k0() is None and "k0" not in off.values()
 
 
+def test_the_unscented_recursion_without_smc_is_the_ukf():
+    plant, traj, xhat0 = _noisy_duffing()
+    settings = _settings()
+    settings.q, settings.r, settings.p0 = 1e-3, 1e-4, 3.0
+    ukf = UnscentedKalmanFilter(plant, settings).rollout(traj.t, traj.u, traj.y, xhat0)
+    gain = RiccatiGain(plant.n, plant.m, q=1e-3, r=1e-4, p0=3.0, recursion="unscented")
+    observer = riccati_observer(plant, settings, gain)
+    assert type(observer) is UnscentedRiccatiObserver
+    with torch.no_grad():
+        ours = observer.rollout(traj.t, traj.u, traj.y, xhat0)
+    for a, b in ((ukf.xhat, ours.xhat), (ukf.filtered, ours.filtered),
+                 (ukf.innovation_cov, ours.innovation_cov)):
+        assert torch.allclose(a, b, rtol=0, atol=1e-12)
+    # The Jacobian recursion on the same constants is another filter on this cubic plant.
+    with torch.no_grad():
+        jacobian = riccati_observer(plant, settings, RiccatiGain(
+            plant.n, plant.m, q=1e-3, r=1e-4, p0=3.0)).rollout(traj.t, traj.u, traj.y, xhat0)
+    assert float((jacobian.xhat - ours.xhat).abs().max()) > 1e-6
+    assert gain.spec()["recursion"] == "unscented" and gain.values()["recursion"] == "unscented"
+
+
+def test_the_unscented_update_adds_the_paper_s_smc_term():
+    plant, traj, xhat0 = _noisy_duffing(steps=5)
+    gain = RiccatiGain(plant.n, plant.m, q=1e-3, r=1e-3, p0=1.0, k0=5.0, boundary_layer=0.2,
+                       alpha=0.01, recursion="unscented")
+    ours = riccati_observer(plant, _settings(), gain)
+    plain = UnscentedKalmanFilter(plant, FilterSettings(dt=DT, q=1e-3, r=1e-3, p0=1.0,
+                                                        integrator="rk4"))
+    cov = plain.initial_covariance(xhat0)
+    y = traj.y[:, 0]
+    with torch.no_grad():
+        x_smc, p_smc, s_smc = ours.update(xhat0, cov, y)
+    x_ukf, p_ukf, s_ukf = plain.update(xhat0, cov, y)
+    # The innovation is the sigma points' (y minus their mean output), H the Jacobian's.
+    points = plain._sigma_points(xhat0, cov)
+    y_mean = (plain.wm[None, :, None] * plant.output(points.reshape(-1, plant.n)).reshape(
+        3, -1, plant.m)).sum(1)
+    nu = adaptive_smc_term(y - y_mean, plant.output_jacobian(xhat0), 5.0, 0.01, 0.2)
+    assert torch.allclose(x_smc - x_ukf, DT * nu, atol=1e-14)
+    assert float((DT * nu).abs().max()) > 1e-3
+    assert torch.allclose(p_smc, p_ukf, rtol=1e-14) and torch.allclose(s_smc, s_ukf, rtol=1e-14)
+    # The SMC constants and R are learned through the unscented update.
+    ours.update(xhat0, cov, y)[0].sum().backward()
+    assert float(gain.log_k0.grad.abs()) > 0 and float(gain.log_r.grad.abs().sum()) > 0
+
+
 def test_constants_are_refused_clearly():
     with pytest.raises(ValueError, match="q must be a positive finite number, got -1"):
         RiccatiGain(2, 1, q=-1.0)
+    with pytest.raises(ValueError, match=r"recursion 'sigma', expected one of \['jacobian', "
+                                         r"'unscented'\]"):
+        RiccatiGain(2, 1, recursion="sigma")
     with pytest.raises(ValueError, match=r"gain is for n=3, m=1; plant 'reverse_duffing' has "
                                          r"n=2, m=1"):
         RiccatiObserver(make_plant("reverse_duffing"), _settings(), RiccatiGain(3, 1))

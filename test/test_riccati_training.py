@@ -139,6 +139,38 @@ def test_the_state_free_start_scores_every_recording():
             np.testing.assert_allclose(both.xhat[k], a.xhat[0], rtol=0, atol=1e-12)
     start = state_free_start(plant, _settings(), data, 20, runs=2, every=1)
     assert set(start) == {"q", "r", "p0"}
+    # The unscented recursion starts from the UKF's tuning on the same recordings.
+    from nn_smo_ros.core.baselines import UnscentedKalmanFilter
+    ukf = tune_kalman_state_free(plant, UnscentedKalmanFilter, data.u, data.y[:2],
+                                 data.xhat0[:2], DT, "rk4", 20, 0, every=1)
+    assert state_free_start(plant, _settings(), data, 20, runs=2, every=1,
+                            recursion="unscented") == ukf.params
+
+
+def test_the_unscented_recursion_trains_saves_and_runs_online_from_the_configuration(tmp_path):
+    """``training.riccati_recursion: unscented``, from nn_smo_train's path to the node's."""
+    from nn_smo_ros.config import load_config
+    from nn_smo_ros.core.model_file import load_model_file, save_model
+    from nn_smo_ros.core.online import OnlineObserver
+    from nn_smo_ros.core.riccati import UnscentedRiccatiObserver
+    from nn_smo_ros.experiment import configured_observer, train
+    config = Path(__file__).resolve().parent.parent / "config/reverse_duffing.yaml"
+    cfg = load_config(config).with_overrides({
+        "training.design": "riccati", "training.riccati_recursion": "unscented",
+        "training.riccati_seeds": 1, "training.calibrate": False,
+        "training.trajectories": 2, "training.validation_trajectories": 1,
+        "training.horizon": 1.0, "evaluation.transient": 0.5})
+    trained = train(cfg, progress=False)
+    assert trained.gain_network.recursion == "unscented"
+    assert trained.metadata["riccati_gain"]["recursion"] == "unscented"
+    path = save_model(trained.gain_network, trained.metadata, tmp_path / "ukf_riccati.pt")
+    assert load_model_file(path).metadata["riccati_gain"]["recursion"] == "unscented"
+    built = configured_observer(cfg.with_overrides({"observer.mode": "riccati",
+                                                    "observer.model": str(path)}))
+    assert type(built.observer) is UnscentedRiccatiObserver
+    assert "unscented recursion" in built.description
+    online = OnlineObserver(built.observer, cfg.xhat0)
+    assert online.backend == "numpy", online.fast_path_problem  # sigma points on floats
 
 
 def test_a_calibration_folds_into_one_gain_that_runs_as_the_tuned_one():

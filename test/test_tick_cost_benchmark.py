@@ -26,7 +26,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 PATHS = {"forward", "forward_fast", "forward_float", "core_step", "core_step_fast",
          "core_step_array", "online", "online_torch", "with_messages", "riccati_step_float",
-         "riccati_step_torch", "riccati_online"}
+         "riccati_step_torch", "riccati_online", "riccati_unscented_step_float",
+         "riccati_unscented_step_torch", "riccati_unscented_online"}
 
 
 def test_tick_cost_benchmark_times_every_path_of_every_shipped_model(tmp_path):
@@ -39,7 +40,8 @@ def test_tick_cost_benchmark_times_every_path_of_every_shipped_model(tmp_path):
     assert len(report["models"]) >= 10
     for entry in report["models"]:
         assert set(entry["results"]) == PATHS, entry["model"]
-        assert entry["riccati_backend"] == "numpy", entry["model"]  # every plant has m = 1
+        # Both recursions on floats: every plant has m = 1.
+        assert entry["riccati_backend"] == "numpy/numpy", entry["model"]
         for path, stats in entry["results"].items():
             assert stats["ticks"] == 50 and 0 < stats["median_us"] <= stats["p99_us"] \
                 <= stats["max_us"], (entry["model"], path)

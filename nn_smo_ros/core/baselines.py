@@ -208,6 +208,19 @@ class KalmanFilter:
         """``R = r I``, ``(m, m)`` or ``(B, m, m)``."""
         return self._scaled_eye(self.settings.r, self.plant.m, x)
 
+    #: Whether :meth:`extra_correction` adds anything (the UKF then needs ``∂h/∂x``).
+    corrects = False
+
+    def extra_correction(self, innovation: torch.Tensor, h: torch.Tensor
+                         ) -> Optional[torch.Tensor]:
+        """
+        Return a correction added to the Kalman update, ``(B, n)``; none in the baselines.
+
+        ``innovation`` (B, m) is the update's, ``h`` (B, m, n) the output Jacobian at the
+        prediction.
+        """
+        return None
+
     def update(self, x, cov, y):  # pragma: no cover - abstract
         raise NotImplementedError
 
@@ -236,11 +249,6 @@ class ExtendedKalmanFilter(KalmanFilter):
         # Joseph form: stays symmetric positive definite in floating point.
         cov_post = ikh @ cov @ ikh.transpose(-1, -2) + gain @ r @ gain.transpose(-1, -2)
         return x_post, _symmetrise(cov_post), s
-
-    def extra_correction(self, innovation: torch.Tensor, h: torch.Tensor
-                         ) -> Optional[torch.Tensor]:
-        """Return a correction added to the Kalman update's ``(B, n)``; none in the EKF."""
-        return None
 
     def predict(self, x: torch.Tensor, cov: torch.Tensor, u: torch.Tensor):
         """Time update over one ``dt``."""
@@ -305,7 +313,12 @@ class UnscentedKalmanFilter(KalmanFilter):
         s = torch.einsum("k,bki,bkj->bij", wc, y_dev, y_dev) + self.measurement_noise(x)
         pxy = torch.einsum("k,bki,bkj->bij", wc, x_dev, y_dev)
         gain = torch.linalg.solve(s, pxy.transpose(-1, -2)).transpose(-1, -2)
-        x_post = self.plant.constrain(x + (gain @ (y - y_mean)[..., None])[..., 0])
+        innovation = y - y_mean
+        step = (gain @ innovation[..., None])[..., 0]
+        if self.corrects:
+            extra = self.extra_correction(innovation, self.plant.output_jacobian(x))
+            step = step if extra is None else step + extra
+        x_post = self.plant.constrain(x + step)
         cov_post = cov - gain @ s @ gain.transpose(-1, -2)
         return x_post, _symmetrise(cov_post), s
 

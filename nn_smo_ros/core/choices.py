@@ -39,6 +39,10 @@ FILTER_MODES = (RICCATI_MODE,)
 #: where the measurements are noisy, else the output predicted ahead), or either forced.
 CALIBRATION_OBJECTIVES = ("auto", "ahead", "likelihood")
 
+#: How the learned Riccati gain carries its covariance: the model's Jacobian (the EKF's
+#: recursion) or sigma points through the model itself (the UKF's).
+RECURSIONS = ("jacobian", "unscented")
+
 #: Fixed-step integrators (:data:`nn_smo_ros.core.integrators.INTEGRATORS` implements them).
 INTEGRATOR_NAMES = ("euler", "rk4")
 

@@ -13,15 +13,16 @@
 # limitations under the License.
 
 """
-The EKF-type filters' one-plant step on plain Python floats (the online fast path).
+The Kalman-type filters' one-plant step on plain Python floats (the online fast path).
 
 Torch costs several microseconds a call on a batch of one, and a filter's step makes
 about forty. Here the update and the prediction of :meth:`.baselines.KalmanFilter.filter_step`
-(the EKF's, and the learned Riccati observer's with its SMC term) run on floats, with
-the covariance as nested lists. The drift's Jacobian comes from the plant's own ``drift``
-run on dual numbers (:class:`Dual`, forward-mode differentiation), so the equations are
-still written once. :func:`fast_filter` checks the float step against the torch filter at
-load, as :func:`.fast_path.fast_observer` does for the observer.
+(the EKF's and the UKF's, and the learned Riccati observer's of either recursion with its
+SMC term) run on floats, with the covariance as nested lists. The drift's Jacobian comes
+from the plant's own ``drift`` run on dual numbers (:class:`Dual`, forward-mode
+differentiation), and the sigma points move through the plant's own ``drift``, so the
+equations are still written once. :func:`fast_filter` checks the float step against the
+torch filter at load, as :func:`.fast_path.fast_observer` does for the observer.
 """
 from __future__ import annotations
 
@@ -32,9 +33,8 @@ from typing import List, Optional, Sequence
 import numpy as np
 import torch
 
-from .baselines import ExtendedKalmanFilter
+from .baselines import ExtendedKalmanFilter, KalmanFilter, UnscentedKalmanFilter
 from .fast_path import AGREEMENT_TOLERANCE, FastPathUnavailable, FloatModel, NumpyPlant
-from .riccati import RiccatiObserver
 from .systems import ArrayOps
 
 
@@ -175,14 +175,20 @@ class FloatFilterStep:
     (:class:`FastPathUnavailable` otherwise). ``cov`` is the covariance, n rows of n floats.
     """
 
-    def __init__(self, filt: ExtendedKalmanFilter) -> None:
-        if not isinstance(filt, ExtendedKalmanFilter):
+    #: The torch filters this step stands for.
+    kind: type = ExtendedKalmanFilter
+    #: Added to P's diagonal where the update reads it (the UKF factorises P + 1e-12 I).
+    jitter = 0.0
+
+    def __init__(self, filt: KalmanFilter) -> None:
+        if not isinstance(filt, self.kind):
             raise FastPathUnavailable(f"no float step for a {type(filt).__name__}")
         plant = filt.plant
         if plant.m != 1:
             raise FastPathUnavailable(f"the float filter step needs one output; "
                                       f"'{plant.name}' has {plant.m}")
-        if isinstance(filt, RiccatiObserver) and filt.gain_network.coefficient_names:
+        learned = getattr(filt, "gain_network", None)  # a learned Riccati observer's
+        if learned is not None and learned.coefficient_names:
             with torch.no_grad():  # the calibrated model, its coefficients as floats
                 plant = filt.nominal_plant.with_coefficients(
                     {k: float(v) for k, v in filt.gain_network.coefficients().items()})
@@ -196,8 +202,8 @@ class FloatFilterStep:
             self.r = float(filt.measurement_noise(probe).reshape(-1)[0])
             self.p0 = filt.initial_covariance(probe)[0].tolist()
         self.smc = None
-        if isinstance(filt, RiccatiObserver) and filt.gain_network.smc:
-            gain = filt.gain_network
+        if learned is not None and learned.smc:
+            gain = learned
             with torch.no_grad():
                 self.smc = (float(gain.k0()), gain.alpha, float(gain.boundary_layer()))
         self.c = list(self.model.C[0])
@@ -211,6 +217,8 @@ class FloatFilterStep:
         """
         c, p, n, r = self.c, self.cov, self.n, self.r
         pc = [_dot(row, c) for row in p]  # P Hᵀ
+        if self.jitter:
+            pc = [v + self.jitter * ci for v, ci in zip(pc, c)]
         s_cov = _dot(c, pc) + r
         k = [v / s_cov for v in pc]
         s = y - (_dot(c, x) if yhat is None else yhat)
@@ -246,7 +254,79 @@ class FloatFilterStep:
         return self.model.limit(self.model.flow(x, bu))
 
 
-def verify_float_step(filt: ExtendedKalmanFilter, step: FloatFilterStep, samples: int = 32,
+class FloatUnscentedStep(FloatFilterStep):
+    """
+    The one-plant step of a UKF (or of the unscented learned Riccati observer) on floats.
+
+    The update is :class:`FloatFilterStep`'s: through a linear output the sigma points'
+    output mean is ``H x`` and their covariances are ``H P Hᵀ`` and ``P Hᵀ`` exactly, so
+    the sigma-point update is the Kalman one (its ``P - K S Kᵀ`` is the Joseph form's
+    value for this ``K``). The prediction moves the 2n+1 sigma points through the model's
+    flow, as :meth:`.baselines.UnscentedKalmanFilter.predict` does.
+    """
+
+    kind = UnscentedKalmanFilter
+    jitter = 1e-12
+
+    def __init__(self, filt: UnscentedKalmanFilter) -> None:
+        super().__init__(filt)
+        self.scale = filt.scale
+        self.wm, self.wc = filt.wm.tolist(), filt.wc.tolist()
+        plant = self.model.plant
+        inf = float("inf")
+        lower = [-inf] * self.n if plant.lower is None else plant.lower.tolist()
+        upper = [inf] * self.n if plant.upper is None else plant.upper.tolist()
+        # The sigma points keep the plant's hard constraints, not the estimate's box.
+        self.constraint = None if plant.lower is None and plant.upper is None \
+            else (lower, upper)
+
+    def _root(self) -> List[List[float]]:
+        """Return the lower Cholesky factor of ``P + 1e-12 I``, as the torch filter takes."""
+        n, p = self.n, self.cov
+        low = [[0.0] * n for _ in range(n)]
+        for i in range(n):
+            for j in range(i + 1):
+                acc = p[i][j] + (1e-12 if i == j else 0.0) - _dot(low[i][:j], low[j][:j])
+                if i == j:
+                    if not acc > 0.0:  # not positive definite: the torch filter's repair
+                        return self._repaired_root()
+                    low[i][i] = math.sqrt(acc)
+                else:
+                    low[i][j] = acc / low[j][j]
+        return low
+
+    def _repaired_root(self) -> List[List[float]]:
+        """Return the factor with the eigenvalues clipped at 1e-12, as the torch UKF repairs."""
+        cov = np.asarray(self.cov)
+        vals, vecs = np.linalg.eigh(0.5 * (cov + cov.T))
+        fixed = vecs @ np.diag(np.clip(vals, 1e-12, None)) @ vecs.T
+        return np.linalg.cholesky(fixed + 1e-12 * np.eye(self.n)).tolist()
+
+    def predict(self, x: List[float], bu: Optional[List[float]]) -> List[float]:
+        """Predict over one ``dt``: return x̂(k+1|k) (limited); ``cov`` becomes P(k+1|k)."""
+        n, scale, flow = self.n, self.scale, self.model.flow
+        root = self._root()
+        columns = [[scale * root[i][j] for i in range(n)] for j in range(n)]
+        points = [x] + [list(map(add, x, c)) for c in columns] \
+            + [list(map(sub, x, c)) for c in columns]
+        moved = [flow(pt, bu) for pt in points]
+        if self.constraint is not None:
+            lower, upper = self.constraint
+            moved = [[min(max(v, lo), hi) for v, lo, hi in zip(pt, lower, upper)]
+                     for pt in moved]
+        wm, wc, q = self.wm, self.wc, self.q
+        mean = [sum(w * pt[i] for w, pt in zip(wm, moved)) for i in range(n)]
+        devs = [list(map(sub, pt, mean)) for pt in moved]
+        cov = [[0.0] * n for _ in range(n)]
+        for i in range(n):
+            for j in range(i, n):
+                cov[i][j] = cov[j][i] = sum(w * d[i] * d[j] for w, d in zip(wc, devs)) \
+                    + 0.5 * (q[i][j] + q[j][i])
+        self.cov = cov
+        return self.model.limit(mean)
+
+
+def verify_float_step(filt: KalmanFilter, step: FloatFilterStep, samples: int = 32,
                       seed: int = 0) -> float:
     """
     Return the largest relative difference of the float step from the torch filter.
@@ -282,15 +362,16 @@ def verify_float_step(filt: ExtendedKalmanFilter, step: FloatFilterStep, samples
     return worst
 
 
-def fast_filter(filt: ExtendedKalmanFilter, tolerance: float = AGREEMENT_TOLERANCE
+def fast_filter(filt: KalmanFilter, tolerance: float = AGREEMENT_TOLERANCE
                 ) -> FloatFilterStep:
     """
-    Build the float step of ``filt``, checked against it to ``tolerance``.
+    Build the float step of ``filt`` (an EKF's or a UKF's), checked against it to ``tolerance``.
 
     Raises :class:`FastPathUnavailable` (naming why) when the filter or its plant has no
     float step, or the two disagree.
     """
-    step = FloatFilterStep(filt)
+    step = (FloatUnscentedStep if isinstance(filt, UnscentedKalmanFilter)
+            else FloatFilterStep)(filt)
     diff = verify_float_step(filt, step)
     if not diff <= tolerance:
         raise FastPathUnavailable(f"the float filter step differs from the torch filter by "

@@ -49,6 +49,7 @@ from typing import (TYPE_CHECKING, Any, Dict, List, Mapping, NamedTuple, NoRetur
 
 import torch
 
+from .choices import RECURSIONS
 from .errors import ModelFileError, ModelMismatchError
 from .gain_network import GainNetwork
 from .systems import Plant
@@ -409,6 +410,11 @@ def _metadata(path: Path, top: str, members: Mapping[str, bytes]) -> Dict[str, A
         spec = _field(path, metadata, "riccati_gain", dict)
         _field(path, spec, "smc", bool, "riccati_gain.smc")
         _field(path, spec, "alpha", (int, float), "riccati_gain.alpha")
+        # Files from before the unscented recursion carry none: the Jacobian's.
+        recursion = spec.get("recursion", "jacobian")
+        if recursion not in RECURSIONS:
+            raise _refuse(path, "has invalid metadata: 'riccati_gain.recursion' must be one "
+                                f"of {list(RECURSIONS)}, got {json.dumps(recursion)[:60]}")
         names = _field(path, spec, "coefficients", dict, "riccati_gain.coefficients")
         if len(names) > _MAX_DIMENSION or not all(
                 isinstance(k, str) and isinstance(v, (int, float)) and not isinstance(v, bool)
@@ -577,7 +583,8 @@ def _fresh_riccati_gain(metadata: Mapping[str, Any]) -> "RiccatiGain":
     from .riccati import RiccatiGain
     spec = metadata["riccati_gain"]
     return RiccatiGain(metadata["n"], metadata["m"], k0=1.0 if spec["smc"] else 0.0,
-                       alpha=spec["alpha"], coefficients=spec["coefficients"])
+                       alpha=spec["alpha"], coefficients=spec["coefficients"],
+                       recursion=spec.get("recursion", "jacobian"))
 
 
 @functools.lru_cache(maxsize=32)

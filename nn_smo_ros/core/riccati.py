@@ -42,15 +42,23 @@ plant's coefficients (the model calibrated from the plant's own logs). They are 
 like the gain network, from measurements alone (:mod:`.training`), so nothing of the
 plant's state enters. With :math:`k_0 = 0`, isotropic constants and the datasheet's
 coefficients this is the EKF baseline exactly.
+
+The same constants can drive a sigma-point recursion instead (``recursion='unscented'``,
+:class:`UnscentedRiccatiObserver`): :math:`P H^\top` and :math:`H P H^\top` become the
+sigma points' cross- and output covariances, and :math:`F P F^\top` their spread after
+one step of the model, as in the UKF baseline. A Jacobian follows a cubic or a product
+of states only to first order, sigma points to second; the SMC term keeps :math:`H`,
+the direction in which the output sees the state.
 """
 from __future__ import annotations
 
 import math
-from typing import Dict, Mapping, Optional
+from typing import Dict, Mapping, Optional, Union
 
 import torch
 
-from .baselines import ExtendedKalmanFilter, FilterSettings
+from .baselines import ExtendedKalmanFilter, FilterSettings, UnscentedKalmanFilter
+from .choices import RECURSIONS
 from .observer import adaptive_smc_term
 from .systems import Plant
 
@@ -85,13 +93,20 @@ class RiccatiGain(torch.nn.Module):
         Plant coefficients to calibrate from the measurements (each learned as a factor on
         its nominal value, starting at 1): the model is then the plant's logs', not its
         datasheet's. Leave out the constants of nature.
+    recursion : str
+        One of :data:`RECURSIONS`: the covariance through the Jacobian or sigma points.
 
     """
 
     def __init__(self, n: int, m: int, q: float = 1e-3, r: float = 1e-2, p0: float = 1.0,
                  k0: float = 0.0, boundary_layer: float = 1.0, alpha: float = 0.0,
-                 coefficients: Optional[Mapping[str, float]] = None) -> None:
+                 coefficients: Optional[Mapping[str, float]] = None,
+                 recursion: str = "jacobian") -> None:
         super().__init__()
+        if recursion not in RECURSIONS:
+            raise ValueError(f"Riccati gain: recursion '{recursion}', expected one of "
+                             f"{list(RECURSIONS)}")
+        self.recursion = recursion
         self.coefficient_names = tuple(sorted(coefficients or {}))
         nominal = [float((coefficients or {})[k]) for k in self.coefficient_names]
         self.register_buffer("nominal_coefficients", torch.tensor(nominal, dtype=torch.float64))
@@ -144,7 +159,7 @@ class RiccatiGain(torch.nn.Module):
 
     def spec(self) -> Dict[str, object]:
         """Return the shape of the module (what a model file's code depends on)."""
-        return {"smc": self.smc, "alpha": self.alpha,
+        return {"smc": self.smc, "alpha": self.alpha, "recursion": self.recursion,
                 "coefficients": dict(zip(self.coefficient_names,
                                          self.nominal_coefficients.tolist()))}
 
@@ -152,7 +167,8 @@ class RiccatiGain(torch.nn.Module):
         """Return the learned constants as plain floats (for records and metadata)."""
         with torch.no_grad():
             out: Dict[str, object] = {"q": self.q().tolist(), "r": self.r().tolist(),
-                                      "p0": self.p0().tolist(), "smc": self.smc}
+                                      "p0": self.p0().tolist(), "smc": self.smc,
+                                      "recursion": self.recursion}
             if self.smc:
                 out.update(k0=float(self.k0()), boundary_layer=float(self.boundary_layer()),
                            alpha=self.alpha)
@@ -161,22 +177,13 @@ class RiccatiGain(torch.nn.Module):
         return out
 
 
-class RiccatiObserver(ExtendedKalmanFilter):
+class _LearnedConstants:
     """
-    The observer with the learned Riccati gain: update with ``y_k``, then predict.
+    The learned parts of a Riccati observer, whichever recursion carries the covariance.
 
-    ``rollout`` returns the predictions ``x̂(k | k-1)`` as ``xhat`` (the information set
-    of every other method) and the updates ``x̂(k | k)`` as ``filtered``.
-
-    Parameters
-    ----------
-    plant : Plant
-    settings : FilterSettings
-        Its ``dt``, integrator, divergence bound and saturation box; its q, r and p0 are
-        not used (the gain's are).
-    gain_network : RiccatiGain
-        The learned constants (the name the trainer looks for).
-
+    Mixed into a Kalman filter of :mod:`.baselines`: its ``P0``, ``Q`` and ``R`` become the
+    gain's, its model the gain's calibrated one, and the paper's SMC term is added to
+    each update.
     """
 
     def __init__(self, plant: Plant, settings: FilterSettings, gain_network: RiccatiGain
@@ -187,6 +194,7 @@ class RiccatiObserver(ExtendedKalmanFilter):
                              f"plant '{plant.name}' has n={plant.n}, m={plant.m}")
         self.gain_network = gain_network
         self.nominal_plant = plant
+        self.corrects = gain_network.smc
         self._calibrate()
 
     def _calibrate(self) -> None:
@@ -202,7 +210,7 @@ class RiccatiObserver(ExtendedKalmanFilter):
 
     def rollout(self, t, u, y, xhat0, truncate_every: int = 0):
         """
-        Filter recorded measurements, as :meth:`.ExtendedKalmanFilter.rollout`.
+        Filter recorded measurements, as :meth:`.KalmanFilter.rollout`.
 
         The model is pointed at the gain's coefficients here, once per rollout: the
         k-ahead predictions of the same loss (``open_loop``) then share that model and
@@ -232,3 +240,42 @@ class RiccatiObserver(ExtendedKalmanFilter):
             return None
         return self.settings.dt * adaptive_smc_term(innovation, h, gain.k0(), gain.alpha,
                                                     gain.boundary_layer())
+
+
+class RiccatiObserver(_LearnedConstants, ExtendedKalmanFilter):
+    """
+    The observer with the learned Riccati gain: update with ``y_k``, then predict.
+
+    ``rollout`` returns the predictions ``x̂(k | k-1)`` as ``xhat`` (the information set
+    of every other method) and the updates ``x̂(k | k)`` as ``filtered``.
+
+    Parameters
+    ----------
+    plant : Plant
+    settings : FilterSettings
+        Its ``dt``, integrator, divergence bound and saturation box; its q, r and p0 are
+        not used (the gain's are).
+    gain_network : RiccatiGain
+        The learned constants (the name the trainer looks for).
+
+    """
+
+
+class UnscentedRiccatiObserver(_LearnedConstants, UnscentedKalmanFilter):
+    """
+    The learned Riccati gain on the sigma-point recursion (``recursion='unscented'``).
+
+    As :class:`RiccatiObserver`, with the covariance carried by the UKF's sigma points
+    (``settings.alpha``, ``beta``, ``kappa``) instead of the Jacobian.
+    """
+
+
+RiccatiObservers = Union[RiccatiObserver, UnscentedRiccatiObserver]
+
+
+def riccati_observer(plant: Plant, settings: FilterSettings, gain_network: RiccatiGain
+                     ) -> RiccatiObservers:
+    """Return the observer of ``gain_network``'s recursion on ``plant``."""
+    cls = UnscentedRiccatiObserver if gain_network.recursion == "unscented" \
+        else RiccatiObserver
+    return cls(plant, settings, gain_network)

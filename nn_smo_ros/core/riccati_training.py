@@ -68,7 +68,7 @@ import torch
 
 from .baselines import FilterSettings
 from .choices import CALIBRATION_OBJECTIVES
-from .riccati import RiccatiGain, RiccatiObserver
+from .riccati import RiccatiGain, RiccatiObservers, riccati_observer
 from .systems import Plant
 from .training import (TrainingData, TrainingSettings, fit_lbfgs_b, innovation_nll,
                        observer_loss)
@@ -152,7 +152,7 @@ def measurements_noisy(data: TrainingData) -> bool:
     return bool((output_noise_share(data.y) > NOISY_SHARE).any())
 
 
-def validation_nll(observer: RiccatiObserver, data: TrainingData) -> np.ndarray:
+def validation_nll(observer: RiccatiObservers, data: TrainingData) -> np.ndarray:
     """Return each run's mean innovation likelihood (:func:`.training.innovation_nll`), (B,)."""
     with torch.no_grad():
         rollout = observer.rollout(data.t, data.u, data.y, data.xhat0)
@@ -241,17 +241,21 @@ class SmcStart:
 
 
 def initial_gain(plant: Plant, start: Mapping[str, float], smc: Optional[SmcStart], seed: int,
-                 coefficients: Optional[Mapping[str, float]] = None) -> RiccatiGain:
+                 coefficients: Optional[Mapping[str, float]] = None,
+                 recursion: str = "jacobian") -> RiccatiGain:
     """
-    Return a seed's starting constants: the EKF's ``start`` (q, r, p0), jittered for seeds > 0.
+    Return a seed's starting constants: a filter's ``start`` (q, r, p0), jittered for seeds > 0.
 
     ``smc`` None switches the SMC term off; ``coefficients`` (name -> nominal value) are
-    calibrated, starting at their nominal values.
+    calibrated, starting at their nominal values; ``recursion`` is the gain's
+    (:data:`.choices.RECURSIONS`), and ``start`` best the tuned baseline of the same
+    recursion (the EKF's or the UKF's).
     """
     gain = RiccatiGain(plant.n, plant.m, q=start["q"], r=start["r"], p0=start["p0"],
                        k0=smc.k0 if smc else 0.0,
                        boundary_layer=smc.boundary_layer if smc else 1.0,
-                       alpha=smc.alpha if smc else 0.0, coefficients=coefficients)
+                       alpha=smc.alpha if smc else 0.0, coefficients=coefficients,
+                       recursion=recursion)
     if seed:
         gen = torch.Generator().manual_seed(seed)
         with torch.no_grad():  # the coefficients start at the datasheet's
@@ -265,7 +269,7 @@ def initial_gain(plant: Plant, start: Mapping[str, float], smc: Optional[SmcStar
 class Design:
     """One design trained from several seeds: the kept one and every try."""
 
-    observer: RiccatiObserver  # its gain is the seed best on the validation measurements
+    observer: RiccatiObservers  # its gain is the seed best on the validation measurements
     seed: int
     val_loss: float  # its validation objective; inf where no seed was plausible
     tries: List[Dict[str, Any]] = field(default_factory=list)
@@ -277,7 +281,8 @@ def train_design(plant: Plant, settings: FilterSettings, data: TrainingData,
                  smc: Optional[SmcStart], coefficients: Optional[Mapping[str, float]],
                  seeds: int, objective_for: Callable[[int], TrainingSettings],
                  progress: Callable[[str], None] = lambda line: None,
-                 label: str = "riccati", evaluations: int = EVALUATIONS) -> Design:
+                 label: str = "riccati", evaluations: int = EVALUATIONS,
+                 recursion: str = "jacobian") -> Design:
     """
     Train one design from ``seeds`` starts on ``data``; keep the best on ``validation``.
 
@@ -285,16 +290,17 @@ def train_design(plant: Plant, settings: FilterSettings, data: TrainingData,
     ``objective_for(seed)`` the :class:`TrainingSettings` of a seed, fitted with at most
     ``evaluations`` rollouts (:func:`.training.fit_lbfgs_b`), each initial variance at most
     :func:`initial_variance_bound`'s. Each try records its seed, losses, seconds, learned
-    values and share of estimates outside the plant's box.
+    values and share of estimates outside the plant's box. ``recursion`` carries the
+    covariance (:data:`.choices.RECURSIONS`).
     """
     tries = []
     bounds = {"log_p0": (-np.inf, np.log(initial_variance_bound(plant)))}
     for seed in range(max(1, seeds)):
         trained = objective_for(seed)
-        gain = initial_gain(plant, start, smc, seed, coefficients)
+        gain = initial_gain(plant, start, smc, seed, coefficients, recursion)
         with torch.no_grad():  # within the bound before the SMC start is judged on it
             gain.log_p0.clamp_(max=torch.from_numpy(bounds["log_p0"][1]))
-        observer = RiccatiObserver(plant, settings, gain)
+        observer = riccati_observer(plant, settings, gain)
         lowered = finite_smc_start(observer, data, trained)
         result = fit_lbfgs_b(observer, data, trained, evaluations, bounds)
         with torch.no_grad():
@@ -318,7 +324,7 @@ def train_design(plant: Plant, settings: FilterSettings, data: TrainingData,
                    for t in tries], best["history"])
 
 
-def outside_box_share(observer: RiccatiObserver, data: TrainingData) -> float:
+def outside_box_share(observer: RiccatiObservers, data: TrainingData) -> float:
     """
     Return the share of ``data``'s estimates outside the plant's declared box, in [0, 1].
 
@@ -339,7 +345,7 @@ def outside_box_share(observer: RiccatiObserver, data: TrainingData) -> float:
     return float(1.0 - inside.double().mean())
 
 
-def finite_smc_start(observer: RiccatiObserver, data: TrainingData,
+def finite_smc_start(observer: RiccatiObservers, data: TrainingData,
                      settings: TrainingSettings) -> int:
     """
     Lower the SMC gain of a start whose objective on ``data`` is not finite; return how often.
@@ -365,18 +371,21 @@ def finite_smc_start(observer: RiccatiObserver, data: TrainingData,
 
 
 def state_free_start(plant: Plant, settings: FilterSettings, data: TrainingData, steps: int,
-                     runs: int = 10, every: int = 10) -> Dict[str, float]:
+                     runs: int = 10, every: int = 10, recursion: str = "jacobian"
+                     ) -> Dict[str, float]:
     """
-    Return the EKF constants (q, r, p0) tuned on ``data``'s measurements alone.
+    Return the filter constants (q, r, p0) tuned on ``data``'s measurements alone.
 
     The grid of :func:`.scorecard.tune_kalman_state_free` on the first ``runs``
-    recordings, scored by the output ``steps`` ahead from every ``every``-th sample.
+    recordings, scored by the output ``steps`` ahead from every ``every``-th sample; the
+    filter is the EKF, or the UKF for the ``unscented`` recursion.
     """
-    from .baselines import ExtendedKalmanFilter
+    from .baselines import ExtendedKalmanFilter, UnscentedKalmanFilter
     from .scorecard import tune_kalman_state_free
+    cls = UnscentedKalmanFilter if recursion == "unscented" else ExtendedKalmanFilter
     k = min(runs, data.y.shape[0])
     u = data.u if data.u.dim() == 2 else data.u[:k]
-    return tune_kalman_state_free(plant, ExtendedKalmanFilter, u, data.y[:k], data.xhat0[:k],
+    return tune_kalman_state_free(plant, cls, u, data.y[:k], data.xhat0[:k],
                                   settings.dt, settings.integrator, steps, 0,
                                   every=every).params
 
@@ -410,7 +419,7 @@ def calibrated_gain(tuned: RiccatiGain, nominal: Mapping[str, float],
     carries ``calibrated / nominal`` as its coefficient factors.
     """
     gain = RiccatiGain(tuned.n, tuned.m, k0=1.0 if tuned.smc else 0.0, alpha=tuned.alpha,
-                       coefficients=dict(nominal))
+                       coefficients=dict(nominal), recursion=tuned.recursion)
     state = {k: v for k, v in tuned.state_dict().items()
              if k not in ("log_coefficient_scale", "nominal_coefficients")}
     gain.load_state_dict({**gain.state_dict(), **state})
@@ -453,7 +462,8 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
                   calibrate: Mapping[str, float], seeds: int = 2,
                   progress: Callable[[str], None] = lambda line: None,
                   evaluations: int = EVALUATIONS,
-                  calibration_objective: str = "auto") -> RiccatiTraining:
+                  calibration_objective: str = "auto",
+                  recursion: str = "jacobian") -> RiccatiTraining:
     """
     Calibrate, tune and guard (see the module docstring) from measurements alone.
 
@@ -463,14 +473,17 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
     'likelihood', or 'auto' with noisy ``data`` (:func:`measurements_noisy`), and then the
     guard weighs the likelihood too; ``calibrate`` the coefficients to calibrate (name ->
     nominal value; empty: none, and only the datasheet's model is trained);
-    ``evaluations`` the rollouts per seed.
+    ``evaluations`` the rollouts per seed; ``recursion`` the covariance's
+    (:data:`.choices.RECURSIONS`), with ``start_for`` then best the state-free-tuned
+    baseline of that recursion.
     """
     if calibration_objective not in CALIBRATION_OBJECTIVES:
         raise ValueError(f"calibration_objective '{calibration_objective}': expected one of "
                          f"{list(CALIBRATION_OBJECTIVES)}")
     start = start_for(plant)  # the datasheet model's EKF, shared by the stages on that model
     nominal = train_design(plant, settings, data, validation, start, smc, None,
-                           seeds, objective_for, progress, "datasheet model", evaluations)
+                           seeds, objective_for, progress, "datasheet model", evaluations,
+                           recursion)
     if not calibrate:
         return RiccatiTraining(nominal.observer.gain_network, "nominal", nominal, None,
                                nominal, {})
@@ -483,12 +496,12 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
     # term's and Q's, this stage only the model.
     calibration = train_design(plant, settings, data, validation, start, None,
                                calibrate, 1, fitted, progress,
-                               "calibrate without the SMC term", evaluations)
+                               "calibrate without the SMC term", evaluations, recursion)
     datasheet = None
     if likely:  # the likelihood's guard weighs the calibration against this filter
         datasheet = train_design(plant, settings, data, validation, start, None,
                                  None, 1, likelihood_objective, progress,
-                                 "datasheet model without the SMC term", evaluations)
+                                 "datasheet model without the SMC term", evaluations, recursion)
         guard.update(likelihood_guard(validation_nll(calibration.observer, validation),
                                       validation_nll(datasheet.observer, validation)))
     with torch.no_grad():
@@ -501,7 +514,8 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
                                nominal, coefficients, guard, datasheet)
     model = plant.with_coefficients(coefficients)
     tuned = train_design(model, settings, data, validation, start_for(model), smc, None, seeds,
-                         objective_for, progress, "tune on the calibrated model", evaluations)
+                         objective_for, progress, "tune on the calibrated model", evaluations,
+                         recursion)
     kept = keeps_calibration(tuned.val_loss, nominal.val_loss, resolved=guard.get("resolved"))
     gain = calibrated_gain(tuned.observer.gain_network, calibrate, coefficients) if kept \
         else nominal.observer.gain_network

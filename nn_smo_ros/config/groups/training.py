@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Tuple
 
-from ...core.choices import CALIBRATION_OBJECTIVES
+from ...core.choices import CALIBRATION_OBJECTIVES, RECURSIONS
 from ..schema import ParamSpec
 from ..schema import parameter as _p
 
@@ -42,6 +42,12 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        "the measurements are noisy (output noise above 0.1 % of its spread) and the output "
        "predicted ahead where not; or ahead, or likelihood (degenerate without noise)",
        choices=CALIBRATION_OBJECTIVES),
+    _p("training.riccati_recursion", "str", "jacobian",
+       "riccati design: how the covariance is carried: jacobian (the EKF's recursion, "
+       "through the model's Jacobian) or unscented (the UKF's, sigma points through the "
+       "model itself: second order in the model's nonlinearity, about 2n+1 model steps a "
+       "tick); each stage starts from that filter tuned on the measurements",
+       choices=RECURSIONS),
     _p("training.trajectories", "int", 32, "Training initial conditions (x0, xhat0 pairs)", low=1),
     _p("training.validation_trajectories", "int", 8, "Validation initial conditions", low=0),
     _p("training.horizon", "float", 10.0, "Training horizon (s)", low=0.0),
@@ -99,6 +105,7 @@ class TrainingParameters:
     calibrate: bool
     riccati_seeds: int
     calibration_objective: str
+    riccati_recursion: str
     trajectories: int
     validation_trajectories: int
     horizon: float
