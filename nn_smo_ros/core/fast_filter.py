@@ -315,12 +315,16 @@ class FloatUnscentedStep(FloatFilterStep):
             moved = [[min(max(v, lo), hi) for v, lo, hi in zip(pt, lower, upper)]
                      for pt in moved]
         wm, wc, q = self.wm, self.wc, self.q
-        mean = [sum(w * pt[i] for w, pt in zip(wm, moved)) for i in range(n)]
-        devs = [list(map(sub, pt, mean)) for pt in moved]
+        # Per state, its values over the points (map over columns: no generator per sum).
+        columns = list(zip(*moved))
+        mean = [sum(map(mul, wm, col)) for col in columns]
+        devs = [[v - mu for v in col] for col, mu in zip(columns, mean)]
+        weighted = [list(map(mul, wc, d)) for d in devs]
         cov = [[0.0] * n for _ in range(n)]
         for i in range(n):
+            di = devs[i]
             for j in range(i, n):
-                cov[i][j] = cov[j][i] = sum(w * d[i] * d[j] for w, d in zip(wc, devs)) \
+                cov[i][j] = cov[j][i] = sum(map(mul, di, weighted[j])) \
                     + 0.5 * (q[i][j] + q[j][i])
         self.cov = cov
         return self.model.limit(mean)
