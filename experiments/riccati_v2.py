@@ -28,7 +28,7 @@ calibrated model (what the calibration alone is worth).
 
 Then the two-stage design, :data:`TUNED`: the model calibrated without the SMC term
 (:data:`CALIBRATION`, ``calibration_from``) is fixed, and the gain (with the SMC term)
-is trained again on it from that model's state-free EKF, because in joint training ``Q``
+is trained again on it from that model's state-free filter, because in joint training ``Q``
 has already grown to absorb the model error the training starts with; a calibration that
 diverged or is implausible is not tuned (as in the core). The identifiability guard keeps
 the calibrated model only where it predicts the tuning set's measurements better than the
@@ -36,7 +36,8 @@ datasheet's does (``kept``: :data:`TUNED` or ``riccati_smc``). Where the measure
 noisy, the calibrating designs fit the innovations' likelihood instead, and the guard is
 the likelihood's against :data:`LIKELIHOOD_DATASHEET`, as in the core.
 
-Training starts from the state-free-tuned EKF of the record (isotropic q, r, p0, the
+Training starts from the state-free-tuned EKF of the record, or its UKF for
+``--recursion unscented`` (isotropic q, r, p0, the
 datasheet's coefficients) and learns diagonal Q, R, P0, the SMC's k0 and boundary layer
 and the coefficient factors on the same objective family: the output predicted
 :func:`~nn_smo_ros.core.riccati_training.ahead_steps` ahead, over the whole record and after the
@@ -167,7 +168,7 @@ def train_design(label: str, cfg: Config, conditions: Conditions, start: Dict[st
 #: The baseline whose state-free tuning each recursion starts from.
 RECURSION_BASELINE = {"jacobian": "ekf", "unscented": "ukf"}
 #: The two-stage design: the model calibrated by the calibrating design, then fixed, and the
-#: gain tuned again on it, starting from the state-free EKF of that model.
+#: gain tuned again on it, starting from the state-free filter of that model.
 TUNED = "riccati_smc_tuned"
 
 
@@ -258,7 +259,7 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     calibrated = run_variant(calibrated_cfg, conditions, None, device="cpu")
     out["calibrated_bar"] = {"coefficients": coefficients, "methods": calibrated["methods"]}
     # Calibrate first, then tune: joint training lets Q absorb the model error it starts
-    # with, so the gain is tuned again with the model fixed, from that model's EKF. As in
+    # with, so the gain is tuned again with the model fixed, from that model's filter. As in
     # the core, a calibration that diverged or is implausible is not tuned.
     tuned_loss = math.inf
     if math.isfinite(out["designs"][CALIBRATION]["val_loss"]):
@@ -358,6 +359,7 @@ def report(results: List[Dict[str, Any]], records: Path) -> str:
         truth = r["truth_coefficients"]
         learned = r["calibrated_bar"]["coefficients"]
         lines += [f"## {r['config']} / {r['variant']}", "",
+                  f"Recursion: {r.get('recursion', 'jacobian')}", "",
                   "Calibrated coefficients (truth): " + ", ".join(
                       f"{k} {v:.4g} ({truth[k]:.4g})" for k, v in learned.items())
                   + ("" if r.get("calibration_found", learned) == learned else
@@ -428,7 +430,14 @@ def main(argv: Optional[List[str]] = None) -> int:
     if not args.report_only:
         for k, (name, variant) in enumerate(tasks):
             path = args.output / f"{name}__{variant}.json"
-            if k % count != index or path.is_file():
+            if k % count != index:
+                continue
+            if path.is_file():  # done; a result of the other recursion would be misread
+                done = json.loads(path.read_text()).get("recursion", "jacobian")
+                if done != args.recursion:
+                    raise SystemExit(f"{name} / {variant}: {path} holds the '{done}' "
+                                     f"recursion's result, not '{args.recursion}'; use "
+                                     "another --output")
                 continue
             saved = None if args.reuse is None else args.reuse / path.name
             if saved is not None and not saved.is_file():

@@ -315,7 +315,7 @@ def train_riccati_gain(cfg: Config, data: TrainingData, validation: Optional[Tra
 
     :func:`.core.riccati_training.train_riccati`: calibrate the coefficients (unless
     ``training.calibrate`` is false), tune on the calibrated model, guard, each stage from
-    the EKF tuned state-free on that model; ``training.riccati_seeds`` starts for each
+    the filter tuned state-free on that model; ``training.riccati_seeds`` starts for each
     design with the SMC term (one for the calibration, and for the datasheet model's
     likelihood filter), the SMC term starting at ``observer.k0``,
     ``observer.boundary_layer`` and ``observer.alpha``; the objective's horizon is a tenth

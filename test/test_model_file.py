@@ -519,3 +519,14 @@ def test_a_riccati_file_with_edited_code_is_refused_and_never_runs(tmp_path):
     with pytest.raises(ModelFileError, match=r"'riccati_gain.recursion' must be one of "
                                              r"\['jacobian', 'unscented'\], got \"sigma\""):
         load_model_file(lying)
+
+
+def test_a_riccati_file_from_before_the_unscented_recursion_still_loads_as_the_jacobian_s():
+    # Written by nn_smo_ros 76dcd11 (the recursion did not exist): same code, no metadata.
+    path = Path(__file__).resolve().parent / "fixtures/riccati_before_recursion.pt"
+    loaded = load_model_file(path)
+    assert "recursion" not in loaded.metadata["riccati_gain"]
+    gain = riccati_gain_from_model(loaded.module, loaded.metadata)
+    assert gain.recursion == "jacobian" and gain.smc
+    assert gain.values()["coefficients"] == pytest.approx(
+        {"a": math.exp(0.1), "b": math.exp(-0.05)}, rel=1e-15)

@@ -251,6 +251,15 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     assert all(methods[method]["state_free"]["objective"] <= m["state_free"]["objective"]
                for m in methods.values())
     assert f"| calibrated model + {method} (state-free pick), pred |" in text
+    # The recursion is the Jacobian's unless asked; a result of it is never taken for the
+    # unscented one's.
+    assert result["recursion"] == "jacobian" and "Recursion: jacobian" in text
+    with pytest.raises(SystemExit, match="holds the 'jacobian' recursion's result, not "
+                                         "'unscented'; use another --output"):
+        riccati_v2.main(["--quick", "--records", str(tmp_path / "v2" / "records"),
+                         "--output", str(out), "--configs", "reverse_duffing",
+                         "--variants", "mismatch_plus10_noise_1pct", "--recursion",
+                         "unscented"])
     # --reuse takes the trained designs as they are and runs the stages after them again:
     # the same cell, bit for bit, since every stage is seeded.
     again = tmp_path / "riccati_again"

@@ -30,7 +30,7 @@ _EXPORTS = {
     "model_file": ("ModelFileError", "ModelMismatchError", "build_metadata", "check_model",
                    "gain_network_from_model", "load_model", "model_mismatches", "save_model"),
     "observer": ("MODES", "Observer", "ObserverError", "ObserverSettings"),
-    "riccati": ("RiccatiGain", "RiccatiObserver"),
+    "riccati": ("RiccatiGain", "RiccatiObserver", "UnscentedRiccatiObserver", "riccati_observer"),
     "signals": ("InputSignal", "SignalError"),
     "simulation": ("PlantSimulator", "Trajectories", "sample_box", "simulate"),
     "systems": ("PLANTS", "Plant", "PlantError", "available_plants", "make_plant",

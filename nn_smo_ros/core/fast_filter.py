@@ -169,7 +169,7 @@ def _dot(a: Sequence[float], b: Sequence[float]) -> float:
 
 class FloatFilterStep:
     """
-    The one-plant step of an EKF (or of the learned Riccati observer) on floats.
+    The one-plant step of an EKF (or of the learned Riccati observer's Jacobian recursion).
 
     Needs one output, a linear one, and a ``drift`` that takes ``ops``
     (:class:`FastPathUnavailable` otherwise). ``cov`` is the covariance, n rows of n floats.
@@ -283,6 +283,8 @@ class FloatUnscentedStep(FloatFilterStep):
     def _root(self) -> List[List[float]]:
         """Return the lower Cholesky factor of ``P + 1e-12 I``, as the torch filter takes."""
         n, p = self.n, self.cov
+        if not all(abs(v) < 1e150 for row in p for v in row):  # blown up (NaN fails too)
+            return [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]  # as torch
         low = [[0.0] * n for _ in range(n)]
         for i in range(n):
             for j in range(i + 1):
@@ -298,9 +300,12 @@ class FloatUnscentedStep(FloatFilterStep):
     def _repaired_root(self) -> List[List[float]]:
         """Return the factor with the eigenvalues clipped at 1e-12, as the torch UKF repairs."""
         cov = np.asarray(self.cov)
-        vals, vecs = np.linalg.eigh(0.5 * (cov + cov.T))
-        fixed = vecs @ np.diag(np.clip(vals, 1e-12, None)) @ vecs.T
-        return np.linalg.cholesky(fixed + 1e-12 * np.eye(self.n)).tolist()
+        try:
+            vals, vecs = np.linalg.eigh(0.5 * (cov + cov.T))
+            fixed = vecs @ np.diag(np.clip(vals, 1e-12, None)) @ vecs.T
+            return np.linalg.cholesky(fixed + 1e-12 * np.eye(self.n)).tolist()
+        except np.linalg.LinAlgError:  # ill-conditioned: the diagonal, as torch falls back
+            return np.diag(np.sqrt(np.clip(np.abs(np.diag(cov)), 1e-12, None))).tolist()
 
     def predict(self, x: List[float], bu: Optional[List[float]]) -> List[float]:
         """Predict over one ``dt``: return x̂(k+1|k) (limited); ``cov`` becomes P(k+1|k)."""
@@ -327,6 +332,8 @@ class FloatUnscentedStep(FloatFilterStep):
                 cov[i][j] = cov[j][i] = sum(map(mul, di, weighted[j])) \
                     + 0.5 * (q[i][j] + q[j][i])
         self.cov = cov
+        # With the UKF's weights (all >= 0 for alpha 1, kappa 0) the mean of constrained
+        # points keeps the constraints, so limiting it is the torch filter's box alone.
         return self.model.limit(mean)
 
 

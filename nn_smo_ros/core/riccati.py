@@ -41,7 +41,7 @@ the SMC's :math:`k_0` and boundary layer :math:`\phi`, and optionally factors on
 plant's coefficients (the model calibrated from the plant's own logs). They are trained
 like the gain network, from measurements alone (:mod:`.training`), so nothing of the
 plant's state enters. With :math:`k_0 = 0`, isotropic constants and the datasheet's
-coefficients this is the EKF baseline exactly.
+coefficients this is the EKF baseline exactly (the UKF, for the unscented recursion).
 
 The same constants can drive a sigma-point recursion instead (``recursion='unscented'``,
 :class:`UnscentedRiccatiObserver`): :math:`P H^\top` and :math:`H P H^\top` become the
@@ -97,6 +97,10 @@ class RiccatiGain(torch.nn.Module):
         One of :data:`RECURSIONS`: the covariance through the Jacobian or sigma points.
 
     """
+
+    #: The recursion is the model file's metadata, not its code: files written before it
+    #: existed export the same TorchScript and still load (as the Jacobian's).
+    __jit_ignored_attributes__ = ["recursion"]
 
     def __init__(self, n: int, m: int, q: float = 1e-3, r: float = 1e-2, p0: float = 1.0,
                  k0: float = 0.0, boundary_layer: float = 1.0, alpha: float = 0.0,
@@ -158,7 +162,7 @@ class RiccatiGain(torch.nn.Module):
         return dict(zip(self.coefficient_names, values.unbind(0)))
 
     def spec(self) -> Dict[str, object]:
-        """Return the shape of the module (what a model file's code depends on)."""
+        """Return the module's shape: what its file's code depends on, and its recursion."""
         return {"smc": self.smc, "alpha": self.alpha, "recursion": self.recursion,
                 "coefficients": dict(zip(self.coefficient_names,
                                          self.nominal_coefficients.tolist()))}

@@ -15,7 +15,8 @@
 """
 Training the learned Riccati gain (:mod:`.riccati`) from measurements alone.
 
-Three stages, each from a state-free-tuned EKF's constants, each kept by the validation
+Three stages, each from a state-free-tuned filter's constants (the EKF's, or the UKF's for
+the unscented recursion), each kept by the validation
 measurements (never a state):
 
 1. **calibrate**: the constants and a factor on each plant coefficient, jointly, without
@@ -467,7 +468,7 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
     """
     Calibrate, tune and guard (see the module docstring) from measurements alone.
 
-    ``start_for(model)`` returns the state-free-tuned EKF constants (q, r, p0) on a model;
+    ``start_for(model)`` returns the state-free-tuned filter constants (q, r, p0) on a model;
     ``objective_for(seed)`` the objective of the tune stage and the datasheet's design, and
     of the calibration unless the likelihood's is chosen: ``calibration_objective``
     'likelihood', or 'auto' with noisy ``data`` (:func:`measurements_noisy`), and then the
@@ -480,7 +481,7 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
     if calibration_objective not in CALIBRATION_OBJECTIVES:
         raise ValueError(f"calibration_objective '{calibration_objective}': expected one of "
                          f"{list(CALIBRATION_OBJECTIVES)}")
-    start = start_for(plant)  # the datasheet model's EKF, shared by the stages on that model
+    start = start_for(plant)  # the datasheet model's filter, shared by its stages
     nominal = train_design(plant, settings, data, validation, start, smc, None,
                            seeds, objective_for, progress, "datasheet model", evaluations,
                            recursion)
@@ -492,7 +493,7 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
     guard: Dict[str, Any] = {"objective": "likelihood" if likely else "ahead",
                              "noise_share": output_noise_share(data.y).tolist()}
     fitted = likelihood_objective if likely else objective_for
-    # One start, the state-free EKF's own constants: the tune stage's seeds search the SMC
+    # One start, the state-free filter's own constants: the tune stage's seeds search the SMC
     # term's and Q's, this stage only the model.
     calibration = train_design(plant, settings, data, validation, start, None,
                                calibrate, 1, fitted, progress,
