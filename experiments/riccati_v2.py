@@ -175,7 +175,8 @@ TUNED = "riccati_smc_tuned"
 def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
             sizes: Sizes = Sizes(), evaluations: int = EVALUATIONS,
             progress=print, reuse: Optional[Dict[str, Any]] = None,
-            calibration: str = "auto", recursion: str = "jacobian") -> Dict[str, Any]:
+            calibration: str = "auto", recursion: str = "jacobian",
+            calibration_recursion: Optional[str] = None) -> Dict[str, Any]:
     """
     Train, select and score the learned Riccati observer on one configuration × variant.
 
@@ -184,6 +185,9 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     the likelihood's, as in the core. ``recursion`` carries the covariance
     (:data:`~nn_smo_ros.core.choices.RECURSIONS`); each design starts from the state-free
     tuning of the baseline with the same recursion (the EKF's or the UKF's).
+    ``calibration_recursion`` (default ``recursion``) is the calibrating designs' and the
+    likelihood guard's datasheet filter's: the model can be calibrated through one
+    recursion and the gain tuned on it through the other (an ablation).
 
     ``reuse``, a saved result of the same cell under the same objective, gives the designs
     it holds already trained and scored (their training is deterministic per seed); those
@@ -206,20 +210,27 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     base_cfg = scoring_config(baseline_config(cfg), conditions)
     baseline = RECURSION_BASELINE[recursion]
     start = record["methods"][baseline]["state_free"]["params"]
+    calibration_recursion = calibration_recursion or recursion
+    calibration_start = record["methods"][RECURSION_BASELINE[calibration_recursion]][
+        "state_free"]["params"]
     noise_share = output_noise_share(conditions.sets["training"].trajectories.y).tolist()
     if calibration == "auto":
         calibration = "likelihood" if measurements_noisy(
             training_data(conditions.sets["training"])) else "ahead"
     out: Dict[str, Any] = {"config": name, "variant": variant, "start": start, "designs": {},
                            "calibration_objective": calibration, "noise_share": noise_share,
-                           "recursion": recursion}
+                           "recursion": recursion,
+                           "calibration_recursion": calibration_recursion}
     dt = cfg.dt
     observers: Dict[str, Any] = {}
     reused_sets: Dict[str, Dict[str, Any]] = {}  # label -> form -> sets, of reused designs
     if reuse is not None and (reuse["config"], reuse["variant"]) != (name, variant):
         raise SystemExit(f"{name} / {variant}: the result to reuse is for "
                          f"{reuse['config']} / {reuse['variant']}")
-    if reuse is not None and reuse.get("recursion", "jacobian") != recursion:
+    if reuse is not None and (reuse.get("recursion", "jacobian"),
+                              reuse.get("calibration_recursion", reuse.get("recursion",
+                                                                           "jacobian"))) \
+            != (recursion, calibration_recursion):
         raise SystemExit(f"{name} / {variant}: the result to reuse ran the "
                          f"'{reuse.get('recursion', 'jacobian')}' recursion, this run "
                          f"'{recursion}'")
@@ -240,10 +251,13 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
                                      if k not in ("predicted", "filtered")}
             reused_sets[label] = {form: saved[form]["sets"] for form in ("predicted", "filtered")}
             continue
-        design = train_design(label, base_cfg, conditions, start, smc, calibrate,
+        # The calibrating designs and the likelihood guard's datasheet filter share a
+        # recursion; the datasheet design with the SMC term is the tuned one's.
+        own = calibration_recursion if calibrate or not smc else recursion
+        design = train_design(label, base_cfg, conditions,
+                              calibration_start if own != recursion else start, smc, calibrate,
                               seeds if smc else 1, evaluations, progress,
-                              calibration == "likelihood" and (calibrate or not smc),
-                              recursion)
+                              calibration == "likelihood" and (calibrate or not smc), own)
         observers[label] = design.pop("observer")
         out["designs"][label] = design
     # The tune stage takes the calibration made without the SMC term, as the core does: the
@@ -359,7 +373,10 @@ def report(results: List[Dict[str, Any]], records: Path) -> str:
         truth = r["truth_coefficients"]
         learned = r["calibrated_bar"]["coefficients"]
         lines += [f"## {r['config']} / {r['variant']}", "",
-                  f"Recursion: {r.get('recursion', 'jacobian')}", "",
+                  f"Recursion: {r.get('recursion', 'jacobian')}"
+                  + (f" (calibrated through the {r['calibration_recursion']} recursion)"
+                     if r.get("calibration_recursion", r.get("recursion", "jacobian"))
+                     != r.get("recursion", "jacobian") else ""), "",
                   "Calibrated coefficients (truth): " + ", ".join(
                       f"{k} {v:.4g} ({truth[k]:.4g})" for k, v in learned.items())
                   + ("" if r.get("calibration_found", learned) == learned else
@@ -421,6 +438,10 @@ def main(argv: Optional[List[str]] = None) -> int:
                         help="the learned gain's covariance: through the model's Jacobian "
                         "(the EKF's) or sigma points (the UKF's), each started from that "
                         "baseline's state-free tuning")
+    parser.add_argument("--calibration-recursion", choices=RECURSIONS,
+                        help="the calibrating designs' recursion (and the likelihood guard's "
+                        "datasheet filter's), if not --recursion: calibrate through one, tune "
+                        "through the other (an ablation)")
     parser.add_argument("--quick", action="store_true",
                         help="quick sizes, two rollouts per seed (a smoke run, not a result)")
     args = parser.parse_args(argv)
@@ -433,11 +454,14 @@ def main(argv: Optional[List[str]] = None) -> int:
             if k % count != index:
                 continue
             if path.is_file():  # done; a result of the other recursion would be misread
-                done = json.loads(path.read_text()).get("recursion", "jacobian")
-                if done != args.recursion:
+                saved_run = json.loads(path.read_text())
+                done = saved_run.get("recursion", "jacobian")
+                done_cal = saved_run.get("calibration_recursion", done)
+                if (done, done_cal) != (args.recursion,
+                                        args.calibration_recursion or args.recursion):
                     raise SystemExit(f"{name} / {variant}: {path} holds the '{done}' "
-                                     f"recursion's result, not '{args.recursion}'; use "
-                                     "another --output")
+                                     f"recursion's result (calibrated through '{done_cal}'), "
+                                     f"not '{args.recursion}'; use another --output")
                 continue
             saved = None if args.reuse is None else args.reuse / path.name
             if saved is not None and not saved.is_file():
@@ -445,7 +469,8 @@ def main(argv: Optional[List[str]] = None) -> int:
             result = run_one(name, variant, args.records, args.seeds,
                              QUICK if args.quick else Sizes(), 2 if args.quick else EVALUATIONS,
                              reuse=None if saved is None else json.loads(saved.read_text()),
-                             calibration=args.calibration, recursion=args.recursion)
+                             calibration=args.calibration, recursion=args.recursion,
+                             calibration_recursion=args.calibration_recursion)
             path.write_text(json.dumps(result, default=float) + "\n")
             print(f"{name} / {variant}: {result['seconds']:.0f} s", flush=True)
     results = [json.loads((args.output / f"{c}__{v}.json").read_text()) for c, v in tasks

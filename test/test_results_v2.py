@@ -254,12 +254,27 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     # The recursion is the Jacobian's unless asked; a result of it is never taken for the
     # unscented one's.
     assert result["recursion"] == "jacobian" and "Recursion: jacobian" in text
-    with pytest.raises(SystemExit, match="holds the 'jacobian' recursion's result, not "
-                                         "'unscented'; use another --output"):
+    with pytest.raises(SystemExit, match=r"holds the 'jacobian' recursion's result \(calibrated "
+                                         r"through 'jacobian'\), not 'unscented'; use another"):
         riccati_v2.main(["--quick", "--records", str(tmp_path / "v2" / "records"),
                          "--output", str(out), "--configs", "reverse_duffing",
                          "--variants", "mismatch_plus10_noise_1pct", "--recursion",
                          "unscented"])
+    # Calibrated through the Jacobian, tuned through sigma points (the bench's ablation):
+    # each design carries the recursion of its stage, each started from its own baseline.
+    hybrid = tmp_path / "riccati_hybrid"
+    assert riccati_v2.main(["--quick", "--records", str(tmp_path / "v2" / "records"),
+                            "--output", str(hybrid), "--configs", "reverse_duffing",
+                            "--variants", "mismatch_plus10_noise_1pct", "--seeds", "1",
+                            "--recursion", "unscented", "--calibration-recursion",
+                            "jacobian"]) == 0
+    mixed = json.loads((hybrid / "reverse_duffing__mismatch_plus10_noise_1pct.json").read_text())
+    assert {label: d["values"]["recursion"] for label, d in mixed["designs"].items()} == {
+        "riccati_smc_cal": "jacobian", "riccati_cal": "jacobian", lik: "jacobian",
+        "riccati_smc": "unscented", riccati_v2.TUNED: "unscented"}
+    assert mixed["start"] == record["methods"]["ukf"]["state_free"]["params"]
+    assert ("Recursion: unscented (calibrated through the jacobian recursion)"
+            in (hybrid / "riccati_v2.md").read_text())
     # --reuse takes the trained designs as they are and runs the stages after them again:
     # the same cell, bit for bit, since every stage is seeded.
     again = tmp_path / "riccati_again"
