@@ -82,27 +82,6 @@ def test_the_filtered_estimate_has_used_the_measurement_at_its_stamp():
     assert torch.allclose(out.correction, out.filtered - out.xhat[:, :-1], atol=1e-15)
 
 
-def test_the_smc_term_is_the_paper_s_added_to_the_kalman_update():
-    plant, traj, xhat0 = _noisy_duffing(steps=5)
-    gain = RiccatiGain(plant.n, plant.m, q=1e-3, r=1e-3, p0=1.0, k0=5.0, boundary_layer=0.2,
-                       alpha=0.01)
-    ours = RiccatiObserver(plant, _settings(), gain)
-    plain = ExtendedKalmanFilter(plant, FilterSettings(dt=DT, q=1e-3, r=1e-3, p0=1.0,
-                                                       integrator="rk4"))
-    cov = plain.initial_covariance(xhat0)
-    y = traj.y[:, 0]
-    with torch.no_grad():
-        x_smc, p_smc, s_smc = ours.update(xhat0, cov, y)
-    x_ekf, p_ekf, s_ekf = plain.update(xhat0, cov, y)
-    nu = adaptive_smc_term(y - plant.output(xhat0), plant.output_jacobian(xhat0), 5.0, 0.01, 0.2)
-    assert torch.allclose(x_smc - x_ekf, DT * nu, atol=1e-14)
-    assert float((DT * nu).abs().max()) > 1e-3  # the term is not negligible here
-    # P is the Kalman one (the learned constants pass through exp(log), hence not equal)
-    assert torch.allclose(p_smc, p_ekf, rtol=1e-14) and torch.allclose(s_smc, s_ekf, rtol=1e-14)
-    off = RiccatiGain(plant.n, plant.m)
-    assert off.k0() is None and "k0" not in off.values()
-
-
 def test_the_unscented_recursion_without_smc_is_the_ukf():
     plant, traj, xhat0 = _noisy_duffing()
     settings = _settings()
@@ -124,29 +103,32 @@ def test_the_unscented_recursion_without_smc_is_the_ukf():
     assert gain.spec()["recursion"] == "unscented" and gain.values()["recursion"] == "unscented"
 
 
-def test_the_unscented_update_adds_the_paper_s_smc_term():
+@pytest.mark.parametrize("recursion, baseline", [("jacobian", ExtendedKalmanFilter),
+                                                 ("unscented", UnscentedKalmanFilter)])
+def test_the_smc_term_is_the_paper_s_added_to_the_kalman_update(recursion, baseline):
     plant, traj, xhat0 = _noisy_duffing(steps=5)
     gain = RiccatiGain(plant.n, plant.m, q=1e-3, r=1e-3, p0=1.0, k0=5.0, boundary_layer=0.2,
-                       alpha=0.01, recursion="unscented")
+                       alpha=0.01, recursion=recursion)
     ours = riccati_observer(plant, _settings(), gain)
-    plain = UnscentedKalmanFilter(plant, FilterSettings(dt=DT, q=1e-3, r=1e-3, p0=1.0,
-                                                        integrator="rk4"))
+    plain = baseline(plant, FilterSettings(dt=DT, q=1e-3, r=1e-3, p0=1.0, integrator="rk4"))
     cov = plain.initial_covariance(xhat0)
     y = traj.y[:, 0]
     with torch.no_grad():
         x_smc, p_smc, s_smc = ours.update(xhat0, cov, y)
-    x_ukf, p_ukf, s_ukf = plain.update(xhat0, cov, y)
-    # The innovation is the sigma points' (y minus their mean output), H the Jacobian's.
-    points = plain._sigma_points(xhat0, cov)
-    y_mean = (plain.wm[None, :, None] * plant.output(points.reshape(-1, plant.n)).reshape(
-        3, -1, plant.m)).sum(1)
-    nu = adaptive_smc_term(y - y_mean, plant.output_jacobian(xhat0), 5.0, 0.01, 0.2)
-    assert torch.allclose(x_smc - x_ukf, DT * nu, atol=1e-14)
-    assert float((DT * nu).abs().max()) > 1e-3
-    assert torch.allclose(p_smc, p_ukf, rtol=1e-14) and torch.allclose(s_smc, s_ukf, rtol=1e-14)
-    # The SMC constants and R are learned through the unscented update.
+    x_plain, p_plain, s_plain = plain.update(xhat0, cov, y)
+    # The innovation through a linear output: the sigma points' mean output is h(x̂) to
+    # round-off, and H is the output's Jacobian for both recursions.
+    nu = adaptive_smc_term(y - plant.output(xhat0), plant.output_jacobian(xhat0), 5.0, 0.01, 0.2)
+    assert torch.allclose(x_smc - x_plain, DT * nu, atol=1e-14)
+    assert float((DT * nu).abs().max()) > 1e-3  # the term is not negligible here
+    # P is the Kalman one (the learned constants pass through exp(log), hence not equal)
+    assert torch.allclose(p_smc, p_plain, rtol=1e-14)
+    assert torch.allclose(s_smc, s_plain, rtol=1e-14)
+    # The SMC constants and R are learned through the update.
     ours.update(xhat0, cov, y)[0].sum().backward()
     assert float(gain.log_k0.grad.abs()) > 0 and float(gain.log_r.grad.abs().sum()) > 0
+    off = RiccatiGain(plant.n, plant.m)
+    assert off.k0() is None and "k0" not in off.values()
 
 
 def test_constants_are_refused_clearly():
