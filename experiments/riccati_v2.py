@@ -167,6 +167,14 @@ def train_design(label: str, cfg: Config, conditions: Conditions, start: Dict[st
 
 #: The baseline whose state-free tuning each recursion starts from.
 RECURSION_BASELINE = {"jacobian": "ekf", "unscented": "ukf"}
+
+
+def recursions_of(result: Dict[str, Any]):
+    """Return a saved cell's ``(recursion, calibration_recursion)`` (older: the Jacobian's)."""
+    recursion = result.get("recursion", "jacobian")
+    return recursion, result.get("calibration_recursion", recursion)
+
+
 #: The two-stage design: the model calibrated by the calibrating design, then fixed, and the
 #: gain tuned again on it, starting from the state-free filter of that model.
 TUNED = "riccati_smc_tuned"
@@ -209,10 +217,10 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
                          "record's; rerun experiments.results_v2 first")
     base_cfg = scoring_config(baseline_config(cfg), conditions)
     baseline = RECURSION_BASELINE[recursion]
-    start = record["methods"][baseline]["state_free"]["params"]
     calibration_recursion = calibration_recursion or recursion
-    calibration_start = record["methods"][RECURSION_BASELINE[calibration_recursion]][
-        "state_free"]["params"]
+    starts = {r: record["methods"][RECURSION_BASELINE[r]]["state_free"]["params"]
+              for r in (recursion, calibration_recursion)}
+    start = starts[recursion]
     noise_share = output_noise_share(conditions.sets["training"].trajectories.y).tolist()
     if calibration == "auto":
         calibration = "likelihood" if measurements_noisy(
@@ -227,12 +235,9 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     if reuse is not None and (reuse["config"], reuse["variant"]) != (name, variant):
         raise SystemExit(f"{name} / {variant}: the result to reuse is for "
                          f"{reuse['config']} / {reuse['variant']}")
-    if reuse is not None and (reuse.get("recursion", "jacobian"),
-                              reuse.get("calibration_recursion", reuse.get("recursion",
-                                                                           "jacobian"))) \
-            != (recursion, calibration_recursion):
+    if reuse is not None and recursions_of(reuse) != (recursion, calibration_recursion):
         raise SystemExit(f"{name} / {variant}: the result to reuse ran the "
-                         f"'{reuse.get('recursion', 'jacobian')}' recursion, this run "
+                         f"'{recursions_of(reuse)[0]}' recursion, this run "
                          f"'{recursion}'")
     if reuse is not None and reuse.get("calibration_objective", "ahead") != calibration:
         raise SystemExit(f"{name} / {variant}: the result to reuse calibrated on "
@@ -254,8 +259,7 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
         # The calibrating designs and the likelihood guard's datasheet filter share a
         # recursion; the datasheet design with the SMC term is the tuned one's.
         own = calibration_recursion if calibrate or not smc else recursion
-        design = train_design(label, base_cfg, conditions,
-                              calibration_start if own != recursion else start, smc, calibrate,
+        design = train_design(label, base_cfg, conditions, starts[own], smc, calibrate,
                               seeds if smc else 1, evaluations, progress,
                               calibration == "likelihood" and (calibrate or not smc), own)
         observers[label] = design.pop("observer")
@@ -373,10 +377,9 @@ def report(results: List[Dict[str, Any]], records: Path) -> str:
         truth = r["truth_coefficients"]
         learned = r["calibrated_bar"]["coefficients"]
         lines += [f"## {r['config']} / {r['variant']}", "",
-                  f"Recursion: {r.get('recursion', 'jacobian')}"
-                  + (f" (calibrated through the {r['calibration_recursion']} recursion)"
-                     if r.get("calibration_recursion", r.get("recursion", "jacobian"))
-                     != r.get("recursion", "jacobian") else ""), "",
+                  f"Recursion: {recursions_of(r)[0]}"
+                  + (f" (calibrated through the {recursions_of(r)[1]} recursion)"
+                     if len(set(recursions_of(r))) > 1 else ""), "",
                   "Calibrated coefficients (truth): " + ", ".join(
                       f"{k} {v:.4g} ({truth[k]:.4g})" for k, v in learned.items())
                   + ("" if r.get("calibration_found", learned) == learned else
@@ -454,9 +457,7 @@ def main(argv: Optional[List[str]] = None) -> int:
             if k % count != index:
                 continue
             if path.is_file():  # done; a result of the other recursion would be misread
-                saved_run = json.loads(path.read_text())
-                done = saved_run.get("recursion", "jacobian")
-                done_cal = saved_run.get("calibration_recursion", done)
+                done, done_cal = recursions_of(json.loads(path.read_text()))
                 if (done, done_cal) != (args.recursion,
                                         args.calibration_recursion or args.recursion):
                     raise SystemExit(f"{name} / {variant}: {path} holds the '{done}' "
