@@ -322,8 +322,9 @@ def train_riccati_gain(cfg: Config, data: TrainingData, validation: Optional[Tra
     of ``evaluation.transient``. Where the measurements are noisy (or
     ``training.calibration_objective`` says so) the calibration fits the innovations'
     likelihood and the guard weighs it too; the model file's metadata record which
-    (``guard``). ``training.riccati_recursion`` carries the covariance through the
-    Jacobian (from the EKF's tuning) or sigma points (from the UKF's).
+    (``guard``). ``training.riccati_recursion`` carries the gain's covariance through
+    the Jacobian (from the EKF's tuning) or sigma points (from the UKF's), and
+    ``training.calibration_recursion`` the calibration's.
     """
     if validation is None or validation.y.shape[0] == 0:
         raise ConfigError(f"{cfg.source}: training.design riccati keeps what the validation "
@@ -337,15 +338,16 @@ def train_riccati_gain(cfg: Config, data: TrainingData, validation: Optional[Tra
     log: Callable[[str], None] = (lambda line: print(line, file=sys.stderr, flush=True)) \
         if progress else (lambda line: None)
     start = time.perf_counter()
-    recursion = cfg.training.riccati_recursion
     trained = train_riccati(
         plant, settings, data, validation,
-        lambda model: state_free_start(model, settings, data, ahead_steps(dt, transient),
-                                       recursion=recursion),
+        lambda model, through: state_free_start(model, settings, data,
+                                                ahead_steps(dt, transient), recursion=through),
         lambda seed: objective(dt, transient, span, seed),
         SmcStart(cfg.observer.k0, cfg.observer.boundary_layer, cfg.observer.alpha),
         calibrate, cfg.training.riccati_seeds, log,
-        calibration_objective=cfg.training.calibration_objective, recursion=recursion)
+        calibration_objective=cfg.training.calibration_objective,
+        recursion=cfg.training.riccati_recursion,
+        calibration_recursion=cfg.training.calibration_recursion)
     wall = time.perf_counter() - start
     kept = trained.tuned if trained.kept == "tuned" else trained.nominal
     if not math.isfinite(kept.val_loss):  # nothing worth a file: refused before writing

@@ -260,14 +260,13 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
                          "--output", str(out), "--configs", "reverse_duffing",
                          "--variants", "mismatch_plus10_noise_1pct", "--recursion",
                          "unscented"])
-    # Calibrated through the Jacobian, tuned through sigma points (the bench's ablation):
+    # The unscented gain is calibrated through the Jacobian, as in the core, unless asked:
     # each design carries the recursion of its stage, each started from its own baseline.
     hybrid = tmp_path / "riccati_hybrid"
     assert riccati_v2.main(["--quick", "--records", str(tmp_path / "v2" / "records"),
                             "--output", str(hybrid), "--configs", "reverse_duffing",
                             "--variants", "mismatch_plus10_noise_1pct", "--seeds", "1",
-                            "--recursion", "unscented", "--calibration-recursion",
-                            "jacobian"]) == 0
+                            "--recursion", "unscented"]) == 0
     mixed = json.loads((hybrid / "reverse_duffing__mismatch_plus10_noise_1pct.json").read_text())
     assert {label: d["values"]["recursion"] for label, d in mixed["designs"].items()} == {
         "riccati_smc_cal": "jacobian", "riccati_cal": "jacobian", lik: "jacobian",
@@ -275,6 +274,22 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     assert mixed["start"] == record["methods"]["ukf"]["state_free"]["params"]
     assert ("Recursion: unscented (calibrated through the jacobian recursion)"
             in (hybrid / "riccati_v2.md").read_text())
+    # --reuse takes a design only where it went through the recursion it would go through
+    # here: the hybrid's calibrating designs, in a Jacobian run, as they were; its gains
+    # trained again through the Jacobian.
+    back = tmp_path / "riccati_back"
+    capsys.readouterr()
+    assert riccati_v2.main(["--quick", "--records", str(tmp_path / "v2" / "records"),
+                            "--output", str(back), "--configs", "reverse_duffing",
+                            "--variants", "mismatch_plus10_noise_1pct", "--seeds", "1",
+                            "--reuse", str(hybrid)]) == 0
+    jacobian = json.loads((back / "reverse_duffing__mismatch_plus10_noise_1pct.json").read_text())
+    assert {d["values"]["recursion"] for d in jacobian["designs"].values()} == {"jacobian"}
+    for label in ("riccati_smc_cal", "riccati_cal", lik):
+        assert jacobian["designs"][label] == mixed["designs"][label]
+    assert jacobian["start"] == record["methods"]["ekf"]["state_free"]["params"]
+    assert ("riccati_smc: trained again, the result to reuse ran it through the 'unscented' "
+            "recursion, this run through 'jacobian'") in capsys.readouterr().out
     # --reuse takes the trained designs as they are and runs the stages after them again:
     # the same cell, bit for bit, since every stage is seeded.
     again = tmp_path / "riccati_again"

@@ -202,7 +202,7 @@ def test_three_stages_on_a_plant_off_its_datasheet_keep_the_calibration_it_needs
     validation = _data(truth, x0[3:], xhat0[3:], steps=400, seed=2)  # 2 runs: a paired test
     lines = []
     result = train_riccati(plant, _settings(), data, validation,
-                           lambda model: {"q": 1e-3, "r": 1e-4, "p0": 1.0},
+                           lambda model, recursion: {"q": 1e-3, "r": 1e-4, "p0": 1.0},
                            lambda seed: objective(DT, 2.0, 4.0, seed),
                            SmcStart(0.5, 1.0, 0.01), {"a": 1.0, "b": 1.0}, seeds=1,
                            progress=lines.append, evaluations=10)
@@ -244,7 +244,7 @@ def test_three_stages_on_a_plant_off_its_datasheet_keep_the_calibration_it_needs
     assert record["guard"] == result.guard
     # Told to calibrate nothing, only the datasheet's model is trained.
     alone = train_riccati(plant, _settings(), data, validation,
-                          lambda model: {"q": 1e-3, "r": 1e-4, "p0": 1.0},
+                          lambda model, recursion: {"q": 1e-3, "r": 1e-4, "p0": 1.0},
                           lambda seed: objective(DT, 2.0, 4.0, seed),
                           SmcStart(0.5, 1.0, 0.01), {}, seeds=1, evaluations=2)
     assert alone.kept == "nominal" and alone.tuned is None
@@ -262,7 +262,7 @@ def test_noise_free_outputs_calibrate_and_guard_on_the_output_predicted_ahead():
     validation = TrainingData(t=traj.t, u=traj.u, y=traj.y[2:], xhat0=zeros[2:])
     lines = []
     result = train_riccati(plant, _settings(), data, validation,
-                           lambda model: {"q": 1e-3, "r": 1e-4, "p0": 1.0},
+                           lambda model, recursion: {"q": 1e-3, "r": 1e-4, "p0": 1.0},
                            lambda seed: objective(DT, 1.0, 3.0, seed),
                            SmcStart(0.5, 1.0, 0.01), {"a": 1.0, "b": 1.0}, seeds=1,
                            progress=lines.append, evaluations=3)
@@ -302,9 +302,41 @@ def test_a_diverged_design_is_never_kept_and_never_written(monkeypatch, tmp_path
         experiment.train_riccati_gain(cfg, data, data, progress=False)
     # The configuration's calibration objective reaches the core; a wrong one is refused.
     assert calls[0]["calibration_objective"] == cfg.training.calibration_objective == "auto"
+    assert (calls[0]["recursion"], calls[0]["calibration_recursion"]) == ("jacobian",) * 2
     with pytest.raises(ValueError, match="calibration_objective 'guess': expected one of"):
-        train_riccati(plant, FilterSettings(dt=DT), data, data, lambda m: {}, objective, None,
+        train_riccati(plant, FilterSettings(dt=DT), data, data, lambda m, r: {}, objective, None,
                       {"a": 1.0}, calibration_objective="guess")
+    with pytest.raises(ValueError, match="calibration_recursion 'sideways': expected one of"):
+        train_riccati(plant, FilterSettings(dt=DT), data, data, lambda m, r: {}, objective, None,
+                      {"a": 1.0}, calibration_recursion="sideways")
+
+
+@pytest.mark.parametrize("calibration_recursion", ["jacobian", "unscented"])
+def test_the_calibration_goes_through_its_own_recursion_and_the_gain_through_its(
+        calibration_recursion):
+    """The unscented gain calibrated through the Jacobian (the default), or through itself."""
+    from nn_smo_ros.core.riccati import UnscentedRiccatiObserver
+    plant = make_plant("reverse_duffing")
+    data = _data(plant.with_coefficients({"a": 1.1, "b": 1.1}), [[0.5, 0.5], [-0.8, 0.3]],
+                 [[0.0, 0.0], [0.0, 0.0]], steps=60, seed=3)
+    asked = []
+    result = train_riccati(
+        plant, _settings(), data, data,
+        lambda model, recursion: asked.append((model is plant, recursion))
+        or {"q": 1e-3, "r": 1e-4, "p0": 1.0},
+        lambda seed: objective(DT, 0.5, 1.2, seed), SmcStart(0.5, 1.0, 0.01),
+        {"a": 1.0, "b": 1.0}, seeds=1, evaluations=1, calibration_objective="likelihood",
+        recursion="unscented", calibration_recursion=calibration_recursion)
+    through = {"jacobian": RiccatiObserver, "unscented": UnscentedRiccatiObserver}
+    assert type(result.calibrate.observer) is through[calibration_recursion]
+    assert type(result.datasheet_likelihood.observer) is through[calibration_recursion]
+    assert type(result.nominal.observer) is UnscentedRiccatiObserver
+    assert type(result.tuned.observer) is UnscentedRiccatiObserver
+    assert result.gain.recursion == "unscented"
+    assert result.guard["recursion"] == calibration_recursion
+    # Each recursion's start is tuned once on the datasheet's model, the tune stage's on its own.
+    assert asked == list(dict.fromkeys([(True, "unscented"), (True, calibration_recursion)])) \
+        + [(False, "unscented")]
 
 
 def _noise_free_rossler(steps=300):
@@ -389,7 +421,7 @@ def test_a_seed_that_moves_an_unmeasured_state_out_of_the_declared_box_is_never_
     assert not keeps_calibration(design.val_loss, -36.3)
     # A calibration that is implausible is not tuned: the datasheet's design is kept.
     result = train_riccati(model(866.0), settings, data, data,
-                           lambda m: {"q": 1e-4, "r": 1e-6, "p0": 3.0},
+                           lambda m, r: {"q": 1e-4, "r": 1e-6, "p0": 3.0},
                            lambda seed: objective(DT, 10.0, float(data.t[-1]), seed), None,
                            {"k": 866.0}, seeds=1, evaluations=1)
     assert result.calibrate.val_loss == math.inf and result.calibrate.tries[0]["outside_box"] > 0.5

@@ -17,7 +17,14 @@ Training the learned Riccati gain (:mod:`.riccati`) from measurements alone.
 
 Three stages, each from a state-free-tuned filter's constants (the EKF's, or the UKF's for
 the unscented recursion), each kept by the validation
-measurements (never a state):
+measurements (never a state). The calibration and the likelihood's guard go through their
+own recursion (:data:`CALIBRATION_RECURSION`, the Jacobian's unless asked), the tune stage
+and the datasheet design through the gain's: on the two noisy cells where the unscented
+design lost about 2× (Rössler +10 %, sin–cos −10 %), calibrating through sigma points found
+coefficients the held-out likelihood ranks below the Jacobian's (Rössler: −2.3208 against
+−2.3351), since while ``P`` is wide they sample the model √n σ away from the estimate;
+calibrated through the Jacobian and tuned through sigma points, each cell beat or tied both
+pure designs (``docs/findings.md``).
 
 1. **calibrate**: the constants and a factor on each plant coefficient, jointly, without
    the SMC term, on the output predicted ahead or, where the measurements are noisy
@@ -68,7 +75,7 @@ import numpy as np
 import torch
 
 from .baselines import FilterSettings
-from .choices import CALIBRATION_OBJECTIVES
+from .choices import CALIBRATION_OBJECTIVES, RECURSIONS
 from .riccati import RiccatiGain, RiccatiObservers, riccati_observer
 from .systems import Plant
 from .training import (TrainingData, TrainingSettings, fit_lbfgs_b, innovation_nll,
@@ -441,8 +448,9 @@ class RiccatiTraining:
     tuned: Optional[Design]
     nominal: Design
     coefficients: Dict[str, float]  # stage 1's, off the output symmetries (the tune stage's)
-    #: How the guard judged: its objective ('ahead' or 'likelihood'), the outputs' noise
-    #: shares, and with the likelihood both filters' validation NLL and the verdict.
+    #: How the guard judged: its objective ('ahead' or 'likelihood'), the calibration's
+    #: recursion, the outputs' noise shares, and with the likelihood both filters'
+    #: validation NLL and the verdict.
     guard: Dict[str, Any] = field(default_factory=dict)
     #: With noisy measurements, the datasheet model's filter fitted as the calibration is.
     datasheet_likelihood: Optional[Design] = None
@@ -457,32 +465,44 @@ class RiccatiTraining:
                            for name, d in stages.items() if d is not None}}
 
 
+#: The recursion the calibration and the likelihood's guard go through, whatever the gain's.
+CALIBRATION_RECURSION = "jacobian"
+
+
 def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
-                  validation: TrainingData, start_for: Callable[[Plant], Mapping[str, float]],
+                  validation: TrainingData,
+                  start_for: Callable[[Plant, str], Mapping[str, float]],
                   objective_for: Callable[[int], TrainingSettings], smc: Optional[SmcStart],
                   calibrate: Mapping[str, float], seeds: int = 2,
                   progress: Callable[[str], None] = lambda line: None,
                   evaluations: int = EVALUATIONS,
                   calibration_objective: str = "auto",
-                  recursion: str = "jacobian") -> RiccatiTraining:
+                  recursion: str = "jacobian",
+                  calibration_recursion: str = CALIBRATION_RECURSION) -> RiccatiTraining:
     """
     Calibrate, tune and guard (see the module docstring) from measurements alone.
 
-    ``start_for(model)`` returns the state-free-tuned filter constants (q, r, p0) on a model;
+    ``start_for(model, recursion)`` returns the filter constants (q, r, p0) tuned
+    state-free on a model, for the baseline of that recursion (the EKF's or the UKF's);
     ``objective_for(seed)`` the objective of the tune stage and the datasheet's design, and
     of the calibration unless the likelihood's is chosen: ``calibration_objective``
     'likelihood', or 'auto' with noisy ``data`` (:func:`measurements_noisy`), and then the
     guard weighs the likelihood too; ``calibrate`` the coefficients to calibrate (name ->
     nominal value; empty: none, and only the datasheet's model is trained);
-    ``evaluations`` the rollouts per seed; ``recursion`` the covariance's
-    (:data:`.choices.RECURSIONS`), with ``start_for`` then best the state-free-tuned
-    baseline of that recursion.
+    ``evaluations`` the rollouts per seed; ``recursion`` the gain's covariance
+    (:data:`.choices.RECURSIONS`: the tune stage's and the datasheet design's) and
+    ``calibration_recursion`` the calibration's and the likelihood guard's.
     """
     if calibration_objective not in CALIBRATION_OBJECTIVES:
         raise ValueError(f"calibration_objective '{calibration_objective}': expected one of "
                          f"{list(CALIBRATION_OBJECTIVES)}")
-    start = start_for(plant)  # the datasheet model's filter, shared by its stages
-    nominal = train_design(plant, settings, data, validation, start, smc, None,
+    for name, value in (("recursion", recursion), ("calibration_recursion",
+                                                   calibration_recursion)):
+        if value not in RECURSIONS:
+            raise ValueError(f"{name} '{value}': expected one of {list(RECURSIONS)}")
+    # The datasheet model's filters, shared by the stages of each recursion.
+    starts = {r: start_for(plant, r) for r in dict.fromkeys((recursion, calibration_recursion))}
+    nominal = train_design(plant, settings, data, validation, starts[recursion], smc, None,
                            seeds, objective_for, progress, "datasheet model", evaluations,
                            recursion)
     if not calibrate:
@@ -491,18 +511,22 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
     likely = measurements_noisy(data) if calibration_objective == "auto" \
         else calibration_objective == "likelihood"  # the likelihood's calibration and guard
     guard: Dict[str, Any] = {"objective": "likelihood" if likely else "ahead",
+                             "recursion": calibration_recursion,
                              "noise_share": output_noise_share(data.y).tolist()}
     fitted = likelihood_objective if likely else objective_for
     # One start, the state-free filter's own constants: the tune stage's seeds search the SMC
     # term's and Q's, this stage only the model.
-    calibration = train_design(plant, settings, data, validation, start, None,
-                               calibrate, 1, fitted, progress,
-                               "calibrate without the SMC term", evaluations, recursion)
+    calibration = train_design(plant, settings, data, validation, starts[calibration_recursion],
+                               None, calibrate, 1, fitted, progress,
+                               "calibrate without the SMC term", evaluations,
+                               calibration_recursion)
     datasheet = None
     if likely:  # the likelihood's guard weighs the calibration against this filter
-        datasheet = train_design(plant, settings, data, validation, start, None,
-                                 None, 1, likelihood_objective, progress,
-                                 "datasheet model without the SMC term", evaluations, recursion)
+        datasheet = train_design(plant, settings, data, validation,
+                                 starts[calibration_recursion], None, None, 1,
+                                 likelihood_objective, progress,
+                                 "datasheet model without the SMC term", evaluations,
+                                 calibration_recursion)
         guard.update(likelihood_guard(validation_nll(calibration.observer, validation),
                                       validation_nll(datasheet.observer, validation)))
     with torch.no_grad():
@@ -514,9 +538,9 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
         return RiccatiTraining(nominal.observer.gain_network, "nominal", calibration, None,
                                nominal, coefficients, guard, datasheet)
     model = plant.with_coefficients(coefficients)
-    tuned = train_design(model, settings, data, validation, start_for(model), smc, None, seeds,
-                         objective_for, progress, "tune on the calibrated model", evaluations,
-                         recursion)
+    tuned = train_design(model, settings, data, validation, start_for(model, recursion), smc,
+                         None, seeds, objective_for, progress, "tune on the calibrated model",
+                         evaluations, recursion)
     kept = keeps_calibration(tuned.val_loss, nominal.val_loss, resolved=guard.get("resolved"))
     gain = calibrated_gain(tuned.observer.gain_network, calibrate, coefficients) if kept \
         else nominal.observer.gain_network

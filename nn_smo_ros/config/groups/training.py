@@ -48,6 +48,13 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        "model itself: second order in the model's nonlinearity, about 2n+1 model steps a "
        "tick); each stage starts from that filter tuned on the measurements",
        choices=RECURSIONS),
+    _p("training.calibration_recursion", "str", "jacobian",
+       "riccati design with training.calibrate: the recursion the calibration (and the "
+       "likelihood's guard) goes through, whatever training.riccati_recursion is: through "
+       "sigma points a wide initial covariance samples the model far from the estimate, "
+       "and on noisy mismatch cells the Jacobian's calibration predicted the held-out "
+       "measurements better",
+       choices=RECURSIONS),
     _p("training.trajectories", "int", 32, "Training initial conditions (x0, xhat0 pairs)", low=1),
     _p("training.validation_trajectories", "int", 8, "Validation initial conditions", low=0),
     _p("training.horizon", "float", 10.0, "Training horizon (s)", low=0.0),
@@ -106,6 +113,7 @@ class TrainingParameters:
     riccati_seeds: int
     calibration_objective: str
     riccati_recursion: str
+    calibration_recursion: str
     trajectories: int
     validation_trajectories: int
     horizon: float
