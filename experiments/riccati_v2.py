@@ -65,7 +65,8 @@ from nn_smo_ros.core.baselines import FilterSettings
 from nn_smo_ros.core.choices import CALIBRATION_OBJECTIVES as CORE_CALIBRATION_OBJECTIVES
 from nn_smo_ros.core.choices import RECURSIONS
 from nn_smo_ros.core.riccati import RiccatiObservers
-from nn_smo_ros.core.riccati_training import (EVALUATIONS, SmcStart, keeps_calibration,
+from nn_smo_ros.core.riccati_training import (CALIBRATION_RECURSION, EVALUATIONS, SmcStart,
+                                              keeps_calibration,
                                               likelihood_guard, likelihood_objective,
                                               measurements_noisy, objective,
                                               output_noise_share, validation_nll)
@@ -175,6 +176,18 @@ def recursions_of(result: Dict[str, Any]):
     return recursion, result.get("calibration_recursion", recursion)
 
 
+def design_recursion(smc: bool, calibrate: bool, recursion: str,
+                     calibration_recursion: str) -> str:
+    """
+    Return the recursion a design of :data:`DESIGNS` (or the likelihood's) goes through.
+
+    The calibrating designs and the likelihood guard's datasheet filter (no SMC term) share
+    the calibration's, as in the core; the datasheet design with the SMC term is the tuned
+    one's.
+    """
+    return calibration_recursion if calibrate or not smc else recursion
+
+
 #: The two-stage design: the model calibrated by the calibrating design, then fixed, and the
 #: gain tuned again on it, starting from the state-free filter of that model.
 TUNED = "riccati_smc_tuned"
@@ -184,7 +197,7 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
             sizes: Sizes = Sizes(), evaluations: int = EVALUATIONS,
             progress=print, reuse: Optional[Dict[str, Any]] = None,
             calibration: str = "auto", recursion: str = "jacobian",
-            calibration_recursion: Optional[str] = None) -> Dict[str, Any]:
+            calibration_recursion: str = CALIBRATION_RECURSION) -> Dict[str, Any]:
     """
     Train, select and score the learned Riccati observer on one configuration × variant.
 
@@ -193,14 +206,15 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     the likelihood's, as in the core. ``recursion`` carries the covariance
     (:data:`~nn_smo_ros.core.choices.RECURSIONS`); each design starts from the state-free
     tuning of the baseline with the same recursion (the EKF's or the UKF's).
-    ``calibration_recursion`` (default ``recursion``) is the calibrating designs' and the
-    likelihood guard's datasheet filter's: the model can be calibrated through one
-    recursion and the gain tuned on it through the other (an ablation).
+    ``calibration_recursion`` (the core's :data:`CALIBRATION_RECURSION` unless asked) is
+    the calibrating designs' and the likelihood guard's datasheet filter's
+    (:func:`design_recursion`): the model is calibrated through one recursion and the gain
+    tuned on it through the other, or both through the same (an ablation).
 
     ``reuse``, a saved result of the same cell under the same objective, gives the designs
-    it holds already trained and scored (their training is deterministic per seed); those
-    it lacks are trained, and the stages after them run again, the calibrated bar and
-    :data:`TUNED`.
+    it holds already trained and scored (their training is deterministic per seed), each
+    where it went through the recursion it would go through here; the others are trained,
+    and the stages after them run again, the calibrated bar and :data:`TUNED`.
     """
     started = time.perf_counter()
     path = record_path(records, name, variant)
@@ -217,7 +231,6 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
                          "record's; rerun experiments.results_v2 first")
     base_cfg = scoring_config(baseline_config(cfg), conditions)
     baseline = RECURSION_BASELINE[recursion]
-    calibration_recursion = calibration_recursion or recursion
     starts = {r: record["methods"][RECURSION_BASELINE[r]]["state_free"]["params"]
               for r in (recursion, calibration_recursion)}
     start = starts[recursion]
@@ -235,10 +248,6 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     if reuse is not None and (reuse["config"], reuse["variant"]) != (name, variant):
         raise SystemExit(f"{name} / {variant}: the result to reuse is for "
                          f"{reuse['config']} / {reuse['variant']}")
-    if reuse is not None and recursions_of(reuse) != (recursion, calibration_recursion):
-        raise SystemExit(f"{name} / {variant}: the result to reuse ran the "
-                         f"'{recursions_of(reuse)[0]}' recursion, this run "
-                         f"'{recursion}'")
     if reuse is not None and reuse.get("calibration_objective", "ahead") != calibration:
         raise SystemExit(f"{name} / {variant}: the result to reuse calibrated on "
                          f"'{reuse.get('calibration_objective', 'ahead')}', this run on "
@@ -246,7 +255,13 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     designs = dict(DESIGNS, **({LIKELIHOOD_DATASHEET: (False, False)}
                                if calibration == "likelihood" else {}))
     for label, (smc, calibrate) in designs.items():
-        if reuse is not None and label in reuse["designs"]:  # scored: its sets are kept
+        own = design_recursion(smc, calibrate, recursion, calibration_recursion)
+        theirs = design_recursion(smc, calibrate, *recursions_of(reuse)) \
+            if reuse is not None and label in reuse["designs"] else None
+        if theirs is not None and theirs != own:
+            progress(f"{name} / {variant} {label}: trained again, the result to reuse ran it "
+                     f"through the '{theirs}' recursion, this run through '{own}'")
+        elif theirs is not None:  # scored: its sets are kept
             saved = reuse["designs"][label]
             if calibration == "likelihood" and label in (CALIBRATION, LIKELIHOOD_DATASHEET) \
                     and "val_nll_runs" not in saved:
@@ -256,9 +271,6 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
                                      if k not in ("predicted", "filtered")}
             reused_sets[label] = {form: saved[form]["sets"] for form in ("predicted", "filtered")}
             continue
-        # The calibrating designs and the likelihood guard's datasheet filter share a
-        # recursion; the datasheet design with the SMC term is the tuned one's.
-        own = calibration_recursion if calibrate or not smc else recursion
         design = train_design(label, base_cfg, conditions, starts[own], smc, calibrate,
                               seeds if smc else 1, evaluations, progress,
                               calibration == "likelihood" and (calibrate or not smc), own)
@@ -442,9 +454,10 @@ def main(argv: Optional[List[str]] = None) -> int:
                         "(the EKF's) or sigma points (the UKF's), each started from that "
                         "baseline's state-free tuning")
     parser.add_argument("--calibration-recursion", choices=RECURSIONS,
+                        default=CALIBRATION_RECURSION,
                         help="the calibrating designs' recursion (and the likelihood guard's "
-                        "datasheet filter's), if not --recursion: calibrate through one, tune "
-                        "through the other (an ablation)")
+                        "datasheet filter's): the core's, the Jacobian's, unless asked "
+                        "(through sigma points, with --recursion unscented, an ablation)")
     parser.add_argument("--quick", action="store_true",
                         help="quick sizes, two rollouts per seed (a smoke run, not a result)")
     args = parser.parse_args(argv)
@@ -458,8 +471,7 @@ def main(argv: Optional[List[str]] = None) -> int:
                 continue
             if path.is_file():  # done; a result of the other recursion would be misread
                 done, done_cal = recursions_of(json.loads(path.read_text()))
-                if (done, done_cal) != (args.recursion,
-                                        args.calibration_recursion or args.recursion):
+                if (done, done_cal) != (args.recursion, args.calibration_recursion):
                     raise SystemExit(f"{name} / {variant}: {path} holds the '{done}' "
                                      f"recursion's result (calibrated through '{done_cal}'), "
                                      f"not '{args.recursion}'; use another --output")
