@@ -302,7 +302,7 @@ def test_a_diverged_design_is_never_kept_and_never_written(monkeypatch, tmp_path
         experiment.train_riccati_gain(cfg, data, data, progress=False)
     # The configuration's calibration objective reaches the core; a wrong one is refused.
     assert calls[0]["calibration_objective"] == cfg.training.calibration_objective == "auto"
-    assert (calls[0]["recursion"], calls[0]["calibration_recursion"]) == ("jacobian",) * 2
+    assert (calls[0]["recursion"], calls[0]["calibration_recursion"]) == ("jacobian", "auto")
     with pytest.raises(ValueError, match="calibration_objective 'guess': expected one of"):
         train_riccati(plant, FilterSettings(dt=DT), data, data, lambda m, r: {}, objective, None,
                       {"a": 1.0}, calibration_objective="guess")
@@ -314,7 +314,7 @@ def test_a_diverged_design_is_never_kept_and_never_written(monkeypatch, tmp_path
 @pytest.mark.parametrize("calibration_recursion", ["jacobian", "unscented"])
 def test_the_calibration_goes_through_its_own_recursion_and_the_gain_through_its(
         calibration_recursion):
-    """The unscented gain calibrated through the Jacobian (the default), or through itself."""
+    """The unscented gain calibrated through the Jacobian, or through itself."""
     from nn_smo_ros.core.riccati import UnscentedRiccatiObserver
     plant = make_plant("reverse_duffing")
     data = _data(plant.with_coefficients({"a": 1.1, "b": 1.1}), [[0.5, 0.5], [-0.8, 0.3]],
@@ -337,6 +337,38 @@ def test_the_calibration_goes_through_its_own_recursion_and_the_gain_through_its
     # Each recursion's start is tuned once on the datasheet's model, the tune stage's on its own.
     assert asked == list(dict.fromkeys([(True, "unscented"), (True, calibration_recursion)])) \
         + [(False, "unscented")]
+    assert not result.selection and "calibration_selection" not in result.record()
+
+
+def test_auto_calibrates_through_both_recursions_and_keeps_the_better_on_validation():
+    """The default: the unscented gain calibrated through each, the better kept design kept."""
+    from nn_smo_ros.core.riccati import UnscentedRiccatiObserver
+    from nn_smo_ros.core.riccati_training import calibration_recursions, kept_val_loss
+    assert calibration_recursions("unscented", "auto") == ("jacobian", "unscented")
+    assert calibration_recursions("jacobian", "auto") == ("jacobian",)
+    plant = make_plant("reverse_duffing")
+    data = _data(plant.with_coefficients({"a": 1.1, "b": 1.1}), [[0.5, 0.5], [-0.8, 0.3]],
+                 [[0.0, 0.0], [0.0, 0.0]], steps=60, seed=3)
+    lines = []
+    train = lambda through: train_riccati(  # noqa: E731
+        plant, _settings(), data, data, lambda model, recursion: {"q": 1e-3, "r": 1e-4,
+                                                                  "p0": 1.0},
+        lambda seed: objective(DT, 0.5, 1.2, seed), SmcStart(0.5, 1.0, 0.01),
+        {"a": 1.0, "b": 1.0}, seeds=1, evaluations=1, calibration_objective="likelihood",
+        recursion="unscented", calibration_recursion=through, progress=lines.append)
+    result = train("auto")
+    alone = {r: train(r) for r in ("jacobian", "unscented")}  # each as forced
+    losses = {r: kept_val_loss(t) for r, t in alone.items()}
+    picked = min(("jacobian", "unscented"), key=losses.get)
+    assert result.selection == {"picked": picked, "val_loss": losses,
+                                "kept": {r: t.kept for r, t in alone.items()}}
+    assert result.guard == alone[picked].guard and result.kept == alone[picked].kept
+    assert result.record()["calibration_selection"] == result.selection
+    assert type(result.tuned.observer) is UnscentedRiccatiObserver
+    assert torch.equal(torch.nn.utils.parameters_to_vector(result.gain.parameters()),
+                       torch.nn.utils.parameters_to_vector(alone[picked].gain.parameters()))
+    assert any(line.endswith("(jacobian calibration)") for line in lines)
+    assert any(line.endswith("(unscented calibration)") for line in lines)
 
 
 def _noise_free_rossler(steps=300):

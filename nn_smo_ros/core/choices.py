@@ -43,6 +43,11 @@ CALIBRATION_OBJECTIVES = ("auto", "ahead", "likelihood")
 #: recursion) or sigma points through the model itself (the UKF's).
 RECURSIONS = ("jacobian", "unscented")
 
+#: Which recursion the learned Riccati gain's calibration goes through: 'auto' (the
+#: Jacobian's and the gain's own, the one kept whose design predicts the validation
+#: measurements better), or either forced.
+CALIBRATION_RECURSIONS = ("auto",) + RECURSIONS
+
 #: Fixed-step integrators (:data:`nn_smo_ros.core.integrators.INTEGRATORS` implements them).
 INTEGRATOR_NAMES = ("euler", "rk4")
 

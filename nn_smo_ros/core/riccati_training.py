@@ -18,13 +18,15 @@ Training the learned Riccati gain (:mod:`.riccati`) from measurements alone.
 Three stages, each from a state-free-tuned filter's constants (the EKF's, or the UKF's for
 the unscented recursion), each kept by the validation
 measurements (never a state). The calibration and the likelihood's guard go through their
-own recursion (:data:`CALIBRATION_RECURSION`, the Jacobian's unless asked), the tune stage
-and the datasheet design through the gain's: on the two noisy cells where the unscented
-design lost about 2× (Rössler +10 %, sin–cos −10 %), calibrating through sigma points found
-coefficients the held-out likelihood ranks below the Jacobian's (Rössler: −2.3208 against
-−2.3351), since while ``P`` is wide they sample the model √n σ away from the estimate;
-calibrated through the Jacobian and tuned through sigma points, each cell beat or tied both
-pure designs (``docs/findings.md``).
+own recursion, the tune stage and the datasheet design through the gain's. Unless asked
+(:data:`CALIBRATION_RECURSION`), the unscented gain is calibrated both through the Jacobian
+and through sigma points, each calibration tuned and guarded, and the one kept whose kept
+design predicts the validation measurements better (:func:`calibration_recursions`): on
+the noisy mismatch cells each recursion's calibration won some cells by up to 2× (through
+sigma points, while ``P`` is wide, the points sample the model √n σ away from the
+estimate, and on Rössler +10 % the coefficients they found had the worse held-out
+likelihood, −2.3208 against −2.3351), and in each cell the validation objective ranked
+the two as their test RMSE did (``docs/findings.md``).
 
 1. **calibrate**: the constants and a factor on each plant coefficient, jointly, without
    the SMC term, on the output predicted ahead or, where the measurements are noisy
@@ -69,13 +71,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Callable, Dict, List, Mapping, Optional
+from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 import torch
 
 from .baselines import FilterSettings
-from .choices import CALIBRATION_OBJECTIVES, RECURSIONS
+from .choices import CALIBRATION_OBJECTIVES, CALIBRATION_RECURSIONS, RECURSIONS
 from .riccati import RiccatiGain, RiccatiObservers, riccati_observer
 from .systems import Plant
 from .training import (TrainingData, TrainingSettings, fit_lbfgs_b, innovation_nll,
@@ -454,19 +456,49 @@ class RiccatiTraining:
     guard: Dict[str, Any] = field(default_factory=dict)
     #: With noisy measurements, the datasheet model's filter fitted as the calibration is.
     datasheet_likelihood: Optional[Design] = None
+    #: Calibrated through more than one recursion: the one picked, and per recursion its
+    #: kept design's validation objective and what it kept.
+    selection: Dict[str, Any] = field(default_factory=dict)
 
     def record(self) -> Dict[str, Any]:
         """Return the kept design, the guard's judgement and the stages as plain data."""
         stages = {"calibrate": self.calibrate, "tuned": self.tuned, "nominal": self.nominal,
                   "datasheet_likelihood": self.datasheet_likelihood}
         return {"kept": self.kept, "calibrated_coefficients": self.coefficients,
-                "guard": self.guard,
+                "guard": self.guard, **({"calibration_selection": self.selection}
+                                        if self.selection else {}),
                 "stages": {name: {"seed": d.seed, "val_loss": d.val_loss, "tries": d.tries}
                            for name, d in stages.items() if d is not None}}
 
 
-#: The recursion the calibration and the likelihood's guard go through, whatever the gain's.
-CALIBRATION_RECURSION = "jacobian"
+#: The calibration's recursion unless asked: 'auto', through the Jacobian and through the
+#: gain's own recursion (:func:`calibration_recursions`), the one kept that predicts the
+#: validation measurements better.
+CALIBRATION_RECURSION = "auto"
+
+
+def calibration_recursions(recursion: str, calibration_recursion: str) -> Tuple[str, ...]:
+    """
+    Return the recursions a gain of ``recursion`` is calibrated through, in order.
+
+    'auto' gives the Jacobian's and the gain's own (one, for the Jacobian gain); a recursion
+    of :data:`.choices.RECURSIONS` gives itself. On the noisy mismatch cells neither is
+    always better for the unscented gain: calibrated through the Jacobian it won Rössler
+    +10 % (2.86e−2 against 6.37e−2 through sigma points) and through sigma points Rössler
+    −10 % (5.71e−2 against 6.94e−2), and in each the validation objective ranked them so.
+    """
+    if calibration_recursion == "auto":
+        return tuple(dict.fromkeys(("jacobian", recursion)))
+    if calibration_recursion not in RECURSIONS:
+        raise ValueError(f"calibration_recursion '{calibration_recursion}': expected one of "
+                         f"{list(CALIBRATION_RECURSIONS)}")
+    return (calibration_recursion,)
+
+
+def kept_val_loss(training: "RiccatiTraining") -> float:
+    """Return the validation objective (decades) of the design ``training`` keeps."""
+    kept = training.tuned if training.kept == "tuned" else training.nominal
+    return kept.val_loss if kept is not None else math.inf
 
 
 def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
@@ -491,17 +523,19 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
     nominal value; empty: none, and only the datasheet's model is trained);
     ``evaluations`` the rollouts per seed; ``recursion`` the gain's covariance
     (:data:`.choices.RECURSIONS`: the tune stage's and the datasheet design's) and
-    ``calibration_recursion`` the calibration's and the likelihood guard's.
+    ``calibration_recursion`` the calibration's and the likelihood guard's
+    (:data:`.choices.CALIBRATION_RECURSIONS`; with more than one,
+    :func:`calibration_recursions`, each is calibrated, tuned and guarded, and the one kept
+    whose kept design has the lower validation objective, the first on a tie).
     """
     if calibration_objective not in CALIBRATION_OBJECTIVES:
         raise ValueError(f"calibration_objective '{calibration_objective}': expected one of "
                          f"{list(CALIBRATION_OBJECTIVES)}")
-    for name, value in (("recursion", recursion), ("calibration_recursion",
-                                                   calibration_recursion)):
-        if value not in RECURSIONS:
-            raise ValueError(f"{name} '{value}': expected one of {list(RECURSIONS)}")
+    if recursion not in RECURSIONS:
+        raise ValueError(f"recursion '{recursion}': expected one of {list(RECURSIONS)}")
+    through = calibration_recursions(recursion, calibration_recursion)
     # The datasheet model's filters, shared by the stages of each recursion.
-    starts = {r: start_for(plant, r) for r in dict.fromkeys((recursion, calibration_recursion))}
+    starts = {r: start_for(plant, r) for r in dict.fromkeys((recursion,) + through)}
     nominal = train_design(plant, settings, data, validation, starts[recursion], smc, None,
                            seeds, objective_for, progress, "datasheet model", evaluations,
                            recursion)
@@ -510,20 +544,39 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
                                nominal, {})
     likely = measurements_noisy(data) if calibration_objective == "auto" \
         else calibration_objective == "likelihood"  # the likelihood's calibration and guard
+    found = {r: _calibrated(plant, settings, data, validation, start_for, starts[r],
+                            objective_for, smc, calibrate, seeds, evaluations, likely,
+                            recursion, r, nominal,
+                            progress if len(through) == 1
+                            else (lambda line, r=r: progress(f"{line} ({r} calibration)")))
+             for r in through}
+    picked = min(through, key=lambda r: kept_val_loss(found[r]))  # the first on a tie
+    if len(through) > 1:
+        found[picked].selection = {"picked": picked, "val_loss": {
+            r: kept_val_loss(t) for r, t in found.items()}, "kept": {
+            r: t.kept for r, t in found.items()}}
+    return found[picked]
+
+
+def _calibrated(plant: Plant, settings: FilterSettings, data: TrainingData,
+                validation: TrainingData, start_for: Callable[[Plant, str], Mapping[str, float]],
+                start: Mapping[str, float], objective_for: Callable[[int], TrainingSettings],
+                smc: Optional[SmcStart], calibrate: Mapping[str, float], seeds: int,
+                evaluations: int, likely: bool, recursion: str, calibration_recursion: str,
+                nominal: Design, progress: Callable[[str], None]) -> RiccatiTraining:
+    """Calibrate through ``calibration_recursion``, tune through ``recursion``, guard."""
     guard: Dict[str, Any] = {"objective": "likelihood" if likely else "ahead",
                              "recursion": calibration_recursion,
                              "noise_share": output_noise_share(data.y).tolist()}
     fitted = likelihood_objective if likely else objective_for
     # One start, the state-free filter's own constants: the tune stage's seeds search the SMC
     # term's and Q's, this stage only the model.
-    calibration = train_design(plant, settings, data, validation, starts[calibration_recursion],
-                               None, calibrate, 1, fitted, progress,
-                               "calibrate without the SMC term", evaluations,
+    calibration = train_design(plant, settings, data, validation, start, None, calibrate, 1,
+                               fitted, progress, "calibrate without the SMC term", evaluations,
                                calibration_recursion)
     datasheet = None
     if likely:  # the likelihood's guard weighs the calibration against this filter
-        datasheet = train_design(plant, settings, data, validation,
-                                 starts[calibration_recursion], None, None, 1,
+        datasheet = train_design(plant, settings, data, validation, start, None, None, 1,
                                  likelihood_objective, progress,
                                  "datasheet model without the SMC term", evaluations,
                                  calibration_recursion)

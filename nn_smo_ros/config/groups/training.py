@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Tuple
 
-from ...core.choices import CALIBRATION_OBJECTIVES, RECURSIONS
+from ...core.choices import CALIBRATION_OBJECTIVES, CALIBRATION_RECURSIONS, RECURSIONS
 from ..schema import ParamSpec
 from ..schema import parameter as _p
 
@@ -48,13 +48,13 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        "model itself: second order in the model's nonlinearity, about 2n+1 model steps a "
        "tick); each stage starts from that filter tuned on the measurements",
        choices=RECURSIONS),
-    _p("training.calibration_recursion", "str", "jacobian",
+    _p("training.calibration_recursion", "str", "auto",
        "riccati design with training.calibrate: the recursion the calibration (and the "
-       "likelihood's guard) goes through, whatever training.riccati_recursion is: through "
-       "sigma points a wide initial covariance samples the model far from the estimate, "
-       "and on noisy mismatch cells the Jacobian's calibration predicted the held-out "
-       "measurements better",
-       choices=RECURSIONS),
+       "likelihood's guard) goes through: auto = the Jacobian's and, for the unscented "
+       "gain, sigma points too, each calibration tuned and guarded and the one kept whose "
+       "design predicts the validation measurements better (each won some noisy mismatch "
+       "cells); or jacobian, or unscented",
+       choices=CALIBRATION_RECURSIONS),
     _p("training.trajectories", "int", 32, "Training initial conditions (x0, xhat0 pairs)", low=1),
     _p("training.validation_trajectories", "int", 8, "Validation initial conditions", low=0),
     _p("training.horizon", "float", 10.0, "Training horizon (s)", low=0.0),
