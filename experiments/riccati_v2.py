@@ -63,10 +63,10 @@ from nn_smo_ros.cli.common import run_main
 from nn_smo_ros.config import Config, load_config
 from nn_smo_ros.core.baselines import FilterSettings
 from nn_smo_ros.core.choices import CALIBRATION_OBJECTIVES as CORE_CALIBRATION_OBJECTIVES
-from nn_smo_ros.core.choices import RECURSIONS
+from nn_smo_ros.core.choices import CALIBRATION_RECURSIONS, RECURSIONS
 from nn_smo_ros.core.riccati import RiccatiObservers
 from nn_smo_ros.core.riccati_training import (CALIBRATION_RECURSION, EVALUATIONS, SmcStart,
-                                              keeps_calibration,
+                                              calibration_recursions, keeps_calibration,
                                               likelihood_guard, likelihood_objective,
                                               measurements_noisy, objective,
                                               output_noise_share, validation_nll)
@@ -176,6 +176,36 @@ def recursions_of(result: Dict[str, Any]):
     return recursion, result.get("calibration_recursion", recursion)
 
 
+def select_calibration(cells: Dict[str, Dict[str, Any]]) -> Dict[str, Any]:
+    """
+    Return the cell of the calibration recursion whose kept design predicts best, as the core.
+
+    ``cells`` maps each calibration recursion (in order) to its cell's result; the one kept
+    has the lowest validation objective of its kept design (the first on a tie), as
+    :func:`nn_smo_ros.core.riccati_training.train_riccati` keeps it, and carries
+    ``calibration_selection``: the pick, and per recursion that objective, what it kept and
+    its kept design's RMSE after the transient per test set (predicted form).
+    """
+    losses = {r: c["designs"][c["kept"]]["val_loss"] for r, c in cells.items()}
+    picked = min(cells, key=lambda r: losses[r])
+    out = dict(cells[picked])
+    out["calibration_selection"] = {
+        "picked": picked, "val_loss": losses, "kept": {r: c["kept"] for r, c in cells.items()},
+        "rmse_after_transient": {r: {name: s["rmse_after_transient"] for name, s in c[
+            "designs"][c["kept"]]["predicted"]["sets"].items()} for r, c in cells.items()}}
+    return out
+
+
+def _selection_line(result: Dict[str, Any]) -> str:
+    """Return the report's words on a cell's choice of calibration recursion ('' if none)."""
+    selection = result.get("calibration_selection")
+    if not selection:
+        return ""
+    return "; picked on the tuning set's objective: " + ", ".join(
+        f"{r} {loss:.4f} (in-domain RMSE {selection['rmse_after_transient'][r]['in_domain']:.3g})"
+        for r, loss in selection["val_loss"].items())
+
+
 def design_recursion(smc: bool, calibrate: bool, recursion: str,
                      calibration_recursion: str) -> str:
     """
@@ -197,7 +227,7 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
             sizes: Sizes = Sizes(), evaluations: int = EVALUATIONS,
             progress=print, reuse: Optional[Dict[str, Any]] = None,
             calibration: str = "auto", recursion: str = "jacobian",
-            calibration_recursion: str = CALIBRATION_RECURSION) -> Dict[str, Any]:
+            calibration_recursion: str = "jacobian") -> Dict[str, Any]:
     """
     Train, select and score the learned Riccati observer on one configuration × variant.
 
@@ -206,16 +236,21 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     the likelihood's, as in the core. ``recursion`` carries the covariance
     (:data:`~nn_smo_ros.core.choices.RECURSIONS`); each design starts from the state-free
     tuning of the baseline with the same recursion (the EKF's or the UKF's).
-    ``calibration_recursion`` (the core's :data:`CALIBRATION_RECURSION` unless asked) is
-    the calibrating designs' and the likelihood guard's datasheet filter's
+    ``calibration_recursion`` (one of :data:`~nn_smo_ros.core.choices.RECURSIONS`) is the
+    calibrating designs' and the likelihood guard's datasheet filter's
     (:func:`design_recursion`): the model is calibrated through one recursion and the gain
-    tuned on it through the other, or both through the same (an ablation).
+    tuned on it through the same or the other. The core's default, both and the better
+    kept (:data:`~nn_smo_ros.core.riccati_training.CALIBRATION_RECURSION`), is a cell run
+    once per recursion and :func:`select_calibration` (as :func:`main` does).
 
     ``reuse``, a saved result of the same cell under the same objective, gives the designs
     it holds already trained and scored (their training is deterministic per seed), each
     where it went through the recursion it would go through here; the others are trained,
     and the stages after them run again, the calibrated bar and :data:`TUNED`.
     """
+    if calibration_recursion not in RECURSIONS:
+        raise ValueError(f"calibration_recursion '{calibration_recursion}': one cell runs one "
+                         f"of {list(RECURSIONS)}; select_calibration picks between cells")
     started = time.perf_counter()
     path = record_path(records, name, variant)
     if not path.is_file():
@@ -391,7 +426,7 @@ def report(results: List[Dict[str, Any]], records: Path) -> str:
         lines += [f"## {r['config']} / {r['variant']}", "",
                   f"Recursion: {recursions_of(r)[0]}"
                   + (f" (calibrated through the {recursions_of(r)[1]} recursion)"
-                     if len(set(recursions_of(r))) > 1 else ""), "",
+                     if len(set(recursions_of(r))) > 1 else "") + _selection_line(r), "",
                   "Calibrated coefficients (truth): " + ", ".join(
                       f"{k} {v:.4g} ({truth[k]:.4g})" for k, v in learned.items())
                   + ("" if r.get("calibration_found", learned) == learned else
@@ -453,11 +488,13 @@ def main(argv: Optional[List[str]] = None) -> int:
                         help="the learned gain's covariance: through the model's Jacobian "
                         "(the EKF's) or sigma points (the UKF's), each started from that "
                         "baseline's state-free tuning")
-    parser.add_argument("--calibration-recursion", choices=RECURSIONS,
+    parser.add_argument("--calibration-recursion", choices=CALIBRATION_RECURSIONS,
                         default=CALIBRATION_RECURSION,
                         help="the calibrating designs' recursion (and the likelihood guard's "
-                        "datasheet filter's): the core's, the Jacobian's, unless asked "
-                        "(through sigma points, with --recursion unscented, an ablation)")
+                        "datasheet filter's): as the core, auto = the Jacobian's and the "
+                        "gain's own, each cell run through each (saved beside it as "
+                        "<cell>__calibrated_<recursion>.json) and the better on the tuning "
+                        "set kept; or one forced (an ablation)")
     parser.add_argument("--quick", action="store_true",
                         help="quick sizes, two rollouts per seed (a smoke run, not a result)")
     args = parser.parse_args(argv)
@@ -469,23 +506,46 @@ def main(argv: Optional[List[str]] = None) -> int:
             path = args.output / f"{name}__{variant}.json"
             if k % count != index:
                 continue
+            through = calibration_recursions(args.recursion, args.calibration_recursion)
             if path.is_file():  # done; a result of the other recursion would be misread
-                done, done_cal = recursions_of(json.loads(path.read_text()))
-                if (done, done_cal) != (args.recursion, args.calibration_recursion):
+                saved = json.loads(path.read_text())
+                done, done_cal = recursions_of(saved)
+                picked = saved.get("calibration_selection", {}).get("val_loss", [done_cal])
+                if done != args.recursion or list(picked) != list(through):
                     raise SystemExit(f"{name} / {variant}: {path} holds the '{done}' "
-                                     f"recursion's result (calibrated through '{done_cal}'), "
-                                     f"not '{args.recursion}'; use another --output")
+                                     f"recursion's result (calibrated through "
+                                     f"{' and '.join(repr(r) for r in picked)}), not "
+                                     f"'{args.recursion}' calibrated through "
+                                     f"{' and '.join(repr(r) for r in through)}; use another "
+                                     "--output")
                 continue
             saved = None if args.reuse is None else args.reuse / path.name
             if saved is not None and not saved.is_file():
                 raise SystemExit(f"{name} / {variant}: --reuse has no {saved}")
-            result = run_one(name, variant, args.records, args.seeds,
-                             QUICK if args.quick else Sizes(), 2 if args.quick else EVALUATIONS,
-                             reuse=None if saved is None else json.loads(saved.read_text()),
-                             calibration=args.calibration, recursion=args.recursion,
-                             calibration_recursion=args.calibration_recursion)
+            reuse = None if saved is None else json.loads(saved.read_text())
+            cells: Dict[str, Dict[str, Any]] = {}
+            for r in through:  # each calibration's cell, resumable beside the cell
+                part = path.with_name(f"{path.stem}__calibrated_{r}.json")
+                if len(through) > 1 and part.is_file():
+                    cells[r] = json.loads(part.read_text())
+                    if recursions_of(cells[r]) != (args.recursion, r):
+                        raise SystemExit(f"{name} / {variant}: {part} is not the "
+                                         f"'{args.recursion}' recursion calibrated through "
+                                         f"'{r}'; use another --output")
+                    continue
+                cells[r] = run_one(name, variant, args.records, args.seeds,
+                                   QUICK if args.quick else Sizes(),
+                                   2 if args.quick else EVALUATIONS,
+                                   # the datasheet designs of the first calibration's cell
+                                   reuse=reuse or next(iter(cells.values()), None),
+                                   calibration=args.calibration, recursion=args.recursion,
+                                   calibration_recursion=r)
+                if len(through) > 1:
+                    part.write_text(json.dumps(cells[r], default=float) + "\n")
+                print(f"{name} / {variant} calibrated through {r}: "
+                      f"{cells[r]['seconds']:.0f} s", flush=True)
+            result = select_calibration(cells) if len(through) > 1 else cells[through[0]]
             path.write_text(json.dumps(result, default=float) + "\n")
-            print(f"{name} / {variant}: {result['seconds']:.0f} s", flush=True)
     results = [json.loads((args.output / f"{c}__{v}.json").read_text()) for c, v in tasks
                if (args.output / f"{c}__{v}.json").is_file()]
     (args.output / "riccati_v2.md").write_text(report(results, args.records))

@@ -255,34 +255,54 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     # unscented one's.
     assert result["recursion"] == "jacobian" and "Recursion: jacobian" in text
     with pytest.raises(SystemExit, match=r"holds the 'jacobian' recursion's result \(calibrated "
-                                         r"through 'jacobian'\), not 'unscented'; use another"):
+                                         r"through 'jacobian'\), not 'unscented' calibrated "
+                                         r"through 'jacobian' and 'unscented'; use another"):
         riccati_v2.main(["--quick", "--records", str(tmp_path / "v2" / "records"),
                          "--output", str(out), "--configs", "reverse_duffing",
                          "--variants", "mismatch_plus10_noise_1pct", "--recursion",
                          "unscented"])
-    # The unscented gain is calibrated through the Jacobian, as in the core, unless asked:
-    # each design carries the recursion of its stage, each started from its own baseline.
+    # As the core does, the unscented gain is calibrated through the Jacobian and through
+    # sigma points, each cell saved beside the one kept, the better on the tuning set;
+    # the second reuses the first's datasheet gain.
     hybrid = tmp_path / "riccati_hybrid"
     assert riccati_v2.main(["--quick", "--records", str(tmp_path / "v2" / "records"),
                             "--output", str(hybrid), "--configs", "reverse_duffing",
                             "--variants", "mismatch_plus10_noise_1pct", "--seeds", "1",
                             "--recursion", "unscented"]) == 0
-    mixed = json.loads((hybrid / "reverse_duffing__mismatch_plus10_noise_1pct.json").read_text())
+    cell = "reverse_duffing__mismatch_plus10_noise_1pct"
+    parts = {r: json.loads((hybrid / f"{cell}__calibrated_{r}.json").read_text())
+             for r in ("jacobian", "unscented")}
+    assert {r: riccati_v2.recursions_of(c) for r, c in parts.items()} == {
+        r: ("unscented", r) for r in parts}
+    assert parts["unscented"]["designs"]["riccati_smc"] == parts["jacobian"]["designs"][
+        "riccati_smc"]
+    picked = json.loads((hybrid / f"{cell}.json").read_text())
+    assert picked == json.loads(json.dumps(riccati_v2.select_calibration(parts)))
+    losses = {r: c["designs"][c["kept"]]["val_loss"] for r, c in parts.items()}
+    assert picked["calibration_selection"]["picked"] == min(losses, key=losses.get)
+    through = picked["calibration_selection"]["picked"]
+    assert ("Recursion: unscented" + (" (calibrated through the jacobian recursion)"
+                                      if through == "jacobian" else "")
+            + "; picked on the tuning set's objective: jacobian ") in (
+        hybrid / "riccati_v2.md").read_text()
+    # Calibrated through the Jacobian, tuned through sigma points: each design carries the
+    # recursion of its stage, each started from its own baseline.
+    mixed = parts["jacobian"]
     assert {label: d["values"]["recursion"] for label, d in mixed["designs"].items()} == {
         "riccati_smc_cal": "jacobian", "riccati_cal": "jacobian", lik: "jacobian",
         "riccati_smc": "unscented", riccati_v2.TUNED: "unscented"}
     assert mixed["start"] == record["methods"]["ukf"]["state_free"]["params"]
-    assert ("Recursion: unscented (calibrated through the jacobian recursion)"
-            in (hybrid / "riccati_v2.md").read_text())
     # --reuse takes a design only where it went through the recursion it would go through
     # here: the hybrid's calibrating designs, in a Jacobian run, as they were; its gains
     # trained again through the Jacobian.
-    back = tmp_path / "riccati_back"
+    back, source = tmp_path / "riccati_back", tmp_path / "riccati_hybrid_jacobian"
+    source.mkdir()
+    (source / f"{cell}.json").write_text(json.dumps(mixed))
     capsys.readouterr()
     assert riccati_v2.main(["--quick", "--records", str(tmp_path / "v2" / "records"),
                             "--output", str(back), "--configs", "reverse_duffing",
                             "--variants", "mismatch_plus10_noise_1pct", "--seeds", "1",
-                            "--reuse", str(hybrid)]) == 0
+                            "--reuse", str(source)]) == 0
     jacobian = json.loads((back / "reverse_duffing__mismatch_plus10_noise_1pct.json").read_text())
     assert {d["values"]["recursion"] for d in jacobian["designs"].values()} == {"jacobian"}
     for label in ("riccati_smc_cal", "riccati_cal", lik):
