@@ -17,7 +17,7 @@ High-gain peaking and the saturation of the estimate (``observer.estimate_lower/
 
 For every system whose configuration file sets a saturation box, the shipped model (the
 kept rung of ``docs/ablation``) and the tuned baselines with the same RK4 model (their
-parameters from ``docs/ablation/<system>/baselines_rk4.json``) run on the ablation's
+parameters from ``docs/ablation/<system>/baselines_rk4.json.gz``) run on the ablation's
 test sets (fine truth, 50 conditions in the training box and 50 outside it), once without
 saturation (as the ablation scored them) and once with the configuration's box. Per
 method and set: RMSE after the transient, median settling time, diverged runs and the
@@ -39,6 +39,8 @@ from pathlib import Path
 
 import numpy as np
 from _machine import machine, save_figure
+
+from nn_smo_ros.results_file import load_json
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))  # the research bench (experiments/) runs from the checkout
@@ -62,8 +64,7 @@ def run_system(variant, trajectories: int):
     rung = chosen_rung(load_records(REPO / "docs/ablation", variant))["rung"]
     cfg = rung_config(base, rung)
     module, _ = load_model(resolve_share_file(shipped.observer.model, "models"))
-    params = json.loads(model_baselines_path(REPO / "docs/ablation", variant, "rk4")
-                        .read_text())["params"]
+    params = load_json(model_baselines_path(REPO / "docs/ablation", variant, "rk4"))["params"]
     sets = ablation_sets(base, trajectories, 20)
     rows, envelopes = [], {}
     for saturated in (False, True):

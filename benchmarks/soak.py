@@ -27,7 +27,7 @@ layout, QoS and code as ``benchmarks/latency.py`` (``benchmarks/_ros_bench.py``)
 
 Prints one line per window (published, lost, latency p50 / p99, tick cost, RSS) and the
 verdicts against issue 7 (no loss; last window's tick cost not above the first's by more
-than the noise; RSS growth after the warm-up < 5 MB), and writes ``soak.json`` and
+than the noise; RSS growth after the warm-up < 5 MB), and writes ``soak.json.gz`` and
 ``soak.png`` (tick cost, RSS and latency over time) in ``--out``.
 """
 from __future__ import annotations
@@ -39,12 +39,13 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
 
 import argparse  # noqa: E402
-import json  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _ros_bench as rb  # noqa: E402
+
+from nn_smo_ros.results_file import dump_json  # noqa: E402
 
 RSS_LIMIT_MB = 5.0      # issue 7: resident memory growth under 5 MB
 DRIFT_LIMIT = 1.25      # tick-cost drift tolerated as noise on a shared 2-core machine
@@ -161,10 +162,10 @@ def main() -> int:
           f"least squares)")
     for name, ok in verdicts.items():
         print(f"  {'PASS' if ok else 'MISS'}  {name}")
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "soak.json").write_text(json.dumps(report, indent=2))
+    # Compressed: the full series are a tenth of their indented JSON.
+    saved = dump_json(report, args.out / "soak.json.gz")
     figure(report, args.out / "soak.png")
-    print(f"written {args.out / 'soak.json'} and {args.out / 'soak.png'}")
+    print(f"written {saved} and {args.out / 'soak.png'}")
     return 0
 
 

@@ -60,7 +60,7 @@ Measured per phase (wall-clock times; both namespaces share the host's clock):
 
     sudo .venv/bin/python benchmarks/two_host.py [--phase-seconds 15] [--out docs/benchmarks]
 
-(or as root). Prints a table and writes ``two_host.json`` and ``two_host.png`` to ``--out``.
+(or as root). Prints a table and writes ``two_host.json.gz`` and ``two_host.png`` to ``--out``.
 The namespaces, the veth and every child process are removed at the end, also on failure,
 Ctrl-C or SIGTERM; stale namespaces of an earlier run whose process is gone are removed
 at the start. ``--check`` only tells whether this machine can run it (exit status 0 or 1).
@@ -84,6 +84,8 @@ from pathlib import Path
 from typing import Dict, List, Optional
 
 import numpy as np
+
+from nn_smo_ros.results_file import dump_json
 
 REPO = Path(__file__).resolve().parent.parent
 HERE = Path(__file__).resolve().parent
@@ -1023,12 +1025,12 @@ def main() -> int:
     # The full series go into the figure; the JSON keeps them at 0.1 s resolution.
     series = result.pop("series")
     result["series_0p1s"] = downsample(series)
-    (args.out / "two_host.json").write_text(json.dumps(result, indent=1) + "\n")
+    saved = dump_json(result, args.out / "two_host.json.gz")  # a sixth of indented JSON
     if not args.no_figure:
         result["series"] = series
         plot(result, args.out / "two_host.png")
         result.pop("series")
-    print(f"\nwrote {args.out / 'two_host.json'}"
+    print(f"\nwrote {saved}"
           + ("" if args.no_figure else f" and {args.out / 'two_host.png'}"))
     if not result["traffic_check"]["passed"]:
         print("two_host: the traffic check FAILED (see traffic_check in the JSON)",

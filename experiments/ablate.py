@@ -30,7 +30,7 @@ under ``--output`` is not run again.
     python -m experiments.ablate --output docs/ablation --systems sin_cos_oscillator \
         --rungs paper no_smc
 
-Writes ``<output>/<system>/<rung>.json``, the trained rungs under ``--models`` and
+Writes ``<output>/<system>/<rung>.json.gz``, the trained rungs under ``--models`` and
 ``<output>/ablation.md`` (the section that ``python -m experiments.reproduce`` adds to
 ``results.md``). The output is ``./nn_smo_ablate_output`` unless named: the documented results
 (``docs/ablation``) are written only by ``--output docs/ablation`` (and ``models/`` and
@@ -48,6 +48,7 @@ from typing import List, Optional
 
 from nn_smo_ros.cli.common import command_line, run_main
 from nn_smo_ros.config import ConfigError
+from nn_smo_ros.results_file import saved_json
 
 from experiments.ablation import (LADDER, ablation_sets, load_records, model_integrators, outcome,
                                   rung_by_key, run_rung, section, ship, tune_model_baselines)
@@ -100,7 +101,7 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     say = lambda line: print(f"  {line}", file=sys.stderr, flush=True)  # noqa: E731
     outcomes = []
     for variant in variants:
-        comparison = args.comparison / f"{variant.key}.json"
+        comparison = saved_json(args.comparison, variant.key)
         if not comparison.is_file():
             raise ConfigError(f"no baseline results for '{variant.key}' at {comparison}; run "
                               "python -m experiments.reproduce --preset fine_truth --output "

@@ -46,6 +46,7 @@ from nn_smo_ros.core.model_file import copy_model, load_model
 from nn_smo_ros.evaluation import (TestSet, make_estimator, make_test_sets, outside_box_sample,
                                    plant_bounded_set, run_method)
 from nn_smo_ros.experiment import document_evaluation, evaluate, save_trained, train
+from nn_smo_ros.results_file import dump_json, load_json, saved_json
 
 from experiments.comparison import compare
 from experiments.reproduction import PAPER_SETUP, Variant, variant_config
@@ -257,18 +258,18 @@ def run_rung(variant: Variant, key: str, sets: Dict[str, TestSet], base: Config,
              progress: Callable[[str], None] = lambda line: None,
              rescore: bool = False) -> Dict[str, Any]:
     """
-    Train (unless ``paper``) and score one rung; writes ``output/<variant>/<rung>.json``.
+    Train (unless ``paper``) and score one rung; writes ``output/<variant>/<rung>.json.gz``.
 
     A saved record with the rung's present settings is returned as it is; with
     ``rescore`` its saved model is scored again on ``sets`` (changed test sets) without
     training, keeping the record's training figures.
     """
-    path = output / variant.key / f"{key}.json"
+    path = saved_json(output / variant.key, key)
     cfg = rung_config(base, key)
     name = Path(base.observer.model).name
     trained_s, best_loss = None, None
     if path.is_file():
-        record = json.loads(path.read_text())
+        record = load_json(path)
         if _is_current(record):
             if not (rescore and Path(record["model"]).is_file()):
                 return record
@@ -295,7 +296,6 @@ def _score_rung(variant: Variant, key: str, sets: Dict[str, TestSet], base: Conf
                 model_path: Path, trained_s: Optional[float], best_loss: Optional[float],
                 output: Path, progress: Callable[[str], None], module=None) -> Dict[str, Any]:
     """Score a rung's model on every set and save its record (see :func:`run_rung`)."""
-    path = output / variant.key / f"{key}.json"
     if module is None:
         module, _ = load_model(model_path)
     if cfg.observer.integrator != "euler":
@@ -307,8 +307,7 @@ def _score_rung(variant: Variant, key: str, sets: Dict[str, TestSet], base: Conf
               "model": str(model_path),
               "trained_s": trained_s, "best_loss": best_loss,
               "validation_score": selection_score(scored), "sets": scored}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(record, indent=2, default=float))
+    dump_json(record, output / variant.key / f"{key}.json.gz")
     progress(f"{variant.key}/{key}: validation score {record['validation_score']:.3e}, "
              f"in-domain RMSE after transient {scored['in_domain']['rmse_after_transient']:.3e}")
     return record
@@ -327,9 +326,9 @@ def load_records(output: Path, variant: Variant) -> List[Dict[str, Any]]:
     """
     records = []
     for rung in LADDER:
-        path = output / variant.key / f"{rung.key}.json"
+        path = saved_json(output / variant.key, rung.key)
         if path.is_file():
-            record = json.loads(path.read_text())
+            record = load_json(path)
             if _is_current(record):
                 records.append(record)
     return records
@@ -337,7 +336,7 @@ def load_records(output: Path, variant: Variant) -> List[Dict[str, Any]]:
 
 def baseline_results(comparison_json: Path) -> Dict[str, Dict[str, Dict[str, float]]]:
     """Baselines' headline per set from a reproduction's per-system JSON."""
-    data = json.loads(comparison_json.read_text())
+    data = load_json(comparison_json)
     return {m: _headlines(r["metrics"]) for m, r in data["methods"].items() if m in BASELINES}
 
 
@@ -347,7 +346,7 @@ def _headlines(metrics_per_set: Mapping[str, Dict[str, Any]]) -> Dict[str, Dict[
 
 def model_baselines_path(output: Path, variant: Variant, integrator: str) -> Path:
     """Where the baselines tuned with the observer model ``integrator`` are saved."""
-    return output / variant.key / f"baselines_{integrator}.json"
+    return saved_json(output / variant.key, f"baselines_{integrator}")
 
 
 def tune_model_baselines(variant: Variant, base: Config, sets: Dict[str, TestSet],
@@ -374,9 +373,7 @@ def tune_model_baselines(variant: Variant, base: Config, sets: Dict[str, TestSet
               "params": {m: r.params for m, r in results.items()},
               "tuning_s": {m: r.tuning_time_s for m, r in results.items()},
               "methods": {m: _headlines(r.metrics) for m, r in results.items()}}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(record, indent=2, default=float))
-    return path
+    return dump_json(record, output / variant.key / f"baselines_{integrator}.json.gz")
 
 
 def model_integrators(records: Sequence[Dict[str, Any]]) -> List[str]:
@@ -403,7 +400,7 @@ def all_baselines(comparison_json: Path, output: Path, variant: Variant,
         if not path.is_file():
             raise ConfigError(f"{variant.key}: a rung uses the {integrator} model, but no "
                               f"baselines were tuned with it ({path}); run that rung again")
-        for m, sets in json.loads(path.read_text())["methods"].items():
+        for m, sets in load_json(path)["methods"].items():
             result[f"{m}, {integrator} model"] = sets
     return result
 

@@ -27,6 +27,8 @@ the per-system reports and figures under ``<output>/results/``.
     python -m experiments.reproduce --output docs --retrain --models models/paper
     # the whole pipeline on tiny budgets (CI)
     python -m experiments.reproduce --quick --output /tmp/r
+    # redraw the figures of the saved comparisons, tuning nothing again
+    python -m experiments.reproduce --output docs --figures-only
 
 Nothing is written under ``docs/`` or ``models/`` unless named: the default output is
 ``./nn_smo_reproduce_output``, and models trained without ``--models`` (``--retrain``, or
@@ -45,8 +47,8 @@ from nn_smo_ros.config import ConfigError
 from nn_smo_ros.evaluation import BUDGET
 
 from experiments.reproduction import (PAPER_MODELS, PRESETS, VARIANTS,
-                                      load_variant_result, run_variant, variant_by_key,
-                                      write_summary)
+                                      load_variant_result, redraw_variant, run_variant,
+                                      variant_by_key, write_summary)
 
 #: Where results go unless ``--output`` names a folder (never docs/: see the docstring).
 DEFAULT_OUTPUT = "nn_smo_reproduce_output"
@@ -69,6 +71,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--summary-only", action="store_true",
                         help="run nothing: rebuild results.md from the variants saved under "
                              "<output>/results (and the ablation section, if there is one)")
+    parser.add_argument("--figures-only", action="store_true",
+                        help="tune nothing: redraw the figures of the variants saved under "
+                             "<output>/results (each method run again with its saved "
+                             "parameters, refused where its metrics differ from the saved)")
     parser.add_argument("--output", type=Path, default=None,
                         help="folder for results.md and results/ (default "
                              f"./{DEFAULT_OUTPUT}; the documented ones: docs, or docs/fine_truth "
@@ -98,6 +104,23 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     models = output / "models" if args.quick else (args.models or PAPER_MODELS)
     train_dir = None if args.quick or args.models else output / "models"
     start = time.perf_counter()
+    if args.figures_only:
+        if args.summary_only or args.retrain:
+            raise ConfigError("--figures-only redraws saved comparisons: it does not combine "
+                              "with --summary-only or --retrain")
+        refused = []  # each variant on its own: one refused leaves the others redrawn
+        for variant in variants:
+            try:
+                figures = redraw_variant(variant, models, output / "results", args.preset)
+            except ValueError as error:
+                refused.append(str(error))
+                continue
+            print(f"{variant.key}: redrew {len(figures)} figures", file=sys.stderr, flush=True)
+        if refused:
+            raise ConfigError(f"{len(refused)} of {len(variants)} variants not redrawn: "
+                              + "; ".join(refused))
+        print(f"redrew {len(variants)} variants ({time.perf_counter() - start:.0f} s)")
+        return 0
     fresh = {}
     for variant in ([] if args.summary_only else variants):
         print(f"== {variant.key}: {variant.title}", file=sys.stderr, flush=True)

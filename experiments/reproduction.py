@@ -49,8 +49,9 @@ from nn_smo_ros.core.observer import Observer
 from nn_smo_ros.evaluation import BUDGET, METHODS
 from nn_smo_ros.experiment import (document_evaluation, evaluate, initial_conditions,
                                    save_trained, simulate_measurements, train)
+from nn_smo_ros.results_file import load_json, saved_json
 
-from experiments.comparison import MethodResult, write_comparison
+from experiments.comparison import MethodResult, redraw_figures, write_comparison
 
 
 @dataclass(frozen=True)
@@ -240,6 +241,31 @@ def run_variant(variant: Variant, models_dir: Path, output: Path,
     return result
 
 
+def redraw_variant(variant: Variant, models_dir: Path, results_dir: Path,
+                   preset: str = "paper") -> List[Path]:
+    """
+    Redraw a variant's figures from its comparison saved under ``results_dir``; return them.
+
+    Nothing is trained or tuned again (:func:`experiments.comparison.redraw_figures`): the
+    model is the saved comparison's, read from ``models_dir``. Refused (ValueError) where
+    the comparison or its model is missing, or a method no longer gives its saved metrics.
+    """
+    data_path = saved_json(results_dir, variant.key)
+    if not data_path.is_file():
+        raise ValueError(f"{variant.key}: no saved comparison at {data_path} to redraw; run "
+                         "the variant first")
+    saved = load_json(data_path)
+    cfg = variant_config(variant, preset, saved.get("quick", False))
+    path = models_dir / saved["model"]
+    if not path.is_file():
+        raise ValueError(f"{variant.key}: the comparison at {data_path} ran the model "
+                         f"{saved['model']}, and {path} does not exist; name its folder")
+    module, metadata = load_model(path)
+    check_model(metadata, cfg.plant, cfg.dt, cfg.observer.integrator,
+                source=f"model file '{path}'")
+    return list(redraw_figures(cfg, module, data_path, results_dir, variant.key).values())
+
+
 def _run_record_path(report: Path, key: str) -> Path:
     return report.parent / f"{key}_run.json"
 
@@ -267,10 +293,10 @@ def load_variant_result(variant: Variant, results_dir: Path, preset: str = "pape
     Saved comparisons from before run records existed get their paper readings
     measured now (seconds: the paper's method only), when ``models_dir`` is given.
     """
-    report, data_path = results_dir / f"{variant.key}.md", results_dir / f"{variant.key}.json"
+    report, data_path = results_dir / f"{variant.key}.md", saved_json(results_dir, variant.key)
     if not data_path.is_file():
         return None
-    data = json.loads(data_path.read_text())
+    data = load_json(data_path)
     results = {m: MethodResult(m, r["params"], r["validation_score"], 0, 0.0, r["metrics"])
                for m, r in data["methods"].items()}
     record_path = _run_record_path(report, variant.key)
@@ -444,6 +470,23 @@ training on simulated measurements only, never on true states):
 """
 
 
+def ablation_headline(report: str) -> List[str]:
+    """
+    Return the ablation report's opening and goal check, and a link to the rest.
+
+    ``report`` is ``ablation/ablation.md`` (:func:`experiments.ablation.section`): the
+    summary shows its heading, protocol and goal check, and links the per-system ladders
+    rather than repeating them (about 60 KB).
+    """
+    lines = report.rstrip().splitlines()
+    ends = [k for k, line in enumerate(lines)
+            if line.startswith("### ") and line != "### Goal check"]
+    if not ends:
+        return lines
+    return [*lines[:ends[0]], "Every rung per system, with its settings and scores: "
+            "[ablation/ablation.md](ablation/ablation.md).", ""]
+
+
 def write_summary(done: Sequence[VariantResult], path: Path, preset: str, quick: bool,
                   trajectories: int, validation: int, budget: int, wall_time_s: float,
                   command: str, extra: str = "") -> Path:
@@ -472,7 +515,7 @@ def write_summary(done: Sequence[VariantResult], path: Path, preset: str, quick:
               "The paper's method (the shipped model) under the readings its text leaves open: "
               "how the truth is discretised, the noise level, and the metric's window.", "",
               *paper_rows(done),
-              *([extra.rstrip(), ""] if extra else []),
+              *([*ablation_headline(extra), ""] if extra else []),
               "## Machine", "",
               f"{platform.platform()}, {platform.processor() or platform.machine()}, Python "
               f"{sys.version.split()[0]}, torch {torch.__version__}, numpy {np.__version__}; "

@@ -42,12 +42,19 @@ def _drawable(values: np.ndarray, limit: float = 1e12) -> np.ndarray:
     return np.where(np.isfinite(values) & (np.abs(values) < limit), values, np.nan)
 
 
-def write_png(fig, path: Path, dpi: int = 110) -> Path:
+#: The figures' resolution (dots per inch) and palette: an 8 × 4 in figure is 640 × 320
+#: pixels, its legend's 7-point text still legible; the lines' dozen colours and their
+#: anti-aliased edges fit 64 colours. Against 110 dpi and 256 colours, the reproduction's
+#: figures are 0.58 of the size.
+FIGURE_DPI, FIGURE_COLOURS = 80, 64
+
+
+def write_png(fig, path: Path, dpi: int = FIGURE_DPI) -> Path:
     """
-    Save ``fig`` as a 256-colour palette PNG at ``path`` (folders created).
+    Save ``fig`` as a :data:`FIGURE_COLOURS`-colour palette PNG at ``path`` (folders created).
 
     Line plots use a few dozen colours: the palette keeps them exactly and anti-aliased
-    edges nearly so, at about a quarter of the size of matplotlib's RGBA PNG, and the
+    edges nearly so, at a fraction of the size of matplotlib's RGBA PNG, and the
     conversion is deterministic, so a figure drawn again is the same file.
     """
     import io
@@ -64,9 +71,10 @@ def write_png(fig, path: Path, dpi: int = 110) -> Path:
 
 
 def compress_png_image(image):
-    """Convert a PIL image (RGBA as matplotlib writes it) to its 256-colour palette version."""
+    """Convert a PIL image (RGBA as matplotlib writes it) to its palette version."""
     from PIL import Image
-    return image.convert("RGBA").quantize(colors=256, method=Image.Quantize.FASTOCTREE)
+    return image.convert("RGBA").quantize(colors=FIGURE_COLOURS,
+                                          method=Image.Quantize.FASTOCTREE)
 
 
 def _save(plt, fig, path: Path) -> Path:

@@ -26,6 +26,7 @@ from experiments.ablation import (BASELINES, LADDER, ablation_sets, chosen_rung,
                                   verdict)
 from experiments.reproduction import PAPER_MODELS, Variant, variant_by_key, variant_config
 from nn_smo_ros.config import ConfigError
+from nn_smo_ros.results_file import dump_json, load_json
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -114,29 +115,29 @@ def test_rungs_are_trained_scored_resumed_reported_and_shipped(tmp_path):
         assert set(rec["sets"]) == set(sets)
         for h in rec["sets"].values():
             assert h["trajectories"] in (1, 2, 3)
-        assert json.loads((out / variant.key / f"{rec['rung']}.json").read_text()) == \
+        assert load_json(out / variant.key / f"{rec['rung']}.json.gz") == \
             json.loads(json.dumps(rec, default=float))
     assert records[0]["trained_s"] is None and records[2]["mode"] == "nn"
     assert [r["integrator"] for r in records] == ["euler", "euler", "euler", "rk4"]
     # The RK4-model rung faces baselines tuned again with the RK4 model, on the same sets.
-    tuned = json.loads(model_baselines_path(out, variant, "rk4").read_text())
+    tuned = load_json(model_baselines_path(out, variant, "rk4"))
     assert tuned["integrator"] == "rk4" and set(tuned["methods"]) == set(BASELINES)
     assert set(tuned["methods"]["ekf"]) == set(sets) - {"validation"}
     trained = Path(records[2]["model"])
     assert trained.parent == models / "ahead" and trained.is_file()
-    stamp = (out / variant.key / "ahead.json").stat().st_mtime_ns
+    stamp = (out / variant.key / "ahead.json.gz").stat().st_mtime_ns
     assert run_rung(variant, "ahead", sets, base, models, REPO / PAPER_MODELS, out) == records[2]
-    assert (out / variant.key / "ahead.json").stat().st_mtime_ns == stamp  # not run again
+    assert (out / variant.key / "ahead.json.gz").stat().st_mtime_ns == stamp  # not run again
     # Rescoring scores the saved model again (new file), trains nothing, keeps the
     # training figures, and gives the same scores on the same sets.
     model_stamp = trained.stat().st_mtime_ns
     again = run_rung(variant, "ahead", sets, base, models, REPO / PAPER_MODELS, out, rescore=True)
-    assert (out / variant.key / "ahead.json").stat().st_mtime_ns != stamp
+    assert (out / variant.key / "ahead.json.gz").stat().st_mtime_ns != stamp
     assert trained.stat().st_mtime_ns == model_stamp
     assert again["trained_s"] == records[2]["trained_s"] and again["sets"] == records[2]["sets"]
-    stale = json.loads((out / variant.key / "state_features.json").read_text())
+    stale = load_json(out / variant.key / "state_features.json.gz")
     stale["overrides"] = {"gain_network.features": ["y"]}  # scored with other settings
-    (out / variant.key / "state_features.json").write_text(json.dumps(stale))
+    dump_json(stale, out / variant.key / "state_features.json.gz")
     again = run_rung(variant, "state_features", sets, base, models, REPO / PAPER_MODELS, out)
     assert again["overrides"] == {"gain_network.features": ["u", "y", "s", "xhat"]}
 

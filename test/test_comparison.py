@@ -13,7 +13,6 @@
 # limitations under the License.
 
 """The comparison protocol: shared test sets, tuning on validation only, the report."""
-import json
 import subprocess
 import sys
 from pathlib import Path
@@ -27,6 +26,7 @@ from experiments.reproduction import variant_by_key, variant_config
 from nn_smo_ros.config import load_config
 from nn_smo_ros.evaluation import (METHODS, candidates, make_estimator, make_test_sets,
                                    run_method, score)
+from nn_smo_ros.results_file import load_json
 
 REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
@@ -78,7 +78,7 @@ def test_quick_report_has_every_method(tmp_path):
     for method in METHODS:
         assert f"| {method} |" in report
     assert "Quick mode" in report
-    data = json.loads((tmp_path / "sin_cos_oscillator.json").read_text())
+    data = load_json(tmp_path / "sin_cos_oscillator.json.gz")
     assert set(data["methods"]) == set(METHODS) and data["quick"] is True
     for set_name in ("in_domain", "out_of_domain", "named"):
         assert (tmp_path / f"sin_cos_oscillator_errors_{set_name}.png").stat().st_size > 5000

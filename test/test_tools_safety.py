@@ -136,7 +136,7 @@ def test_compare_from_a_checkout_writes_its_own_folder_not_docs(tmp_path):
     assert _tree(tmp_path, ("models", "docs")) == committed
     out = tmp_path / "nn_smo_compare_output"
     assert (out / "sin_cos_oscillator.md").is_file()
-    assert (out / "sin_cos_oscillator.json").is_file()
+    assert (out / "sin_cos_oscillator.json.gz").is_file()
     assert "report nn_smo_compare_output/sin_cos_oscillator.md" in r.stdout
 
 
@@ -148,7 +148,7 @@ def test_reproduce_from_a_checkout_writes_docs_only_when_named(tmp_path):
     looks in, and would write, its own folder; ``--output docs`` regenerates docs/.
     """
     _checkout_like(tmp_path)
-    for name in ("sin_cos_oscillator.json", "sin_cos_oscillator_run.json"):
+    for name in ("sin_cos_oscillator.json.gz", "sin_cos_oscillator_run.json"):
         shutil.copy2(REPO / "docs/results" / name, tmp_path / "docs/results" / name)
     committed = _tree(tmp_path, ("models", "docs"))
     r = _run("python -m experiments.reproduce", "--summary-only", cwd=tmp_path)

@@ -21,7 +21,6 @@ estimates crossed the link in every phase except the outage, that the delay phas
 its 20 ms, that the estimate is within tolerance again after the outage, and that the
 namespaces are gone afterwards.
 """
-import json
 import os
 import signal
 import subprocess
@@ -29,6 +28,8 @@ import sys
 from pathlib import Path
 
 import pytest
+
+from nn_smo_ros.results_file import load_json
 
 pytestmark = pytest.mark.ros
 REPO = Path(__file__).resolve().parent.parent
@@ -73,7 +74,7 @@ def test_two_host_shortened(tmp_path):
     assert f"nnsmo{proc.pid}" not in links, "a veth/TAP of the run is left in the root namespace"
     assert proc.returncode == 0, out
 
-    result = json.loads((tmp_path / "two_host.json").read_text())
+    result = load_json(tmp_path / "two_host.json.gz")
     phases = {p["name"]: p for p in result["phases"]}
     for name in ("baseline", "delay", "loss", "recovery"):
         p = phases[name]
@@ -86,7 +87,7 @@ def test_two_host_shortened(tmp_path):
     # the first 0.25 s of the phase, messages already in flight, are left out). The
     # minimum is allowed slack: netem's timer releases a packet early, by up to
     # 150 µs in the CI runs of faster machines (19.972 and 19.849 ms; 19.984 ms in
-    # docs/benchmarks/two_host.json); without the impairment the link's minimum is
+    # docs/benchmarks/two_host.json.gz); without the impairment the link's minimum is
     # 0.02 ms and its median 0.56 ms, so the delay is still plainly there.
     assert phases["delay"]["estimate_latency_ms"]["p50"] >= 20.0, phases["delay"]
     # The emulated delay line (kernels without sch_netem, as this project's VMs) holds each
