@@ -28,7 +28,6 @@ Prints one line per rate and writes ``bag_throughput.json`` in ``--out``.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import signal
 import sys
@@ -45,6 +44,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from nn_smo_ros.bag import BagReader  # noqa: E402
+from nn_smo_ros.results_file import dump_json  # noqa: E402
 
 
 def run_rate(node, rate: float, seconds: float, folder: Path, log: Path) -> dict:
@@ -113,7 +113,7 @@ def main() -> int:
                "cpus": __import__("os").cpu_count(), "python": sys.version.split()[0]}
     print(f"highest rate without loss: {summary['max_lossless_rate_hz']:.0f} msg/s")
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "bag_throughput.json").write_text(json.dumps(summary, indent=2))
+    dump_json(summary, args.out / "bag_throughput.json")
     print(f"written {args.out / 'bag_throughput.json'}")
     return 0
 

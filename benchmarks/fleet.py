@@ -41,7 +41,6 @@ Prints the table and writes ``fleet.json`` and ``fleet.png``.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
 import time
@@ -54,6 +53,8 @@ ENV = ros_environment()  # before rclpy starts (loopback, this run's own domain)
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from _machine import machine, save_figure  # noqa: E402
+
+from nn_smo_ros.results_file import dump_json  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 SIZES = (1, 10, 100, 1000)
@@ -209,7 +210,7 @@ def main() -> int:
               "machine": machine(), "rows": rows, "resident_memory_mb": memory,
               "memory_plants": args.memory_plants}
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "fleet.json").write_text(json.dumps(report, indent=2))
+    dump_json(report, args.out / "fleet.json")
     plot(rows, args.out / "fleet.png")
     print(f"written {args.out / 'fleet.json'} and {args.out / 'fleet.png'}")
     return 0

@@ -61,6 +61,8 @@ import numpy as np  # noqa: E402
 from _machine import machine, save_figure  # noqa: E402
 from _ros_bench import make_executor, plant_outputs, read_proc  # noqa: E402
 
+from nn_smo_ros.results_file import dump_json  # noqa: E402
+
 REPO = Path(__file__).resolve().parent.parent
 CONFIG = REPO / "config" / "sin_cos_oscillator.yaml"
 SIZES = (10, 30, 100, 300, 1000)
@@ -345,7 +347,7 @@ def main() -> int:
               "executor": os.environ.get("NN_SMO_BENCH_EXECUTOR", "events"),
               "rows": rows, "saturates_at_plants": saturated}
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "fleet_dds.json").write_text(json.dumps(report, indent=2))
+    dump_json(report, args.out / "fleet_dds.json")
     plot(rows, args.out / "fleet_dds.png")
     print(f"written {args.out / 'fleet_dds.json'} and {args.out / 'fleet_dds.png'}")
     return 0

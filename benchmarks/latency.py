@@ -50,13 +50,14 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
 
 import argparse  # noqa: E402
-import json  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _ros_bench as rb  # noqa: E402
+
+from nn_smo_ros.results_file import dump_json  # noqa: E402
 
 TARGET_RATIO = 1.3  # issue 7: observer p99 within 1.3x of the relay's
 CPU_TARGET_RATIO = 1.5  # issue 20: the observer's CPU at most 1.5x the relay's
@@ -216,7 +217,7 @@ def main() -> int:
             print(f"--- run {run + 1} of {args.runs}", flush=True)
         reports.append(one_run(args, env))
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "latency.json").write_text(json.dumps(reports[-1], indent=2))
+    dump_json(reports[-1], args.out / "latency.json")
     print(f"written {args.out / 'latency.json'}")
     if args.runs > 1:
         passed = sum(r["result"] == "PASS" for r in reports)
@@ -224,7 +225,7 @@ def main() -> int:
         series = {"runs": [run_summary(r) for r in reports], "passed": passed,
                   "cpu_within_target": cpu_ok, "of": len(reports),
                   "machine": reports[0]["machine"]}
-        (args.out / "latency_runs.json").write_text(json.dumps(series, indent=2))
+        dump_json(series, args.out / "latency_runs.json")
         print(f"{passed} of {len(reports)} runs PASS the p99 target, {cpu_ok} of {len(reports)} "
               f"keep the observer's CPU within {CPU_TARGET_RATIO}x the relay's; written "
               f"{args.out / 'latency_runs.json'}")

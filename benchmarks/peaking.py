@@ -32,7 +32,6 @@ the out-of-domain runs against time, for the shipped model with and without the 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -40,7 +39,7 @@ from pathlib import Path
 import numpy as np
 from _machine import machine, save_figure
 
-from nn_smo_ros.results_file import load_json
+from nn_smo_ros.results_file import dump_json, load_json
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))  # the research bench (experiments/) runs from the checkout
@@ -121,9 +120,8 @@ def main(argv=None) -> int:
         results.append(result)
         envelopes[variant.title] = env
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "peaking.json").write_text(json.dumps(
-        {"machine": machine(), "trajectories": args.trajectories, "systems": results},
-        indent=2, default=float))
+    dump_json({"machine": machine(), "trajectories": args.trajectories, "systems": results},
+              args.out / "peaking.json")
 
     import matplotlib
     matplotlib.use("Agg")

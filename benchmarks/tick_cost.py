@@ -49,7 +49,6 @@ of at most 40 µs for the core step.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -58,6 +57,8 @@ import nn_smo_ros.nodes  # noqa: F401  (first: one BLAS thread, as in the nodes)
 import numpy as np
 import torch
 from _machine import machine
+
+from nn_smo_ros.results_file import dump_json
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -193,7 +194,7 @@ def main() -> int:
             print(f"{entry['model']:38s} {path:14s} {s['median_us']:10.1f} {s['p99_us']:10.1f} "
                   f"{s['max_us']:10.1f}", flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "tick_cost.json").write_text(json.dumps(report, indent=2))
+    dump_json(report, args.out / "tick_cost.json")
     print(f"written {args.out / 'tick_cost.json'}")
     return 0
 

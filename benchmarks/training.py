@@ -42,13 +42,14 @@ Nothing needs a GPU; ``--device cuda`` runs the throughput part on one when ther
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 import torch
 from _machine import machine, save_figure
+
+from nn_smo_ros.results_file import dump_json
 
 REPO = Path(__file__).resolve().parent.parent
 BATCHES = (1, 4, 16, 64, 256, 1024)
@@ -210,7 +211,7 @@ def main() -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     name = ("training.json" if args.device == "cpu"
             else f"training_{args.device.replace(':', '')}.json")
-    (args.out / name).write_text(json.dumps(report, indent=2))
+    dump_json(report, args.out / name)
     png = args.out / ("training_throughput.png" if args.device == "cpu"
                       else f"training_throughput_{args.device.replace(':', '')}.png")
     plot(report["rollout_throughput"], png)

@@ -30,7 +30,6 @@ reproduction.
 """
 from __future__ import annotations
 
-import json
 import os
 import platform
 import sys
@@ -49,7 +48,7 @@ from nn_smo_ros.core.observer import Observer
 from nn_smo_ros.evaluation import BUDGET, METHODS
 from nn_smo_ros.experiment import (document_evaluation, evaluate, initial_conditions,
                                    save_trained, simulate_measurements, train)
-from nn_smo_ros.results_file import load_json, saved_json
+from nn_smo_ros.results_file import dump_json, load_json, saved_json
 
 from experiments.comparison import MethodResult, redraw_figures, write_comparison
 
@@ -274,14 +273,13 @@ def save_run_record(result: VariantResult) -> Path:
     """
     Write ``<key>_run.json`` beside the variant's report.
 
-    It holds what the summary needs beyond the comparison's own ``<key>.json`` (so a later
+    It holds what the summary needs beyond the comparison's own ``<key>.json.gz`` (so a later
     summary can include this variant without running it again).
     """
-    path = _run_record_path(result.report, result.variant.key)
-    path.write_text(json.dumps({"model": result.model, "model_trained_s": result.model_trained_s,
-                                "wall_time_s": result.wall_time_s, "readings": result.readings,
-                                "training_loss": result.training_loss}, indent=2, default=float))
-    return path
+    return dump_json({"model": result.model, "model_trained_s": result.model_trained_s,
+                      "wall_time_s": result.wall_time_s, "readings": result.readings,
+                      "training_loss": result.training_loss},
+                     _run_record_path(result.report, result.variant.key))
 
 
 def load_variant_result(variant: Variant, results_dir: Path, preset: str = "paper",
@@ -301,7 +299,7 @@ def load_variant_result(variant: Variant, results_dir: Path, preset: str = "pape
                for m, r in data["methods"].items()}
     record_path = _run_record_path(report, variant.key)
     if record_path.is_file():
-        rec = json.loads(record_path.read_text())
+        rec = load_json(record_path)
     else:
         rec = {"model": data["model"], "model_trained_s": None,
                "wall_time_s": data["wall_time_s"], "readings": [], "training_loss": None}

@@ -84,8 +84,10 @@ def test_quick_pipeline_writes_every_report_and_leaves_the_shipped_models_alone(
         assert "Closest reading to the paper's MSE 2.226e-06" in again
     assert report.stat().st_mtime_ns > before
     # --figures-only redraws the saved comparison's figures, tuning nothing: the same files.
-    figures = {p: p.read_bytes() for p in (out / "results").glob("sin_cos_oscillator_*.png")}
-    assert len(figures) == 4
+    names = [f"sin_cos_oscillator_errors_{name}.png"
+             for name in ("in_domain", "out_of_domain", "named")]
+    figures = {out / "results" / name: (out / "results" / name).read_bytes()
+               for name in names + ["sin_cos_oscillator_trajectory_named.png"]}
     for p in figures:
         p.unlink()
     redraw = [sys.executable, "-m", "experiments.reproduce", "--quick", "--output", str(out),
