@@ -201,9 +201,11 @@ def _selection_line(result: Dict[str, Any]) -> str:
     selection = result.get("calibration_selection")
     if not selection:
         return ""
-    return "; picked on the tuning set's objective: " + ", ".join(
-        f"{r} {loss:.4f} (in-domain RMSE {selection['rmse_after_transient'][r]['in_domain']:.3g})"
-        for r, loss in selection["val_loss"].items())
+    return (f"; the calibration through the {selection['picked']} recursion kept on the "
+            "tuning set's objective (" + "; ".join(
+                f"{r}: {loss:.4f}, in-domain RMSE "
+                f"{selection['rmse_after_transient'][r]['in_domain']:.3g}"
+                for r, loss in selection["val_loss"].items()) + ")")
 
 
 def design_recursion(smc: bool, calibrate: bool, recursion: str,
@@ -426,7 +428,8 @@ def report(results: List[Dict[str, Any]], records: Path) -> str:
         lines += [f"## {r['config']} / {r['variant']}", "",
                   f"Recursion: {recursions_of(r)[0]}"
                   + (f" (calibrated through the {recursions_of(r)[1]} recursion)"
-                     if len(set(recursions_of(r))) > 1 else "") + _selection_line(r), "",
+                     if len(set(recursions_of(r))) > 1 and "calibration_selection" not in r
+                     else "") + _selection_line(r), "",
                   "Calibrated coefficients (truth): " + ", ".join(
                       f"{k} {v:.4g} ({truth[k]:.4g})" for k, v in learned.items())
                   + ("" if r.get("calibration_found", learned) == learned else

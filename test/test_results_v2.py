@@ -281,9 +281,8 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     losses = {r: c["designs"][c["kept"]]["val_loss"] for r, c in parts.items()}
     assert picked["calibration_selection"]["picked"] == min(losses, key=losses.get)
     through = picked["calibration_selection"]["picked"]
-    assert ("Recursion: unscented" + (" (calibrated through the jacobian recursion)"
-                                      if through == "jacobian" else "")
-            + "; picked on the tuning set's objective: jacobian ") in (
+    assert (f"Recursion: unscented; the calibration through the {through} recursion kept on "
+            "the tuning set's objective (jacobian: ") in (
         hybrid / "riccati_v2.md").read_text()
     # Calibrated through the Jacobian, tuned through sigma points: each design carries the
     # recursion of its stage, each started from its own baseline.
