@@ -67,6 +67,7 @@ from nn_smo_ros.core.choices import CALIBRATION_RECURSIONS, RECURSIONS
 from nn_smo_ros.core.riccati import RiccatiObservers
 from nn_smo_ros.core.riccati_training import (CALIBRATION_RECURSION, EVALUATIONS, SmcStart,
                                               calibration_recursions, keeps_calibration,
+                                              pick_calibration,
                                               likelihood_guard, likelihood_objective,
                                               measurements_noisy, objective,
                                               output_noise_share, validation_nll)
@@ -178,16 +179,17 @@ def recursions_of(result: Dict[str, Any]):
 
 def select_calibration(cells: Dict[str, Dict[str, Any]]) -> Dict[str, Any]:
     """
-    Return the cell of the calibration recursion whose kept design predicts best, as the core.
+    Return the cell of the calibration recursion the core would keep.
 
     ``cells`` maps each calibration recursion (in order) to its cell's result; the one kept
-    has the lowest validation objective of its kept design (the first on a tie), as
-    :func:`nn_smo_ros.core.riccati_training.train_riccati` keeps it, and carries
+    is :func:`~nn_smo_ros.core.riccati_training.pick_calibration`'s (a kept calibration
+    before the datasheet design, then the lower validation objective), and carries
     ``calibration_selection``: the pick, and per recursion that objective, what it kept and
     its kept design's RMSE after the transient per test set (predicted form).
     """
     losses = {r: c["designs"][c["kept"]]["val_loss"] for r, c in cells.items()}
-    picked = min(cells, key=lambda r: losses[r])
+    picked = pick_calibration({r: ("tuned" if c["kept"] == TUNED else "nominal", losses[r])
+                               for r, c in cells.items()})
     out = dict(cells[picked])
     out["calibration_selection"] = {
         "picked": picked, "val_loss": losses, "kept": {r: c["kept"] for r, c in cells.items()},
@@ -229,7 +231,7 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
             sizes: Sizes = Sizes(), evaluations: int = EVALUATIONS,
             progress=print, reuse: Optional[Dict[str, Any]] = None,
             calibration: str = "auto", recursion: str = "jacobian",
-            calibration_recursion: str = "jacobian") -> Dict[str, Any]:
+            calibration_recursion: Optional[str] = None) -> Dict[str, Any]:
     """
     Train, select and score the learned Riccati observer on one configuration × variant.
 
@@ -238,8 +240,8 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     the likelihood's, as in the core. ``recursion`` carries the covariance
     (:data:`~nn_smo_ros.core.choices.RECURSIONS`); each design starts from the state-free
     tuning of the baseline with the same recursion (the EKF's or the UKF's).
-    ``calibration_recursion`` (one of :data:`~nn_smo_ros.core.choices.RECURSIONS`) is the
-    calibrating designs' and the likelihood guard's datasheet filter's
+    ``calibration_recursion`` (one of :data:`~nn_smo_ros.core.choices.RECURSIONS`; None:
+    ``recursion``) is the calibrating designs' and the likelihood guard's datasheet filter's
     (:func:`design_recursion`): the model is calibrated through one recursion and the gain
     tuned on it through the same or the other. The core's default, both and the better
     kept (:data:`~nn_smo_ros.core.riccati_training.CALIBRATION_RECURSION`), is a cell run
@@ -250,6 +252,7 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     where it went through the recursion it would go through here; the others are trained,
     and the stages after them run again, the calibrated bar and :data:`TUNED`.
     """
+    calibration_recursion = calibration_recursion or recursion
     if calibration_recursion not in RECURSIONS:
         raise ValueError(f"calibration_recursion '{calibration_recursion}': one cell runs one "
                          f"of {list(RECURSIONS)}; select_calibration picks between cells")
@@ -531,6 +534,11 @@ def main(argv: Optional[List[str]] = None) -> int:
                 part = path.with_name(f"{path.stem}__calibrated_{r}.json")
                 if len(through) > 1 and part.is_file():
                     cells[r] = json.loads(part.read_text())
+                    if args.calibration != "auto" \
+                            and cells[r].get("calibration_objective") != args.calibration:
+                        raise SystemExit(f"{name} / {variant}: {part} calibrated on "
+                                         f"'{cells[r].get('calibration_objective')}', this run "
+                                         f"on '{args.calibration}'; use another --output")
                     if recursions_of(cells[r]) != (args.recursion, r):
                         raise SystemExit(f"{name} / {variant}: {part} is not the "
                                          f"'{args.recursion}' recursion calibrated through "

@@ -278,8 +278,10 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
         "riccati_smc"]
     picked = json.loads((hybrid / f"{cell}.json").read_text())
     assert picked == json.loads(json.dumps(riccati_v2.select_calibration(parts)))
-    losses = {r: c["designs"][c["kept"]]["val_loss"] for r, c in parts.items()}
-    assert picked["calibration_selection"]["picked"] == min(losses, key=losses.get)
+    from nn_smo_ros.core.riccati_training import pick_calibration
+    assert picked["calibration_selection"]["picked"] == pick_calibration({
+        r: ("tuned" if c["kept"] == riccati_v2.TUNED else "nominal",
+            c["designs"][c["kept"]]["val_loss"]) for r, c in parts.items()})
     through = picked["calibration_selection"]["picked"]
     assert (f"Recursion: unscented; the calibration through the {through} recursion kept on "
             "the tuning set's objective (jacobian: ") in (
@@ -356,6 +358,36 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
                          "--output", str(tmp_path / "riccati_mixed"), "--configs",
                          "reverse_duffing", "--variants", "mismatch_plus10_noise_1pct",
                          "--seeds", "1", "--reuse", str(ahead)])
+
+
+def test_the_bench_keeps_the_calibration_the_core_would():
+    """select_calibration on two cells: a kept calibration first, then the objective."""
+    from experiments import riccati_v2
+
+    def cell(kept, loss, rmse):
+        sets = {"in_domain": {"rmse_after_transient": rmse},
+                "out_of_domain": {"rmse_after_transient": 2 * rmse}}
+        return {"kept": kept, "designs": {kept: {"val_loss": loss,
+                                                 "predicted": {"sets": sets}}}}
+    tuned, datasheet = riccati_v2.TUNED, "riccati_smc"
+    both = {"jacobian": cell(tuned, -5.21, 0.0286), "unscented": cell(tuned, -5.14, 0.0637)}
+    picked = riccati_v2.select_calibration(both)
+    assert picked["kept"] == tuned and picked["designs"] == both["jacobian"]["designs"]
+    assert picked["calibration_selection"] == {
+        "picked": "jacobian", "val_loss": {"jacobian": -5.21, "unscented": -5.14},
+        "kept": {"jacobian": tuned, "unscented": tuned},
+        "rmse_after_transient": {"jacobian": {"in_domain": 0.0286, "out_of_domain": 0.0572},
+                                 "unscented": {"in_domain": 0.0637, "out_of_domain": 0.1274}}}
+    assert "calibration_selection" not in both["jacobian"]  # the cells are left as they were
+    # The guard's kept calibration before the other's datasheet design, though it ties it.
+    mixed = {"jacobian": cell(datasheet, -3.08, 0.02), "unscented": cell(tuned, -3.07, 0.02)}
+    assert riccati_v2.select_calibration(mixed)["calibration_selection"]["picked"] == \
+        "unscented"
+    line = riccati_v2._selection_line(picked)
+    assert line == ("; the calibration through the jacobian recursion kept on the tuning "
+                    "set's objective (jacobian: -5.2100, in-domain RMSE 0.0286; unscented: "
+                    "-5.1400, in-domain RMSE 0.0637)")
+    assert riccati_v2._selection_line(both["jacobian"]) == ""
 
 
 def _untimed(value):

@@ -343,7 +343,8 @@ def test_the_calibration_goes_through_its_own_recursion_and_the_gain_through_its
 def test_auto_calibrates_through_both_recursions_and_keeps_the_better_on_validation():
     """The default: the unscented gain calibrated through each, the better kept design kept."""
     from nn_smo_ros.core.riccati import UnscentedRiccatiObserver
-    from nn_smo_ros.core.riccati_training import calibration_recursions, kept_val_loss
+    from nn_smo_ros.core.riccati_training import (calibration_recursions, kept_val_loss,
+                                                  pick_calibration)
     assert calibration_recursions("unscented", "auto") == ("jacobian", "unscented")
     assert calibration_recursions("jacobian", "auto") == ("jacobian",)
     plant = make_plant("reverse_duffing")
@@ -359,7 +360,7 @@ def test_auto_calibrates_through_both_recursions_and_keeps_the_better_on_validat
     result = train("auto")
     alone = {r: train(r) for r in ("jacobian", "unscented")}  # each as forced
     losses = {r: kept_val_loss(t) for r, t in alone.items()}
-    picked = min(("jacobian", "unscented"), key=losses.get)
+    picked = pick_calibration({r: (t.kept, losses[r]) for r, t in alone.items()})
     assert result.selection == {"picked": picked, "val_loss": losses,
                                 "kept": {r: t.kept for r, t in alone.items()}}
     assert result.guard == alone[picked].guard and result.kept == alone[picked].kept
@@ -569,3 +570,24 @@ def test_the_calibration_fits_the_innovations_likelihood_under_the_filters_own_c
     # An observer without innovation covariances (not a filter) is refused by name.
     with pytest.raises(ValueError, match="needs a filter"):
         innovation_nll(type("Plain", (), {"innovation_cov": None})(), data.y.reshape(-1, 1))
+
+
+def test_a_kept_calibration_comes_before_the_datasheet_design_then_the_lower_objective():
+    from nn_smo_ros.core.riccati_training import pick_calibration
+    nan, inf = float("nan"), float("inf")
+    # Both kept: the lower objective; the first on a tie.
+    assert pick_calibration({"jacobian": ("tuned", -5.15), "unscented": ("tuned", -5.17)}) \
+        == "unscented"
+    assert pick_calibration({"jacobian": ("tuned", -5.0), "unscented": ("tuned", -5.0)}) \
+        == "jacobian"
+    # A calibration its guard kept on the likelihood (tying the shared datasheet design on
+    # the objective, a little worse) beats the other recursion's datasheet design.
+    assert pick_calibration({"jacobian": ("nominal", -3.08), "unscented": ("tuned", -3.07)}) \
+        == "unscented"
+    # Neither kept: the shared datasheet design, the first; NaN counts as infinite.
+    assert pick_calibration({"jacobian": ("nominal", -3.08), "unscented": ("nominal", -3.08)}) \
+        == "jacobian"
+    assert pick_calibration({"jacobian": ("tuned", nan), "unscented": ("tuned", -1.0)}) \
+        == "unscented"
+    assert pick_calibration({"jacobian": ("tuned", inf), "unscented": ("tuned", nan)}) \
+        == "jacobian"

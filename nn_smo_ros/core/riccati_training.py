@@ -501,6 +501,23 @@ def kept_val_loss(training: "RiccatiTraining") -> float:
     return kept.val_loss if kept is not None else math.inf
 
 
+def pick_calibration(outcomes: Mapping[str, Tuple[str, float]]) -> str:
+    """
+    Return the calibration recursion to keep, from each one's ``(kept, val_loss)``.
+
+    ``kept`` is what its guard kept ('tuned': the calibrated model, or 'nominal': the
+    datasheet's), ``val_loss`` that design's validation objective (decades). A kept
+    calibration comes first: its guard already weighed it against the datasheet design the
+    recursions share, and may keep it on the likelihood while it ties that design on the
+    objective. Among the kept ones (or, with none, all), the lowest finite objective wins; NaN
+    counts as infinite; on a tie the first in ``outcomes``' order.
+    """
+    def key(recursion: str) -> Tuple[bool, float]:
+        kept, loss = outcomes[recursion]
+        return kept != "tuned", loss if math.isfinite(loss) else math.inf
+    return min(outcomes, key=key)
+
+
 def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
                   validation: TrainingData,
                   start_for: Callable[[Plant, str], Mapping[str, float]],
@@ -525,8 +542,9 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
     (:data:`.choices.RECURSIONS`: the tune stage's and the datasheet design's) and
     ``calibration_recursion`` the calibration's and the likelihood guard's
     (:data:`.choices.CALIBRATION_RECURSIONS`; with more than one,
-    :func:`calibration_recursions`, each is calibrated, tuned and guarded, and the one kept
-    whose kept design has the lower validation objective, the first on a tie).
+    :func:`calibration_recursions`, each is calibrated, tuned and guarded, and one kept by
+    :func:`pick_calibration`: a kept calibration before none, then the lower validation
+    objective of the kept design).
     """
     if calibration_objective not in CALIBRATION_OBJECTIVES:
         raise ValueError(f"calibration_objective '{calibration_objective}': expected one of "
@@ -535,13 +553,14 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
         raise ValueError(f"recursion '{recursion}': expected one of {list(RECURSIONS)}")
     through = calibration_recursions(recursion, calibration_recursion)
     # The datasheet model's filters, shared by the stages of each recursion.
-    starts = {r: start_for(plant, r) for r in dict.fromkeys((recursion,) + through)}
+    starts = {recursion: start_for(plant, recursion)}
     nominal = train_design(plant, settings, data, validation, starts[recursion], smc, None,
                            seeds, objective_for, progress, "datasheet model", evaluations,
                            recursion)
     if not calibrate:
         return RiccatiTraining(nominal.observer.gain_network, "nominal", nominal, None,
                                nominal, {})
+    starts.update({r: start_for(plant, r) for r in through if r not in starts})
     likely = measurements_noisy(data) if calibration_objective == "auto" \
         else calibration_objective == "likelihood"  # the likelihood's calibration and guard
     found = {r: _calibrated(plant, settings, data, validation, start_for, starts[r],
@@ -550,7 +569,7 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
                             progress if len(through) == 1
                             else (lambda line, r=r: progress(f"{line} ({r} calibration)")))
              for r in through}
-    picked = min(through, key=lambda r: kept_val_loss(found[r]))  # the first on a tie
+    picked = pick_calibration({r: (t.kept, kept_val_loss(t)) for r, t in found.items()})
     if len(through) > 1:
         found[picked].selection = {"picked": picked, "val_loss": {
             r: kept_val_loss(t) for r, t in found.items()}, "kept": {
