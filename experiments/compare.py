@@ -56,7 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="tiny sets and budget: checks the pipeline, not the method")
     parser.add_argument("--tag", default="", help="suffix of the report's file names")
     parser.add_argument("--output", type=Path, default=Path("nn_smo_compare_output"),
-                        help="folder for <system>.md, <system>.json and the figures "
+                        help="folder for <system>.md, <system>.json.gz and the figures "
                              "(default ./nn_smo_compare_output; docs/results only if named)")
     return parser
 

@@ -250,8 +250,9 @@ def _differences(saved: Any, now: Any, path: str = "") -> List[str]:
                 for d in _differences(a, b, f"{path}[{k}]")]
     if isinstance(saved, (int, float)) and isinstance(now, (int, float)):
         a, b = float(saved), float(now)
-        same = (math.isnan(a) and math.isnan(b)) or a == b \
-            or abs(a - b) <= REDRAW_RTOL * max(abs(a), abs(b)) + REDRAW_ATOL
+        same = (math.isnan(a) and math.isnan(b)) or a == b or (  # inf equals only itself
+            math.isfinite(a) and math.isfinite(b)
+            and abs(a - b) <= REDRAW_RTOL * max(abs(a), abs(b)) + REDRAW_ATOL)
         return [] if same else [f"{path}: saved {a:.9g}, now {b:.9g}"]
     return [] if saved == now else [f"{path}: saved {saved!r}, now {now!r}"]
 

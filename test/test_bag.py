@@ -155,7 +155,8 @@ def test_bag_of_another_writer_trains_a_model(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "y was linearly interpolated" in r.stderr  # the jittered stamps were resampled
     assert "2 training and 1 validation segment(s) of 201 samples" in r.stderr
-    assert model.is_file() and (tmp_path / "fig/from_bag_loss.png").stat().st_size > 5000
+    # Drawn: a blank axes is 2.0 KB at the figures' 80 dpi, a loss curve about 4.
+    assert model.is_file() and (tmp_path / "fig/from_bag_loss.png").stat().st_size > 2500
     # The bag has the true state: an evaluation report and the estimate figure.
     assert "evaluation against the recorded true state" in r.stdout
     assert (tmp_path / "fig/from_bag_bag_estimate.png").stat().st_size > 5000
@@ -389,7 +390,7 @@ def test_the_bag_scorecard_ranks_observers_as_their_true_errors_do(tmp_path):
     by_prediction = sorted(cards, key=lambda c: c["prediction_rmse"])
     by_truth = sorted(cards, key=lambda c: c["true_rmse"])
     assert [c["name"] for c in by_prediction] == [c["name"] for c in by_truth], cards
-    assert (tmp_path / "fig" / "sin_cos_oscillator_x1_scorecard.png").stat().st_size > 5000
+    assert (tmp_path / "fig" / "sin_cos_oscillator_x1_scorecard.png").stat().st_size > 2500
     del topics["/true_state"]
     bare = write_rosbags_bag(tmp_path / "bare", topics)
     r = subprocess.run([str(BIN / "nn_smo_evaluate"), "--config",

@@ -39,7 +39,8 @@ def test_train_then_evaluate(tmp_path):
              cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "m/duffing.pt").is_file()
-    assert (tmp_path / "figures/duffing_loss.png").stat().st_size > 5000
+    # Drawn: a blank 7 × 3.6 in axes is 2.0 KB at the figures' 80 dpi, a loss curve about 4.
+    assert (tmp_path / "figures/duffing_loss.png").stat().st_size > 2500
     assert "duffing_loss" in r.stdout
     r = _run("nn_smo_evaluate", "--config", config, "--model", "m/duffing.pt",
              "--json", "out.json", *TINY, cwd=tmp_path)
@@ -107,7 +108,7 @@ def test_train_a_riccati_gain_on_a_plant_off_its_datasheet_then_evaluate_it(tmp_
     for stage in ("datasheet model seed 0", "calibrate without the SMC term seed 0",
                   "tune on the calibrated model seed 0"):
         assert stage in r.stderr, r.stderr
-    assert (tmp_path / "figures/sanfelice_riccati_loss.png").stat().st_size > 5000
+    assert (tmp_path / "figures/sanfelice_riccati_loss.png").stat().st_size > 2500  # drawn
     from nn_smo_ros.config import load_config
     from nn_smo_ros.core.model_file import RICCATI_FORMAT, load_model_file
     from nn_smo_ros.core.riccati_training import keeps_calibration

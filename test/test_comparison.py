@@ -118,3 +118,16 @@ def test_conditions_from_which_the_plant_escapes_are_drawn_again(monkeypatch):
         plant_bounded_set(cfg, "out_of_domain",
                           lambda c, sd: (escaping.repeat(c, 1), escaping.repeat(c, 1)),
                           1, 0, 3.0, 3)
+
+
+def test_a_redraw_refuses_metrics_that_moved_and_takes_round_off():
+    from experiments.comparison import REDRAW_RTOL, _differences
+    inf, nan = float("inf"), float("nan")
+    saved = {"rmse": [1e-2, 2.1e-11], "settling": inf, "nan": nan, "n": 50}
+    assert _differences(saved, {"rmse": [1e-2 * (1 + REDRAW_RTOL / 2), 2.1e-11 + 3e-17],
+                                "settling": inf, "nan": nan, "n": 50}) == []
+    moved = _differences(saved, {"rmse": [1.1e-2, 2.1e-11], "settling": 12.0, "nan": nan,
+                                 "n": 49})
+    assert moved == [".n: saved 50, now 49", ".rmse[0]: saved 0.01, now 0.011",
+                     ".settling: saved inf, now 12"]  # a run that never settled now does
+    assert _differences({"a": 1.0}, {"b": 1.0}) == [".a (missing)", ".b (missing)"]
