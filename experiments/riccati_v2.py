@@ -515,6 +515,9 @@ def main(argv: Optional[List[str]] = None) -> int:
             through = calibration_recursions(args.recursion, args.calibration_recursion)
             if path.is_file():  # done; a result of the other recursion would be misread
                 saved = json.loads(path.read_text())
+                through = calibration_recursions(  # auto: one recursion without noise
+                    args.recursion, args.calibration_recursion,
+                    saved.get("calibration_objective") == "likelihood")
                 done, done_cal = recursions_of(saved)
                 picked = saved.get("calibration_selection", {}).get("val_loss", [done_cal])
                 if done != args.recursion or list(picked) != list(through):
@@ -531,6 +534,10 @@ def main(argv: Optional[List[str]] = None) -> int:
             reuse = None if saved is None else json.loads(saved.read_text())
             cells: Dict[str, Dict[str, Any]] = {}
             for r in through:  # each calibration's cell, resumable beside the cell
+                if cells and list(cells) == list(calibration_recursions(
+                        args.recursion, args.calibration_recursion,
+                        next(iter(cells.values()))["calibration_objective"] == "likelihood")):
+                    break  # auto without noise: the Jacobian's calibration alone
                 part = path.with_name(f"{path.stem}__calibrated_{r}.json")
                 if len(through) > 1 and part.is_file():
                     cells[r] = json.loads(part.read_text())
@@ -555,7 +562,7 @@ def main(argv: Optional[List[str]] = None) -> int:
                     part.write_text(json.dumps(cells[r], default=float) + "\n")
                 print(f"{name} / {variant} calibrated through {r}: "
                       f"{cells[r]['seconds']:.0f} s", flush=True)
-            result = select_calibration(cells) if len(through) > 1 else cells[through[0]]
+            result = select_calibration(cells) if len(cells) > 1 else next(iter(cells.values()))
             path.write_text(json.dumps(result, default=float) + "\n")
     results = [json.loads((args.output / f"{c}__{v}.json").read_text()) for c, v in tasks
                if (args.output / f"{c}__{v}.json").is_file()]

@@ -347,6 +347,9 @@ def test_auto_calibrates_through_both_recursions_and_keeps_the_better_on_validat
                                                   pick_calibration)
     assert calibration_recursions("unscented", "auto") == ("jacobian", "unscented")
     assert calibration_recursions("jacobian", "auto") == ("jacobian",)
+    # Without noise (the calibration fits the output ahead) the Jacobian's alone.
+    assert calibration_recursions("unscented", "auto", likelihood=False) == ("jacobian",)
+    assert calibration_recursions("unscented", "unscented", likelihood=False) == ("unscented",)
     plant = make_plant("reverse_duffing")
     data = _data(plant.with_coefficients({"a": 1.1, "b": 1.1}), [[0.5, 0.5], [-0.8, 0.3]],
                  [[0.0, 0.0], [0.0, 0.0]], steps=60, seed=3)

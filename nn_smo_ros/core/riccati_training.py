@@ -19,9 +19,10 @@ Three stages, each from a state-free-tuned filter's constants (the EKF's, or the
 the unscented recursion), each kept by the validation
 measurements (never a state). The calibration and the likelihood's guard go through their
 own recursion, the tune stage and the datasheet design through the gain's. Unless asked
-(:data:`CALIBRATION_RECURSION`), the unscented gain is calibrated both through the Jacobian
-and through sigma points, each calibration tuned and guarded, and the one kept whose kept
-design predicts the validation measurements better (:func:`calibration_recursions`): on
+(:data:`CALIBRATION_RECURSION`), the unscented gain on noisy measurements is calibrated both
+through the Jacobian and through sigma points, each calibration tuned and guarded, and the
+one kept whose kept design predicts the validation measurements better
+(:func:`calibration_recursions`; without noise, through the Jacobian only): on
 the noisy mismatch cells each recursion's calibration won some cells by up to 2× (through
 sigma points, while ``P`` is wide, the points sample the model √n σ away from the
 estimate, and on Rössler +10 % the coefficients they found had the worse held-out
@@ -477,18 +478,23 @@ class RiccatiTraining:
 CALIBRATION_RECURSION = "auto"
 
 
-def calibration_recursions(recursion: str, calibration_recursion: str) -> Tuple[str, ...]:
+def calibration_recursions(recursion: str, calibration_recursion: str,
+                           likelihood: bool = True) -> Tuple[str, ...]:
     """
     Return the recursions a gain of ``recursion`` is calibrated through, in order.
 
-    'auto' gives the Jacobian's and the gain's own (one, for the Jacobian gain); a recursion
-    of :data:`.choices.RECURSIONS` gives itself. On the noisy mismatch cells neither is
-    always better for the unscented gain: calibrated through the Jacobian it won Rössler
-    +10 % (2.86e−2 against 6.37e−2 through sigma points) and through sigma points Rössler
-    −10 % (5.71e−2 against 6.94e−2), and in each the validation objective ranked them so.
+    'auto' gives the Jacobian's and, where the calibration fits the innovations' likelihood
+    (``likelihood``: noisy measurements), the gain's own too; a recursion of
+    :data:`.choices.RECURSIONS` gives itself. On the noisy mismatch cells neither is always
+    better for the unscented gain: calibrated through the Jacobian it won Rössler +10 %
+    (2.86e−2 against 6.37e−2 through sigma points) and through sigma points Rössler −10 %
+    (5.71e−2 against 6.94e−2), and in each of six cells the validation objective ranked them
+    so. Without noise it did not: on modified Sanfelice +10 % it ranked the sigma points'
+    calibration first (−41.46 against −40.59 decades, both near the outputs' round-off) at
+    2.9× the Jacobian's RMSE (1.86e−4 against 6.51e−5); there the Jacobian's is kept.
     """
     if calibration_recursion == "auto":
-        return tuple(dict.fromkeys(("jacobian", recursion)))
+        return tuple(dict.fromkeys(("jacobian", recursion if likelihood else "jacobian")))
     if calibration_recursion not in RECURSIONS:
         raise ValueError(f"calibration_recursion '{calibration_recursion}': expected one of "
                          f"{list(CALIBRATION_RECURSIONS)}")
@@ -551,7 +557,9 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
                          f"{list(CALIBRATION_OBJECTIVES)}")
     if recursion not in RECURSIONS:
         raise ValueError(f"recursion '{recursion}': expected one of {list(RECURSIONS)}")
-    through = calibration_recursions(recursion, calibration_recursion)
+    likely = measurements_noisy(data) if calibration_objective == "auto" \
+        else calibration_objective == "likelihood"  # the likelihood's calibration and guard
+    through = calibration_recursions(recursion, calibration_recursion, likely)
     # The datasheet model's filters, shared by the stages of each recursion.
     starts = {recursion: start_for(plant, recursion)}
     nominal = train_design(plant, settings, data, validation, starts[recursion], smc, None,
@@ -561,8 +569,6 @@ def train_riccati(plant: Plant, settings: FilterSettings, data: TrainingData,
         return RiccatiTraining(nominal.observer.gain_network, "nominal", nominal, None,
                                nominal, {})
     starts.update({r: start_for(plant, r) for r in through if r not in starts})
-    likely = measurements_noisy(data) if calibration_objective == "auto" \
-        else calibration_objective == "likelihood"  # the likelihood's calibration and guard
     found = {r: _calibrated(plant, settings, data, validation, start_for, starts[r],
                             objective_for, smc, calibrate, seeds, evaluations, likely,
                             recursion, r, nominal,

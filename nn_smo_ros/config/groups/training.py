@@ -51,9 +51,10 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     _p("training.calibration_recursion", "str", "auto",
        "riccati design with training.calibrate: the recursion the calibration (and the "
        "likelihood's guard) goes through: auto = the Jacobian's and, for the unscented "
-       "gain, sigma points too, each calibration tuned and guarded and the one kept whose "
-       "design predicts the validation measurements better (each won some noisy mismatch "
-       "cells); or jacobian, or unscented",
+       "gain with noisy measurements, sigma points too, each calibration tuned and guarded "
+       "and the one kept whose design predicts the validation measurements better (each "
+       "won some noisy mismatch cells; without noise the objective misranked them); or "
+       "jacobian, or unscented",
        choices=CALIBRATION_RECURSIONS),
     _p("training.trajectories", "int", 32, "Training initial conditions (x0, xhat0 pairs)", low=1),
     _p("training.validation_trajectories", "int", 8, "Validation initial conditions", low=0),
