@@ -470,6 +470,71 @@ def report(results: List[Dict[str, Any]], records: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _through(args: argparse.Namespace, cell: Optional[Dict[str, Any]] = None):
+    """Return the calibration recursions of this run (``auto``: one without noise, by ``cell``)."""
+    noisy = cell is None or cell.get("calibration_objective") == "likelihood"
+    return calibration_recursions(args.recursion, args.calibration_recursion, noisy)
+
+
+def _check_done(args: argparse.Namespace, name: str, variant: str, path: Path) -> None:
+    """Refuse a saved cell at ``path`` of another recursion or calibration than this run's."""
+    saved = json.loads(path.read_text())
+    done, done_cal = recursions_of(saved)
+    picked = saved.get("calibration_selection", {}).get("val_loss", [done_cal])
+    through = _through(args, saved)
+    if done != args.recursion or list(picked) != list(through):
+        raise SystemExit(f"{name} / {variant}: {path} holds the '{done}' recursion's result "
+                         f"(calibrated through {' and '.join(repr(r) for r in picked)}), not "
+                         f"'{args.recursion}' calibrated through "
+                         f"{' and '.join(repr(r) for r in through)}; use another --output")
+
+
+def _saved_part(args: argparse.Namespace, name: str, variant: str, part: Path,
+                recursion: str) -> Dict[str, Any]:
+    """Return a saved calibration's cell, refused where it is not this run's."""
+    cell = json.loads(part.read_text())
+    if args.calibration != "auto" and cell.get("calibration_objective") != args.calibration:
+        raise SystemExit(f"{name} / {variant}: {part} calibrated on "
+                         f"'{cell.get('calibration_objective')}', this run on "
+                         f"'{args.calibration}'; use another --output")
+    if recursions_of(cell) != (args.recursion, recursion):
+        raise SystemExit(f"{name} / {variant}: {part} is not the '{args.recursion}' "
+                         f"recursion calibrated through '{recursion}'; use another --output")
+    return cell
+
+
+def run_calibrations(args: argparse.Namespace, name: str, variant: str, path: Path,
+                     reuse: Optional[Dict[str, Any]]) -> Dict[str, Any]:
+    """
+    Run a cell once per calibration recursion of this run and return the one kept.
+
+    With more than one, each calibration's cell is saved beside ``path``
+    (``<cell>__calibrated_<r>.json``, resumed from there), the second reusing the first's
+    datasheet designs, and :func:`select_calibration` keeps one; ``auto`` stops after the
+    Jacobian's cell where it was calibrated without noise (:func:`_through`).
+    """
+    through = _through(args)
+    cells: Dict[str, Dict[str, Any]] = {}
+    for r in through:
+        if cells and r not in _through(args, next(iter(cells.values()))):
+            break  # auto without noise: the Jacobian's calibration alone
+        part = path.with_name(f"{path.stem}__calibrated_{r}.json")
+        if len(through) > 1 and part.is_file():
+            cells[r] = _saved_part(args, name, variant, part, r)
+            continue
+        cells[r] = run_one(name, variant, args.records, args.seeds,
+                           QUICK if args.quick else Sizes(), 2 if args.quick else EVALUATIONS,
+                           # the datasheet designs of the first calibration's cell
+                           reuse=reuse or next(iter(cells.values()), None),
+                           calibration=args.calibration, recursion=args.recursion,
+                           calibration_recursion=r)
+        if len(through) > 1:
+            part.write_text(json.dumps(cells[r], default=float) + "\n")
+        print(f"{name} / {variant} calibrated through {r}: {cells[r]['seconds']:.0f} s",
+              flush=True)
+    return select_calibration(cells) if len(cells) > 1 else next(iter(cells.values()))
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     """Run the learned Riccati gain on the v2 bar."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
@@ -512,57 +577,14 @@ def main(argv: Optional[List[str]] = None) -> int:
             path = args.output / f"{name}__{variant}.json"
             if k % count != index:
                 continue
-            through = calibration_recursions(args.recursion, args.calibration_recursion)
             if path.is_file():  # done; a result of the other recursion would be misread
-                saved = json.loads(path.read_text())
-                through = calibration_recursions(  # auto: one recursion without noise
-                    args.recursion, args.calibration_recursion,
-                    saved.get("calibration_objective") == "likelihood")
-                done, done_cal = recursions_of(saved)
-                picked = saved.get("calibration_selection", {}).get("val_loss", [done_cal])
-                if done != args.recursion or list(picked) != list(through):
-                    raise SystemExit(f"{name} / {variant}: {path} holds the '{done}' "
-                                     f"recursion's result (calibrated through "
-                                     f"{' and '.join(repr(r) for r in picked)}), not "
-                                     f"'{args.recursion}' calibrated through "
-                                     f"{' and '.join(repr(r) for r in through)}; use another "
-                                     "--output")
+                _check_done(args, name, variant, path)
                 continue
             saved = None if args.reuse is None else args.reuse / path.name
             if saved is not None and not saved.is_file():
                 raise SystemExit(f"{name} / {variant}: --reuse has no {saved}")
-            reuse = None if saved is None else json.loads(saved.read_text())
-            cells: Dict[str, Dict[str, Any]] = {}
-            for r in through:  # each calibration's cell, resumable beside the cell
-                if cells and list(cells) == list(calibration_recursions(
-                        args.recursion, args.calibration_recursion,
-                        next(iter(cells.values()))["calibration_objective"] == "likelihood")):
-                    break  # auto without noise: the Jacobian's calibration alone
-                part = path.with_name(f"{path.stem}__calibrated_{r}.json")
-                if len(through) > 1 and part.is_file():
-                    cells[r] = json.loads(part.read_text())
-                    if args.calibration != "auto" \
-                            and cells[r].get("calibration_objective") != args.calibration:
-                        raise SystemExit(f"{name} / {variant}: {part} calibrated on "
-                                         f"'{cells[r].get('calibration_objective')}', this run "
-                                         f"on '{args.calibration}'; use another --output")
-                    if recursions_of(cells[r]) != (args.recursion, r):
-                        raise SystemExit(f"{name} / {variant}: {part} is not the "
-                                         f"'{args.recursion}' recursion calibrated through "
-                                         f"'{r}'; use another --output")
-                    continue
-                cells[r] = run_one(name, variant, args.records, args.seeds,
-                                   QUICK if args.quick else Sizes(),
-                                   2 if args.quick else EVALUATIONS,
-                                   # the datasheet designs of the first calibration's cell
-                                   reuse=reuse or next(iter(cells.values()), None),
-                                   calibration=args.calibration, recursion=args.recursion,
-                                   calibration_recursion=r)
-                if len(through) > 1:
-                    part.write_text(json.dumps(cells[r], default=float) + "\n")
-                print(f"{name} / {variant} calibrated through {r}: "
-                      f"{cells[r]['seconds']:.0f} s", flush=True)
-            result = select_calibration(cells) if len(cells) > 1 else next(iter(cells.values()))
+            result = run_calibrations(args, name, variant, path,
+                                      None if saved is None else json.loads(saved.read_text()))
             path.write_text(json.dumps(result, default=float) + "\n")
     results = [json.loads((args.output / f"{c}__{v}.json").read_text()) for c, v in tasks
                if (args.output / f"{c}__{v}.json").is_file()]
