@@ -77,6 +77,6 @@ def save_figure(fig, ax, path: Path, title: str) -> Path:
     ax.legend(fontsize=8)
     fig.tight_layout()
     from nn_smo_ros.plotting import write_png  # the package's compact palette PNG
-    write_png(fig, path, dpi=120)
+    write_png(fig, path)
     plt.close(fig)
     return path

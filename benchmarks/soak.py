@@ -92,7 +92,7 @@ def figure(report: dict, path: Path) -> None:
         a.grid(alpha=0.3)
     fig.tight_layout()
     from nn_smo_ros.plotting import write_png  # the package's compact palette PNG
-    write_png(fig, path, dpi=110)
+    write_png(fig, path)
     plt.close(fig)
 
 

@@ -807,7 +807,7 @@ def plot(result: dict, path: Path) -> None:
                  "plant in A, observer in B", fontsize=10)
     fig.tight_layout()
     from nn_smo_ros.plotting import write_png  # the package's compact palette PNG
-    write_png(fig, path, dpi=120)
+    write_png(fig, path)
     plt.close(fig)
 
 
