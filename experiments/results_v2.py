@@ -234,6 +234,47 @@ def manifest_check(records, quick: bool) -> str:
     return f"The conditions of all {total} records have the hashes pinned in `{MANIFEST_NAME}`."
 
 
+def _headline_cell(h: Dict[str, Any]) -> str:
+    h = Headline(**h)
+    return f"{h.rmse_after_transient:.3e} · {h.convergence_time_s:.2f} · {h.diverged}"
+
+
+def _params_cell(params: Dict[str, Any]) -> str:
+    return ", ".join(f"{k} = {v:.3g}" if isinstance(v, float) else
+                     f"{k} = [{', '.join(f'{g:.3g}' for g in v)}]" for k, v in params.items())
+
+
+def config_tables(by_variant: Dict[str, Dict[str, Any]]) -> List[str]:
+    """
+    Return one configuration's two tables: every method's results, and its tuned parameters.
+
+    The results: a row per variant and test set, a column per method and tuning, each cell
+    "RMSE after the transient · median settling (s) · diverged runs", ours first. The
+    parameters: a row per variant (the tuning does not depend on the test set).
+    """
+    first = next(iter(by_variant.values()))
+    columns = [(method, tuning) for method, tunings in first["methods"].items()
+               for tuning in tunings]
+    heads = [f"{method} ({'O' if tuning == 'oracle' else 'S'})" for method, tuning in columns]
+    lines = ["RMSE after the transient · median settling (s) · diverged runs; (O) tuned on the "
+             "true states (oracle), (S) on the measurements only (state-free).", "",
+             f"| variant | set | **ours** | {' | '.join(heads)} |",
+             "|---|---|---|" + "---|" * len(columns)]
+    for variant, record in by_variant.items():
+        for set_name in ("in_domain", "out_of_domain", "named"):
+            cells = [_headline_cell(record["methods"][m][t]["sets"][set_name])
+                     for m, t in columns]
+            lines.append(f"| {variant} | {set_name} | "
+                         f"{_headline_cell(record['ours']['sets'][set_name])} | "
+                         f"{' | '.join(cells)} |")
+    lines += ["", "Tuned parameters:", "", f"| variant | {' | '.join(heads)} |",
+              "|---|" + "---|" * len(columns)]
+    for variant, record in by_variant.items():
+        cells = [_params_cell(record["methods"][m][t]["params"]) for m, t in columns]
+        lines.append(f"| {variant} | {' | '.join(cells)} |")
+    return lines
+
+
 def full_report(records, variants: List[str], sizes: Sizes, quick: bool, wall: float,
                 missing: Sequence[str] = ()) -> str:
     """Return ``results_v2.md``: the protocol, the verdict counts, every set and method."""
@@ -286,23 +327,7 @@ def full_report(records, variants: List[str], sizes: Sizes, quick: bool, wall: f
             lines += ["Output noise σ (absolute): " + "; ".join(sigmas) + ".", ""]
         if mismatches:
             lines += ["The truth's coefficients: " + "; ".join(mismatches) + ".", ""]
-        lines += ["| variant | set | method | tuning | RMSE after transient | settling | "
-                  "diverged | parameters |", "|---|---|---|---|---|---|---|---|"]
-        for variant, record in by_variant.items():
-            for set_name in ("in_domain", "out_of_domain", "named"):
-                h = Headline(**record["ours"]["sets"][set_name])
-                lines.append(f"| {variant} | {set_name} | **ours** ({record['ours']['mode']}) |"
-                             f" — | {h.rmse_after_transient:.3e} | "
-                             f"{h.convergence_time_s:.2f} | {h.diverged} | — |")
-                for method, tunings in record["methods"].items():
-                    for tuning, entry in tunings.items():
-                        h = Headline(**entry["sets"][set_name])
-                        params = ", ".join(f"{k} = {v:.3g}" if isinstance(v, float) else
-                                           f"{k} = [{', '.join(f'{g:.3g}' for g in v)}]"
-                                           for k, v in entry["params"].items())
-                        lines.append(f"| {variant} | {set_name} | {method} | {tuning} | "
-                                     f"{h.rmse_after_transient:.3e} | "
-                                     f"{h.convergence_time_s:.2f} | {h.diverged} | {params} |")
+        lines += config_tables(by_variant)
     lines += ["", f"Machine: {platform.platform()}, torch {torch.__version__}, "
               f"one torch thread per process; "
               f"{sum(r['seconds'] for v in records.values() for r in v.values()) / 60:.0f} "

@@ -142,6 +142,25 @@ def test_the_verdict_needs_both_metrics_against_each_metrics_best():
     assert (bar.rmse_method, bar.rmse) == ("ukf", 1e-3)
 
 
+def test_a_configuration_table_has_a_cell_per_method_and_tuning_and_the_parameters():
+    record = _record((1.5e-3, 0.25), {"ekf": (2e-3, 3.0, 1), "high_gain": (5e-2, float("inf"))})
+    for method, theta in (("ekf", {"q": 1e-4, "r": 0.01}), ("high_gain", {"theta": 5.0})):
+        for tuning in bar_v2.TUNINGS:
+            record["methods"][method][tuning]["params"] = dict(theta)
+    record["methods"]["high_gain"]["state_free"]["params"] = {"theta": 40.0}
+    lines = results_v2.config_tables({"nominal": record, "noise_1pct": record})
+    rows = [line for line in lines if line.startswith("| nominal |")]
+    # A result row per test set, then the parameters' row.
+    assert [r.split(" | ")[1] for r in rows[:3]] == list(conditions_v2.TEST_SETS)
+    assert rows[0] == ("| nominal | in_domain | 1.500e-03 · 0.25 · 0 | 2.000e-03 · 3.00 · 1 | "
+                       "2.000e-03 · 3.00 · 1 | 5.000e-02 · inf · 0 | 5.000e-02 · inf · 0 |")
+    assert rows[3] == ("| nominal | q = 0.0001, r = 0.01 | q = 0.0001, r = 0.01 | theta = 5 | "
+                       "theta = 40 |")
+    assert "| variant | set | **ours** | ekf (O) | ekf (S) | high_gain (O) | high_gain (S) |" \
+        in lines
+    assert sum(line.startswith("| noise_1pct |") for line in lines) == 4
+
+
 def test_the_kalman_grids_and_high_gain_meet_the_expert_budget():
     cfg = load_config(conditions_v2.config_path("rossler"))
     assert len(bar_v2.candidates(cfg, "ekf")) >= 150
@@ -174,7 +193,8 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     text = (tmp_path / "results.md").read_text()
     assert text.startswith(results_v2.BEGIN) and text.endswith(older)
     assert "| reverse_duffing | mismatch_plus10_noise_1pct |" in text
-    assert (tmp_path / "v2" / "results_v2.md").is_file()
+    full = (tmp_path / "v2" / "results_v2.md").read_text()
+    assert full.count("| variant | set | **ours** | ekf (O) | ekf (S) | ukf (O) |") == 2
     # Started again: nothing is run again, the block is replaced, the older tables stay.
     assert results_v2.main(argv) == 0
     assert "conditions in" not in capsys.readouterr().out
