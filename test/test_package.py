@@ -169,3 +169,29 @@ def test_readme_opens_with_title_paragraph_and_the_two_quick_start_commands():
         for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", page.read_text()):
             if not target.startswith(("http:", "https:")):
                 assert (page.parent / target).exists(), (page.name, target)
+
+
+#: docs/ is read on GitHub and cloned with every checkout: issue 19's budget for it.
+DOCS_BUDGET_BYTES = 3_000_000
+
+
+def test_docs_stay_within_their_budget_and_show_every_figure():
+    # The committed files (git's list where there is one: a checkout also holds ignored
+    # results under docs/), each figure named by a page.
+    listed = subprocess.run(["git", "ls-files", "docs"], cwd=REPO, capture_output=True,
+                            text=True)
+    files = ([REPO / f for f in listed.stdout.split()] if listed.returncode == 0
+             else [p for p in (REPO / "docs").rglob("*") if p.is_file()])
+    assert files, "no docs/ files found"
+    sizes = sorted(((p.stat().st_size, p.relative_to(REPO).as_posix()) for p in files),
+                   reverse=True)
+    total = sum(s for s, _ in sizes)
+    assert total <= DOCS_BUDGET_BYTES, (
+        f"docs/ holds {total / 1e6:.2f} MB, over its {DOCS_BUDGET_BYTES / 1e6:g} MB budget; "
+        f"the largest: {sizes[:5]}")
+    pages = {p: p.read_text() for p in files if p.suffix == ".md"}
+    pages[REPO / "README.md"] = (REPO / "README.md").read_text()
+    unshown = [p.relative_to(REPO).as_posix() for p in files if p.suffix in (".png", ".svg")
+               and not any(os.path.relpath(p, page.parent) in text
+                           for page, text in pages.items())]
+    assert not unshown, f"figures no page shows: {unshown}"
