@@ -430,3 +430,38 @@ def test_a_cuda_device_is_refused_clearly_where_there_is_none(capsys):
 
 def test_sizes_are_the_issue_s():
     assert Sizes().test == 50 and Sizes().tuning == 10 and conditions_v2.TRUTH_SUBSTEPS == 10
+
+
+@pytest.mark.parametrize("objective, calibrated", [("ahead", ["jacobian"]),
+                                                   ("likelihood", ["jacobian", "unscented"])])
+def test_auto_calibrates_through_the_sigma_points_only_with_noisy_outputs(
+        tmp_path, monkeypatch, objective, calibrated):
+    # The bench's loop over calibration recursions, with a stand-in for the training (the
+    # training itself is the quick run's above): which recursions run, what is saved.
+    import argparse
+
+    from experiments import riccati_v2
+    calls = []
+
+    def run_one(name, variant, records, seeds, sizes, evaluations, reuse, calibration,
+                recursion, calibration_recursion):
+        calls.append((calibration_recursion, reuse))
+        sets = {s: {"rmse_after_transient": 0.1} for s in conditions_v2.TEST_SETS}
+        loss = {"jacobian": -1.0, "unscented": -2.0}[calibration_recursion]
+        return {"calibration_objective": objective, "seconds": 1.0, "kept": riccati_v2.TUNED,
+                "designs": {riccati_v2.TUNED: {"val_loss": loss, "predicted": {"sets": sets}}},
+                "recursion": recursion, "through": calibration_recursion}
+
+    monkeypatch.setattr(riccati_v2, "run_one", run_one)
+    args = argparse.Namespace(recursion="unscented", calibration_recursion="auto",
+                              calibration="auto", records=tmp_path, seeds=1, quick=True)
+    path = tmp_path / "sanfelice__nominal.json"
+    kept = riccati_v2.run_calibrations(args, "sanfelice", "nominal", path, reuse=None)
+    assert [c for c, _ in calls] == calibrated
+    # The second calibration reuses the first's datasheet designs.
+    assert calls[0][1] is None and all(r["through"] == "jacobian" for _, r in calls[1:])
+    parts = sorted(p.name for p in tmp_path.glob("sanfelice__nominal__calibrated_*.json"))
+    # Each calibration's cell is saved beside the cell, to resume from.
+    assert parts == [f"sanfelice__nominal__calibrated_{r}.json" for r in calibrated]
+    assert kept["through"] == calibrated[-1]  # the lower objective where both ran
+    assert ("calibration_selection" in kept) == (len(calibrated) > 1)
