@@ -141,7 +141,8 @@ def executable(name: str) -> List[str]:
     if script.exists():
         return [str(script)]
     module = {"observer_node": "nn_smo_ros.nodes.observer",
-              "plant_simulator_node": "nn_smo_ros.nodes.plant_simulator"}[name]
+              "plant_simulator_node": "nn_smo_ros.nodes.plant_simulator",
+              "fleet_observer_node": "nn_smo_ros.nodes.fleet_observer"}[name]
     return [sys.executable, "-m", module]
 
 
@@ -354,15 +355,20 @@ class TwoHost:
         })
         return env
 
-    def start(self, name: str, side: str, cmd: List[str]) -> subprocess.Popen:
-        """Start ``cmd`` inside namespace ``side``; output to ``<workdir>/<name>.log``."""
+    def start(self, name: str, side: str, cmd: List[str],
+              stdin: Optional[int] = None) -> subprocess.Popen:
+        """
+        Start ``cmd`` inside namespace ``side``; output to ``<workdir>/<name>.log``.
+
+        ``stdin``: as for ``subprocess.Popen`` (``subprocess.PIPE`` to send it commands).
+        """
         ns = self.ns_a if side == "a" else self.ns_b
         log = self.workdir / f"{name}.log"
         self.logs[name] = log
         # Own session: a Ctrl-C at the terminal reaches only this process, which then
         # stops the children in order. `ip netns exec` execs, so the pid is the program's.
         proc = subprocess.Popen(["ip", "netns", "exec", ns, *cmd], env=self.env(side),
-                                stdout=open(log, "w"), stderr=subprocess.STDOUT,
+                                stdin=stdin, stdout=open(log, "w"), stderr=subprocess.STDOUT,
                                 start_new_session=True, cwd=REPO)
         self.procs[name] = proc
         return proc

@@ -48,7 +48,8 @@ sys.path.insert(1, str(REPO))  # the research bench (experiments/), run from the
 #: Test groups (markers, ``-m unit`` etc.), by file: every file not named here is ``unit``.
 GROUPS = {
     "integration": ("test_nodes.py", "test_faults.py", "test_field_robustness.py",
-                    "test_fleet.py", "test_two_host.py", "test_package.py", "test_cli.py",
+                    "test_fleet.py", "test_two_host.py", "test_fleet_two_host.py",
+                    "test_package.py", "test_cli.py",
                     "test_reproduction.py", "test_tools_safety.py", "test_retrain_v2.py"),
     "interop": ("test_bag.py", "test_bag_nodes.py"),
     "perf": ("test_soak.py", "test_training_benchmark.py", "test_tick_cost_benchmark.py",
