@@ -47,9 +47,10 @@ from nn_smo_ros.core.model_file import check_model, load_model
 
 from experiments.bar_v2 import (HIGH_GAIN_THETAS, KALMAN_P0, KALMAN_Q, KALMAN_R,
                                 TUNINGS, best_baseline, candidates, run_variant, verdict)
-from experiments.conditions_v2 import (CONFIGS, MANIFEST, QUICK, REPO, SEED, TRUTH_SUBSTEPS,
-                                       VARIANTS, VARIANT_BY_NAME, Sizes, config_path,
-                                       make_conditions, output_spread, read_manifest)
+from experiments.conditions_v2 import (CONFIGS, MANIFEST, QUICK, REPO, SEED, TEST_SETS,
+                                       TRUTH_SUBSTEPS, VARIANTS, VARIANT_BY_NAME, Sizes,
+                                       config_path, make_conditions, output_spread,
+                                       read_manifest)
 
 BEGIN, END = "<!-- v2 headline: begin -->", "<!-- v2 headline: end -->"
 MANIFEST_NAME = f"experiments/{MANIFEST.name}"
@@ -248,21 +249,28 @@ def config_tables(by_variant: Dict[str, Dict[str, Any]]) -> List[str]:
     """
     Return one configuration's two tables: every method's results, and its tuned parameters.
 
-    The results: a row per variant and test set, a column per method and tuning, each cell
-    "RMSE after the transient · median settling (s) · diverged runs", ours first. The
-    parameters: a row per variant (the tuning does not depend on the test set).
+    The results: a row per variant and test set, a column per method and tuning (every one
+    any variant has, "—" where a variant has not), each cell "RMSE after the transient ·
+    median settling (s) · diverged runs", ours first. The parameters: a row per variant
+    (the tuning does not depend on the test set).
     """
-    first = next(iter(by_variant.values()))
-    columns = [(method, tuning) for method, tunings in first["methods"].items()
-               for tuning in tunings]
+    columns = list(dict.fromkeys((method, tuning) for record in by_variant.values()
+                                 for method, tunings in record["methods"].items()
+                                 for tuning in tunings))
     heads = [f"{method} ({'O' if tuning == 'oracle' else 'S'})" for method, tuning in columns]
-    lines = ["RMSE after the transient · median settling (s) · diverged runs; (O) tuned on the "
-             "true states (oracle), (S) on the measurements only (state-free).", "",
+    modes = sorted({str(r["ours"].get("mode", "?")) for r in by_variant.values()})
+
+    def entry(record, method, tuning):
+        return record["methods"].get(method, {}).get(tuning)
+
+    lines = [f"Ours: the shipped model, run in mode {', '.join(f'`{m}`' for m in modes)}. "
+             "RMSE after the transient · median settling (s) · diverged runs; (O) tuned on "
+             "the true states (oracle), (S) on the measurements only (state-free).", "",
              f"| variant | set | **ours** | {' | '.join(heads)} |",
              "|---|---|---|" + "---|" * len(columns)]
     for variant, record in by_variant.items():
-        for set_name in ("in_domain", "out_of_domain", "named"):
-            cells = [_headline_cell(record["methods"][m][t]["sets"][set_name])
+        for set_name in TEST_SETS:
+            cells = [_headline_cell(e["sets"][set_name]) if (e := entry(record, m, t)) else "—"
                      for m, t in columns]
             lines.append(f"| {variant} | {set_name} | "
                          f"{_headline_cell(record['ours']['sets'][set_name])} | "
@@ -270,7 +278,8 @@ def config_tables(by_variant: Dict[str, Dict[str, Any]]) -> List[str]:
     lines += ["", "Tuned parameters:", "", f"| variant | {' | '.join(heads)} |",
               "|---|" + "---|" * len(columns)]
     for variant, record in by_variant.items():
-        cells = [_params_cell(record["methods"][m][t]["params"]) for m, t in columns]
+        cells = [_params_cell(e["params"]) if (e := entry(record, m, t)) else "—"
+                 for m, t in columns]
         lines.append(f"| {variant} | {' | '.join(cells)} |")
     return lines
 

@@ -148,7 +148,11 @@ def test_a_configuration_table_has_a_cell_per_method_and_tuning_and_the_paramete
         for tuning in bar_v2.TUNINGS:
             record["methods"][method][tuning]["params"] = dict(theta)
     record["methods"]["high_gain"]["state_free"]["params"] = {"theta": 40.0}
-    lines = results_v2.config_tables({"nominal": record, "noise_1pct": record})
+    record["ours"]["mode"] = "nn"
+    # A variant without one of the methods: its cells say so, the columns stay aligned.
+    other = {"ours": record["ours"], "methods": {"ekf": record["methods"]["ekf"]}}
+    lines = results_v2.config_tables({"nominal": record, "noise_1pct": other})
+    assert lines[0].startswith("Ours: the shipped model, run in mode `nn`.")
     rows = [line for line in lines if line.startswith("| nominal |")]
     # A result row per test set, then the parameters' row.
     assert [r.split(" | ")[1] for r in rows[:3]] == list(conditions_v2.TEST_SETS)
@@ -158,7 +162,11 @@ def test_a_configuration_table_has_a_cell_per_method_and_tuning_and_the_paramete
                        "theta = 40 |")
     assert "| variant | set | **ours** | ekf (O) | ekf (S) | high_gain (O) | high_gain (S) |" \
         in lines
-    assert sum(line.startswith("| noise_1pct |") for line in lines) == 4
+    others = [line for line in lines if line.startswith("| noise_1pct |")]
+    assert len(others) == 4 and all(line.count(" | ") == rows[0].count(" | ")
+                                    for line in others[:3])
+    assert others[0].endswith("| 2.000e-03 · 3.00 · 1 | — | — |")
+    assert others[3] == "| noise_1pct | q = 0.0001, r = 0.01 | q = 0.0001, r = 0.01 | — | — |"
 
 
 def test_the_kalman_grids_and_high_gain_meet_the_expert_budget():
