@@ -219,11 +219,17 @@ def udp_counters(host: TwoHost) -> Dict[str, Dict[str, int]]:
     return out
 
 
-def _send(proc: subprocess.Popen, command: str, close: bool = False) -> None:
-    proc.stdin.write(f"{command}\n".encode())
-    proc.stdin.flush()
-    if close:
-        proc.stdin.close()
+def _send(host: TwoHost, name: str, command: str, close: bool = False) -> None:
+    """Write ``command`` to child ``name``'s stdin (BenchError, with its log, if it is gone)."""
+    proc = host.procs[name]
+    try:
+        proc.stdin.write(f"{command}\n".encode())
+        proc.stdin.flush()
+        if close:
+            proc.stdin.close()
+    except BrokenPipeError:
+        raise BenchError(f"{name} exited ({proc.poll()}) before '{command}':\n"
+                         + host.log_tail(name)) from None
 
 
 def _latency(arrival: np.ndarray, table: np.ndarray) -> np.ndarray:
@@ -299,16 +305,18 @@ def measure(host: TwoHost, plants: int, shards: int, args, config: Path, work: P
     _wait_for_line(host, feed_name, "matched", args.startup_timeout, nodes + [recv_name])
     startup_s = time.monotonic() - started
     wanted = {k: host.env("a").get(k) for k in DDS_VARIABLES}
+    used_by = {}
     for name in (recv_name, feed_name):  # the network rule: the rig's environment, as given
         used = _wait_for_line(host, name, "dds_environment", 10, nodes)["dds_environment"]
+        used_by[name.split("_", 1)[1]] = used
         if used != wanted:
             raise BenchError(f"{name} runs with the DDS environment {used}, not {wanted}")
     time.sleep(1.0)  # as fleet_dds: let reliable matching settle on the writers' side
     watched = {n: host.procs[n].pid for n in nodes + [recv_name]}
     before = {n: (time.monotonic(), read_proc(pid)) for n, pid in watched.items()}
     c0, u0 = host.counters(), udp_counters(host)
-    _send(receiver, "mark")
-    _send(feeder, "go", close=True)
+    _send(host, recv_name, "mark")
+    _send(host, feed_name, "go", close=True)
     while feeder.poll() is None:  # the run: the feeder exits after its last period
         host.check_alive(nodes + [recv_name])
         time.sleep(0.05)
@@ -318,7 +326,7 @@ def measure(host: TwoHost, plants: int, shards: int, args, config: Path, work: P
     if feeder.returncode != 0 or not fed:
         raise BenchError(f"the feeder failed ({feeder.returncode}):\n{host.log_tail(feed_name)}")
     fed = fed[-1]
-    _send(receiver, "stop", close=True)
+    _send(host, recv_name, "stop", close=True)
     try:
         receiver.wait(60)
     except subprocess.TimeoutExpired:
@@ -393,7 +401,7 @@ def measure(host: TwoHost, plants: int, shards: int, args, config: Path, work: P
         "cpu_fraction": {"feeder": fed["cpu_fraction_of_one_core"],
                          "receiver": _cpu_fraction(before[recv_name], after[recv_name]),
                          **{r["node"]: r["cpu_fraction"] for r in rows}},
-        "link": link, "dds_environment_in_a": wanted, "shards_detail": rows}
+        "link": link, "dds_environment_in_a": used_by, "shards_detail": rows}
     result["saturated"] = _saturated(result)
     return result
 
@@ -487,6 +495,10 @@ def main() -> int:
     sizes = args.sizes or [args.plants]
     if args.shards < 1 or min(sizes) < args.shards:
         parser.error(f"every fleet size needs at least one plant per shard ({args.shards})")
+    if args.rate <= 0 or args.seconds * args.rate < 2 or args.depth < 1:
+        parser.error(f"--rate {args.rate:g} Hz for --seconds {args.seconds:g} gives "
+                     f"{args.seconds * args.rate:g} periods and --depth is {args.depth}: "
+                     "expected a positive rate, at least 2 periods and a depth of at least 1")
     config = Path(args.config) if Path(args.config).is_absolute() else REPO / args.config
     if not config.exists():
         parser.error(f"config not found: {config}")

@@ -63,7 +63,11 @@ def test_fleet_two_host_tiny(tmp_path):
         out, _ = proc.communicate(timeout=300)
     except subprocess.TimeoutExpired:
         proc.send_signal(signal.SIGINT)  # it tears down on SIGINT
-        out, _ = proc.communicate(timeout=60)
+        try:
+            out, _ = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, _ = proc.communicate()
         pytest.fail(f"fleet_two_host.py did not finish in 300 s:\n{out}")
 
     ours = {f"nnsmo{proc.pid}a", f"nnsmo{proc.pid}b"}
@@ -98,5 +102,10 @@ def test_fleet_two_host_tiny(tmp_path):
     # The measurements and the estimates crossed the veth (not shared memory), and every
     # process in A ran with the rig's DDS environment (its static peer is B's address).
     assert run["link"]["traffic_check_passed"], run["link"]
-    assert run["dds_environment_in_a"]["ROS_STATIC_PEERS"] == report["static_peers"]["a"]
-    assert run["dds_environment_in_a"]["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    # As each of A's processes printed it, from its own environment.
+    used = run["dds_environment_in_a"]
+    assert set(used) == {"receiver", "feeder"}, used
+    for env in used.values():
+        assert env["ROS_STATIC_PEERS"] == report["addresses"][1].split("/")[0], env
+        assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST", env
+        assert env["ROS_DOMAIN_ID"] == str(report["ros_domain_id"]), env

@@ -180,8 +180,9 @@ def test_docs_stay_within_their_budget_and_show_every_figure():
     # results under docs/), each figure named by a page.
     listed = subprocess.run(["git", "ls-files", "docs"], cwd=REPO, capture_output=True,
                             text=True)
-    files = ([REPO / f for f in listed.stdout.split()] if listed.returncode == 0
-             else [p for p in (REPO / "docs").rglob("*") if p.is_file()])
+    files = ([REPO / f for f in listed.stdout.splitlines()] if listed.returncode == 0
+             else (REPO / "docs").rglob("*"))
+    files = [p for p in files if p.is_file()]  # not one deleted and not yet committed
     assert files, "no docs/ files found"
     sizes = sorted(((p.stat().st_size, p.relative_to(REPO).as_posix()) for p in files),
                    reverse=True)
@@ -191,7 +192,11 @@ def test_docs_stay_within_their_budget_and_show_every_figure():
         f"the largest: {sizes[:5]}")
     pages = {p: p.read_text() for p in files if p.suffix == ".md"}
     pages[REPO / "README.md"] = (REPO / "README.md").read_text()
+
+    def named(path, page, text):  # as a link's or an image's whole target, not a suffix
+        rel = re.escape(Path(os.path.relpath(path, page.parent)).as_posix())
+        return re.search(rf"(?<![\w.-]){rel}(?![\w.-])", text) is not None
+
     unshown = [p.relative_to(REPO).as_posix() for p in files if p.suffix in (".png", ".svg")
-               and not any(os.path.relpath(p, page.parent) in text
-                           for page, text in pages.items())]
+               and not any(named(p, page, text) for page, text in pages.items())]
     assert not unshown, f"figures no page shows: {unshown}"
