@@ -57,12 +57,9 @@ and exits with status 2; ``--check`` only tells whether this machine can run it.
 from __future__ import annotations
 
 import argparse
-import atexit
 import json
 import os
 import select
-import shutil
-import signal
 import subprocess
 import sys
 import tempfile
@@ -80,8 +77,8 @@ import numpy as np  # noqa: E402
 from _machine import machine, save_figure  # noqa: E402
 from _ros_bench import plant_outputs, read_proc  # noqa: E402
 from fleet_dds import DELIVERED, Receiver, _cpu_fraction, _feeder_main, _topic  # noqa: E402
-from two_host import (ROOT_HINT, BenchError, Interrupted, TwoHost, cleanup_stale,  # noqa: E402
-                      executable, preflight, run)
+from two_host import (ROOT_HINT, BenchError, TwoHost, cleanup_stale,  # noqa: E402
+                      executable, preflight, run, run_in_rig)
 
 from nn_smo_ros.launch_support import fleet_shard_specs  # noqa: E402
 from nn_smo_ros.results_file import dump_json  # noqa: E402
@@ -514,19 +511,13 @@ def main() -> int:
 
     workdir = Path(tempfile.mkdtemp(prefix=f"{NAME}_"))
     host = TwoHost(workdir, "auto")  # no impairment is ever set on the link
-    atexit.register(host.teardown)
-
-    def on_signal(signum, _frame):
-        raise Interrupted(signal.Signals(signum).name)
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, on_signal)
-
     started, report_machine = time.time(), machine()
-    runs: List[dict] = []
-    isolation, stale, code = {}, [], 0
-    try:
-        stale = cleanup_stale()
-        isolation = host.setup()
+    runs: List[dict] = []  # kept as they come: a failure at a larger size keeps the smaller
+    rig: Dict[str, object] = {}
+
+    def sizes_run() -> None:
+        rig["stale"] = cleanup_stale()
+        rig["isolation"] = host.setup()
         print(f"namespaces {host.ns_a} ({host.addr_a}, feeder + receiver) <-> {host.ns_b} "
               f"({host.addr_b}, {args.shards} shards)\n{HEADER}", flush=True)
         for plants in sizes:
@@ -534,25 +525,8 @@ def main() -> int:
             work.mkdir()
             runs.append(measure(host, plants, args.shards, args, config, work))
             print_run(runs[-1])
-    except BenchError as err:
-        print(f"{NAME}: {err}", file=sys.stderr)
-        code = 1
-    except Interrupted as sig:
-        print(f"{NAME}: interrupted ({sig}); tearing down", file=sys.stderr)
-        code = 130
-    finally:
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-            signal.signal(sig, signal.SIG_IGN)  # a second Ctrl-C must not stop the clean-up
-        teardown = host.teardown()
-        if teardown.get("namespaces_and_links_left"):
-            print(f"{NAME}: could not remove {teardown['namespaces_and_links_left']}",
-                  file=sys.stderr)
-            code = code or 1
-        if args.keep_logs:
-            args.keep_logs.mkdir(parents=True, exist_ok=True)
-            for f in workdir.glob("*.log"):
-                shutil.copy(f, args.keep_logs / f.name)
-        shutil.rmtree(workdir, ignore_errors=True)
+
+    _, code, teardown = run_in_rig(NAME, host, workdir, sizes_run, args.keep_logs, "*.log")
     if not runs:
         return code
 
@@ -574,7 +548,8 @@ def main() -> int:
                             ("ROS_AUTOMATIC_DISCOVERY_RANGE", "FASTDDS_BUILTIN_TRANSPORTS",
                              "RMW_IMPLEMENTATION")},
         "static_peers": {"a": host.addr_b, "b": host.addr_a},
-        "isolation": isolation, "stale_namespaces_removed": stale, "teardown": teardown,
+        "isolation": rig.get("isolation", {}), "stale_namespaces_removed": rig.get("stale", []),
+        "teardown": teardown,
         "load_average_after": list(os.getloadavg()), "wall_seconds": time.time() - started,
     }
     args.out.mkdir(parents=True, exist_ok=True)

@@ -81,7 +81,7 @@ import tempfile
 import time
 from importlib import metadata
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -451,6 +451,48 @@ class TwoHost:
 
 
 # ---- reading the collectors' files ------------------------------------------------------
+def run_in_rig(name: str, host: TwoHost, workdir: Path, body: Callable[[], object],
+               keep_logs: Optional[Path], log_glob: str = "*.*") -> Tuple[object, int, dict]:
+    """
+    Run ``body()`` in the rig and always take the rig down; return (result, code, teardown).
+
+    SIGINT, SIGTERM and SIGHUP interrupt ``body`` (code 130), a BenchError ends it (code 1,
+    the message on stderr); either way the namespaces, the link and the children are
+    removed (code 1 if some could not be), the logs matching ``log_glob`` copied to
+    ``keep_logs`` if given, and ``workdir`` deleted. ``result`` is None unless ``body``
+    returned.
+    """
+    atexit.register(host.teardown)
+
+    def on_signal(signum, _frame):
+        raise Interrupted(signal.Signals(signum).name)
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, on_signal)
+    result, code = None, 0
+    try:
+        result = body()
+    except BenchError as err:
+        print(f"{name}: {err}", file=sys.stderr)
+        code = 1
+    except Interrupted as sig:
+        print(f"{name}: interrupted ({sig}); tearing down", file=sys.stderr)
+        code = 130
+    finally:
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            signal.signal(sig, signal.SIG_IGN)  # a second Ctrl-C must not stop the clean-up
+        teardown = host.teardown()
+        if teardown.get("namespaces_and_links_left"):
+            print(f"{name}: could not remove {teardown['namespaces_and_links_left']}",
+                  file=sys.stderr)
+            code = code or 1
+        if keep_logs:
+            keep_logs.mkdir(parents=True, exist_ok=True)
+            for f in workdir.glob(log_glob):
+                shutil.copy(f, keep_logs / f.name)
+        shutil.rmtree(workdir, ignore_errors=True)
+    return result, code, teardown
+
+
 def read_lines(path: Path) -> List[dict]:
     rows = []
     if path.exists():
@@ -964,38 +1006,11 @@ def main() -> int:
 
     workdir = Path(tempfile.mkdtemp(prefix="two_host_"))
     host = TwoHost(workdir, args.impairment)
-    atexit.register(host.teardown)
-
-    def on_signal(signum, _frame):
-        raise Interrupted(signal.Signals(signum).name)
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, on_signal)
-
     load0 = os.getloadavg()
     started = time.time()
-    result = None
-    code = 0
-    try:
-        result = run_benchmark(args, host, workdir)
-    except BenchError as err:
-        print(f"two_host: {err}", file=sys.stderr)
-        code = 1
-    except Interrupted as sig:
-        print(f"two_host: interrupted ({sig}); tearing down", file=sys.stderr)
-        code = 130
-    finally:
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-            signal.signal(sig, signal.SIG_IGN)  # a second Ctrl-C must not stop the clean-up
-        teardown = host.teardown()
-        if teardown.get("namespaces_and_links_left"):
-            print(f"two_host: could not remove {teardown['namespaces_and_links_left']}",
-                  file=sys.stderr)
-            code = code or 1
-        if args.keep_logs:
-            args.keep_logs.mkdir(parents=True, exist_ok=True)
-            for f in workdir.glob("*.*"):
-                shutil.copy(f, args.keep_logs / f.name)
-        shutil.rmtree(workdir, ignore_errors=True)
+    result, code, teardown = run_in_rig("two_host", host, workdir,
+                                        lambda: run_benchmark(args, host, workdir),
+                                        args.keep_logs)
     if result is None:
         return code
 

@@ -22,13 +22,14 @@ share of the plants, that nearly everything sent came back as estimates across t
 with finite latencies, and that the namespaces are gone afterwards.
 """
 import math
-import os
 import signal
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+from netns_helpers import namespaces, rig_unavailable
 
 from nn_smo_ros.results_file import load_json
 
@@ -38,21 +39,8 @@ SCRIPT = REPO / "benchmarks" / "fleet_two_host.py"
 PLANTS, SHARDS = 10, 2
 
 
-def _unavailable():
-    if os.geteuid() != 0:
-        return "needs root for ip netns; run as root"
-    proc = subprocess.run([sys.executable, str(SCRIPT), "--check"], capture_output=True,
-                          text=True, timeout=60)
-    return None if proc.returncode == 0 else (proc.stdout + proc.stderr).strip()
-
-
-def _namespaces():
-    out = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
-    return {line.split()[0] for line in out.splitlines() if line.strip()}
-
-
 def test_fleet_two_host_tiny(tmp_path):
-    reason = _unavailable()
+    reason = rig_unavailable(SCRIPT)
     if reason:
         pytest.skip(reason)
     proc = subprocess.Popen(
@@ -71,7 +59,7 @@ def test_fleet_two_host_tiny(tmp_path):
         pytest.fail(f"fleet_two_host.py did not finish in 300 s:\n{out}")
 
     ours = {f"nnsmo{proc.pid}a", f"nnsmo{proc.pid}b"}
-    assert not ours & _namespaces(), "the namespaces are still there"
+    assert not ours & namespaces(), "the namespaces are still there"
     links = subprocess.run(["ip", "-o", "link", "show"], capture_output=True, text=True).stdout
     assert f"nnsmo{proc.pid}" not in links, "a veth of the run is left in the root namespace"
     assert proc.returncode == 0, out

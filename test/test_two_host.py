@@ -21,13 +21,14 @@ estimates crossed the link in every phase except the outage, that the delay phas
 its 20 ms, that the estimate is within tolerance again after the outage, and that the
 namespaces are gone afterwards.
 """
-import os
 import signal
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+from netns_helpers import namespaces, rig_unavailable
 
 from nn_smo_ros.results_file import load_json
 
@@ -40,21 +41,8 @@ SCRIPT = REPO / "benchmarks" / "two_host.py"
 TOLERANCE = 0.05
 
 
-def _unavailable():
-    if os.geteuid() != 0:
-        return "needs root for ip netns; run as root"
-    proc = subprocess.run([sys.executable, str(SCRIPT), "--check"], capture_output=True,
-                          text=True, timeout=60)
-    return None if proc.returncode == 0 else (proc.stdout + proc.stderr).strip()
-
-
-def _namespaces():
-    out = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
-    return {line.split()[0] for line in out.splitlines() if line.strip()}
-
-
 def test_two_host_shortened(tmp_path):
-    reason = _unavailable()
+    reason = rig_unavailable(SCRIPT)
     if reason:
         pytest.skip(reason)
     proc = subprocess.Popen(
@@ -69,7 +57,7 @@ def test_two_host_shortened(tmp_path):
         pytest.fail(f"two_host.py did not finish in 150 s:\n{out}")
 
     ours = {f"nnsmo{proc.pid}a", f"nnsmo{proc.pid}b"}
-    assert not ours & _namespaces(), "the namespaces are still there"
+    assert not ours & namespaces(), "the namespaces are still there"
     links = subprocess.run(["ip", "-o", "link", "show"], capture_output=True, text=True).stdout
     assert f"nnsmo{proc.pid}" not in links, "a veth/TAP of the run is left in the root namespace"
     assert proc.returncode == 0, out
