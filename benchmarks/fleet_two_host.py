@@ -77,8 +77,8 @@ import numpy as np  # noqa: E402
 from _machine import machine, save_figure  # noqa: E402
 from _ros_bench import plant_outputs, read_proc  # noqa: E402
 from fleet_dds import DELIVERED, Receiver, _cpu_fraction, _feeder_main, _topic  # noqa: E402
-from two_host import (ROOT_HINT, BenchError, TwoHost, cleanup_stale,  # noqa: E402
-                      executable, preflight, run, run_in_rig)
+from two_host import (BenchError, TwoHost, checked_machine, cleanup_stale,  # noqa: E402
+                      executable, run, run_in_rig)
 
 from nn_smo_ros.launch_support import fleet_shard_specs  # noqa: E402
 from nn_smo_ros.results_file import dump_json  # noqa: E402
@@ -500,14 +500,9 @@ def main() -> int:
     if not config.exists():
         parser.error(f"config not found: {config}")
 
-    reason = preflight()
-    reason = HINT if reason == ROOT_HINT else reason
-    if args.check:
-        print(reason or "ok")
-        return 1 if reason else 0
-    if reason:
-        print(f"{NAME}: {reason}", file=sys.stderr)
-        return 2
+    stop = checked_machine(NAME, args.check, HINT)
+    if stop is not None:
+        return stop
 
     workdir = Path(tempfile.mkdtemp(prefix=f"{NAME}_"))
     host = TwoHost(workdir, "auto")  # no impairment is ever set on the link

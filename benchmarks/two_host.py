@@ -451,6 +451,25 @@ class TwoHost:
 
 
 # ---- reading the collectors' files ------------------------------------------------------
+def checked_machine(name: str, check: bool, root_hint: str = ROOT_HINT) -> Optional[int]:
+    """
+    Return the exit status when the benchmark must not run, or None when it can.
+
+    With ``check`` (``--check``): print "ok" or the reason, and 0 or 1. Otherwise: 2 with
+    the reason on stderr if this machine cannot make the rig (``root_hint`` where it is
+    root that is missing), else None.
+    """
+    reason = preflight()
+    reason = root_hint if reason == ROOT_HINT else reason
+    if check:
+        print(reason or "ok")
+        return 1 if reason else 0
+    if reason:
+        print(f"{name}: {reason}", file=sys.stderr)
+        return 2
+    return None
+
+
 def run_in_rig(name: str, host: TwoHost, workdir: Path, body: Callable[[], object],
                keep_logs: Optional[Path], log_glob: str = "*.*") -> Tuple[object, int, dict]:
     """
@@ -996,13 +1015,9 @@ def main() -> int:
                         help="only say whether this machine can run the benchmark")
     args = parser.parse_args()
 
-    reason = preflight()
-    if args.check:
-        print(reason or "ok")
-        return 1 if reason else 0
-    if reason:
-        print(f"two_host: {reason}", file=sys.stderr)
-        return 2
+    stop = checked_machine("two_host", args.check)
+    if stop is not None:
+        return stop
 
     workdir = Path(tempfile.mkdtemp(prefix="two_host_"))
     host = TwoHost(workdir, args.impairment)

@@ -22,14 +22,12 @@ share of the plants, that nearly everything sent came back as estimates across t
 with finite latencies, and that the namespaces are gone afterwards.
 """
 import math
-import signal
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from netns_helpers import namespaces, rig_unavailable
+from netns_helpers import rig_unavailable, run_rig_benchmark
 
 from nn_smo_ros.results_file import load_json
 
@@ -43,30 +41,15 @@ def test_fleet_two_host_tiny(tmp_path):
     reason = rig_unavailable(SCRIPT)
     if reason:
         pytest.skip(reason)
-    proc = subprocess.Popen(
+    proc, out = run_rig_benchmark(
         [sys.executable, str(SCRIPT), "--plants", str(PLANTS), "--shards", str(SHARDS),
          "--seconds", "3", "--out", str(tmp_path)],
-        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        out, _ = proc.communicate(timeout=300)
-    except subprocess.TimeoutExpired:
-        proc.send_signal(signal.SIGINT)  # it tears down on SIGINT
-        try:
-            out, _ = proc.communicate(timeout=60)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            out, _ = proc.communicate()
-        pytest.fail(f"fleet_two_host.py did not finish in 300 s:\n{out}")
-
-    ours = {f"nnsmo{proc.pid}a", f"nnsmo{proc.pid}b"}
-    assert not ours & namespaces(), "the namespaces are still there"
-    links = subprocess.run(["ip", "-o", "link", "show"], capture_output=True, text=True).stdout
-    assert f"nnsmo{proc.pid}" not in links, "a veth of the run is left in the root namespace"
+        timeout=300)
     assert proc.returncode == 0, out
 
     report = load_json(tmp_path / "fleet_two_host.json")
     assert (tmp_path / "fleet_two_host.png").stat().st_size > 1000
-    assert report["namespaces"] == sorted(ours)
+    assert report["namespaces"] == [f"nnsmo{proc.pid}a", f"nnsmo{proc.pid}b"]
     (run,) = report["runs"]
     shards = run["shards_detail"]
     assert [s["shard"] for s in shards] == [f"{i}/{SHARDS}" for i in range(SHARDS)], out

@@ -21,14 +21,12 @@ estimates crossed the link in every phase except the outage, that the delay phas
 its 20 ms, that the estimate is within tolerance again after the outage, and that the
 namespaces are gone afterwards.
 """
-import signal
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from netns_helpers import namespaces, rig_unavailable
+from netns_helpers import rig_unavailable, run_rig_benchmark
 
 from nn_smo_ros.results_file import load_json
 
@@ -45,21 +43,10 @@ def test_two_host_shortened(tmp_path):
     reason = rig_unavailable(SCRIPT)
     if reason:
         pytest.skip(reason)
-    proc = subprocess.Popen(
+    proc, out = run_rig_benchmark(
         [sys.executable, str(SCRIPT), "--phase-seconds", "4", "--warmup-seconds", "6",
          "--tolerance", str(TOLERANCE), "--out", str(tmp_path), "--no-figure"],
-        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        out, _ = proc.communicate(timeout=150)
-    except subprocess.TimeoutExpired:
-        proc.send_signal(signal.SIGINT)  # it tears down on SIGINT
-        out, _ = proc.communicate(timeout=30)
-        pytest.fail(f"two_host.py did not finish in 150 s:\n{out}")
-
-    ours = {f"nnsmo{proc.pid}a", f"nnsmo{proc.pid}b"}
-    assert not ours & namespaces(), "the namespaces are still there"
-    links = subprocess.run(["ip", "-o", "link", "show"], capture_output=True, text=True).stdout
-    assert f"nnsmo{proc.pid}" not in links, "a veth/TAP of the run is left in the root namespace"
+        timeout=150)
     assert proc.returncode == 0, out
 
     result = load_json(tmp_path / "two_host.json.gz")
