@@ -195,6 +195,29 @@ class Receiver:
         rclpy.shutdown(context=self.context)
 
 
+def periods_per_s(table: np.ndarray) -> float:
+    """
+    Return the rate the feeder kept (periods per second), from its period-start ``table``.
+
+    ``table``: (periods,) monotonic ns of each period's start (index 0 unused: stamp 0 is
+    never sent). From the starts of the first and the last period: a feeder that cannot
+    publish N messages in a period slips its schedule.
+    """
+    span_s = (table[-1] - table[1]) * 1e-9
+    return (len(table) - 2) / span_s if span_s > 0 else float("nan")
+
+
+def latency_ms(arrival: np.ndarray, table: np.ndarray) -> np.ndarray:
+    """
+    Return the latency (ms) of every estimate that came, from the start of its period.
+
+    ``arrival``: (plants, periods) monotonic ns of each plant's first estimate per stamp
+    (0: none); ``table`` as for :func:`periods_per_s`.
+    """
+    got = arrival[:, 1:] != 0
+    return (arrival[:, 1:] - table[None, 1:])[got] / 1e6
+
+
 def _cpu_fraction(before, after) -> float:
     if before is None or after is None:
         return float("nan")
@@ -259,15 +282,11 @@ def measure(plants: int, seconds: float, rate_hz: float, depth: int, work: Path,
         sent_stats = json.loads(feeder.stdout.read().strip().splitlines()[-1])
         receiver.spin_for(3.0, until=lambda: time.monotonic() - receiver.last_arrival > 1.0)
         table = np.array(table)
-        # The rate the feeder kept, from the starts of its first and last periods: a
-        # feeder that cannot publish N messages in a period slips its schedule.
-        span_s = (table[-1] - table[1]) * 1e-9
-        send_rate = plants * (periods - 2) / span_s if span_s > 0 else float("nan")
-        got = receiver.arrival[:, 1:] != 0
-        latency_ms = (receiver.arrival[:, 1:] - table[None, 1:])[got] / 1e6
+        send_rate = plants * periods_per_s(table)
+        latencies = latency_ms(receiver.arrival, table)
         diag = [d for d in receiver.diagnostics[first_diag:] if "plants" in d]
         sent = sent_stats["sent"]
-        received = int(got.sum())
+        received = int(latencies.size)
         return {
             "plants": plants, "rate_hz": rate_hz, "seconds": seconds,
             "startup_s": round(startup_s, 1),
@@ -277,8 +296,8 @@ def measure(plants: int, seconds: float, rate_hz: float, depth: int, work: Path,
             "feeder_period_publish_ms_p99": sent_stats["period_publish_ms_p99"],
             "received": received, "delivered_fraction": received / max(sent, 1),
             "estimates_per_s": send_rate * received / max(sent, 1),
-            "latency_ms_p50": float(np.median(latency_ms)) if received else float("nan"),
-            "latency_ms_p99": float(np.percentile(latency_ms, 99)) if received else float("nan"),
+            "latency_ms_p50": float(np.median(latencies)) if received else float("nan"),
+            "latency_ms_p99": float(np.percentile(latencies, 99)) if received else float("nan"),
             "cpu_fraction": {"fleet_observer_node": _cpu_fraction(fleet_before, fleet_after),
                              "feeder": sent_stats["cpu_fraction_of_one_core"],
                              "receiver": ((cpu1.ru_utime - cpu0.ru_utime)

@@ -76,7 +76,8 @@ _RIG_ENV = {k: os.environ[k] for k in DDS_VARIABLES if k in os.environ}
 import numpy as np  # noqa: E402
 from _machine import machine, save_figure  # noqa: E402
 from _ros_bench import plant_outputs, read_proc  # noqa: E402
-from fleet_dds import DELIVERED, Receiver, _cpu_fraction, _feeder_main, _topic  # noqa: E402
+from fleet_dds import (DELIVERED, Receiver, _cpu_fraction, _feeder_main,  # noqa: E402
+                       _topic, latency_ms, periods_per_s)
 from two_host import (BenchError, TwoHost, checked_machine, cleanup_stale,  # noqa: E402
                       executable, run, run_in_rig)
 
@@ -229,17 +230,11 @@ def _send(host: TwoHost, name: str, command: str, close: bool = False) -> None:
                          + host.log_tail(name)) from None
 
 
-def _latency(arrival: np.ndarray, table: np.ndarray) -> np.ndarray:
-    """Latency (ms) of every estimate that came: ``arrival`` (plants, periods) ns."""
-    got = arrival[:, 1:] != 0
-    return (arrival[:, 1:] - table[None, 1:])[got] / 1e6
-
-
 def _figures(arrival: np.ndarray, table: np.ndarray, rate_hz: float, send_rate_per_plant: float,
              periods: int) -> dict:
     """Offered, sent, estimated per second, delivered, latency of a group of plants."""
     plants = arrival.shape[0]
-    lat = _latency(arrival, table)
+    lat = latency_ms(arrival, table)
     sent = plants * (periods - 1)
     delivered = lat.size / max(sent, 1)
     q = np.percentile(lat, np.arange(101)) if lat.size else np.full(101, np.nan)
@@ -337,9 +332,8 @@ def measure(host: TwoHost, plants: int, shards: int, args, config: Path, work: P
     received = json.loads((work / "receiver.json").read_text())
     table = np.array(table)
 
-    # The rate the feeder kept, from the starts of its first and last periods.
-    span_s = (table[-1] - table[1]) * 1e-9
-    per_plant_rate = (periods - 2) / span_s if span_s > 0 else float("nan")
+    # The rate the feeder kept, per plant.
+    per_plant_rate = periods_per_s(table)
     total = _figures(arrival, table, args.rate, per_plant_rate, periods)
     graph = received["graph"]
     rows = []
