@@ -51,7 +51,6 @@ Run: ``python -m experiments.riccati_v2 --records DIR --output DIR [--configs ..
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 from pathlib import Path
@@ -67,12 +66,13 @@ from nn_smo_ros.core.choices import CALIBRATION_RECURSIONS, RECURSIONS
 from nn_smo_ros.core.riccati import RiccatiObservers
 from nn_smo_ros.core.riccati_training import (CALIBRATION_RECURSION, EVALUATIONS, SmcStart,
                                               calibration_recursions, keeps_calibration,
-                                              pick_calibration,
                                               likelihood_guard, likelihood_objective,
                                               measurements_noisy, objective,
-                                              output_noise_share, validation_nll)
+                                              output_noise_share, pick_calibration,
+                                              validation_nll)
 from nn_smo_ros.core.riccati_training import train_design as core_train_design
 from nn_smo_ros.core.training import TrainingData
+from nn_smo_ros.results_file import dump_json, load_json
 
 from experiments.bar_v2 import baseline_config, run_variant, score_sets, scoring_config, verdict
 from experiments.conditions_v2 import (CONFIGS, QUICK, VARIANT_BY_NAME, VARIANTS, Conditions,
@@ -261,7 +261,7 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
     if not path.is_file():
         raise SystemExit(f"{name} / {variant}: no bar record at {path}; run "
                          "experiments.results_v2 first (with the same sizes)")
-    record = json.loads(path.read_text())
+    record = load_json(path)
     cfg = load_config(config_path(name))
     nominal = make_conditions(name, VARIANTS[0], sizes, cfg=cfg)
     conditions = nominal if variant == VARIANTS[0].name else make_conditions(
@@ -424,7 +424,7 @@ def report(results: List[Dict[str, Any]], records: Path) -> str:
              "cal, S cal: every baseline tuned again on it).", ""]
     lines += _kept_summary(results, records)
     for r in results:
-        record = json.loads(record_path(records, r["config"], r["variant"]).read_text())
+        record = load_json(record_path(records, r["config"], r["variant"]))
         calibrated = dict(record, methods=r["calibrated_bar"]["methods"])
         truth = r["truth_coefficients"]
         learned = r["calibrated_bar"]["coefficients"]
@@ -478,7 +478,7 @@ def _through(args: argparse.Namespace, cell: Optional[Dict[str, Any]] = None):
 
 def _check_done(args: argparse.Namespace, name: str, variant: str, path: Path) -> None:
     """Refuse a saved cell at ``path`` of another recursion or calibration than this run's."""
-    saved = json.loads(path.read_text())
+    saved = load_json(path)
     done, done_cal = recursions_of(saved)
     picked = saved.get("calibration_selection", {}).get("val_loss", [done_cal])
     through = _through(args, saved)
@@ -492,7 +492,7 @@ def _check_done(args: argparse.Namespace, name: str, variant: str, path: Path) -
 def _saved_part(args: argparse.Namespace, name: str, variant: str, part: Path,
                 recursion: str) -> Dict[str, Any]:
     """Return a saved calibration's cell, refused where it is not this run's."""
-    cell = json.loads(part.read_text())
+    cell = load_json(part)
     if args.calibration != "auto" and cell.get("calibration_objective") != args.calibration:
         raise SystemExit(f"{name} / {variant}: {part} calibrated on "
                          f"'{cell.get('calibration_objective')}', this run on "
@@ -529,7 +529,7 @@ def run_calibrations(args: argparse.Namespace, name: str, variant: str, path: Pa
                            calibration=args.calibration, recursion=args.recursion,
                            calibration_recursion=r)
         if len(through) > 1:
-            part.write_text(json.dumps(cells[r], default=float) + "\n")
+            dump_json(cells[r], part)
         print(f"{name} / {variant} calibrated through {r}: {cells[r]['seconds']:.0f} s",
               flush=True)
     return select_calibration(cells) if len(cells) > 1 else next(iter(cells.values()))
@@ -584,9 +584,9 @@ def main(argv: Optional[List[str]] = None) -> int:
             if saved is not None and not saved.is_file():
                 raise SystemExit(f"{name} / {variant}: --reuse has no {saved}")
             result = run_calibrations(args, name, variant, path,
-                                      None if saved is None else json.loads(saved.read_text()))
-            path.write_text(json.dumps(result, default=float) + "\n")
-    results = [json.loads((args.output / f"{c}__{v}.json").read_text()) for c, v in tasks
+                                      None if saved is None else load_json(saved))
+            dump_json(result, path)
+    results = [load_json(args.output / f"{c}__{v}.json") for c, v in tasks
                if (args.output / f"{c}__{v}.json").is_file()]
     (args.output / "riccati_v2.md").write_text(report(results, args.records))
     print(f"wrote {args.output / 'riccati_v2.md'} ({len(results)} of {len(tasks)} cells)")

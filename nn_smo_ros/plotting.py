@@ -42,11 +42,10 @@ def _drawable(values: np.ndarray, limit: float = 1e12) -> np.ndarray:
     return np.where(np.isfinite(values) & (np.abs(values) < limit), values, np.nan)
 
 
-#: The figures' resolution (dots per inch) and palette, for every figure the tools draw (the
-#: benchmarks' included): an 8 × 4 in figure is 640 × 320 pixels, its
-#: legend's 7-point text still legible; the lines' dozen colours and their anti-aliased
-#: edges fit 64 colours. Against 110 dpi and 256 colours, the reproduction's figures are
-#: 0.58 of the size.
+#: The figures' resolution (dots per inch) and palette, for every figure the tools draw,
+#: the benchmarks' included: an 8 × 4 in figure is 640 × 320 pixels, its legend's 7-point
+#: text still legible; the lines' dozen colours and their anti-aliased edges fit 64
+#: colours. Against 110 dpi and 256 colours, the reproduction's figures are 0.58 of the size.
 FIGURE_DPI, FIGURE_COLOURS = 80, 64
 
 

@@ -494,7 +494,8 @@ def calibration_recursions(recursion: str, calibration_recursion: str,
     2.9× the Jacobian's RMSE (1.86e−4 against 6.51e−5); there the Jacobian's is kept.
     """
     if calibration_recursion == "auto":
-        return tuple(dict.fromkeys(("jacobian", recursion if likelihood else "jacobian")))
+        return ("jacobian",) if recursion == "jacobian" or not likelihood \
+            else ("jacobian", recursion)
     if calibration_recursion not in RECURSIONS:
         raise ValueError(f"calibration_recursion '{calibration_recursion}': expected one of "
                          f"{list(CALIBRATION_RECURSIONS)}")
