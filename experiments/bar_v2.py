@@ -44,8 +44,10 @@ import torch
 from nn_smo_ros.config import Config
 from nn_smo_ros.core.baselines import (ExtendedKalmanFilter, FilterSettings,
                                        UnscentedKalmanFilter, high_gain_settings)
+from nn_smo_ros.core.choices import FILTER_MODES
 from nn_smo_ros.core.metrics import Headline
 from nn_smo_ros.core.observer import Observer
+from nn_smo_ros.core.riccati import RiccatiObservers
 from nn_smo_ros.core.riccati_training import ahead_steps
 from nn_smo_ros.core.scorecard import output_prediction_errors
 from nn_smo_ros.evaluation import TestSet, diverged_runs, make_estimator, score_estimate
@@ -213,13 +215,47 @@ def scoring_config(cfg: Config, conditions: Conditions) -> Config:
     return cfg.with_overrides({"evaluation.transient": conditions.transient})
 
 
+class FilteredEstimate:
+    """A Riccati observer reporting ``x̂(k|k)`` at index ``k`` (the last as predicted)."""
+
+    def __init__(self, observer: RiccatiObservers) -> None:
+        self.observer = observer
+
+    def rollout(self, t, u, y, xhat0):
+        out = self.observer.rollout(t, u, y, xhat0)
+        out.xhat = torch.cat([out.filtered, out.xhat[:, -1:]], dim=1)
+        return out
+
+
+def score_ours(cfg: Config, conditions: Conditions, gain_network: torch.nn.Module,
+               model_sha256: Optional[str] = None) -> Dict[str, Any]:
+    """
+    Score the shipped model on every test set, run as its configuration runs it.
+
+    ``sets`` is the estimate at each stamp before that measurement, ``x̂(k|k−1)`` (every
+    baseline's information set). A filter mode (``riccati``) also gets ``sets_filtered``,
+    its published ``x̂(k|k)``. ``model_sha256`` marks which model file was scored.
+    """
+    ours_cfg = scoring_config(cfg, conditions)
+    estimator = make_estimator(ours_cfg, cfg.observer.mode, {}, gain_network)
+    ours = {"mode": cfg.observer.mode, "model": cfg.observer.model,
+            "model_sha256": model_sha256, "integrator": cfg.observer.integrator,
+            "sets": score_sets(ours_cfg, estimator, conditions.sets)[0]}
+    if cfg.observer.mode in FILTER_MODES:
+        ours["sets_filtered"] = score_sets(ours_cfg, FilteredEstimate(estimator),
+                                           conditions.sets)[0]
+    return ours
+
+
 def run_variant(cfg: Config, conditions: Conditions, gain_network: Optional[torch.nn.Module],
                 baselines: Sequence[str] = BASELINES, device: str = "cpu",
-                progress: Optional[Callable[[str], None]] = None) -> Dict[str, Any]:
+                progress: Optional[Callable[[str], None]] = None,
+                model_sha256: Optional[str] = None) -> Dict[str, Any]:
     """
     Tune every baseline both ways on one configuration and variant, and score everything.
 
-    The tuning's batched rollouts run on ``device``; the scoring runs on the CPU.
+    The tuning's batched rollouts run on ``device``; the scoring runs on the CPU. Ours is
+    :func:`score_ours` (``model_sha256``: the model file's).
 
     Returns a JSON-able record: the conditions (noise σ, perturbed coefficients, hashes),
     per method and tuning the kept parameters and the scores per test set, and ours.
@@ -246,12 +282,7 @@ def run_variant(cfg: Config, conditions: Conditions, gain_network: Optional[torc
                                       f"{t.seconds:.1f} s, objective {t.objective:.3e}"
                                       for t in tuned))
     if gain_network is not None:
-        ours_cfg = scoring_config(cfg, conditions)
-        record["ours"] = {"mode": cfg.observer.mode, "model": cfg.observer.model,
-                          "integrator": cfg.observer.integrator,
-                          "sets": score_sets(ours_cfg, make_estimator(
-                              ours_cfg, cfg.observer.mode, {}, gain_network),
-                              conditions.sets)[0]}
+        record["ours"] = score_ours(cfg, conditions, gain_network, model_sha256)
     record["seconds"] = time.perf_counter() - start
     return record
 

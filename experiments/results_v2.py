@@ -23,7 +23,9 @@ cell), the records as JSON and a figure; the headline block goes at the top of
 ``<output>/results.md`` (the older tables below it stay as they are).
 
 Resumable: each configuration × variant is saved under ``<output>/v2/records/`` as it
-finishes, and a run started again skips the saved ones (``--fresh`` redoes them). The
+finishes, and a run started again skips the saved ones (``--fresh`` redoes them). A saved
+record whose shipped model file has changed since (its SHA-256) keeps its bar and has the
+shipped model scored again. The
 documented report: ``--output docs``, written only when named; the default output is
 ``./nn_smo_results_v2_output``.
 """
@@ -41,12 +43,14 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import torch
 
 from nn_smo_ros.cli.common import run_main
-from nn_smo_ros.config import load_config
+from nn_smo_ros.config import Config, load_config
 from nn_smo_ros.core.metrics import Headline
-from nn_smo_ros.core.model_file import check_model, load_model
+from nn_smo_ros.core.model_file import (RICCATI_FORMAT, check_model, load_model,
+                                        riccati_gain_from_model, sha256_of)
 
 from experiments.bar_v2 import (HIGH_GAIN_THETAS, KALMAN_P0, KALMAN_Q, KALMAN_R,
-                                TUNINGS, best_baseline, candidates, run_variant, verdict)
+                                TUNINGS, best_baseline, candidates, run_variant, score_ours,
+                                verdict)
 from experiments.conditions_v2 import (CONFIGS, MANIFEST, QUICK, REPO, SEED, TEST_SETS,
                                        TRUTH_SUBSTEPS, VARIANTS, VARIANT_BY_NAME, Sizes,
                                        config_path, make_conditions, output_spread,
@@ -59,6 +63,24 @@ MANIFEST_NAME = f"experiments/{MANIFEST.name}"
 def record_path(records: Path, config: str, variant: str) -> Path:
     """Return where one configuration × variant's record is saved, in folder ``records``."""
     return records / f"{config}__{variant}.json"
+
+
+def shipped_path(cfg: Config) -> Path:
+    """Return the configuration's shipped model file, ``models/<observer.model>``."""
+    return REPO / "models" / cfg.observer.model
+
+
+def shipped_model(cfg: Config) -> torch.nn.Module:
+    """
+    Load the configuration's shipped model, checked against its plant, as it is run.
+
+    A learned Riccati gain's file is returned as its :class:`RiccatiGain` (its constants).
+    """
+    net, metadata = load_model(shipped_path(cfg), cfg.observer.model_sha256)
+    check_model(metadata, cfg.plant, cfg.dt, cfg.observer.integrator)
+    if metadata["format"] == RICCATI_FORMAT:
+        net = riccati_gain_from_model(net, metadata)
+    return net
 
 
 def saved_records(configs: List[str], variants: List[str], sizes: Sizes, records_dir: Path
@@ -99,27 +121,40 @@ def run_all(configs: List[str], variants: List[str], sizes: Sizes, records_dir: 
         paths = {v: record_path(records_dir, name, v) for v in variants}
         mine = {v for k, v in enumerate(variants, start=index) if k % shard[1] == shard[0]}
         index += len(variants)
-        todo = [v for v, p in paths.items() if v in mine and (
-            fresh or not p.is_file() or json.loads(p.read_text()).get("sizes") != sizes.__dict__)]
+        saved = {v: json.loads(p.read_text()) for v, p in paths.items()
+                 if v in mine and not fresh and p.is_file()}
+        saved = {v: r for v, r in saved.items() if r.get("sizes") == sizes.__dict__}
+        sha = sha256_of(shipped_path(cfg))
+        # Saved, and scored this very model file: nothing to do.
+        todo = [v for v in paths if v in mine and not (
+            v in saved and saved[v].get("ours", {}).get("model_sha256") == sha)]
         records[name] = {}
         if todo:
-            net, metadata = load_model(REPO / "models" / cfg.observer.model,
-                                       cfg.observer.model_sha256)
-            check_model(metadata, cfg.plant, cfg.dt, cfg.observer.integrator)
+            net = shipped_model(cfg)
             nominal = make_conditions(name, VARIANTS[0], sizes, cfg=cfg)
             spread = output_spread(nominal.sets["in_domain"])
-            for variant in todo:
-                started = time.perf_counter()
-                conditions = nominal if variant == VARIANTS[0].name else make_conditions(
-                    name, VARIANT_BY_NAME[variant], sizes, spread, cfg)
-                print(f"{name} / {variant}: conditions in {time.perf_counter() - started:.0f} s,"
-                      f" noise σ {conditions.noise_std}", flush=True)
-                record = run_variant(cfg, conditions, net, device=device,
+        for variant in todo:
+            record = saved.get(variant)
+            started = time.perf_counter()
+            conditions = nominal if variant == VARIANTS[0].name else make_conditions(
+                name, VARIANT_BY_NAME[variant], sizes, spread, cfg)
+            print(f"{name} / {variant}: conditions in {time.perf_counter() - started:.0f} s,"
+                  f" noise σ {conditions.noise_std}", flush=True)
+            if record is None:
+                record = run_variant(cfg, conditions, net, device=device, model_sha256=sha,
                                      progress=lambda line: print(line, flush=True))
                 record["sizes"] = sizes.__dict__
-                paths[variant].parent.mkdir(parents=True, exist_ok=True)
-                paths[variant].write_text(json.dumps(record, default=float) + "\n")
-                print(f"{name} / {variant}: {record['seconds']:.0f} s", flush=True)
+            else:
+                # The bar is saved; only the shipped model changed: score it again alone.
+                if record["hashes"] != conditions.hashes():
+                    raise ValueError(f"{paths[variant]}: its test sets' hashes differ from the "
+                                     "conditions made now; run it again with --fresh")
+                record["ours"] = score_ours(cfg, conditions, net, sha)
+                print(f"{name} / {variant}: the shipped model scored again "
+                      f"({cfg.observer.model})", flush=True)
+            paths[variant].parent.mkdir(parents=True, exist_ok=True)
+            paths[variant].write_text(json.dumps(record, default=float) + "\n")
+            print(f"{name} / {variant}: {record['seconds']:.0f} s", flush=True)
         if shard[1] == 1:
             for variant, path in paths.items():
                 records[name][variant] = json.loads(path.read_text())
@@ -263,18 +298,25 @@ def config_tables(by_variant: Dict[str, Dict[str, Any]]) -> List[str]:
     def entry(record, method, tuning):
         return record["methods"].get(method, {}).get(tuning)
 
+    # A filter mode publishes x̂(k|k) as well: its own column, beside the bar's x̂(k|k−1).
+    filtered = any("sets_filtered" in r["ours"] for r in by_variant.values())
+    ours_heads = "**ours** | ours, filtered" if filtered else "**ours**"
     lines = [f"Ours: the shipped model, run in mode {', '.join(f'`{m}`' for m in modes)}. "
              "RMSE after the transient · median settling (s) · diverged runs; (O) tuned on "
-             "the true states (oracle), (S) on the measurements only (state-free).", "",
-             f"| variant | set | **ours** | {' | '.join(heads)} |",
-             "|---|---|---|" + "---|" * len(columns)]
+             "the true states (oracle), (S) on the measurements only (state-free)."
+             + (" *ours* is the estimate x̂(k|k−1) at each stamp, the information set of "
+                "every baseline, on which the verdicts rest; *ours, filtered* is the "
+                "x̂(k|k) the node publishes." if filtered else ""), "",
+             f"| variant | set | {ours_heads} | {' | '.join(heads)} |",
+             "|---|---|---|" + "---|" * (len(columns) + filtered)]
     for variant, record in by_variant.items():
         for set_name in TEST_SETS:
-            cells = [_headline_cell(e["sets"][set_name]) if (e := entry(record, m, t)) else "—"
-                     for m, t in columns]
-            lines.append(f"| {variant} | {set_name} | "
-                         f"{_headline_cell(record['ours']['sets'][set_name])} | "
-                         f"{' | '.join(cells)} |")
+            ours = [record["ours"]["sets"]] + (
+                [record["ours"].get("sets_filtered")] if filtered else [])
+            cells = [_headline_cell(sets[set_name]) if sets else "—" for sets in ours] + [
+                _headline_cell(e["sets"][set_name]) if (e := entry(record, m, t)) else "—"
+                for m, t in columns]
+            lines.append(f"| {variant} | {set_name} | {' | '.join(cells)} |")
     lines += ["", "Tuned parameters:", "", f"| variant | {' | '.join(heads)} |",
               "|---|" + "---|" * len(columns)]
     for variant, record in by_variant.items():

@@ -56,14 +56,11 @@ import time
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
-import torch
-
 from nn_smo_ros.cli.common import run_main
 from nn_smo_ros.config import Config, load_config
 from nn_smo_ros.core.baselines import FilterSettings
 from nn_smo_ros.core.choices import CALIBRATION_OBJECTIVES as CORE_CALIBRATION_OBJECTIVES
 from nn_smo_ros.core.choices import CALIBRATION_RECURSIONS, RECURSIONS
-from nn_smo_ros.core.riccati import RiccatiObservers
 from nn_smo_ros.core.riccati_training import (CALIBRATION_RECURSION, EVALUATIONS, SmcStart,
                                               calibration_recursions, keeps_calibration,
                                               likelihood_guard, likelihood_objective,
@@ -74,7 +71,8 @@ from nn_smo_ros.core.riccati_training import train_design as core_train_design
 from nn_smo_ros.core.training import TrainingData
 from nn_smo_ros.results_file import dump_json, load_json
 
-from experiments.bar_v2 import baseline_config, run_variant, score_sets, scoring_config, verdict
+from experiments.bar_v2 import (FilteredEstimate, baseline_config, run_variant, score_sets,
+                                scoring_config, verdict)
 from experiments.conditions_v2 import (CONFIGS, QUICK, VARIANT_BY_NAME, VARIANTS, Conditions,
                                        Sizes, config_path, make_conditions, output_spread)
 from experiments.results_v2 import bar_cell, cell, record_path
@@ -113,18 +111,6 @@ DESIGNS = {"riccati_smc_cal": (True, True), "riccati_cal": (False, True),
            "riccati_smc": (True, False)}
 #: The design whose calibrated coefficients the tune stage takes.
 CALIBRATION = "riccati_cal"
-
-
-class _Filtered:
-    """The same observer, reporting ``x̂(k|k)`` at index ``k`` (the last as predicted)."""
-
-    def __init__(self, observer: RiccatiObservers) -> None:
-        self.observer = observer
-
-    def rollout(self, t, u, y, xhat0):
-        out = self.observer.rollout(t, u, y, xhat0)
-        out.xhat = torch.cat([out.filtered, out.xhat[:, -1:]], dim=1)
-        return out
 
 
 #: Objectives of the calibrating designs (the core's ``training.calibration_objective``):
@@ -354,7 +340,8 @@ def run_one(name: str, variant: str, records: Path, seeds: int = SEEDS,
                 design[form] = {"sets": sets}
         else:
             observer = observers[label]
-            for form, estimator in (("predicted", observer), ("filtered", _Filtered(observer))):
+            for form, estimator in (("predicted", observer),
+                                    ("filtered", FilteredEstimate(observer))):
                 design[form] = {"sets": score_sets(base_cfg, estimator, conditions.sets)[0]}
         for form in ("predicted", "filtered"):
             judged = dict(record, ours={"sets": design[form]["sets"]})

@@ -51,10 +51,12 @@ import torch
 from .config import Config
 from .core.baselines import (ExtendedKalmanFilter, FilterSettings, UnscentedKalmanFilter,
                              high_gain_settings)
+from .core.choices import RICCATI_MODE
 from .core.metrics import Headline, estimation_metrics
 from .core.observer import Observer
+from .core.riccati import RiccatiGain
 from .core.simulation import Trajectories, sample_box
-from .experiment import DTYPE, initial_conditions, simulate_measurements
+from .experiment import DTYPE, initial_conditions, observer_for, simulate_measurements
 
 #: Methods compared: the paper's observer, its two ablations and the classical baselines.
 METHODS = ("nn_smc", "nn", "smc", "luenberger", "high_gain", "ekf", "ukf")
@@ -215,8 +217,19 @@ def candidates(cfg: Config, method: str, budget: int = BUDGET, seed: int = 0) ->
 
 def make_estimator(cfg: Config, method: str, params: Dict[str, Any],
                    gain_network: Optional[torch.nn.Module] = None):
-    """Make an object with ``rollout(t, u, y, xhat0)`` for ``method`` with ``params``."""
+    """
+    Make an object with ``rollout(t, u, y, xhat0)`` for ``method`` with ``params``.
+
+    ``riccati`` (observer.mode riccati) runs a learned Riccati gain, ``gain_network`` a
+    :class:`.core.riccati.RiccatiGain`, with its own constants (``params`` unused).
+    """
     plant, dt, integrator = cfg.plant, cfg.dt, cfg.observer.integrator
+    if method == RICCATI_MODE:
+        if not isinstance(gain_network, RiccatiGain):
+            raise ValueError(f"method '{method}' needs a learned Riccati gain (a model file "
+                             f"nn_smo_train --set training.design=riccati wrote), got "
+                             f"{type(gain_network).__name__}")
+        return observer_for(cfg, gain_network)
     if method in ("nn_smc", "nn"):
         if gain_network is None:
             raise ValueError(f"method '{method}' needs a trained gain network")

@@ -167,6 +167,17 @@ def test_a_configuration_table_has_a_cell_per_method_and_tuning_and_the_paramete
                                     for line in others[:3])
     assert others[0].endswith("| 2.000e-03 · 3.00 · 1 | — | — |")
     assert others[3] == "| noise_1pct | q = 0.0001, r = 0.01 | q = 0.0001, r = 0.01 | — | — |"
+    # A filter mode's published x̂(k|k) gets a column of its own beside the bar's x̂(k|k−1).
+    filtered = _record((1.2e-3, 0.2), {})["ours"]["sets"]
+    record["ours"] = {**record["ours"], "mode": "riccati", "sets_filtered": filtered}
+    lines = results_v2.config_tables({"nominal": record, "noise_1pct": other})
+    assert "| variant | set | **ours** | ours, filtered | ekf (O) | ekf (S) | high_gain (O) |" \
+        " high_gain (S) |" in lines
+    rows = [line for line in lines if line.startswith("| nominal |")]
+    assert rows[0].startswith("| nominal | in_domain | 1.500e-03 · 0.25 · 0 | "
+                              "1.200e-03 · 0.20 · 0 | 2.000e-03 · 3.00 · 1 |")
+    others = [line for line in lines if line.startswith("| noise_1pct |")]
+    assert others[0].split(" | ")[3] == "—"  # that variant's model published no filtered
 
 
 def test_the_kalman_grids_and_high_gain_meet_the_expert_budget():
@@ -208,6 +219,21 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     assert "conditions in" not in capsys.readouterr().out
     again = (tmp_path / "results.md").read_text()
     assert again.count(results_v2.BEGIN) == 1 and again.endswith(older)
+    # A record of another model file: its bar is kept, the shipped model scored again.
+    stale = json.loads(records[1].read_text())
+    assert len(stale["ours"]["model_sha256"]) == 64
+    kept_bar = stale["methods"]
+    stale["ours"] = {**stale["ours"], "model_sha256": "another model",
+                     "sets": {s: {} for s in conditions_v2.TEST_SETS}}
+    records[1].write_text(json.dumps(stale))
+    assert results_v2.main(argv) == 0
+    log = capsys.readouterr().out
+    assert log.count("conditions in") == 1 and "candidates in" not in log
+    assert "reverse_duffing / nominal: the shipped model scored again" in log
+    rescored = json.loads(records[1].read_text())
+    assert rescored["methods"] == kept_bar
+    assert rescored["ours"]["model_sha256"] == record["ours"]["model_sha256"]
+    assert math.isfinite(rescored["ours"]["sets"]["in_domain"]["rmse_after_transient"])
     # The learned Riccati gain on the same records: trained, scored both ways, judged.
     from experiments import riccati_v2
     from nn_smo_ros.core.riccati_training import (NOISY_SHARE, keeps_calibration,
