@@ -29,10 +29,13 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml", "LICENSE"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
-        # Each model with its documented held-out evaluation (<model>_eval.json).
+        # Each model with its documented held-out evaluation (<model>_eval.json): the
+        # learned Riccati gains the configurations run (observer.mode riccati).
         (f"share/{PACKAGE}/models", sorted(glob("models/*.pt") + glob("models/*_eval.json"))),
-        (f"share/{PACKAGE}/models/paper",
-         sorted(glob("models/paper/*.pt") + glob("models/paper/*_eval.json"))),
+        # The gain networks (observer.mode nn / nn_smc) and the paper's set-up.
+        *((f"share/{PACKAGE}/models/{folder}",
+           sorted(glob(f"models/{folder}/*.pt") + glob(f"models/{folder}/*_eval.json")))
+          for folder in ("gain_network", "paper")),
         (f"share/{PACKAGE}/launch", sorted(glob("launch/*.py"))),
     ],
     python_requires=">=3.10",

@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""What every benchmark records about where it ran, and how it saves a figure."""
+"""What every benchmark records about where it ran, how it saves a figure, what it runs."""
 from __future__ import annotations
 
 import os
@@ -80,3 +80,20 @@ def save_figure(fig, ax, path: Path, title: str) -> Path:
     write_png(fig, path)
     plt.close(fig)
     return path
+
+
+def shipped_gain_network(config: Path):
+    """
+    Return a configuration run with its shipped gain network, and that network.
+
+    The configurations run the learned Riccati gain (``models/<observer.model>``); their
+    gain networks are ``models/gain_network/<observer.model>``, run as they were trained
+    (their mode, SMC gains and integrator). Returns ``(Config, module)``.
+    """
+    from nn_smo_ros.config import load_config
+    from nn_smo_ros.core.model_file import load_model, trained_settings
+    cfg = load_config(config)
+    name = Path(cfg.observer.model).name  # the tanks' configurations name gain_network/ already
+    path = Path(__file__).resolve().parent.parent / "models" / "gain_network" / name
+    module, metadata = load_model(path)
+    return cfg.with_overrides({**trained_settings(metadata), "observer.model": str(path)}), module

@@ -52,7 +52,7 @@ ENV = ros_environment()  # before rclpy starts (loopback, this run's own domain)
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
-from _machine import machine, save_figure  # noqa: E402
+from _machine import machine, save_figure, shipped_gain_network  # noqa: E402
 
 from nn_smo_ros.results_file import dump_json  # noqa: E402
 
@@ -67,16 +67,15 @@ def _stats(samples_us):
 
 
 def bench(n_plants: int, ticks: int) -> dict:
-    from nn_smo_ros.config import load_config
     from nn_smo_ros.core import InputSignal, Observer, simulate
     from nn_smo_ros.core.fleet import FleetObserver
-    from nn_smo_ros.core.model_file import load_model
     from nn_smo_ros.core.online import OnlineObserver
     from nn_smo_ros.nodes.messages import from_joint_state, to_joint_state
 
-    cfg = load_config(REPO / "config" / "sin_cos_oscillator.yaml")
+    # The gain network (mode nn): the fleet's figures are its, measured before the learned
+    # Riccati gain became the configurations' default.
+    cfg, module = shipped_gain_network(REPO / "config" / "sin_cos_oscillator.yaml")
     plant = cfg.plant
-    module, _ = load_model(REPO / "models" / cfg.observer.model)
     observer = Observer(plant, cfg.observer_settings(), module)
     dt = cfg.dt
     lo, hi = (torch.tensor(v, dtype=torch.float64) for v in plant.x0_range)

@@ -62,7 +62,9 @@ def run_system(variant, trajectories: int):
     base = variant_config(variant, "fine_truth")
     rung = chosen_rung(load_records(REPO / "docs/ablation", variant))["rung"]
     cfg = rung_config(base, rung)
-    module, _ = load_model(resolve_share_file(shipped.observer.model, "models"))
+    # The configuration's gain network (the kept rung; its own model is the Riccati gain).
+    name = Path(shipped.observer.model).name
+    module, _ = load_model(resolve_share_file(f"gain_network/{name}", "models"))
     params = load_json(model_baselines_path(REPO / "docs/ablation", variant, "rk4"))["params"]
     sets = ablation_sets(base, trajectories, 20)
     rows, envelopes = [], {}

@@ -56,7 +56,7 @@ from pathlib import Path
 import nn_smo_ros.nodes  # noqa: F401  (first: one BLAS thread, as in the nodes)
 import numpy as np
 import torch
-from _machine import machine
+from _machine import machine, shipped_gain_network
 
 from nn_smo_ros.results_file import dump_json
 
@@ -81,16 +81,13 @@ def _time(fn, ticks: int, warmup: int = 200):
 
 
 def bench_config(config: Path, ticks: int) -> dict:
-    from nn_smo_ros.config import load_config
     from nn_smo_ros.core.fast_path import NumpyObserver, fast_observer
-    from nn_smo_ros.core.model_file import load_model
     from nn_smo_ros.core.observer import Observer
     from nn_smo_ros.core.online import OnlineObserver
     from nn_smo_ros.nodes.messages import from_joint_state, to_joint_state
 
-    cfg = load_config(config)
+    cfg, module = shipped_gain_network(config)  # models/gain_network, run as trained
     plant = cfg.plant
-    module, _ = load_model(REPO / "models" / cfg.observer.model)
     observer = Observer(plant, cfg.observer_settings(), module)
     dt = cfg.dt
     xhat = torch.tensor([cfg.xhat0], dtype=torch.float64)
@@ -134,7 +131,7 @@ def bench_config(config: Path, ticks: int) -> dict:
             out.position = np.asarray(vals, dtype=np.float64).reshape(-1).tolist()
     results["with_messages"] = _time(node_path, ticks)
     riccati_backend = _bench_riccati(cfg, ticks, results)
-    return {"config": config.name, "model": cfg.observer.model,
+    return {"config": config.name, "model": Path(cfg.observer.model).name,
             "features": list(module.features), "riccati_backend": riccati_backend,
             "results": results}
 
@@ -183,7 +180,8 @@ def main() -> int:
     from nn_smo_ros.config import load_config
     configs = [c for c in sorted((REPO / "config").glob("*.yaml"))
                if load_config(c).observer.model
-               and (REPO / "models" / load_config(c).observer.model).is_file()]
+               and (REPO / "models" / "gain_network"
+                    / Path(load_config(c).observer.model).name).is_file()]
     report = {"benchmark": "observer per-tick cost, one thread", "machine": machine(),
               "models": []}
     print(f"{'model':38s} {'path':14s} {'median µs':>10s} {'p99 µs':>10s} {'max µs':>10s}")

@@ -17,8 +17,8 @@ Training cost: wall time per shipped model, and batched-rollout throughput (issu
 
 Two parts, in one run:
 
-* **Shipped models.** Each ``models/*.pt`` records the wall time of the training run that
-  made it (``training.wall_time_s`` in its metadata, measured by ``nn_smo_train`` on this
+* **Shipped gain networks.** Each ``models/gain_network/*.pt`` records the wall time of the
+  run that made it (``training.wall_time_s`` in its metadata, measured by ``nn_smo_train`` on this
   kind of machine), with its budget. ``--retrain NAME ...`` (or ``--retrain all``) trains
   those models again, in this process, with the same configuration and seed, and puts the
   new wall time beside the recorded one (the models in ``models/`` are not touched).
@@ -58,13 +58,14 @@ BATCHES = (1, 4, 16, 64, 256, 1024)
 def shipped_models(retrain) -> list:
     """Return the recorded (and, for names in ``retrain``, re-measured) training wall times."""
     from nn_smo_ros.config import load_config
-    from nn_smo_ros.core.model_file import load_model
+    from nn_smo_ros.core.model_file import load_model, trained_settings
     from nn_smo_ros.experiment import train
 
     configs = {load_config(c).observer.model: c
                for c in sorted((REPO / "config").glob("*.yaml"))}
     rows = []
-    for path in sorted((REPO / "models").glob("*.pt")):
+    # The gain networks' training (the Riccati design's budget is fixed: nn_smo_train's log).
+    for path in sorted((REPO / "models" / "gain_network").glob("*.pt")):
         _, meta = load_model(path)
         tr = meta["training"]
         row = {"model": path.name, "config": configs.get(path.name, Path("?")).name,
@@ -74,7 +75,7 @@ def shipped_models(retrain) -> list:
                "recorded_wall_time_s": round(tr["wall_time_s"], 1), "retrained_wall_time_s": None}
         if path.name in configs and ("all" in retrain or path.name in retrain
                                      or path.stem in retrain):
-            cfg = load_config(configs[path.name])
+            cfg = load_config(configs[path.name], overrides=trained_settings(meta))
             start = time.perf_counter()
             train(cfg, progress=False)
             row["retrained_wall_time_s"] = round(time.perf_counter() - start, 1)

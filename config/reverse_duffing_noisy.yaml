@@ -1,5 +1,8 @@
 # System 7 with measurement noise w ~ N(0, 0.01) (std 0.1 read from variance 0.01).
-# Beyond the paper (issue 6, docs/results.md): rung 'rk4_late_x100' of python -m experiments.ablate, trained on
+# The shipped model, models/reverse_duffing_x1_noisy.pt, is the learned Riccati gain (issue 17, docs/findings.md):
+# observer.mode riccati, trained by nn_smo_train with the settings below (training.design riccati).
+# The gain network (issue 6, docs/results.md), models/gain_network/reverse_duffing_x1_noisy.pt, run with
+# observer.mode nn: rung 'rk4_late_x100' of python -m experiments.ablate, trained on
 # measurements of the finely integrated plant (python -m experiments.ablate --output docs/ablation --systems reverse_duffing_noisy --rungs rk4_late_x100).
 # The paper's own set-up: the 'paper' preset of python -m experiments.reproduce, model models/paper/reverse_duffing_x1_noisy.pt.
 /**:
@@ -17,9 +20,11 @@
       # declared state range, as the nodes do by default.
       estimate_saturation: false
       model: reverse_duffing_x1_noisy.pt
+      mode: riccati
     gain_network:
       features: ["u", "y", "s", "xhat"]
     training:
+      design: riccati
       trajectories: 32
       late_output_weight: 1000.0
       late_start: 5.0

@@ -1,5 +1,8 @@
 # System 1 of the paper: Rössler attractor, y = x2, noise N(0,1)*0.01 (read here as measurement noise; process_noise_std gives the other reading). Paper: train x0=[1,1,1], xhat0=[0,1,2], T=10 s; test x0=[-4,5,4], T=20 s.
-# Beyond the paper (issue 6, docs/results.md): rung 'rk4_high_gain_slow' of python -m experiments.ablate, trained on
+# The shipped model, models/rossler_x2.pt, is the learned Riccati gain (issue 17, docs/findings.md):
+# observer.mode riccati, trained by nn_smo_train with the settings below (training.design riccati).
+# The gain network (issue 6, docs/results.md), models/gain_network/rossler_x2.pt, run with
+# observer.mode nn: rung 'rk4_high_gain_slow' of python -m experiments.ablate, trained on
 # measurements of the finely integrated plant (python -m experiments.ablate --output docs/ablation --systems rossler --rungs rk4_high_gain_slow).
 # The paper's own set-up: the 'paper' preset of python -m experiments.reproduce, model models/paper/rossler_x2.pt.
 /**:
@@ -16,7 +19,7 @@
     observer:
       xhat0: [0.0, 1.0, 2.0]
       model: rossler_x2.pt
-      mode: "nn"
+      mode: riccati
       integrator: "rk4"
     gain_network:
       features: ["u", "y", "s", "xhat"]
@@ -26,6 +29,7 @@
       output_scale: 2.0
       theta_init: 1.0
     training:
+      design: riccati
       horizon: 10.0
       ahead_horizon: 1.0
     evaluation:

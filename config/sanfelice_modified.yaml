@@ -1,5 +1,11 @@
 # System 5: system 4 with the nonlinearity moved to x2, y = x1.
-# Beyond the paper (issue 6, docs/results.md): rung 'rk4_high_gain' of python -m experiments.ablate, trained on
+# The shipped model, models/sanfelice_modified_x1.pt, is the learned Riccati gain (issue 17, docs/findings.md):
+# observer.mode riccati, trained by nn_smo_train with the settings below (training.design riccati) on
+# measurements with output noise, --set simulation.measurement_noise_std=0.06 (1 % of the output's spread,
+# issue 16's noise_1pct): trained without noise, the gain trusts the output fully (R ~ 1e-9) and
+# loses to the gain network at 1 % noise on four of these six plants, by 4-65x (docs/findings.md).
+# The gain network (issue 6, docs/results.md), models/gain_network/sanfelice_modified_x1.pt, run with
+# observer.mode nn: rung 'rk4_high_gain' of python -m experiments.ablate, trained on
 # measurements of the finely integrated plant (python -m experiments.ablate --output docs/ablation --systems sanfelice_modified --rungs rk4_high_gain).
 # The paper's own set-up: the 'paper' preset of python -m experiments.reproduce, model models/paper/sanfelice_modified_x1.pt.
 /**:
@@ -13,6 +19,7 @@
       substeps: 2
     observer:
       model: sanfelice_modified_x1.pt
+      mode: riccati
       # Saturation of the estimate against high-gain peaking (docs/faults.md); a box that
       # holds every state the plant reaches (its test trajectories stay within |x1| < 4.3, |x2| < 2.7).
       estimate_lower: [-6.0, -4.0]
@@ -25,3 +32,5 @@
       output_activation: "tanh"
       output_scale: 2.0
       theta_init: 5.0
+    training:
+      design: riccati

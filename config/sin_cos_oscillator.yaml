@@ -1,5 +1,11 @@
 # System 3 of the paper: x1' = x2 + sin x1, x2' = -x1 + cos x2, y = x1.
-# Beyond the paper (issue 6, docs/results.md): rung 'rk4_high_gain' of python -m experiments.ablate, trained on
+# The shipped model, models/sin_cos_oscillator_x1.pt, is the learned Riccati gain (issue 17, docs/findings.md):
+# observer.mode riccati, trained by nn_smo_train with the settings below (training.design riccati) on
+# measurements with output noise, --set simulation.measurement_noise_std=0.075 (1 % of the output's spread,
+# issue 16's noise_1pct): trained without noise, the gain trusts the output fully (R ~ 1e-9) and
+# loses to the gain network at 1 % noise on four of these six plants, by 4-65x (docs/findings.md).
+# The gain network (issue 6, docs/results.md), models/gain_network/sin_cos_oscillator_x1.pt, run with
+# observer.mode nn: rung 'rk4_high_gain' of python -m experiments.ablate, trained on
 # measurements of the finely integrated plant (python -m experiments.ablate --output docs/ablation --systems sin_cos_oscillator --rungs rk4_high_gain).
 # The paper's own set-up: the 'paper' preset of python -m experiments.reproduce, model models/paper/sin_cos_oscillator_x1.pt.
 # The package's default plant. Used by the nodes (--ros-args --params-file) and the tools.
@@ -13,7 +19,7 @@
       integrator: "rk4"
       substeps: 2
     observer:
-      mode: nn
+      mode: riccati
       k0: 5.0
       alpha: 0.01
       integrator: "rk4"
@@ -32,6 +38,7 @@
       output_scale: 2.0
       theta_init: 5.0
     training:
+      design: riccati
       trajectories: 16
       validation_trajectories: 8
       horizon: 10.0

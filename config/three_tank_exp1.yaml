@@ -1,6 +1,10 @@
 # System 6, experiment 1: three tanks (AMIRA DTS200 parameters), no inflow (u = 0), y = x2. Levels in m, time in s.
+# The shipped model is the gain network, not the learned Riccati gain of the other configurations:
+# trained on these noise-free logs (calibrated, or with the datasheet's coefficients), the Riccati gain
+# peaks to tens of metres and settles in minutes on the held-out conditions (RMSE 24 m against the gain network's 0.013;
+# issue 17, docs/findings.md). Try it with --set training.design=riccati and observer.mode riccati.
 # Beyond the paper (issue 6, docs/results.md): no rung of python -m experiments.ablate scored better on
-# validation than the paper's set-up here, so models/three_tank_x2.pt is the paper's model
+# validation than the paper's set-up here, so models/gain_network/three_tank_x2.pt is the paper's model
 # (models/paper/three_tank_x2.pt, the 'paper' preset of python -m experiments.reproduce).
 /**:
   ros__parameters:
@@ -15,12 +19,13 @@
       kind: zero
     observer:
       xhat0: [0.3, 0.3, 0.3]
-      model: three_tank_x2.pt
+      model: gain_network/three_tank_x2.pt
       mode: nn_smc
       integrator: "euler"
     gain_network:
       features: ["t", "u", "y"]
     training:
+      design: gain_network
       horizon: 150.0
       ahead_horizon: 0.0
     evaluation:

@@ -80,9 +80,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--validation", type=int, default=20,
                         help="conditions per validation set (in and out of the box)")
     parser.add_argument("--ship", action="store_true",
-                        help="copy each system's kept rung to models/ and document its accuracy "
-                             "beside it, models/<model>_eval.json (its configuration file "
-                             "must carry the rung's settings)")
+                        help="copy each system's kept rung to models/gain_network/ and "
+                             "document its accuracy beside it, <model>_eval.json (its "
+                             "configuration file must carry the rung's settings, but for the "
+                             "mode, SMC gains and integrator, which its model file carries)")
     parser.add_argument("--report-only", action="store_true",
                         help="run nothing: write ablation.md from the scored rungs")
     parser.add_argument("--rescore", action="store_true",
@@ -124,7 +125,7 @@ def main_body(argv: Optional[List[str]] = None) -> int:
         if records:
             outcomes.append(outcome(variant, records, comparison, args.output))
             if args.ship:
-                target = ship(variant, outcomes[-1].chosen, Path("models"))
+                target = ship(variant, outcomes[-1].chosen, Path("models") / "gain_network")
                 say(f"{variant.key}: shipped rung '{outcomes[-1].chosen['rung']}' as {target}")
     command = command_line("python -m experiments.ablate", argv)
     # The goal check with the saturation box, where benchmarks/peaking.py has measured it.

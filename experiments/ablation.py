@@ -42,7 +42,7 @@ import numpy as np
 
 from nn_smo_ros.config import Config, ConfigError, load_config, resolve_share_file
 from nn_smo_ros.core.metrics import Headline
-from nn_smo_ros.core.model_file import copy_model, load_model
+from nn_smo_ros.core.model_file import copy_model, load_model, trained_settings
 from nn_smo_ros.evaluation import (TestSet, make_estimator, make_test_sets, outside_box_sample,
                                    plant_bounded_set, run_method)
 from nn_smo_ros.experiment import document_evaluation, evaluate, save_trained, train
@@ -466,13 +466,18 @@ def ship(variant: Variant, record: Dict[str, Any], models_dir: Path) -> Path:
     before anything is written.
     """
     path = resolve_share_file(variant.config, "config")
-    cfg = load_config(path)
+    module, metadata = load_model(Path(record["model"]))
+    # The configurations run the learned Riccati gain; a gain network is run as it was
+    # trained (its mode, SMC gains, integrator: the model file's), the rest as configured.
+    ran = trained_settings(metadata)
+    cfg = load_config(path, overrides=ran)
     # The paper's set-up where the rung keeps it; not its truth (the shipped configurations
     # keep the cheap Euler simulator: see docs/results.md), nor its lack of saturation (a
     # deployment setting of the estimate, measured by benchmarks/peaking.py).
     want = {**{k: v for k, v in PAPER_SETUP.items()
                if not k.startswith(("simulation.", "observer.estimate_"))},
             **rung_settings(variant_config(variant, "fine_truth"), record["rung"])}
+    want = {k: v for k, v in want.items() if k not in ran}
     for key, value in want.items():
         got = cfg[key]
         same = (np.allclose(got, value) if isinstance(value, list) and value
@@ -480,7 +485,6 @@ def ship(variant: Variant, record: Dict[str, Any], models_dir: Path) -> Path:
         if not same:
             raise ConfigError(f"{path}: {key} is {got!r}, but the kept rung "
                               f"'{record['rung']}' was trained with {value!r}")
-    module, metadata = load_model(Path(record["model"]))
     target = copy_model(record["model"], models_dir / Path(cfg.observer.model).name)
     document_evaluation(evaluate(cfg, module, metadata), target)
     return target

@@ -106,8 +106,8 @@ def _batched_estimator(cfg: Config, method: str, params: Sequence[Dict[str, Any]
         gains = [high_gain_settings(plant, c["theta"], dt, "rk4").constant_gain for c in params]
     else:
         gains = [c["gain"] for c in params]
-    settings = cfg.observer_settings()
-    settings.mode, settings.integrator, settings.constant_gain = "constant", "rk4", gains[0]
+    settings = cfg.observer_settings(mode="constant")
+    settings.integrator, settings.constant_gain = "rk4", gains[0]
     observer = Observer(plant, settings)
     observer.constant_gain = torch.tensor(gains, dtype=torch.float64).reshape(
         len(gains), plant.n, plant.m).repeat_interleave(repeat, dim=0)

@@ -99,6 +99,7 @@ VARIANTS = (
 #: integrated with the same Euler step.
 PAPER_SETUP: Dict[str, Any] = {
     "gain_network.features": ["t", "u", "y"], "observer.mode": "nn_smc",
+    "training.design": "gain_network",
     "observer.integrator": "euler",
     "training.weight_penalty": 1e-3, "training.x0_low": [], "training.x0_high": [],
     "training.xhat0_low": [], "training.xhat0_high": [], "training.ahead_horizon": 0.0,

@@ -55,7 +55,8 @@ from typing import Any, Dict, List, Optional, Sequence
 from nn_smo_ros.bag import BagReader
 from nn_smo_ros.cli.common import run_main
 from nn_smo_ros.config import Config, load_config
-from nn_smo_ros.core.model_file import check_model, load_model
+from nn_smo_ros.core.model_file import (RICCATI_FORMAT, check_model, load_model,
+                                        riccati_gain_from_model)
 from nn_smo_ros.experiment import initial_conditions
 from nn_smo_ros.nodes.collector import ros_environment, start_node, stop_node
 from nn_smo_ros.nodes.plant_simulator import SIM_TIME_ORIGIN
@@ -72,9 +73,11 @@ MISMATCH_VARIANTS = tuple(v.name for v in VARIANTS if v.mismatch)
 #: Simulated seconds recorded beyond ``training.horizon``: a recorder whose side of the
 #: discovery lags may miss the first samples, and the trainer needs a whole segment.
 SLACK_S = 1.0
-#: ``--quick``: three bags, a short horizon and a few optimiser steps (checks the pipeline).
+#: ``--quick``: three bags, a short horizon and a few optimiser steps of a gain network, run
+#: in mode nn (checks the pipeline; the learned Riccati gain's own budget is minutes).
 QUICK_TRAINING = {"training.trajectories": 2, "training.validation_trajectories": 1,
-                  "training.horizon": 1.0, "training.adam_steps": 3, "training.lbfgs_steps": 0}
+                  "training.horizon": 1.0, "training.adam_steps": 3, "training.lbfgs_steps": 0,
+                  "training.design": "gain_network", "observer.mode": "nn"}
 
 
 def simulator_arguments(cfg: Config, conditions: Conditions, x0: Sequence[float],
@@ -241,13 +244,18 @@ def run_cell(name: str, variant: str, sizes: Sizes, records: Path, folder: Path,
     trained = time.perf_counter()
     net, metadata = load_model(model)
     check_model(metadata, cfg.plant, cfg.dt, cfg.observer.integrator)
-    scored = run_variant(cfg, conditions, net, baselines=(), device=device)
+    if metadata["format"] == RICCATI_FORMAT:  # the learned Riccati gain: its constants
+        net = riccati_gain_from_model(net, metadata)
+    # Run as trained: the configuration's mode, or the one the overrides set.
+    scored = run_variant(cfg.with_overrides(overrides), conditions, net, baselines=(),
+                         device=device)
     record = {"config": name, "variant": variant, "sizes": sizes.__dict__,
               "hashes": conditions.hashes(), "bars_hashes": bar_record["hashes"],
               "perturbed": conditions.perturbed, "noise_std": conditions.noise_std,
               "bags": len(bags), "training": {**{k: cfg.with_overrides(overrides)[k] for k in (
                   "training.trajectories", "training.validation_trajectories",
-                  "training.horizon", "training.adam_steps", "training.lbfgs_steps")}},
+                  "training.design", "training.horizon", "training.adam_steps",
+                  "training.lbfgs_steps")}},
               "retrained": scored["ours"], "shipped": bar_record["ours"],
               "methods": bar_record["methods"],
               "seconds": {"record": recorded - started, "train": trained - recorded,

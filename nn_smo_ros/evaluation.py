@@ -227,24 +227,21 @@ def make_estimator(cfg: Config, method: str, params: Dict[str, Any],
     if method == RICCATI_MODE:
         if not isinstance(gain_network, RiccatiGain):
             raise ValueError(f"method '{method}' needs a learned Riccati gain (a model file "
-                             f"nn_smo_train --set training.design=riccati wrote), got "
+                             f"nn_smo_train with training.design riccati wrote), got "
                              f"{type(gain_network).__name__}")
         return observer_for(cfg, gain_network)
     if method in ("nn_smc", "nn"):
         if gain_network is None:
             raise ValueError(f"method '{method}' needs a trained gain network")
-        settings = cfg.observer_settings()
-        settings.mode = method
-        return Observer(plant, settings, gain_network)
+        return Observer(plant, cfg.observer_settings(mode=method), gain_network)
     if method == "smc":
-        settings = cfg.observer_settings()
-        settings.mode = "smc"
+        settings = cfg.observer_settings(mode="smc")
         settings.k0, settings.boundary_layer = params["k0"], params["boundary_layer"]
         settings.alpha = params["alpha"]
         return Observer(plant, settings)
     if method == "luenberger":
-        settings = cfg.observer_settings()
-        settings.mode, settings.constant_gain = "constant", list(params["gain"])
+        settings = cfg.observer_settings(mode="constant")
+        settings.constant_gain = list(params["gain"])
         return Observer(plant, settings)
     # Every method gets the observer's saturation of the estimate (Config.estimate_box).
     lower, upper = cfg.estimate_box()

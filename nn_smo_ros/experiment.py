@@ -287,6 +287,20 @@ class TrainedModel:
     metadata: Dict[str, Any]
 
 
+def run_as_trained(cfg: Config, metadata: Optional[Dict[str, Any]]) -> Config:
+    """
+    Return ``cfg`` able to run the model ``metadata`` describes.
+
+    A gain network trained under a filter-mode configuration (``observer.mode: riccati``
+    with ``training.design: gain_network``) runs in the mode it was trained in; anything
+    else is returned as configured.
+    """
+    if (metadata is not None and metadata.get("format") == FORMAT
+            and cfg.observer.mode in FILTER_MODES):
+        return cfg.with_overrides({"observer.mode": metadata["observer"]["mode"]})
+    return cfg
+
+
 def observer_for(cfg: Config, gain: Optional[torch.nn.Module]):
     """
     Return the observer that runs ``gain`` on the configured plant (for evaluations).
@@ -376,9 +390,9 @@ def train(cfg: Config, data: Optional[TrainingData] = None,
     if cfg.training.design == "riccati":
         return train_riccati_gain(cfg, data, validation, progress, data_source)
     net = new_gain_network(cfg, data)
-    settings = cfg.observer_settings()
-    if settings.mode not in ("nn_smc", "nn"):
-        settings.mode = "nn_smc"  # training always concerns the network
+    # Training always concerns the network: in another mode (riccati, say), nn_smc's.
+    settings = cfg.observer_settings(
+        mode=cfg.observer.mode if cfg.observer.mode in ("nn_smc", "nn") else "nn_smc")
     observer = Observer(cfg.plant, settings, net)
     result = train_gain_network(observer, data, cfg.training_settings(), validation, progress)
     metadata = build_metadata(
@@ -420,6 +434,9 @@ def evaluate(cfg: Config, gain_network: Optional[torch.nn.Module], metadata: Opt
     if metadata is not None:
         check_model(metadata, cfg.plant, cfg.dt, cfg.observer.integrator,
                     accept_params=cfg.observer.accept_model_params)
+        if metadata["format"] == RICCATI_FORMAT and not isinstance(gain_network, RiccatiGain):
+            gain_network = riccati_gain_from_model(gain_network, metadata)  # its constants
+        cfg = run_as_trained(cfg, metadata)
     count = count or cfg.evaluation.trajectories
     seed = cfg.evaluation.seed if seed is None else seed
     if x0 is None or xhat0 is None:

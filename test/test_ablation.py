@@ -175,18 +175,20 @@ def test_rungs_are_trained_scored_resumed_reported_and_shipped(tmp_path):
         return Variant("rd", str(path), "rd")
     with pytest.raises(ConfigError, match="gain_network.features"):
         ship(config(["t", "y"], "nn"), records[2], tmp_path / "shipped")
-    with pytest.raises(ConfigError, match="observer.mode"):
-        ship(config(["u", "y", "s", "xhat"], "nn_smc"), records[2], tmp_path / "shipped")
-    with pytest.raises(ConfigError, match="observer.integrator"):  # RK4 by default
-        ship(config(["u", "y", "s", "xhat"], "nn", integrator=None), records[2],
-             tmp_path / "shipped")
     with pytest.raises(ConfigError, match="training.ahead_horizon"):
         ship(config(["u", "y", "s", "xhat"], "nn", 0.0), records[2], tmp_path / "shipped")
     assert not (tmp_path / "shipped").exists()
-    target = ship(config(["u", "y", "s", "xhat"], "nn"), records[2], tmp_path / "shipped")
+    # The mode, SMC gains and integrator travel in the model file: a configuration that runs
+    # the learned Riccati gain on RK4 (as the shipped ones do) ships the gain network as it
+    # was trained, and documents it so.
+    target = ship(config(["u", "y", "s", "xhat"], "riccati", integrator="rk4"), records[2],
+                  tmp_path / "shipped")
     assert target.read_bytes() == trained.read_bytes()
     doc = json.loads((tmp_path / "shipped" / "reverse_duffing_x1_eval.json").read_text())
     assert doc["metrics"]["trajectories"] == 50 and "rmse_after_transient" in doc["headline"]
+    as_trained = ship(config(["u", "y", "s", "xhat"], "nn"), records[2], tmp_path / "again")
+    assert json.loads((tmp_path / "again" / "reverse_duffing_x1_eval.json").read_text()) == doc
+    assert as_trained.read_bytes() == trained.read_bytes()
 
 
 def test_the_goal_check_with_the_saturation_box_reads_the_peaking_benchmark():

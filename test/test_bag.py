@@ -41,7 +41,10 @@ REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
 SYSTEM3 = load_config(REPO / "config" / "sin_cos_oscillator.yaml")
 TANKS = load_config(REPO / "config" / "three_tank_exp2.yaml")
-TINY = ["--set", "training.adam_steps=3", "--set", "training.lbfgs_steps=0",
+# A gain network (mode nn): the Riccati design's own budget is minutes, these are seconds.
+TINY = ["--set", "training.design=gain_network", "--set", "observer.mode=nn",
+        "--set", "training.adam_steps=3",
+        "--set", "training.lbfgs_steps=0",
         "--set", "training.horizon=2.0", "--quiet"]
 
 
@@ -358,8 +361,8 @@ def test_the_bag_scorecard_ranks_observers_as_their_true_errors_do(tmp_path):
     """
     Check ``nn_smo_evaluate --bag``: scores from the measurements alone, checked on the truth.
 
-    A noisy recording (σ = 0.05 on y) of system 3 with its true state: the shipped model
-    (trained without noise) and an EKF tuned from the bag's measurements alone. The
+    A noisy recording (σ = 0.05 on y) of system 3 with its true state: the shipped gain
+    network (trained without noise) and an EKF tuned from the bag's measurements alone. The
     scorecard's prediction error must order them as their true state errors do, and a
     bag without the true state is scored all the same.
     """
@@ -368,10 +371,11 @@ def test_the_bag_scorecard_ranks_observers_as_their_true_errors_do(tmp_path):
     topics = simulated_topics(noisy, [0.8, -0.5], horizon=15.0, seed=4)
     bag = write_rosbags_bag(tmp_path / "noisy", topics)
     card_path = tmp_path / "card.json"
-    r = subprocess.run([str(BIN / "nn_smo_evaluate"), "--config",
-                        str(REPO / "config/sin_cos_oscillator.yaml"), "--bag", str(bag),
-                        "--figures", str(tmp_path / "fig"), "--json", str(card_path)],
-                       capture_output=True, text=True, timeout=300)
+    evaluate = [str(BIN / "nn_smo_evaluate"), "--config",
+                str(REPO / "config/sin_cos_oscillator.yaml"), "--bag", str(bag)]
+    r = subprocess.run([*evaluate, "--model", "gain_network/sin_cos_oscillator_x1.pt",
+                        "--set", "observer.mode=nn", "--figures", str(tmp_path / "fig"),
+                        "--json", str(card_path)], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert "| observer (nn) |" in r.stdout and "| EKF, tuned from the bag alone |" in r.stdout
     cards = json.loads(card_path.read_text())
@@ -380,7 +384,7 @@ def test_the_bag_scorecard_ranks_observers_as_their_true_errors_do(tmp_path):
         assert c["prediction_steps"] == 20 and 0.04 < c["innovation_rms"] < 1.0, c
         assert abs(c["innovation_mean"][0]) < 0.02 and c["true_rmse"] is not None, c
     observer, ekf = cards
-    assert observer["nis"] is None  # an observer has no covariance to normalise by
+    assert observer["nis"] is None  # a gain network has no covariance to normalise by
     # The EKF tuned from the bag alone: NIS_k = e_k² / S_k with S_k >= r, so its mean is at
     # most the innovations' mean square over r; the band lies about m = 1.
     nis = ekf["nis"]
@@ -391,6 +395,14 @@ def test_the_bag_scorecard_ranks_observers_as_their_true_errors_do(tmp_path):
     by_truth = sorted(cards, key=lambda c: c["true_rmse"])
     assert [c["name"] for c in by_prediction] == [c["name"] for c in by_truth], cards
     assert (tmp_path / "fig" / "sin_cos_oscillator_x1_scorecard.png").stat().st_size > 2500
+    # The shipped learned Riccati gain carries a covariance too. Trained on noisier outputs
+    # (σ = 0.075) than this bag's 0.05, it expects larger innovations than it meets: its
+    # NIS lies below the band, and the scorecard says so.
+    r = subprocess.run([*evaluate, "--figures", str(tmp_path / "fig_riccati"), "--json",
+                        str(card_path)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and "| observer (riccati) |" in r.stdout, r.stderr
+    riccati = json.loads(card_path.read_text())[0]
+    assert 0 < riccati["nis"]["mean"] < riccati["nis"]["band_low"], riccati
     del topics["/true_state"]
     bare = write_rosbags_bag(tmp_path / "bare", topics)
     r = subprocess.run([str(BIN / "nn_smo_evaluate"), "--config",

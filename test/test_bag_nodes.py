@@ -279,6 +279,9 @@ def test_record_retrain_replay_converges(ros, tmp_path):
     model = tmp_path / "retrained.pt"
     r = subprocess.run([str(BIN / "nn_smo_train"), "--config", str(CONFIG), "--bag", str(bag_a),
                         "--output", str(model), "--figures", str(tmp_path / "fig"), "--quiet",
+                        # a gain network (run in mode nn below): seconds, where the
+                        # Riccati design's budget is minutes (tested from bags in test_bag)
+                        "--set", "training.design=gain_network",
                         "--set", "training.adam_steps=30", "--set", "training.lbfgs_steps=2",
                         # 5 s segments: training costs as the segment's length, not their
                         # number (the batch is nearly free), half of the configured 10 s
@@ -309,7 +312,7 @@ def test_record_retrain_replay_converges(ros, tmp_path):
     # keeps the estimates it has not acknowledged yet instead of overwriting them. Ready
     # as the observer itself sees it: subscribed, and this test's reader matched.
     _, diag = ros.start_observer(*common, "-p", f"observer.model:={_q(str(model))}",
-                                 "-p", "qos.depth:=4000")
+                                 "-p", "observer.mode:=nn", "-p", "qos.depth:=4000")
     # Recorded at 5x real time: 0.25x plays it at 1.25x (125 measurements/s). This test's
     # node still subscribes to /measured_output (from step 1): the player must wait for
     # the observer as the second subscriber there.

@@ -22,7 +22,10 @@ from pathlib import Path
 import pytest
 
 BIN = Path(sys.executable).parent
-TINY = ["--set", "training.adam_steps=3", "--set", "training.lbfgs_steps=1",
+# A gain network (mode nn): the Riccati design's own budget is minutes, these are seconds.
+TINY = ["--set", "training.design=gain_network", "--set", "observer.mode=nn",
+        "--set", "training.adam_steps=3",
+        "--set", "training.lbfgs_steps=1",
         "--set", "training.trajectories=2", "--set", "training.validation_trajectories=1",
         "--set", "training.horizon=1.0", "--set", "evaluation.trajectories=3",
         "--set", "evaluation.horizon=2.0", "--set", "evaluation.transient=1.0"]

@@ -35,7 +35,8 @@ def test_shipped_configs_are_valid(path):
     cfg = load_config(path)
     plant = cfg.plant
     assert len(cfg.x0) == plant.n and len(cfg.xhat0) == plant.n
-    cfg.observer_settings()
+    # The learned Riccati gain's filter (the configurations' default), or an Observer's.
+    cfg.filter_settings() if cfg.observer.mode == "riccati" else cfg.observer_settings()
     cfg.training_settings()
     assert cfg.input_signal().sample([0.0, 1.0]).shape == (2, plant.p)
     assert cfg["observer.model"].endswith(".pt")
@@ -158,7 +159,7 @@ def test_each_node_declares_only_what_it_uses_and_cannot_read_the_rest():
     assert "simulation.dt" in names and "observer.k0" in names and "qos.depth" in names
     assert not any(n.startswith(("training.", "gain_network.", "simulator.")) for n in names)
     cfg = Config({"observer.k0": 2.0}, declared=names)
-    assert cfg["observer.k0"] == 2.0 and cfg.observer_settings().k0 == 2.0
+    assert cfg["observer.k0"] == 2.0 and cfg.observer_settings(mode="nn").k0 == 2.0
     with pytest.raises(ConfigError, match="'training.horizon' is not a parameter of this node"):
         cfg["training.horizon"]
     assert cfg.with_overrides({"observer.k0": 3.0}).declared == cfg.declared

@@ -26,6 +26,7 @@ from nn_smo_ros.core.fast_path import (FastPathUnavailable, NumpyObserver, Scala
 from nn_smo_ros.core.model_file import load_model
 from nn_smo_ros.core.online import OnlineObserver
 from nn_smo_ros.core.systems import PLANTS
+from nn_smo_ros.experiment import configured_observer
 
 from shipped import model_id, shipped_models
 
@@ -130,8 +131,8 @@ def test_the_float_step_takes_its_time_per_row_and_a_given_output_estimate():
 def test_shipped_model_runs_closed_loop_like_torchscript(model, cfg):
     """Over a whole simulated run the fast path and the TorchScript module stay within 1e-6."""
     plant = cfg.plant
-    module, _ = load_model(model)
-    observer = Observer(plant, cfg.observer_settings(), module)
+    # As the node builds it: a gain network's Observer, or a learned Riccati gain's filter.
+    observer = configured_observer(cfg).observer
     dt = cfg["simulation.dt"]
     # The offline run's horizon (simulation.horizon is the simulator node's: 0 = until stopped).
     steps = min(2000, int(round(cfg["evaluation.horizon"] / dt)))

@@ -131,7 +131,11 @@ def test_sensor_faults_dropout_burst_qos_and_model_change(ros, tmp_path):
     sides of the observer; SIGTERM. A second observer with a wrong observer.model_sha256
     must refuse to start.
     """
-    cfg = load_config(REPO / "config/sin_cos_oscillator.yaml")
+    # The gain network in mode nn: its open-loop prediction is the configured plant's own
+    # model, the reference below (a Riccati gain's is its calibrated one; its gaps and
+    # previews are test_online_filter's).
+    cfg = load_config(REPO / "config/sin_cos_oscillator.yaml",
+                      overrides={"observer.mode": "nn"})
     plant = cfg.plant
     n_total = 1000 + BURST
     # The plant as the shipped configuration simulates it (RK4 in sub-steps), not the
@@ -140,7 +144,7 @@ def test_sensor_faults_dropout_burst_qos_and_model_change(ros, tmp_path):
                     cfg["simulation.integrator"], substeps=cfg["simulation.substeps"])
     truth, y_true = traj.x[0].numpy(), traj.y[0].numpy()
     model = tmp_path / "model.pt"  # a copy, replaced on disk mid-run
-    shutil.copyfile(REPO / "models/sin_cos_oscillator_x1.pt", model)
+    shutil.copyfile(REPO / "models/gain_network/sin_cos_oscillator_x1.pt", model)
     loaded_sha = sha256_of(model)
     common = ["--params-file", str(REPO / "config/sin_cos_oscillator.yaml"), *RELIABLE]
     bag = tmp_path / "bag"
@@ -150,7 +154,7 @@ def test_sensor_faults_dropout_burst_qos_and_model_change(ros, tmp_path):
     sensor = ros.node.create_publisher(JointState, "measured_output", QoSProfile(
         depth=BURST + 1000, reliability=ReliabilityPolicy.RELIABLE))
     ros.start("observer_node", *common, "-p", f"observer.model:={json.dumps(str(model))}",
-              "-p", f"observer.model_sha256:={json.dumps(loaded_sha)}",
+              "-p", "observer.mode:=nn", "-p", f"observer.model_sha256:={json.dumps(loaded_sha)}",
               "-p", "observer.diagnostics_period:=0.2", tag="observer")
     wrong = "ab" * 32
     ros.start("observer_node", *common, "-p", f"observer.model_sha256:={json.dumps(wrong)}",
@@ -262,7 +266,7 @@ def test_sensor_faults_dropout_burst_qos_and_model_change(ros, tmp_path):
     # ---- case 4: a 2 s dropout; case 8: the model file replaced on disk meanwhile
     dropout_start = time.monotonic()
     replaced = tmp_path / "other.pt"
-    shutil.copyfile(REPO / "models/sin_cos_oscillator_x1_plus_x2.pt", replaced)
+    shutil.copyfile(REPO / "models/gain_network/sin_cos_oscillator_x1_plus_x2.pt", replaced)
     new_sha = sha256_of(replaced)
     os.replace(replaced, model)
     stale_seen = []
@@ -307,7 +311,7 @@ def test_sensor_faults_dropout_burst_qos_and_model_change(ros, tmp_path):
     # the last measured state by update()) continues the same prediction: the preview
     # never touched the filter.
     obs = Observer(plant, cfg.observer_settings(),
-                   load_model(REPO / "models/sin_cos_oscillator_x1.pt")[0])
+                   load_model(REPO / "models/gain_network/sin_cos_oscillator_x1.pt")[0])
     x = torch.tensor(predicted[0][1]).reshape(1, -1)
     j = int(round(steps[0]))
     reference = {j: x[0].numpy().copy()}

@@ -309,7 +309,10 @@ def test_parameters_set_at_run_time_tune_the_smc_and_leave_ros_own_alone(ros):
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import GetParameters, SetParameters
 
-    _start_observer(ros, *SYSTEM3)
+    # The gain network's SMC term (in mode riccati the constants are the model file's, and
+    # a change is refused: test_nodes).
+    _start_observer(ros, *SYSTEM3, "-p", "observer.mode:=nn_smc",
+                    "-p", "observer.model:=gain_network/sin_cos_oscillator_x1.pt")
     setter = ros.node.create_client(SetParameters, "/observer/set_parameters")
     getter = ros.node.create_client(GetParameters, "/observer/get_parameters")
     ros.spin_until(lambda: setter.service_is_ready() and getter.service_is_ready(), 30,

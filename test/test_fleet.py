@@ -22,7 +22,7 @@ import torch
 from nn_smo_ros.config import load_config
 from nn_smo_ros.core import InputSignal, Observer, simulate
 from nn_smo_ros.core.fleet import FleetObserver
-from nn_smo_ros.core.model_file import load_model
+from nn_smo_ros.core.model_file import load_model, trained_settings
 from nn_smo_ros.core.online import OnlineObserver, Rejected
 from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
 
@@ -40,15 +40,22 @@ def _riccati(cfg):
     return RiccatiObserver(plant, cfg.filter_settings(), gain)
 
 
+def _gain_network(config):
+    """Return the configuration run as its shipped gain network was trained, and its Observer."""
+    cfg = load_config(REPO / "config" / config)
+    name = Path(cfg["observer.model"]).name  # the tanks' configurations name the folder
+    module, metadata = load_model(REPO / "models" / "gain_network" / name)
+    cfg = cfg.with_overrides(trained_settings(metadata))
+    return cfg, Observer(cfg.plant, cfg.observer_settings(), module)
+
+
 @pytest.mark.parametrize("design", ["gain_network", "riccati"])
 @pytest.mark.parametrize("config", ["sin_cos_oscillator.yaml", "three_tank_exp2.yaml"])
 def test_fleet_matches_separate_observers_through_gaps_rejections_and_resets(config, design):
     cfg = load_config(REPO / "config" / config)
-    plant = cfg.plant
-    module, _ = load_model(REPO / "models" / cfg["observer.model"])
     # A filter's plants each carry their own covariance: none may leak into another's.
-    observer = (Observer(plant, cfg.observer_settings(), module) if design == "gain_network"
-                else _riccati(cfg))
+    cfg, observer = _gain_network(config) if design == "gain_network" else (cfg, _riccati(cfg))
+    plant = cfg.plant
     dt, count, steps = cfg["simulation.dt"], 5, 300
     lo, hi = (torch.tensor(v, dtype=torch.float64) for v in plant.x0_range)
     x0 = lo + (hi - lo) * torch.rand(count, plant.n, generator=torch.Generator().manual_seed(3))
@@ -96,9 +103,7 @@ def test_fleet_matches_separate_observers_through_gaps_rejections_and_resets(con
 
 
 def test_fleet_of_one_plant_and_refusals():
-    cfg = load_config(REPO / "config" / "sin_cos_oscillator.yaml")
-    module, _ = load_model(REPO / "models" / cfg["observer.model"])
-    observer = Observer(cfg.plant, cfg.observer_settings(), module)
+    cfg, observer = _gain_network("sin_cos_oscillator.yaml")
     with pytest.raises(ValueError, match="at least one plant"):
         FleetObserver(observer, cfg.xhat0, 0)
     fleet = FleetObserver(observer, cfg.xhat0, 1)

@@ -45,7 +45,7 @@ from nn_smo_ros.core.model_file import (RICCATI_FORMAT, build_riccati_metadata, 
 from nn_smo_ros.core.riccati import RiccatiGain
 
 REPO = Path(__file__).resolve().parent.parent
-SHIPPED = REPO / "models/harmonic_oscillator_x1.pt"  # n = 3, m = 1, p = 0
+SHIPPED = REPO / "models/gain_network/harmonic_oscillator_x1.pt"  # n = 3, m = 1, p = 0
 
 
 @pytest.fixture()
@@ -110,19 +110,28 @@ def test_other_coefficients_are_accepted_only_when_told_and_named(trained):
 
 def test_the_observer_s_model_loader_warns_of_accepted_coefficients():
     from nn_smo_ros.config import load_config
-    from nn_smo_ros.experiment import load_configured_model
+    from nn_smo_ros.experiment import configured_observer, load_configured_model
     base = load_config(REPO / "config" / "reverse_duffing.yaml")
     other = base.with_overrides({"plant.params.a": 1.1})
-    with pytest.raises(ModelMismatchError, match="plant parameter a: model 1.0, configured 1.1"):
-        load_configured_model(other, other.observer_settings())
-    warned = []
+    # The configuration's own model (the learned Riccati gain) and its gain network alike.
+    network = {"observer.mode": "nn",
+               "observer.model": str(REPO / "models/gain_network/reverse_duffing_x1.pt")}
+    for settings in ({}, network):
+        cfg = other.with_overrides(settings)
+        with pytest.raises(ModelMismatchError,
+                           match="plant parameter a: model 1.0, configured 1.1"):
+            configured_observer(cfg)
+        warned = []
+        built = configured_observer(cfg.with_overrides({"observer.accept_model_params": True}),
+                                    warned.append)
+        assert built.model_id.startswith("reverse_duffing_x1.pt")
+        assert len(warned) == 1 and "plant parameter a: model 1.0, configured 1.1" in warned[0]
+        configured_observer(base.with_overrides(settings), warned.append)
+        assert len(warned) == 1  # the model's own coefficients: nothing to say
     module, _, model_id = load_configured_model(
-        other.with_overrides({"observer.accept_model_params": True}),
-        other.observer_settings(), warned.append)
+        other.with_overrides({**network, "observer.accept_model_params": True}),
+        other.observer_settings(mode="nn"), warned.append)
     assert module is not None and model_id.startswith("reverse_duffing_x1.pt")
-    assert len(warned) == 1 and "plant parameter a: model 1.0, configured 1.1" in warned[0]
-    load_configured_model(base, base.observer_settings(), warned.append)
-    assert len(warned) == 1  # the model's own coefficients: nothing to say
 
 
 def test_a_model_written_before_its_plant_named_coefficients_fits_their_defaults():

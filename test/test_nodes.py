@@ -33,6 +33,8 @@ from std_srvs.srv import Trigger
 
 from nn_smo_ros.config import load_config
 from nn_smo_ros.core import InputSignal, simulate
+from nn_smo_ros.core.online import OnlineObserver
+from nn_smo_ros.experiment import configured_observer
 from nn_smo_ros.nodes.messages import to_joint_state
 from ros_harness import REPO, RosHarness
 
@@ -84,11 +86,15 @@ def test_runs_with_no_parameters_on_the_default_plant_and_its_shipped_model(ros)
     """
     Check ``ros2 run nn_smo_ros observer_node`` with nothing set.
 
-    It runs the default plant (system 3) and its shipped gain network, in the mode it was
-    trained for.
+    It runs the default plant (system 3) and its shipped learned Riccati gain. The plant is
+    simulated as the shipped configuration simulates it (RK4 in 2 sub-steps): the
+    simulator's bare default, one Euler step per sample, is a truth O(dt) off the observer's
+    RK4 model, and a gain trained on noisy outputs sits at that offset (3.5e-2).
     """
     ros.start_observed_plant([*RELIABLE, "-p", "simulation.horizon:=10.0"],
-                             simulator_args=["-p", "simulator.rate_factor:=5.0"])
+                             simulator_args=["-p", "simulator.rate_factor:=5.0",
+                                             "-p", "simulation.integrator:=rk4",
+                                             "-p", "simulation.substeps:=2"])
     assert ros.wait_exit("plant_simulator_node", 70) == 0
     ros.spin_until(lambda: ros.node.count("estimated_state") >= 1001
                    or time.monotonic() - ros.node.last_arrival > 1.0, 30, "the last estimates")
@@ -142,9 +148,11 @@ def test_parameters_load_from_yaml_and_are_declared(ros, tmp_path):
      "model file not found: cannot find '/nonexistent/model.pt'"),
     ("observer.k00:=1.0", "unknown parameter(s) 'observer.k00' (did you mean observer.k0"),
     ("observer.k0:=-1.0", "observer.k0"),
-    # The shipped gain network in the filter mode: said by name, and what would run it.
-    ("observer.mode:=riccati", "holds a gain network, which observer mode 'riccati' cannot "
-                               "run; run it with observer.mode: nn or nn_smc"),
+    # A shipped gain network (by its name under share/) in the default filter mode: said
+    # by name, and what would run it.
+    ("observer.model:=gain_network/sin_cos_oscillator_x1.pt",
+     "holds a gain network, which observer mode 'riccati' cannot run; run it with "
+     "observer.mode: nn or nn_smc"),
 ])
 def test_refuses_to_start(ros, override, message):
     ros.start("observer_node", "--params-file", str(REPO / "config/sin_cos_oscillator.yaml"),
@@ -232,12 +240,17 @@ def test_bad_messages_are_counted_and_skipped_reset_and_diagnostics(ros):
     assert values["step_backend"] == "numpy"  # the fast path, checked against the module
     assert "skipped a message on measured_output (non_finite)" in ros.log("observer_node")
 
-    # ~/reset: the next estimate is xhat0 exactly.
+    # ~/reset: the filter starts again from xhat0 and P0. The learned Riccati gain publishes
+    # x̂(k|k), which has used y_k: the next estimate is a fresh observer's first one.
     client = ros.node.create_client(Trigger, "/observer/reset")
     assert ros.call(client, Trigger.Request(), 20, "the reset service").success
     pub.publish(to_joint_state(origin + 20.0, plant.output_names, np.array([0.3])))
     ros.spin_until(lambda: ros.node.count("estimated_state") == 1002, 10, "estimate after reset")
-    assert ros.node.samples["estimated_state"][-1][1].tolist() == cfg.xhat0
+    fresh = OnlineObserver(configured_observer(cfg).observer, cfg.xhat0)
+    first = fresh.update(origin + 20.0, np.array([0.3])).filtered
+    np.testing.assert_allclose(ros.node.samples["estimated_state"][-1][1], first,
+                               rtol=0, atol=1e-12)
+    assert abs(first[0] - 0.3) < 0.1 * abs(cfg.xhat0[0] - 0.3)  # it has used y = x1 = 0.3
 
     # A jump back in time (a bag played in a loop) re-initialises cleanly, too, once
     # observer.time_jump_confirm (5) samples confirm the new time base.
@@ -246,7 +259,8 @@ def test_bad_messages_are_counted_and_skipped_reset_and_diagnostics(ros):
     ros.spin_until(lambda: ros.node.count("estimated_state") == 1007, 10,
                    "estimate after the jump")
     t_jump, x_jump = ros.node.samples["estimated_state"][-5]
-    assert t_jump == pytest.approx(origin + 1.0) and x_jump.tolist() == cfg.xhat0
+    assert t_jump == pytest.approx(origin + 1.0)
+    np.testing.assert_allclose(x_jump, first, rtol=0, atol=1e-12)  # started again, as above
     ros.spin_until(lambda: latest_values().get("event.time_jump_reset") == "1", 10,
                    "the time jump in diagnostics")
 
@@ -373,7 +387,7 @@ def test_a_riccati_model_is_refused_in_a_gain_network_mode(ros, tmp_path):
     model = tmp_path / "sin_cos_riccati.pt"
     _riccati_model(model, 1.0)
     ros.start("observer_node", "--params-file", str(REPO / "config/sin_cos_oscillator.yaml"),
-              "-p", f"observer.model:={model}")
+              "-p", f"observer.model:={model}", "-p", "observer.mode:=nn")
     assert ros.wait_exit("observer_node", 30) == 2
     assert ("holds a learned Riccati gain, which observer mode 'nn' cannot run; run it with "
             "observer.mode: riccati") in ros.log("observer_node")

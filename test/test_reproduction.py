@@ -65,7 +65,7 @@ def test_quick_pipeline_writes_every_report_and_leaves_the_shipped_models_alone(
             whole = entry["metrics"]["in_domain"]["windows"]["whole"]["rmse"]["overall"]["mean"]
             assert math.isfinite(whole) and whole > 0, (v.key, method)
             assert f"| {method} |" in report
-        model = load_config(REPO / "config" / v.config)["observer.model"]
+        model = Path(load_config(REPO / "config" / v.config)["observer.model"]).name
         assert (out / "models" / model).is_file()
     # The paper's reverse-Duffing figures are set beside ours.
     assert "Paper: mse 2.226e-06" in summary
@@ -141,7 +141,7 @@ def test_paper_readings_cover_truth_noise_and_windows():
     """
     from nn_smo_ros.core.model_file import load_model
     cfg = variant_config(variant_by_key("reverse_duffing_noisy"))
-    module, _ = load_model(REPO / "models" / "paper" / cfg["observer.model"])
+    module, _ = load_model(REPO / "models" / "paper" / Path(cfg["observer.model"]).name)
     rows = paper_readings(cfg, module, count=3)
     readings = {(r["truth"], r["noise_std"]) for r in rows}
     assert readings == {(t, s) for t in ("euler, same dt", "rk4 x10") for s in (0.1, 0.01, 0.0)}

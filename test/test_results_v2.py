@@ -213,7 +213,10 @@ def test_quick_run_writes_the_report_resumes_and_keeps_the_older_tables(tmp_path
     assert text.startswith(results_v2.BEGIN) and text.endswith(older)
     assert "| reverse_duffing | mismatch_plus10_noise_1pct |" in text
     full = (tmp_path / "v2" / "results_v2.md").read_text()
-    assert full.count("| variant | set | **ours** | ekf (O) | ekf (S) | ukf (O) |") == 2
+    # The learned Riccati gain (reverse Duffing's) with its published x̂(k|k) beside; the
+    # tanks' gain network without.
+    assert full.count("| variant | set | **ours** | ours, filtered | ekf (O) | ekf (S) |") == 1
+    assert full.count("| variant | set | **ours** | ekf (O) | ekf (S) | ukf (O) |") == 1
     # Started again: nothing is run again, the block is replaced, the older tables stay.
     assert results_v2.main(argv) == 0
     assert "conditions in" not in capsys.readouterr().out

@@ -78,7 +78,7 @@ def test_the_configuration_refuses_bad_bounds_at_start_up(tmp_path):
     with pytest.raises(ConfigError,
                        match=r"'observer.estimate_upper' = \[inf, 6.0\]: expected finite"):
         load_config(tmp_path / "c.yaml")
-    settings = load_config(base).observer_settings()
+    settings = load_config(base).filter_settings()  # mode riccati: the filter's box
     assert settings.estimate_lower == [-6.0, -6.0] and settings.estimate_upper == [6.0, 6.0]
 
 
@@ -118,7 +118,7 @@ def test_the_kalman_baselines_take_the_same_bounds(cls):
 
 def test_every_compared_method_gets_the_configured_bounds():
     cfg = load_config(REPO / "config/sin_cos_oscillator.yaml")
-    module, _ = load_model(REPO / "models/sin_cos_oscillator_x1.pt")
+    module, _ = load_model(REPO / "models/gain_network/sin_cos_oscillator_x1.pt")
     params = {"nn": {}, "high_gain": {"theta": 7.0}, "luenberger": {"gain": [5.0, 4.0]},
               "smc": {"k0": 2.0, "boundary_layer": 1.0, "alpha": 0.01},
               "ekf": {"q": 1e-5, "r": 1e-4, "p0": 0.1}, "ukf": {"q": 1e-5, "r": 1e-4, "p0": 0.1}}
@@ -127,18 +127,18 @@ def test_every_compared_method_gets_the_configured_bounds():
         assert est.bounds.lower == (-6.0, -6.0) and est.bounds.upper == (6.0, 6.0), method
 
 
-def test_the_shipped_default_model_peaks_without_saturation_and_not_with_it():
+def test_the_shipped_gain_network_peaks_without_saturation_and_not_with_it():
     """
-    Check that the shipped default model peaks without saturation and not with it.
+    Check that the default plant's shipped gain network peaks without saturation, not with it.
 
-    The node's default (system 3, gain with the high-gain structure): from estimates
+    System 3's gain network (models/gain_network, the high-gain structure, mode nn): from estimates
     far out of its training box the unsaturated estimate peaks past 20; the shipped
     configuration's box holds it at 6 (and so does the plant's declared range, the
     default of a configuration that sets no box), and the NumPy fast path (what the node steps)
     agrees with torch through the clip.
     """
-    cfg = load_config(REPO / "config/sin_cos_oscillator.yaml")
-    module, _ = load_model(REPO / "models/sin_cos_oscillator_x1.pt")
+    cfg = load_config(REPO / "config/sin_cos_oscillator.yaml", overrides={"observer.mode": "nn"})
+    module, _ = load_model(REPO / "models/gain_network/sin_cos_oscillator_x1.pt")
     plant, traj, xhat0 = _far_start()
     settings = cfg.observer_settings()
     held = Observer(plant, settings, module)
@@ -152,7 +152,7 @@ def test_the_shipped_default_model_peaks_without_saturation_and_not_with_it():
         xhat_held = held.rollout(traj.t, traj.u, traj.y, xhat0).xhat
     assert xhat_free.abs().max() > 20.0
     assert xhat_held.abs().max() <= 6.0 + 1e-12
-    default = Config({}).observer_settings()  # no parameters at all: the node's default
+    default = Config({}).filter_settings()  # no parameters at all: the node's default
     assert (default.estimate_lower, default.estimate_upper) == ([-6.0, -6.0], [6.0, 6.0])
     with pytest.raises(ConfigError, match="estimate_saturation is false but"):
         cfg.with_overrides({"observer.estimate_saturation": False})

@@ -37,7 +37,8 @@ BIN = Path(sys.executable).parent
 CONFIG = str(REPO / "config" / "sin_cos_oscillator.yaml")
 MODEL = "sin_cos_oscillator_x1.pt"  # observer.model of CONFIG
 # Training that takes a fraction of a second (the run is mostly start-up).
-TINY_TRAINING = ["--quiet", "--set", "training.adam_steps=1", "--set", "training.lbfgs_steps=0",
+TINY_TRAINING = ["--quiet", "--set", "training.design=gain_network", "--set", "observer.mode=nn",
+                 "--set", "training.adam_steps=1", "--set", "training.lbfgs_steps=0",
                  "--set", "training.trajectories=1", "--set", "training.validation_trajectories=0",
                  "--set", "training.include_default_ic=false", "--set", "training.horizon=0.5",
                  "--set", "training.ahead_horizon=0.1"]

@@ -25,7 +25,9 @@ from nn_smo_ros.core import TrainingData, load_model
 from nn_smo_ros.experiment import evaluate, headline, save_trained, simulated_training_data, train
 
 REPO = Path(__file__).resolve().parent.parent
-SMALL = {"training.trajectories": 16, "training.validation_trajectories": 4,
+# A gain network in mode nn (the configurations run the learned Riccati gain by default).
+SMALL = {"training.design": "gain_network", "observer.mode": "nn", "training.trajectories": 16,
+         "training.validation_trajectories": 4,
          "training.adam_steps": 40, "training.lbfgs_steps": 3, "training.horizon": 3.0,
          "evaluation.trajectories": 20, "evaluation.horizon": 20.0, "evaluation.transient": 10.0}
 

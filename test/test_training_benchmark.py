@@ -38,5 +38,7 @@ def test_training_benchmark_measures_every_design(tmp_path):
         for batch in (1, 3))
     assert all(row["forward_traj_steps_per_s"] > 0 and row["train_traj_steps_per_s"] > 0
                for row in rows)
-    assert len(report["shipped_models"]) == len(list((REPO / "models").glob("*.pt")))
+    # Every shipped gain network's recorded wall time.
+    assert len(report["shipped_models"]) == len(
+        list((REPO / "models" / "gain_network").glob("*.pt")))
     assert (tmp_path / "training_throughput.png").stat().st_size > 1000

@@ -16,11 +16,12 @@
 ``nn_smo_demo``: the main job on the embedded default, with no hardware and no services.
 
 By default: the ROS demo. ``plant_simulator_node`` and ``observer_node`` (with the shipped
-gain network for system 3 of the paper, y = x1) run as separate processes talking over
+learned Riccati gain for system 3 of the paper, y = x1) run as separate processes talking over
 DDS on loopback for a fixed simulated horizon; the demo gathers their topics, prints the
 estimation metrics and writes the figure of true vs estimated states.
 
-With ``--offline``: trains the gain network for the configured plant, evaluates it on
+With ``--offline``: trains the configured design (``training.design``, the learned Riccati
+gain unless set otherwise) for the configured plant, evaluates it on
 held-out initial conditions, prints the metrics and writes the figures (no ROS).
 """
 from __future__ import annotations
@@ -35,6 +36,7 @@ from ..plotting import plot_loss_curve
 from ..config import resolve_share_file
 from .common import (add_config_arguments, config_from_args, format_headline, run_main,
                      write_evaluation_figures, write_json)
+from .train import design_name
 
 
 def main_body(argv: Optional[List[str]] = None) -> int:
@@ -55,9 +57,10 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     out = args.output_dir
     if not args.offline:
         return ros_main(cfg, args)
-    print(f"[1/3] training the gain network for {cfg.plant!r} ({cfg.source})", file=sys.stderr)
+    print(f"[1/3] training the {design_name(cfg)} for {cfg.plant!r} ({cfg.source})",
+          file=sys.stderr)
     model = train(cfg, progress=not args.quiet)
-    model_path = save_trained(model, out / "gain_network.pt")
+    model_path = save_trained(model, out / "model.pt")
     plot_loss_curve(model.result.history, out / "loss.png",
                     title=f"training loss: {cfg.plant.name}")
     print(f"[2/3] evaluating on {cfg.evaluation.trajectories} held-out initial conditions",

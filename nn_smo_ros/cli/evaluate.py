@@ -84,12 +84,14 @@ def bag_scorecard(cfg, module, args, stem: str) -> int:
     x = None if piece.x is None else torch.as_tensor(piece.x, dtype=f64)[None]
     xhat0 = torch.tensor([cfg.xhat0], dtype=f64)
     with torch.no_grad():
-        ours = observer_for(cfg, module).rollout(t, u, y, xhat0).xhat
+        rollout = observer_for(cfg, module).rollout(t, u, y, xhat0)
+    # The learned Riccati gain carries a covariance as the EKF does: its NIS too.
+    ours, ours_cov = rollout.xhat, getattr(rollout, "innovation_cov", None)
     params, ekf, scores, ekf_cov = tune_kalman_state_free(
         cfg.plant, ExtendedKalmanFilter, u, y, xhat0, dt, integrator, steps, start)
     mode = "riccati" if isinstance(module, RiccatiGain) else cfg.observer.mode
     scored = [card(f"observer ({mode})", {}, cfg.plant, u, y, ours, steps, dt, integrator,
-                   start, x),
+                   start, x, ours_cov),
               card("EKF, tuned from the bag alone", params, cfg.plant, u, y, ekf, steps, dt,
                    integrator, start, x, ekf_cov)]
     cards = [c for c, _, _ in scored]

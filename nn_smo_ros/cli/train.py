@@ -20,10 +20,11 @@ they are the measured output and input recorded in one or more rosbag2 MCAP bags
 way only ``t, u, y`` and the observers' initial states reach the loss. A bag's true-state
 topic, if present, gives an evaluation report and figure after training.
 
-``--set training.design=riccati`` trains the learned Riccati gain instead (issue 17): the
-model's coefficients calibrated from the measurements, Q, R, P0 and the SMC term tuned
-on it, the calibration kept only where the validation measurements resolve it; the file
-runs with ``observer.mode: riccati``.
+``training.design: riccati`` (the default, and the shipped configurations') trains the
+learned Riccati gain (issue 17): the model's coefficients calibrated from the
+measurements, Q, R, P0 and the SMC term tuned on it, the calibration kept only where the
+validation measurements resolve it; the file runs with ``observer.mode: riccati``.
+``--set training.design=gain_network`` trains the paper's gain network instead.
 
 The model goes where ``--output`` (or ``training.output``) says, replacing a file there;
 by default to ``./<observer.model file name>`` in the working directory, which is never
@@ -38,7 +39,7 @@ from pathlib import Path
 from typing import List, Optional
 
 from ..config import ConfigError
-from ..experiment import headline, save_trained, train
+from ..experiment import headline, run_as_trained, save_trained, train
 from ..plotting import plot_estimates, plot_loss_curve, save_history_csv
 from .common import (add_bag_topic_arguments, add_config_arguments, bag_topics, config_from_args,
                      format_headline, run_main)
@@ -65,7 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _what(cfg) -> str:
+def design_name(cfg) -> str:
+    """Say what ``training.design`` trains, and how to run it."""
     return ("learned Riccati gain (run it with observer.mode: riccati)"
             if cfg.training.design == "riccati" else "gain network")
 
@@ -86,7 +88,7 @@ def main_body(argv: Optional[List[str]] = None) -> int:
         topics = bag_topics(cfg, args)
         recordings, data = load_bag_data(cfg, args.bag, *topics,
                                          accept_damaged=args.accept_damaged)
-        print(f"training the {_what(cfg)} for {cfg.plant!r} from {len(args.bag)} bag(s), "
+        print(f"training the {design_name(cfg)} for {cfg.plant!r} from {len(args.bag)} bag(s), "
               f"configuration {cfg.source}", file=sys.stderr)
         for path, recording in zip(args.bag, recordings):
             print(f"{path}:\n{recording.describe()}", file=sys.stderr)
@@ -96,9 +98,11 @@ def main_body(argv: Optional[List[str]] = None) -> int:
         model = train(cfg, data.train, data.validation, progress=not args.quiet,
                       data_source=bag_data_source(args.bag, topics[0], topics[1], recordings,
                                                   data))
-        evaluation = evaluate_on_recording(cfg, model.gain_network, data)
+        evaluation = evaluate_on_recording(run_as_trained(cfg, model.metadata),
+                                           model.gain_network, data)
     else:
-        print(f"training the {_what(cfg)} for {cfg.plant!r} from {cfg.source}", file=sys.stderr)
+        print(f"training the {design_name(cfg)} for {cfg.plant!r} from {cfg.source}",
+              file=sys.stderr)
         model = train(cfg, progress=not args.quiet)
     path = save_trained(model, output)
     stem = path.stem

@@ -352,15 +352,29 @@ class Config:
         return StampGate(max(self.observer.time_jump, 5 * dt), self.observer.backward_reset,
                          self.observer.time_jump_confirm)
 
-    def observer_settings(self, dt: Optional[float] = None) -> ObserverSettings:
-        """Observer settings; ``dt`` defaults to ``simulation.dt``."""
+    def observer_settings(self, dt: Optional[float] = None,
+                          mode: Optional[str] = None) -> ObserverSettings:
+        """
+        Return the settings of an :class:`Observer` (gain network, constant gain, SMC).
+
+        ``dt`` defaults to ``simulation.dt``, ``mode`` to ``observer.mode``. A filter mode
+        (``riccati``) has :meth:`filter_settings` instead: it is refused here unless
+        ``mode`` names the observer to build on this configuration (a baseline, say).
+        """
+        from ..core.choices import FILTER_MODES, MODES
         from ..core.observer import ObserverSettings
+        mode = mode or self.observer.mode
+        if mode in FILTER_MODES:
+            raise ConfigError(f"{self.source}: observer.mode '{mode}' runs a learned Riccati "
+                              "gain from its model file (nn_smo_train with training.design "
+                              "riccati writes one); a gain-network model file needs "
+                              f"observer.mode one of {sorted(MODES)}")
         try:
             return ObserverSettings(
                 dt=float(dt if dt is not None else self.dt),
                 k0=self.observer.k0, alpha=self.observer.alpha,
                 boundary_layer=self.observer.boundary_layer,
-                integrator=self.observer.integrator, mode=self.observer.mode,
+                integrator=self.observer.integrator, mode=mode,
                 constant_gain=list(self.observer.constant_gain),
                 divergence_bound=self.observer.divergence_bound,
                 estimate_lower=self.estimate_box()[0], estimate_upper=self.estimate_box()[1])

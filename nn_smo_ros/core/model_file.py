@@ -123,6 +123,21 @@ def build_metadata(plant: Plant, gain_network: GainNetwork, dt: float, integrato
     }
 
 
+def trained_settings(metadata: Mapping[str, Any]) -> Dict[str, Any]:
+    """
+    Return the parameter overrides that run a gain-network model file as it was trained.
+
+    Its ``observer.mode`` (nn or nn_smc), SMC gains and integrator, from ``metadata``, for
+    a configuration whose own model is another design (the configurations run the learned
+    Riccati gain; the gain networks are shipped under ``models/gain_network``).
+    """
+    observer = metadata["observer"]
+    return {"observer.mode": observer["mode"], "observer.k0": observer["k0"],
+            "observer.alpha": observer["alpha"],
+            "observer.boundary_layer": observer["boundary_layer"],
+            "observer.integrator": metadata["integrator"], "training.design": "gain_network"}
+
+
 def build_riccati_metadata(plant: Plant, gain: "RiccatiGain", dt: float, integrator: str,
                            training: Mapping[str, Any]) -> Dict[str, Any]:
     """

@@ -189,8 +189,8 @@ class Card:
     ``whiteness`` (:func:`whiteness`); ``prediction_rmse``: the ``prediction_steps``-ahead
     output prediction RMSE; ``true_rmse``: the state RMSE where the recording has the true
     state (a check of the scorecard, never an input of it); ``nis``: a Kalman filter's
-    :func:`nis` (None for an observer, which has no covariance). All from sample ``start``
-    on.
+    :func:`nis`, or the learned Riccati gain's (None for a gain network, which has no
+    covariance). All from sample ``start`` on.
     """
 
     name: str

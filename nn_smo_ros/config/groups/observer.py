@@ -23,12 +23,12 @@ from ..schema import ParamSpec
 from ..schema import parameter as _p
 
 PARAMETERS: Tuple[ParamSpec, ...] = (
-    _p("observer.mode", "str", "nn",
-       "nn (gain network only: the best found, docs/results.md), nn_smc (the paper: gain "
-       "network + adaptive SMC), constant_smc, constant, smc; riccati (the learned Riccati "
-       "gain of issue 17: a filter with the adaptive SMC term and the model calibrated from "
-       "logs, all from its model file, which nn_smo_train --set training.design=riccati "
-       "writes; it publishes the filtered estimate x̂(k|k))",
+    _p("observer.mode", "str", "riccati",
+       "riccati (the default: the learned Riccati gain of issue 17, a filter with the "
+       "adaptive SMC term and the model calibrated from logs, all from its model file, which "
+       "nn_smo_train with training.design riccati writes; it publishes the filtered estimate "
+       "x̂(k|k)); nn (a gain network only: models/gain_network), nn_smc (the paper: gain "
+       "network + adaptive SMC), constant_smc, constant, smc",
        choices=tuple(MODES) + FILTER_MODES),
     # Upper bounds: a K0 or alpha beyond 1e4 is a typo, never a tuning (K0 dt > 2 is
     # already unstable at dt = 0.01; 1e300 diverged 271 times in 4 s on the tanks).
@@ -59,8 +59,9 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
        "Saturation of the estimate: upper bounds (n values), as observer.estimate_lower; "
        "[] = the plant's declared state range"),
     _p("observer.model", "str", "sin_cos_oscillator_x1.pt",
-       "Gain-network model file: a path, or a file name under share/nn_smo_ros/models "
-       "(the default: the default plant's shipped model)"),
+       "Model file: a path, or a name under share/nn_smo_ros/models (the default: the "
+       "default plant's shipped learned Riccati gain; the gain networks are "
+       "gain_network/<name>, the paper's set-up paper/<name>)"),
     _p("observer.model_sha256", "str", "", "If set, the model file's SHA-256 must match"),
     _p("observer.accept_model_params", "bool", False,
        "Accept a model trained for other plant coefficients (plant.params.*) than the "

@@ -23,12 +23,12 @@ from ..schema import ParamSpec
 from ..schema import parameter as _p
 
 PARAMETERS: Tuple[ParamSpec, ...] = (
-    _p("training.design", "str", "gain_network",
-       "What nn_smo_train trains: gain_network (the paper's gain network, for observer.mode "
-       "nn or nn_smc), or riccati (the learned Riccati gain with the adaptive SMC term, for "
-       "observer.mode riccati: calibrate the model's coefficients, tune Q, R, P0 and the SMC "
-       "term on it, and keep the calibration only where the validation measurements "
-       "resolve it; its own fixed budget, not training.adam_steps)",
+    _p("training.design", "str", "riccati",
+       "What nn_smo_train trains: riccati (the default: the learned Riccati gain with the "
+       "adaptive SMC term, for observer.mode riccati: calibrate the model's coefficients, "
+       "tune Q, R, P0 and the SMC term on it, and keep the calibration only where the "
+       "validation measurements resolve it; its own fixed budget, not training.adam_steps), "
+       "or gain_network (the paper's gain network, for observer.mode nn or nn_smc)",
        choices=("gain_network", "riccati")),
     _p("training.calibrate", "bool", True,
        "riccati design: calibrate the plant's coefficients (all but its constants of nature) "
