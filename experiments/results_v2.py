@@ -356,10 +356,13 @@ def full_report(records, variants: List[str], sizes: Sizes, quick: bool, wall: f
              "measurements only; after the transient where the training record is long "
              "enough, else over the whole record: the harmonic oscillator and the Rössler "
              "system).",
-             "- **Ours**: the shipped model of each configuration (`models/`), run as its "
-             "configuration runs it (its mode and integrator), trained on the nominal plant: "
-             "today's starting point.",
-             "- Estimates are the one-step predictions x̂(k|k−1) for every method.", "",
+             "- **Ours**: the shipped model of each configuration (`models/`: the learned "
+             "Riccati gain, or the configuration's gain network where it runs one), run as "
+             "its configuration runs it (its mode and integrator), trained on measurements "
+             "of the nominal plant (see `docs/models.md` for their output noise).",
+             "- Estimates are the one-step predictions x̂(k|k−1) for every method, the "
+             "verdicts' information set; a filter mode's published x̂(k|k) is shown beside "
+             "(*ours, filtered*).", "",
              manifest_check(records, quick), "", *_not_run(list(missing)),
              "![ours' RMSE over the best baseline's](rmse_ratio.png)", ""]
     tally = counts(records, variants)
