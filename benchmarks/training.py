@@ -61,7 +61,8 @@ def shipped_models(retrain) -> list:
     from nn_smo_ros.core.model_file import load_model, trained_settings
     from nn_smo_ros.experiment import train
 
-    configs = {load_config(c).observer.model: c
+    # By file name: the tanks' configurations name gain_network/<file> themselves.
+    configs = {Path(load_config(c).observer.model).name: c
                for c in sorted((REPO / "config").glob("*.yaml"))}
     rows = []
     # The gain networks' training (the Riccati design's budget is fixed: nn_smo_train's log).

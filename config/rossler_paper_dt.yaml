@@ -11,10 +11,12 @@
     observer:
       xhat0: [0.0, 1.0, 2.0]
       model: rossler_x2_dt0001.pt
+      mode: nn_smc  # the paper's method: models/paper/rossler_x2_dt0001.pt
       integrator: "euler"
     gain_network:
       features: ["t", "y"]
     training:
+      design: gain_network
       horizon: 10.0
     evaluation:
       horizon: 20.0

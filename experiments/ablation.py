@@ -462,8 +462,9 @@ def ship(variant: Variant, record: Dict[str, Any], models_dir: Path) -> Path:
     configuration beside it (``models_dir/<model>_eval.json``).
 
     The variant's configuration file must already carry the rung's settings (features,
-    observer mode, training boxes...): a mismatch is refused, naming the parameter,
-    before anything is written.
+    training boxes...; not the mode, SMC gains and integrator, which the model file
+    carries and the documented evaluation runs it with): a mismatch is refused, naming the
+    parameter, before anything is written.
     """
     path = resolve_share_file(variant.config, "config")
     module, metadata = load_model(Path(record["model"]))

@@ -31,8 +31,9 @@ from typing import List, Optional
 
 from nn_smo_ros.cli.common import add_config_arguments, config_from_args, run_main
 from nn_smo_ros.config import resolve_share_file
-from nn_smo_ros.core.model_file import check_model, load_model
+from nn_smo_ros.core.model_file import RICCATI_FORMAT, check_model, load_model
 from nn_smo_ros.evaluation import BUDGET, METHODS
+from nn_smo_ros.experiment import run_as_trained
 
 from experiments.comparison import results_table, write_comparison
 
@@ -42,7 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
                                      description=__doc__.strip().splitlines()[0])
     add_config_arguments(parser)
     parser.add_argument("--model", default=None,
-                        help="gain-network model (default: observer.model of the configuration)")
+                        help="gain-network model (default: the configuration's, "
+                             "gain_network/<name> where observer.model is a Riccati gain)")
     parser.add_argument("--trajectories", type=int, default=50,
                         help="conditions per test set (default 50)")
     parser.add_argument("--validation", type=int, default=20,
@@ -71,6 +73,14 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     if model_name:
         path = resolve_share_file(model_name, "models")
         gain_network, metadata = load_model(path, cfg.observer.model_sha256)
+        if metadata["format"] == RICCATI_FORMAT:
+            # The comparison is of the paper's method: the configuration's gain network,
+            # run as it was trained.
+            model_name = f"gain_network/{Path(model_name).name}"
+            gain_network, metadata = load_model(resolve_share_file(model_name, "models"))
+            print(f"  comparing the gain network {model_name}, run as it was trained",
+                  file=sys.stderr)
+        cfg = run_as_trained(cfg, metadata)
         check_model(metadata, cfg.plant, cfg.dt, cfg.observer.integrator)
     stem = (Path(cfg.source).stem if cfg.source.endswith(".yaml") else cfg.plant.name) + (
         f"_{args.tag}" if args.tag else "")

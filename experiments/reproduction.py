@@ -91,12 +91,13 @@ VARIANTS = (
 )
 
 #: The paper's set-up, restored by every preset whatever the configuration files say (they
-#: carry the best configuration found beyond the paper, issue 6, whose models are
-#: ``models/*.pt``): features ``[t, u, y]`` (``u`` dropped for autonomous plants), the
-#: adaptive SMC term, λ = 1e−3, a free gain with a linear output, Xavier initialisation,
-#: no prediction, decades or late loss, training initial conditions in the plants' own
-#: boxes, no saturation of the estimate, the observers' model and the truth both
-#: integrated with the same Euler step.
+#: carry the configurations beyond the paper: issue 6's best gain networks,
+#: ``models/gain_network/*.pt``, and issue 17's learned Riccati gains, ``models/*.pt``):
+#: features ``[t, u, y]`` (``u`` dropped for autonomous plants), the adaptive SMC term,
+#: λ = 1e−3, a free gain with a linear output, Xavier initialisation, no prediction,
+#: decades or late loss, training initial conditions in the plants' own boxes, no
+#: saturation of the estimate, the observers' model and the truth both integrated with the
+#: same Euler step.
 PAPER_SETUP: Dict[str, Any] = {
     "gain_network.features": ["t", "u", "y"], "observer.mode": "nn_smc",
     "training.design": "gain_network",

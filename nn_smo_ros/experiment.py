@@ -37,7 +37,8 @@ from .core.metrics import Headline, estimation_metrics
 from .core.choices import FILTER_MODES, MODES, RICCATI_MODE
 from .core.model_file import (FORMAT, RICCATI_FORMAT, ModelFileError, ModelFileWatch,
                               build_metadata, build_riccati_metadata, check_model,
-                              load_model_file, riccati_gain_from_model, save_model)
+                              load_model_file, riccati_gain_from_model, save_model,
+                              trained_settings)
 from .core.observer import Observer
 from .core.riccati import RiccatiGain, riccati_observer
 from .core.riccati_training import (SmcStart, ahead_steps, objective, state_free_start,
@@ -291,13 +292,15 @@ def run_as_trained(cfg: Config, metadata: Optional[Dict[str, Any]]) -> Config:
     """
     Return ``cfg`` able to run the model ``metadata`` describes.
 
-    A gain network trained under a filter-mode configuration (``observer.mode: riccati``
-    with ``training.design: gain_network``) runs in the mode it was trained in; anything
-    else is returned as configured.
+    A gain network under a filter-mode configuration (``observer.mode: riccati``: one
+    trained with ``training.design: gain_network``, or a file of ``models/gain_network``)
+    runs as it was trained: its mode, SMC gains and integrator
+    (:func:`.core.model_file.trained_settings`). Anything else is returned as configured.
     """
     if (metadata is not None and metadata.get("format") == FORMAT
             and cfg.observer.mode in FILTER_MODES):
-        return cfg.with_overrides({"observer.mode": metadata["observer"]["mode"]})
+        return cfg.with_overrides({k: v for k, v in trained_settings(metadata).items()
+                                   if k.startswith("observer.")})
     return cfg
 
 
@@ -432,11 +435,11 @@ def evaluate(cfg: Config, gain_network: Optional[torch.nn.Module], metadata: Opt
     ``x0``/``xhat0`` are given. A model's metadata is checked against the plant first.
     """
     if metadata is not None:
+        cfg = run_as_trained(cfg, metadata)
         check_model(metadata, cfg.plant, cfg.dt, cfg.observer.integrator,
                     accept_params=cfg.observer.accept_model_params)
         if metadata["format"] == RICCATI_FORMAT and not isinstance(gain_network, RiccatiGain):
             gain_network = riccati_gain_from_model(gain_network, metadata)  # its constants
-        cfg = run_as_trained(cfg, metadata)
     count = count or cfg.evaluation.trajectories
     seed = cfg.evaluation.seed if seed is None else seed
     if x0 is None or xhat0 is None:

@@ -22,6 +22,7 @@ from pathlib import Path
 import pytest
 
 BIN = Path(sys.executable).parent
+REPO = Path(__file__).resolve().parent.parent
 # A gain network (mode nn): the Riccati design's own budget is minutes, these are seconds.
 TINY = ["--set", "training.design=gain_network", "--set", "observer.mode=nn",
         "--set", "training.adam_steps=3",
@@ -34,6 +35,30 @@ TINY = ["--set", "training.design=gain_network", "--set", "observer.mode=nn",
 def _run(*args, cwd):
     return subprocess.run([str(BIN / args[0]), *args[1:]], cwd=cwd, capture_output=True,
                           text=True, timeout=300)
+
+
+def test_a_shipped_gain_network_is_evaluated_as_it_was_trained(tmp_path):
+    """
+    A riccati configuration takes its gain network by name and runs it as trained.
+
+    The harmonic oscillator's gain network was trained in mode nn_smc on the Euler model;
+    its configuration runs the learned Riccati gain on RK4. Its documented evaluation is
+    reproduced, and the same file, told to run on the configured RK4 model, is refused.
+    """
+    config = str(Path("config/harmonic_oscillator.yaml").resolve())
+    model = "gain_network/harmonic_oscillator_x1.pt"
+    doc = json.loads((REPO / "models" / "gain_network" /
+                      "harmonic_oscillator_x1_eval.json").read_text())
+    r = _run("nn_smo_evaluate", "--config", config, "--model", model, "--json", "out.json",
+             "--trajectories", str(doc["metrics"]["trajectories"]), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    got = json.loads((tmp_path / "out.json").read_text())["headline"]
+    assert got["rmse_after_transient"] == pytest.approx(
+        doc["headline"]["rmse_after_transient"], rel=1e-3)
+    r = _run("nn_smo_evaluate", "--config", config, "--model", model, "--set",
+             "observer.mode=nn_smc", cwd=tmp_path)
+    assert r.returncode == 2 and "integrator: model 'euler', configured 'rk4'" in r.stderr, \
+        r.stderr
 
 
 def test_train_then_evaluate(tmp_path):

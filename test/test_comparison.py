@@ -80,6 +80,11 @@ def test_quick_report_has_every_method(tmp_path):
     assert "Quick mode" in report
     data = load_json(tmp_path / "sin_cos_oscillator.json.gz")
     assert set(data["methods"]) == set(METHODS) and data["quick"] is True
+    # The paper's method is the configuration's gain network (its own model is the learned
+    # Riccati gain), run as trained: scored, not failed into "every run diverged".
+    assert "comparing the gain network gain_network/sin_cos_oscillator_x1.pt" in r.stderr
+    for method in ("nn_smc", "nn"):
+        assert data["methods"][method]["metrics"]["in_domain"]["diverged"] == 0, method
     for set_name in ("in_domain", "out_of_domain", "named"):
         assert (tmp_path / f"sin_cos_oscillator_errors_{set_name}.png").stat().st_size > 5000
     assert (tmp_path / "sin_cos_oscillator_trajectory_named.png").stat().st_size > 5000

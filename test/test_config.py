@@ -37,6 +37,7 @@ def test_shipped_configs_are_valid(path):
     assert len(cfg.x0) == plant.n and len(cfg.xhat0) == plant.n
     # The learned Riccati gain's filter (the configurations' default), or an Observer's.
     cfg.filter_settings() if cfg.observer.mode == "riccati" else cfg.observer_settings()
+    cfg.observer_settings(mode="nn")  # its gain network's, and every Observer baseline's
     cfg.training_settings()
     assert cfg.input_signal().sample([0.0, 1.0]).shape == (2, plant.p)
     assert cfg["observer.model"].endswith(".pt")

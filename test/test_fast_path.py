@@ -129,7 +129,12 @@ def test_the_float_step_takes_its_time_per_row_and_a_given_output_estimate():
 @pytest.mark.parametrize("model,cfg", [pytest.param(m, c, id=model_id(m))
                                        for m, c, _ in shipped_models()])
 def test_shipped_model_runs_closed_loop_like_torchscript(model, cfg):
-    """Over a whole simulated run the fast path and the TorchScript module stay within 1e-6."""
+    """
+    Over a whole simulated run the fast path and the torch step stay within 1e-6.
+
+    The torch step is the TorchScript module for a gain network, and the torch filter with
+    the file's constants for a learned Riccati gain.
+    """
     plant = cfg.plant
     # As the node builds it: a gain network's Observer, or a learned Riccati gain's filter.
     observer = configured_observer(cfg).observer

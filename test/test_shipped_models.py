@@ -15,12 +15,13 @@
 """
 Every shipped model reproduces its documented held-out accuracy.
 
-Shipped models are ``models/*.pt`` (the best configuration found, run with the
-configuration files as they are) and ``models/paper/*.pt`` (the paper's set-up, run with
-the files plus the ``paper`` preset's overrides). Each one's documented evaluation
-(``models/<model>_eval.json`` and ``models/paper/<model>_eval.json``, written when it was
-trained) is computed again on the same held-out conditions and must give the same figures
-(up to floating-point differences between torch builds).
+Shipped models are ``models/*.pt`` (the learned Riccati gains, run with the configuration
+files as they are), ``models/gain_network/*.pt`` (the gain networks, each run as it was
+trained: its mode, SMC gains and integrator) and ``models/paper/*.pt`` (the paper's set-up,
+run with the files plus the ``paper`` preset's overrides). Each one's documented evaluation
+(``<model>_eval.json`` beside it, written when it was trained) is computed again on the
+same held-out conditions and must give the same figures (up to floating-point differences
+between torch builds).
 """
 import json
 

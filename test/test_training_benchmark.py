@@ -41,4 +41,5 @@ def test_training_benchmark_measures_every_design(tmp_path):
     # Every shipped gain network's recorded wall time.
     assert len(report["shipped_models"]) == len(
         list((REPO / "models" / "gain_network").glob("*.pt")))
+    assert all(row["config"] != "?" for row in report["shipped_models"]), report["shipped_models"]
     assert (tmp_path / "training_throughput.png").stat().st_size > 1000

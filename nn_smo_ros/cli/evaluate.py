@@ -34,7 +34,7 @@ from typing import List, Optional
 
 from ..config import ConfigError, resolve_share_file
 from ..core.model_file import RICCATI_FORMAT, check_model, load_model, riccati_gain_from_model
-from ..experiment import evaluate, headline, summary
+from ..experiment import evaluate, headline, run_as_trained, summary
 from .common import (add_bag_topic_arguments, add_config_arguments, bag_topics,
                      config_from_args, format_headline, run_main, write_evaluation_figures,
                      write_json)
@@ -134,6 +134,7 @@ def main_body(argv: Optional[List[str]] = None) -> int:
     module, metadata = load_model(path, cfg.observer.model_sha256)
     if metadata["format"] == RICCATI_FORMAT:  # its constants, in the learned Riccati observer
         module = riccati_gain_from_model(module, metadata)
+    cfg = run_as_trained(cfg, metadata)  # a gain network under a riccati configuration
     if args.bag is not None:
         for difference in check_model(metadata, cfg.plant, cfg.dt,
                                       cfg.observer.integrator, source=f"model file '{path}'",
