@@ -91,9 +91,10 @@ def shipped_gain_network(config: Path):
     (their mode, SMC gains and integrator). Returns ``(Config, module)``.
     """
     from nn_smo_ros.config import load_config
-    from nn_smo_ros.core.model_file import load_model, trained_settings
+    from nn_smo_ros.core.model_file import load_model
+    from nn_smo_ros.experiment import run_as_trained
     cfg = load_config(config)
     name = Path(cfg.observer.model).name  # the tanks' configurations name gain_network/ already
     path = Path(__file__).resolve().parent.parent / "models" / "gain_network" / name
     module, metadata = load_model(path)
-    return cfg.with_overrides({**trained_settings(metadata), "observer.model": str(path)}), module
+    return run_as_trained(cfg, metadata).with_overrides({"observer.model": str(path)}), module

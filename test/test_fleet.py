@@ -22,9 +22,10 @@ import torch
 from nn_smo_ros.config import load_config
 from nn_smo_ros.core import InputSignal, Observer, simulate
 from nn_smo_ros.core.fleet import FleetObserver
-from nn_smo_ros.core.model_file import load_model, trained_settings
+from nn_smo_ros.core.model_file import load_model
 from nn_smo_ros.core.online import OnlineObserver, Rejected
 from nn_smo_ros.core.riccati import RiccatiGain, RiccatiObserver
+from nn_smo_ros.experiment import run_as_trained
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -41,11 +42,11 @@ def _riccati(cfg):
 
 
 def _gain_network(config):
-    """Return the configuration run as its shipped gain network was trained, and its Observer."""
+    """Return the configuration running its shipped gain network as trained, and its Observer."""
     cfg = load_config(REPO / "config" / config)
     name = Path(cfg["observer.model"]).name  # the tanks' configurations name the folder
     module, metadata = load_model(REPO / "models" / "gain_network" / name)
-    cfg = cfg.with_overrides(trained_settings(metadata))
+    cfg = run_as_trained(cfg, metadata)
     return cfg, Observer(cfg.plant, cfg.observer_settings(), module)
 
 
